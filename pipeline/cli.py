@@ -1,0 +1,104 @@
+"""The ``groundrun`` command line: a thin layer over the Python API.
+
+Each subcommand lives in ``pipeline/commands/<name>.py`` and provides
+
+- ``HELP``: a one-line description for ``groundrun --help``;
+- ``add_arguments(parser)``: its own options;
+- ``run(args, settings) -> int``: the work, calling the Python API.
+
+Every subcommand also takes ``--settings FILE`` and ``--debug``. Exit status:
+0 on success, 1 on a data error (one line naming the file and the problem), 2 on
+bad usage. A traceback is printed only with ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import sys
+from collections.abc import Sequence
+
+from pipeline import __version__
+from pipeline.errors import GroundrunError
+
+# Subcommand name -> module, in the order of the data flow. Only those whose
+# module exists are offered.
+COMMANDS: dict[str, str] = {
+    "run": "pipeline.commands.run",
+    "process": "pipeline.commands.process",
+    "validate": "pipeline.commands.validate",
+    "stats": "pipeline.commands.stats",
+    "synth": "pipeline.commands.synth",
+    "fixed-point": "pipeline.commands.fixed_point",
+    "map": "pipeline.commands.map",
+    "perturb": "pipeline.commands.perturb",
+    "settings": "pipeline.commands.settings",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse's usage errors exit 2, as ours do
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _available_commands() -> dict[str, object]:
+    modules = {}
+    for name, module_name in COMMANDS.items():
+        if importlib.util.find_spec(module_name) is not None:
+            modules[name] = importlib.import_module(module_name)
+    return modules
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every available subcommand."""
+    parser = _Parser(
+        prog="groundrun",
+        description="Grounded running in small birds: trials to BSLIP template parameters, and the BSLIP solver.",
+    )
+    parser.add_argument("--version", action="version", version=f"groundrun {__version__}")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--settings", metavar="FILE", help="TOML settings file overriding the defaults")
+    common.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, module in _available_commands().items():
+        sub = subparsers.add_parser(name, help=module.HELP, description=module.HELP, parents=[common])
+        module.add_arguments(sub)
+        sub.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``groundrun`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    debug = getattr(args, "debug", False)
+    try:
+        from pipeline.settings import load_settings
+
+        settings = load_settings(args.settings)
+        return int(args._module.run(args, settings) or 0)
+    except GroundrunError as exc:
+        if debug:
+            raise
+        print(f"groundrun {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:
+        print(f"groundrun {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not bad input: still one line unless --debug
+        if debug:
+            raise
+        print(
+            f"groundrun {args.command}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for a traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

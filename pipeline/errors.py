@@ -1,0 +1,57 @@
+"""Errors that reach the user as one line.
+
+Every problem with the user's input is raised as a :class:`DataError` that
+names the file and where in it (line, column or key) the problem is. The CLI
+prints ``str(error)`` on one line and exits with status 1; bad command-line
+usage is a :class:`UsageError` (exit status 2). Solver failures are *not*
+exceptions: they are statuses on result objects (see :mod:`pipeline.bslip`).
+"""
+
+from __future__ import annotations
+
+import os
+
+
+class GroundrunError(Exception):
+    """Base class of the errors the CLI reports as a single line."""
+
+    exit_status = 1
+
+
+class DataError(GroundrunError):
+    """A problem with an input file or value, reported with its location.
+
+    Parameters
+    ----------
+    source : str or os.PathLike
+        The file (or other named input, such as ``"settings"``) at fault.
+    problem : str
+        What is wrong, in words a technician understands.
+    where : str, optional
+        The location inside ``source``: ``"line 12"``, ``"column 'Fz1'"``,
+        ``"key 'plates[0].calibration'"``.
+
+    Examples
+    --------
+    >>> str(DataError("trial.json", "must be a positive number, got -3", where="key 'body_mass_kg'"))
+    "trial.json: key 'body_mass_kg': must be a positive number, got -3"
+    """
+
+    def __init__(self, source: str | os.PathLike, problem: str, *, where: str | None = None):
+        self.source = os.fspath(source)
+        self.problem = problem
+        self.where = where
+        super().__init__(self._message())
+
+    def _message(self) -> str:
+        parts = [self.source]
+        if self.where:
+            parts.append(self.where)
+        parts.append(self.problem)
+        return ": ".join(parts)
+
+
+class UsageError(GroundrunError):
+    """Bad command-line usage (exit status 2)."""
+
+    exit_status = 2
