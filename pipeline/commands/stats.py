@@ -1,0 +1,48 @@
+"""``groundrun stats RESULTS/``: Table 1 and Table 2 (with mixed models) from a results folder."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pipeline.settings import Settings
+
+HELP = "the paper's Table 1 correlations and Table 2 regressions (plus mixed models) from RESULTS/steps.csv and trials.csv"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("results", metavar="RESULTS", help="a results folder written by `groundrun process` or `groundrun run`")
+    parser.add_argument("--out", metavar="DIR", help="where to write the tables (default: RESULTS/stats)")
+    parser.add_argument("--all-trials", action="store_true", help="include trials rejected by the paper's criteria")
+
+
+def read_results_table(path: Path):
+    """Read one of the pipeline's CSV tables, with a one-line error if it is missing or malformed."""
+    import pandas as pd
+
+    from pipeline.errors import DataError
+
+    if not path.is_file():
+        raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
+    try:
+        return pd.read_csv(path)
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise DataError(path, f"not a readable CSV table ({str(exc).splitlines()[0]})") from None
+
+
+def run(args: argparse.Namespace, settings: Settings) -> int:
+    from pipeline import stats
+
+    results = Path(args.results)
+    steps = read_results_table(results / "steps.csv")
+    trials = read_results_table(results / "trials.csv")
+    pairs = tuple(tuple(pair) for pair in settings["stats"]["regressions"])
+    accepted_only = bool(settings["stats"]["accepted_only"]) and not args.all_trials
+    result = stats.compute_statistics(steps, trials, pairs=pairs, accepted_only=accepted_only)
+    out = Path(args.out) if args.out else results / "stats"
+    written = stats.write_statistics(result, out)
+    print(f"{len(result.trial_table)} trials, {len(result.step_table)} stances, "
+          f"{result.trial_table['animal_id'].nunique()} animals")
+    print(stats.to_markdown(stats.regression_display(result.regressions)[["Linear model", "Regression's equation", "r²", "p-value", "n", "mixed slope", "mixed p"]]))
+    print(f"wrote {len(written)} files to {out}")
+    return 0
