@@ -1,0 +1,884 @@
+"""Compiled fast path of the BSLIP solver: numba kernels callable from other numba code.
+
+Everything here is ``@njit(cache=True)`` and nopython-callable, so that the map
+scans (issue 5) and the perturbation runs (issue 6) can call the kernels from
+their own jitted loops. The Python API in :mod:`pipeline.bslip.poincare`,
+:mod:`pipeline.bslip.fixed_point` and :mod:`pipeline.bslip.simulate` wraps them.
+
+Integrator
+    Dormand–Prince 8(5,3) (DOP853, the same tableau and step-size controller as
+    ``scipy.integrate.DOP853``) with its 7th-order dense output. After each
+    accepted step the event functions are evaluated; a sign change from negative
+    to non-negative brackets an event, whose time is found on the dense output by
+    the Illinois method to ~1e-15 of the step; the state there is the dense
+    output's value. The phase then switches and integration restarts from it.
+
+Equations (paper, sec. 2.2, eqs. 3–4), dimensionless, leg rest length l̂0 = k̂::
+
+    x'' = Σ_i (x - x_Fi) (l̂0 / l̂_i - 1),   y'' = -1 + Σ_i (y - h_Fi) (l̂0 / l̂_i - 1)
+
+over the legs in contact, l̂_i = |(x - x_Fi, y - h_Fi)|, where ``h_Fi`` is the
+ground height of foothold i (0 on flat ground).
+
+Kernel arguments shared by most functions
+    ``policy`` 0 = fixed aperture (``angle`` = φ0), 1 = fixed attack (``angle`` = α0),
+    radians. ``l0`` = k̂. ``h_next`` = ground height of every touch-down in this call.
+    ``rtol``, ``atol`` integrator tolerances; ``t_max`` the time bound of one call;
+    ``max_steps`` the integrator step budget of one call.
+
+Event log (returned through preallocated arrays, ``max_events = len(ev_kind)``)
+    ``ev_kind[i]`` one of :data:`pipeline.bslip.constants.EV_*`, ``ev_t[i]`` the time,
+    ``ev_state[i]`` (x, y, x', y') at the event, ``ev_aux[i]`` two numbers: the new
+    foot (x, h) for touch-downs, the new stance foot for take-off, the stance foot for
+    an LTP, (α at lift-off, its rate) for a lift-off, (x midpoint, 0) for a midpoint.
+
+Step recording (for :func:`pipeline.bslip.simulate.simulate`)
+    If ``rec_t0`` has length > 0, every accepted integrator step up to the last event is
+    stored: start time ``rec_t0``, size ``rec_h``, start state ``rec_y0`` (n, 4),
+    dense-output coefficients ``rec_F`` (n, 7, 4), and ``rec_cfg`` (n, 8) = the contact
+    configuration (contact A, x_A, h_A, contact B, x_B, h_B, l0) and the time where the
+    record ends (the step end, or the event inside it). Evaluate a record at time t with
+    :func:`dense_eval` at theta = (t − t0) / h.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from pipeline.bslip import _dop853_tableau as _tab
+
+_C = _tab.C
+_A = _tab.A
+_B = _tab.B
+_E3 = _tab.E3
+_E5 = _tab.E5
+_D = _tab.D
+
+# integer status codes (same order as constants.STATUS_NAMES)
+OK = 0
+FALL = 1
+FLIGHT_NOT_ALLOWED = 2
+NO_TOUCHDOWN = 3
+TOUCHDOWN_IMPOSSIBLE = 4
+TENSION_AT_TOUCHDOWN = 5
+INTEGRATION_FAILURE = 6
+NO_LTP = 7
+LEADING_LEG_UNLOADED = 8
+NO_MIDPOINT = 9
+INADMISSIBLE_STATE = 10
+
+EV_TOUCHDOWN = 1
+EV_TAKEOFF = 2
+EV_LIFTOFF = 3
+EV_FLIGHT_TOUCHDOWN = 4
+EV_LTP = 5
+EV_MIDPOINT = 6
+
+PHASE_FLIGHT = 0
+PHASE_SINGLE = 1
+PHASE_DOUBLE = 2
+
+MODE_MAP = 0  # stop at the next single-support LTP
+MODE_RESIDUAL = 1  # stop where the CoM passes the midpoint between the feet in double support
+
+# event slots
+_S_TD = 0
+_S_REST_A = 1
+_S_REST_B = 2
+_S_LTP = 3
+_S_GROUND = 4
+_S_REVERSE = 5
+_S_MID = 6
+_N_SLOTS = 7
+
+_PHASE_TIME_EXHAUSTED = -1
+_PHASE_FAILED = -2
+
+
+@njit(cache=True)
+def rhs(s, cfg, out):
+    """Right-hand side of eqs. (3)–(4) for state ``s`` = (x, y, x', y') and contacts ``cfg``.
+
+    ``cfg`` = (contact A, x_A, h_A, contact B, x_B, h_B, l0) with contact flags 0/1.
+    Writes (x', y', x'', y'') into ``out``.
+    """
+    x = s[0]
+    y = s[1]
+    l0 = cfg[6]
+    ax = 0.0
+    ay = -1.0
+    if cfg[0] > 0.5:
+        dx = x - cfg[1]
+        dy = y - cfg[2]
+        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        ax += dx * c
+        ay += dy * c
+    if cfg[3] > 0.5:
+        dx = x - cfg[4]
+        dy = y - cfg[5]
+        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        ax += dx * c
+        ay += dy * c
+    out[0] = s[2]
+    out[1] = s[3]
+    out[2] = ax
+    out[3] = ay
+
+
+@njit(cache=True)
+def leg_angle(x, y, x_foot, h_foot):
+    """Stance-leg angle α with the ground on the forward side (rad): π − atan2(y − h, x − x_F).
+
+    90° at midstance, > 90° once the foot is behind the CoM.
+    """
+    return math.pi - math.atan2(y - h_foot, x - x_foot)
+
+
+@njit(cache=True)
+def leg_angle_rate(s, x_foot, h_foot):
+    """dα/dt of the leg to foot (x_foot, h_foot) for state ``s`` (rad per unit time)."""
+    dx = s[0] - x_foot
+    dy = s[1] - h_foot
+    return (dy * s[2] - dx * s[3]) / (dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def _event_values(t, s, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to, mode, g):
+    for i in range(_N_SLOTS):
+        g[i] = -1.0
+    x = s[0]
+    y = s[1]
+    l0 = cfg[6]
+    if phase == PHASE_SINGLE:
+        dx = x - cfg[1]
+        dy = y - cfg[2]
+        if policy == 0:
+            theta = math.pi - math.atan2(dy, dx) - angle
+        else:
+            theta = angle
+        if policy == 0:
+            g[_S_TD] = l0 * math.sin(theta) - (y - h_next)
+        else:
+            g[_S_TD] = (y - h_next) - l0 * math.sin(theta)
+        g[_S_REST_A] = math.sqrt(dx * dx + dy * dy) - l0
+        g[_S_LTP] = s[3]
+        g[_S_GROUND] = cfg[2] - y
+        g[_S_REVERSE] = -s[2]
+    elif phase == PHASE_DOUBLE:
+        dx = x - cfg[1]
+        dy = y - cfg[2]
+        g[_S_REST_A] = math.sqrt(dx * dx + dy * dy) - l0
+        dx = x - cfg[4]
+        dy = y - cfg[5]
+        g[_S_REST_B] = math.sqrt(dx * dx + dy * dy) - l0
+        g[_S_GROUND] = min(cfg[2], cfg[5]) - y
+        g[_S_REVERSE] = -s[2]
+        if mode == MODE_RESIDUAL:
+            g[_S_MID] = x - 0.5 * (cfg[1] + cfg[4])
+    else:
+        if policy == 0:
+            theta = alpha_to + omega * (t - t_to) - angle
+        else:
+            theta = angle
+        g[_S_TD] = l0 * math.sin(theta) - (y - h_next)
+        g[_S_GROUND] = h_next - y
+        g[_S_REVERSE] = -s[2]
+
+
+@njit(cache=True)
+def _rms_scaled(v, scale):
+    total = 0.0
+    for j in range(4):
+        q = v[j] / scale[j]
+        total += q * q
+    return math.sqrt(total / 4.0)
+
+
+@njit(cache=True)
+def _initial_step(s, f, cfg, rtol, atol, work):
+    scale = work[0]
+    y1 = work[1]
+    f1 = work[2]
+    diff = work[3]
+    for j in range(4):
+        scale[j] = atol + abs(s[j]) * rtol
+    d0 = _rms_scaled(s, scale)
+    d1 = _rms_scaled(f, scale)
+    if d0 < 1e-5 or d1 < 1e-5:
+        h0 = 1e-6
+    else:
+        h0 = 0.01 * d0 / d1
+    for j in range(4):
+        y1[j] = s[j] + h0 * f[j]
+    rhs(y1, cfg, f1)
+    for j in range(4):
+        diff[j] = f1[j] - f[j]
+    d2 = _rms_scaled(diff, scale) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+    return min(100.0 * h0, h1)
+
+
+@njit(cache=True)
+def _rk_step(s, f, h, cfg, K, y_new, stage):
+    """One DOP853 step from (s, f) of size h into y_new; K[0..12] hold the stages (K[12] = f_new)."""
+    for j in range(4):
+        K[0, j] = f[j]
+    for st in range(1, 12):
+        for j in range(4):
+            acc = 0.0
+            for m in range(st):
+                acc += _A[st, m] * K[m, j]
+            stage[j] = s[j] + h * acc
+        rhs(stage, cfg, K[st])
+    for j in range(4):
+        acc = 0.0
+        for m in range(12):
+            acc += _B[m] * K[m, j]
+        y_new[j] = s[j] + h * acc
+    rhs(y_new, cfg, K[12])
+
+
+@njit(cache=True)
+def _error_norm(s, y_new, h, K, rtol, atol):
+    e5 = 0.0
+    e3 = 0.0
+    for j in range(4):
+        sc = atol + max(abs(s[j]), abs(y_new[j])) * rtol
+        a5 = 0.0
+        a3 = 0.0
+        for m in range(13):
+            a5 += _E5[m] * K[m, j]
+            a3 += _E3[m] * K[m, j]
+        a5 /= sc
+        a3 /= sc
+        e5 += a5 * a5
+        e3 += a3 * a3
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * 4.0)
+
+
+@njit(cache=True)
+def _dense_coefficients(s, y_new, h, cfg, K, F, stage):
+    """The 7th-order dense output of the last step (scipy's Dop853DenseOutput) into F (7, 4)."""
+    for st in range(13, 16):
+        for j in range(4):
+            acc = 0.0
+            for m in range(st):
+                acc += _A[st, m] * K[m, j]
+            stage[j] = s[j] + h * acc
+        rhs(stage, cfg, K[st])
+    for j in range(4):
+        dy = y_new[j] - s[j]
+        F[0, j] = dy
+        F[1, j] = h * K[0, j] - dy
+        F[2, j] = 2.0 * dy - h * (K[12, j] + K[0, j])
+        for r in range(4):
+            acc = 0.0
+            for m in range(16):
+                acc += _D[r, m] * K[m, j]
+            F[3 + r, j] = h * acc
+
+
+@njit(cache=True)
+def dense_eval(F, y_old, theta, out):
+    """Evaluate the dense output ``F`` (7, 4) of a step starting at ``y_old`` at fraction ``theta``."""
+    for j in range(4):
+        acc = 0.0
+        for i in range(7):
+            acc += F[6 - i, j]
+            if i % 2 == 0:
+                acc *= theta
+            else:
+                acc *= 1.0 - theta
+        out[j] = acc + y_old[j]
+
+
+@njit(cache=True)
+def _integrate_phase(
+    t0,
+    s,
+    h_start,
+    t_end,
+    phase,
+    cfg,
+    policy,
+    angle,
+    h_next,
+    alpha_to,
+    omega,
+    t_to,
+    mode,
+    rtol,
+    atol,
+    budget,
+    K,
+    F,
+    work,
+    g_old,
+    g_new,
+    g_tmp,
+    rec_t0,
+    rec_h,
+    rec_y0,
+    rec_F,
+    rec_cfg,
+    n_rec,
+):
+    """Integrate one contact phase from (t0, s) until an event, ``t_end`` or failure.
+
+    ``s`` is overwritten with the state at the end. Returns (slot or negative code,
+    time, next step size, steps used, records used). ``budget`` bounds the steps.
+    """
+    f = work[4]
+    y_new = work[5]
+    stage = work[6]
+    probe = work[7]
+    rhs(s, cfg, f)
+    h = h_start
+    if h <= 0.0:
+        h = _initial_step(s, f, cfg, rtol, atol, work)
+    t = t0
+    _event_values(t, s, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to, mode, g_old)
+    steps = 0
+    rec_cap = rec_t0.shape[0]
+    while True:
+        if t >= t_end:
+            return _PHASE_TIME_EXHAUSTED, t, h, steps, n_rec
+        if steps >= budget:
+            return _PHASE_FAILED, t, h, steps, n_rec
+        min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+        rejected = False
+        while True:
+            if h < min_step:
+                return _PHASE_FAILED, t, h, steps, n_rec
+            h_try = h
+            if t + h_try > t_end:
+                h_try = t_end - t
+            _rk_step(s, f, h_try, cfg, K, y_new, stage)
+            err = _error_norm(s, y_new, h_try, K, rtol, atol)
+            steps += 1
+            if not (err == err) or not math.isfinite(y_new[0] + y_new[1] + y_new[2] + y_new[3]):
+                # non-finite: shrink hard
+                h = 0.2 * h_try
+                rejected = True
+                if steps >= budget:
+                    return _PHASE_FAILED, t, h, steps, n_rec
+                continue
+            if err < 1.0:
+                if err == 0.0:
+                    factor = 10.0
+                else:
+                    factor = min(10.0, 0.9 * err ** (-1.0 / 8.0))
+                if rejected:
+                    factor = min(1.0, factor)
+                h_used = h_try
+                h = h_try * factor
+                break
+            h = h_try * max(0.2, 0.9 * err ** (-1.0 / 8.0))
+            rejected = True
+            if steps >= budget:
+                return _PHASE_FAILED, t, h, steps, n_rec
+        t_new = t + h_used
+        _event_values(
+            t_new, y_new, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to, mode, g_new
+        )
+        best = -1
+        best_theta = 2.0
+        have_dense = False
+        for slot in range(_N_SLOTS):
+            if g_old[slot] < 0.0 and g_new[slot] >= 0.0:
+                if not have_dense:
+                    _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
+                    have_dense = True
+                # Illinois on the dense output
+                a = 0.0
+                fa = g_old[slot]
+                b = 1.0
+                fb = g_new[slot]
+                side = 0
+                c = 1.0
+                for _ in range(200):
+                    c = (a * fb - b * fa) / (fb - fa)
+                    dense_eval(F, s, c, probe)
+                    _event_values(
+                        t + c * h_used,
+                        probe,
+                        phase,
+                        cfg,
+                        policy,
+                        angle,
+                        h_next,
+                        alpha_to,
+                        omega,
+                        t_to,
+                        mode,
+                        g_tmp,
+                    )
+                    fc = g_tmp[slot]
+                    if fc == 0.0:
+                        break
+                    if fc > 0.0:
+                        b = c
+                        fb = fc
+                        if side == -1:
+                            fa *= 0.5
+                        side = -1
+                    else:
+                        a = c
+                        fa = fc
+                        if side == 1:
+                            fb *= 0.5
+                        side = 1
+                    if (b - a) * h_used <= 1e-15 * max(1.0, abs(t)) or abs(fc) <= 1e-15:
+                        break
+                if c < best_theta:
+                    best_theta = c
+                    best = slot
+        if rec_cap > 0 and n_rec < rec_cap:
+            if not have_dense:
+                _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
+            rec_t0[n_rec] = t
+            rec_h[n_rec] = h_used
+            for j in range(4):
+                rec_y0[n_rec, j] = s[j]
+                for i in range(7):
+                    rec_F[n_rec, i, j] = F[i, j]
+            for j in range(7):
+                rec_cfg[n_rec, j] = cfg[j]
+            rec_cfg[n_rec, 7] = t_new if best < 0 else t + best_theta * h_used
+            n_rec += 1
+        if best >= 0:
+            dense_eval(F, s, best_theta, probe)
+            for j in range(4):
+                s[j] = probe[j]
+            return best, t + best_theta * h_used, h, steps, n_rec
+        t = t_new
+        for j in range(4):
+            s[j] = y_new[j]
+            f[j] = K[12, j]
+        for j in range(_N_SLOTS):
+            g_old[j] = g_new[j]
+
+
+@njit(cache=True)
+def _log(ev_kind, ev_t, ev_state, ev_aux, n, kind, t, s, a0, a1):
+    if n < ev_kind.shape[0]:
+        ev_kind[n] = kind
+        ev_t[n] = t
+        for j in range(4):
+            ev_state[n, j] = s[j]
+        ev_aux[n, 0] = a0
+        ev_aux[n, 1] = a1
+    return n + 1
+
+
+@njit(cache=True)
+def step(
+    state,
+    x_foot,
+    h_foot,
+    h_next,
+    policy,
+    angle,
+    l0,
+    allow_flight,
+    mode,
+    rtol,
+    atol,
+    t_max,
+    max_steps,
+    out_state,
+    ev_kind,
+    ev_t,
+    ev_state,
+    ev_aux,
+    rec_t0,
+    rec_h,
+    rec_y0,
+    rec_F,
+    rec_cfg,
+):
+    """Integrate one step from a single-support state to the next single-support LTP.
+
+    Parameters
+    ----------
+    state : ndarray, shape (4,)
+        (x, y, x', y') at the start, normally an LTP (y' = 0), on one leg whose foot is
+        at (``x_foot``, ``h_foot``).
+    x_foot, h_foot : float
+        Stance foot position and ground height there.
+    h_next : float
+        Ground height of the next foothold(s): every touch-down in this call lands there.
+    policy, angle, l0 : int, float, float
+        0 = fixed aperture (angle = φ0), 1 = fixed attack (angle = α0), radians; l0 = k̂.
+    allow_flight : bool
+        Whether a flight phase may begin (else status FLIGHT_NOT_ALLOWED).
+    mode : int
+        MODE_MAP: stop at the next single-support LTP; MODE_RESIDUAL: stop where the
+        CoM passes the midpoint between the feet in double support.
+    rtol, atol, t_max, max_steps : float, float, float, int
+        Tolerances, time bound of the call, step budget of the call.
+    out_state : ndarray, shape (4,)
+        Receives the state at the end.
+    ev_kind, ev_t, ev_state, ev_aux, rec_* : ndarray
+        Event log and step recording, see the module docstring.
+
+    Returns
+    -------
+    status : int
+        One of the integer status codes (``constants.STATUS_NAMES`` order).
+    n_events : int
+        Number of events (may exceed the log's capacity; then status NO_LTP).
+    t_end : float
+        Time at the end.
+    n_rec : int
+        Number of recorded integrator steps.
+    """
+    max_events = ev_kind.shape[0]
+    K = np.empty((16, 4))
+    F = np.empty((7, 4))
+    work = np.empty((8, 4))
+    g_old = np.empty(_N_SLOTS)
+    g_new = np.empty(_N_SLOTS)
+    g_tmp = np.empty(_N_SLOTS)
+    cfg = np.zeros(7)
+    s = np.empty(4)
+    for j in range(4):
+        s[j] = state[j]
+        out_state[j] = state[j]
+    n_ev = 0
+    n_rec = 0
+    # admissibility of the start
+    dx = s[0] - x_foot
+    dy = s[1] - h_foot
+    if not (
+        math.isfinite(s[0] + s[1] + s[2] + s[3])
+        and dy > 0.0
+        and s[2] > 0.0
+        and math.sqrt(dx * dx + dy * dy) <= l0
+    ):
+        return INADMISSIBLE_STATE, 0, 0.0, 0
+    cfg[0] = 1.0
+    cfg[1] = x_foot
+    cfg[2] = h_foot
+    cfg[3] = 0.0
+    cfg[6] = l0
+    # the swing foot must be on the near side of the ground at the start
+    if policy == 0:
+        g0 = l0 * math.sin(leg_angle(s[0], s[1], x_foot, h_foot) - angle) - (s[1] - h_next)
+    else:
+        g0 = (s[1] - h_next) - l0 * math.sin(angle)
+    if g0 >= 0.0:
+        return TOUCHDOWN_IMPOSSIBLE, 0, 0.0, 0
+    phase = PHASE_SINGLE
+    t = 0.0
+    h = -1.0
+    alpha_to = 0.0
+    omega = 0.0
+    t_to = 0.0
+    touched = False
+    steps_left = max_steps
+    while True:
+        slot, t_new, h, used, n_rec = _integrate_phase(
+            t,
+            s,
+            h,
+            t_max,
+            phase,
+            cfg,
+            policy,
+            angle,
+            h_next,
+            alpha_to,
+            omega,
+            t_to,
+            mode,
+            rtol,
+            atol,
+            steps_left,
+            K,
+            F,
+            work,
+            g_old,
+            g_new,
+            g_tmp,
+            rec_t0,
+            rec_h,
+            rec_y0,
+            rec_F,
+            rec_cfg,
+            n_rec,
+        )
+        steps_left -= used
+        t = t_new
+        for j in range(4):
+            out_state[j] = s[j]
+        if slot == _PHASE_FAILED:
+            return INTEGRATION_FAILURE, n_ev, t, n_rec
+        if slot == _PHASE_TIME_EXHAUSTED:
+            if phase == PHASE_FLIGHT or (phase == PHASE_SINGLE and not touched):
+                return NO_TOUCHDOWN, n_ev, t, n_rec
+            return NO_LTP, n_ev, t, n_rec
+        if slot == _S_GROUND or slot == _S_REVERSE:
+            return FALL, n_ev, t, n_rec
+        if n_ev >= max_events:
+            return NO_LTP, n_ev, t, n_rec
+        if phase == PHASE_SINGLE:
+            if slot == _S_LTP:
+                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LTP, t, s, cfg[1], cfg[2])
+                if mode == MODE_RESIDUAL:
+                    return NO_MIDPOINT, n_ev, t, n_rec
+                return OK, n_ev, t, n_rec
+            if slot == _S_TD:
+                if policy == 0:
+                    theta = leg_angle(s[0], s[1], cfg[1], cfg[2]) - angle
+                else:
+                    theta = angle
+                xf = s[0] + l0 * math.cos(theta)
+                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next)
+                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
+                    return TENSION_AT_TOUCHDOWN, n_ev, t, n_rec
+                cfg[3] = 1.0
+                cfg[4] = xf
+                cfg[5] = h_next
+                phase = PHASE_DOUBLE
+                touched = True
+                continue
+            if slot == _S_REST_A:
+                alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
+                omega = leg_angle_rate(s, cfg[1], cfg[2])
+                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LIFTOFF, t, s, alpha_to, omega)
+                if not allow_flight:
+                    return FLIGHT_NOT_ALLOWED, n_ev, t, n_rec
+                t_to = t
+                cfg[0] = 0.0
+                cfg[3] = 0.0
+                phase = PHASE_FLIGHT
+                continue
+        elif phase == PHASE_DOUBLE:
+            if slot == _S_MID:
+                n_ev = _log(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_MIDPOINT, t, s,
+                    0.5 * (cfg[1] + cfg[4]), 0.0,
+                )  # fmt: skip
+                return OK, n_ev, t, n_rec
+            if slot == _S_REST_A:
+                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TAKEOFF, t, s, cfg[4], cfg[5])
+                if mode == MODE_RESIDUAL:
+                    return NO_MIDPOINT, n_ev, t, n_rec
+                cfg[0] = 1.0
+                cfg[1] = cfg[4]
+                cfg[2] = cfg[5]
+                cfg[3] = 0.0
+                phase = PHASE_SINGLE
+                continue
+            if slot == _S_REST_B:
+                return LEADING_LEG_UNLOADED, n_ev, t, n_rec
+        else:
+            if slot == _S_TD:
+                if policy == 0:
+                    theta = alpha_to + omega * (t - t_to) - angle
+                else:
+                    theta = angle
+                xf = s[0] + l0 * math.cos(theta)
+                n_ev = _log(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_FLIGHT_TOUCHDOWN, t, s, xf, h_next
+                )
+                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
+                    return TENSION_AT_TOUCHDOWN, n_ev, t, n_rec
+                cfg[0] = 1.0
+                cfg[1] = xf
+                cfg[2] = h_next
+                cfg[3] = 0.0
+                phase = PHASE_SINGLE
+                touched = True
+                continue
+        return INTEGRATION_FAILURE, n_ev, t, n_rec
+
+
+@njit(cache=True)
+def ltp_speed(x_rel, y, energy, l0):
+    """Forward speed GR at an LTP (x̂_rel, ŷ) with energy Ê; NaN where the kinetic energy < 0.
+
+    x̂' = √(2(Ê − ŷ − (l̂0 − l̂)²/2)), l̂ = √(x̂_rel² + ŷ²) (paper sec. 2.3.2, flat ground).
+    """
+    length = math.sqrt(x_rel * x_rel + y * y)
+    kinetic = energy - y - 0.5 * (l0 - length) ** 2
+    if kinetic <= 0.0:
+        return math.nan
+    return math.sqrt(2.0 * kinetic)
+
+
+@njit(cache=True)
+def poincare_map_nb(x_rel, y, energy, policy, angle, l0, allow_flight, rtol, atol, t_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """Poincaré map P(x̂_rel, ŷ) on flat ground: writes (x̂_rel, ŷ) of the next LTP into ``out``.
+
+    The start state is (x̂_rel, ŷ, GR, 0) with GR from the energy, foot at x = 0.
+    Returns (status code, number of events). ``out`` is NaN unless status is OK.
+    """
+    out[0] = math.nan
+    out[1] = math.nan
+    speed = ltp_speed(x_rel, y, energy, l0)
+    if not (speed == speed):
+        return INADMISSIBLE_STATE, 0
+    s = np.empty(4)
+    s[0] = x_rel
+    s[1] = y
+    s[2] = speed
+    s[3] = 0.0
+    end = np.empty(4)
+    empty1 = np.empty(0)
+    empty2 = np.empty((0, 4))
+    empty3 = np.empty((0, 7, 4))
+    empty4 = np.empty((0, 8))
+    status, n_ev, _, _ = step(
+        s, 0.0, 0.0, 0.0, policy, angle, l0, allow_flight, MODE_MAP, rtol, atol, t_max,
+        max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
+    )  # fmt: skip
+    if status == OK:
+        n = min(n_ev, ev_kind.shape[0]) - 1
+        out[0] = end[0] - ev_aux[n, 0]
+        out[1] = end[1]
+    return status, n_ev
+
+
+@njit(cache=True)
+def symmetric_residual_nb(y, energy, policy, angle, l0, rtol, atol, t_max, max_steps, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """Symmetric-orbit residual r(ŷ) = ŷ' where the CoM passes the midpoint between the feet.
+
+    Starts from the LTP (x̂_rel = 0, ŷ) with GR from the energy. By time-reversal and mirror
+    symmetry, ŷ is a symmetric fixed point exactly when r(ŷ) = 0, provided the sequence up
+    to there is LTP → touch-down while rising → double support (check ``rising``).
+
+    Returns
+    -------
+    status : int
+        OK, or why no midpoint was reached (flight is never allowed here).
+    residual : float
+        ŷ' at the midpoint (NaN unless OK).
+    rising : bool
+        Whether the CoM was rising (ŷ' > 0) at touch-down.
+    """
+    speed = ltp_speed(0.0, y, energy, l0)
+    if not (speed == speed):
+        return INADMISSIBLE_STATE, math.nan, False
+    s = np.empty(4)
+    s[0] = 0.0
+    s[1] = y
+    s[2] = speed
+    s[3] = 0.0
+    end = np.empty(4)
+    empty1 = np.empty(0)
+    empty2 = np.empty((0, 4))
+    empty3 = np.empty((0, 7, 4))
+    empty4 = np.empty((0, 8))
+    status, n_ev, _, _ = step(
+        s, 0.0, 0.0, 0.0, policy, angle, l0, False, MODE_RESIDUAL, rtol, atol, t_max,
+        max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
+    )  # fmt: skip
+    if status != OK:
+        return status, math.nan, False
+    rising = n_ev >= 2 and ev_kind[0] == EV_TOUCHDOWN and ev_state[0, 3] > 0.0
+    return OK, end[3], rising
+
+
+@njit(cache=True)
+def _solve2(a, b, c, d, r0, r1):
+    det = a * d - b * c
+    return (d * r0 - b * r1) / det, (-c * r0 + a * r1) / det
+
+
+@njit(cache=True)
+def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, atol, t_max, max_steps, J, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """Linearized Poincaré map DP at (x̂_rel, ŷ) by finite differences into J (2, 2).
+
+    ``central`` True: (P(s + h e_j) − P(s − h e_j)) / 2h; False: the paper's one-sided
+    (P(s + h e_j) − P(s)) / h. Flight is allowed (the map is defined there).
+    Returns the status code (OK only if every evaluation succeeded).
+    """
+    out_p = np.empty(2)
+    out_m = np.empty(2)
+    base = np.empty(2)
+    if not central:
+        st, _ = poincare_map_nb(x_rel, y, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, base, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st != OK:
+            return st
+    for col in range(2):
+        dxp = step_size if col == 0 else 0.0
+        dyp = step_size if col == 1 else 0.0
+        st, _ = poincare_map_nb(x_rel + dxp, y + dyp, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, out_p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st != OK:
+            return st
+        if central:
+            st, _ = poincare_map_nb(x_rel - dxp, y - dyp, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, out_m, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+            if st != OK:
+                return st
+            J[0, col] = (out_p[0] - out_m[0]) / (2.0 * step_size)
+            J[1, col] = (out_p[1] - out_m[1]) / (2.0 * step_size)
+        else:
+            J[0, col] = (out_p[0] - base[0]) / step_size
+            J[1, col] = (out_p[1] - base[1]) / step_size
+    return OK
+
+
+@njit(cache=True)
+def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """Two-dimensional Newton–Raphson on P(s) − s from s = (x̂_rel, ŷ) (paper sec. 2.3.2).
+
+    The Jacobian of each iteration is by forward differences of size ``fd_step``.
+    Converged when max|P(s) − s| < ``tol``. Writes the last iterate into ``out``.
+
+    Returns
+    -------
+    status : int
+        OK unless a map evaluation failed (then that map's status).
+    iterations : int
+        Newton iterations used; -1 if it did not converge within ``max_iter`` (or the
+        linear system became singular or the iterate non-finite).
+    closure : float
+        max|P(s) − s| at the last iterate.
+    """
+    p = np.empty(2)
+    px = np.empty(2)
+    py = np.empty(2)
+    sx = x_rel
+    sy = y
+    closure = math.inf
+    for it in range(max_iter + 1):
+        out[0] = sx
+        out[1] = sy
+        st, _ = poincare_map_nb(sx, sy, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st != OK:
+            return st, it, closure
+        f0 = p[0] - sx
+        f1 = p[1] - sy
+        closure = max(abs(f0), abs(f1))
+        if closure < tol:
+            return OK, it, closure
+        if it == max_iter:
+            break
+        st, _ = poincare_map_nb(sx + fd_step, sy, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, px, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st != OK:
+            return st, it, closure
+        st, _ = poincare_map_nb(sx, sy + fd_step, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, py, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st != OK:
+            return st, it, closure
+        a = (px[0] - p[0]) / fd_step - 1.0
+        c = (px[1] - p[1]) / fd_step
+        b = (py[0] - p[0]) / fd_step
+        d = (py[1] - p[1]) / fd_step - 1.0
+        if a * d - b * c == 0.0:
+            break
+        ddx, ddy = _solve2(a, b, c, d, -f0, -f1)
+        sx += ddx
+        sy += ddy
+        if not math.isfinite(sx + sy):
+            break
+    return OK, -1, closure

@@ -1,0 +1,268 @@
+"""Reference path: the BSLIP step on ``scipy.integrate.solve_ivp`` (DOP853, terminal events).
+
+What a modeller would write, kept simple and in absolute coordinates, as the
+yardstick for the compiled path in :mod:`pipeline.bslip.fast`. One ``solve_ivp`` call
+per contact phase (single support, double support, flight); each phase ends at the
+first terminal event (scipy finds it on the dense output with ``brentq``). The hybrid
+rules are the same as the fast path's (see ``docs/bslip.md``) and are written here
+independently, so that agreement of the two paths tests both.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.bslip import constants as C
+
+
+@dataclass
+class ReferenceStep:
+    """Outcome of :func:`step`: integer status code, event log, end state and phase solutions."""
+
+    status: int
+    events: list = field(default_factory=list)  # (kind, t, state (4,), aux (2,))
+    state: np.ndarray | None = None
+    t_end: float = 0.0
+    segments: list = field(default_factory=list)  # (t0, t1, OdeSolution or None, cfg (7,))
+    n_rhs: int = 0
+
+
+def _rhs_factory(cfg, counter):
+    contact_a, xa, ha, contact_b, xb, hb, l0 = cfg
+
+    def rhs(t, s):
+        counter[0] += 1
+        x, y, vx, vy = s
+        ax = 0.0
+        ay = -1.0
+        if contact_a:
+            dx, dy = x - xa, y - ha
+            c = l0 / math.hypot(dx, dy) - 1.0
+            ax += dx * c
+            ay += dy * c
+        if contact_b:
+            dx, dy = x - xb, y - hb
+            c = l0 / math.hypot(dx, dy) - 1.0
+            ax += dx * c
+            ay += dy * c
+        return np.array([vx, vy, ax, ay])
+
+    return rhs
+
+
+def _event(fun, tag):
+    fun.terminal = True
+    fun.direction = 1.0
+    fun.tag = tag
+    return fun
+
+
+def step(
+    state,
+    x_foot,
+    h_foot,
+    h_next,
+    *,
+    policy_code,
+    angle,
+    l0,
+    allow_flight,
+    mode,
+    rtol=1e-10,
+    atol=1e-12,
+    t_max=30.0,
+    max_events=16,
+    dense=False,
+):
+    """One step from a single-support state to the next single-support LTP, with scipy.
+
+    Same arguments and meaning as :func:`pipeline.bslip.fast.step` (``mode`` 0 = map,
+    1 = symmetric residual). Returns a :class:`ReferenceStep`; ``segments`` holds each
+    phase's dense solution when ``dense`` is True.
+    """
+    from scipy.integrate import solve_ivp
+
+    s = np.array(state, dtype=float)
+    out = ReferenceStep(status=C.STATUS_CODES[C.OK], state=s.copy())
+    dx, dy = s[0] - x_foot, s[1] - h_foot
+    if not (np.all(np.isfinite(s)) and dy > 0.0 and s[2] > 0.0 and math.hypot(dx, dy) <= l0):
+        out.status = C.STATUS_CODES[C.INADMISSIBLE_STATE]
+        return out
+    if policy_code == 0:
+        alpha = math.pi - math.atan2(dy, dx)
+        g0 = l0 * math.sin(alpha - angle) - (s[1] - h_next)
+    else:
+        g0 = (s[1] - h_next) - l0 * math.sin(angle)
+    if g0 >= 0.0:
+        out.status = C.STATUS_CODES[C.TOUCHDOWN_IMPOSSIBLE]
+        return out
+
+    code = C.STATUS_CODES
+    phase = C.PHASE_SINGLE
+    stance = (x_foot, h_foot)  # hind / single-support foot
+    front = None
+    t = 0.0
+    touched = False
+    flight = (0.0, 0.0, 0.0)  # alpha at lift-off, its rate, lift-off time
+    counter = [0]
+
+    def log(kind, t_ev, s_ev, a0, a1):
+        out.events.append((kind, t_ev, s_ev.copy(), np.array([a0, a1])))
+
+    while True:
+        if phase == C.PHASE_SINGLE:
+            cfg = (True, stance[0], stance[1], False, 0.0, 0.0, l0)
+        elif phase == C.PHASE_DOUBLE:
+            cfg = (True, stance[0], stance[1], True, front[0], front[1], l0)
+        else:
+            cfg = (False, 0.0, 0.0, False, 0.0, 0.0, l0)
+        events = _phase_events(phase, cfg, policy_code, angle, h_next, flight, mode, t)
+        sol = solve_ivp(
+            _rhs_factory(cfg, counter),
+            (t, t_max),
+            s,
+            method="DOP853",
+            rtol=rtol,
+            atol=atol,
+            events=events,
+            dense_output=dense,
+        )
+        out.n_rhs = counter[0]
+        if sol.status == -1:
+            out.status = code[C.INTEGRATION_FAILURE]
+            out.state = sol.y[:, -1].copy()
+            return out
+        hit = None
+        t_hit = math.inf
+        for ev, times, states in zip(events, sol.t_events, sol.y_events):
+            if len(times) and times[0] < t_hit:
+                hit, t_hit, s_hit = ev.tag, times[0], states[0]
+        t_phase_end = t_hit if hit is not None else sol.t[-1]
+        if dense:
+            out.segments.append((t, t_phase_end, sol.sol, np.array(cfg, dtype=float)))
+        if hit is None:
+            out.state = sol.y[:, -1].copy()
+            out.t_end = sol.t[-1]
+            if phase == C.PHASE_FLIGHT or (phase == C.PHASE_SINGLE and not touched):
+                out.status = code[C.NO_TOUCHDOWN]
+            else:
+                out.status = code[C.NO_LTP]
+            return out
+        t = t_hit
+        s = np.array(s_hit, dtype=float)
+        out.state = s.copy()
+        out.t_end = t
+        if hit in ("ground", "reverse"):
+            out.status = code[C.FALL]
+            return out
+        if len(out.events) >= max_events:
+            out.status = code[C.NO_LTP]
+            return out
+        if phase == C.PHASE_SINGLE:
+            if hit == "ltp":
+                log(C.EV_LTP, t, s, stance[0], stance[1])
+                out.status = code[C.NO_MIDPOINT] if mode == 1 else code[C.OK]
+                return out
+            if hit == "td":
+                if policy_code == 0:
+                    theta = math.pi - math.atan2(s[1] - stance[1], s[0] - stance[0]) - angle
+                else:
+                    theta = angle
+                xf = s[0] + l0 * math.cos(theta)
+                log(C.EV_TOUCHDOWN, t, s, xf, h_next)
+                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
+                    out.status = code[C.TENSION_AT_TOUCHDOWN]
+                    return out
+                front = (xf, h_next)
+                phase = C.PHASE_DOUBLE
+                touched = True
+                continue
+            if hit == "rest_a":
+                dxs, dys = s[0] - stance[0], s[1] - stance[1]
+                alpha = math.pi - math.atan2(dys, dxs)
+                omega = (dys * s[2] - dxs * s[3]) / (dxs * dxs + dys * dys)
+                log(C.EV_LIFTOFF, t, s, alpha, omega)
+                if not allow_flight:
+                    out.status = code[C.FLIGHT_NOT_ALLOWED]
+                    return out
+                flight = (alpha, omega, t)
+                phase = C.PHASE_FLIGHT
+                continue
+        elif phase == C.PHASE_DOUBLE:
+            if hit == "mid":
+                log(C.EV_MIDPOINT, t, s, 0.5 * (stance[0] + front[0]), 0.0)
+                return out
+            if hit == "rest_a":
+                log(C.EV_TAKEOFF, t, s, front[0], front[1])
+                if mode == 1:
+                    out.status = code[C.NO_MIDPOINT]
+                    return out
+                stance, front = front, None
+                phase = C.PHASE_SINGLE
+                continue
+            if hit == "rest_b":
+                out.status = code[C.LEADING_LEG_UNLOADED]
+                return out
+        else:
+            if hit == "td":
+                alpha_to, omega, t_to = flight
+                theta = alpha_to + omega * (t - t_to) - angle if policy_code == 0 else angle
+                xf = s[0] + l0 * math.cos(theta)
+                log(C.EV_FLIGHT_TOUCHDOWN, t, s, xf, h_next)
+                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
+                    out.status = code[C.TENSION_AT_TOUCHDOWN]
+                    return out
+                stance = (xf, h_next)
+                phase = C.PHASE_SINGLE
+                touched = True
+                continue
+        out.status = code[C.INTEGRATION_FAILURE]
+        return out
+
+
+def _phase_events(phase, cfg, policy_code, angle, h_next, flight, mode, t_start):
+    """Terminal events of one phase, each crossing from negative to positive."""
+    _, xa, ha, _, xb, hb, l0 = cfg
+    events = []
+    if phase == C.PHASE_SINGLE:
+        if policy_code == 0:
+
+            def td(t, s):
+                alpha = math.pi - math.atan2(s[1] - ha, s[0] - xa)
+                return l0 * math.sin(alpha - angle) - (s[1] - h_next)
+        else:
+
+            def td(t, s):
+                return (s[1] - h_next) - l0 * math.sin(angle)
+
+        def ltp(t, s):
+            # the start of a step is an LTP itself (ŷ' = 0): not an event there
+            return 1.0 if t == t_start else s[3]
+
+        events += [
+            _event(td, "td"),
+            _event(lambda t, s: math.hypot(s[0] - xa, s[1] - ha) - l0, "rest_a"),
+            _event(ltp, "ltp"),
+            _event(lambda t, s: ha - s[1], "ground"),
+        ]
+    elif phase == C.PHASE_DOUBLE:
+        events += [
+            _event(lambda t, s: math.hypot(s[0] - xa, s[1] - ha) - l0, "rest_a"),
+            _event(lambda t, s: math.hypot(s[0] - xb, s[1] - hb) - l0, "rest_b"),
+            _event(lambda t, s: min(ha, hb) - s[1], "ground"),
+        ]
+        if mode == 1:
+            events.append(_event(lambda t, s: s[0] - 0.5 * (xa + xb), "mid"))
+    else:
+        alpha_to, omega, t_to = flight
+
+        def td_flight(t, s):
+            theta = alpha_to + omega * (t - t_to) - angle if policy_code == 0 else angle
+            return l0 * math.sin(theta) - (s[1] - h_next)
+
+        events += [_event(td_flight, "td"), _event(lambda t, s: h_next - s[1], "ground")]
+    events.append(_event(lambda t, s: -s[2], "reverse"))
+    return events

@@ -1,0 +1,90 @@
+"""``groundrun map``: scan a (k̂, φ0 | α0, Ê) grid with an evaluator and save the dataset.
+
+The command is a thin layer over :func:`pipeline.scan.run_scan`. Its default
+evaluator is the periodic-solution evaluator of issue 5
+(``pipeline.maps.periodic:evaluate_chunk``, alias ``periodic``); any other
+evaluator honouring the contract of :mod:`pipeline.scan.evaluator` runs with
+``--evaluator module:function`` (``--evaluator admissible``: the cheap,
+exact admissible-LTP evaluator). Evaluator options come from the settings
+through the evaluator module's ``options_from_settings(settings)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+
+from pipeline.settings import Settings
+
+HELP = "scan a (k_hat, phi0|alpha0, E_hat) grid (resumable; local pool or dask) and save a NetCDF dataset"
+
+DEFAULT_EVALUATOR = "periodic"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Grid, execution and output options (the first two shared with ``groundrun perturb --map``)."""
+    from pipeline.scan.cli_args import add_backend_arguments, add_grid_arguments
+
+    add_grid_arguments(parser)
+    add_backend_arguments(parser)
+    parser.add_argument(
+        "--out", metavar="FILE.nc", required=True, help="the NetCDF dataset to write"
+    )
+    parser.add_argument(
+        "--evaluator",
+        metavar="NAME",
+        default=DEFAULT_EVALUATOR,
+        help="'periodic' (default, issue 5), 'admissible', or any importable 'module:function'",
+    )
+
+
+def run(args: argparse.Namespace, settings: Settings) -> int:
+    """Resolve the grid, backend and evaluator; run the scan; print where the dataset went."""
+    import sys
+
+    from pipeline.scan import EvaluatorError, resolve_evaluator, run_scan
+    from pipeline.scan.cli_args import backend_from_args, grid_from_args
+
+    grid = grid_from_args(args)
+    backend = backend_from_args(args)
+    try:
+        evaluator = resolve_evaluator(args.evaluator, settings=settings)
+    except EvaluatorError as exc:
+        if args.evaluator != DEFAULT_EVALUATOR:
+            raise
+        raise EvaluatorError(
+            f"{exc}; the periodic-solution evaluator (issue 5) is not installed, "
+            "use --evaluator admissible or module:function"
+        ) from None
+    with _sigterm_as_interrupt():
+        report = run_scan(grid, evaluator, out=Path(args.out), settings=settings, **backend)
+    if not args.quiet:
+        print(
+            f"groundrun map: {grid.n_points} points in {report.n_chunks} chunks "
+            f"({report.n_computed} computed, {report.n_reused} reused) -> {report.out}",
+            file=sys.stderr,
+        )
+    return 0
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    # SIGTERM (e.g. a batch system's time limit) stops like Ctrl-C: pending chunks
+    # are cancelled, workers shut down, finished chunks stay for a resume.
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -1,0 +1,171 @@
+"""Command-line options of a scan, shared by ``groundrun map`` and ``groundrun perturb --map``.
+
+:func:`add_grid_arguments` and :func:`add_backend_arguments` add the options;
+:func:`grid_from_args` and :func:`backend_from_args` turn the parsed namespace
+into :func:`pipeline.scan.run_scan` arguments. Nothing heavy is imported here.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from pipeline.errors import UsageError
+from pipeline.scan.grid import PAPER_DOMAIN, POLICIES, Grid, make_grid
+
+
+def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) -> None:
+    """Add ``--policy``, the three ranges, ``--n`` and the per-axis counts.
+
+    Defaults are the paper's domain (section 2.3.2): k̂ 2-10, φ0 45-80°, Ê 1.5-15, 24 points per axis.
+    """
+    group = parser.add_argument_group(
+        "grid (points at numpy.linspace of each range, both ends included)"
+    )
+    group.add_argument(
+        "--policy",
+        choices=tuple(POLICIES),
+        default="aperture",
+        help="leg placement: fixed aperture angle phi0 (default) or fixed angle of attack alpha0",
+    )
+    group.add_argument(
+        "--k-hat-range",
+        nargs=2,
+        type=float,
+        metavar=("LOW", "HIGH"),
+        default=PAPER_DOMAIN["k_hat"],
+        help="dimensionless stiffness range (default: %(default)s)",
+    )
+    group.add_argument(
+        "--phi0-range",
+        nargs=2,
+        type=float,
+        metavar=("LOW", "HIGH"),
+        default=None,
+        help=f"aperture angle range in degrees, --policy aperture (default: {PAPER_DOMAIN['phi0_deg']})",
+    )
+    group.add_argument(
+        "--alpha0-range",
+        nargs=2,
+        type=float,
+        metavar=("LOW", "HIGH"),
+        default=None,
+        help="angle-of-attack range in degrees, required with --policy attack",
+    )
+    group.add_argument(
+        "--energy-range",
+        nargs=2,
+        type=float,
+        metavar=("LOW", "HIGH"),
+        default=PAPER_DOMAIN["energy_hat"],
+        help="dimensionless energy range (default: %(default)s)",
+    )
+    group.add_argument(
+        "--n", type=int, default=default_n, help="points per axis (default: %(default)s)"
+    )
+    group.add_argument(
+        "--n-k-hat", type=int, default=None, help="points on the k_hat axis (overrides --n)"
+    )
+    group.add_argument(
+        "--n-phi0",
+        type=int,
+        default=None,
+        help="points on the angle axis, phi0 or alpha0 (overrides --n)",
+    )
+    group.add_argument(
+        "--n-alpha0", type=int, default=None, help="alias of --n-phi0 for --policy attack"
+    )
+    group.add_argument(
+        "--n-energy", type=int, default=None, help="points on the energy axis (overrides --n)"
+    )
+
+
+def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--scan-dir``, ``--workers``, ``--scheduler`` and ``--quiet``."""
+    group = parser.add_argument_group("execution (default: a local process pool on all cores)")
+    group.add_argument(
+        "--scan-dir",
+        metavar="DIR",
+        default=None,
+        help="manifest and finished chunks; rerunning resumes from it (default: OUT.chunks/ beside --out)",
+    )
+    backend = group.add_mutually_exclusive_group()
+    backend.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        default=None,
+        help="start a dask LocalCluster of N worker processes",
+    )
+    backend.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        default=None,
+        help="use a running dask scheduler, e.g. tcp://HOST:8786",
+    )
+    group.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def grid_from_args(args: argparse.Namespace) -> Grid:
+    """The :class:`Grid` of the parsed grid options.
+
+    Raises
+    ------
+    UsageError
+        For an angle range that does not belong to the policy, or a missing ``--alpha0-range``.
+    DataError
+        For bad ranges or counts (names the option).
+    """
+    if args.policy == "aperture":
+        if args.alpha0_range is not None or args.n_alpha0 is not None:
+            raise UsageError(
+                "--alpha0-range/--n-alpha0 need --policy attack (the aperture policy scans --phi0-range)"
+            )
+        angle = args.phi0_range if args.phi0_range is not None else PAPER_DOMAIN["phi0_deg"]
+        n_angle = args.n_phi0
+    else:
+        if args.phi0_range is not None:
+            raise UsageError(
+                "--phi0-range needs --policy aperture (the attack policy scans --alpha0-range)"
+            )
+        if args.alpha0_range is None:
+            raise UsageError("--policy attack needs --alpha0-range LOW HIGH (degrees)")
+        if args.n_phi0 is not None and args.n_alpha0 is not None:
+            raise UsageError("give --n-alpha0 or --n-phi0, not both")
+        angle = args.alpha0_range
+        n_angle = args.n_alpha0 if args.n_alpha0 is not None else args.n_phi0
+    counts = tuple(args.n if n is None else n for n in (args.n_k_hat, n_angle, args.n_energy))
+    return make_grid(
+        k_hat=tuple(args.k_hat_range),
+        angle_deg=tuple(angle),
+        energy_hat=tuple(args.energy_range),
+        counts=counts,
+        policy=args.policy,
+        source="command line",
+    )
+
+
+def backend_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """``run_scan`` keyword arguments for the parsed execution options.
+
+    Returns
+    -------
+    dict
+        ``backend``, ``workers``, ``scheduler``, ``scan_dir``, ``progress``.
+    """
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1; got {args.workers}")
+    if args.scheduler is not None:
+        backend = "dask"
+    elif args.workers is not None:
+        backend = "dask"
+    else:
+        backend = "pool"
+    return {
+        "backend": backend,
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "scan_dir": Path(args.scan_dir) if args.scan_dir else None,
+        "progress": not args.quiet,
+    }

@@ -1,0 +1,407 @@
+"""Run a scan: submit chunks to a backend, write each as it completes, assemble the dataset.
+
+One code path serves every backend. A backend is a
+:class:`concurrent.futures.Executor`: a local process pool
+(:class:`~concurrent.futures.ProcessPoolExecutor`, the default, all cores), a
+Dask distributed cluster (``client.get_executor()``: an existing scheduler at
+``tcp://HOST:8786``, or a :class:`distributed.LocalCluster` of N worker
+processes), or the calling process itself (``"serial"``, for debugging and
+measurements). The engine keeps a bounded number of chunks in flight,
+collects them as they complete, writes each to the scan directory at once,
+and resubmits a chunk whose task failed -- a lost worker, a broken pool --
+up to ``scan.max_retries`` times. Since a chunk's result depends only on its
+points (see :mod:`pipeline.scan.evaluator`), and the dataset is always
+assembled from the chunk files, the dataset is the same whichever backend
+computed which chunk, in whatever order, in one run or several.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import os
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipeline.errors import DataError, GroundrunError
+from pipeline.scan.evaluator import EvaluatorError, EvaluatorSpec, evaluate_chunk_task
+from pipeline.scan.grid import Grid, chunks
+from pipeline.scan.store import (
+    assemble_dataset,
+    build_manifest,
+    finished_chunks,
+    open_scan_dir,
+    write_chunk,
+)
+
+BACKENDS = ("pool", "dask", "serial")
+
+
+class ScanFailed(GroundrunError):
+    """A chunk failed more often than ``scan.max_retries`` allows (finished chunks are kept)."""
+
+
+@dataclass(frozen=True)
+class ScanReport:
+    """What :func:`run_scan` did.
+
+    Attributes
+    ----------
+    out : Path
+        The NetCDF file.
+    scan_dir : Path
+    n_chunks : int
+        Chunks of the grid.
+    n_computed, n_reused : int
+        Chunks computed in this run, and found finished in ``scan_dir``.
+    n_retries : int
+        Chunk resubmissions after failures.
+    evaluator_seconds : float
+        Sum over computed chunks of the time spent inside the evaluator (s).
+    wall_seconds : float
+        Wall time of :func:`run_scan`, backend start-up included (s).
+    compute_seconds : float
+        Wall time from the first submission to the last chunk written (s).
+    n_workers : int
+        Workers of the backend (0 when nothing was computed).
+    """
+
+    out: Path
+    scan_dir: Path
+    n_chunks: int
+    n_computed: int
+    n_reused: int
+    n_retries: int
+    evaluator_seconds: float
+    wall_seconds: float
+    compute_seconds: float
+    n_workers: int
+
+
+class _SerialExecutor(cf.Executor):
+    """Runs each submission at once in the calling process (same code path, no parallelism)."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        future: cf.Future = cf.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # delivered like a worker's failure
+            if isinstance(exc, KeyboardInterrupt | SystemExit):
+                raise
+            future.set_exception(exc)
+        return future
+
+
+class _Backend:
+    """An executor plus how to rebuild it after it broke (local pool) and how to close it."""
+
+    def __init__(self, kind: str, *, workers: int | None, scheduler: str | None, client: Any):
+        self.kind = kind
+        self._workers = workers
+        self._scheduler = scheduler
+        self._client = client
+        self._own_client = False
+        self._cluster = None
+        self.executor: cf.Executor = self._start()
+
+    def _start(self) -> cf.Executor:
+        if self.kind == "serial":
+            self.n_workers = 1
+            return _SerialExecutor()
+        if self.kind == "pool":
+            import multiprocessing
+
+            self.n_workers = self._workers or os.cpu_count() or 1
+            # forkserver: no fork of a process that may run threads (tqdm, dask clients).
+            return cf.ProcessPoolExecutor(
+                self.n_workers, mp_context=multiprocessing.get_context("forkserver")
+            )
+        if self._client is None:
+            from distributed import Client, LocalCluster
+
+            if self._scheduler:
+                try:
+                    self._client = Client(self._scheduler, timeout="30s")
+                except (OSError, TimeoutError) as exc:
+                    raise DataError(
+                        "--scheduler", f"cannot reach dask scheduler {self._scheduler!r} ({exc})"
+                    ) from None
+            else:
+                self._cluster = LocalCluster(
+                    n_workers=self._workers or 1,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+                self._client = Client(self._cluster)
+            self._own_client = True
+        self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
+        return self._client.get_executor(pure=False)
+
+    def broken(self, exc: BaseException) -> bool:
+        return isinstance(exc, cf.process.BrokenProcessPool)
+
+    def restart(self) -> None:
+        with contextlib.suppress(Exception):
+            self.executor.shutdown(wait=False, cancel_futures=True)
+        self.executor = self._start()
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.executor.shutdown(wait=True, cancel_futures=True)
+        if self._own_client:
+            with contextlib.suppress(Exception):
+                self._client.close()
+            if self._cluster is not None:
+                with contextlib.suppress(Exception):
+                    self._cluster.close()
+
+
+def run_scan(
+    grid: Grid,
+    evaluator: EvaluatorSpec,
+    *,
+    out: str | os.PathLike,
+    scan_dir: str | os.PathLike | None = None,
+    settings: Any = None,
+    chunk_points: int | None = None,
+    max_retries: int | None = None,
+    in_flight_per_worker: int | None = None,
+    backend: str = "pool",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    progress: bool = True,
+) -> ScanReport:
+    """Evaluate ``evaluator`` on every point of ``grid``, resumably, and write the dataset.
+
+    Parameters
+    ----------
+    grid : Grid
+        The (k̂, φ0 | α0, Ê) grid (:func:`pipeline.scan.grid.make_grid`).
+    evaluator : EvaluatorSpec
+        From :func:`pipeline.scan.evaluator.resolve_evaluator`.
+    out : path
+        The NetCDF file to write (atomically).
+    scan_dir : path, optional
+        Where the manifest and the chunk files go; default ``<out>.chunks/``.
+        Re-running with the same arguments computes only missing chunks.
+    settings : pipeline.settings.Settings, optional
+        Settings in effect (default: the packaged defaults). Recorded in the
+        manifest (digest) and the dataset (JSON); ``scan.*`` keys supply the
+        defaults of the next three parameters.
+    chunk_points : int, optional
+        Points per chunk (``scan.chunk_points``).
+    max_retries : int, optional
+        Resubmissions allowed per chunk after a failure (``scan.max_retries``).
+    in_flight_per_worker : int, optional
+        Chunks kept submitted per worker (``scan.in_flight_per_worker``).
+    backend : {"pool", "dask", "serial"}
+        Local process pool, Dask distributed, or the calling process.
+    workers : int, optional
+        Pool processes (default: all cores) or LocalCluster workers (default 1).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://HOST:8786``); implies ``"dask"``.
+    client : distributed.Client, optional
+        An existing Dask client to use (implies ``"dask"``; not closed).
+    progress : bool
+        Show a progress bar (stderr) with points, chunks and time left.
+
+    Returns
+    -------
+    ScanReport
+
+    Raises
+    ------
+    DataError
+        If ``scan_dir`` holds a scan with another manifest (names the key).
+    ScanFailed
+        If a chunk fails more than ``max_retries`` times.
+    EvaluatorError
+        If the evaluator breaks its contract (never retried).
+    """
+    from pipeline.settings import load_settings
+    from pipeline.validation import check_option
+
+    began = time.perf_counter()
+    settings = load_settings() if settings is None else settings
+    scan_settings = settings["scan"]
+    chunk_points = scan_settings["chunk_points"] if chunk_points is None else chunk_points
+    max_retries = scan_settings["max_retries"] if max_retries is None else max_retries
+    in_flight = (
+        scan_settings["in_flight_per_worker"]
+        if in_flight_per_worker is None
+        else in_flight_per_worker
+    )
+    if scheduler is not None or client is not None:
+        backend = "dask"
+    check_option(backend, BACKENDS, name="backend")
+
+    out = Path(out)
+    scan_dir = Path(scan_dir) if scan_dir is not None else out.with_name(out.name + ".chunks")
+    chunk_list = chunks(grid, chunk_points)
+    manifest = build_manifest(
+        grid,
+        chunk_points=chunk_points,
+        evaluator=evaluator.path,
+        evaluator_version=evaluator.version,
+        options=evaluator.options,
+        settings=settings.as_dict() if hasattr(settings, "as_dict") else dict(settings),
+        settings_digest=settings.digest() if hasattr(settings, "digest") else "",
+    )
+    open_scan_dir(scan_dir, manifest)
+    done = finished_chunks(scan_dir, len(chunk_list))
+    missing = [c for c in chunk_list if c.index not in done]
+    n_reused = len(done)
+
+    evaluator_seconds = 0.0
+    n_retries = 0
+    n_workers = 0
+    compute_began = time.perf_counter()
+    if missing:
+        bar = _progress_bar(
+            grid.n_points,
+            sum(chunk_list[i].n_points for i in done),
+            len(chunk_list),
+            n_reused,
+            progress,
+        )
+        runner = _Backend(backend, workers=workers, scheduler=scheduler, client=client)
+        n_workers = runner.n_workers
+        compute_began = time.perf_counter()
+        try:
+            evaluator_seconds, n_retries = _run_chunks(
+                runner,
+                missing,
+                grid,
+                evaluator,
+                scan_dir=scan_dir,
+                fingerprint=manifest["fingerprint"],
+                max_retries=max_retries,
+                window=max(2, in_flight * runner.n_workers),
+                bar=bar,
+                chunks_done=n_reused,
+                n_chunks=len(chunk_list),
+            )
+        finally:
+            bar.close()
+            runner.close()
+    compute_seconds = time.perf_counter() - compute_began
+    assemble_dataset(
+        scan_dir,
+        out,
+        grid=grid,
+        chunk_list=chunk_list,
+        manifest=manifest,
+        variables=evaluator.variables,
+    )
+    return ScanReport(
+        out=out,
+        scan_dir=scan_dir,
+        n_chunks=len(chunk_list),
+        n_computed=len(missing),
+        n_reused=n_reused,
+        n_retries=n_retries,
+        evaluator_seconds=evaluator_seconds,
+        wall_seconds=time.perf_counter() - began,
+        compute_seconds=compute_seconds if missing else 0.0,
+        n_workers=n_workers,
+    )
+
+
+def _run_chunks(
+    runner: _Backend,
+    missing: list,
+    grid: Grid,
+    evaluator: EvaluatorSpec,
+    *,
+    scan_dir: Path,
+    fingerprint: str,
+    max_retries: int,
+    window: int,
+    bar: Any,
+    chunks_done: int,
+    n_chunks: int,
+) -> tuple[float, int]:
+    queue = deque(missing)
+    pending: dict[cf.Future, Any] = {}
+    attempts: dict[int, int] = {}
+    evaluator_seconds = 0.0
+    n_retries = 0
+
+    def submit(chunk) -> None:
+        points = grid.points(chunk.start, chunk.stop)
+        future = runner.executor.submit(
+            evaluate_chunk_task,
+            evaluator.path,
+            evaluator.version,
+            points,
+            grid.policy,
+            evaluator.options,
+        )
+        pending[future] = chunk
+
+    def retry(chunk, exc: BaseException) -> None:
+        nonlocal n_retries
+        attempts[chunk.index] = attempts.get(chunk.index, 0) + 1
+        if attempts[chunk.index] > max_retries:
+            raise ScanFailed(
+                f"chunk {chunk.index} (points {chunk.start}..{chunk.stop - 1}) failed {attempts[chunk.index]} times; "
+                f"last error: {type(exc).__name__}: {exc}; finished chunks are kept in {scan_dir}"
+            ) from exc
+        n_retries += 1
+        queue.appendleft(chunk)
+
+    try:
+        while queue or pending:
+            while queue and len(pending) < window:
+                submit(queue.popleft())
+            finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            broken = None
+            for future in sorted(finished, key=lambda f: pending[f].index):
+                chunk = pending.pop(future)
+                try:
+                    results, seconds = future.result()
+                except EvaluatorError:
+                    raise
+                except Exception as exc:
+                    if runner.broken(exc):
+                        broken = exc
+                    retry(chunk, exc)
+                    continue
+                write_chunk(scan_dir, chunk, results, fingerprint=fingerprint)
+                evaluator_seconds += seconds
+                chunks_done += 1
+                bar.set_postfix_str(f"chunks {chunks_done}/{n_chunks}", refresh=False)
+                bar.update(chunk.n_points)
+            if broken is not None:
+                # Every future of a broken pool fails; take them all back and start a new pool.
+                for _future, chunk in sorted(pending.items(), key=lambda item: -item[1].index):
+                    retry(chunk, broken)
+                pending.clear()
+                runner.restart()
+    finally:
+        for future in pending:
+            future.cancel()
+    return evaluator_seconds, n_retries
+
+
+def _progress_bar(
+    n_points: int, points_done: int, n_chunks: int, chunks_done: int, enabled: bool
+) -> Any:
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=n_points,
+        initial=points_done,
+        unit="pt",
+        desc="scan",
+        disable=not enabled,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
+    bar.set_postfix_str(f"chunks {chunks_done}/{n_chunks}", refresh=False)
+    return bar

@@ -1,0 +1,424 @@
+"""The scan directory (manifest + one file per finished chunk) and the assembled dataset.
+
+Layout of a scan directory::
+
+    SCAN_DIR/
+      manifest.json          # what the chunks are results of (see build_manifest)
+      chunk_000000.npz       # one per finished chunk, written atomically
+      chunk_000001.npz
+      ...
+
+A chunk file exists only once its chunk is complete (it is written to a
+temporary name and renamed), so the set of files *is* the progress of the
+scan, and a scan killed at any moment resumes by computing the chunks whose
+files are missing. Each chunk file carries the manifest's fingerprint and its
+point range, and is checked against them when read.
+
+The final result is one :class:`xarray.Dataset` over
+``(k_hat, phi0_deg | alpha0_deg, energy_hat)`` written as NetCDF-4 with the
+h5netcdf engine, one variable at a time, so that at most one full-size
+variable is in memory at once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import DataError
+from pipeline.fileio import atomic_path, write_json_atomic
+from pipeline.scan.grid import Chunk, Grid, grid_from_dict
+
+FORMAT = "groundrun-scan"
+FORMAT_VERSION = 1
+MANIFEST_NAME = "manifest.json"
+
+# Manifest keys compared on resume, in the order a difference is reported.
+_COMPARED_KEYS = (
+    "format",
+    "format_version",
+    "grid",
+    "policy",
+    "chunk_points",
+    "evaluator",
+    "evaluator_version",
+    "options",
+    "settings_digest",
+    "package_version",
+)
+
+_COORD_ATTRS = {
+    "k_hat": {"units": "1", "long_name": "dimensionless stiffness k_hat = leg rest length l0_hat"},
+    "phi0_deg": {"units": "deg", "long_name": "aperture angle between the legs at touch-down phi0"},
+    "alpha0_deg": {"units": "deg", "long_name": "angle of attack at touch-down alpha0"},
+    "energy_hat": {"units": "1", "long_name": "dimensionless system energy E_hat"},
+}
+
+
+def build_manifest(
+    grid: Grid,
+    *,
+    chunk_points: int,
+    evaluator: str,
+    evaluator_version: str,
+    options: Mapping[str, Any],
+    settings: Mapping[str, Any],
+    settings_digest: str,
+) -> dict[str, Any]:
+    """The manifest of a scan: everything its chunks depend on.
+
+    Parameters
+    ----------
+    grid : Grid
+    chunk_points : int
+        Points per chunk (setting ``scan.chunk_points``).
+    evaluator, evaluator_version : str
+        ``"module:function"`` and its module's ``VERSION``.
+    options : dict
+        The evaluator's options (solver tolerances etc.).
+    settings : dict
+        All settings in effect (recorded for provenance).
+    settings_digest : str
+        :meth:`pipeline.settings.Settings.digest` of them (compared on resume).
+
+    Returns
+    -------
+    dict
+        JSON-serializable; its ``fingerprint`` is the SHA-256 of the other keys.
+    """
+    from pipeline import __version__
+
+    manifest = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "grid": grid.to_dict(),
+        "grid_fingerprint": grid.fingerprint(),
+        "policy": grid.policy,
+        "chunk_points": int(chunk_points),
+        "n_chunks": -(-grid.n_points // int(chunk_points)),
+        "evaluator": evaluator,
+        "evaluator_version": evaluator_version,
+        "options": json.loads(json.dumps(dict(options))),
+        "settings_digest": settings_digest,
+        "settings": json.loads(json.dumps(dict(settings))),
+        "package_version": __version__,
+    }
+    manifest["fingerprint"] = manifest_fingerprint(manifest)
+    return manifest
+
+
+def manifest_fingerprint(manifest: Mapping[str, Any]) -> str:
+    """SHA-256 (hex) of the canonical JSON of the compared manifest keys."""
+    compared = {key: manifest.get(key) for key in _COMPARED_KEYS}
+    canonical = json.dumps(compared, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def _first_difference(old: Any, new: Any, key: str) -> tuple[str, Any, Any] | None:
+    if isinstance(old, Mapping) and isinstance(new, Mapping):
+        for sub in sorted(set(old) | set(new)):
+            found = _first_difference(old.get(sub), new.get(sub), f"{key}.{sub}")
+            if found:
+                return found
+        return None
+    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
+        for i, (a, b) in enumerate(zip(old, new)):
+            found = _first_difference(a, b, f"{key}[{i}]")
+            if found:
+                return found
+        return None
+    return None if old == new else (key, old, new)
+
+
+def open_scan_dir(scan_dir: str | os.PathLike, manifest: Mapping[str, Any]) -> Path:
+    """Create ``scan_dir`` with ``manifest``, or check that an existing one matches.
+
+    Parameters
+    ----------
+    scan_dir : path
+    manifest : dict
+        From :func:`build_manifest`.
+
+    Returns
+    -------
+    Path
+        The scan directory.
+
+    Raises
+    ------
+    DataError
+        If the directory holds a manifest that differs in a compared key
+        (grid, policy, chunk size, evaluator, its VERSION, options, settings
+        digest, package version); the message names the first difference.
+    """
+    scan_dir = Path(scan_dir)
+    path = scan_dir / MANIFEST_NAME
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise DataError(path, f"unreadable scan manifest ({exc})") from None
+        for key in _COMPARED_KEYS:
+            found = _first_difference(old.get(key), manifest.get(key), key)
+            if found:
+                where, was, now = found
+                raise DataError(
+                    path,
+                    f"this scan directory holds chunks of a different scan ({was!r} there, {now!r} now); "
+                    "use another --scan-dir or delete this one",
+                    where=f"key '{where}'",
+                )
+        return scan_dir
+    if scan_dir.exists() and any(scan_dir.iterdir()):
+        raise DataError(
+            scan_dir,
+            "exists, is not empty and has no manifest.json; refusing to write chunks into it",
+        )
+    write_json_atomic(path, manifest)
+    return scan_dir
+
+
+def chunk_path(scan_dir: str | os.PathLike, index: int) -> Path:
+    """File of chunk ``index`` in ``scan_dir``."""
+    return Path(scan_dir) / f"chunk_{index:06d}.npz"
+
+
+def finished_chunks(scan_dir: str | os.PathLike, n_chunks: int) -> set[int]:
+    """Indices of the chunks whose files exist (complete, since they are renamed into place)."""
+    return {i for i in range(n_chunks) if chunk_path(scan_dir, i).is_file()}
+
+
+def write_chunk(
+    scan_dir: str | os.PathLike,
+    chunk: Chunk,
+    results: Mapping[str, np.ndarray],
+    *,
+    fingerprint: str,
+) -> Path:
+    """Write one chunk's results atomically (uncompressed npz, no pickles).
+
+    Parameters
+    ----------
+    scan_dir : path
+    chunk : Chunk
+    results : dict of str to ndarray, each (chunk.n_points,)
+        Checked by :func:`pipeline.scan.evaluator.check_chunk_result`.
+    fingerprint : str
+        The manifest's fingerprint, stored with the chunk.
+    """
+    destination = chunk_path(scan_dir, chunk.index)
+    arrays = {name: np.asarray(values) for name, values in results.items()}
+    arrays["__range__"] = np.array([chunk.index, chunk.start, chunk.stop], dtype=np.int64)
+    arrays["__fingerprint__"] = np.array(fingerprint)
+    with atomic_path(destination) as tmp, open(tmp, "wb") as handle:
+        np.savez(handle, **arrays)
+    return destination
+
+
+def _open_chunk(scan_dir: Path, chunk: Chunk, fingerprint: str) -> Any:
+    path = chunk_path(scan_dir, chunk.index)
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise DataError(
+            path, f"unreadable chunk file ({exc}); delete it to recompute the chunk"
+        ) from None
+    if str(data["__fingerprint__"]) != fingerprint:
+        raise DataError(
+            path,
+            "chunk of a different scan (fingerprint differs from manifest.json)",
+            where="key '__fingerprint__'",
+        )
+    if data["__range__"].tolist() != [chunk.index, chunk.start, chunk.stop]:
+        raise DataError(
+            path,
+            f"covers points {data['__range__'].tolist()[1:]}, expected [{chunk.start}, {chunk.stop}]",
+            where="key '__range__'",
+        )
+    return data
+
+
+def chunk_variables(
+    scan_dir: str | os.PathLike, chunk: Chunk, fingerprint: str
+) -> dict[str, np.dtype]:
+    """Names and dtypes of the variables in one chunk file."""
+    with _open_chunk(Path(scan_dir), chunk, fingerprint) as data:
+        return {name: data[name].dtype for name in data.files if not name.startswith("__")}
+
+
+def assemble_dataset(
+    scan_dir: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    grid: Grid,
+    chunk_list: list[Chunk],
+    manifest: Mapping[str, Any],
+    variables: Mapping[str, Mapping[str, str]] | None = None,
+) -> Path:
+    """Assemble the chunk files into one NetCDF file, one variable at a time.
+
+    Parameters
+    ----------
+    scan_dir : path
+        A complete scan directory.
+    out : path
+        The NetCDF file (written atomically, h5netcdf engine).
+    grid : Grid
+    chunk_list : list of Chunk
+        All chunks of the grid (:func:`pipeline.scan.grid.chunks`).
+    manifest : dict
+        The scan's manifest; its grid, policy, evaluator, VERSION, options,
+        settings and package version become attributes (JSON strings where
+        structured).
+    variables : dict, optional
+        Per-variable NetCDF attributes (the evaluator's ``VARIABLES``).
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Notes
+    -----
+    Peak memory is one full-size variable (8 bytes per point for floats;
+    strings are written as variable-length strings) plus one chunk.
+    """
+    import xarray as xr
+
+    scan_dir = Path(scan_dir)
+    fingerprint = manifest["fingerprint"]
+    kinds = chunk_variables(scan_dir, chunk_list[0], fingerprint)
+    coords = grid.coords()
+    attrs = dataset_attributes(manifest)
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        coord_ds = xr.Dataset(
+            coords={name: (name, values, _COORD_ATTRS[name]) for name, values in coords.items()}
+        )
+        coord_ds.attrs.update(attrs)
+        coord_ds.to_netcdf(tmp, mode="w", engine="h5netcdf")
+        for name, dtype in kinds.items():
+            flat = _assemble_variable(scan_dir, chunk_list, name, dtype, grid.n_points, fingerprint)
+            if flat.dtype.kind == "U":
+                flat = flat.astype(object)  # variable-length strings in the file
+            var_attrs = dict((variables or {}).get(name, {}))
+            ds = xr.Dataset({name: (grid.dims, flat.reshape(grid.shape), var_attrs)})
+            encoding = {name: {"dtype": str} if flat.dtype == object else {}}
+            ds.to_netcdf(tmp, mode="a", engine="h5netcdf", encoding=encoding)
+            del ds, flat
+    return out
+
+
+def _assemble_variable(
+    scan_dir: Path,
+    chunk_list: list[Chunk],
+    name: str,
+    dtype: np.dtype,
+    n_points: int,
+    fingerprint: str,
+) -> np.ndarray:
+    if dtype.kind == "U":
+        flat = np.empty(n_points, dtype=object)
+    else:
+        flat = np.empty(n_points, dtype=dtype)
+    for chunk in chunk_list:
+        with _open_chunk(scan_dir, chunk, fingerprint) as data:
+            if name not in data.files:
+                raise DataError(
+                    chunk_path(scan_dir, chunk.index),
+                    f"lacks variable {name!r} that chunk 0 has",
+                    where=f"key {name!r}",
+                )
+            values = data[name]
+        if values.dtype.kind != dtype.kind or values.shape != (chunk.n_points,):
+            raise DataError(
+                chunk_path(scan_dir, chunk.index),
+                f"variable has dtype {values.dtype} shape {values.shape}, chunk 0 has {dtype} ({chunk.n_points},)",
+                where=f"key {name!r}",
+            )
+        flat[chunk.start : chunk.stop] = values
+    return flat
+
+
+def dataset_attributes(manifest: Mapping[str, Any]) -> dict[str, Any]:
+    """NetCDF global attributes of a scan (structured values as JSON strings)."""
+    return {
+        "groundrun_scan_format": f"{FORMAT}/{FORMAT_VERSION}",
+        "policy": manifest["policy"],
+        "grid": json.dumps(manifest["grid"], sort_keys=True),
+        "grid_fingerprint": manifest["grid_fingerprint"],
+        "chunk_points": int(manifest["chunk_points"]),
+        "evaluator": manifest["evaluator"],
+        "evaluator_version": manifest["evaluator_version"],
+        "options": json.dumps(manifest["options"], sort_keys=True),
+        "settings": json.dumps(manifest["settings"], sort_keys=True),
+        "settings_digest": manifest["settings_digest"],
+        "package_version": manifest["package_version"],
+        "scan_fingerprint": manifest["fingerprint"],
+    }
+
+
+def load_scan(path: str | os.PathLike, *, lazy: bool = False) -> Any:
+    """Open a scan's NetCDF file without recomputing anything.
+
+    Parameters
+    ----------
+    path : path
+        A file written by :func:`pipeline.scan.run_scan`.
+    lazy : bool
+        Keep the file open and read variables on access (for 100³ scans);
+        otherwise everything is loaded and the file closed.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions ``(k_hat, phi0_deg | alpha0_deg, energy_hat)``, the
+        evaluator's variables, attributes as written (see :func:`scan_metadata`).
+
+    Raises
+    ------
+    DataError
+        If the file is missing, unreadable or not a groundrun scan.
+    """
+    import xarray as xr
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(path, "scan file not found")
+    try:
+        ds = xr.open_dataset(path, engine="h5netcdf")
+    except (OSError, ValueError) as exc:
+        raise DataError(path, f"not a readable NetCDF file ({exc})") from None
+    if not str(ds.attrs.get("groundrun_scan_format", "")).startswith(FORMAT + "/"):
+        ds.close()
+        raise DataError(
+            path,
+            "not a groundrun scan (no groundrun_scan_format attribute)",
+            where="attribute 'groundrun_scan_format'",
+        )
+    if lazy:
+        return ds
+    with ds:
+        return ds.load()
+
+
+def scan_metadata(ds: Any) -> dict[str, Any]:
+    """The attributes of a scan dataset with JSON strings decoded and the :class:`Grid` rebuilt.
+
+    Returns
+    -------
+    dict
+        The attributes, with ``grid`` a :class:`pipeline.scan.grid.Grid` and
+        ``options``, ``settings`` dicts.
+    """
+    meta = dict(ds.attrs)
+    for key in ("options", "settings"):
+        meta[key] = json.loads(meta[key])
+    meta["grid"] = grid_from_dict(json.loads(meta["grid"]), source="scan dataset")
+    return meta

@@ -1,0 +1,53 @@
+"""The engine on a real dask.distributed LocalCluster (two worker processes, one per module)."""
+
+from __future__ import annotations
+
+import pytest
+
+from pipeline.scan import load_scan, make_grid, resolve_evaluator, run_scan
+
+pytestmark = pytest.mark.cluster
+
+TOY = "tests.scan.toy_evaluators"
+
+
+@pytest.fixture(scope="module")
+def client():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = distributed.Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def grid():
+    return make_grid(k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=(6, 5, 4))
+
+
+def data_only(ds):
+    ds = ds.copy()
+    ds.attrs = {}
+    return ds
+
+
+def test_local_cluster_and_local_pool_give_bit_identical_datasets(tmp_path, client):
+    spec = resolve_evaluator(f"{TOY}:continuation")
+    on_pool = load_scan(run_scan(grid(), spec, out=tmp_path / "pool.nc", backend="pool", workers=2, progress=False, chunk_points=7).out)
+    report = run_scan(grid(), spec, out=tmp_path / "dask.nc", client=client, progress=False, chunk_points=7)
+    assert report.n_workers == 2
+    assert load_scan(report.out).identical(on_pool)
+
+
+def test_a_worker_killed_mid_scan_changes_nothing(tmp_path, client):
+    reference = load_scan(
+        run_scan(grid(), resolve_evaluator(f"{TOY}:continuation"), out=tmp_path / "ref.nc", backend="serial", progress=False, chunk_points=7).out
+    )
+    marker = tmp_path / "killed"
+    spec = resolve_evaluator(f"{TOY}:die_once", options={"kill_at_k_hat": 5.0, "marker": str(marker), "sleep_s": 0.1})
+    report = run_scan(grid(), spec, out=tmp_path / "a.nc", client=client, progress=False, chunk_points=7)
+    assert marker.exists()  # a worker process really died (SIGKILL) during the scan
+    assert data_only(load_scan(report.out)).identical(data_only(reference))
+    client.wait_for_workers(2, timeout=60)  # the nanny restarts it for the next test

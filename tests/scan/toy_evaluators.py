@@ -1,0 +1,75 @@
+"""Evaluators for the engine's tests (importable by name on pool and dask workers).
+
+``continuation`` warm-starts every point from the previous one of its chunk,
+so its iteration counts (and the last bits of its roots) would change if the
+engine evaluated a chunk's points in another order or cut the grid otherwise.
+``slow`` and ``die_once`` let tests interrupt a scan or lose a worker mid-way.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from typing import Any
+
+import numpy as np
+
+from pipeline.scan.admissible import admissible_ltp
+
+VERSION = "toy-1"
+
+VARIABLES = {"root": {"units": "1", "long_name": "real root of y^3 + k y - E"}}
+
+
+def continuation(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Newton on y³ + k̂·y·sin(angle) − Ê = 0, each point started from the previous root."""
+    tolerance = options.get("tolerance", 1e-6)
+    roots = np.empty(len(points))
+    iterations = np.empty(len(points), dtype=np.int64)
+    status = np.empty(len(points), dtype=object)
+    y = 1.0
+    for i, (k_hat, angle, energy) in enumerate(points):
+        slope = k_hat * np.sin(angle)
+        for n in range(1, 100):
+            step = (y**3 + slope * y - energy) / (3 * y**2 + slope)
+            y -= step
+            if abs(step) < tolerance:
+                break
+        roots[i], iterations[i] = y, n
+        status[i] = "converged" if abs(step) < tolerance else "max_iterations"
+    return {
+        "root": roots,
+        "iterations": iterations,
+        "status": status,
+        "flag": iterations > 3,
+        "policy_code": np.full(len(points), 1 if policy == "attack" else 0, dtype=np.int32),
+    }
+
+
+def slow(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The admissible evaluator, sleeping ``options["sleep_s"]`` per chunk."""
+    time.sleep(options["sleep_s"])
+    return admissible_ltp(points[:, 0], points[:, 2])
+
+
+def die_once(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+    """``continuation``, but the first worker to reach ``kill_at_k_hat`` kills itself (SIGKILL).
+
+    The file ``options["marker"]`` (created exclusively) makes it happen once per scan.
+    """
+    time.sleep(options.get("sleep_s", 0.0))
+    if points[0, 0] >= options["kill_at_k_hat"]:
+        try:
+            fd = os.open(options["marker"], os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            pass
+        else:
+            os.close(fd)
+            os.kill(os.getpid(), signal.SIGKILL)
+    return continuation(points, policy=policy, options={})
+
+
+def wrong_length(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Breaks the contract: one value too few."""
+    return {"x": np.zeros(len(points) - 1)}
