@@ -43,7 +43,9 @@ from scipy import integrate
 from pipeline.errors import DataError
 from pipeline.fileio import open_raw
 
-BUILTIN_TABLES = {"synthetic_quail": Path(__file__).resolve().parent / "data" / "segments_synthetic_quail.csv"}
+BUILTIN_TABLES = {
+    "synthetic_quail": Path(__file__).resolve().parent / "data" / "segments_synthetic_quail.csv"
+}
 TABLE_COLUMNS = ("segment", "proximal_role", "distal_role", "mass_fraction", "com_fraction")
 MASS_FRACTION_TOLERANCE = 1e-6
 
@@ -74,7 +76,9 @@ class SegmentTable:
         return needed
 
 
-def load_segment_table(path: str | os.PathLike, *, base_dir: str | os.PathLike | None = None) -> SegmentTable:
+def load_segment_table(
+    path: str | os.PathLike, *, base_dir: str | os.PathLike | None = None
+) -> SegmentTable:
     """Read and validate a segment-parameter table (CSV, ``#`` comment lines allowed).
 
     Parameters
@@ -106,7 +110,9 @@ def load_segment_table(path: str | os.PathLike, *, base_dir: str | os.PathLike |
     if text_path.startswith("builtin:"):
         name = text_path.removeprefix("builtin:")
         if name not in BUILTIN_TABLES:
-            raise DataError(text_path, f"unknown built-in segment table (known: {', '.join(BUILTIN_TABLES)})")
+            raise DataError(
+                text_path, f"unknown built-in segment table (known: {', '.join(BUILTIN_TABLES)})"
+            )
         file_path = BUILTIN_TABLES[name]
     else:
         file_path = Path(text_path)
@@ -116,25 +122,39 @@ def load_segment_table(path: str | os.PathLike, *, base_dir: str | os.PathLike |
         raise DataError(file_path, "segment table not found")
     with open_raw(file_path, "r", encoding="utf-8") as handle:
         lines = handle.read().splitlines()
-    numbered = [(i + 1, line) for i, line in enumerate(lines) if line.strip() and not line.lstrip().startswith("#")]
+    numbered = [
+        (i + 1, line)
+        for i, line in enumerate(lines)
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
     if not numbered:
         raise DataError(file_path, "segment table is empty")
     header_line, header = numbered[0]
     columns = [c.strip() for c in next(csv.reader(io.StringIO(header)))]
     missing = [c for c in TABLE_COLUMNS if c not in columns]
     if missing:
-        raise DataError(file_path, f"missing column(s) {', '.join(missing)}", where=f"line {header_line}")
+        raise DataError(
+            file_path, f"missing column(s) {', '.join(missing)}", where=f"line {header_line}"
+        )
     segments = []
     for line_number, line in numbered[1:]:
         cells = [c.strip() for c in next(csv.reader(io.StringIO(line)))]
         if len(cells) != len(columns):
-            raise DataError(file_path, f"expected {len(columns)} fields, got {len(cells)}", where=f"line {line_number}")
+            raise DataError(
+                file_path,
+                f"expected {len(columns)} fields, got {len(cells)}",
+                where=f"line {line_number}",
+            )
         row: dict[str, object] = dict(zip(columns, cells))
         for key in ("mass_fraction", "com_fraction"):
             try:
                 row[key] = float(row[key])
             except ValueError:
-                raise DataError(file_path, f"not a number: {row[key]!r}", where=f"line {line_number}, column {key!r}") from None
+                raise DataError(
+                    file_path,
+                    f"not a number: {row[key]!r}",
+                    where=f"line {line_number}, column {key!r}",
+                ) from None
         row["distal_role"] = row["distal_role"] or None
         problems = schema_problems({k: row[k] for k in TABLE_COLUMNS}, "segment_table.schema.json")
         if problems:
@@ -151,7 +171,9 @@ def load_segment_table(path: str | os.PathLike, *, base_dir: str | os.PathLike |
         )
     total = sum(s.mass_fraction for s in segments)
     if abs(total - 1.0) > MASS_FRACTION_TOLERANCE:
-        raise DataError(file_path, f"mass fractions sum to {total:.6g}, not 1", where="column 'mass_fraction'")
+        raise DataError(
+            file_path, f"mass fractions sum to {total:.6g}, not 1", where="column 'mass_fraction'"
+        )
     return SegmentTable(tuple(segments), os.fspath(file_path))
 
 
@@ -165,7 +187,11 @@ def landmark_position(landmarks: dict[str, np.ndarray], role: str) -> np.ndarray
         values = np.asarray(landmarks[role], dtype=float)
         return values.mean(axis=1) if values.ndim == 3 else values
     pattern = re.compile(rf"^{re.escape(role)}_?\w+$")
-    parts = [np.asarray(v, dtype=float) for k, v in landmarks.items() if pattern.match(k) and not k.startswith(("residual_", "gap_filled_"))]
+    parts = [
+        np.asarray(v, dtype=float)
+        for k, v in landmarks.items()
+        if pattern.match(k) and not k.startswith(("residual_", "gap_filled_"))
+    ]
     if not parts:
         raise KeyError(role)
     return np.mean(parts, axis=0)
@@ -202,17 +228,29 @@ def kinematic_com(landmarks: dict[str, np.ndarray], table: SegmentTable) -> np.n
     for segment in table.segments:
         try:
             proximal = landmark_position(landmarks, segment.proximal_role)
-            distal = landmark_position(landmarks, segment.distal_role) if segment.distal_role else proximal
+            distal = (
+                landmark_position(landmarks, segment.distal_role)
+                if segment.distal_role
+                else proximal
+            )
         except KeyError as missing:
             raise DataError(
-                table.source, f"landmark role {missing.args[0]!r} not in the kinematics", where=f"segment {segment.name!r}"
+                table.source,
+                f"landmark role {missing.args[0]!r} not in the kinematics",
+                where=f"segment {segment.name!r}",
             ) from None
         centre = proximal + segment.com_fraction * (distal - proximal)
-        total = segment.mass_fraction * centre if total is None else total + segment.mass_fraction * centre
+        total = (
+            segment.mass_fraction * centre
+            if total is None
+            else total + segment.mass_fraction * centre
+        )
     return total
 
 
-def com_acceleration(total_force_n: np.ndarray, mass_kg: float, *, gravity_m_s2: float) -> np.ndarray:
+def com_acceleration(
+    total_force_n: np.ndarray, mass_kg: float, *, gravity_m_s2: float
+) -> np.ndarray:
     """CoM acceleration ``sum(GRF) / m - g e_y`` (m/s², shape (n, 3); lab y up)."""
     acceleration = np.asarray(total_force_n, dtype=float) / mass_kg
     acceleration[:, 1] -= gravity_m_s2
@@ -248,7 +286,10 @@ def double_integral(time: np.ndarray, acceleration: np.ndarray) -> tuple[np.ndar
     time = np.asarray(time, dtype=float)
     velocity = integrate.cumulative_trapezoid(acceleration, time, axis=0, initial=0.0)
     dt = np.diff(time)[:, None]
-    increments = 0.5 * (velocity[:-1] + velocity[1:]) * dt - (acceleration[1:] - acceleration[:-1]) * dt**2 / 12.0
+    increments = (
+        0.5 * (velocity[:-1] + velocity[1:]) * dt
+        - (acceleration[1:] - acceleration[:-1]) * dt**2 / 12.0
+    )
     position = np.concatenate([np.zeros((1, acceleration.shape[1])), np.cumsum(increments, axis=0)])
     return velocity, position
 
@@ -421,7 +462,9 @@ def fuse_com(
     distance = np.linalg.norm(fused_window - kinematic[inside], axis=1)
     rms = float(np.sqrt(np.nanmean(distance**2)))
     mean_fy_bw = float(np.mean(force[:, 1]) / (mass_kg * gravity_m_s2))
-    return ComFusion(kinematic, fused, velocity, (first, last), fit, rms, mean_fy_bw, (offset_start, offset_end))
+    return ComFusion(
+        kinematic, fused, velocity, (first, last), fit, rms, mean_fy_bw, (offset_start, offset_end)
+    )
 
 
 def unloaded_force_rms(total_force_n: np.ndarray, unloaded: np.ndarray) -> float:

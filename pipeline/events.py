@@ -19,6 +19,7 @@ landmark lost near the ground.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -221,7 +222,7 @@ def support_phases(contacts: list[Contact], *, start_s: float, end_s: float) -> 
                 cuts.add(t)
     edges = sorted(cuts)
     phases: list[SupportPhase] = []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         middle = np.array([(a + b) / 2.0])
         plates = tuple(sorted(c.plate for c in contacts if c.covers(middle)[0]))
         kind = {0: "aerial", 1: "single"}.get(len(plates), "double")
@@ -316,7 +317,9 @@ def check_touchdown(
     The kinematic TD is the start of the toe's ground contact (see
     :func:`toe_ground_contacts`) closest to the force TD.
     """
-    toe_contacts = toe_ground_contacts(time, toe_height_m, toe_contact_height_m=toe_contact_height_m)
+    toe_contacts = toe_ground_contacts(
+        time, toe_height_m, toe_contact_height_m=toe_contact_height_m
+    )
     starts = np.array([c.touchdown_s for c in toe_contacts if math.isfinite(c.touchdown_s)])
     if starts.size == 0 or not math.isfinite(contact.touchdown_s):
         kinematic = math.nan

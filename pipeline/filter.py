@@ -122,13 +122,25 @@ def design_lowpass(cutoff_hz: float, sample_rate_hz: float, *, order: int) -> Fi
     check_range(order, name="order", low=1, high=10)
     check_range(sample_rate_hz, name="sample_rate_hz", low=0, low_inclusive=False, unit="Hz")
     nyquist = sample_rate_hz / 2.0
-    check_range(cutoff_hz, name="cutoff_hz", low=0, high=nyquist, low_inclusive=False, high_inclusive=False, unit="Hz")
+    check_range(
+        cutoff_hz,
+        name="cutoff_hz",
+        low=0,
+        high=nyquist,
+        low_inclusive=False,
+        high_inclusive=False,
+        unit="Hz",
+    )
     warped = math.tan(math.pi * cutoff_hz / sample_rate_hz) / winter_correction(order)
     design_cutoff = math.atan(warped) * sample_rate_hz / math.pi
     # atan keeps it below Nyquist, but a cutoff very close to Nyquist leaves no
     # usable transition; refuse rather than design a degenerate filter.
     check_range(
-        design_cutoff, name="design cutoff (corrected cutoff_hz)", low=0, high=0.99 * nyquist, unit="Hz"
+        design_cutoff,
+        name="design cutoff (corrected cutoff_hz)",
+        low=0,
+        high=0.99 * nyquist,
+        unit="Hz",
     )
     sos = signal.butter(order, design_cutoff, btype="low", fs=sample_rate_hz, output="sos")
     return FilterDesign(
@@ -143,7 +155,9 @@ def design_lowpass(cutoff_hz: float, sample_rate_hz: float, *, order: int) -> Fi
 
 def effective_gain(design: FilterDesign, frequency_hz: np.ndarray) -> np.ndarray:
     """Magnitude response of the forward-backward pass, ``|H(f)|**2`` (dimensionless)."""
-    _, response = signal.sosfreqz(design.sos, worN=np.atleast_1d(frequency_hz), fs=design.sample_rate_hz)
+    _, response = signal.sosfreqz(
+        design.sos, worN=np.atleast_1d(frequency_hz), fs=design.sample_rate_hz
+    )
     return np.abs(response) ** N_PASSES
 
 
@@ -297,7 +311,7 @@ def residual_analysis(
         filtered, _ = lowpass(values, design_lowpass(cutoff, sample_rate_hz, order=order))
         residual[i] = np.sqrt(np.mean((values - filtered) ** 2))
     tail = cutoffs_hz >= cutoffs_hz.min() + (1.0 - tail_fraction) * np.ptp(cutoffs_hz)
-    slope, intercept = np.polyfit(cutoffs_hz[tail], residual[tail], 1)
+    _slope, intercept = np.polyfit(cutoffs_hz[tail], residual[tail], 1)
     noise_rms = float(intercept)
     below = np.flatnonzero(residual <= noise_rms)
     if below.size == 0:

@@ -176,7 +176,9 @@ def stance_parameters(
         status = "CoM has no lowest point inside single support"
     l_mid = float(at(length, mid.time_s)) if math.isfinite(mid.time_s) else math.nan
     grf_mid = float(np.linalg.norm(at(grf, mid.time_s))) if math.isfinite(mid.time_s) else math.nan
-    ltp_speed = float(abs(at(com_velocity, mid.time_s)[0])) if math.isfinite(mid.time_s) else math.nan
+    ltp_speed = (
+        float(abs(at(com_velocity, mid.time_s)[0])) if math.isfinite(mid.time_s) else math.nan
+    )
     delta_l = l0 - l_mid
     if status == STATUS_OK and not delta_l > 0:
         status = "leg does not shorten at midstance (delta_l <= 0)"

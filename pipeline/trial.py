@@ -471,3 +471,94 @@ def _build_trial(folder: Path, spec: dict[str, Any], source: str) -> Trial:
         segment_table=spec["segment_table"],
         extra={k: v for k, v in spec.items() if k not in known},
     )
+
+
+def validate_trial(trial_dir: str | os.PathLike, settings: Any) -> list[DataError]:
+    """Every problem found in a trial folder, without processing it.
+
+    See :func:`validation_report`; this returns only the problems.
+    """
+    return validation_report(trial_dir, settings)[0]
+
+
+def validation_report(trial_dir: str | os.PathLike, settings: Any) -> tuple[list[DataError], list[str]]:
+    """Check a trial folder end to end without processing it.
+
+    Parameters
+    ----------
+    trial_dir : str or path-like
+        The trial folder.
+    settings : Settings
+        Thresholds used by the readers (``[forceplate]``, ``[sync]``, ``[kinematics]``).
+
+    Returns
+    -------
+    problems : list of DataError
+        Schema violations (each naming its key), unit-by-range problems,
+        missing files, every force-reader problem (rates, stream lengths,
+        NaN-only or saturated channels, mV for V or N), a trigger that never
+        fires, the kinematics reader's problems, and a force record that does
+        not cover the kinematic frames.
+    notes : list of str
+        Checks that were skipped, and why.
+    """
+    notes: list[str] = []
+    trial, problems = trial_problems(trial_dir)
+    if trial is None:
+        return problems, notes
+    for key, rel in _paths_in(trial.spec):
+        if key == "forces.file" or key.startswith("plates["):
+            continue
+        path = trial.path(rel, key=key)
+        if not path.exists():
+            problems.append(DataError(trial.source, f"file {rel!r} not found in the trial folder", where=f"key {key!r}"))
+    from pipeline.ingest.forces import force_problems
+
+    plates, force_errors = force_problems(trial, settings)
+    problems.extend(force_errors)
+    offset = edge = None
+    if plates and not force_errors:
+        from pipeline.sync import force_offset_from_spec
+
+        first = plates[0]
+        try:
+            offset, edge = force_offset_from_spec(
+                trial.sync,
+                force_time=first.time,
+                trigger_values=first["trigger"] if "trigger" in first else None,
+                force_rate_hz=float(trial.forces["sample_rate_hz"]),
+                first_frame=int(trial.kinematics.get("first_frame", 1)),
+                frame_rate_hz=float(trial.kinematics["frame_rate_hz"]),
+                trigger_fraction=settings["sync"]["trigger_fraction"],
+                source=first.info.get("file", trial.source),
+            )
+        except DataError as exc:
+            problems.append(exc)
+    try:
+        from pipeline.kinematics import load_trial_kinematics
+    except ImportError:
+        notes.append("kinematics not checked: pipeline.kinematics.load_trial_kinematics is not available yet")
+        return problems, notes
+    try:
+        kinematics = load_trial_kinematics(trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings)
+    except DataError as exc:
+        problems.append(exc)
+        return problems, notes
+    if offset is not None and not problems:
+        from pipeline.sync import synchronize
+
+        try:
+            synchronize(
+                kinematics,
+                plates,
+                force_offset_s=offset,
+                method=trial.sync["method"],
+                trigger_time_s=edge,
+                require_full_overlap=bool(settings["sync"]["require_full_overlap"]),
+                rate_tolerance=settings["sync"]["rate_tolerance"],
+                min_fz_n=settings["forceplate"]["cop_min_fz_n"],
+                source=trial.source,
+            )
+        except DataError as exc:
+            problems.append(exc)
+    return problems, notes

@@ -1,0 +1,47 @@
+"""The dimensionless BSLIP solver for grounded running (Andrada, Rode & Blickhan 2013, secs. 2.2–2.3).
+
+Public API (see ``docs/bslip.md`` for conventions, tolerances and a sketch):
+
+- :func:`fixed_point`, :func:`fixed_point_at_gr` -> :class:`FixedPointResult`
+- :func:`poincare_map` -> :class:`MapResult`; :func:`symmetric_residual` -> :class:`ResidualResult`
+- :func:`simulate`, :func:`simulate_fixed_point` -> :class:`Trajectory`; :class:`BirdScale` (SI)
+- :mod:`pipeline.bslip.fast`: the numba kernels (nopython-callable), :mod:`pipeline.bslip.reference`:
+  the scipy path.
+
+Importing this package does not compile anything; the kernels load (from numba's
+cache) on first use.
+"""
+
+from pipeline.bslip.constants import GRAVITY_M_S2
+from pipeline.bslip.fixed_point import (
+    FixedPointResult,
+    classify_stability,
+    fixed_point,
+    fixed_point_at_gr,
+    linearized_map,
+)
+from pipeline.bslip.model import ltp_height_bounds, ltp_speed, paper_seeds, total_energy
+from pipeline.bslip.poincare import MapResult, ResidualResult, poincare_map, symmetric_residual
+from pipeline.bslip.simulate import Trajectory, simulate, simulate_fixed_point
+from pipeline.bslip.units import BirdScale
+
+__all__ = [
+    "GRAVITY_M_S2",
+    "BirdScale",
+    "FixedPointResult",
+    "MapResult",
+    "ResidualResult",
+    "Trajectory",
+    "classify_stability",
+    "fixed_point",
+    "fixed_point_at_gr",
+    "linearized_map",
+    "ltp_height_bounds",
+    "ltp_speed",
+    "paper_seeds",
+    "poincare_map",
+    "simulate",
+    "simulate_fixed_point",
+    "symmetric_residual",
+    "total_energy",
+]

@@ -346,6 +346,10 @@ def _integrate_phase(
         h = _initial_step(s, f, cfg, rtol, atol, work)
     t = t0
     _event_values(t, s, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to, mode, g_old)
+    # a phase that starts at an LTP found on the dense output may carry ŷ' = -1e-16:
+    # that LTP is the start, not an event
+    if -1e-9 < g_old[_S_LTP] < 0.0:
+        g_old[_S_LTP] = 0.0
     steps = 0
     rec_cap = rec_t0.shape[0]
     while True:
@@ -654,7 +658,9 @@ def step(
             if slot == _S_REST_A:
                 alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
                 omega = leg_angle_rate(s, cfg[1], cfg[2])
-                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LIFTOFF, t, s, alpha_to, omega)
+                n_ev = _log(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LIFTOFF, t, s, alpha_to, omega
+                )
                 if not allow_flight:
                     return FLIGHT_NOT_ALLOWED, n_ev, t, n_rec
                 t_to = t

@@ -308,3 +308,91 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
         index,
     )
 
+
+
+def format_lvm(
+    time: np.ndarray,
+    channels: dict[str, np.ndarray],
+    *,
+    units: dict[str, str] | None = None,
+    decimal_separator: str = ".",
+    x_columns: str = "No",
+    notes: str | None = None,
+    date: str = "2012/05/03",
+    clock: str = "10:00:00.000",
+) -> str:
+    """LVM text (LabVIEW writer 2 layout, tab separated, one segment) for uniformly sampled channels.
+
+    Parameters
+    ----------
+    time : ndarray, shape (n,)
+        Sample times (s); uniform when ``x_columns == "No"``.
+    channels : dict of str to ndarray, each (n,)
+        Column name -> values.
+    units : dict of str to str, optional
+        ``Y_Unit_Label`` per channel (default ``"Volts"``).
+    decimal_separator : {".", ","}
+    x_columns : {"No", "One"}
+    notes : str, optional
+        A ``Notes`` line in the segment header.
+
+    Returns
+    -------
+    str
+        The file's text; write it with :func:`pipeline.fileio.write_text_atomic`.
+
+    Examples
+    --------
+    >>> text = format_lvm(np.arange(3) / 1000, {"Fz1": np.array([0.0, 0.5, 1.0])}, decimal_separator=",")
+    >>> _parse(text.split("\\n"), "example.lvm")["Fz1"].tolist()
+    [0.0, 0.5, 1.0]
+    """
+    if x_columns not in ("No", "One"):
+        raise ValueError("x_columns must be 'No' or 'One'")
+    units = units or {}
+    names = list(channels)
+    n = len(names)
+    step = float(time[1] - time[0]) if len(time) > 1 else 1.0
+
+    def num(value: float) -> str:
+        text = f"{value:.6f}" if np.isfinite(value) else ""
+        return text.replace(".", ",") if decimal_separator == "," else text
+
+    def sci(value: float) -> str:
+        text = f"{value:.6E}"
+        return text.replace(".", ",") if decimal_separator == "," else text
+
+    out = [
+        "LabVIEW Measurement\t",
+        "Writer_Version\t2",
+        "Reader_Version\t2",
+        "Separator\tTab",
+        f"Decimal_Separator\t{decimal_separator}",
+        "Multi_Headings\tNo",
+        f"X_Columns\t{x_columns}",
+        "Time_Pref\tRelative",
+        "Operator\tgroundrun",
+        f"Date\t{date}",
+        f"Time\t{clock}",
+        END_OF_HEADER + "\t",
+        "\t",
+    ]
+    if notes:
+        out.append(f"Notes\t{notes}")
+    out += [
+        "Channels\t" + str(n) + "\t" * n,
+        "Samples\t" + "\t".join(str(len(time)) for _ in names) + "\t",
+        "Date\t" + "\t".join(date for _ in names) + "\t",
+        "Time\t" + "\t".join(clock for _ in names) + "\t",
+        "Y_Unit_Label\t" + "\t".join(units.get(name, "Volts") for name in names) + "\t",
+        "X_Dimension\t" + "\t".join("Time" for _ in names) + "\t",
+        "X0\t" + "\t".join(sci(float(time[0])) for _ in names) + "\t",
+        "Delta_X\t" + "\t".join(sci(step) for _ in names) + "\t",
+        END_OF_HEADER + "\t" * (n + 1),
+        "X_Value\t" + "\t".join(names) + "\tComment",
+    ]
+    columns = np.column_stack([np.asarray(channels[name], dtype=float) for name in names])
+    for t, row in zip(time, columns):
+        first = num(float(t)) if x_columns == "One" else ""
+        out.append(first + "\t" + "\t".join(num(v) for v in row))
+    return "\n".join(out) + "\n"

@@ -374,9 +374,8 @@ def _ray_distance_squared(
     directions = np.einsum("cij,cpj->cpi", M_inv, homogeneous)
     directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
     offset = np.nan_to_num(xyz)[None, :, :] - centres[:, None, :]
-    along = np.einsum("cpi,cpi->cp", offset, directions)
-    distance_sq = np.einsum("cpi,cpi->cp", offset, offset) - along**2
-    return np.where(seen, np.maximum(distance_sq, 0.0), 0.0)
+    perpendicular = np.cross(offset, directions)  # |a x d| for unit d: no cancellation, unlike |a|^2 - (a.d)^2
+    return np.where(seen, np.einsum("cpi,cpi->cp", perpendicular, perpendicular), 0.0)
 
 
 def to_lab_frame(
@@ -432,3 +431,54 @@ def sagittal_plane(points_lab: np.ndarray) -> np.ndarray:
     ndarray, shape (..., 2)
     """
     return np.asarray(points_lab, dtype=float)[..., :2].copy()
+
+
+def dlt_from_mayacam(calibration, *, convention: PixelConvention = DLT_CONVENTION) -> np.ndarray:
+    """11 DLT coefficients of a :class:`~pipeline.ingest.mayacam.MayaCamCalibration`.
+
+    Parameters
+    ----------
+    calibration : MayaCamCalibration
+    convention : PixelConvention
+        Pixels the coefficients are for (default XMALab's DLT: 1-based, y up).
+
+    Returns
+    -------
+    ndarray, shape (11,)
+    """
+    projection = projection_from_mayacam(
+        calibration.camera_matrix,
+        calibration.rotation,
+        calibration.translation,
+        image_height=calibration.image_size_px[1],
+        convention=convention,
+    )
+    return dlt_from_projection(projection)
+
+
+def mayacam_from_dlt(
+    coefficients: np.ndarray,
+    *,
+    image_size_px: tuple[int, int],
+    convention: PixelConvention = DLT_CONVENTION,
+):
+    """A MayaCam 2.0 calibration from 11 DLT coefficients (see :func:`mayacam_from_projection`).
+
+    Parameters
+    ----------
+    coefficients : array_like, shape (11,)
+    image_size_px : (int, int)
+        (width, height) of the camera's images.
+    convention : PixelConvention
+        Pixels the coefficients are for.
+
+    Returns
+    -------
+    MayaCamCalibration
+    """
+    from pipeline.ingest.mayacam import MayaCamCalibration
+
+    K, R, t = mayacam_from_projection(
+        projection_from_dlt(coefficients), image_height=image_size_px[1], convention=convention
+    )
+    return MayaCamCalibration(image_size_px=tuple(int(v) for v in image_size_px), camera_matrix=K, rotation=R, translation=t)

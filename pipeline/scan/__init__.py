@@ -16,7 +16,7 @@ Examples
 >>> report = run_scan(grid, resolve_evaluator("admissible"), out=out, backend="serial", progress=False)
 >>> ds = load_scan(out)
 >>> ds["y_hat_max"].dims, int(ds["admissible"].sum())
-(('k_hat', 'phi0_deg', 'energy_hat'), 18)
+(('k_hat', 'phi0_deg', 'energy_hat'), 16)
 """
 
 from pipeline.scan.engine import BACKENDS, ScanFailed, ScanReport, run_scan

@@ -58,6 +58,7 @@ from pipeline.errors import GroundrunError
 EVALUATOR_ALIASES: dict[str, str] = {
     "admissible": "pipeline.scan.admissible:evaluate_chunk",
     "periodic": "pipeline.maps.periodic:evaluate_chunk",
+    "fixed-point": "pipeline.scan.fixed_point_eval:evaluate_chunk",
 }
 
 RESERVED_PREFIX = "__"

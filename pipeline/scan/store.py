@@ -304,29 +304,26 @@ def assemble_dataset(
         coord_ds.attrs.update(attrs)
         coord_ds.to_netcdf(tmp, mode="w", engine="h5netcdf")
         for name, dtype in kinds.items():
-            flat = _assemble_variable(scan_dir, chunk_list, name, dtype, grid.n_points, fingerprint)
-            if flat.dtype.kind == "U":
-                flat = flat.astype(object)  # variable-length strings in the file
             var_attrs = dict((variables or {}).get(name, {}))
+            if dtype.kind == "U":
+                codes, labels = _assemble_strings(
+                    scan_dir, chunk_list, name, grid.n_points, fingerprint
+                )
+                _write_strings(
+                    tmp, name, codes.reshape(grid.shape), labels, dims=grid.dims, attrs=var_attrs
+                )
+                del codes
+                continue
+            flat = _assemble_variable(scan_dir, chunk_list, name, dtype, grid.n_points, fingerprint)
             ds = xr.Dataset({name: (grid.dims, flat.reshape(grid.shape), var_attrs)})
-            encoding = {name: {"dtype": str} if flat.dtype == object else {}}
-            ds.to_netcdf(tmp, mode="a", engine="h5netcdf", encoding=encoding)
+            ds.to_netcdf(tmp, mode="a", engine="h5netcdf")
             del ds, flat
     return out
 
 
-def _assemble_variable(
-    scan_dir: Path,
-    chunk_list: list[Chunk],
-    name: str,
-    dtype: np.dtype,
-    n_points: int,
-    fingerprint: str,
-) -> np.ndarray:
-    if dtype.kind == "U":
-        flat = np.empty(n_points, dtype=object)
-    else:
-        flat = np.empty(n_points, dtype=dtype)
+def _chunk_values(
+    scan_dir: Path, chunk_list: list[Chunk], name: str, dtype: np.dtype, fingerprint: str
+):
     for chunk in chunk_list:
         with _open_chunk(scan_dir, chunk, fingerprint) as data:
             if name not in data.files:
@@ -342,8 +339,58 @@ def _assemble_variable(
                 f"variable has dtype {values.dtype} shape {values.shape}, chunk 0 has {dtype} ({chunk.n_points},)",
                 where=f"key {name!r}",
             )
+        yield chunk, values
+
+
+def _assemble_variable(
+    scan_dir: Path,
+    chunk_list: list[Chunk],
+    name: str,
+    dtype: np.dtype,
+    n_points: int,
+    fingerprint: str,
+) -> np.ndarray:
+    flat = np.empty(n_points, dtype=dtype)
+    for chunk, values in _chunk_values(scan_dir, chunk_list, name, dtype, fingerprint):
         flat[chunk.start : chunk.stop] = values
     return flat
+
+
+def _assemble_strings(
+    scan_dir: Path, chunk_list: list[Chunk], name: str, n_points: int, fingerprint: str
+) -> tuple[np.ndarray, list[str]]:
+    # Statuses take few distinct values: hold int32 codes, not a million str objects.
+    codes = np.empty(n_points, dtype=np.int32)
+    index: dict[str, int] = {}
+    for chunk, values in _chunk_values(scan_dir, chunk_list, name, np.dtype("U1"), fingerprint):
+        labels, inverse = np.unique(values, return_inverse=True)
+        mapping = np.array(
+            [index.setdefault(str(label), len(index)) for label in labels], dtype=np.int32
+        )
+        codes[chunk.start : chunk.stop] = mapping[inverse]
+    return codes, list(index)
+
+
+def _write_strings(
+    path: Path,
+    name: str,
+    codes: np.ndarray,
+    labels: list[str],
+    *,
+    dims: tuple[str, ...],
+    attrs: Mapping[str, str],
+) -> None:
+    """Write a variable-length string variable slab by slab along the first dimension."""
+    import h5netcdf
+    import h5py
+
+    lookup = np.array(labels, dtype=object)
+    with h5netcdf.File(path, "a") as handle:
+        variable = handle.create_variable(name, dims, dtype=h5py.string_dtype())
+        for key, value in attrs.items():
+            variable.attrs[key] = value
+        for i in range(codes.shape[0]):
+            variable[i, ...] = lookup[codes[i]]
 
 
 def dataset_attributes(manifest: Mapping[str, Any]) -> dict[str, Any]:

@@ -51,3 +51,13 @@ def test_a_worker_killed_mid_scan_changes_nothing(tmp_path, client):
     assert marker.exists()  # a worker process really died (SIGKILL) during the scan
     assert data_only(load_scan(report.out)).identical(data_only(reference))
     client.wait_for_workers(2, timeout=60)  # the nanny restarts it for the next test
+
+
+def test_real_solver_scan_is_bit_identical_on_cluster_and_pool(tmp_path, client):
+    bslip = pytest.importorskip("pipeline.bslip.fixed_point")
+    bslip.fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)  # fill numba's cache before the workers need it
+    small = make_grid(k_hat=(3, 7), angle_deg=(55, 70), energy_hat=(5, 12), counts=(2, 2, 3))
+    spec = resolve_evaluator("fixed-point")
+    on_pool = load_scan(run_scan(small, spec, out=tmp_path / "pool.nc", backend="pool", workers=2, progress=False, chunk_points=3).out)
+    on_dask = load_scan(run_scan(small, spec, out=tmp_path / "dask.nc", client=client, progress=False, chunk_points=3).out)
+    assert on_dask.identical(on_pool) and (on_pool["status"].values == "ok").any()

@@ -48,8 +48,8 @@ def continuation(points: np.ndarray, *, policy: str, options: dict[str, Any]) ->
 
 
 def slow(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
-    """The admissible evaluator, sleeping ``options["sleep_s"]`` per chunk."""
-    time.sleep(options["sleep_s"])
+    """The admissible evaluator, sleeping ``options["sleep_s"]`` (default 0.2 s) per chunk."""
+    time.sleep(options.get("sleep_s", 0.2))
     return admissible_ltp(points[:, 0], points[:, 2])
 
 

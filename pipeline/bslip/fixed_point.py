@@ -1,0 +1,523 @@
+"""Symmetric grounded-running fixed points, their linearized map DP and stability (paper sec. 2.3.2).
+
+:func:`fixed_point` searches as the paper does: ten starts (0, ŷ_i) spaced by
+powers of 1.3 between the kinetic-energy lower bound and k̂ − 1.05, each followed by
+a two-dimensional Newton–Raphson on P(s) − s until both components are below
+``newton_tolerance`` (1e-9). The first converged candidate that is pure grounded
+running is accepted; every other candidate is recorded with the reason it was
+rejected. :func:`fixed_point_at_gr` solves for the energy that gives a prescribed
+grounded-running speed GR.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from pipeline.bslip import constants as C
+from pipeline.bslip.model import acute_angle_deg, leg_angle, ltp_speed, paper_seeds
+from pipeline.bslip.poincare import PATHS, map_raw, resolve_policy, solver_option
+from pipeline.validation import check_option, check_range
+
+
+@dataclass(frozen=True)
+class FixedPointResult:
+    """A symmetric fixed point of the Poincaré map, or why none was found.
+
+    Attributes
+    ----------
+    status, message : str
+        "ok" or the failure status, and its explanation.
+    k_hat, energy_hat : float
+        Parameters (dimensionless stiffness = rest length, energy).
+    policy : str
+        "aperture" or "attack"; ``phi0_deg`` or ``alpha0_deg`` the policy's angle (deg).
+    y_hat, x_rel_hat : float
+        Fixed point (ŷ*, x̂_rel*) at the LTP (x̂_rel* ≈ 0 for a symmetric orbit).
+    psi : float
+        Leg compression at the LTP ψ = l̂0 − l̂ (body weights).
+    gr : float
+        Grounded-running speed x̂' at the LTP; GR <= √(2Ê).
+    period, contact_time, double_support_time : float
+        Step period (LTP to LTP), one leg's contact time (period + double support) and the
+        double-support time, dimensionless (multiply by 1/ω0 for seconds).
+    td_angle_deg : float
+        Acute angle between the new leg and the ground at touch-down (deg).
+    jacobian : tuple of tuple of float, shape (2, 2)
+        DP = ∂(x̂_rel, ŷ)_{i+1} / ∂(x̂_rel, ŷ)_i.
+    eigenvalues : tuple of complex
+        The two eigenvalues of DP.
+    abs_lambda : float
+        max |λ_i|.
+    stability : str
+        stable_node, stable_spiral, saddle, unstable_spiral or unstable_node.
+    closure : float
+        max |P(s*) − s*|.
+    newton_iterations, seed_index : int
+        Iterations of the accepted Newton run and its seed (1-based).
+    rejected : tuple of (float, str)
+        (seed ŷ, reason) of every candidate tried and rejected before acceptance.
+    path, jacobian_scheme : str
+    jacobian_step : float
+    """
+
+    status: str
+    message: str
+    k_hat: float
+    energy_hat: float
+    policy: str
+    phi0_deg: float | None
+    alpha0_deg: float | None
+    y_hat: float = math.nan
+    x_rel_hat: float = math.nan
+    psi: float = math.nan
+    gr: float = math.nan
+    period: float = math.nan
+    contact_time: float = math.nan
+    double_support_time: float = math.nan
+    td_angle_deg: float = math.nan
+    jacobian: tuple = ()
+    eigenvalues: tuple = ()
+    abs_lambda: float = math.nan
+    stability: str = ""
+    closure: float = math.nan
+    newton_iterations: int = -1
+    seed_index: int = -1
+    rejected: tuple = ()
+    path: str = "fast"
+    jacobian_scheme: str = "central"
+    jacobian_step: float = math.nan
+
+    @property
+    def ok(self) -> bool:
+        """True when a grounded-running fixed point was found."""
+        return self.status == C.OK
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict; eigenvalues as [real, imag] pairs, NaN as None."""
+        out = asdict(self)
+        out["eigenvalues"] = [[float(z.real), float(z.imag)] for z in self.eigenvalues]
+        out["jacobian"] = [list(row) for row in self.jacobian]
+        out["rejected"] = [{"seed_y_hat": y, "reason": why} for y, why in self.rejected]
+        if self.policy == C.POLICY_APERTURE:
+            out.pop("alpha0_deg")
+        else:
+            out.pop("phi0_deg")
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in out.items()
+        }
+
+
+def classify_stability(eigenvalues) -> str:
+    """Stability type of a 2-D map fixed point from the eigenvalues of DP.
+
+    Complex pair: stable_spiral if |λ| < 1 else unstable_spiral. Real pair: stable_node
+    if both |λ| < 1, unstable_node if both > 1, else saddle.
+
+    Examples
+    --------
+    >>> classify_stability([0.5 + 0.5j, 0.5 - 0.5j])
+    'stable_spiral'
+    >>> classify_stability([1.5, 0.3])
+    'saddle'
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    mags = np.abs(lam)
+    if np.any(np.abs(lam.imag) > 0.0):
+        return C.STABLE_SPIRAL if mags.max() < 1.0 else C.UNSTABLE_SPIRAL
+    if np.all(mags < 1.0):
+        return C.STABLE_NODE
+    if np.all(mags > 1.0):
+        return C.UNSTABLE_NODE
+    return C.SADDLE
+
+
+def eigenvalues_2x2(J):
+    """Eigenvalues of a real 2×2 matrix from its trace and determinant (complex pair sorted ±imag)."""
+    tr = J[0][0] + J[1][1]
+    det = J[0][0] * J[1][1] - J[0][1] * J[1][0]
+    disc = tr * tr / 4.0 - det
+    if disc >= 0.0:
+        r = math.sqrt(disc)
+        return (complex(tr / 2.0 + r), complex(tr / 2.0 - r))
+    r = math.sqrt(-disc)
+    return (complex(tr / 2.0, r), complex(tr / 2.0, -r))
+
+
+def linearized_map(x_rel_hat, y_hat, *, k_hat, energy_hat, policy_code, angle, scheme="central", step=1e-5, path="fast", **map_options):  # fmt: skip
+    """DP at (x̂_rel, ŷ) by finite differences: (status code, J (2, 2) ndarray).
+
+    ``scheme`` "central" (P(s+h) − P(s−h))/2h or "forward" (P(s+h) − P(s))/h, the paper's
+    one-sided 1e-5 differences. Flight is allowed in the perturbed steps.
+    """
+    check_option(scheme, ("central", "forward"), name="jacobian_scheme")
+    J = np.full((2, 2), np.nan)
+
+    def p(xr, yy):
+        st, nxt, *_ = map_raw(
+            xr, yy, energy_hat=energy_hat, k_hat=k_hat, policy_code=policy_code, angle=angle,
+            allow_flight=True, path=path, **map_options,
+        )  # fmt: skip
+        return st, np.asarray(nxt)
+
+    if scheme == "forward":
+        st, base = p(x_rel_hat, y_hat)
+        if st != 0:
+            return st, J
+    for col in range(2):
+        e = np.zeros(2)
+        e[col] = step
+        st, plus = p(x_rel_hat + e[0], y_hat + e[1])
+        if st != 0:
+            return st, J
+        if scheme == "central":
+            st, minus = p(x_rel_hat - e[0], y_hat - e[1])
+            if st != 0:
+                return st, J
+            J[:, col] = (plus - minus) / (2.0 * step)
+        else:
+            J[:, col] = (plus - base) / step
+    return 0, J
+
+
+def _newton_reference(x_rel, y, *, energy_hat, k_hat, policy_code, angle, tol, max_iter, fd_step, map_options):  # fmt: skip
+    """Python Newton–Raphson on the reference map (same algorithm as fast.newton_nb)."""
+    sx, sy = x_rel, y
+    closure = math.inf
+
+    def p(xr, yy):
+        st, nxt, *_ = map_raw(
+            xr, yy, energy_hat=energy_hat, k_hat=k_hat, policy_code=policy_code, angle=angle,
+            allow_flight=True, path="reference", **map_options,
+        )  # fmt: skip
+        return st, nxt
+
+    for it in range(max_iter + 1):
+        st, (px, py) = p(sx, sy)
+        if st != 0:
+            return st, it, closure, (sx, sy)
+        f0, f1 = px - sx, py - sy
+        closure = max(abs(f0), abs(f1))
+        if closure < tol:
+            return 0, it, closure, (sx, sy)
+        if it == max_iter:
+            break
+        st, (qx0, qy0) = p(sx + fd_step, sy)
+        if st != 0:
+            return st, it, closure, (sx, sy)
+        st, (qx1, qy1) = p(sx, sy + fd_step)
+        if st != 0:
+            return st, it, closure, (sx, sy)
+        a = (qx0 - px) / fd_step - 1.0
+        c = (qy0 - py) / fd_step
+        b = (qx1 - px) / fd_step
+        d = (qy1 - py) / fd_step - 1.0
+        det = a * d - b * c
+        if det == 0.0:
+            break
+        sx += (d * -f0 - b * -f1) / det
+        sy += (-c * -f0 + a * -f1) / det
+        if not math.isfinite(sx + sy):
+            break
+    return 0, -1, closure, (sx, sy)
+
+
+def fixed_point(
+    k_hat,
+    *,
+    energy_hat,
+    policy="aperture",
+    phi0_deg=None,
+    alpha0_deg=None,
+    path="fast",
+    newton_tolerance=None,
+    newton_max_iterations=None,
+    newton_fd_step=None,
+    jacobian_scheme=None,
+    jacobian_step=None,
+    seed_count=None,
+    seed_base=None,
+    seed_upper_margin=None,
+    closure_tolerance=None,
+    min_psi=None,
+    rtol=None,
+    atol=None,
+    max_step_time=None,
+    max_steps=None,
+    max_events=None,
+    seeds=None,
+) -> FixedPointResult:
+    """Symmetric grounded-running fixed point of P at (k̂, φ0 | α0, Ê), found as the paper does.
+
+    Parameters
+    ----------
+    k_hat : float
+        Dimensionless stiffness k̂ (= leg rest length l̂0); the paper's domain is 2–10.
+    energy_hat : float
+        Dimensionless energy Ê (paper: 1.5–15).
+    policy : {"aperture", "attack"}
+        Swing-leg policy; ``phi0_deg`` (paper: 45–80°) or ``alpha0_deg`` (acute TD angle).
+    path : {"fast", "reference"}
+        Compiled path or the scipy reference.
+    newton_tolerance, newton_max_iterations, newton_fd_step : optional
+        Newton convergence (max |P(s) − s|), iteration cap, Jacobian step inside Newton.
+    jacobian_scheme, jacobian_step : optional
+        Finite differences for the reported DP ("central" default, "forward" = paper).
+    seed_count, seed_base, seed_upper_margin : optional
+        The paper's seeding (10, 1.3, 1.05).
+    closure_tolerance, min_psi : optional
+        Acceptance: closure <= 1e-8 and ψ > 1.
+    rtol, atol, max_step_time, max_steps, max_events : optional
+        Integrator options for the chosen path.
+    seeds : sequence of float, optional
+        Explicit ŷ starts (x̂_rel = 0) instead of the paper's.
+
+    Returns
+    -------
+    FixedPointResult
+        ``status`` "ok", or no_admissible_ltp, newton_diverged, not_grounded_running.
+
+    Examples
+    --------
+    >>> r = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)
+    >>> r.status, r.stability, round(r.y_hat, 4), round(r.psi, 3)
+    ('ok', 'unstable_spiral', 4.0209, 1.279)
+    """
+    check_option(path, PATHS, name="path")
+    k_hat = check_range(k_hat, name="k_hat", low=0.0, low_inclusive=False)
+    energy_hat = check_range(energy_hat, name="energy_hat", low=0.0, low_inclusive=False)
+    code, angle, angle_deg = resolve_policy(policy, phi0_deg, alpha0_deg)
+    opt = {
+        name: solver_option(name, value)
+        for name, value in (
+            ("newton_tolerance", newton_tolerance),
+            ("newton_max_iterations", newton_max_iterations),
+            ("newton_fd_step", newton_fd_step),
+            ("jacobian_scheme", jacobian_scheme),
+            ("jacobian_step", jacobian_step),
+            ("seed_count", seed_count),
+            ("seed_base", seed_base),
+            ("seed_upper_margin", seed_upper_margin),
+            ("closure_tolerance", closure_tolerance),
+            ("min_psi", min_psi),
+        )
+    }
+    check_option(opt["jacobian_scheme"], ("central", "forward"), name="jacobian_scheme")
+    map_options = {
+        "rtol": rtol,
+        "atol": atol,
+        "max_step_time": max_step_time,
+        "max_steps": max_steps,
+        "max_events": max_events,
+    }
+    base = {
+        "k_hat": k_hat,
+        "energy_hat": energy_hat,
+        "policy": policy,
+        "phi0_deg": angle_deg if code == 0 else None,
+        "alpha0_deg": angle_deg if code == 1 else None,
+        "path": path,
+        "jacobian_scheme": opt["jacobian_scheme"],
+        "jacobian_step": float(opt["jacobian_step"]),
+    }
+    if seeds is None:
+        seeds = paper_seeds(
+            k_hat, energy_hat, n_seeds=opt["seed_count"], base=opt["seed_base"],
+            upper_margin=opt["seed_upper_margin"],
+        )  # fmt: skip
+        if len(seeds) == 0:
+            return FixedPointResult(
+                status=C.NO_ADMISSIBLE_LTP, message=C.STATUS_MESSAGES[C.NO_ADMISSIBLE_LTP], **base
+            )
+    rejected = []
+    any_converged = False
+    for index, seed in enumerate(seeds, start=1):
+        status, iterations, closure, (xs, ys) = _newton(
+            0.0, float(seed), energy_hat=energy_hat, k_hat=k_hat, policy_code=code, angle=angle,
+            opt=opt, map_options=map_options, path=path,
+        )  # fmt: skip
+        if status != 0:
+            rejected.append((float(seed), f"map failed during Newton: {C.STATUS_NAMES[status]}"))
+            continue
+        if iterations < 0:
+            rejected.append((float(seed), f"Newton did not converge (closure {closure:.3g})"))
+            continue
+        any_converged = True
+        reason, info = _accept(xs, ys, closure, energy_hat, k_hat, code, angle, path, opt, map_options)  # fmt: skip
+        if reason:
+            rejected.append((float(seed), reason))
+            continue
+        st, J = linearized_map(
+            xs, ys, k_hat=k_hat, energy_hat=energy_hat, policy_code=code, angle=angle,
+            scheme=opt["jacobian_scheme"], step=opt["jacobian_step"], path=path,
+            **{k: v for k, v in map_options.items()},
+        )  # fmt: skip
+        if st != 0:
+            rejected.append((float(seed), f"DP evaluation failed: {C.STATUS_NAMES[st]}"))
+            continue
+        lam = eigenvalues_2x2(J)
+        return FixedPointResult(
+            status=C.OK,
+            message="grounded-running fixed point found",
+            y_hat=float(ys),
+            x_rel_hat=float(xs),
+            jacobian=tuple(tuple(float(v) for v in row) for row in J),
+            eigenvalues=lam,
+            abs_lambda=float(max(abs(z) for z in lam)),
+            stability=classify_stability(lam),
+            closure=float(closure),
+            newton_iterations=int(iterations),
+            seed_index=index,
+            rejected=tuple(rejected),
+            **info,
+            **base,
+        )
+    status = C.NOT_GROUNDED_RUNNING if any_converged else C.NEWTON_DIVERGED
+    return FixedPointResult(
+        status=status, message=C.STATUS_MESSAGES[status], rejected=tuple(rejected), **base
+    )
+
+
+def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options, path):
+    if path == "reference":
+        return _newton_reference(
+            x_rel, y, energy_hat=energy_hat, k_hat=k_hat, policy_code=policy_code, angle=angle,
+            tol=opt["newton_tolerance"], max_iter=opt["newton_max_iterations"],
+            fd_step=opt["newton_fd_step"], map_options=map_options,
+        )  # fmt: skip
+    from pipeline.bslip import fast
+
+    n = solver_option("max_events", map_options["max_events"])
+    out = np.empty(2)
+    status, iterations, closure = fast.newton_nb(
+        float(x_rel), float(y), float(energy_hat), int(policy_code), float(angle), float(k_hat),
+        float(opt["newton_tolerance"]), int(opt["newton_max_iterations"]),
+        float(opt["newton_fd_step"]), float(solver_option("fast_rtol", map_options["rtol"])),
+        float(solver_option("fast_atol", map_options["atol"])),
+        float(solver_option("max_step_time", map_options["max_step_time"])),
+        int(solver_option("max_integrator_steps", map_options["max_steps"])), out,
+        np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)),
+    )  # fmt: skip
+    return int(status), int(iterations), float(closure), (float(out[0]), float(out[1]))
+
+
+def _accept(xs, ys, closure, energy_hat, k_hat, code, angle, path, opt, map_options):
+    """Why a converged candidate is not grounded running ("" if it is), and its step figures."""
+    st, _, kinds, times, states = map_raw(
+        xs, ys, energy_hat=energy_hat, k_hat=k_hat, policy_code=code, angle=angle,
+        allow_flight=True, path=path, **map_options,
+    )  # fmt: skip
+    if st != 0:
+        return f"map failed at the converged point: {C.STATUS_NAMES[st]}", {}
+    kinds = [int(k) for k in kinds]
+    names = "->".join(C.EVENT_NAMES[k] for k in kinds)
+    if C.EV_LIFTOFF in kinds:
+        return f"flight phase in the orbit ({names})", {}
+    if kinds != [C.EV_TOUCHDOWN, C.EV_TAKEOFF, C.EV_LTP]:
+        return f"not the grounded-running sequence touchdown->takeoff->ltp ({names})", {}
+    if not states[0][3] > 0.0:
+        return "touch-down while the CoM is not rising", {}
+    psi = k_hat - math.hypot(xs, ys)
+    if not psi > opt["min_psi"]:
+        return f"leg compression psi = {psi:.4g} not above {opt['min_psi']:g} (condition I)", {}
+    if not closure <= opt["closure_tolerance"]:
+        return f"closure {closure:.3g} above {opt['closure_tolerance']:g}", {}
+    td_state = states[0]
+    if code == 0:
+        theta = float(leg_angle(td_state[0], td_state[1], 0.0, 0.0)) - angle
+    else:
+        theta = angle
+    period = float(times[2])
+    ds = float(times[1] - times[0])
+    return "", {
+        "psi": float(psi),
+        "gr": float(ltp_speed(xs, ys, energy_hat, k_hat)),
+        "period": period,
+        "double_support_time": ds,
+        "contact_time": period + ds,
+        "td_angle_deg": acute_angle_deg(theta),
+    }
+
+
+def fixed_point_at_gr(
+    k_hat,
+    *,
+    gr,
+    policy="aperture",
+    phi0_deg=None,
+    alpha0_deg=None,
+    path="fast",
+    gr_energy_max=None,
+    gr_energy_grid=None,
+    gr_tolerance=None,
+    **fixed_point_options,
+) -> FixedPointResult:
+    """Fixed point with a prescribed grounded-running speed GR: solves GR(Ê) = gr for Ê.
+
+    GR(Ê) of the fixed points is evaluated on a grid of ``gr_energy_grid`` energies from
+    just above the admissibility limit Ê > k̂ − 1/2 up to ``gr_energy_max``; the first
+    bracket of GR(Ê) − gr is refined with Brent's method to ``gr_tolerance`` in Ê.
+    (GR(Ê) increases with Ê wherever fixed points exist in the paper's domain, so
+    the bracket is unique there; tested in tests/bslip.) Status ``gr_not_reached``
+    when no bracket exists.
+
+    Examples
+    --------
+    >>> r = fixed_point_at_gr(5.3, gr=3.0, phi0_deg=65.0)
+    >>> r.status, round(r.gr, 8)
+    ('ok', 3.0)
+    """
+    from scipy.optimize import brentq
+
+    gr = check_range(gr, name="gr", low=0.0, low_inclusive=False)
+    e_max = solver_option("gr_energy_max", gr_energy_max)
+    n_grid = solver_option("gr_energy_grid", gr_energy_grid)
+    tol = solver_option("gr_tolerance", gr_tolerance)
+    # GR <= sqrt(2E): energies below gr^2/2 cannot reach it
+    e_min = max(k_hat - 0.5, gr * gr / 2.0) + 1e-9
+    kwargs = dict(policy=policy, phi0_deg=phi0_deg, alpha0_deg=alpha0_deg, path=path)
+    kwargs.update(fixed_point_options)
+
+    def solve(e):
+        return fixed_point(k_hat, energy_hat=e, **kwargs)
+
+    last = None
+    if e_max > e_min:
+        for e in np.linspace(e_min, e_max, int(n_grid)):
+            res = solve(float(e))
+            if not res.ok:
+                last = None
+                continue
+            if abs(res.gr - gr) == 0.0:
+                return res
+            if last is not None and (last[1].gr - gr) * (res.gr - gr) < 0.0:
+                cache = {}
+
+                def f(energy, cache=cache):
+                    r = solve(energy)
+                    cache[energy] = r
+                    return (r.gr - gr) if r.ok else math.nan
+
+                try:
+                    root = brentq(f, last[0], float(e), xtol=tol, rtol=4 * np.finfo(float).eps)
+                except ValueError:
+                    last = (float(e), res)
+                    continue
+                final = cache.get(root) or solve(root)
+                if final.ok:
+                    return final
+            last = (float(e), res)
+    base = solve(max(e_min, min(e_max, k_hat)))
+    return FixedPointResult(
+        status=C.GR_NOT_REACHED,
+        message=C.STATUS_MESSAGES[C.GR_NOT_REACHED] + f" (gr = {gr:g})",
+        k_hat=k_hat,
+        energy_hat=math.nan,
+        policy=policy,
+        phi0_deg=base.phi0_deg,
+        alpha0_deg=base.alpha0_deg,
+        path=path,
+    )

@@ -1,0 +1,150 @@
+"""``groundrun fixed-point``: one symmetric grounded-running fixed point of the BSLIP and its stability."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from pipeline.settings import Settings
+
+HELP = "find the symmetric grounded-running fixed point of the BSLIP at (k_hat, phi0|alpha0, energy or GR)"
+
+_SOLVER_KEYS = (
+    "newton_tolerance",
+    "newton_max_iterations",
+    "newton_fd_step",
+    "jacobian_scheme",
+    "jacobian_step",
+    "seed_count",
+    "seed_base",
+    "seed_upper_margin",
+    "closure_tolerance",
+    "min_psi",
+    "max_step_time",
+    "max_events",
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options: parameters, policy, integration path, output format."""
+    parser.add_argument(
+        "--k-hat",
+        type=float,
+        required=True,
+        help="dimensionless stiffness k_hat (= leg rest length)",
+    )
+    parser.add_argument(
+        "--phi0",
+        type=float,
+        help="aperture angle between the legs at touch-down (deg; aperture policy)",
+    )
+    parser.add_argument(
+        "--alpha0",
+        type=float,
+        help="angle of attack with the ground at touch-down (deg; attack policy)",
+    )
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--energy", type=float, help="dimensionless system energy E_hat")
+    group.add_argument("--gr", type=float, help="grounded-running speed GR (solve for the energy)")
+    parser.add_argument(
+        "--policy",
+        choices=("aperture", "attack"),
+        default=None,
+        help="swing-leg policy (default: aperture, or attack when only --alpha0 is given)",
+    )
+    parser.add_argument(
+        "--path",
+        choices=("fast", "reference"),
+        default="fast",
+        help="compiled solver (default) or the scipy reference",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of a table"
+    )
+
+
+def run(args: argparse.Namespace, settings: Settings) -> int:
+    """Compute the fixed point and print it; exit 0 also when no fixed point exists (see status)."""
+    from pipeline.bslip.fixed_point import fixed_point, fixed_point_at_gr
+    from pipeline.errors import UsageError
+
+    policy = args.policy or (
+        "attack" if args.alpha0 is not None and args.phi0 is None else "aperture"
+    )
+    if policy == "aperture" and args.phi0 is None:
+        raise UsageError("the aperture policy needs --phi0 DEG")
+    if policy == "attack" and args.alpha0 is None:
+        raise UsageError("the attack policy needs --alpha0 DEG")
+    solver = settings["solver"]
+    options = {key: solver[key] for key in _SOLVER_KEYS}
+    if args.path == "fast":
+        options.update(
+            rtol=solver["fast_rtol"],
+            atol=solver["fast_atol"],
+            max_steps=solver["max_integrator_steps"],
+        )
+    else:
+        options.update(rtol=solver["reference_rtol"], atol=solver["reference_atol"])
+    angle = {"phi0_deg": args.phi0} if policy == "aperture" else {"alpha0_deg": args.alpha0}
+    if args.gr is not None:
+        result = fixed_point_at_gr(
+            args.k_hat,
+            gr=args.gr,
+            policy=policy,
+            path=args.path,
+            gr_energy_max=solver["gr_energy_max"],
+            gr_energy_grid=solver["gr_energy_grid"],
+            gr_tolerance=solver["gr_tolerance"],
+            **angle,
+            **options,
+        )
+    else:
+        result = fixed_point(
+            args.k_hat, energy_hat=args.energy, policy=policy, path=args.path, **angle, **options
+        )
+    record = result.to_dict()
+    if args.json:
+        print(json.dumps(record, allow_nan=False))
+        return 0
+    print(_table(record))
+    return 0
+
+
+def _table(record: dict) -> str:
+    rows = [
+        ("status", record["status"]),
+        ("policy", record["policy"]),
+        ("k_hat", record["k_hat"]),
+        (
+            "phi0_deg" if "phi0_deg" in record else "alpha0_deg",
+            record.get("phi0_deg", record.get("alpha0_deg")),
+        ),
+        ("energy_hat", record["energy_hat"]),
+    ]
+    if record["status"] == "ok":
+        eig = ", ".join(f"{re:+.6f}{im:+.6f}j" for re, im in record["eigenvalues"])
+        rows += [
+            ("y_hat", record["y_hat"]),
+            ("x_rel_hat", record["x_rel_hat"]),
+            ("psi", record["psi"]),
+            ("gr", record["gr"]),
+            ("period", record["period"]),
+            ("contact_time", record["contact_time"]),
+            ("double_support_time", record["double_support_time"]),
+            ("td_angle_deg", record["td_angle_deg"]),
+            ("eigenvalues", eig),
+            ("abs_lambda", record["abs_lambda"]),
+            ("stability", record["stability"]),
+            ("closure", record["closure"]),
+        ]
+    else:
+        rows.append(("message", record["message"]))
+        for item in record["rejected"]:
+            rows.append(("rejected seed", f"y_hat {item['seed_y_hat']:.6f}: {item['reason']}"))
+    rows.append(("path", record["path"]))
+    width = max(len(name) for name, _ in rows)
+    lines = []
+    for name, value in rows:
+        text = f"{value:.10g}" if isinstance(value, float) else str(value)
+        lines.append(f"{name:<{width}}  {text}")
+    return "\n".join(lines)

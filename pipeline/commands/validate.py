@@ -1,0 +1,39 @@
+"""``groundrun validate TRIAL_DIR...``: check trial folders without processing them."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "check trial folders (trial.json, force and x-ray files, sync) and list every problem"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``TRIAL_DIR...``: trial folders, or folders of trial folders."""
+    parser.add_argument("trial_dirs", nargs="+", metavar="TRIAL_DIR", help="a trial folder or a folder of trial folders")
+
+
+def run(args: argparse.Namespace, settings) -> int:
+    """Print every problem, one line each; an OK line per clean trial. Exit 1 if any problem."""
+    from pipeline.errors import DataError
+    from pipeline.trial import find_trials, validation_report
+
+    failed = False
+    for root in args.trial_dirs:
+        try:
+            trials = find_trials(root)
+        except DataError as exc:
+            print(f"error: {exc}")
+            failed = True
+            continue
+        for trial_dir in trials:
+            problems, notes = validation_report(trial_dir, settings)
+            for problem in problems:
+                print(f"error: {problem}")
+            for note in notes:
+                print(f"note: {trial_dir}: {note}")
+            if problems:
+                failed = True
+                print(f"FAILED {trial_dir}: {len(problems)} problem(s)")
+            else:
+                print(f"OK {trial_dir}")
+    return 1 if failed else 0

@@ -1,0 +1,233 @@
+"""C3D files (through ezc3d): analog channels and FORCE_PLATFORM parameters.
+
+Analog channels are scaled to physical units as ``(raw − OFFSET) · SCALE ·
+GEN_SCALE`` (ezc3d applies exactly this when it reads ``data/analogs``; the
+test against the raw counts of ``others_Gait.anc`` pins it). Force platforms of
+TYPE 2 (channels already in N and N·mm) and TYPE 4 (a 6 × 6 CAL_MATRIX applied
+to the channels) are converted by :func:`c3d_platform_forces`, following the
+C3D specification: the plate axes come from CORNERS, ORIGIN is the vector from
+the transducer origin to the surface centre in plate axes, and the loads are
+rotated into the C3D's global frame.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import DataError
+from pipeline.timeseries import TimeSeries
+
+_LENGTH_TO_M = {"mm": 1e-3, "m": 1.0, "cm": 1e-2}
+_MOMENT_TO_NM = {"nmm": 1e-3, "n.mm": 1e-3, "n·mm": 1e-3, "ntmm": 1e-3, "nm": 1.0, "n.m": 1.0, "n·m": 1.0}
+
+
+@dataclass(frozen=True)
+class C3DPlatform:
+    """One FORCE_PLATFORM entry of a C3D file.
+
+    Attributes
+    ----------
+    number : int
+        1-based platform number.
+    type : int
+        C3D plate type (2 and 4 are converted; others are listed only).
+    channels : tuple of str
+        Analog labels of Fx, Fy, Fz, Mx, My, Mz (TYPE 2/4).
+    corners_m : ndarray, shape (4, 3)
+        Surface corners in the global frame (m).
+    origin_m : ndarray, shape (3,)
+        Transducer origin → surface centre, plate axes (m).
+    cal_matrix : ndarray, shape (6, 6) or None
+        TYPE-4 CAL_MATRIX (as stored: outputs in N and the moment channels' unit).
+    """
+
+    number: int
+    type: int
+    channels: tuple[str, ...]
+    corners_m: np.ndarray
+    origin_m: np.ndarray
+    cal_matrix: np.ndarray | None
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) plate axes → global axes from the corners (BTK / ezc3d construction).
+
+        x along corner 2 → 1, z = x × (corner 4 → 1), y = z × x; exact for planar
+        rectangular plates and the same as BTK's for slightly warped CORNERS.
+        """
+        c1, c2, _c3, c4 = self.corners_m
+        x = (c1 - c2) / np.linalg.norm(c1 - c2)
+        z = np.cross(x, c1 - c4)
+        z = z / np.linalg.norm(z)
+        return np.column_stack([x, np.cross(z, x), z])
+
+    @property
+    def centre_m(self) -> np.ndarray:
+        """(3,) global position of the surface centre (m)."""
+        return self.corners_m.mean(axis=0)
+
+
+def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
+    """Read the analog channels and force-platform descriptions of a C3D file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The ``.c3d`` file (read-only).
+
+    Returns
+    -------
+    analogs : TimeSeries
+        ``time`` (n,) s at the analog rate (first frame at 0 s); one (n,)
+        channel per ANALOG:LABELS entry (scaled; see module docstring), units
+        from ANALOG:UNITS. ``info``: ``file``, ``format``, ``first_frame``,
+        ``point_rate_hz``, ``sample_rate_hz``.
+    platforms : list of C3DPlatform
+
+    Raises
+    ------
+    DataError
+        Unreadable file, duplicated analog labels, or inconsistent
+        FORCE_PLATFORM parameters (naming the parameter).
+    """
+    import ezc3d
+
+    source = str(path)
+    if not os.path.isfile(path):
+        raise DataError(source, "file not found")
+    try:
+        c3d = ezc3d.c3d(os.fspath(path))
+    except Exception as exc:  # ezc3d raises RuntimeError/IOError with C++ messages
+        raise DataError(source, f"not a readable C3D file ({type(exc).__name__}: {exc})") from None
+    params = c3d["parameters"]
+    analog = params.get("ANALOG", {})
+    labels = [str(label).strip() for label in analog.get("LABELS", {}).get("value", [])]
+    values = np.asarray(c3d["data"]["analogs"], dtype=float)
+    values = values.reshape(values.shape[-2], values.shape[-1]) if values.size else np.empty((0, 0))
+    # LABELS may list more entries than ANALOG:USED channels (c3d.org Sample01).
+    labels = labels[: values.shape[0]]
+    if len(labels) != values.shape[0]:
+        raise DataError(source, f"{len(labels)} labels for {values.shape[0]} analog channels", where="parameter 'ANALOG:LABELS'")
+    seen = set()
+    for label in labels:
+        if label in seen:
+            raise DataError(source, "duplicated analog label", where=f"parameter 'ANALOG:LABELS', channel {label!r}")
+        seen.add(label)
+    units_list = [str(u).strip() for u in analog.get("UNITS", {}).get("value", [])]
+    units_list += [""] * (len(labels) - len(units_list))
+    rate = float(c3d["header"]["analogs"]["frame_rate"])
+    if not rate > 0 and "RATE" in analog:  # files without markers leave the header rate at 0
+        rate = float(np.ravel(analog["RATE"]["value"])[0])
+    if not rate > 0:
+        raise DataError(source, f"analog rate {rate:g} Hz is not positive", where="parameter 'ANALOG:RATE'")
+    time = np.arange(values.shape[1]) / rate
+    data = {label: values[k] for k, label in enumerate(labels)}
+    units = dict(zip(labels, units_list))
+    info = {
+        "file": source,
+        "format": "c3d",
+        "first_frame": int(c3d["header"]["points"]["first_frame"]),
+        "point_rate_hz": float(c3d["header"]["points"]["frame_rate"]),
+        "sample_rate_hz": rate,
+    }
+    platforms = _platforms(params, labels, source)
+    return TimeSeries(time, data, units=units, info=info), platforms
+
+
+def _platforms(params, labels, source) -> list[C3DPlatform]:
+    fp = params.get("FORCE_PLATFORM")
+    if not fp:
+        return []
+    used = int(np.ravel(fp["USED"]["value"])[0]) if "USED" in fp else 0
+    if used == 0:
+        return []
+    point_units = str(params.get("POINT", {}).get("UNITS", {}).get("value", ["mm"])[0]).strip().lower()
+    to_m = _LENGTH_TO_M.get(point_units, 1e-3)
+    types = np.ravel(fp["TYPE"]["value"]).astype(int)
+    channel = np.asarray(fp["CHANNEL"]["value"]).reshape(-1, used, order="F") if "CHANNEL" in fp else None
+    corners = np.asarray(fp["CORNERS"]["value"], dtype=float).reshape(3, 4, used, order="F")
+    origin = np.asarray(fp["ORIGIN"]["value"], dtype=float).reshape(3, used, order="F")
+    cal = fp.get("CAL_MATRIX", {}).get("value")
+    if len(types) < used or channel is None:
+        raise DataError(source, f"USED = {used} but TYPE/CHANNEL describe fewer plates", where="parameter 'FORCE_PLATFORM'")
+    platforms = []
+    for k in range(used):
+        indices = channel[:, k].astype(int)
+        if np.any(indices < 1) or np.any(indices > len(labels)):
+            raise DataError(source, f"plate {k + 1} refers to analog channel {indices.max()} of {len(labels)}", where="parameter 'FORCE_PLATFORM:CHANNEL'")
+        matrix = None
+        if types[k] == 4:
+            if cal is None:
+                raise DataError(source, f"TYPE-4 plate {k + 1} has no CAL_MATRIX", where="parameter 'FORCE_PLATFORM:CAL_MATRIX'")
+            # Stored column-major (Fortran order), one 6 x 6 block per plate.
+            matrix = np.asarray(cal, dtype=float).reshape(6, 6, -1, order="F")[:, :, k]
+        plate_origin = origin[:, k] * to_m
+        if plate_origin[2] > 0:
+            # Vicon stores ORIGIN with the opposite sign (transducer below the
+            # surface must give z < 0 in plate axes); ezc3d and BTK flip it too.
+            plate_origin = -plate_origin
+        platforms.append(
+            C3DPlatform(
+                number=k + 1,
+                type=int(types[k]),
+                channels=tuple(labels[i - 1] for i in indices),
+                corners_m=corners[:, :, k].T * to_m,
+                origin_m=plate_origin,
+                cal_matrix=matrix,
+            )
+        )
+    return platforms
+
+
+def c3d_platform_forces(analogs: TimeSeries, platform: C3DPlatform, *, min_fz_n: float) -> dict[str, np.ndarray]:
+    """Ground reaction, moment about the surface centre, CoP and free moment of a TYPE-2/4 plate.
+
+    Parameters
+    ----------
+    analogs : TimeSeries
+        From :func:`read_c3d`.
+    platform : C3DPlatform
+        TYPE 2 or 4.
+    min_fz_n : float
+        CoP validity threshold on the vertical reaction (N).
+
+    Returns
+    -------
+    dict
+        As :func:`pipeline.ingest.forceplate.plate_loads_to_lab`, in the C3D's
+        global frame (m, N, N·m).
+
+    Raises
+    ------
+    DataError
+        Plate types other than 2 and 4, or moment units that are not N·mm / N·m.
+    """
+    from pipeline.ingest.forceplate import plate_loads_to_lab
+
+    source = analogs.info.get("file", "c3d")
+    if platform.type not in (2, 4):
+        raise DataError(source, f"plate {platform.number} is TYPE-{platform.type}; only TYPE-2 and TYPE-4 are converted", where="parameter 'FORCE_PLATFORM:TYPE'")
+    raw = np.column_stack([analogs[name] for name in platform.channels])
+    loads = raw @ platform.cal_matrix.T if platform.type == 4 else raw.copy()
+    unit = analogs.unit(platform.channels[3]).lower().replace(" ", "")
+    if unit not in _MOMENT_TO_NM:
+        raise DataError(source, f"moment unit {unit!r} is not N·mm or N·m", where=f"channel {platform.channels[3]!r}")
+    loads[:, 3:] *= _MOMENT_TO_NM[unit]
+    # C3D plate axes have z pointing into the plate and the channels give the
+    # reaction on the subject (ezc3d: global = R · plate). Re-express in our
+    # sensor convention (z up, load applied to the plate): rotate by 180° about
+    # x, then negate.
+    flip = np.diag([1.0, -1.0, -1.0])
+    applied = -np.hstack([loads[:, :3] @ flip, loads[:, 3:] @ flip])
+    centre_sensor = flip @ platform.origin_m
+    return plate_loads_to_lab(
+        applied,
+        rotation=platform.rotation @ flip,
+        origin_m=platform.centre_m,
+        sensor_offset_h_m=float(centre_sensor[2]),
+        surface_centre_xy_m=centre_sensor[:2],
+        min_fz_n=min_fz_n,
+    )

@@ -1,0 +1,266 @@
+"""One trial's force plates: read the file (any format), calibrate, CoP, lab frame.
+
+``load_trial_forces(trial, settings)`` returns one :class:`TimeSeries` per plate
+(docs/contracts.md): ``force`` (n, 3) N, the ground reaction on the bird;
+``moment`` (n, 3) N·m about the plate-surface centre; ``cop`` (n, 3) m (NaN
+where the vertical reaction is not above ``forceplate.cop_min_fz_n``);
+``free_moment`` (n,) N·m about the surface normal; and ``trigger`` (n,) when
+the trial synchronizes by a trigger channel. All in the travel frame (a −x
+trial is rotated onto +x, ``info["mirrored"]``), time on the force clock (s).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import DataError
+from pipeline.ingest.forceplate import bias_signal, calibrate, plate_loads_to_lab
+from pipeline.timeseries import TimeSeries
+from pipeline.trial import PlateSpec, Trial
+from pipeline.validation import uniform_sample_rate
+
+GRAVITY_M_S2 = 9.80665
+_LOAD_KEYS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+
+
+def read_force_file(trial: Trial) -> TimeSeries:
+    """The trial's force file as raw scalar channels (any supported format).
+
+    Raises
+    ------
+    DataError
+        From the format's reader, naming the file and line/column.
+    """
+    spec = trial.forces
+    path = trial.path(spec["file"], key="forces.file")
+    fmt = spec["format"]
+    if not path.is_file():
+        raise DataError(trial.source, f"force file {spec['file']!r} not found", where="key 'forces.file'")
+    if fmt == "lvm":
+        from pipeline.ingest.lvm import read_lvm
+
+        return read_lvm(path)
+    if fmt == "tdms":
+        from pipeline.ingest.tdms import read_tdms
+
+        return read_tdms(path, group=spec.get("tdms_group"))
+    if fmt == "c3d":
+        from pipeline.ingest.c3d import read_c3d
+
+        return read_c3d(path)[0]
+    if fmt == "csv":
+        from pipeline.ingest.force_csv import read_force_csv
+
+        return read_force_csv(path, time_column=spec.get("time_column"), sample_rate_hz=spec["sample_rate_hz"])
+    if fmt == "mot":
+        from pipeline.ingest.mot import read_mot
+
+        return read_mot(path)
+    raise DataError(trial.source, f"unknown force format {fmt!r}", where="key 'forces.format'")
+
+
+def load_trial_forces(trial: Trial, settings: Mapping[str, Any]) -> list[TimeSeries]:
+    """Per-plate ground reactions of one trial, in the travel frame.
+
+    Parameters
+    ----------
+    trial : Trial
+        From :func:`pipeline.trial.load_trial`.
+    settings : Settings or mapping
+        Uses the ``[forceplate]`` section (CoP threshold, drift, tolerances and
+        unit-by-range limits).
+
+    Returns
+    -------
+    list of TimeSeries
+        One per plate, in ``trial.plates`` order (see module docstring).
+
+    Raises
+    ------
+    DataError
+        The first problem (see :func:`force_problems` for all of them).
+    """
+    plates, problems = force_problems(trial, settings)
+    if problems:
+        raise problems[0]
+    return plates
+
+
+def force_problems(trial: Trial, settings: Mapping[str, Any]) -> tuple[list[TimeSeries], list[DataError]]:
+    """Load the plates and collect every problem instead of stopping at the first.
+
+    Returns
+    -------
+    plates : list of TimeSeries
+        The plates that could be computed (all of them when ``problems`` is empty).
+    problems : list of DataError
+        Unreadable file, rate mismatch, missing columns, NaN-only / NaN /
+        saturated channels, values out of range for their unit (mV for V,
+        mV for N), bias windows outside the record, a missing trigger channel.
+    """
+    fp = settings["forceplate"]
+    try:
+        raw = read_force_file(trial)
+    except DataError as exc:
+        return [], [exc]
+    source = raw.info.get("file", trial.forces["file"])
+    problems: list[DataError] = []
+    try:
+        file_rate = uniform_sample_rate(
+            raw.time, source=source, jitter_fraction=fp["time_jitter_fraction"], first_line=raw.info.get("first_data_line")
+        )
+    except DataError as exc:
+        return [], [exc]
+    declared = float(trial.forces["sample_rate_hz"])
+    if abs(file_rate / declared - 1.0) > fp["rate_tolerance"]:
+        problems.append(
+            DataError(trial.source, f"declares {declared:g} Hz but {source} is sampled at {file_rate:.6g} Hz", where="key 'forces.sample_rate_hz'")
+        )
+    trigger = None
+    if trial.sync.get("method") == "trigger":
+        name = trial.sync["trigger_channel"]
+        if name not in raw:
+            problems.append(_missing(trial, raw, name, "sync.trigger_channel"))
+        else:
+            trigger = raw[name]
+            problems.extend(_channel_problems(trigger, name, raw, source, check_saturation=False, fp=fp))
+    plates = []
+    for index, plate in enumerate(trial.plates):
+        try:
+            plates.append(_plate_series(trial, plate, index, raw, source, trigger, fp, problems))
+        except DataError as exc:
+            problems.append(exc)
+    return plates, problems
+
+
+def _missing(trial: Trial, raw: TimeSeries, name: str, key: str) -> DataError:
+    available = ", ".join(repr(c) for c in raw.channels[:20])
+    return DataError(trial.source, f"column {name!r} is not in {raw.info.get('file')} (it has {available})", where=f"key {key!r}")
+
+
+def _channel_problems(values, name, raw, source, *, check_saturation, fp) -> list[DataError]:
+    problems = []
+    missing = np.isnan(values)
+    if missing.all():
+        problems.append(DataError(source, "channel holds no numbers (NaN-only / empty)", where=f"column {name!r}"))
+        return problems
+    if missing.any():
+        i = int(np.argmax(missing))
+        first = raw.info.get("first_data_line")
+        where = f"line {first + i}, column {name!r}" if first is not None else f"column {name!r}, sample {i}"
+        problems.append(DataError(source, f"{int(missing.sum())} missing value(s), the first here", where=where))
+    if check_saturation:
+        peak = float(np.nanmax(np.abs(values)))
+        if peak > fp["max_abs_volts"]:
+            problems.append(
+                DataError(source, f"values up to {peak:g} exceed the ±{fp['max_abs_volts']:g} V input range: is the channel in mV, not V?", where=f"column {name!r}")
+            )
+        elif peak >= fp["saturation_v"]:
+            n = int((np.abs(values) >= fp["saturation_v"]).sum())
+            problems.append(
+                DataError(source, f"saturated: {n} sample(s) at |V| >= {fp['saturation_v']:g} V (the amplifier clipped)", where=f"column {name!r}")
+            )
+    return problems
+
+
+def _plate_series(trial, plate: PlateSpec, index, raw, source, trigger, fp, problems) -> TimeSeries:
+    signal = trial.forces["signal"]
+    key = f"plates[{index}].channels"
+    columns = {}
+    local = []
+    for component, name in plate.channels.items():
+        if name not in raw:
+            local.append(_missing(trial, raw, name, f"{key}.{component}"))
+            continue
+        columns[component] = raw[name]
+        local.extend(_channel_problems(raw[name], name, raw, source, check_saturation=signal == "volts", fp=fp))
+    if local:
+        problems.extend(local)
+        raise local.pop()  # already listed; stops this plate
+    time = raw.time
+    info: dict[str, Any] = {"file": source, "format": trial.forces["format"], "signal": signal, "plate": plate.id, "leg": plate.leg}
+    if signal == "lab_grf":
+        lab = _lab_grf(columns, plate, trial, fp)
+    else:
+        values = np.column_stack([columns[k] for k in _LOAD_KEYS])
+        if signal == "volts":
+            bias, bias_info = bias_signal(
+                values,
+                time,
+                bias_window_s=plate.bias_window_s,
+                drift_window_s=plate.drift_window_s,
+                remove_drift=bool(fp["remove_drift"]),
+                source=trial.source,
+                where=f"key 'plates[{index}].bias_window_s'",
+            )
+            loads = calibrate(values, plate.calibration_matrix, bias)
+            info.update(calibration=plate.calibration_source, **bias_info)
+        else:
+            loads = values.copy()
+            loads[:, 3:] *= plate.torque_to_nm
+            if plate.bias_window_s is not None:
+                bias, bias_info = bias_signal(
+                    loads, time, bias_window_s=plate.bias_window_s, drift_window_s=plate.drift_window_s,
+                    remove_drift=bool(fp["remove_drift"]), source=trial.source, where=f"key 'plates[{index}].bias_window_s'",
+                )
+                loads = loads - bias
+                info.update(bias_info)
+        lab = plate_loads_to_lab(
+            loads,
+            rotation=plate.rotation,
+            origin_m=plate.origin_m,
+            sensor_offset_h_m=plate.sensor_offset_h_m,
+            surface_centre_xy_m=plate.surface_centre_xy_m,
+            min_fz_n=fp["cop_min_fz_n"],
+        )
+        lab["normal"] = plate.rotation[:, 2]
+        lab["origin"] = plate.origin_m
+    weight = trial.body_mass_kg * GRAVITY_M_S2
+    peak = float(np.nanmax(np.abs(lab["force"]))) if lab["force"].size else 0.0
+    if peak > fp["max_peak_body_weights"] * weight:
+        unit = "mV, not V" if signal == "volts" else "mV (or another unit), not N"
+        problems.append(
+            DataError(
+                source,
+                f"plate {plate.id} peaks at {peak:.4g} N = {peak / weight:.0f} body weights (limit {fp['max_peak_body_weights']:g}): is the signal in {unit}, or body_mass_kg wrong?",
+                where=f"columns {', '.join(repr(plate.channels[k]) for k in ('Fx', 'Fy', 'Fz'))}",
+            )
+        )
+    rot = trial.travel_rotation
+    data = {
+        "force": lab["force"] @ rot.T,
+        "moment": lab["moment"] @ rot.T,
+        "cop": lab["cop"] @ rot.T,
+        "free_moment": lab["free_moment"],
+    }
+    units = {"force": "N", "moment": "N·m", "cop": "m", "free_moment": "N·m"}
+    if trigger is not None:
+        data["trigger"] = trigger
+        units["trigger"] = raw.unit(trial.sync["trigger_channel"]) or "V"
+    info.update(
+        mirrored=trial.mirrored,
+        origin_m=(rot @ lab["origin"]).tolist(),
+        normal=(rot @ lab["normal"]).tolist(),
+        sample_rate_hz=float(trial.forces["sample_rate_hz"]),
+        cop_min_fz_n=fp["cop_min_fz_n"],
+    )
+    return TimeSeries(time, data, units=units, info=info)
+
+
+def _lab_grf(columns, plate: PlateSpec, trial: Trial, fp) -> dict[str, np.ndarray]:
+    # Already the reaction on the bird in the lab frame, applied at the CoP
+    # with a torque (OpenSim convention: torque about the point of application).
+    to_m = 1e-3 if trial.forces.get("length_unit", "m") == "mm" else 1.0
+    force = np.column_stack([columns["Fx"], columns["Fy"], columns["Fz"]])
+    point = np.column_stack([columns["CoPx"], columns["CoPy"], columns["CoPz"]]) * to_m
+    torque = np.column_stack([columns.get(k, np.zeros(len(force))) for k in ("Tx", "Ty", "Tz")])
+    normal = np.array([0.0, 1.0, 0.0])
+    origin = plate.origin_m
+    valid = force @ normal > fp["cop_min_fz_n"]
+    moment = np.cross(point - origin, force) + torque
+    cop = np.where(valid[:, None], point, np.nan)
+    free = np.where(valid, torque @ normal, np.nan)
+    return {"force": force, "moment": moment, "cop": cop, "free_moment": free, "normal": normal, "origin": origin}
