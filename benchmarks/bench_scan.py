@@ -92,6 +92,7 @@ MEMORY_SCRIPT = r"""
 import json, resource, sys, time, tracemalloc
 sys.path.insert(0, sys.argv[1])
 from pipeline.scan import make_grid, resolve_evaluator, run_scan
+import h5netcdf, tqdm, xarray  # imported before tracing: count the scan, not the imports
 trace = sys.argv[3] == "1"
 if trace:
     tracemalloc.start()
@@ -100,7 +101,10 @@ began = time.perf_counter()
 report = run_scan(grid, resolve_evaluator("admissible"), out=sys.argv[2], progress=False)
 wall = time.perf_counter() - began
 peak = tracemalloc.get_traced_memory()[1] if trace else None
+# VmHWM, not ru_maxrss: Linux keeps ru_maxrss across exec, so it would include the parent's RSS.
+hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM")][0].split()[1]
 print(json.dumps({
+    "client_vmhwm_mb": int(hwm) / 1024,
     "wall_s": wall, "n_chunks": report.n_chunks, "n_workers": report.n_workers,
     "client_maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     "worker_maxrss_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
@@ -147,11 +151,36 @@ def main() -> int:
     )
     print(f"load average at start: {os.getloadavg()}")
 
+    if not args.skip_memory:
+        print(
+            f"memory scan: {args.memory_n}³ = {args.memory_n**3} points, admissible evaluator, default pool"
+        )
+        plain = memory_run(args.memory_n, False, work)
+        traced = memory_run(args.memory_n, True, work)
+        print(
+            f"  wall {plain['wall_s']:.1f} s, {plain['n_chunks']} chunks, {plain['n_workers']} workers"
+        )
+        print(
+            f"  peak RSS client {plain['client_vmhwm_mb']:.0f} MB (VmHWM), largest worker {plain['worker_maxrss_mb']:.0f} MB"
+        )
+        print(
+            f"  tracemalloc peak (client, Python + numpy allocations) {traced['tracemalloc_peak_mb']:.1f} MB"
+        )
+        print(
+            f"  dataset file {plain['file_mb']:.0f} MB, chunk files {plain['chunk_dir_mb']:.0f} MB"
+        )
     spec = resolve_evaluator("fixed-point", settings=settings)
     from pipeline.bslip.fixed_point import fixed_point
 
     fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)  # compile / load the numba cache
     grid = paper_grid(args.n)
+    time_engine(
+        make_grid(k_hat=(5, 5), angle_deg=(60, 60), energy_hat=(10, 10), counts=1),
+        spec,
+        1,
+        settings,
+        work,
+    )
     tiny = make_grid(k_hat=(5, 5), angle_deg=(60, 60), energy_hat=(10, 10), counts=1)
     cheap = resolve_evaluator("admissible")
     print(
@@ -184,24 +213,6 @@ def main() -> int:
     )
     print(f"speed-up 1 -> 2 workers           : {med['engine1'] / med['engine2']:.2f}x")
 
-    if not args.skip_memory:
-        print(
-            f"memory scan: {args.memory_n}³ = {args.memory_n**3} points, admissible evaluator, default pool"
-        )
-        plain = memory_run(args.memory_n, False, work)
-        traced = memory_run(args.memory_n, True, work)
-        print(
-            f"  wall {plain['wall_s']:.1f} s, {plain['n_chunks']} chunks, {plain['n_workers']} workers"
-        )
-        print(
-            f"  peak RSS client {plain['client_maxrss_mb']:.0f} MB, largest worker {plain['worker_maxrss_mb']:.0f} MB"
-        )
-        print(
-            f"  tracemalloc peak (client, Python + numpy allocations) {traced['tracemalloc_peak_mb']:.1f} MB"
-        )
-        print(
-            f"  dataset file {plain['file_mb']:.0f} MB, chunk files {plain['chunk_dir_mb']:.0f} MB"
-        )
     shutil.rmtree(work, ignore_errors=True)
     print(f"load average at end: {os.getloadavg()}")
     return 0

@@ -144,7 +144,9 @@ def _platforms(params, labels, source) -> list[C3DPlatform]:
     used = int(np.ravel(fp["USED"]["value"])[0]) if "USED" in fp else 0
     if used == 0:
         return []
-    point_units = str(params.get("POINT", {}).get("UNITS", {}).get("value", ["mm"])[0]).strip().lower()
+    # CORNERS and ORIGIN are in POINT:UNITS (mm when a file without markers leaves it empty).
+    unit_values = list(params.get("POINT", {}).get("UNITS", {}).get("value", [])) or ["mm"]
+    point_units = str(unit_values[0]).strip().lower()
     to_m = _LENGTH_TO_M.get(point_units, 1e-3)
     types = np.ravel(fp["TYPE"]["value"]).astype(int)
     channel = np.asarray(fp["CHANNEL"]["value"]).reshape(-1, used, order="F") if "CHANNEL" in fp else None

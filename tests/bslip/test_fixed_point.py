@@ -1,0 +1,157 @@
+"""Fixed points: both paths agree across the paper's domain; acceptance, statuses, stability, GR."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.bslip import constants as C
+from pipeline.bslip.fixed_point import (
+    classify_stability,
+    eigenvalues_2x2,
+    fixed_point,
+    fixed_point_at_gr,
+    linearized_map,
+)
+
+# Parameter points of the paper's domain (k 2-10, phi0 45-80 deg, E 1.5-15) at which a
+# 5 x 5 x 6 grid scan found fixed-aperture fixed points (a third of the grid, as in the
+# paper); only the parameters are kept here, every figure is recomputed by both paths.
+APERTURE_POINTS = [
+    (2.0, 71.25, 4.2), (2.0, 71.25, 9.6), (2.0, 80.0, 6.9), (2.0, 80.0, 15.0),
+    (4.0, 62.5, 4.2), (4.0, 62.5, 9.6), (4.0, 62.5, 15.0), (4.0, 71.25, 4.2),
+    (4.0, 71.25, 12.3), (4.0, 80.0, 4.2), (4.0, 80.0, 9.6), (4.0, 80.0, 15.0),
+    (6.0, 53.75, 6.9), (6.0, 53.75, 12.3), (6.0, 62.5, 6.9), (6.0, 62.5, 12.3),
+    (6.0, 71.25, 9.6), (6.0, 71.25, 15.0), (6.0, 80.0, 9.6), (6.0, 80.0, 12.3),
+    (8.0, 45.0, 9.6), (8.0, 45.0, 15.0), (8.0, 53.75, 9.6), (8.0, 53.75, 15.0),
+    (8.0, 62.5, 12.3), (8.0, 62.5, 15.0), (10.0, 45.0, 12.3), (10.0, 45.0, 15.0),
+    (10.0, 53.75, 12.3), (10.0, 53.75, 15.0),
+]  # fmt: skip
+ATTACK_POINTS = APERTURE_POINTS[1::2]
+
+STRICT = dict(newton_tolerance=1e-12)
+
+
+def _assert_paths_agree(fast_fp, ref_fp):
+    assert fast_fp.ok and ref_fp.ok, (fast_fp.status, fast_fp.rejected, ref_fp.status, ref_fp.rejected)
+    assert abs(fast_fp.y_hat - ref_fp.y_hat) <= 1e-8
+    assert abs(fast_fp.x_rel_hat - ref_fp.x_rel_hat) <= 1e-8
+    jf = np.array(fast_fp.jacobian)
+    jr = np.array(ref_fp.jacobian)
+    assert np.max(np.abs(jf - jr)) <= 1e-6 * np.max(np.abs(jr))
+    tr, det = np.trace(jr), np.linalg.det(jr)
+    disc = tr * tr / 4 - det
+    if abs(disc) > 1e-4 * max(1.0, tr * tr):  # away from a zero discriminant
+        lf = sorted(fast_fp.eigenvalues, key=lambda z: (z.imag, z.real))
+        lr = sorted(ref_fp.eigenvalues, key=lambda z: (z.imag, z.real))
+        scale = max(1.0, ref_fp.abs_lambda)
+        for a, b in zip(lf, lr):
+            assert abs(a - b) <= 1e-5 * scale
+        assert fast_fp.stability == ref_fp.stability
+
+
+@pytest.fixture(scope="module")
+def aperture_pairs():
+    pairs = []
+    for k, phi0, e in APERTURE_POINTS:
+        f = fixed_point(k, energy_hat=e, phi0_deg=phi0, **STRICT)
+        r = fixed_point(k, energy_hat=e, phi0_deg=phi0, path="reference", **STRICT)
+        pairs.append(((k, phi0, e), f, r))
+    return pairs
+
+
+def test_fixed_aperture_paths_agree_on_thirty_points(aperture_pairs):
+    assert len(aperture_pairs) >= 30
+    for _, f, r in aperture_pairs:
+        _assert_paths_agree(f, r)
+
+
+def test_fixed_attack_paths_agree_and_reproduce_the_aperture_orbit(aperture_pairs):
+    by_params = {p: f for p, f, _ in aperture_pairs}
+    for k, phi0, e in ATTACK_POINTS:
+        ap = by_params[(k, phi0, e)]
+        alpha0 = ap.td_angle_deg
+        f = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0, **STRICT)
+        r = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0, path="reference", **STRICT)
+        _assert_paths_agree(f, r)
+        # same touch-down angle -> the same symmetric orbit, whatever the policy
+        assert abs(f.y_hat - ap.y_hat) < 1e-7
+        assert abs(f.period - ap.period) < 1e-7
+
+
+def test_fixed_points_lie_in_the_papers_ranges(aperture_pairs):
+    for (k, _, e), f, _ in aperture_pairs:
+        assert 1.0 < f.psi < 1.75  # paper: 1.05 - 1.71
+        assert abs(f.x_rel_hat) < 1e-8  # symmetric
+        assert f.gr <= math.sqrt(2 * e)
+        assert f.stability in (C.UNSTABLE_SPIRAL, C.SADDLE)  # paper: weakly unstable
+        assert f.period > 0 and 0 < f.double_support_time < f.period
+        assert f.contact_time == pytest.approx(f.period + f.double_support_time)
+    weak = [f.abs_lambda for _, f, _ in aperture_pairs if f.stability == C.UNSTABLE_SPIRAL]
+    assert 1.0 < np.median(weak) < 1.1
+
+
+def test_fixed_attack_is_strongly_unstable_where_aperture_is_weakly_unstable():
+    ap = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)
+    at = fixed_point(5.3, energy_hat=10.0, policy="attack", alpha0_deg=ap.td_angle_deg)
+    assert ap.stability == C.UNSTABLE_SPIRAL and ap.abs_lambda < 1.1
+    assert at.stability == C.SADDLE and at.abs_lambda > 5.0
+
+
+def test_forward_differences_as_the_paper_approximate_central_ones():
+    fwd = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, jacobian_scheme="forward")
+    cen = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, jacobian_scheme="central")
+    assert np.max(np.abs(np.subtract(fwd.jacobian, cen.jacobian))) < 1e-3 * np.max(np.abs(cen.jacobian))
+
+
+def test_linearized_map_predicts_a_small_perturbation():
+    fp = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, **STRICT)
+    from pipeline.bslip.poincare import poincare_map
+
+    d = np.array([2e-4, -1e-4])
+    nxt = poincare_map(fp.x_rel_hat + d[0], fp.y_hat + d[1], k_hat=5.3, energy_hat=10.0, phi0_deg=65.0)
+    predicted = np.array(fp.jacobian) @ d
+    actual = np.array([nxt.x_rel_hat - fp.x_rel_hat, nxt.y_hat - fp.y_hat])
+    assert np.max(np.abs(actual - predicted)) < 1e-2 * np.max(np.abs(predicted))
+    st, J = linearized_map(fp.x_rel_hat, fp.y_hat, k_hat=5.3, energy_hat=10.0, policy_code=0, angle=math.radians(65.0))
+    assert st == 0 and np.allclose(J, fp.jacobian)
+
+
+def test_failure_statuses_of_the_search():
+    assert fixed_point(10.0, energy_hat=8.0, phi0_deg=50.0).status == C.NO_ADMISSIBLE_LTP
+    diverged = fixed_point(2.0, energy_hat=3.0, phi0_deg=45.0)
+    assert diverged.status == C.NEWTON_DIVERGED
+    assert len(diverged.rejected) == 10 and all(reason for _, reason in diverged.rejected)
+    flight = fixed_point(8.0, energy_hat=12.0, phi0_deg=70.0)
+    assert flight.status == C.NOT_GROUNDED_RUNNING
+    assert any("flight" in reason for _, reason in flight.rejected)
+    d = flight.to_dict()
+    assert d["y_hat"] is None and d["eigenvalues"] == []
+
+
+def test_acceptance_rejects_a_fixed_point_below_the_psi_threshold():
+    r = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, min_psi=1.5)
+    assert r.status == C.NOT_GROUNDED_RUNNING
+    assert any("psi" in reason for _, reason in r.rejected)
+
+
+def test_stability_classification():
+    assert classify_stability([0.5, 0.2]) == C.STABLE_NODE
+    assert classify_stability([0.5 + 0.1j, 0.5 - 0.1j]) == C.STABLE_SPIRAL
+    assert classify_stability([1.5, 0.2]) == C.SADDLE
+    assert classify_stability([1.0 + 0.3j, 1.0 - 0.3j]) == C.UNSTABLE_SPIRAL
+    assert classify_stability([1.5, -1.2]) == C.UNSTABLE_NODE
+    J = [[0.3, 2.0], [-0.1, 0.4]]
+    np.testing.assert_allclose(sorted(eigenvalues_2x2(J), key=lambda z: z.imag), sorted(np.linalg.eigvals(J), key=lambda z: z.imag))
+
+
+def test_gr_grows_with_energy_and_fixed_point_at_gr_inverts_it():
+    grs = [fixed_point(5.3, energy_hat=e, phi0_deg=65.0).gr for e in np.linspace(6.0, 15.0, 10)]
+    assert np.all(np.diff(grs) > 0)  # monotone: the GR -> energy bracket is unique
+    r = fixed_point_at_gr(5.3, gr=3.5, phi0_deg=65.0)
+    assert r.ok and abs(r.gr - 3.5) < 1e-9
+    back = fixed_point(5.3, energy_hat=r.energy_hat, phi0_deg=65.0)
+    assert abs(back.gr - 3.5) < 1e-9
+    assert fixed_point_at_gr(5.3, gr=50.0, phi0_deg=65.0).status == C.GR_NOT_REACHED
