@@ -16,8 +16,13 @@ What is measured (medians over ``--repeats`` runs, side by side in one run):
   pickling, chunk files, NetCDF assembly).
 - ``start-up``: the same engine on a one-point grid with the admissible
   evaluator (pool start-up + worker import + a tiny assembly).
-- overhead = engine / direct - 1, with and without the start-up; the target is
-  below 5 % on 24³.
+- ``free evaluator``: the engine on the same grid with the admissible evaluator
+  (microseconds per point): the engine's own cost for the same chunks
+  (start-up, scheduling, pickling, chunk files, assembly), robust against a
+  loaded machine.
+- overhead = engine / direct - 1 (medians, and the median of per-repeat
+  ratios), with and without the start-up; and free-evaluator engine / direct.
+  The target is below 5 % on 24³.
 - speed-up = engine(1 worker) / engine(2 workers).
 - memory: a 100³ scan of the cheap admissible evaluator in a fresh process on
   the default pool: peak RSS of the client (``resource.getrusage``), the
@@ -89,25 +94,50 @@ def time_engine(grid, spec, workers: int, settings, work: Path) -> tuple[float, 
 
 
 MEMORY_SCRIPT = r"""
-import json, resource, sys, time, tracemalloc
+import json, os, sys, threading, time, tracemalloc
 sys.path.insert(0, sys.argv[1])
+import h5netcdf, psutil, tqdm, xarray  # imported before tracing: count the scan, not the imports
 from pipeline.scan import make_grid, resolve_evaluator, run_scan
-import h5netcdf, tqdm, xarray  # imported before tracing: count the scan, not the imports
+
+
+def vmhwm_mb(pid):
+    # VmHWM (peak RSS of the address space), not ru_maxrss: Linux keeps ru_maxrss across exec,
+    # so a child's would include its parent's RSS at fork time.
+    with open(f"/proc/{pid}/status") as handle:
+        return int(next(line for line in handle if line.startswith("VmHWM")).split()[1]) / 1024
+
+
+peaks = {}
+done = threading.Event()
+
+
+def sample():
+    # Pool workers are children of multiprocessing's forkserver, itself a child of this process.
+    me = psutil.Process()
+    while not done.wait(0.1):
+        for child in me.children(recursive=True):
+            try:
+                peaks[child.pid] = max(peaks.get(child.pid, 0.0), vmhwm_mb(child.pid))
+            except (OSError, StopIteration):
+                pass
+
+
 trace = sys.argv[3] == "1"
 if trace:
     tracemalloc.start()
+sampler = threading.Thread(target=sample, daemon=True)
+sampler.start()
 grid = make_grid(k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=int(sys.argv[4]))
 began = time.perf_counter()
 report = run_scan(grid, resolve_evaluator("admissible"), out=sys.argv[2], progress=False)
 wall = time.perf_counter() - began
+done.set()
+sampler.join()
 peak = tracemalloc.get_traced_memory()[1] if trace else None
-# VmHWM, not ru_maxrss: Linux keeps ru_maxrss across exec, so it would include the parent's RSS.
-hwm = [line for line in open("/proc/self/status") if line.startswith("VmHWM")][0].split()[1]
 print(json.dumps({
-    "client_vmhwm_mb": int(hwm) / 1024,
+    "client_vmhwm_mb": vmhwm_mb(os.getpid()),
+    "worker_vmhwm_mb": max(peaks.values(), default=float("nan")),
     "wall_s": wall, "n_chunks": report.n_chunks, "n_workers": report.n_workers,
-    "client_maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    "worker_maxrss_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
     "tracemalloc_peak_mb": None if peak is None else peak / 2**20,
 }))
 """
@@ -161,7 +191,7 @@ def main() -> int:
             f"  wall {plain['wall_s']:.1f} s, {plain['n_chunks']} chunks, {plain['n_workers']} workers"
         )
         print(
-            f"  peak RSS client {plain['client_vmhwm_mb']:.0f} MB (VmHWM), largest worker {plain['worker_maxrss_mb']:.0f} MB"
+            f"  peak RSS client {plain['client_vmhwm_mb']:.0f} MB (VmHWM), largest worker {plain['worker_vmhwm_mb']:.0f} MB (sampled VmHWM)"
         )
         print(
             f"  tracemalloc peak (client, Python + numpy allocations) {traced['tracemalloc_peak_mb']:.1f} MB"
@@ -187,7 +217,14 @@ def main() -> int:
         f"overhead scan: {args.n}³ = {grid.n_points} points, {len(chunks(grid, chunk_points))} chunks of {chunk_points}"
     )
 
-    rows = {"direct": [], "engine1": [], "engine2": [], "startup": [], "evaluator_in_engine1": []}
+    rows = {
+        "direct": [],
+        "engine1": [],
+        "engine2": [],
+        "startup": [],
+        "null": [],
+        "evaluator_in_engine1": [],
+    }
     for repeat in range(args.repeats):
         rows["direct"].append(time_direct(grid, spec, chunk_points))
         elapsed, report = time_engine(grid, spec, 1, settings, work)
@@ -195,8 +232,11 @@ def main() -> int:
         rows["evaluator_in_engine1"].append(report.evaluator_seconds)
         rows["engine2"].append(time_engine(grid, spec, 2, settings, work)[0])
         rows["startup"].append(time_engine(tiny, cheap, 1, settings, work)[0])
+        rows["null"].append(time_engine(grid, cheap, 1, settings, work)[0])
         print(f"  repeat {repeat + 1}: " + ", ".join(f"{k} {v[-1]:.2f} s" for k, v in rows.items()))
     med = {k: statistics.median(v) for k, v in rows.items()}
+    paired = [e / d - 1 for e, d in zip(rows["engine1"], rows["direct"])]
+    in_run = [e / s - 1 for e, s in zip(rows["engine1"], rows["evaluator_in_engine1"])]
     per_point_ms = 1e3 * med["direct"] / grid.n_points
     print(f"solver time per point (direct, median): {per_point_ms:.3f} ms")
     print(f"direct (in-process, serial)       : {med['direct']:.2f} s")
@@ -211,6 +251,14 @@ def main() -> int:
     print(
         f"overhead, without start-up        : {100 * ((med['engine1'] - med['startup']) / med['direct'] - 1):+.1f} %"
     )
+    print(f"overhead, median of paired ratios : {100 * statistics.median(paired):+.1f} %")
+    print(
+        f"engine wall / evaluator time in it: {100 * statistics.median(in_run):+.1f} % (incl. worker start-up)"
+    )
+    print(
+        f"engine, ~free evaluator, 1 worker : {med['null']:.2f} s ({1e6 * med['null'] / grid.n_points:.1f} us/point)"
+    )
+    print(f"engine cost (free evaluator) / solver time: {100 * med['null'] / med['direct']:.1f} %")
     print(f"speed-up 1 -> 2 workers           : {med['engine1'] / med['engine2']:.2f}x")
 
     shutil.rmtree(work, ignore_errors=True)

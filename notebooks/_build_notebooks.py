@@ -72,4 +72,132 @@ SOLVER = [
     ),
 ]
 
+ONE_TRIAL = [
+    new_markdown_cell(
+        "# One trial, stage by stage\n\n"
+        "The experimental method of Andrada et al. (2013), sections 2.1 and 2.1.4, on one bundled "
+        "example trial (a synthetic quail written in the lab's formats by `groundrun synth`; its "
+        "`truth.json` holds the values a perfect pipeline recovers). Each cell runs one stage and plots it."
+    ),
+    new_code_cell(
+        "from pathlib import Path\n"
+        "import json\n"
+        "import numpy as np\n"
+        "import matplotlib.pyplot as plt\n"
+        "from pipeline.settings import load_settings\n"
+        "from pipeline.trial import load_trial, find_trials\n"
+        "from pipeline.ingest.forces import load_trial_forces\n"
+        "from pipeline.kinematics import load_trial_kinematics\n"
+        "from pipeline.sync import synchronize_trial\n"
+        "from pipeline.filter import filter_timeseries\n"
+        "from pipeline import events\n"
+        "from pipeline.process import process_trial\n"
+        "settings = load_settings()\n"
+        "trial_dir = find_trials(Path('..') / 'examples' / 'trials')[0]\n"
+        "trial = load_trial(trial_dir)\n"
+        "print(trial.trial_id, trial.animal_id, trial.body_mass_kg, 'kg')"
+    ),
+    new_markdown_cell("## Ingest: force plates (volts → forces with each plate's 6 × 6 calibration) and x-ray landmarks (DLT)"),
+    new_code_cell(
+        "plates = load_trial_forces(trial, settings)\n"
+        "for plate in plates:\n"
+        "    plt.plot(plate.time, plate['force'][:, 1], label=f\"plate {plate.info['plate']} Fz\")\n"
+        "plt.xlabel('force clock (s)'); plt.ylabel('vertical force (N)'); plt.legend(); plt.title('calibrated plate forces')"
+    ),
+    new_code_cell(
+        "kinematics = load_trial_kinematics(trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings)\n"
+        "for role in ('hip_l', 'toe_tip_l', 'toe_tip_r', 'beak_tip'):\n"
+        "    if role in kinematics:\n"
+        "        plt.plot(kinematics[role][:, 0] * 1e3, kinematics[role][:, 1] * 1e3, label=role)\n"
+        "plt.axis('equal'); plt.xlabel('x (mm)'); plt.ylabel('y (mm)'); plt.legend(); plt.title('reconstructed landmarks, sagittal plane')\n"
+        "print('max reconstruction residual (mm):', max(np.nanmax(kinematics[c]) for c in kinematics.channels if c.startswith('residual_')) * 1e3)"
+    ),
+    new_markdown_cell("## Synchronize (trigger) and filter (zero-lag Butterworth, cutoff corrected for the double pass)"),
+    new_code_cell(
+        "synced = synchronize_trial(trial, kinematics, plates, settings)\n"
+        "print(f'force offset {synced.force_offset_s * 1e3:.1f} ms, method {synced.method}, resampling {synced.resampling}')\n"
+        "raw = synced.forces[0]\n"
+        "filtered = filter_timeseries(raw, cutoff_hz=settings['filter']['force_cutoff_hz'], order=settings['filter']['order'], channels=['force'], label='force')\n"
+        "plt.plot(raw.time, raw['force'][:, 1], lw=0.5, label='raw')\n"
+        "plt.plot(filtered.time, filtered['force'][:, 1], label='filtered')\n"
+        "plt.legend(); plt.xlabel('time (s)'); plt.ylabel('Fz plate 1 (N)')\n"
+        "print(filtered.info['filter'])"
+    ),
+    new_markdown_cell("## Events: touch-down and take-off from the vertical force (threshold with hysteresis)"),
+    new_code_cell(
+        "e = settings['events']\n"
+        "for i, plate in enumerate(synced.forces):\n"
+        "    found = events.plate_contacts(plate.time, plate['force'][:, 1], force_threshold_n=e['force_threshold_n'],\n"
+        "                                  hysteresis_n=e['hysteresis_n'], min_contact_s=e['min_contact_s'], plate=i + 1)\n"
+        "    print([(round(c.touchdown_s, 4), round(c.takeoff_s, 4)) for c in found])"
+    ),
+    new_markdown_cell(
+        "## Centre of mass, virtual legs, parameters and the trial criteria\n\n"
+        "`process_trial` runs the remaining stages; its per-sample series and tables are what "
+        "`groundrun process` writes."
+    ),
+    new_code_cell(
+        "result = process_trial(trial_dir, settings=settings)\n"
+        "series = result.series\n"
+        "fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.5))\n"
+        "a.plot(series.time_s, series.com_kinematic_y_m * 1e3, label='kinematic')\n"
+        "a.plot(series.time_s, series.com_fused_y_m * 1e3, label='fused (GRF double integration, fitted v0)')\n"
+        "a.set_xlabel('time (s)'); a.set_ylabel('CoM height (mm)'); a.legend(fontsize=7)\n"
+        "for step in result.steps:\n"
+        "    inside = (series.time_s >= step['touchdown_s']) & (series.time_s <= step['takeoff_s'])\n"
+        "    p = step['plate']\n"
+        "    b.plot(series[f'leg_length_p{p}_m'][inside] * 1e3, np.hypot(series[f'force_p{p}_x_n'], series[f'force_p{p}_y_n'])[inside],\n"
+        "           label=f\"step {step['step']}: k̂ = {step['k_hat']:.2f}\")\n"
+        "b.set_xlabel('virtual leg length (mm)'); b.set_ylabel('|GRF| (N)'); b.legend(fontsize=7); plt.tight_layout()"
+    ),
+    new_code_cell(
+        "truth = json.loads((trial_dir / 'truth.json').read_text())\n"
+        "for step, true in zip(result.steps, truth['stances']):\n"
+        "    print(f\"step {step['step']}: k̂ {step['k_hat']:.3f} (truth {true['k_hat']:.3f}), ψ {step['psi']:.3f} (truth {true['psi']:.3f}), \"\n"
+        "          f\"GR {step['gr']:.3f} (truth {true['gr']:.3f})\")\n"
+        "print('criteria:', [(c.name, round(c.value, 3), c.threshold, c.passed) for c in result.criteria])"
+    ),
+]
+
+RESULTS = [
+    new_markdown_cell(
+        "# Statistics and the overlay from a results folder\n\n"
+        "Runs the main job on the bundled example trials (into a temporary folder), then reads "
+        "the tables back as an analyst would: the paper's Table 1 and Table 2 (with mixed models) "
+        "and the birds' points on the periodic-solution map (Fig. 4B)."
+    ),
+    new_code_cell(
+        "import os, tempfile\n"
+        "from pathlib import Path\n"
+        "import pandas as pd\n"
+        "from pipeline.settings import load_settings\n"
+        "from pipeline.run import run_batch\n"
+        "from pipeline import stats\n"
+        "out = Path(os.environ.get('GROUNDRUN_NOTEBOOK_OUT') or tempfile.mkdtemp()) / 'results'\n"
+        "result = run_batch(Path('..') / 'examples' / 'trials', out, settings=load_settings(), check_figures=False, backend='serial', progress=False)\n"
+        "sorted(p.name for p in out.iterdir())"
+    ),
+    new_code_cell(
+        "steps = pd.read_csv(out / 'steps.csv'); trials = pd.read_csv(out / 'trials.csv')\n"
+        "trials[['trial_id', 'animal_id', 'alpha0_deg', 'phi0_deg', 'phi_leg0_deg', 'k_hat_mean', 'gr_mean', 'accepted', 'reject_reasons']]"
+    ),
+    new_code_cell(
+        "statistics = stats.compute_statistics(steps, trials)\n"
+        "statistics.correlation_matrix"
+    ),
+    new_code_cell("stats.regression_display(statistics.regressions)"),
+    new_markdown_cell("## The overlay: which birds run where the BSLIP has a periodic solution"),
+    new_code_cell(
+        "overlay = pd.read_csv(out / 'overlay.csv')\n"
+        "print(f\"{overlay.inside.mean():.0%} of accepted trials inside the periodic domain\")\n"
+        "overlay"
+    ),
+    new_code_cell(
+        "from IPython.display import Image\n"
+        "Image(filename=str(out / 'figures' / 'overlay.png'))"
+    ),
+]
+
+write("01_one_trial.ipynb", ONE_TRIAL)
+write("02_statistics_and_overlay.ipynb", RESULTS)
 write("03_solver.ipynb", SOLVER)

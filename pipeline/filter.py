@@ -324,3 +324,40 @@ def residual_analysis(
         f0, f1 = cutoffs_hz[i - 1], cutoffs_hz[i]
         proposed = float(f0 + (r0 - noise_rms) / (r0 - r1) * (f1 - f0))
     return ResidualAnalysis(cutoffs_hz, residual, noise_rms, proposed)
+
+
+def propose_cutoff(
+    values: np.ndarray,
+    sample_rate_hz: float,
+    *,
+    order: int,
+    tail_fraction: float = 0.5,
+    max_cutoff_hz: float = 100.0,
+) -> float:
+    """Winter's proposed cutoff (Hz) for a signal that may hold NaN gaps; NaN if not computable.
+
+    The residual analysis runs on the longest gap-free segment, over 1 Hz steps
+    from 1 Hz to ``min(max_cutoff_hz, 0.4 * sample_rate_hz)``. A segment shorter
+    than four times the filter's edge padding at the lowest cutoff, or a constant
+    one, gives NaN.
+
+    Examples
+    --------
+    >>> t = np.arange(2000) / 1000.0
+    >>> x = np.sin(2 * np.pi * 3 * t) + np.random.default_rng(0).normal(0, 0.02, t.size)
+    >>> 3.0 < propose_cutoff(x, 1000.0, order=2) < 40.0
+    True
+    """
+    values = np.asarray(values, dtype=float)
+    segments = _finite_segments(np.isfinite(values))
+    if not segments:
+        return math.nan
+    start, stop = max(segments, key=lambda s: s[1] - s[0])
+    segment = values[start:stop]
+    top = min(max_cutoff_hz, 0.4 * sample_rate_hz)
+    if top < 3.0 or np.ptp(segment) == 0:
+        return math.nan
+    if segment.size <= 4 * design_lowpass(1.0, sample_rate_hz, order=order).padlen:
+        return math.nan
+    cutoffs = np.arange(1.0, top + 0.5, 1.0)
+    return residual_analysis(segment, sample_rate_hz, order=order, cutoffs_hz=cutoffs, tail_fraction=tail_fraction).proposed_cutoff_hz

@@ -12,9 +12,12 @@ For each stance (one plate's contact):
   ``GR = v omega0 / g`` with ``v`` the horizontal CoM speed at the LTP, and
   ``psi = |GRF_mid| / BW`` (= ``k (l0 - l_mid) / (m g)``, the leg compression).
 
-A stance whose CoM has no interior minimum in single support (walking: the CoM
-is highest at midstance) or whose leg does not shorten (``delta_l <= 0``) gets
-NaN for the spring quantities and a ``status`` saying why; it is never dropped.
+Where the CoM's lowest point in single support is at an edge of the single-support
+interval (walking: the CoM is highest at midstance, so there is no LTP), the
+quantities are still computed at that lowest point, as defined, and ``status``
+flags it. A stance without single support, or whose leg does not shorten
+(``delta_l <= 0``), gets NaN for the spring quantities and a ``status`` saying
+why; it is never dropped.
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ import numpy as np
 from pipeline.legs import interpolate_rows, leg_length
 
 STATUS_OK = "ok"
+STATUS_EDGE = "CoM lowest at an edge of single support (no LTP there)"
+STATUS_NO_SINGLE_SUPPORT = "no single support in this stance"
+STATUS_NO_SHORTENING = "leg does not shorten at midstance (delta_l <= 0)"
 
 
 @dataclass(frozen=True)
@@ -171,18 +177,18 @@ def stance_parameters(
     mid = lowest_point(time, com[:, 1], in_stance & np.asarray(single_support, dtype=bool))
     status = STATUS_OK
     if math.isnan(mid.time_s):
-        status = "no single support in this stance"
+        status = STATUS_NO_SINGLE_SUPPORT
     elif not mid.interior:
-        status = "CoM has no lowest point inside single support"
+        status = STATUS_EDGE
     l_mid = float(at(length, mid.time_s)) if math.isfinite(mid.time_s) else math.nan
     grf_mid = float(np.linalg.norm(at(grf, mid.time_s))) if math.isfinite(mid.time_s) else math.nan
     ltp_speed = (
         float(abs(at(com_velocity, mid.time_s)[0])) if math.isfinite(mid.time_s) else math.nan
     )
     delta_l = l0 - l_mid
-    if status == STATUS_OK and not delta_l > 0:
-        status = "leg does not shorten at midstance (delta_l <= 0)"
-    if status == STATUS_OK:
+    if status != STATUS_NO_SINGLE_SUPPORT and not delta_l > 0:
+        status = STATUS_NO_SHORTENING
+    if status in (STATUS_OK, STATUS_EDGE):
         k = grf_mid / delta_l
         omega0 = math.sqrt(k / mass_kg)
         k_hat = omega0**2 * l0 / gravity_m_s2

@@ -39,7 +39,7 @@ from pipeline import events as events_stage
 from pipeline import legs as legs_stage
 from pipeline import params as params_stage
 from pipeline.errors import DataError, GroundrunError
-from pipeline.filter import filter_timeseries
+from pipeline.filter import filter_timeseries, propose_cutoff
 from pipeline.timeseries import TimeSeries
 
 LEG_SUFFIX = {"left": "l", "right": "r"}
@@ -122,6 +122,8 @@ TRIAL_COLUMNS = [
     "kinematics_cutoff_hz",
     "filter_order",
     "filter_effective_order",
+    "residual_force_cutoff_hz",
+    "residual_kinematics_cutoff_hz",
     "mirrored",
     "settings_digest",
 ]
@@ -210,19 +212,31 @@ def _role(landmarks: Mapping[str, np.ndarray], role: str, source: str) -> np.nda
     try:
         return com_stage.landmark_position(dict(landmarks), role)
     except KeyError:
-        raise DataError(source, f"landmark role {role!r} is needed but not in the kinematics") from None
+        raise DataError(
+            source, f"landmark role {role!r} is needed but not in the kinematics"
+        ) from None
 
 
-def _complete_contact(contacts: list[events_stage.Contact], plate: int, source: str) -> events_stage.Contact:
+def _complete_contact(
+    contacts: list[events_stage.Contact], plate: int, source: str
+) -> events_stage.Contact:
     complete = [c for c in contacts if c.complete]
     if not complete:
-        raise DataError(source, "no complete stance (touch-down and take-off) found on this plate", where=f"plate {plate}")
+        raise DataError(
+            source,
+            "no complete stance (touch-down and take-off) found on this plate",
+            where=f"plate {plate}",
+        )
     # one stance per plate in a trial; a second touch (a stumble, the tail) is the shorter one
     return max(complete, key=lambda c: c.duration_s)
 
 
 def _infer_leg(
-    plate: PlateGeometry, contact: events_stage.Contact, time: np.ndarray, cop: np.ndarray, toes: dict[str, np.ndarray]
+    plate: PlateGeometry,
+    contact: events_stage.Contact,
+    time: np.ndarray,
+    cop: np.ndarray,
+    toes: dict[str, np.ndarray],
 ) -> str:
     if plate.leg in LEG_SUFFIX:
         return plate.leg
@@ -232,10 +246,14 @@ def _infer_leg(
         valid = np.all(np.isfinite(cop), axis=1) & contact.covers(time)
         cop_mid = np.nanmean(cop[valid], axis=0) if valid.any() else cop_mid
     distance = {
-        leg: float(np.linalg.norm((legs_stage.interpolate_rows(time, toe, middle) - cop_mid)[[0, 2]]))
+        leg: float(
+            np.linalg.norm((legs_stage.interpolate_rows(time, toe, middle) - cop_mid)[[0, 2]])
+        )
         for leg, toe in toes.items()
     }
-    return min(distance, key=lambda leg: distance[leg] if math.isfinite(distance[leg]) else math.inf)
+    return min(
+        distance, key=lambda leg: distance[leg] if math.isfinite(distance[leg]) else math.inf
+    )
 
 
 def _index_window(time: np.ndarray, start_s: float, end_s: float) -> tuple[int, int]:
@@ -297,22 +315,40 @@ def process_signals(
     if len(forces) != len(meta.plates):
         raise DataError(source, f"{len(forces)} force series for {len(meta.plates)} plates")
     if len(forces) < 2:
-        raise DataError(source, "the method needs two plates (two consecutive stances)", where="key 'plates'")
+        raise DataError(
+            source, "the method needs two plates (two consecutive stances)", where="key 'plates'"
+        )
     time = kinematics.time
     for plate, series in zip(meta.plates, forces):
         if series.time.shape != time.shape or not np.allclose(series.time, time, rtol=0, atol=1e-9):
-            raise DataError(source, "force series is not on the kinematic time base (synchronize first)", where=f"plate {plate.id}")
+            raise DataError(
+                source,
+                "force series is not on the kinematic time base (synchronize first)",
+                where=f"plate {plate.id}",
+            )
 
     # -- filter (zero lag, corrected cutoff; NaN segments separately)
     force_f = [
-        filter_timeseries(s, cutoff_hz=f_set["force_cutoff_hz"], order=f_set["order"], channels=["force", "cop"], label="force")
+        filter_timeseries(
+            s,
+            cutoff_hz=f_set["force_cutoff_hz"],
+            order=f_set["order"],
+            channels=["force", "cop"],
+            label="force",
+        )
         for s in forces
     ]
     landmark_channels = [
-        n for n, v in kinematics.data.items() if v.ndim >= 2 and not n.startswith(("residual_", "gap_filled_"))
+        n
+        for n, v in kinematics.data.items()
+        if v.ndim >= 2 and not n.startswith(("residual_", "gap_filled_"))
     ]
     kin_f = filter_timeseries(
-        kinematics, cutoff_hz=f_set["kinematics_cutoff_hz"], order=f_set["order"], channels=landmark_channels, label="kinematics"
+        kinematics,
+        cutoff_hz=f_set["kinematics_cutoff_hz"],
+        order=f_set["order"],
+        channels=landmark_channels,
+        label="kinematics",
     )
     force_info = force_f[0].info["filter"]["force"]
     filter_columns = {
@@ -320,6 +356,14 @@ def process_signals(
         "kinematics_cutoff_hz": float(f_set["kinematics_cutoff_hz"]),
         "filter_order": int(f_set["order"]),
         "filter_effective_order": int(force_info["effective_order"]),
+    }
+    # Winter's residual analysis on the raw signals: a proposal, reported, not applied
+    raw_vertical = np.sum([s["force"][:, 1] for s in forces], axis=0)
+    raw_com_height = com_stage.kinematic_com({n: kinematics[n] for n in landmark_channels}, meta.segment_table)[:, 1]
+    residual_kwargs = {"order": int(f_set["order"]), "tail_fraction": float(f_set["residual_tail_fraction"])}
+    proposals = {
+        "residual_force_cutoff_hz": propose_cutoff(raw_vertical, kinematics.sample_rate_hz, **residual_kwargs),
+        "residual_kinematics_cutoff_hz": propose_cutoff(raw_com_height, kinematics.sample_rate_hz, **residual_kwargs),
     }
     landmarks = {n: kin_f[n] for n in landmark_channels}
     toes = {leg: _role(landmarks, f"toe_tip_{s}", source) for leg, s in LEG_SUFFIX.items()}
@@ -343,7 +387,9 @@ def process_signals(
     order = sorted(range(len(contacts)), key=lambda i: contacts[i].touchdown_s)
     first, second = order[0], order[1]
     if legs[first] == legs[second]:
-        warnings.append(f"plates {meta.plates[first].id} and {meta.plates[second].id} carry the same leg ({legs[first]})")
+        warnings.append(
+            f"plates {meta.plates[first].id} and {meta.plates[second].id} carry the same leg ({legs[first]})"
+        )
 
     # -- kinematic TD cross-check and the off-plate contacts of the same legs
     checks = {}
@@ -361,7 +407,10 @@ def process_signals(
     a, b = contacts[first], contacts[second]
     toe_contacts = {
         leg: events_stage.toe_ground_contacts(
-            time, toes[leg][:, 1], toe_contact_height_m=e_set["toe_contact_height_m"], min_contact_s=e_set["min_contact_s"]
+            time,
+            toes[leg][:, 1],
+            toe_contact_height_m=e_set["toe_contact_height_m"],
+            min_contact_s=e_set["min_contact_s"],
         )
         for leg in LEG_SUFFIX
     }
@@ -374,20 +423,28 @@ def process_signals(
         if math.isfinite(c.takeoff_s) and c.takeoff_s < b.touchdown_s - e_set["td_tolerance_s"]:
             if c.takeoff_s > window_start:
                 window_start = c.takeoff_s
-            off_plate.append(events_stage.Contact(-1, c.touchdown_s, c.takeoff_s, c.first_index, c.last_index))
+            off_plate.append(
+                events_stage.Contact(-1, c.touchdown_s, c.takeoff_s, c.first_index, c.last_index)
+            )
     for c in toe_contacts[legs[first]]:
         if math.isfinite(c.touchdown_s) and c.touchdown_s > a.takeoff_s + e_set["td_tolerance_s"]:
             if c.touchdown_s < window_end:
                 window_end = c.touchdown_s
-            off_plate.append(events_stage.Contact(-2, c.touchdown_s, c.takeoff_s, c.first_index, c.last_index))
+            off_plate.append(
+                events_stage.Contact(-2, c.touchdown_s, c.takeoff_s, c.first_index, c.last_index)
+            )
     all_contacts = [contacts[i] for i in order] + off_plate
     window = _index_window(time, window_start, window_end)
     if window[1] - window[0] < 3:
-        raise DataError(source, f"no interval with every contact on a plate ({window_start:.4f}-{window_end:.4f} s)")
+        raise DataError(
+            source,
+            f"no interval with every contact on a plate ({window_start:.4f}-{window_end:.4f} s)",
+        )
 
     # -- centre of mass
     kinematic = com_stage.kinematic_com(landmarks, meta.segment_table)
-    total_force = np.sum([np.nan_to_num(f) for f in force_arrays], axis=0)
+    # NaN (outside a partially overlapping force record) stays NaN, so the fusion refuses it
+    total_force = np.sum(force_arrays, axis=0)
     try:
         fusion = com_stage.fuse_com(
             time,
@@ -411,7 +468,8 @@ def process_signals(
     # -- support phases between the first TD and the last TO
     phases = events_stage.support_phases(all_contacts, start_s=a.touchdown_s, end_s=b.takeoff_s)
     count = events_stage.contact_count(time, all_contacts)
-    double_support = float(sum(p.duration_s for p in phases if p.kind == "double"))
+    # the double support of the step: the overlap of the two plates' stances
+    double_support = float(max(0.0, a.takeoff_s - b.touchdown_s))
 
     # -- per-stance parameters
     plane = l_set["plane"]
@@ -439,7 +497,9 @@ def process_signals(
         )
         stance_params.append(p)
         if plate.size_m is not None and plate.origin_m is not None:
-            outside = criteria_stage.cop_outside_distance(cops[i], origin_m=plate.origin_m, size_m=plate.size_m)
+            outside = criteria_stage.cop_outside_distance(
+                cops[i], origin_m=plate.origin_m, size_m=plate.size_m
+            )
         else:
             outside = math.nan
         cop_outside.append(outside)
@@ -470,8 +530,14 @@ def process_signals(
     foot_old_td, foot_new_td = at(time, feet[first], td), at(time, feet[second], td)
     alpha0 = float(legs_stage.orientation(com_td, foot_new_td))
     phi0 = float(legs_stage.aperture(com_td, foot_old_td, foot_new_td))
-    phi_leg0 = float(legs_stage.aperture(at(time, hip_centre, td), at(time, toes[old_leg], td), at(time, toes[new_leg], td)))
-    alpha_leg0 = float(legs_stage.orientation(at(time, hips[new_leg], td), at(time, toes[new_leg], td)))
+    phi_leg0 = float(
+        legs_stage.aperture(
+            at(time, hip_centre, td), at(time, toes[old_leg], td), at(time, toes[new_leg], td)
+        )
+    )
+    alpha_leg0 = float(
+        legs_stage.orientation(at(time, hips[new_leg], td), at(time, toes[new_leg], td))
+    )
     course = legs_stage.pre_touchdown_course(
         time,
         td,
@@ -485,7 +551,9 @@ def process_signals(
     )
     tolerance = math.radians(l_set["plateau_tolerance_deg"])
     plateau_phi = legs_stage.plateau_onset(course.time_to_td_s, course.phi, tolerance=tolerance)
-    plateau_phi_leg = legs_stage.plateau_onset(course.time_to_td_s, course.phi_leg, tolerance=tolerance)
+    plateau_phi_leg = legs_stage.plateau_onset(
+        course.time_to_td_s, course.phi_leg, tolerance=tolerance
+    )
     mp_time, mp_alpha = legs_stage.maximum_protraction(course.time_to_td_s, course.alpha_leg)
 
     # -- energies and the phase shift over the first step
@@ -497,7 +565,9 @@ def process_signals(
     )
 
     # -- criteria
-    speed_diff = criteria_stage.speed_difference(stance_params[0].speed_m_s, stance_params[1].speed_m_s)
+    speed_diff = criteria_stage.speed_difference(
+        stance_params[0].speed_m_s, stance_params[1].speed_m_s
+    )
     aerial = criteria_stage.aerial_duration(phases)
     worst_cop = max(cop_outside) if not any(math.isnan(v) for v in cop_outside) else math.nan
     criteria = criteria_stage.evaluate_criteria(
@@ -550,18 +620,21 @@ def process_signals(
         "window_end_s": float(time[window[1]]),
         **quality,
         **filter_columns,
+        **proposals,
         "mirrored": bool(meta.mirrored),
         "settings_digest": _settings_digest(settings),
     }
 
     # -- per-sample series
     columns: dict[str, np.ndarray] = {"time_s": time, "contact_count": count}
-    for plate, force, cop, foot, leg in zip(meta.plates, force_arrays, cops, feet, legs):
+    for plate, force, cop, foot in zip(meta.plates, force_arrays, cops, feet):
         for axis, suffix in enumerate("xyz"):
             columns[f"force_p{plate.id}_{suffix}_n"] = force[:, axis]
         for axis, suffix in enumerate("xyz"):
             columns[f"cop_p{plate.id}_{suffix}_m"] = cop[:, axis]
-        columns[f"leg_length_p{plate.id}_m"] = legs_stage.leg_length(fusion.fused, foot, plane=plane)
+        columns[f"leg_length_p{plate.id}_m"] = legs_stage.leg_length(
+            fusion.fused, foot, plane=plane
+        )
         columns[f"alpha_p{plate.id}_deg"] = np.degrees(legs_stage.orientation(fusion.fused, foot))
     for name, values in (("com_kinematic", kinematic), ("com_fused", fusion.fused)):
         for axis, suffix in enumerate("xyz"):
@@ -571,10 +644,14 @@ def process_signals(
     for leg, s in LEG_SUFFIX.items():
         columns[f"alpha_leg_{s}_deg"] = np.degrees(legs_stage.orientation(hips[leg], toes[leg]))
     columns["phi_deg"] = np.degrees(legs_stage.aperture(fusion.fused, feet[first], toes[new_leg]))
-    columns["phi_leg_deg"] = np.degrees(legs_stage.aperture(hip_centre, toes[old_leg], toes[new_leg]))
+    columns["phi_leg_deg"] = np.degrees(
+        legs_stage.aperture(hip_centre, toes[old_leg], toes[new_leg])
+    )
     columns["ep_j"] = ep
     columns["ek_j"] = ek
-    columns["in_com_window"] = (np.arange(time.size) >= window[0]) & (np.arange(time.size) <= window[1])
+    columns["in_com_window"] = (np.arange(time.size) >= window[0]) & (
+        np.arange(time.size) <= window[1]
+    )
     series = pd.DataFrame(columns)
     return TrialResult(steps, trial_row, series, criteria, warnings)
 
@@ -586,11 +663,17 @@ def trial_meta(trial: Any, settings: Mapping[str, Mapping[str, Any]]) -> TrialMe
     """:class:`TrialMeta` from a :class:`pipeline.trial.Trial` (plate origins into the travel frame)."""
     plates = []
     for spec in trial.plates:
-        origin = None if spec.origin_m is None else trial.to_travel_frame(np.asarray(spec.origin_m, dtype=float))
+        origin = (
+            None
+            if spec.origin_m is None
+            else trial.to_travel_frame(np.asarray(spec.origin_m, dtype=float))
+        )
         size = None if spec.size_m is None else (float(spec.size_m[0]), float(spec.size_m[1]))
         plates.append(PlateGeometry(int(spec.id), str(spec.leg), origin, size))
     table_name = trial.segment_table or settings["com"]["default_segment_table"]
-    table = com_stage.load_segment_table(table_name, base_dir=trial.trial_dir)
+    if not str(table_name).startswith("builtin:"):
+        table_name = trial.path(table_name, key="segment_table")  # refuses paths leaving the folder
+    table = com_stage.load_segment_table(table_name)
     return TrialMeta(
         trial_id=trial.trial_id,
         animal_id=trial.animal_id,
@@ -615,7 +698,9 @@ def load_synchronized(trial: Any, settings: Mapping[str, Mapping[str, Any]]):
     return synchronize_trial(trial, kinematics, forces, settings)
 
 
-def process_trial(trial_dir: str | os.PathLike, *, settings: Mapping[str, Mapping[str, Any]]) -> TrialResult:
+def process_trial(
+    trial_dir: str | os.PathLike, *, settings: Mapping[str, Mapping[str, Any]]
+) -> TrialResult:
     """Process one trial folder (load, synchronize, :func:`process_signals`)."""
     from pipeline.trial import load_trial
 
@@ -641,7 +726,9 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
         write_csv_atomic(out / "failed.csv", result.failed),
     ]
     for trial_id, series in result.series.items():
-        written.append(write_parquet_atomic(out / "series" / f"{_safe_name(trial_id)}.parquet", series))
+        written.append(
+            write_parquet_atomic(out / "series" / f"{_safe_name(trial_id)}.parquet", series)
+        )
     return written
 
 
@@ -687,11 +774,19 @@ def process_trials(
         try:
             result = process_trial(trial_dir, settings=settings)
         except GroundrunError as exc:
-            failed_rows.append({"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": str(exc)})
+            failed_rows.append(
+                {
+                    "trial_dir": str(trial_dir),
+                    "trial_id": _trial_id_of(trial_dir),
+                    "error": str(exc),
+                }
+            )
             continue
         except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
             error = f"internal error: {type(exc).__name__}: {exc}".replace("\n", " ")
-            failed_rows.append({"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": error})
+            failed_rows.append(
+                {"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": error}
+            )
             continue
         step_rows.extend(result.steps)
         trial_rows.append(result.trial)

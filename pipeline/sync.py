@@ -1,8 +1,10 @@
 """Synchronization of the force and kinematic streams (paper section 2.1.3: a post-trigger).
 
-Clocks: the kinematic clock has t = 0 at frame ``kinematics.first_frame`` and
-frame f at ``(f − first_frame) / frame_rate_hz``; the force clock is the force
-file's own time column. ``force_offset_s`` is the force-clock time of kinematic
+Clocks: the kinematic clock is the one :func:`pipeline.kinematics.load_trial_kinematics`
+produces, t = (frame − 1) / frame_rate_hz (frame numbers as in the file, see
+``kinematics.first_frame``; when the kinematics carry ``info["frames"]`` the
+frame at t = 0 is taken from them); the force clock is the force file's own
+time column. ``force_offset_s`` is the force-clock time of kinematic
 t = 0, so a force sample at force time τ is at kinematic time τ − force_offset_s.
 
 * ``sync.method = "trigger"``: the offset is the force-clock time of the first
@@ -85,7 +87,12 @@ def trigger_level(values: np.ndarray, *, fraction: float) -> float:
 
 
 def first_rising_edge(
-    time: np.ndarray, values: np.ndarray, *, level: float, source: str = "force file", where: str = "trigger channel"
+    time: np.ndarray,
+    values: np.ndarray,
+    *,
+    level: float,
+    source: str = "force file",
+    where: str = "trigger channel",
 ) -> float:
     """Time of the first upward crossing of ``level`` (s), linearly interpolated.
 
@@ -122,21 +129,40 @@ def first_rising_edge(
     edges = np.flatnonzero(below & above)
     if edges.size == 0:
         low, high = np.nanmin(values), np.nanmax(values)
-        raise DataError(source, f"the trigger never fires: no rise through {level:g} (channel spans {low:g}..{high:g})", where=where)
+        raise DataError(
+            source,
+            f"the trigger never fires: no rise through {level:g} (channel spans {low:g}..{high:g})",
+            where=where,
+        )
     i = int(edges[0])
     fraction = (level - values[i]) / (values[i + 1] - values[i])
     return float(time[i] + fraction * (time[i + 1] - time[i]))
 
 
-def kinematic_frame_time(frame: int, *, first_frame: int, frame_rate_hz: float) -> float:
-    """Kinematic-clock time of a frame number (s).
+def kinematic_frame_time(frame: int, *, frame_zero: int, frame_rate_hz: float) -> float:
+    """Kinematic-clock time of a frame number (s); ``frame_zero`` is the frame at t = 0.
 
     Examples
     --------
-    >>> kinematic_frame_time(101, first_frame=1, frame_rate_hz=1000.0)
+    >>> kinematic_frame_time(101, frame_zero=1, frame_rate_hz=1000.0)
     0.1
     """
-    return (frame - first_frame) / frame_rate_hz
+    return (frame - frame_zero) / frame_rate_hz
+
+
+def frame_at_time_zero(kinematics: TimeSeries | None, *, frame_rate_hz: float) -> int:
+    """The frame number at kinematic t = 0: from ``kinematics.info["frames"]`` if present, else 1.
+
+    Examples
+    --------
+    >>> ts = TimeSeries(np.array([0.004, 0.005]), info={"frames": [5, 6]})
+    >>> frame_at_time_zero(ts, frame_rate_hz=1000.0)
+    1
+    """
+    if kinematics is not None and kinematics.info.get("frames") is not None:
+        frames = np.asarray(kinematics.info["frames"])
+        return round(float(frames[0]) - float(kinematics.time[0]) * frame_rate_hz)
+    return 1
 
 
 def force_offset_from_spec(
@@ -145,7 +171,7 @@ def force_offset_from_spec(
     force_time: np.ndarray | None = None,
     trigger_values: np.ndarray | None = None,
     force_rate_hz: float,
-    first_frame: int,
+    frame_zero: int = 1,
     frame_rate_hz: float,
     trigger_fraction: float,
     source: str = "trial.json",
@@ -161,8 +187,8 @@ def force_offset_from_spec(
         The force clock and the trigger channel (method ``"trigger"``).
     force_rate_hz : float
         Force sample rate (for ``force_offset_samples``).
-    first_frame, frame_rate_hz : int, float
-        Kinematic frame numbering.
+    frame_zero, frame_rate_hz : int, float
+        The frame number at kinematic t = 0 (see :func:`frame_at_time_zero`) and the frame rate.
     trigger_fraction : float
         ``sync.trigger_fraction``, used when ``level_v`` is absent.
 
@@ -176,19 +202,34 @@ def force_offset_from_spec(
             return float(sync_spec["force_offset_samples"]) / force_rate_hz, None
         return float(sync_spec["force_offset_s"]), None
     if force_time is None or trigger_values is None:
-        raise DataError(source, "trigger synchronization needs the trigger channel", where="key 'sync.trigger_channel'")
+        raise DataError(
+            source,
+            "trigger synchronization needs the trigger channel",
+            where="key 'sync.trigger_channel'",
+        )
     level = sync_spec.get("level_v")
     if level is None:
         level = trigger_level(trigger_values, fraction=trigger_fraction)
     edge = first_rising_edge(
-        force_time, trigger_values, level=level, source=source, where=f"channel {sync_spec['trigger_channel']!r}"
+        force_time,
+        trigger_values,
+        level=level,
+        source=source,
+        where=f"channel {sync_spec['trigger_channel']!r}",
     )
-    frame_time = kinematic_frame_time(sync_spec["kinematics_trigger_frame"], first_frame=first_frame, frame_rate_hz=frame_rate_hz)
+    frame_time = kinematic_frame_time(
+        sync_spec["kinematics_trigger_frame"], frame_zero=frame_zero, frame_rate_hz=frame_rate_hz
+    )
     return edge - frame_time, edge
 
 
 def resample(
-    time: np.ndarray, values: np.ndarray, target: np.ndarray, *, method: str, interval_s: float | None = None
+    time: np.ndarray,
+    values: np.ndarray,
+    target: np.ndarray,
+    *,
+    method: str,
+    interval_s: float | None = None,
 ) -> np.ndarray:
     """Resample ``values`` (n, ...) from ``time`` onto ``target`` (m,); NaN outside ``time``.
 
@@ -225,20 +266,38 @@ def resample(
         half = 0.5 * float(interval_s)
         lo = np.clip(target - half, time[0], time[-1])
         hi = np.clip(target + half, time[0], time[-1])
-        steps = np.diff(time)[:, None]
-        cumulative = np.vstack([np.zeros((1, flat.shape[1])), np.cumsum(0.5 * (flat[1:] + flat[:-1]) * steps, axis=0)])
         width = hi - lo
-        for k in range(flat.shape[1]):
-            integral = np.interp(hi, time, cumulative[:, k]) - np.interp(lo, time, cumulative[:, k])
-            with np.errstate(invalid="ignore", divide="ignore"):
-                out[:, k] = np.where(width > 0, integral / width, np.interp(target, time, flat[:, k]))
+        integral = _piecewise_linear_integral(time, flat, hi) - _piecewise_linear_integral(
+            time, flat, lo
+        )
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = integral / width[:, None]
+        point = np.column_stack([np.interp(target, time, flat[:, k]) for k in range(flat.shape[1])])
+        out[:] = np.where((width > 0)[:, None], mean, point)
     else:
         raise ValueError(f"unknown resampling method {method!r}")
     out[~inside] = np.nan
     return out.reshape((target.size, *values.shape[1:]))
 
 
-def choose_resampling(force_rate_hz: float, frame_rate_hz: float, offset_samples: float, *, rate_tolerance: float) -> str:
+def _piecewise_linear_integral(time: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Exact integral from ``time[0]`` to ``at`` (m,) of the piecewise-linear interpolant of ``values`` (n, k)."""
+    steps = np.diff(time)
+    cumulative = np.vstack(
+        [
+            np.zeros((1, values.shape[1])),
+            np.cumsum(0.5 * (values[1:] + values[:-1]) * steps[:, None], axis=0),
+        ]
+    )
+    j = np.clip(np.searchsorted(time, at, side="right") - 1, 0, time.size - 2)
+    s = (at - time[j])[:, None]
+    slope = (values[j + 1] - values[j]) / steps[j][:, None]
+    return cumulative[j] + values[j] * s + 0.5 * slope * s * s
+
+
+def choose_resampling(
+    force_rate_hz: float, frame_rate_hz: float, offset_samples: float, *, rate_tolerance: float
+) -> str:
     """``"shift"``, ``"interval_mean"`` or ``"linear"`` (see the module docstring).
 
     Examples
@@ -310,7 +369,9 @@ def synchronize(
         shifted = plate.time - force_offset_s
         coverage = (float(shifted[0]), float(shifted[-1]))
         gap = 0.5 / max(force_rate, frame_rate)
-        if require_full_overlap and (target[0] < coverage[0] - gap or target[-1] > coverage[1] + gap):
+        if require_full_overlap and (
+            target[0] < coverage[0] - gap or target[-1] > coverage[1] + gap
+        ):
             raise DataError(
                 source,
                 f"mismatched stream lengths: kinematic frames span {target[0]:.4f}..{target[-1]:.4f} s but plate "
@@ -319,7 +380,9 @@ def synchronize(
                 where=f"file {plate.info.get('file')!r}",
             )
         offset_samples = (target[0] - shifted[0]) * force_rate
-        resampling = choose_resampling(force_rate, frame_rate, offset_samples, rate_tolerance=rate_tolerance)
+        resampling = choose_resampling(
+            force_rate, frame_rate, offset_samples, rate_tolerance=rate_tolerance
+        )
         data: dict[str, np.ndarray] = {}
         if resampling == "shift":
             index = np.rint((target - shifted[0]) * force_rate).astype(int)
@@ -331,9 +394,15 @@ def synchronize(
         else:
             for name in ("force", "moment", "trigger"):
                 if name in plate:
-                    data[name] = resample(shifted, plate[name], target, method=resampling, interval_s=1.0 / frame_rate)
+                    data[name] = resample(
+                        shifted, plate[name], target, method=resampling, interval_s=1.0 / frame_rate
+                    )
             cop, free = cop_from_surface_moment(
-                data["force"], data["moment"], origin_m=np.asarray(plate.info["origin_m"]), normal=np.asarray(plate.info["normal"]), min_fz_n=min_fz_n
+                data["force"],
+                data["moment"],
+                origin_m=np.asarray(plate.info["origin_m"]),
+                normal=np.asarray(plate.info["normal"]),
+                min_fz_n=min_fz_n,
             )
             data["cop"] = cop
             data["free_moment"] = free
@@ -346,7 +415,11 @@ def synchronize(
             "force_rate_hz": force_rate,
             "frame_rate_hz": frame_rate,
         }
-        synced.append(TimeSeries(target.copy(), data, units=dict(plate.units), events=list(plate.events), info=info))
+        synced.append(
+            TimeSeries(
+                target.copy(), data, units=dict(plate.units), events=list(plate.events), info=info
+            )
+        )
     return SynchronizedTrial(
         kinematics=kinematics,
         forces=synced,
@@ -358,14 +431,16 @@ def synchronize(
     )
 
 
-def synchronize_trial(trial, kinematics: TimeSeries, forces: list[TimeSeries], settings: Mapping[str, Any]) -> SynchronizedTrial:
+def synchronize_trial(
+    trial, kinematics: TimeSeries, forces: list[TimeSeries], settings: Mapping[str, Any]
+) -> SynchronizedTrial:
     """:func:`synchronize` with the offset from ``trial.json`` and the ``[sync]`` settings.
 
     Parameters
     ----------
     trial : pipeline.trial.Trial
     kinematics : TimeSeries
-        On the kinematic clock (t = 0 at ``kinematics.first_frame``).
+        From :func:`pipeline.kinematics.load_trial_kinematics` (kinematic clock).
     forces : list of TimeSeries
         From :func:`pipeline.ingest.forces.load_trial_forces`.
     settings : Settings or mapping
@@ -379,7 +454,9 @@ def synchronize_trial(trial, kinematics: TimeSeries, forces: list[TimeSeries], s
         force_time=first.time,
         trigger_values=first["trigger"] if "trigger" in first else None,
         force_rate_hz=float(trial.forces["sample_rate_hz"]),
-        first_frame=int(trial.kinematics.get("first_frame", 1)),
+        frame_zero=frame_at_time_zero(
+            kinematics, frame_rate_hz=float(trial.kinematics["frame_rate_hz"])
+        ),
         frame_rate_hz=float(trial.kinematics["frame_rate_hz"]),
         trigger_fraction=sync_settings["trigger_fraction"],
         source=first.info.get("file", trial.source),

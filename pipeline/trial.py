@@ -194,7 +194,9 @@ def resolve_inside(folder: Path, relative: str | os.PathLike, *, source: str, ke
     """
     text = os.fspath(relative)
     if os.path.isabs(text) or text.startswith(("/", "\\")):
-        raise DataError(source, f"path {text!r} must be relative to the trial folder", where=f"key {key!r}")
+        raise DataError(
+            source, f"path {text!r} must be relative to the trial folder", where=f"key {key!r}"
+        )
     root = Path(folder).resolve()
     candidate = (root / text).resolve()
     if candidate != root and root not in candidate.parents:
@@ -214,7 +216,9 @@ def read_trial_json(trial_dir: str | os.PathLike) -> tuple[Path, dict[str, Any]]
         with open_raw(path, "r", encoding="utf-8") as handle:
             spec = json.load(handle)
     except json.JSONDecodeError as exc:
-        raise DataError(path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}") from None
+        raise DataError(
+            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
+        ) from None
     except UnicodeDecodeError:
         raise DataError(path, "not UTF-8 text") from None
     if not isinstance(spec, dict):
@@ -241,7 +245,10 @@ def trial_problems(trial_dir: str | os.PathLike) -> tuple[Trial | None, list[Dat
     except DataError as exc:
         return None, [exc]
     source = str(folder / TRIAL_FILE)
-    problems = [DataError(source, message, where=f"key '{key}'") for key, message in schema_problems(spec, "trial.schema.json")]
+    problems = [
+        DataError(source, message, where=f"key '{key}'")
+        for key, message in schema_problems(spec, "trial.schema.json")
+    ]
     if problems:
         return None, problems
     problems.extend(_semantic_problems(folder, spec, source))
@@ -273,7 +280,11 @@ def load_trial(trial_dir: str | os.PathLike) -> Trial:
     trial, problems = trial_problems(trial_dir)
     if problems:
         first = problems[0]
-        more = f" (and {len(problems) - 1} more problem(s); run 'groundrun validate')" if len(problems) > 1 else ""
+        more = (
+            f" (and {len(problems) - 1} more problem(s); run 'groundrun validate')"
+            if len(problems) > 1
+            else ""
+        )
         raise DataError(first.source, first.problem + more, where=first.where)
     assert trial is not None
     return trial
@@ -302,7 +313,9 @@ def find_trials(root: str | os.PathLike) -> list[Path]:
         raise DataError(root, "is not a folder")
     if (root / TRIAL_FILE).is_file():
         return [root]
-    found = sorted(child for child in root.iterdir() if child.is_dir() and (child / TRIAL_FILE).is_file())
+    found = sorted(
+        child for child in root.iterdir() if child.is_dir() and (child / TRIAL_FILE).is_file()
+    )
     if not found:
         raise DataError(root, f"holds no {TRIAL_FILE} and no sub-folder with one")
     return found
@@ -322,15 +335,26 @@ def _semantic_problems(folder: Path, spec: dict[str, Any], source: str) -> list[
         )
     elif mass < low:
         problems.append(
-            DataError(source, f"{mass:g} kg is below any bird (min {low:g} kg): is it in tonnes?", where="key 'body_mass_kg'")
+            DataError(
+                source,
+                f"{mass:g} kg is below any bird (min {low:g} kg): is it in tonnes?",
+                where="key 'body_mass_kg'",
+            )
         )
     for key, rel in _paths_in(spec):
         try:
             resolve_inside(folder, rel, source=source, key=key)
         except DataError as exc:
             problems.append(exc)
-    rotations = [("kinematics.lab_frame.rotation", (spec["kinematics"].get("lab_frame") or {}).get("rotation"))]
-    rotations += [(f"plates[{i}].rotation", p.get("rotation")) for i, p in enumerate(spec["plates"])]
+    rotations = [
+        (
+            "kinematics.lab_frame.rotation",
+            (spec["kinematics"].get("lab_frame") or {}).get("rotation"),
+        )
+    ]
+    rotations += [
+        (f"plates[{i}].rotation", p.get("rotation")) for i, p in enumerate(spec["plates"])
+    ]
     for key, matrix in rotations:
         if matrix is not None:
             problem = _rotation_problem(np.asarray(matrix, dtype=float))
@@ -339,51 +363,103 @@ def _semantic_problems(folder: Path, spec: dict[str, Any], source: str) -> list[
     ids = [p["id"] for p in spec["plates"]]
     for i, plate_id in enumerate(ids):
         if plate_id in ids[:i]:
-            problems.append(DataError(source, f"plate id {plate_id} is used twice", where=f"key 'plates[{i}].id'"))
+            problems.append(
+                DataError(
+                    source, f"plate id {plate_id} is used twice", where=f"key 'plates[{i}].id'"
+                )
+            )
     signal = spec["forces"]["signal"]
     for i, plate in enumerate(spec["plates"]):
         problems.extend(_plate_problems(folder, plate, i, signal, source))
     return problems
 
 
-def _plate_problems(folder: Path, plate: dict[str, Any], i: int, signal: str, source: str) -> list[DataError]:
+def _plate_problems(
+    folder: Path, plate: dict[str, Any], i: int, signal: str, source: str
+) -> list[DataError]:
     problems = []
     key = f"plates[{i}]"
     channels = plate["channels"]
-    needed = ("Fx", "Fy", "Fz", "CoPx", "CoPy", "CoPz") if signal == "lab_grf" else ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+    needed = (
+        ("Fx", "Fy", "Fz", "CoPx", "CoPy", "CoPz")
+        if signal == "lab_grf"
+        else ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+    )
     for component in needed:
         if component not in channels:
-            problems.append(DataError(source, f"signal {signal!r} needs a {component!r} channel", where=f"key '{key}.channels'"))
+            problems.append(
+                DataError(
+                    source,
+                    f"signal {signal!r} needs a {component!r} channel",
+                    where=f"key '{key}.channels'",
+                )
+            )
     if signal == "lab_grf":
         return problems
     if "sensor_offset_h_m" not in plate:
-        problems.append(DataError(source, "required for the centre of pressure (sensor depth below the surface, m)", where=f"key '{key}.sensor_offset_h_m'"))
+        problems.append(
+            DataError(
+                source,
+                "required for the centre of pressure (sensor depth below the surface, m)",
+                where=f"key '{key}.sensor_offset_h_m'",
+            )
+        )
     if "origin_m" not in plate:
-        problems.append(DataError(source, "required (lab position of the plate-surface centre, m)", where=f"key '{key}.origin_m'"))
+        problems.append(
+            DataError(
+                source,
+                "required (lab position of the plate-surface centre, m)",
+                where=f"key '{key}.origin_m'",
+            )
+        )
     calibration = plate.get("calibration") or {}
     if signal == "volts":
         has_matrix = calibration.get("matrix") is not None
         has_file = calibration.get("file") is not None
         if has_matrix == has_file:
             problems.append(
-                DataError(source, "signal 'volts' needs exactly one of 'matrix' (6x6) or 'file' (ATI .cal)", where=f"key '{key}.calibration'")
+                DataError(
+                    source,
+                    "signal 'volts' needs exactly one of 'matrix' (6x6) or 'file' (ATI .cal)",
+                    where=f"key '{key}.calibration'",
+                )
             )
         elif has_matrix and "torque_unit" not in calibration:
-            problems.append(DataError(source, "required with a matrix: 'N·m' or 'N·mm' per V", where=f"key '{key}.calibration.torque_unit'"))
+            problems.append(
+                DataError(
+                    source,
+                    "required with a matrix: 'N·m' or 'N·mm' per V",
+                    where=f"key '{key}.calibration.torque_unit'",
+                )
+            )
         elif has_file:
             try:
-                path = resolve_inside(folder, calibration["file"], source=source, key=f"{key}.calibration.file")
+                path = resolve_inside(
+                    folder, calibration["file"], source=source, key=f"{key}.calibration.file"
+                )
                 from pipeline.ingest.forceplate import read_ati_calibration
 
                 read_ati_calibration(path)
             except DataError as exc:
                 problems.append(exc)
     elif "torque_unit" not in calibration:
-        problems.append(DataError(source, "required for signal 'forces': the file's torque unit, 'N·m' or 'N·mm'", where=f"key '{key}.calibration.torque_unit'"))
+        problems.append(
+            DataError(
+                source,
+                "required for signal 'forces': the file's torque unit, 'N·m' or 'N·mm'",
+                where=f"key '{key}.calibration.torque_unit'",
+            )
+        )
     for window_key in ("bias_window_s", "drift_window_s"):
         window = plate.get(window_key)
         if window is not None and not window[0] < window[1]:
-            problems.append(DataError(source, f"start must be before stop; got {window}", where=f"key '{key}.{window_key}'"))
+            problems.append(
+                DataError(
+                    source,
+                    f"start must be before stop; got {window}",
+                    where=f"key '{key}.{window_key}'",
+                )
+            )
     return problems
 
 
@@ -421,7 +497,9 @@ def _build_plate(folder: Path, plate: dict[str, Any], i: int, source: str) -> Pl
     if calibration.get("file"):
         from pipeline.ingest.forceplate import read_ati_calibration
 
-        path = resolve_inside(folder, calibration["file"], source=source, key=f"plates[{i}].calibration.file")
+        path = resolve_inside(
+            folder, calibration["file"], source=source, key=f"plates[{i}].calibration.file"
+        )
         matrix, torque_unit = read_ati_calibration(path)
         cal_source = str(path)
     elif calibration.get("matrix") is not None:
@@ -430,7 +508,11 @@ def _build_plate(folder: Path, plate: dict[str, Any], i: int, source: str) -> Pl
     if matrix is not None:
         matrix = matrix.copy()
         matrix[3:] *= _TORQUE_TO_NM[torque_unit]
-    rotation = np.asarray(plate["rotation"], dtype=float) if "rotation" in plate else DEFAULT_PLATE_ROTATION.copy()
+    rotation = (
+        np.asarray(plate["rotation"], dtype=float)
+        if "rotation" in plate
+        else DEFAULT_PLATE_ROTATION.copy()
+    )
     return PlateSpec(
         id=int(plate["id"]),
         channels=dict(plate["channels"]),
@@ -442,8 +524,12 @@ def _build_plate(folder: Path, plate: dict[str, Any], i: int, source: str) -> Pl
         calibration_matrix=matrix,
         calibration_source=cal_source,
         torque_unit=torque_unit,
-        bias_window_s=tuple(plate["bias_window_s"]) if plate.get("bias_window_s") is not None else None,
-        drift_window_s=tuple(plate["drift_window_s"]) if plate.get("drift_window_s") is not None else None,
+        bias_window_s=tuple(plate["bias_window_s"])
+        if plate.get("bias_window_s") is not None
+        else None,
+        drift_window_s=tuple(plate["drift_window_s"])
+        if plate.get("drift_window_s") is not None
+        else None,
         leg=plate.get("leg", "infer"),
     )
 
@@ -451,8 +537,19 @@ def _build_plate(folder: Path, plate: dict[str, Any], i: int, source: str) -> Pl
 def _build_trial(folder: Path, spec: dict[str, Any], source: str) -> Trial:
     plates = tuple(_build_plate(folder, plate, i, source) for i, plate in enumerate(spec["plates"]))
     known = {
-        "schema_version", "trial_id", "animal_id", "species", "body_mass_kg", "date", "direction_of_travel",
-        "kinematics", "forces", "plates", "sync", "landmarks", "segment_table",
+        "schema_version",
+        "trial_id",
+        "animal_id",
+        "species",
+        "body_mass_kg",
+        "date",
+        "direction_of_travel",
+        "kinematics",
+        "forces",
+        "plates",
+        "sync",
+        "landmarks",
+        "segment_table",
     }
     return Trial(
         trial_dir=folder,
@@ -481,7 +578,9 @@ def validate_trial(trial_dir: str | os.PathLike, settings: Any) -> list[DataErro
     return validation_report(trial_dir, settings)[0]
 
 
-def validation_report(trial_dir: str | os.PathLike, settings: Any) -> tuple[list[DataError], list[str]]:
+def validation_report(
+    trial_dir: str | os.PathLike, settings: Any
+) -> tuple[list[DataError], list[str]]:
     """Check a trial folder end to end without processing it.
 
     Parameters
@@ -511,43 +610,57 @@ def validation_report(trial_dir: str | os.PathLike, settings: Any) -> tuple[list
             continue
         path = trial.path(rel, key=key)
         if not path.exists():
-            problems.append(DataError(trial.source, f"file {rel!r} not found in the trial folder", where=f"key {key!r}"))
+            problems.append(
+                DataError(
+                    trial.source,
+                    f"file {rel!r} not found in the trial folder",
+                    where=f"key {key!r}",
+                )
+            )
     from pipeline.ingest.forces import force_problems
+    from pipeline.sync import force_offset_from_spec, frame_at_time_zero, synchronize
 
     plates, force_errors = force_problems(trial, settings)
     problems.extend(force_errors)
-    offset = edge = None
-    if plates and not force_errors:
-        from pipeline.sync import force_offset_from_spec
+    frame_rate = float(trial.kinematics["frame_rate_hz"])
 
+    def offset_for(kinematics):
         first = plates[0]
+        return force_offset_from_spec(
+            trial.sync,
+            force_time=first.time,
+            trigger_values=first["trigger"] if "trigger" in first else None,
+            force_rate_hz=float(trial.forces["sample_rate_hz"]),
+            frame_zero=frame_at_time_zero(kinematics, frame_rate_hz=frame_rate),
+            frame_rate_hz=frame_rate,
+            trigger_fraction=settings["sync"]["trigger_fraction"],
+            source=first.info.get("file", trial.source),
+        )
+
+    forces_ok = bool(plates) and not force_errors
+    if forces_ok:
         try:
-            offset, edge = force_offset_from_spec(
-                trial.sync,
-                force_time=first.time,
-                trigger_values=first["trigger"] if "trigger" in first else None,
-                force_rate_hz=float(trial.forces["sample_rate_hz"]),
-                first_frame=int(trial.kinematics.get("first_frame", 1)),
-                frame_rate_hz=float(trial.kinematics["frame_rate_hz"]),
-                trigger_fraction=settings["sync"]["trigger_fraction"],
-                source=first.info.get("file", trial.source),
-            )
+            offset_for(None)  # does the trigger fire at all?
         except DataError as exc:
             problems.append(exc)
+            forces_ok = False
     try:
         from pipeline.kinematics import load_trial_kinematics
     except ImportError:
-        notes.append("kinematics not checked: pipeline.kinematics.load_trial_kinematics is not available yet")
+        notes.append(
+            "kinematics not checked: pipeline.kinematics.load_trial_kinematics is not available yet"
+        )
         return problems, notes
     try:
-        kinematics = load_trial_kinematics(trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings)
+        kinematics = load_trial_kinematics(
+            trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings
+        )
     except DataError as exc:
         problems.append(exc)
         return problems, notes
-    if offset is not None and not problems:
-        from pipeline.sync import synchronize
-
+    if forces_ok:
         try:
+            offset, edge = offset_for(kinematics)
             synchronize(
                 kinematics,
                 plates,

@@ -12,7 +12,9 @@ from typing import Any
 from pipeline.errors import DataError
 
 
-def check_option(value: Any, allowed: Collection[Any], *, name: str, source: str = "argument") -> Any:
+def check_option(
+    value: Any, allowed: Collection[Any], *, name: str, source: str = "argument"
+) -> Any:
     """Return ``value`` if it is one of ``allowed``; otherwise raise :class:`DataError`.
 
     Examples
@@ -65,7 +67,9 @@ def check_range(
         hi = "inf" if high is None else f"{high:g}"
         suffix = f" {unit}" if unit else ""
         raise DataError(
-            source, f"must be in {left}{lo}, {hi}{right}{suffix}; got {value!r}", where=f"key {name!r}"
+            source,
+            f"must be in {left}{lo}, {hi}{right}{suffix}; got {value!r}",
+            where=f"key {name!r}",
         )
     return number
 
@@ -96,7 +100,11 @@ def check_increasing_time(
     values = np.asarray(time, dtype=float)
 
     def _where(index: int) -> str:
-        return f"{where}, line {first_line + index}" if first_line is not None else f"{where}, sample {index}"
+        return (
+            f"{where}, line {first_line + index}"
+            if first_line is not None
+            else f"{where}, sample {index}"
+        )
 
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
@@ -106,9 +114,15 @@ def check_increasing_time(
     if bad.size:
         i = int(bad[0]) + 1
         if steps[i - 1] == 0:
-            raise DataError(source, f"duplicated time {values[i]:g} s (same as the previous sample)", where=_where(i))
+            raise DataError(
+                source,
+                f"duplicated time {values[i]:g} s (same as the previous sample)",
+                where=_where(i),
+            )
         raise DataError(
-            source, f"time goes backwards ({values[i - 1]:g} s then {values[i]:g} s)", where=_where(i)
+            source,
+            f"time goes backwards ({values[i - 1]:g} s then {values[i]:g} s)",
+            where=_where(i),
         )
 
 
@@ -140,7 +154,11 @@ def uniform_sample_rate(
     deviation = np.abs(np.diff(values) - step)
     worst = int(np.argmax(deviation))
     if deviation[worst] > jitter_fraction * step:
-        line = f", line {first_line + worst + 1}" if first_line is not None else f", sample {worst + 1}"
+        line = (
+            f", line {first_line + worst + 1}"
+            if first_line is not None
+            else f", sample {worst + 1}"
+        )
         raise DataError(
             source,
             f"time is not uniformly sampled: step {values[worst + 1] - values[worst]:.6g} s where the mean step is {step:.6g} s",

@@ -33,31 +33,41 @@ def test_builtin_table_is_complete_labelled_and_sums_to_one():
 
 def test_table_whose_fractions_do_not_sum_to_one_is_refused_naming_the_file(tmp_path):
     path = tmp_path / "seg.csv"
-    path.write_text("segment,proximal_role,distal_role,mass_fraction,com_fraction\na,hip_l,knee_l,0.5,0.4\n")
-    with pytest.raises(DataError, match="sum to 0.5") as info:
+    path.write_text(
+        "segment,proximal_role,distal_role,mass_fraction,com_fraction\na,hip_l,knee_l,0.5,0.4\n"
+    )
+    with pytest.raises(DataError, match=r"sum to 0\.5") as info:
         load_segment_table(path)
     assert str(path) in str(info.value)
 
 
 @pytest.mark.parametrize(
     ("row", "named"),
-    [("a,hip_l,knee_l,half,0.4", "line 3, column 'mass_fraction'"), ("a,hip_l,knee_l,1.0,1.5", "line 3, column 'com_fraction'")],
+    [
+        ("a,hip_l,knee_l,half,0.4", "line 3, column 'mass_fraction'"),
+        ("a,hip_l,knee_l,1.0,1.5", "line 3, column 'com_fraction'"),
+    ],
 )
 def test_bad_row_names_its_line_and_column(tmp_path, row, named):
     path = tmp_path / "seg.csv"
-    path.write_text("# comment\nsegment,proximal_role,distal_role,mass_fraction,com_fraction\n" + row + "\n")
+    path.write_text(
+        "# comment\nsegment,proximal_role,distal_role,mass_fraction,com_fraction\n" + row + "\n"
+    )
     with pytest.raises(DataError, match=named):
         load_segment_table(path)
 
 
 def test_relative_table_path_resolves_in_the_trial_folder(tmp_path):
-    (tmp_path / "seg.csv").write_text("segment,proximal_role,distal_role,mass_fraction,com_fraction\nbody,trunk,,1.0,0\n")
+    (tmp_path / "seg.csv").write_text(
+        "segment,proximal_role,distal_role,mass_fraction,com_fraction\nbody,trunk,,1.0,0\n"
+    )
     assert load_segment_table("seg.csv", base_dir=tmp_path).segments[0].distal_role is None
 
 
 def test_kinematic_com_is_the_mass_weighted_mean_of_segment_centres():
     table = SegmentTable(
-        (Segment("trunk", "trunk", None, 0.8, 0.0), Segment("thigh", "hip", "knee", 0.2, 0.25)), "demo"
+        (Segment("trunk", "trunk", None, 0.8, 0.0), Segment("thigh", "hip", "knee", 0.2, 0.25)),
+        "demo",
     )
     n = 4
     landmarks = {
@@ -125,7 +135,9 @@ def test_fit_equals_an_independent_lstsq_solution():
     fit = fit_initial_conditions(t, displacement, kinematic)
     tau = t - t[0]
     for axis in range(3):
-        reference, *_ = np.linalg.lstsq(tau[:, None], kinematic[:, axis] - s0[axis] - displacement[:, axis], rcond=None)
+        reference, *_ = np.linalg.lstsq(
+            tau[:, None], kinematic[:, axis] - s0[axis] - displacement[:, axis], rcond=None
+        )
         assert fit.v0[axis] == pytest.approx(reference[0], rel=1e-10)
 
 
@@ -145,7 +157,15 @@ def test_fused_com_follows_the_force_truth_and_is_continuous_at_the_window_edges
     truth, force = spring_gait_force(t, mass)
     kinematic = truth + rng.normal(0, 0.001, truth.shape)
     kinematic[0:100] += 0.0  # (kinematic is valid everywhere; the window is 100..399)
-    result = fuse_com(t, force, kinematic, mass_kg=mass, window=(100, 399), gravity_m_s2=G, fit_initial_position=True)
+    result = fuse_com(
+        t,
+        force,
+        kinematic,
+        mass_kg=mass,
+        window=(100, 399),
+        gravity_m_s2=G,
+        fit_initial_position=True,
+    )
     inside = slice(100, 400)
     assert np.max(np.abs(result.fused[inside] - truth[inside])) < 5e-4
     assert result.rms_distance_m == pytest.approx(np.sqrt(3) * 0.001, rel=0.15)
@@ -172,14 +192,29 @@ def test_unloaded_force_rms_measures_the_remaining_bias():
     time_shift=st.floats(-100, 100),
     fit_s0=st.booleans(),
 )
-def test_fusion_is_equivariant_to_lab_translation_and_invariant_to_time_shift(shift, time_shift, fit_s0):
+def test_fusion_is_equivariant_to_lab_translation_and_invariant_to_time_shift(
+    shift, time_shift, fit_s0
+):
     rng = np.random.default_rng(0)
     t = np.arange(0.0, 0.3, 0.001)
     truth, force = spring_gait_force(t, 0.2)
     kinematic = truth + rng.normal(0, 0.001, truth.shape)
-    base = fuse_com(t, force, kinematic, mass_kg=0.2, window=(20, 280), gravity_m_s2=G, fit_initial_position=fit_s0)
+    base = fuse_com(
+        t,
+        force,
+        kinematic,
+        mass_kg=0.2,
+        window=(20, 280),
+        gravity_m_s2=G,
+        fit_initial_position=fit_s0,
+    )
     moved = fuse_com(
-        t + time_shift, force, kinematic + np.array(shift), mass_kg=0.2, window=(20, 280), gravity_m_s2=G,
+        t + time_shift,
+        force,
+        kinematic + np.array(shift),
+        mass_kg=0.2,
+        window=(20, 280),
+        gravity_m_s2=G,
         fit_initial_position=fit_s0,
     )
     np.testing.assert_allclose(moved.fused - np.array(shift), base.fused, atol=1e-9)

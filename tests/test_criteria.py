@@ -17,7 +17,12 @@ from pipeline.criteria import (
 )
 from pipeline.events import SupportPhase
 
-THRESHOLDS = {"cop_margin_m": 0.0, "max_speed_difference": 0.05, "max_aerial_s": 0.0, "max_phase_shift_deg": 45.0}
+THRESHOLDS = {
+    "cop_margin_m": 0.0,
+    "max_speed_difference": 0.05,
+    "max_aerial_s": 0.0,
+    "max_phase_shift_deg": 45.0,
+}
 
 
 def test_cop_inside_the_plate_is_zero_and_outside_is_its_distance_beyond_the_edge():
@@ -25,14 +30,23 @@ def test_cop_inside_the_plate_is_zero_and_outside_is_its_distance_beyond_the_edg
     inside = np.array([[0.3 + 0.044, 0.0, 0.01 - 0.039]])
     assert cop_outside_distance(inside, origin_m=origin, size_m=(0.09, 0.08)) == 0.0
     outside = np.array([[0.3, 0.0, 0.01 + 0.047], [np.nan, np.nan, np.nan]])
-    assert cop_outside_distance(outside, origin_m=origin, size_m=(0.09, 0.08)) == pytest.approx(0.007)
+    assert cop_outside_distance(outside, origin_m=origin, size_m=(0.09, 0.08)) == pytest.approx(
+        0.007
+    )
 
 
 def test_rotated_plate_uses_its_own_axes():
-    rotation = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # plate x along lab -z
+    rotation = np.array(
+        [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]
+    )  # plate x along lab -z
     cop = np.array([[0.0, 0.0, 0.044]])  # 44 mm along the plate's 90 mm length: inside
-    assert cop_outside_distance(cop, origin_m=np.zeros(3), size_m=(0.09, 0.08), rotation=rotation) == 0.0
-    assert cop_outside_distance(cop, origin_m=np.zeros(3), size_m=(0.09, 0.08)) == pytest.approx(0.004)
+    assert (
+        cop_outside_distance(cop, origin_m=np.zeros(3), size_m=(0.09, 0.08), rotation=rotation)
+        == 0.0
+    )
+    assert cop_outside_distance(cop, origin_m=np.zeros(3), size_m=(0.09, 0.08)) == pytest.approx(
+        0.004
+    )
 
 
 def test_speed_difference_is_relative_to_the_mean():
@@ -40,12 +54,21 @@ def test_speed_difference_is_relative_to_the_mean():
 
 
 def test_aerial_duration_sums_aerial_phases():
-    phases = [SupportPhase("single", 0, 0.2, (1,)), SupportPhase("aerial", 0.2, 0.23, ()), SupportPhase("single", 0.23, 0.4, (2,))]
+    phases = [
+        SupportPhase("single", 0, 0.2, (1,)),
+        SupportPhase("aerial", 0.2, 0.23, ()),
+        SupportPhase("single", 0.23, 0.4, (2,)),
+    ]
     assert aerial_duration(phases) == pytest.approx(0.03)
 
 
 def test_each_criterion_fails_on_its_own():
-    good = {"cop_outside_m": 0.0, "speed_difference_value": 0.01, "aerial_s": 0.0, "phase_shift_value_deg": 10.0}
+    good = {
+        "cop_outside_m": 0.0,
+        "speed_difference_value": 0.01,
+        "aerial_s": 0.0,
+        "phase_shift_value_deg": 10.0,
+    }
     assert reject_reasons(evaluate_criteria(**good, **THRESHOLDS)) == []
     for key, bad, name in [
         ("cop_outside_m", 0.002, "cop_outside_plate"),

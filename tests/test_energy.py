@@ -10,7 +10,9 @@ from pipeline.energy import kinetic_energy, phase_shift_deg, potential_energy
 
 def test_energies_of_a_known_state():
     com = np.array([[0.0, 0.1, 0.0]])
-    velocity = np.array([[3.0, 4.0, 12.0]])  # lateral speed is not part of Ek (sagittal, as the paper)
+    velocity = np.array(
+        [[3.0, 4.0, 12.0]]
+    )  # lateral speed is not part of Ek (sagittal, as the paper)
     assert potential_energy(com, 2.0, gravity_m_s2=10.0)[0] == pytest.approx(2.0)
     assert kinetic_energy(velocity, 2.0)[0] == pytest.approx(25.0)
 

@@ -50,7 +50,9 @@ def test_short_spikes_are_not_stances():
     time = np.arange(0, 0.3, 0.001)
     fz = trapezoid_force(time, 0.1, 0.2)
     fz[20:23] = 5.0
-    contacts = plate_contacts(time, fz, force_threshold_n=0.2, hysteresis_n=0.05, min_contact_s=0.01)
+    contacts = plate_contacts(
+        time, fz, force_threshold_n=0.2, hysteresis_n=0.05, min_contact_s=0.01
+    )
     assert len(contacts) == 1 and contacts[0].touchdown_s > 0.1
 
 
@@ -63,7 +65,11 @@ def test_contact_open_at_the_record_edges_has_nan_events():
 def test_support_phases_of_grounded_running_and_of_running():
     grounded = [Contact(1, 0.0, 0.3, 0, 0), Contact(2, 0.25, 0.55, 0, 0)]
     phases = support_phases(grounded, start_s=0.0, end_s=0.55)
-    assert [(p.kind, p.plates) for p in phases] == [("single", (1,)), ("double", (1, 2)), ("single", (2,))]
+    assert [(p.kind, p.plates) for p in phases] == [
+        ("single", (1,)),
+        ("double", (1, 2)),
+        ("single", (2,)),
+    ]
     assert phases[1].duration_s == pytest.approx(0.05)
     running = [Contact(1, 0.0, 0.2, 0, 0), Contact(2, 0.26, 0.46, 0, 0)]
     phases = support_phases(running, start_s=0.0, end_s=0.46)

@@ -21,10 +21,14 @@ from pipeline.timeseries import TimeSeries
 
 
 @pytest.mark.parametrize("order", [1, 2, 4, 6])
-@pytest.mark.parametrize(("cutoff_hz", "fs"), [(6.0, 200.0), (30.0, 1000.0), (60.0, 1000.0), (150.0, 1000.0)])
+@pytest.mark.parametrize(
+    ("cutoff_hz", "fs"), [(6.0, 200.0), (30.0, 1000.0), (60.0, 1000.0), (150.0, 1000.0)]
+)
 def test_double_pass_is_exactly_minus_3_db_at_the_requested_cutoff(order, cutoff_hz, fs):
     design = design_lowpass(cutoff_hz, fs, order=order)
-    assert effective_gain(design, np.array([cutoff_hz]))[0] == pytest.approx(1 / np.sqrt(2), rel=1e-9)
+    assert effective_gain(design, np.array([cutoff_hz]))[0] == pytest.approx(
+        1 / np.sqrt(2), rel=1e-9
+    )
     assert design.design_cutoff_hz > cutoff_hz
     assert design.effective_order == 2 * order
 
@@ -95,7 +99,9 @@ def test_vector_channels_are_filtered_per_component():
 
 
 def test_filter_timeseries_records_the_design_in_info():
-    ts = TimeSeries(np.arange(500) / 1000.0, {"force": np.zeros((500, 3)), "flag": np.zeros(500, bool)})
+    ts = TimeSeries(
+        np.arange(500) / 1000.0, {"force": np.zeros((500, 3)), "flag": np.zeros(500, bool)}
+    )
     out = filter_timeseries(ts, cutoff_hz=60.0, order=4, label="force")
     record = out.info["filter"]["force"]
     assert record["cutoff_hz"] == 60.0 and record["order"] == 4 and record["effective_order"] == 8

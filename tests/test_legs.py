@@ -23,7 +23,9 @@ from pipeline.legs import (
 
 def point_at(top, angle_rad, length):
     """Foot placed at ``orientation(top, foot) == angle`` (module convention)."""
-    return np.asarray(top, float) + length * np.array([math.cos(angle_rad), -math.sin(angle_rad), 0.0])
+    return np.asarray(top, float) + length * np.array(
+        [math.cos(angle_rad), -math.sin(angle_rad), 0.0]
+    )
 
 
 @settings(max_examples=50, deadline=None)
@@ -32,7 +34,9 @@ def point_at(top, angle_rad, length):
     length=st.floats(0.01, 2.0),
     shift=st.lists(st.floats(-10, 10), min_size=3, max_size=3),
 )
-def test_constructed_leg_returns_its_orientation_and_length_anywhere_in_the_lab(angle, length, shift):
+def test_constructed_leg_returns_its_orientation_and_length_anywhere_in_the_lab(
+    angle, length, shift
+):
     top = np.array(shift)
     foot = point_at(top, angle, length)
     assert float(orientation(top, foot)) == pytest.approx(angle, abs=1e-9)
@@ -81,7 +85,9 @@ def test_plateau_of_known_onset_is_found(onset_s):
     found = plateau_onset(time_to_td, phi, tolerance=tolerance)
     assert found == pytest.approx(onset_s + tolerance / slope, abs=1e-9)
     noisy = phi + np.random.default_rng(0).normal(0, 0.3, phi.size)
-    assert plateau_onset(time_to_td, noisy, tolerance=tolerance) == pytest.approx(onset_s + tolerance / slope, abs=0.004)
+    assert plateau_onset(time_to_td, noisy, tolerance=tolerance) == pytest.approx(
+        onset_s + tolerance / slope, abs=0.004
+    )
 
 
 def test_constant_aperture_is_a_plateau_over_the_whole_course():
@@ -107,12 +113,19 @@ def test_pre_touchdown_course_ends_with_the_touchdown_geometry():
     hip = com + np.array([-0.02, 0.0, 0.0])
     td = 0.1505
     course = pre_touchdown_course(
-        time, td, window_s=0.08, com=com, hip_swing=hip, hip_centre=hip, toe_swing=swing_toe,
-        toe_stance=stance_foot, foot_stance=stance_foot,
+        time,
+        td,
+        window_s=0.08,
+        com=com,
+        hip_swing=hip,
+        hip_centre=hip,
+        toe_swing=swing_toe,
+        toe_stance=stance_foot,
+        foot_stance=stance_foot,
     )
     assert course.time_to_td_s[0] >= -0.08 and course.time_to_td_s[-1] == 0.0
     np.testing.assert_allclose(np.degrees(course.phi), 65.0, atol=1e-6)
     assert math.degrees(course.alpha[-1]) == pytest.approx(100.0 + 200.0 * td - 65.0, abs=1e-3)
-    assert plateau_onset(course.time_to_td_s, np.degrees(course.phi), tolerance=1.0) == pytest.approx(
-        -course.time_to_td_s[0]
-    )
+    assert plateau_onset(
+        course.time_to_td_s, np.degrees(course.phi), tolerance=1.0
+    ) == pytest.approx(-course.time_to_td_s[0])

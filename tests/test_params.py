@@ -39,7 +39,13 @@ def slip_stance(*, k=118.0, m=0.2, l0=0.1, alpha0_deg=65.0, vx=0.6, vy=-0.1, fs=
     takeoff.terminal, takeoff.direction = True, 1
     lowest.direction = 1
     sol = solve_ivp(
-        rhs, (0, 1), [0.0, l0 * math.sin(a), vx, vy], events=[takeoff, lowest], rtol=1e-11, atol=1e-13, dense_output=True
+        rhs,
+        (0, 1),
+        [0.0, l0 * math.sin(a), vx, vy],
+        events=[takeoff, lowest],
+        rtol=1e-11,
+        atol=1e-13,
+        dense_output=True,
     )
     t_to = float(sol.t_events[0][0])
     t_ltp = float(sol.t_events[1][0])
@@ -52,14 +58,21 @@ def slip_stance(*, k=118.0, m=0.2, l0=0.1, alpha0_deg=65.0, vx=0.6, vy=-0.1, fs=
         s_ref = sol.sol(t_ref)
         dt = time[mask] - t_ref
         state[mask] = np.column_stack(
-            [s_ref[0] + s_ref[2] * dt, s_ref[1] + s_ref[3] * dt - G * dt**2 / 2, np.full(dt.size, s_ref[2]), s_ref[3] - G * dt]
+            [
+                s_ref[0] + s_ref[2] * dt,
+                s_ref[1] + s_ref[3] * dt - G * dt**2 / 2,
+                np.full(dt.size, s_ref[2]),
+                s_ref[3] - G * dt,
+            ]
         )
     com = np.column_stack([state[:, 0], state[:, 1], np.zeros(time.size)])
     velocity = np.column_stack([state[:, 2], state[:, 3], np.zeros(time.size)])
     d = com[:, :2] - foot
     length = np.hypot(d[:, 0], d[:, 1])
     magnitude = np.where(inside, k * (l0 - length), 0.0)
-    grf = np.column_stack([magnitude * d[:, 0] / length, magnitude * d[:, 1] / length, np.zeros(time.size)])
+    grf = np.column_stack(
+        [magnitude * d[:, 0] / length, magnitude * d[:, 1] / length, np.zeros(time.size)]
+    )
     s_ltp = sol.sol(t_ltp)
     l_ltp = math.hypot(s_ltp[0] - foot[0], s_ltp[1])
     truth = {
@@ -119,17 +132,51 @@ def test_midstance_is_only_searched_in_single_support():
     time, com, velocity, grf, foot, truth = slip_stance()
     single = time > truth["t_ltp"] + 0.02  # pretend double support covers the LTP
     p = stance_parameters(
-        time, plate=1, leg="left", touchdown_s=0.0, takeoff_s=truth["t_to"], com=com, com_velocity=velocity,
-        foot=foot, grf=grf, single_support=single, mass_kg=0.2, gravity_m_s2=G,
+        time,
+        plate=1,
+        leg="left",
+        touchdown_s=0.0,
+        takeoff_s=truth["t_to"],
+        com=com,
+        com_velocity=velocity,
+        foot=foot,
+        grf=grf,
+        single_support=single,
+        mass_kg=0.2,
+        gravity_m_s2=G,
     )
-    assert p.status == "CoM has no lowest point inside single support"
-    assert math.isnan(p.k_n_per_m) and math.isnan(p.k_hat) and math.isfinite(p.psi)
+    assert p.status == "CoM lowest at an edge of single support (no LTP there)"
+    # computed at the lowest point of the single-support samples: its first sample
+    assert p.midstance_s == pytest.approx(time[single][0])
+    assert p.k_n_per_m > 0 and math.isfinite(p.k_hat)
+
+
+def test_stance_without_single_support_has_no_spring_parameters():
+    time, com, velocity, grf, foot, truth = slip_stance()
+    p = stance_parameters(
+        time,
+        plate=1,
+        leg="left",
+        touchdown_s=0.0,
+        takeoff_s=truth["t_to"],
+        com=com,
+        com_velocity=velocity,
+        foot=foot,
+        grf=grf,
+        single_support=np.zeros(time.size, bool),
+        mass_kg=0.2,
+        gravity_m_s2=G,
+    )
+    assert p.status == "no single support in this stance"
+    assert math.isnan(p.k_n_per_m) and math.isnan(p.psi)
 
 
 def test_leg_that_does_not_shorten_is_flagged_not_given_a_negative_stiffness():
     time, com, velocity, grf, foot, truth = slip_stance()
     foot = foot.copy()
-    foot[:, 1] = -0.2 * (time - truth["t_ltp"]) ** 2  # contrived foot making the leg longest at midstance
+    foot[:, 1] = (
+        -0.2 * (time - truth["t_ltp"]) ** 2
+    )  # contrived foot making the leg longest at midstance
     foot[:, 1] -= 0.05 * np.exp(-(((time - truth["t_ltp"]) / 0.01) ** 2))
     p = run_stance(time, com, velocity, grf, foot, truth)
     assert p.status.startswith("leg does not shorten")
@@ -138,7 +185,9 @@ def test_leg_that_does_not_shorten_is_flagged_not_given_a_negative_stiffness():
 
 def test_lowest_point_refines_between_samples():
     t = np.linspace(0, 1, 101)
-    assert lowest_point(t, (t - 0.4237) ** 2, np.ones(101, bool)).time_s == pytest.approx(0.4237, abs=1e-12)
+    assert lowest_point(t, (t - 0.4237) ** 2, np.ones(101, bool)).time_s == pytest.approx(
+        0.4237, abs=1e-12
+    )
     edge = lowest_point(t, t, np.ones(101, bool))
     assert not edge.interior and edge.time_s == 0.0
 
@@ -150,8 +199,17 @@ def test_parameters_are_invariant_to_lab_translation_and_time_shift(dx, dy, dz, 
     base = run_stance(time, com, velocity, grf, foot, truth)
     shift = np.array([dx, dy, dz])
     moved = stance_parameters(
-        time + dt, plate=1, leg="left", touchdown_s=dt, takeoff_s=truth["t_to"] + dt, com=com + shift,
-        com_velocity=velocity, foot=foot + shift, grf=grf, single_support=np.ones(time.size, bool), mass_kg=0.2,
+        time + dt,
+        plate=1,
+        leg="left",
+        touchdown_s=dt,
+        takeoff_s=truth["t_to"] + dt,
+        com=com + shift,
+        com_velocity=velocity,
+        foot=foot + shift,
+        grf=grf,
+        single_support=np.ones(time.size, bool),
+        mass_kg=0.2,
         gravity_m_s2=G,
     )
     for name in ("k_n_per_m", "k_hat", "psi", "gr", "l0_m", "speed_m_s"):

@@ -60,8 +60,20 @@ def _rhs(feet, k, l0, m):
 
 
 def bslip_two_steps(
-    *, m=0.2, l0=0.1, k=118.0, phi0_deg=65.0, psi=1.5, gr=1.5, fs=1000.0, plateau_s=0.025, t_offset=0.3, x_offset=0.5,
-    force_noise_n=0.002, landmark_noise_m=0.0003, seed=0,
+    *,
+    m=0.2,
+    l0=0.1,
+    k=118.0,
+    phi0_deg=65.0,
+    psi=1.5,
+    gr=1.5,
+    fs=1000.0,
+    plateau_s=0.025,
+    t_offset=0.3,
+    x_offset=0.5,
+    force_noise_n=0.002,
+    landmark_noise_m=0.0003,
+    seed=0,
 ):
     """Simulated trial: plate forces, CoPs, landmarks on one time base, and the truth."""
     phi0 = math.radians(phi0_deg)
@@ -94,7 +106,9 @@ def bslip_two_steps(
     fb = np.array([s_bd[0] + l0 * math.cos(a), 0.0])
     p2 = solve_ivp(_rhs([fa, fb], k, l0, m), (t_bd, 1), s_bd, events=takeoff(fa), **opts)
     t_ao = p2.t[-1]
-    p3 = solve_ivp(_rhs([fb], k, l0, m), (t_ao, 1), p2.y[:, -1], events=[touchdown(fb), lowest], **opts)
+    p3 = solve_ivp(
+        _rhs([fb], k, l0, m), (t_ao, 1), p2.y[:, -1], events=[touchdown(fb), lowest], **opts
+    )
     t_a2d, s_a2d = p3.t[-1], p3.y[:, -1]
     ltp2 = p3.y_events[1][0]
     a = _orientation(s_a2d, fb) - phi0
@@ -102,7 +116,9 @@ def bslip_two_steps(
     p4 = solve_ivp(_rhs([fb, fa2], k, l0, m), (t_a2d, 1), s_a2d, events=takeoff(fb), **opts)
     t_bo = p4.t[-1]
     assert all(p.status == 1 for p in (p1, p2, p3, p4)), "the model gait must complete both stances"
-    pieces = [(0.0, p1), (t_bd, p2), (t_ao, p3), (t_a2d, p4)]
+    t_end = t_bo + 0.03  # room for the filters' edge padding after the last take-off
+    p5 = solve_ivp(_rhs([fa2], k, l0, m), (t_bo, t_end), p4.y[:, -1], **opts)
+    pieces = [(0.0, p1), (t_bd, p2), (t_ao, p3), (t_a2d, p4), (t_bo, p5)]
 
     def forward_state(t):
         for start, piece in reversed(pieces):
@@ -110,7 +126,6 @@ def bslip_two_steps(
                 return piece.sol(min(t, piece.t[-1]))
         raise AssertionError
 
-    t_end = t_bo + 0.004
     rel = np.round(np.arange(-t_end, t_end, 1.0 / fs), 12)
     state = np.array([forward_state(t) if t >= 0 else MIRROR * forward_state(-t) for t in rel])
     com2 = state[:, :2]
@@ -131,16 +146,30 @@ def bslip_two_steps(
         length = np.hypot(d[:, 0], d[:, 1])
         active = (rel >= start) & (rel <= end) & (length < l0)
         magnitude = np.where(active, k * (l0 - length), 0.0)
-        return np.column_stack([magnitude * d[:, 0] / length, magnitude * d[:, 1] / length, np.zeros(n)])
+        return np.column_stack(
+            [magnitude * d[:, 0] / length, magnitude * d[:, 1] / length, np.zeros(n)]
+        )
 
     # toe tips: feet in stance, aperture-controlled swing with a plateau before TD
-    def swing_toe(t, stance_foot, phi_start, t_start, t_td, length_start_fraction, bump):
+    def swing_toe(t, stance_foot, phi_start, t_start, t_td, height_start, clearance, ease_in):
+        """Toe at aperture phi(t) from the stance leg; height blends to the plateau's, plus a bump.
+
+        ``ease_in`` starts the swing from rest (a toe leaving the ground), else the
+        aperture ramps linearly (mid-swing start, mirror-symmetric about t = 0).
+        """
         t_plateau = t_td - plateau_s
         s = forward_state(t)
         u = min(max((t - t_start) / (t_plateau - t_start), 0.0), 1.0)
-        phi = phi_start + (phi0 - phi_start) * u
-        length = l0 * (1 - (1 - length_start_fraction) * (1 - u) - bump * math.sin(math.pi * u))
-        angle = _orientation(s, stance_foot) - phi
+        if ease_in:
+            u = u**1.5
+        angle = _orientation(s, stance_foot) - (phi_start + (phi0 - phi_start) * u)
+        if u >= 1.0:
+            length = l0
+        else:
+            s_p = forward_state(t_plateau)
+            height_plateau = s_p[1] - l0 * math.sin(_orientation(s_p, stance_foot) - phi0)
+            height = (1 - u) * height_start + u * height_plateau + clearance * math.sin(math.pi * u)
+            length = (s[1] - height) / math.sin(angle)
         return np.array([s[0] + length * math.cos(angle), s[1] - length * math.sin(angle)])
 
     s_ao = forward_state(t_ao)
@@ -151,12 +180,12 @@ def bslip_two_steps(
             return fa
         if t >= t_a2d:
             return fa2
-        return swing_toe(t, fb, phi_a_start, t_ao, t_a2d, 1.0, 0.5)
+        return swing_toe(t, fb, phi_a_start, t_ao, t_a2d, 0.0, 0.012, True)
 
     def toe_b(t):
         if t >= t_bd:
             return fb
-        return swing_toe(t, fa, 0.0, 0.0, t_bd, 0.5, 0.0)
+        return swing_toe(t, fa, 0.0, 0.0, t_bd, 0.012, 0.0, False)
 
     def mirrored(toe, t):
         p = toe(t) if t >= 0 else toe(-t) * np.array([-1.0, 1.0])
@@ -164,7 +193,9 @@ def bslip_two_steps(
 
     toe_left = np.array([mirrored(toe_a, t) for t in rel])
     toe_right = np.array([mirrored(toe_b, t) for t in rel])
-    assert toe_left[:, 1].min() > -1e-9 and toe_right[:, 1].min() > -1e-9, "toes must not enter the ground"
+    assert toe_left[:, 1].min() > -1e-9 and toe_right[:, 1].min() > -1e-9, (
+        "toes must not enter the ground"
+    )
 
     rng = np.random.default_rng(seed)
     com = np.column_stack([com2, np.zeros(n)])
@@ -176,10 +207,10 @@ def bslip_two_steps(
     kin = {
         "toe_tip_l": landmark(toe_left),
         "toe_tip_r": landmark(toe_right),
-        "hip_l": landmark(com + [-0.015, 0.01, -0.01]),
-        "hip_r": landmark(com + [-0.015, 0.01, 0.01]),
-        "trunk_1": landmark(com + [0.02, 0.005, 0.0]),
-        "trunk_2": landmark(com + [-0.02, -0.005, 0.0]),
+        "hip_l": landmark(com + np.array([-0.015, 0.01, -0.01])),
+        "hip_r": landmark(com + np.array([-0.015, 0.01, 0.01])),
+        "trunk_1": landmark(com + np.array([0.02, 0.005, 0.0])),
+        "trunk_2": landmark(com + np.array([-0.02, -0.005, 0.0])),
     }
     time = rel + t_offset
     plates = []
@@ -190,7 +221,15 @@ def bslip_two_steps(
         cop = np.where((force[:, 1] > 0.3)[:, None], foot, np.nan)
         noisy = force + rng.normal(0, force_noise_n, force.shape)
         force_series.append(
-            TimeSeries(time, {"force": noisy, "moment": np.zeros((n, 3)), "cop": cop, "free_moment": np.zeros(n)})
+            TimeSeries(
+                time,
+                {
+                    "force": noisy,
+                    "moment": np.zeros((n, 3)),
+                    "cop": cop,
+                    "free_moment": np.zeros(n),
+                },
+            )
         )
         plates.append(PlateGeometry(plate_id, "infer", foot.copy(), (0.09, 0.08)))
     table = SegmentTable((Segment("trunk", "trunk", None, 1.0, 0.0),), "test: trunk only")
@@ -211,14 +250,12 @@ def bslip_two_steps(
         "plateau_rate_deg_s": rate_deg_s,
         "plateau_s": plateau_s,
         "com": com + shift,
-        "double_support_s": 2 * (t_ao - t_bd),
+        "double_support_s": t_ao - t_bd,
     }
     return force_series, TimeSeries(time, kin), meta, truth
 
 
-TEST_SETTINGS = load_settings().with_overrides(
-    {"events": {"force_threshold_n": 0.02, "hysteresis_n": 0.01}}, source="test_process"
-)
+TEST_SETTINGS = load_settings()  # the packaged defaults
 GAIT = bslip_two_steps()
 
 
@@ -234,7 +271,7 @@ def test_simulated_gait_returns_its_spring_parameters(processed):
     assert [s["leg"] for s in result.steps] == ["left", "right"]
     for i, step in enumerate(result.steps):
         assert step["status"] == "ok"
-        # the 0.02 N threshold is reached ~0.2 mm into compression: ~1 % on k
+        # the 0.03 N threshold is reached ~0.25 mm into compression: ~1 % on k
         assert step["k_n_per_m"] == pytest.approx(truth["k"], rel=0.02)
         assert step["l0_m"] == pytest.approx(truth["l0"], rel=0.005)
         assert step["k_hat"] == pytest.approx(truth["k_hat"], rel=0.02)
@@ -242,7 +279,12 @@ def test_simulated_gait_returns_its_spring_parameters(processed):
         assert step["gr"] == pytest.approx(truth["gr"][i], rel=0.02)
         assert step["touchdown_s"] == pytest.approx(truth["td"][i], abs=0.002)
         assert step["takeoff_s"] == pytest.approx(truth["to"][i], abs=0.002)
-        assert step["touchdown_check_ok"]
+    # plate 2's toe lands at speed: kinematic and force TD agree. Plate 1's toe
+    # (the time-mirror of an eased lift-off) hovers within the contact band before
+    # landing, so the cross-check warns, as it should for such a trajectory.
+    assert result.steps[1]["touchdown_check_ok"]
+    assert not result.steps[0]["touchdown_check_ok"]
+    assert any(w.startswith("plate 1: kinematic toe touch-down differs") for w in result.warnings)
 
 
 def test_simulated_gait_returns_its_touchdown_angles_and_plateau(processed):
@@ -263,7 +305,12 @@ def test_grounded_run_is_accepted_with_every_criterion_reported(processed):
     assert trial["cop_outside_m"] == 0.0
     assert trial["phase_shift_deg"] <= 45.0
     assert trial["accepted"], trial["reject_reasons"]
-    assert {c.name for c in result.criteria} == {"cop_outside_plate", "speed_difference", "aerial_phase", "phase_shift"}
+    assert {c.name for c in result.criteria} == {
+        "cop_outside_plate",
+        "speed_difference",
+        "aerial_phase",
+        "phase_shift",
+    }
 
 
 def test_fused_com_tracks_the_true_com(processed):
@@ -288,14 +335,20 @@ def test_rows_have_the_documented_columns_and_pass_their_schemas(processed):
 def test_a_cop_outside_its_plate_rejects_the_trial():
     forces, kinematics, meta, _ = GAIT
     small = TrialMeta(
-        meta.trial_id, meta.animal_id, meta.body_mass_kg,
-        tuple(PlateGeometry(p.id, p.leg, p.origin_m + [0.044, 0, 0], p.size_m) for p in meta.plates),
+        meta.trial_id,
+        meta.animal_id,
+        meta.body_mass_kg,
+        tuple(
+            PlateGeometry(p.id, p.leg, p.origin_m + np.array([0.05, 0, 0]), p.size_m)
+            for p in meta.plates
+        ),
         meta.segment_table,
     )
     result = process_signals(forces, kinematics, small, settings=TEST_SETTINGS)
     assert not result.trial["accepted"]
     assert result.trial["reject_reasons"].startswith("cop_outside_plate")
-    assert result.trial["cop_outside_m"] == pytest.approx(0.044 - 0.045 + 0.045, abs=1e-9) or result.trial["cop_outside_m"] > 0
+    # every CoP sits at the old plate centre, 50 mm from the new one: 5 mm beyond its 45 mm half-length
+    assert result.trial["cop_outside_m"] == pytest.approx(0.005, abs=1e-9)
 
 
 def test_unloaded_plate_is_a_data_error_naming_the_plate():
@@ -305,18 +358,20 @@ def test_unloaded_plate_is_a_data_error_naming_the_plate():
         process_signals(empty, kinematics, meta, settings=TEST_SETTINGS)
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(dx=st.floats(-2, 2), dy=st.floats(-0.2, 0.2), dz=st.floats(-1, 1), dt=st.floats(-20, 20))
 def test_results_are_invariant_to_translating_the_lab_and_shifting_time(processed, dx, dy, dz, dt):
     base, _ = processed
     forces, kinematics, meta, _ = GAIT
     shift = np.array([dx, dy, dz])
-    moved_forces = [
-        TimeSeries(f.time + dt, {**f.data, "cop": f["cop"] + shift}) for f in forces
-    ]
+    moved_forces = [TimeSeries(f.time + dt, {**f.data, "cop": f["cop"] + shift}) for f in forces]
     moved_kin = TimeSeries(kinematics.time + dt, {k: v + shift for k, v in kinematics.data.items()})
     moved_meta = TrialMeta(
-        meta.trial_id, meta.animal_id, meta.body_mass_kg,
+        meta.trial_id,
+        meta.animal_id,
+        meta.body_mass_kg,
         tuple(PlateGeometry(p.id, p.leg, p.origin_m + shift, p.size_m) for p in meta.plates),
         meta.segment_table,
     )
@@ -326,7 +381,14 @@ def test_results_are_invariant_to_translating_the_lab_and_shifting_time(processe
             assert b[name] == pytest.approx(a[name], rel=1e-6, abs=1e-9), name
     for a, b in zip(base.steps, moved.steps):
         assert b["touchdown_s"] - dt == pytest.approx(a["touchdown_s"], abs=1e-6)
-    for name in ("alpha0_deg", "phi0_deg", "phi_leg0_deg", "alpha_leg0_deg", "phase_shift_deg", "aperture_plateau_onset_s"):
+    for name in (
+        "alpha0_deg",
+        "phi0_deg",
+        "phi_leg0_deg",
+        "alpha_leg0_deg",
+        "phase_shift_deg",
+        "aperture_plateau_onset_s",
+    ):
         assert moved.trial[name] == pytest.approx(base.trial[name], rel=1e-6, abs=1e-6), name
     assert moved.trial["accepted"] == base.trial["accepted"]
 
@@ -336,12 +398,17 @@ def test_batch_goes_on_past_a_bad_trial_and_lists_it_in_failed(tmp_path):
     bad.mkdir()
     (bad / "trial.json").write_text("{ not json")
     missing = tmp_path / "missing"
-    result = process_trials([bad, missing], settings=TEST_SETTINGS, out_dir=tmp_path / "out", progress=False)
+    result = process_trials(
+        [bad, missing], settings=TEST_SETTINGS, out_dir=tmp_path / "out", progress=False
+    )
     assert list(result.failed.columns) == FAILED_COLUMNS
     assert len(result.failed) == 2 and result.trials.empty and not result.ok
     for error in result.failed["error"]:
         assert "\n" not in error
-    assert "trial.json" in result.failed["error"].iloc[0] and "line 1" in result.failed["error"].iloc[0]
+    assert (
+        "trial.json" in result.failed["error"].iloc[0]
+        and "line 1" in result.failed["error"].iloc[0]
+    )
     written = pd.read_csv(tmp_path / "out" / "failed.csv")
     assert len(written) == 2
     assert list(pd.read_csv(tmp_path / "out" / "steps.csv").columns) == STEP_COLUMNS
@@ -364,3 +431,355 @@ def _json_rows(frame: pd.DataFrame) -> list[dict]:
             clean[key] = value
         rows.append(clean)
     return rows
+
+
+# ---------------------------------------------------------------- through the real readers
+
+
+def write_trial_folder(folder, gait, *, trial_id="SIM_T01", travel="+x"):
+    """Write the simulated gait as a trial folder: OpenSim .mot ground reactions + a TRC file.
+
+    With ``travel="-x"`` every vector is written rotated by 180 degrees about y, as a
+    run towards -x would be recorded; the pipeline must rotate it back.
+    """
+    import json
+
+    forces, kinematics, meta, _ = gait
+    flip = np.diag([-1.0, 1.0, -1.0]) if travel == "-x" else np.eye(3)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "force").mkdir(exist_ok=True)
+    (folder / "xray").mkdir(exist_ok=True)
+    n = kinematics.n_samples
+    fs = 1000.0
+    time = np.arange(n) / fs
+    columns = {"time": time}
+    for plate, series in zip(meta.plates, forces):
+        p = f"p{plate.id}_"
+        cop = np.nan_to_num(series["cop"], nan=0.0) @ flip
+        force = series["force"] @ flip
+        for axis, c in enumerate("xyz"):
+            columns[f"{p}ground_force_v{c}"] = force[:, axis]
+        for axis, c in enumerate("xyz"):
+            columns[f"{p}ground_force_p{c}"] = cop[:, axis]
+    names = list(columns)
+    lines = [
+        "sim_grf",
+        "version=1",
+        f"nRows={n}",
+        f"nColumns={len(names)}",
+        "inDegrees=yes",
+        "endheader",
+        "\t".join(names),
+    ]
+    lines += ["\t".join(f"{columns[c][i]:.9g}" for c in names) for i in range(n)]
+    (folder / "force" / "grf.mot").write_text("\n".join(lines) + "\n")
+    markers = {
+        "toe_tip_l": "tomtL",
+        "toe_tip_r": "tomtR",
+        "hip_l": "hipL",
+        "hip_r": "hipR",
+        "trunk_1": "tr1",
+        "trunk_2": "tr2",
+    }
+    header = [
+        "PathFileType\t4\t(X/Y/Z)\tsim.trc",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+        f"{fs:.2f}\t{fs:.2f}\t{n}\t{len(markers)}\tm\t{fs:.2f}\t1\t{n}",
+        "Frame#\tTime\t" + "\t\t\t".join(markers.values()) + "\t\t",
+        "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, len(markers) + 1)),
+        "",
+    ]
+    rows = []
+    for i in range(n):
+        cells = [str(i + 1), f"{time[i]:.6f}"]
+        for role in markers:
+            cells += [f"{v:.9g}" for v in kinematics[role][i] @ flip]
+        rows.append("\t".join(cells))
+    (folder / "xray" / "points.trc").write_text("\n".join(header + rows) + "\n")
+    (folder / "segments.csv").write_text(
+        "segment,proximal_role,distal_role,mass_fraction,com_fraction\ntrunk,trunk,,1.0,0\n"
+    )
+    spec = {
+        "schema_version": 1,
+        "trial_id": trial_id,
+        "animal_id": meta.animal_id,
+        "species": "model bird",
+        "body_mass_kg": meta.body_mass_kg,
+        "direction_of_travel": travel,
+        "kinematics": {
+            "format": "trc",
+            "points_3d": "xray/points.trc",
+            "frame_rate_hz": fs,
+            "first_frame": 1,
+            "length_unit": "m",
+        },
+        "forces": {
+            "format": "mot",
+            "file": "force/grf.mot",
+            "sample_rate_hz": fs,
+            "signal": "lab_grf",
+        },
+        "plates": [
+            {
+                "id": plate.id,
+                "channels": {
+                    "Fx": f"p{plate.id}_ground_force_vx",
+                    "Fy": f"p{plate.id}_ground_force_vy",
+                    "Fz": f"p{plate.id}_ground_force_vz",
+                    "CoPx": f"p{plate.id}_ground_force_px",
+                    "CoPy": f"p{plate.id}_ground_force_py",
+                    "CoPz": f"p{plate.id}_ground_force_pz",
+                },
+                "size_m": list(plate.size_m),
+                "origin_m": [float(v) for v in plate.origin_m @ flip],
+                "leg": "infer",
+            }
+            for plate in meta.plates
+        ],
+        "sync": {"method": "offset", "force_offset_s": 0.0},
+        "landmarks": {
+            "hip_l": "hipL",
+            "hip_r": "hipR",
+            "toe_tip_l": "tomtL",
+            "toe_tip_r": "tomtR",
+            "trunk": ["tr1", "tr2"],
+        },
+        "segment_table": "segments.csv",
+    }
+    (folder / "trial.json").write_text(json.dumps(spec, indent=2))
+    return folder
+
+
+def _readers_available():
+    import importlib.util
+
+    return all(
+        importlib.util.find_spec(m) is not None
+        for m in (
+            "pipeline.trial",
+            "pipeline.ingest.forces",
+            "pipeline.sync",
+            "pipeline.ingest.trc",
+        )
+    ) and hasattr(
+        __import__("pipeline.kinematics", fromlist=["load_trial_kinematics"]),
+        "load_trial_kinematics",
+    )
+
+
+@pytest.mark.skipif(
+    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
+)
+def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path):
+    folder = write_trial_folder(tmp_path / "trials" / "SIM_T01", GAIT)
+    broken = tmp_path / "trials" / "BROKEN"
+    broken.mkdir()
+    (broken / "trial.json").write_text('{"schema_version": 1}')
+    out = tmp_path / "out"
+    result = process_trials([folder, broken], settings=TEST_SETTINGS, out_dir=out, progress=False)
+    assert list(result.failed["trial_dir"]) == [str(broken)]
+    assert len(result.trials) == 1 and len(result.steps) == 2
+    _, truth = GAIT[0], GAIT[3]
+    direct = process_signals(*GAIT[:3], settings=TEST_SETTINGS)
+    for read, computed in zip(result.steps.to_dict(orient="records"), direct.steps):
+        assert read["k_n_per_m"] == pytest.approx(computed["k_n_per_m"], rel=1e-3)
+        assert read["k_n_per_m"] == pytest.approx(truth["k"], rel=0.02)
+    trial = result.trials.iloc[0]
+    assert trial["phi0_deg"] == pytest.approx(truth["phi0_deg"], abs=0.5)
+    assert bool(trial["accepted"]), trial["reject_reasons"]
+    series = pd.read_parquet(out / "series" / "SIM_T01.parquet")
+    assert {"com_fused_x_m", "force_p1_y_n", "cop_p2_x_m", "leg_length_p1_m", "phi_deg"} <= set(
+        series.columns
+    )
+    steps_csv = pd.read_csv(out / "steps.csv")
+    assert list(steps_csv.columns) == STEP_COLUMNS and len(steps_csv) == 2
+    for row in _json_rows(steps_csv):
+        assert schema_problems(row, "steps.schema.json") == []
+    for row in _json_rows(
+        pd.read_csv(out / "trials.csv", keep_default_na=True).astype(
+            {"reject_reasons": object, "warnings": object}
+        )
+    ):
+        row = {
+            k: ("" if v is None and k in ("reject_reasons", "warnings", "settings_digest") else v)
+            for k, v in row.items()
+        }
+        assert schema_problems(row, "trials.schema.json") == []
+
+
+# ---------------------------------------------------------------- real data: the ostrich (Rankin et al. 2016)
+#
+# ../shared/data/external/rankin2016-ostrich/SOURCE.md: one idealised stride of a walk and a run, 200 Hz.
+# The *_GRF_ground.mot files hold the CoP in the ground frame (the original *_GRF.mot hold it in the foot's
+# body frame, unusable here). No toe landmark: at TD/TO the foot point is the nearest valid CoP. The pelvis
+# translation is the kinematic CoM proxy. Body mass: the mean vertical GRF over the record / g (the
+# accompanying OpenSim model's 78.6 kg lacks head and neck and is not the animal's mass).
+
+OSTRICH = "rankin2016-ostrich"
+# Documented distances between the fused CoM and the pelvis proxy (docs/method.md).
+OSTRICH_MAX_RMS_M = 0.035
+OSTRICH_MAX_DISTANCE_M = 0.07
+
+
+def ostrich(gait):
+    from pipeline.ingest.mot import read_mot
+    from tests.conftest import external_file
+
+    grf = read_mot(external_file(f"{OSTRICH}/Ostrich_{gait}_GRF_ground.mot"))
+    kin = read_mot(external_file(f"{OSTRICH}/Ostrich_{gait}.mot"))
+    assert np.allclose(grf.time, kin.time)
+    forces, cops = {}, {}
+    for leg, prefix in (("right", ""), ("left", "1_")):
+        forces[leg] = np.column_stack([grf[f"{prefix}ground_force_v{c}"] for c in "xyz"])
+        cops[leg] = np.column_stack([grf[f"{prefix}ground_force_p{c}"] for c in "xyz"])
+    pelvis = np.column_stack([kin[f"pelvis_t{c}"] for c in "xyz"])
+    return grf.time, forces, cops, pelvis
+
+
+def ostrich_stages(gait):
+    from pipeline import com, events, params
+
+    time, forces, cops, pelvis = ostrich(gait)
+    total = forces["right"] + forces["left"]
+    mass = float(np.mean(total[:, 1]) / G)
+    weight = mass * G
+    contacts = []
+    for plate, leg in ((1, "right"), (2, "left")):
+        contacts += events.plate_contacts(
+            time,
+            forces[leg][:, 1],
+            force_threshold_n=0.02 * weight,
+            hysteresis_n=0.01 * weight,
+            plate=plate,
+        )
+    phases = events.support_phases(contacts, start_s=time[0], end_s=time[-1])
+    # both feet are instrumented over the whole record: every contact is on a "plate"
+    fusion = com.fuse_com(
+        time, total, pelvis, mass_kg=mass, window=(0, time.size - 1), gravity_m_s2=G
+    )
+    count = events.contact_count(time, contacts)
+    stances = []
+    for contact in (c for c in contacts if c.complete):
+        leg = "right" if contact.plate == 1 else "left"
+        valid = forces[leg][:, 1] > 0.02 * weight
+        cop = np.where(valid[:, None], cops[leg], np.nan)
+        index = np.flatnonzero(valid)
+        foot = cop[index[np.argmin(np.abs(index[None, :] - np.arange(time.size)[:, None]), axis=1)]]
+        stance = params.stance_parameters(
+            time,
+            plate=contact.plate,
+            leg=leg,
+            touchdown_s=contact.touchdown_s,
+            takeoff_s=contact.takeoff_s,
+            com=fusion.fused,
+            com_velocity=fusion.velocity,
+            foot=foot,
+            grf=forces[leg],
+            single_support=(count == 1) & contact.covers(time),
+            mass_kg=mass,
+            gravity_m_s2=G,
+        )
+        length = np.linalg.norm((fusion.fused - foot)[:, :2], axis=1)[contact.covers(time)]
+        stances.append((stance, length))
+    return fusion, pelvis, phases, stances, mass
+
+
+@pytest.mark.external
+@pytest.mark.parametrize("gait", ["Walk", "Run"])
+def test_ostrich_fused_com_stays_near_the_pelvis_proxy(external_data, gait):
+    fusion, pelvis, _, _, mass = ostrich_stages(gait)
+    distance = np.linalg.norm(fusion.fused - pelvis, axis=1)
+    assert fusion.rms_distance_m < OSTRICH_MAX_RMS_M
+    assert distance.max() < OSTRICH_MAX_DISTANCE_M
+    assert 70.0 < mass < 80.0  # SOURCE.md: 72-74 kg from one step's mean GRF, model 78.6 kg
+
+
+@pytest.mark.external
+def test_ostrich_walk_has_double_support_and_no_aerial_phase(external_data):
+    from pipeline.criteria import aerial_duration
+
+    _, _, phases, _, _ = ostrich_stages("Walk")
+    assert any(p.kind == "double" and p.duration_s > 0.1 for p in phases)
+    assert aerial_duration(phases) == 0.0
+
+
+@pytest.mark.external
+def test_ostrich_run_has_aerial_phases_and_fails_that_criterion(external_data):
+    from pipeline.criteria import aerial_duration, evaluate_criteria, reject_reasons
+
+    _, _, phases, _, _ = ostrich_stages("Run")
+    assert not any(p.kind == "double" for p in phases)
+    aerial = aerial_duration(phases)
+    assert aerial > 0.1  # two flights of ~75 ms
+    reasons = reject_reasons(
+        evaluate_criteria(
+            cop_outside_m=0.0,
+            speed_difference_value=0.0,
+            aerial_s=aerial,
+            phase_shift_value_deg=0.0,
+            **{
+                k: TEST_SETTINGS["criteria"][k]
+                for k in (
+                    "cop_margin_m",
+                    "max_speed_difference",
+                    "max_aerial_s",
+                    "max_phase_shift_deg",
+                )
+            },
+        )
+    )
+    assert len(reasons) == 1 and reasons[0].startswith("aerial_phase")
+
+
+@pytest.mark.external
+@pytest.mark.parametrize("gait", ["Walk", "Run"])
+def test_ostrich_virtual_leg_shortens_and_relengthens_so_k_is_positive(external_data, gait):
+    _, _, _, stances, _ = ostrich_stages(gait)
+    assert stances, "one complete stance (the right foot) in each record"
+    for stance, length in stances:
+        assert length.min() < stance.l_td_m and length.min() < stance.l_to_m
+        assert stance.delta_l_m > 0
+        assert stance.k_n_per_m > 0
+        assert stance.psi > 1.0 if gait == "Run" else stance.psi > 0.5
+    if gait == "Run":
+        assert stances[0][0].status == "ok"  # the run's LTP is inside single support
+
+
+# ---------------------------------------------------------------- synthetic quail trials (issue 10)
+
+
+def _synth_available():
+    import importlib.util
+
+    return _readers_available() and importlib.util.find_spec("pipeline.synth.trials") is not None
+
+
+@pytest.mark.skipif(not _synth_available(), reason="synthetic trial generator (issue 10) not present")
+# (the generator's "speed_change" variant found no valid draw for seed 3 in 500 attempts at the
+# time of writing, reported to issue 10)
+@pytest.mark.parametrize("fail", [None, "aerial", "cop_off_plate", "phase_shift"])
+def test_synthetic_quail_trials_return_their_truth(tmp_path, fail):
+    import json
+
+    from pipeline.synth.trials import FAIL_CRITERION, SynthOptions, generate_trials
+
+    folders = generate_trials(1, 3, tmp_path / "trials", options=SynthOptions(fail=fail), settings=TEST_SETTINGS)
+    result = process_trials(folders, settings=TEST_SETTINGS, progress=False)
+    assert result.ok, result.failed["error"].tolist()
+    truth = json.loads((folders[0] / "truth.json").read_text())
+    trial = result.trials.iloc[0]
+    if fail is None:
+        for step, expected in zip(result.steps.itertuples(), truth["stances"]):
+            assert step.leg == expected["leg"] and step.plate == expected["plate"]
+            assert step.touchdown_s == pytest.approx(expected["touchdown_s"], abs=0.002)
+            assert step.k_hat == pytest.approx(expected["k_hat"], rel=0.03)
+            assert step.k_n_per_m == pytest.approx(expected["k_n_per_m"], rel=0.03)
+            assert step.psi == pytest.approx(expected["psi"], rel=0.01)
+            assert step.gr == pytest.approx(expected["gr"], rel=0.02)
+            assert step.l0_m == pytest.approx(expected["l0_m"], rel=0.01)
+        for name in ("alpha0_deg", "phi0_deg", "phi_leg0_deg", "alpha_leg0_deg"):
+            assert trial[name] == pytest.approx(truth["trial"][name], abs=1.0), name
+        assert bool(trial["accepted"]) == truth["expected"]["accepted"]
+    else:
+        assert not bool(trial["accepted"])
+        assert FAIL_CRITERION[fail] in trial["reject_reasons"]

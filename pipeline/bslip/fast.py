@@ -10,8 +10,8 @@ Integrator
     ``scipy.integrate.DOP853``) with its 7th-order dense output. After each
     accepted step the event functions are evaluated; a sign change from negative
     to non-negative brackets an event, whose time is found on the dense output by
-    the Illinois method to ~1e-15 of the step; the state there is the dense
-    output's value. The phase then switches and integration restarts from it.
+    the Illinois method (bracket below 1e-13 in time, or |g| <= 1e-14); the state
+    there is the dense output's value. The phase then switches and integration restarts from it.
 
 Equations (paper, sec. 2.2, eqs. 3–4), dimensionless, leg rest length l̂0 = k̂::
 
@@ -24,7 +24,7 @@ Kernel arguments shared by most functions
     ``policy`` 0 = fixed aperture (``angle`` = φ0), 1 = fixed attack (``angle`` = α0),
     radians. ``l0`` = k̂. ``h_next`` = ground height of every touch-down in this call.
     ``rtol``, ``atol`` integrator tolerances; ``t_max`` the time bound of one call;
-    ``max_steps`` the integrator step budget of one call.
+    ``h_max`` the largest integrator step; ``max_steps`` the step budget of one call.
 
 Event log (returned through preallocated arrays, ``max_events = len(ev_kind)``)
     ``ev_kind[i]`` one of :data:`pipeline.bslip.constants.EV_*`, ``ev_t[i]`` the time,
@@ -128,6 +128,27 @@ def rhs(s, cfg, out):
     out[3] = ay
 
 
+@njit(cache=True, inline="always")
+def _accel(x, y, cfg):
+    """(x'', y'') of eqs. (3)–(4) at (x, y) for contacts ``cfg`` (scalar, inlined)."""
+    l0 = cfg[6]
+    ax = 0.0
+    ay = -1.0
+    if cfg[0] > 0.5:
+        dx = x - cfg[1]
+        dy = y - cfg[2]
+        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        ax += dx * c
+        ay += dy * c
+    if cfg[3] > 0.5:
+        dx = x - cfg[4]
+        dy = y - cfg[5]
+        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        ax += dx * c
+        ay += dy * c
+    return ax, ay
+
+
 @njit(cache=True)
 def leg_angle(x, y, x_foot, h_foot):
     """Stance-leg angle α with the ground on the forward side (rad): π − atan2(y − h, x − x_F).
@@ -146,7 +167,9 @@ def leg_angle_rate(s, x_foot, h_foot):
 
 
 @njit(cache=True)
-def _event_values(t, s, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to, mode, g):
+def _event_values(
+    t, s, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode, g
+):
     for i in range(_N_SLOTS):
         g[i] = -1.0
     x = s[0]
@@ -155,15 +178,13 @@ def _event_values(t, s, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to
     if phase == PHASE_SINGLE:
         dx = x - cfg[1]
         dy = y - cfg[2]
+        length = math.sqrt(dx * dx + dy * dy)
         if policy == 0:
-            theta = math.pi - math.atan2(dy, dx) - angle
+            # sin(alpha - phi0) with alpha = pi - atan2(dy, dx): (dy cos phi0 + dx sin phi0) / l
+            g[_S_TD] = l0 * (dy * cos_a + dx * sin_a) / length - (y - h_next)
         else:
-            theta = angle
-        if policy == 0:
-            g[_S_TD] = l0 * math.sin(theta) - (y - h_next)
-        else:
-            g[_S_TD] = (y - h_next) - l0 * math.sin(theta)
-        g[_S_REST_A] = math.sqrt(dx * dx + dy * dy) - l0
+            g[_S_TD] = (y - h_next) - l0 * sin_a
+        g[_S_REST_A] = length - l0
         g[_S_LTP] = s[3]
         g[_S_GROUND] = cfg[2] - y
         g[_S_REVERSE] = -s[2]
@@ -180,10 +201,10 @@ def _event_values(t, s, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to
             g[_S_MID] = x - 0.5 * (cfg[1] + cfg[4])
     else:
         if policy == 0:
-            theta = alpha_to + omega * (t - t_to) - angle
+            sin_theta = math.sin(alpha_to + omega * (t - t_to) - angle)
         else:
-            theta = angle
-        g[_S_TD] = l0 * math.sin(theta) - (y - h_next)
+            sin_theta = sin_a
+        g[_S_TD] = l0 * sin_theta - (y - h_next)
         g[_S_GROUND] = h_next - y
         g[_S_REVERSE] = -s[2]
 
@@ -226,22 +247,404 @@ def _initial_step(s, f, cfg, rtol, atol, work):
 
 @njit(cache=True)
 def _rk_step(s, f, h, cfg, K, y_new, stage):
-    """One DOP853 step from (s, f) of size h into y_new; K[0..12] hold the stages (K[12] = f_new)."""
-    for j in range(4):
-        K[0, j] = f[j]
-    for st in range(1, 12):
-        for j in range(4):
-            acc = 0.0
-            for m in range(st):
-                acc += _A[st, m] * K[m, j]
-            stage[j] = s[j] + h * acc
-        rhs(stage, cfg, K[st])
-    for j in range(4):
-        acc = 0.0
-        for m in range(12):
-            acc += _B[m] * K[m, j]
-        y_new[j] = s[j] + h * acc
-    rhs(y_new, cfg, K[12])
+    """One DOP853 step from (s, f) of size h into y_new; K[0..12] hold the stages (K[12] = f_new).
+
+    Written out stage by stage (generated from the tableau, zero coefficients dropped) so
+    that everything stays in registers; ``stage`` is unused scratch kept for the interface."""
+    x = s[0]
+    y = s[1]
+    u = s[2]
+    v = s[3]
+    k0x = f[0]
+    k0y = f[1]
+    k0u = f[2]
+    k0v = f[3]
+    px = x + h * (np.float64(0.05260015195876773) * k0x)
+    py = y + h * (np.float64(0.05260015195876773) * k0y)
+    pu = u + h * (np.float64(0.05260015195876773) * k0u)
+    pv = v + h * (np.float64(0.05260015195876773) * k0v)
+    k1x = pu
+    k1y = pv
+    k1u, k1v = _accel(px, py, cfg)
+    px = x + h * (np.float64(0.0197250569845379) * k0x + np.float64(0.0591751709536137) * k1x)
+    py = y + h * (np.float64(0.0197250569845379) * k0y + np.float64(0.0591751709536137) * k1y)
+    pu = u + h * (np.float64(0.0197250569845379) * k0u + np.float64(0.0591751709536137) * k1u)
+    pv = v + h * (np.float64(0.0197250569845379) * k0v + np.float64(0.0591751709536137) * k1v)
+    k2x = pu
+    k2y = pv
+    k2u, k2v = _accel(px, py, cfg)
+    px = x + h * (np.float64(0.02958758547680685) * k0x + np.float64(0.08876275643042054) * k2x)
+    py = y + h * (np.float64(0.02958758547680685) * k0y + np.float64(0.08876275643042054) * k2y)
+    pu = u + h * (np.float64(0.02958758547680685) * k0u + np.float64(0.08876275643042054) * k2u)
+    pv = v + h * (np.float64(0.02958758547680685) * k0v + np.float64(0.08876275643042054) * k2v)
+    k3x = pu
+    k3y = pv
+    k3u, k3v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(0.2413651341592667) * k0x
+        + np.float64(-0.8845494793282861) * k2x
+        + np.float64(0.924834003261792) * k3x
+    )
+    py = y + h * (
+        np.float64(0.2413651341592667) * k0y
+        + np.float64(-0.8845494793282861) * k2y
+        + np.float64(0.924834003261792) * k3y
+    )
+    pu = u + h * (
+        np.float64(0.2413651341592667) * k0u
+        + np.float64(-0.8845494793282861) * k2u
+        + np.float64(0.924834003261792) * k3u
+    )
+    pv = v + h * (
+        np.float64(0.2413651341592667) * k0v
+        + np.float64(-0.8845494793282861) * k2v
+        + np.float64(0.924834003261792) * k3v
+    )
+    k4x = pu
+    k4y = pv
+    k4u, k4v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(0.037037037037037035) * k0x
+        + np.float64(0.17082860872947386) * k3x
+        + np.float64(0.12546768756682242) * k4x
+    )
+    py = y + h * (
+        np.float64(0.037037037037037035) * k0y
+        + np.float64(0.17082860872947386) * k3y
+        + np.float64(0.12546768756682242) * k4y
+    )
+    pu = u + h * (
+        np.float64(0.037037037037037035) * k0u
+        + np.float64(0.17082860872947386) * k3u
+        + np.float64(0.12546768756682242) * k4u
+    )
+    pv = v + h * (
+        np.float64(0.037037037037037035) * k0v
+        + np.float64(0.17082860872947386) * k3v
+        + np.float64(0.12546768756682242) * k4v
+    )
+    k5x = pu
+    k5y = pv
+    k5u, k5v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(0.037109375) * k0x
+        + np.float64(0.17025221101954405) * k3x
+        + np.float64(0.06021653898045596) * k4x
+        + np.float64(-0.017578125) * k5x
+    )
+    py = y + h * (
+        np.float64(0.037109375) * k0y
+        + np.float64(0.17025221101954405) * k3y
+        + np.float64(0.06021653898045596) * k4y
+        + np.float64(-0.017578125) * k5y
+    )
+    pu = u + h * (
+        np.float64(0.037109375) * k0u
+        + np.float64(0.17025221101954405) * k3u
+        + np.float64(0.06021653898045596) * k4u
+        + np.float64(-0.017578125) * k5u
+    )
+    pv = v + h * (
+        np.float64(0.037109375) * k0v
+        + np.float64(0.17025221101954405) * k3v
+        + np.float64(0.06021653898045596) * k4v
+        + np.float64(-0.017578125) * k5v
+    )
+    k6x = pu
+    k6y = pv
+    k6u, k6v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(0.03709200011850479) * k0x
+        + np.float64(0.17038392571223998) * k3x
+        + np.float64(0.10726203044637328) * k4x
+        + np.float64(-0.015319437748624402) * k5x
+        + np.float64(0.008273789163814023) * k6x
+    )
+    py = y + h * (
+        np.float64(0.03709200011850479) * k0y
+        + np.float64(0.17038392571223998) * k3y
+        + np.float64(0.10726203044637328) * k4y
+        + np.float64(-0.015319437748624402) * k5y
+        + np.float64(0.008273789163814023) * k6y
+    )
+    pu = u + h * (
+        np.float64(0.03709200011850479) * k0u
+        + np.float64(0.17038392571223998) * k3u
+        + np.float64(0.10726203044637328) * k4u
+        + np.float64(-0.015319437748624402) * k5u
+        + np.float64(0.008273789163814023) * k6u
+    )
+    pv = v + h * (
+        np.float64(0.03709200011850479) * k0v
+        + np.float64(0.17038392571223998) * k3v
+        + np.float64(0.10726203044637328) * k4v
+        + np.float64(-0.015319437748624402) * k5v
+        + np.float64(0.008273789163814023) * k6v
+    )
+    k7x = pu
+    k7y = pv
+    k7u, k7v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(0.6241109587160757) * k0x
+        + np.float64(-3.3608926294469414) * k3x
+        + np.float64(-0.868219346841726) * k4x
+        + np.float64(27.59209969944671) * k5x
+        + np.float64(20.154067550477894) * k6x
+        + np.float64(-43.48988418106996) * k7x
+    )
+    py = y + h * (
+        np.float64(0.6241109587160757) * k0y
+        + np.float64(-3.3608926294469414) * k3y
+        + np.float64(-0.868219346841726) * k4y
+        + np.float64(27.59209969944671) * k5y
+        + np.float64(20.154067550477894) * k6y
+        + np.float64(-43.48988418106996) * k7y
+    )
+    pu = u + h * (
+        np.float64(0.6241109587160757) * k0u
+        + np.float64(-3.3608926294469414) * k3u
+        + np.float64(-0.868219346841726) * k4u
+        + np.float64(27.59209969944671) * k5u
+        + np.float64(20.154067550477894) * k6u
+        + np.float64(-43.48988418106996) * k7u
+    )
+    pv = v + h * (
+        np.float64(0.6241109587160757) * k0v
+        + np.float64(-3.3608926294469414) * k3v
+        + np.float64(-0.868219346841726) * k4v
+        + np.float64(27.59209969944671) * k5v
+        + np.float64(20.154067550477894) * k6v
+        + np.float64(-43.48988418106996) * k7v
+    )
+    k8x = pu
+    k8y = pv
+    k8u, k8v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(0.47766253643826434) * k0x
+        + np.float64(-2.4881146199716677) * k3x
+        + np.float64(-0.590290826836843) * k4x
+        + np.float64(21.230051448181193) * k5x
+        + np.float64(15.279233632882423) * k6x
+        + np.float64(-33.28821096898486) * k7x
+        + np.float64(-0.020331201708508627) * k8x
+    )
+    py = y + h * (
+        np.float64(0.47766253643826434) * k0y
+        + np.float64(-2.4881146199716677) * k3y
+        + np.float64(-0.590290826836843) * k4y
+        + np.float64(21.230051448181193) * k5y
+        + np.float64(15.279233632882423) * k6y
+        + np.float64(-33.28821096898486) * k7y
+        + np.float64(-0.020331201708508627) * k8y
+    )
+    pu = u + h * (
+        np.float64(0.47766253643826434) * k0u
+        + np.float64(-2.4881146199716677) * k3u
+        + np.float64(-0.590290826836843) * k4u
+        + np.float64(21.230051448181193) * k5u
+        + np.float64(15.279233632882423) * k6u
+        + np.float64(-33.28821096898486) * k7u
+        + np.float64(-0.020331201708508627) * k8u
+    )
+    pv = v + h * (
+        np.float64(0.47766253643826434) * k0v
+        + np.float64(-2.4881146199716677) * k3v
+        + np.float64(-0.590290826836843) * k4v
+        + np.float64(21.230051448181193) * k5v
+        + np.float64(15.279233632882423) * k6v
+        + np.float64(-33.28821096898486) * k7v
+        + np.float64(-0.020331201708508627) * k8v
+    )
+    k9x = pu
+    k9y = pv
+    k9u, k9v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(-0.9371424300859873) * k0x
+        + np.float64(5.186372428844064) * k3x
+        + np.float64(1.0914373489967295) * k4x
+        + np.float64(-8.149787010746927) * k5x
+        + np.float64(-18.52006565999696) * k6x
+        + np.float64(22.739487099350505) * k7x
+        + np.float64(2.4936055526796523) * k8x
+        + np.float64(-3.0467644718982196) * k9x
+    )
+    py = y + h * (
+        np.float64(-0.9371424300859873) * k0y
+        + np.float64(5.186372428844064) * k3y
+        + np.float64(1.0914373489967295) * k4y
+        + np.float64(-8.149787010746927) * k5y
+        + np.float64(-18.52006565999696) * k6y
+        + np.float64(22.739487099350505) * k7y
+        + np.float64(2.4936055526796523) * k8y
+        + np.float64(-3.0467644718982196) * k9y
+    )
+    pu = u + h * (
+        np.float64(-0.9371424300859873) * k0u
+        + np.float64(5.186372428844064) * k3u
+        + np.float64(1.0914373489967295) * k4u
+        + np.float64(-8.149787010746927) * k5u
+        + np.float64(-18.52006565999696) * k6u
+        + np.float64(22.739487099350505) * k7u
+        + np.float64(2.4936055526796523) * k8u
+        + np.float64(-3.0467644718982196) * k9u
+    )
+    pv = v + h * (
+        np.float64(-0.9371424300859873) * k0v
+        + np.float64(5.186372428844064) * k3v
+        + np.float64(1.0914373489967295) * k4v
+        + np.float64(-8.149787010746927) * k5v
+        + np.float64(-18.52006565999696) * k6v
+        + np.float64(22.739487099350505) * k7v
+        + np.float64(2.4936055526796523) * k8v
+        + np.float64(-3.0467644718982196) * k9v
+    )
+    k10x = pu
+    k10y = pv
+    k10u, k10v = _accel(px, py, cfg)
+    px = x + h * (
+        np.float64(2.273310147516538) * k0x
+        + np.float64(-10.53449546673725) * k3x
+        + np.float64(-2.0008720582248625) * k4x
+        + np.float64(-17.9589318631188) * k5x
+        + np.float64(27.94888452941996) * k6x
+        + np.float64(-2.8589982771350235) * k7x
+        + np.float64(-8.87285693353063) * k8x
+        + np.float64(12.360567175794303) * k9x
+        + np.float64(0.6433927460157636) * k10x
+    )
+    py = y + h * (
+        np.float64(2.273310147516538) * k0y
+        + np.float64(-10.53449546673725) * k3y
+        + np.float64(-2.0008720582248625) * k4y
+        + np.float64(-17.9589318631188) * k5y
+        + np.float64(27.94888452941996) * k6y
+        + np.float64(-2.8589982771350235) * k7y
+        + np.float64(-8.87285693353063) * k8y
+        + np.float64(12.360567175794303) * k9y
+        + np.float64(0.6433927460157636) * k10y
+    )
+    pu = u + h * (
+        np.float64(2.273310147516538) * k0u
+        + np.float64(-10.53449546673725) * k3u
+        + np.float64(-2.0008720582248625) * k4u
+        + np.float64(-17.9589318631188) * k5u
+        + np.float64(27.94888452941996) * k6u
+        + np.float64(-2.8589982771350235) * k7u
+        + np.float64(-8.87285693353063) * k8u
+        + np.float64(12.360567175794303) * k9u
+        + np.float64(0.6433927460157636) * k10u
+    )
+    pv = v + h * (
+        np.float64(2.273310147516538) * k0v
+        + np.float64(-10.53449546673725) * k3v
+        + np.float64(-2.0008720582248625) * k4v
+        + np.float64(-17.9589318631188) * k5v
+        + np.float64(27.94888452941996) * k6v
+        + np.float64(-2.8589982771350235) * k7v
+        + np.float64(-8.87285693353063) * k8v
+        + np.float64(12.360567175794303) * k9v
+        + np.float64(0.6433927460157636) * k10v
+    )
+    k11x = pu
+    k11y = pv
+    k11u, k11v = _accel(px, py, cfg)
+    nx = x + h * (
+        np.float64(0.054293734116568765) * k0x
+        + np.float64(4.450312892752409) * k5x
+        + np.float64(1.8915178993145003) * k6x
+        + np.float64(-5.801203960010585) * k7x
+        + np.float64(0.3111643669578199) * k8x
+        + np.float64(-0.1521609496625161) * k9x
+        + np.float64(0.20136540080403034) * k10x
+        + np.float64(0.04471061572777259) * k11x
+    )
+    ny = y + h * (
+        np.float64(0.054293734116568765) * k0y
+        + np.float64(4.450312892752409) * k5y
+        + np.float64(1.8915178993145003) * k6y
+        + np.float64(-5.801203960010585) * k7y
+        + np.float64(0.3111643669578199) * k8y
+        + np.float64(-0.1521609496625161) * k9y
+        + np.float64(0.20136540080403034) * k10y
+        + np.float64(0.04471061572777259) * k11y
+    )
+    nu = u + h * (
+        np.float64(0.054293734116568765) * k0u
+        + np.float64(4.450312892752409) * k5u
+        + np.float64(1.8915178993145003) * k6u
+        + np.float64(-5.801203960010585) * k7u
+        + np.float64(0.3111643669578199) * k8u
+        + np.float64(-0.1521609496625161) * k9u
+        + np.float64(0.20136540080403034) * k10u
+        + np.float64(0.04471061572777259) * k11u
+    )
+    nv = v + h * (
+        np.float64(0.054293734116568765) * k0v
+        + np.float64(4.450312892752409) * k5v
+        + np.float64(1.8915178993145003) * k6v
+        + np.float64(-5.801203960010585) * k7v
+        + np.float64(0.3111643669578199) * k8v
+        + np.float64(-0.1521609496625161) * k9v
+        + np.float64(0.20136540080403034) * k10v
+        + np.float64(0.04471061572777259) * k11v
+    )
+    k12u, k12v = _accel(nx, ny, cfg)
+    y_new[0] = nx
+    y_new[1] = ny
+    y_new[2] = nu
+    y_new[3] = nv
+    K[0, 0] = k0x
+    K[0, 1] = k0y
+    K[0, 2] = k0u
+    K[0, 3] = k0v
+    K[1, 0] = k1x
+    K[1, 1] = k1y
+    K[1, 2] = k1u
+    K[1, 3] = k1v
+    K[2, 0] = k2x
+    K[2, 1] = k2y
+    K[2, 2] = k2u
+    K[2, 3] = k2v
+    K[3, 0] = k3x
+    K[3, 1] = k3y
+    K[3, 2] = k3u
+    K[3, 3] = k3v
+    K[4, 0] = k4x
+    K[4, 1] = k4y
+    K[4, 2] = k4u
+    K[4, 3] = k4v
+    K[5, 0] = k5x
+    K[5, 1] = k5y
+    K[5, 2] = k5u
+    K[5, 3] = k5v
+    K[6, 0] = k6x
+    K[6, 1] = k6y
+    K[6, 2] = k6u
+    K[6, 3] = k6v
+    K[7, 0] = k7x
+    K[7, 1] = k7y
+    K[7, 2] = k7u
+    K[7, 3] = k7v
+    K[8, 0] = k8x
+    K[8, 1] = k8y
+    K[8, 2] = k8u
+    K[8, 3] = k8v
+    K[9, 0] = k9x
+    K[9, 1] = k9y
+    K[9, 2] = k9u
+    K[9, 3] = k9v
+    K[10, 0] = k10x
+    K[10, 1] = k10y
+    K[10, 2] = k10u
+    K[10, 3] = k10v
+    K[11, 0] = k11x
+    K[11, 1] = k11y
+    K[11, 2] = k11u
+    K[11, 3] = k11v
+    K[12, 0] = nu
+    K[12, 1] = nv
+    K[12, 2] = k12u
+    K[12, 3] = k12v
 
 
 @njit(cache=True)
@@ -253,8 +656,9 @@ def _error_norm(s, y_new, h, K, rtol, atol):
         a5 = 0.0
         a3 = 0.0
         for m in range(13):
-            a5 += _E5[m] * K[m, j]
-            a3 += _E3[m] * K[m, j]
+            k = K[m, j]
+            a5 += _E5[m] * k
+            a3 += _E3[m] * k
         a5 /= sc
         a3 /= sc
         e5 += a5 * a5
@@ -268,12 +672,22 @@ def _error_norm(s, y_new, h, K, rtol, atol):
 def _dense_coefficients(s, y_new, h, cfg, K, F, stage):
     """The 7th-order dense output of the last step (scipy's Dop853DenseOutput) into F (7, 4)."""
     for st in range(13, 16):
-        for j in range(4):
-            acc = 0.0
-            for m in range(st):
-                acc += _A[st, m] * K[m, j]
-            stage[j] = s[j] + h * acc
-        rhs(stage, cfg, K[st])
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for m in range(st):
+            c = _A[st, m]
+            if c != 0.0:
+                a0 += c * K[m, 0]
+                a1 += c * K[m, 1]
+                a2 += c * K[m, 2]
+                a3 += c * K[m, 3]
+        ax, ay = _accel(s[0] + h * a0, s[1] + h * a1, cfg)
+        K[st, 0] = s[2] + h * a2
+        K[st, 1] = s[3] + h * a3
+        K[st, 2] = ax
+        K[st, 3] = ay
     for j in range(4):
         dy = y_new[j] - s[j]
         F[0, j] = dy
@@ -306,10 +720,13 @@ def _integrate_phase(
     s,
     h_start,
     t_end,
+    h_max,
     phase,
     cfg,
     policy,
     angle,
+    sin_a,
+    cos_a,
     h_next,
     alpha_to,
     omega,
@@ -343,9 +760,13 @@ def _integrate_phase(
     rhs(s, cfg, f)
     h = h_start
     if h <= 0.0:
-        h = _initial_step(s, f, cfg, rtol, atol, work)
+        # the step-size cap is a good first guess (accepted steps are ~0.1 at 1e-11); the
+        # Hairer heuristic starts far too small at an LTP and costs three extra steps
+        h = 0.5 * h_max if math.isfinite(h_max) else _initial_step(s, f, cfg, rtol, atol, work)
     t = t0
-    _event_values(t, s, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to, mode, g_old)
+    _event_values(
+        t, s, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode, g_old
+    )
     # a phase that starts at an LTP found on the dense output may carry ŷ' = -1e-16:
     # that LTP is the start, not an event
     if -1e-9 < g_old[_S_LTP] < 0.0:
@@ -362,7 +783,7 @@ def _integrate_phase(
         while True:
             if h < min_step:
                 return _PHASE_FAILED, t, h, steps, n_rec
-            h_try = h
+            h_try = min(h, h_max)
             if t + h_try > t_end:
                 h_try = t_end - t
             _rk_step(s, f, h_try, cfg, K, y_new, stage)
@@ -391,8 +812,9 @@ def _integrate_phase(
                 return _PHASE_FAILED, t, h, steps, n_rec
         t_new = t + h_used
         _event_values(
-            t_new, y_new, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to, mode, g_new
-        )
+            t_new, y_new, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to,
+            mode, g_new,
+        )  # fmt: skip
         best = -1
         best_theta = 2.0
         have_dense = False
@@ -418,6 +840,8 @@ def _integrate_phase(
                         cfg,
                         policy,
                         angle,
+                        sin_a,
+                        cos_a,
                         h_next,
                         alpha_to,
                         omega,
@@ -440,7 +864,8 @@ def _integrate_phase(
                         if side == 1:
                             fb *= 0.5
                         side = 1
-                    if (b - a) * h_used <= 1e-15 * max(1.0, abs(t)) or abs(fc) <= 1e-15:
+                    # bracket below 1e-13 in time, or the event function at rounding level
+                    if (b - a) * h_used <= 1e-13 or abs(fc) <= 1e-14:
                         break
                 if c < best_theta:
                     best_theta = c
@@ -497,6 +922,7 @@ def step(
     rtol,
     atol,
     t_max,
+    h_max,
     max_steps,
     out_state,
     ev_kind,
@@ -527,8 +953,9 @@ def step(
     mode : int
         MODE_MAP: stop at the next single-support LTP; MODE_RESIDUAL: stop where the
         CoM passes the midpoint between the feet in double support.
-    rtol, atol, t_max, max_steps : float, float, float, int
-        Tolerances, time bound of the call, step budget of the call.
+    rtol, atol, t_max, h_max, max_steps : float, float, float, float, int
+        Tolerances, time bound of the call, largest integrator step (so that an event
+        function cannot cross zero twice inside one step unseen), step budget of the call.
     out_state : ndarray, shape (4,)
         Receives the state at the end.
     ev_kind, ev_t, ev_state, ev_aux, rec_* : ndarray
@@ -582,6 +1009,8 @@ def step(
     if g0 >= 0.0:
         return TOUCHDOWN_IMPOSSIBLE, 0, 0.0, 0
     phase = PHASE_SINGLE
+    sin_a = math.sin(angle)
+    cos_a = math.cos(angle)
     t = 0.0
     h = -1.0
     alpha_to = 0.0
@@ -595,10 +1024,13 @@ def step(
             s,
             h,
             t_max,
+            h_max,
             phase,
             cfg,
             policy,
             angle,
+            sin_a,
+            cos_a,
             h_next,
             alpha_to,
             omega,
@@ -723,7 +1155,7 @@ def ltp_speed(x_rel, y, energy, l0):
 
 
 @njit(cache=True)
-def poincare_map_nb(x_rel, y, energy, policy, angle, l0, allow_flight, rtol, atol, t_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+def poincare_map_nb(x_rel, y, energy, policy, angle, l0, allow_flight, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Poincaré map P(x̂_rel, ŷ) on flat ground: writes (x̂_rel, ŷ) of the next LTP into ``out``.
 
     The start state is (x̂_rel, ŷ, GR, 0) with GR from the energy, foot at x = 0.
@@ -746,7 +1178,7 @@ def poincare_map_nb(x_rel, y, energy, policy, angle, l0, allow_flight, rtol, ato
     empty4 = np.empty((0, 8))
     status, n_ev, _, _ = step(
         s, 0.0, 0.0, 0.0, policy, angle, l0, allow_flight, MODE_MAP, rtol, atol, t_max,
-        max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
+        h_max, max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
     )  # fmt: skip
     if status == OK:
         n = min(n_ev, ev_kind.shape[0]) - 1
@@ -756,7 +1188,7 @@ def poincare_map_nb(x_rel, y, energy, policy, angle, l0, allow_flight, rtol, ato
 
 
 @njit(cache=True)
-def symmetric_residual_nb(y, energy, policy, angle, l0, rtol, atol, t_max, max_steps, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+def symmetric_residual_nb(y, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Symmetric-orbit residual r(ŷ) = ŷ' where the CoM passes the midpoint between the feet.
 
     Starts from the LTP (x̂_rel = 0, ŷ) with GR from the energy. By time-reversal and mirror
@@ -787,7 +1219,7 @@ def symmetric_residual_nb(y, energy, policy, angle, l0, rtol, atol, t_max, max_s
     empty4 = np.empty((0, 8))
     status, n_ev, _, _ = step(
         s, 0.0, 0.0, 0.0, policy, angle, l0, False, MODE_RESIDUAL, rtol, atol, t_max,
-        max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
+        h_max, max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
     )  # fmt: skip
     if status != OK:
         return status, math.nan, False
@@ -802,7 +1234,7 @@ def _solve2(a, b, c, d, r0, r1):
 
 
 @njit(cache=True)
-def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, atol, t_max, max_steps, J, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, atol, t_max, h_max, max_steps, J, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Linearized Poincaré map DP at (x̂_rel, ŷ) by finite differences into J (2, 2).
 
     ``central`` True: (P(s + h e_j) − P(s − h e_j)) / 2h; False: the paper's one-sided
@@ -813,17 +1245,17 @@ def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, a
     out_m = np.empty(2)
     base = np.empty(2)
     if not central:
-        st, _ = poincare_map_nb(x_rel, y, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, base, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(x_rel, y, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, base, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st
     for col in range(2):
         dxp = step_size if col == 0 else 0.0
         dyp = step_size if col == 1 else 0.0
-        st, _ = poincare_map_nb(x_rel + dxp, y + dyp, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, out_p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(x_rel + dxp, y + dyp, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, out_p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st
         if central:
-            st, _ = poincare_map_nb(x_rel - dxp, y - dyp, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, out_m, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+            st, _ = poincare_map_nb(x_rel - dxp, y - dyp, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, out_m, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
             if st != OK:
                 return st
             J[0, col] = (out_p[0] - out_m[0]) / (2.0 * step_size)
@@ -835,7 +1267,7 @@ def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, a
 
 
 @njit(cache=True)
-def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Two-dimensional Newton–Raphson on P(s) − s from s = (x̂_rel, ŷ) (paper sec. 2.3.2).
 
     The Jacobian of each iteration is by forward differences of size ``fd_step``.
@@ -860,7 +1292,7 @@ def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol,
     for it in range(max_iter + 1):
         out[0] = sx
         out[1] = sy
-        st, _ = poincare_map_nb(sx, sy, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(sx, sy, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st, it, closure
         f0 = p[0] - sx
@@ -870,10 +1302,10 @@ def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol,
             return OK, it, closure
         if it == max_iter:
             break
-        st, _ = poincare_map_nb(sx + fd_step, sy, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, px, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(sx + fd_step, sy, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, px, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st, it, closure
-        st, _ = poincare_map_nb(sx, sy + fd_step, energy, policy, angle, l0, True, rtol, atol, t_max, max_steps, py, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(sx, sy + fd_step, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, py, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st, it, closure
         a = (px[0] - p[0]) / fd_step - 1.0

@@ -248,6 +248,7 @@ def fixed_point(
     max_step_time=None,
     max_steps=None,
     max_events=None,
+    max_step_size=None,
     seeds=None,
 ) -> FixedPointResult:
     """Symmetric grounded-running fixed point of P at (k̂, φ0 | α0, Ê), found as the paper does.
@@ -270,7 +271,7 @@ def fixed_point(
         The paper's seeding (10, 1.3, 1.05).
     closure_tolerance, min_psi : optional
         Acceptance: closure <= 1e-8 and ψ > 1.
-    rtol, atol, max_step_time, max_steps, max_events : optional
+    rtol, atol, max_step_time, max_steps, max_events, max_step_size : optional
         Integrator options for the chosen path.
     seeds : sequence of float, optional
         Explicit ŷ starts (x̂_rel = 0) instead of the paper's.
@@ -312,6 +313,7 @@ def fixed_point(
         "max_step_time": max_step_time,
         "max_steps": max_steps,
         "max_events": max_events,
+        "max_step_size": max_step_size,
     }
     base = {
         "k_hat": k_hat,
@@ -398,6 +400,7 @@ def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options
         float(opt["newton_fd_step"]), float(solver_option("fast_rtol", map_options["rtol"])),
         float(solver_option("fast_atol", map_options["atol"])),
         float(solver_option("max_step_time", map_options["max_step_time"])),
+        float(solver_option("max_step_size", map_options["max_step_size"])),
         int(solver_option("max_integrator_steps", map_options["max_steps"])), out,
         np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)),
     )  # fmt: skip

@@ -21,7 +21,7 @@ def leg_angle(x, y, x_foot, h_foot=0.0):
     --------
     >>> round(math.degrees(leg_angle(0.0, 4.0, 0.0)), 6)
     90.0
-    >>> leg_angle(1.0, 4.0, 0.0) > math.pi / 2
+    >>> bool(leg_angle(1.0, 4.0, 0.0) > math.pi / 2)
     True
     """
     return np.pi - np.arctan2(np.asarray(y) - h_foot, np.asarray(x) - x_foot)
@@ -70,8 +70,8 @@ def ltp_speed(x_rel, y, energy_hat, l0):
 
     Examples
     --------
-    >>> round(ltp_speed(0.0, 4.0, 10.0, 5.3), 6)
-    3.218695
+    >>> round(ltp_speed(0.0, 4.0, 10.0, 5.3), 6)  # √(2 (10 − 4 − 1.3²/2))
+    3.210919
     """
     psi = l0 - math.hypot(x_rel, y)
     kinetic = energy_hat - y - psi * psi / 2.0
@@ -117,7 +117,7 @@ def paper_seeds(k_hat, energy_hat, *, n_seeds=10, base=1.3, upper_margin=1.05):
     Examples
     --------
     >>> s = paper_seeds(5.3, 10.0)
-    >>> len(s), round(s[0], 6), round(s[-1], 6)
+    >>> len(s), round(float(s[0]), 6), round(float(s[-1]), 6)
     (10, 4.25, 1.075097)
     """
     bounds = ltp_height_bounds(k_hat, energy_hat)

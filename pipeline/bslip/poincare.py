@@ -111,9 +111,10 @@ def is_grounded_running_sequence(kinds, td_vy) -> bool:
     return list(kinds) == [C.EV_TOUCHDOWN, C.EV_TAKEOFF, C.EV_LTP] and td_vy > 0.0
 
 
-def map_raw(x_rel, y, *, energy_hat, k_hat, policy_code, angle, allow_flight=True, path="fast", rtol=None, atol=None, max_step_time=None, max_steps=None, max_events=None):  # fmt: skip
+def map_raw(x_rel, y, *, energy_hat, k_hat, policy_code, angle, allow_flight=True, path="fast", rtol=None, atol=None, max_step_time=None, max_steps=None, max_events=None, max_step_size=None):  # fmt: skip
     """Low-level map: (status code, (x̂_rel, ŷ) next, event kinds, times, states) for either path."""
     max_step_time = solver_option("max_step_time", max_step_time)
+    h_max = float(solver_option("max_step_size", max_step_size))
     max_events = solver_option("max_events", max_events)
     if path == "fast":
         from pipeline.bslip import fast
@@ -129,7 +130,8 @@ def map_raw(x_rel, y, *, energy_hat, k_hat, policy_code, angle, allow_flight=Tru
         status, n_ev = fast.poincare_map_nb(
             float(x_rel), float(y), float(energy_hat), int(policy_code), float(angle),
             float(k_hat), bool(allow_flight), float(rtol), float(atol), float(max_step_time),
-            int(max_steps), out, ev_kind, ev_t, ev_state, ev_aux,
+            h_max, int(max_steps), out, ev_kind, ev_t,
+            ev_state, ev_aux,
         )  # fmt: skip
         n = min(n_ev, max_events)
         return int(status), (out[0], out[1]), ev_kind[:n], ev_t[:n], ev_state[:n]
@@ -144,7 +146,7 @@ def map_raw(x_rel, y, *, energy_hat, k_hat, policy_code, angle, allow_flight=Tru
     res = reference.step(
         [x_rel, y, speed, 0.0], 0.0, 0.0, 0.0, policy_code=policy_code, angle=angle, l0=k_hat,
         allow_flight=allow_flight, mode=0, rtol=rtol, atol=atol, t_max=max_step_time,
-        max_events=max_events,
+        max_events=max_events, h_max=h_max,
     )  # fmt: skip
     kinds = [e[0] for e in res.events]
     times = [e[1] for e in res.events]
@@ -171,6 +173,7 @@ def poincare_map(
     max_step_time=None,
     max_steps=None,
     max_events=None,
+    max_step_size=None,
 ) -> MapResult:
     """Poincaré map P: LTP state (x̂_rel, ŷ) → next single-support LTP state (paper sec. 2.3.2).
 
@@ -188,8 +191,9 @@ def poincare_map(
         Whether flight phases may occur (Newton's iterates need them; default True).
     path : {"fast", "reference"}
         Compiled path or scipy reference.
-    rtol, atol, max_step_time, max_steps, max_events : optional
-        Integrator tolerances, time bound and budgets (defaults: ``[solver]`` settings).
+    rtol, atol, max_step_time, max_steps, max_events, max_step_size : optional
+        Integrator tolerances, time bound, budgets and largest step (defaults: ``[solver]``
+        settings).
 
     Returns
     -------
@@ -205,7 +209,7 @@ def poincare_map(
     status, nxt, kinds, times, states = map_raw(
         x_rel_hat, y_hat, energy_hat=energy_hat, k_hat=k_hat, policy_code=code, angle=angle,
         allow_flight=allow_flight, path=path, rtol=rtol, atol=atol, max_step_time=max_step_time,
-        max_steps=max_steps, max_events=max_events,
+        max_steps=max_steps, max_events=max_events, max_step_size=max_step_size,
     )  # fmt: skip
     name = C.STATUS_NAMES[status]
     gr = status == 0 and is_grounded_running_sequence(kinds, states[0][3] if len(states) else -1.0)
@@ -277,7 +281,8 @@ def symmetric_residual(
         n = 8
         status, value, rising = fast.symmetric_residual_nb(
             float(y_hat), float(energy_hat), code, angle, float(k_hat), float(rtol), float(atol),
-            float(max_step_time), int(max_steps), np.zeros(n, dtype=np.int64), np.zeros(n),
+            float(max_step_time), float(solver_option("max_step_size", None)), int(max_steps),
+            np.zeros(n, dtype=np.int64), np.zeros(n),
             np.zeros((n, 4)), np.zeros((n, 2)),
         )  # fmt: skip
     else:
@@ -293,7 +298,7 @@ def symmetric_residual(
             res = reference.step(
                 [0.0, y_hat, speed, 0.0], 0.0, 0.0, 0.0, policy_code=code, angle=angle,
                 l0=k_hat, allow_flight=False, mode=1, rtol=rtol, atol=atol,
-                t_max=max_step_time,
+                t_max=max_step_time, h_max=solver_option("max_step_size", None),
             )  # fmt: skip
             status = res.status
             value = res.state[3] if status == 0 else math.nan

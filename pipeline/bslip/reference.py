@@ -75,6 +75,7 @@ def step(
     atol=1e-12,
     t_max=30.0,
     max_events=16,
+    h_max=np.inf,
     dense=False,
 ):
     """One step from a single-support state to the next single-support LTP, with scipy.
@@ -127,6 +128,7 @@ def step(
             method="DOP853",
             rtol=rtol,
             atol=atol,
+            max_step=h_max,
             events=events,
             dense_output=dense,
         )

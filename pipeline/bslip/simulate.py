@@ -275,7 +275,8 @@ def _fast_step(rel, foot_h, h_next, code, angle, k_hat, allow_flight, rtol, atol
     out = np.empty(4)
     st, n_ev, t_end, n_rec = fast.step(
         rel, 0.0, float(foot_h), float(h_next), int(code), float(angle), float(k_hat),
-        bool(allow_flight), fast.MODE_MAP, rtol, atol, t_max, max_steps, out, ev_kind, ev_t,
+        bool(allow_flight), fast.MODE_MAP, rtol, atol, t_max,
+        float(solver_option("max_step_size", None)), max_steps, out, ev_kind, ev_t,
         ev_state, ev_aux, rec_t0, rec_h, rec_y0, rec_F, rec_cfg,
     )  # fmt: skip
     n_ev = min(n_ev, max_events)
@@ -310,7 +311,7 @@ def _reference_step(rel, foot_h, h_next, code, angle, k_hat, allow_flight, rtol,
         rel, 0.0, foot_h, h_next, policy_code=code, angle=angle, l0=k_hat,
         allow_flight=allow_flight, mode=0, rtol=float(solver_option("reference_rtol", rtol)),
         atol=float(solver_option("reference_atol", atol)), t_max=t_max, max_events=max_events,
-        dense=True,
+        h_max=float(solver_option("max_step_size", None)), dense=True,
     )  # fmt: skip
     segs = []
     for t0, t1, sol, cfg in res.segments:

@@ -25,7 +25,7 @@ class BirdScale:
     >>> s = BirdScale.from_leg(mass_kg=0.2, stiffness_n_m=200.0, rest_length_m=0.0525)
     >>> round(s.omega0_rad_s, 6), round(s.k_hat, 6)
     (31.622777, 5.351682)
-    >>> round(s.length_m(s.k_hat), 6)
+    >>> round(float(s.length_m(s.k_hat)), 6)
     0.0525
     """
 

@@ -22,6 +22,7 @@ _SOLVER_KEYS = (
     "min_psi",
     "max_step_time",
     "max_events",
+    "max_step_size",
 )
 
 

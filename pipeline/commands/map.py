@@ -38,6 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_EVALUATOR,
         help="'periodic' (default, issue 5), 'admissible', or any importable 'module:function'",
     )
+    # --- issue 5 (maps engineer): map-specific options, see pipeline/maps/command.py ---
+    from pipeline.maps.command import add_map_arguments
+
+    add_map_arguments(parser)
+    # --- end issue 5 ---
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -49,6 +54,11 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
     grid = grid_from_args(args)
     backend = backend_from_args(args)
+    # --- issue 5 (maps engineer): --search overrides [maps] search ---
+    from pipeline.maps.command import after_scan, settings_for_map
+
+    settings = settings_for_map(args, settings)
+    # --- end issue 5 ---
     try:
         evaluator = resolve_evaluator(args.evaluator, settings=settings)
     except EvaluatorError as exc:
@@ -66,6 +76,9 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"({report.n_computed} computed, {report.n_reused} reused) -> {report.out}",
             file=sys.stderr,
         )
+    # --- issue 5 (maps engineer): fixed-attack map, summary, plots ---
+    after_scan(args, settings, grid, evaluator, backend)
+    # --- end issue 5 ---
     return 0
 
 

@@ -9,7 +9,12 @@ HELP = "check trial folders (trial.json, force and x-ray files, sync) and list e
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``TRIAL_DIR...``: trial folders, or folders of trial folders."""
-    parser.add_argument("trial_dirs", nargs="+", metavar="TRIAL_DIR", help="a trial folder or a folder of trial folders")
+    parser.add_argument(
+        "trial_dirs",
+        nargs="+",
+        metavar="TRIAL_DIR",
+        help="a trial folder or a folder of trial folders",
+    )
 
 
 def run(args: argparse.Namespace, settings) -> int:

@@ -21,7 +21,15 @@ from pipeline.errors import DataError
 from pipeline.timeseries import TimeSeries
 
 _LENGTH_TO_M = {"mm": 1e-3, "m": 1.0, "cm": 1e-2}
-_MOMENT_TO_NM = {"nmm": 1e-3, "n.mm": 1e-3, "n·mm": 1e-3, "ntmm": 1e-3, "nm": 1.0, "n.m": 1.0, "n·m": 1.0}
+_MOMENT_TO_NM = {
+    "nmm": 1e-3,
+    "n.mm": 1e-3,
+    "n·mm": 1e-3,
+    "ntmm": 1e-3,
+    "nm": 1.0,
+    "n.m": 1.0,
+    "n·m": 1.0,
+}
 
 
 @dataclass(frozen=True)
@@ -110,11 +118,19 @@ def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
     # LABELS may list more entries than ANALOG:USED channels (c3d.org Sample01).
     labels = labels[: values.shape[0]]
     if len(labels) != values.shape[0]:
-        raise DataError(source, f"{len(labels)} labels for {values.shape[0]} analog channels", where="parameter 'ANALOG:LABELS'")
+        raise DataError(
+            source,
+            f"{len(labels)} labels for {values.shape[0]} analog channels",
+            where="parameter 'ANALOG:LABELS'",
+        )
     seen = set()
     for label in labels:
         if label in seen:
-            raise DataError(source, "duplicated analog label", where=f"parameter 'ANALOG:LABELS', channel {label!r}")
+            raise DataError(
+                source,
+                "duplicated analog label",
+                where=f"parameter 'ANALOG:LABELS', channel {label!r}",
+            )
         seen.add(label)
     units_list = [str(u).strip() for u in analog.get("UNITS", {}).get("value", [])]
     units_list += [""] * (len(labels) - len(units_list))
@@ -122,7 +138,9 @@ def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
     if not rate > 0 and "RATE" in analog:  # files without markers leave the header rate at 0
         rate = float(np.ravel(analog["RATE"]["value"])[0])
     if not rate > 0:
-        raise DataError(source, f"analog rate {rate:g} Hz is not positive", where="parameter 'ANALOG:RATE'")
+        raise DataError(
+            source, f"analog rate {rate:g} Hz is not positive", where="parameter 'ANALOG:RATE'"
+        )
     time = np.arange(values.shape[1]) / rate
     data = {label: values[k] for k, label in enumerate(labels)}
     units = dict(zip(labels, units_list))
@@ -149,21 +167,35 @@ def _platforms(params, labels, source) -> list[C3DPlatform]:
     point_units = str(unit_values[0]).strip().lower()
     to_m = _LENGTH_TO_M.get(point_units, 1e-3)
     types = np.ravel(fp["TYPE"]["value"]).astype(int)
-    channel = np.asarray(fp["CHANNEL"]["value"]).reshape(-1, used, order="F") if "CHANNEL" in fp else None
+    channel = (
+        np.asarray(fp["CHANNEL"]["value"]).reshape(-1, used, order="F") if "CHANNEL" in fp else None
+    )
     corners = np.asarray(fp["CORNERS"]["value"], dtype=float).reshape(3, 4, used, order="F")
     origin = np.asarray(fp["ORIGIN"]["value"], dtype=float).reshape(3, used, order="F")
     cal = fp.get("CAL_MATRIX", {}).get("value")
     if len(types) < used or channel is None:
-        raise DataError(source, f"USED = {used} but TYPE/CHANNEL describe fewer plates", where="parameter 'FORCE_PLATFORM'")
+        raise DataError(
+            source,
+            f"USED = {used} but TYPE/CHANNEL describe fewer plates",
+            where="parameter 'FORCE_PLATFORM'",
+        )
     platforms = []
     for k in range(used):
         indices = channel[:, k].astype(int)
         if np.any(indices < 1) or np.any(indices > len(labels)):
-            raise DataError(source, f"plate {k + 1} refers to analog channel {indices.max()} of {len(labels)}", where="parameter 'FORCE_PLATFORM:CHANNEL'")
+            raise DataError(
+                source,
+                f"plate {k + 1} refers to analog channel {indices.max()} of {len(labels)}",
+                where="parameter 'FORCE_PLATFORM:CHANNEL'",
+            )
         matrix = None
         if types[k] == 4:
             if cal is None:
-                raise DataError(source, f"TYPE-4 plate {k + 1} has no CAL_MATRIX", where="parameter 'FORCE_PLATFORM:CAL_MATRIX'")
+                raise DataError(
+                    source,
+                    f"TYPE-4 plate {k + 1} has no CAL_MATRIX",
+                    where="parameter 'FORCE_PLATFORM:CAL_MATRIX'",
+                )
             # Stored column-major (Fortran order), one 6 x 6 block per plate.
             matrix = np.asarray(cal, dtype=float).reshape(6, 6, -1, order="F")[:, :, k]
         plate_origin = origin[:, k] * to_m
@@ -184,7 +216,9 @@ def _platforms(params, labels, source) -> list[C3DPlatform]:
     return platforms
 
 
-def c3d_platform_forces(analogs: TimeSeries, platform: C3DPlatform, *, min_fz_n: float) -> dict[str, np.ndarray]:
+def c3d_platform_forces(
+    analogs: TimeSeries, platform: C3DPlatform, *, min_fz_n: float
+) -> dict[str, np.ndarray]:
     """Ground reaction, moment about the surface centre, CoP and free moment of a TYPE-2/4 plate.
 
     Parameters
@@ -211,12 +245,23 @@ def c3d_platform_forces(analogs: TimeSeries, platform: C3DPlatform, *, min_fz_n:
 
     source = analogs.info.get("file", "c3d")
     if platform.type not in (2, 4):
-        raise DataError(source, f"plate {platform.number} is TYPE-{platform.type}; only TYPE-2 and TYPE-4 are converted", where="parameter 'FORCE_PLATFORM:TYPE'")
+        raise DataError(
+            source,
+            f"plate {platform.number} is TYPE-{platform.type}; only TYPE-2 and TYPE-4 are converted",
+            where="parameter 'FORCE_PLATFORM:TYPE'",
+        )
     raw = np.column_stack([analogs[name] for name in platform.channels])
     loads = raw @ platform.cal_matrix.T if platform.type == 4 else raw.copy()
     unit = analogs.unit(platform.channels[3]).lower().replace(" ", "")
+    if platform.type == 4 and unit in ("v", "mv", "volts"):
+        # The CAL_MATRIX turns gauge voltages into N and N·mm (as ezc3d and BTK read it).
+        unit = "nmm"
     if unit not in _MOMENT_TO_NM:
-        raise DataError(source, f"moment unit {unit!r} is not N·mm or N·m", where=f"channel {platform.channels[3]!r}")
+        raise DataError(
+            source,
+            f"moment unit {unit!r} is not N·mm or N·m",
+            where=f"channel {platform.channels[3]!r}",
+        )
     loads[:, 3:] *= _MOMENT_TO_NM[unit]
     # C3D plate axes have z pointing into the plate and the channels give the
     # reaction on the subject (ezc3d: global = R · plate). Re-express in our
@@ -233,3 +278,105 @@ def c3d_platform_forces(analogs: TimeSeries, platform: C3DPlatform, *, min_fz_n:
         surface_centre_xy_m=centre_sensor[:2],
         min_fz_n=min_fz_n,
     )
+
+
+def write_type4_c3d(
+    destination: str | os.PathLike,
+    time: np.ndarray,
+    plates: list[tuple[object, np.ndarray]],
+    *,
+    labels: list[tuple[str, ...]] | None = None,
+) -> None:
+    """Write force plates as a C3D with TYPE-4 FORCE_PLATFORM entries (volts + ATI matrix).
+
+    Parameters
+    ----------
+    destination : str or path-like
+        Output ``.c3d`` path (written atomically; never beside raw data unless asked).
+    time : ndarray, shape (n,)
+        Uniform sample times (s); the analog rate is taken from them.
+    plates : list of (PlateSpec, ndarray (n, 6))
+        Each plate's geometry and calibration (:class:`pipeline.trial.PlateSpec`,
+        SI calibration matrix) and its bias-free gauge voltages.
+    labels : list of tuples of 6 str, optional
+        Analog labels per plate (default ``Fx1``..``Mz1``, ...).
+
+    Notes
+    -----
+    The C3D global frame is our lab frame (x travel, y up, z lateral), lengths
+    in mm. Plate axes are the C3D convention (z into the plate: our sensor axes
+    rotated 180° about x), so ``ORIGIN = (cx, −cy, −h)`` and
+    ``CAL_MATRIX = −F·S·C`` with F that rotation applied to forces and moments,
+    S = diag(1, 1, 1, 1000, 1000, 1000) for N·mm, and the sign turning our
+    "load applied to the plate" into the C3D's reaction. ezc3d and
+    :func:`c3d_platform_forces` read the file back to the same ground reaction
+    (tested).
+    """
+    import ezc3d
+
+    from pipeline.fileio import atomic_path
+
+    time = np.asarray(time, dtype=float)
+    rate = float(round(1.0 / np.median(np.diff(time)), 9))
+    flip = np.diag([1.0, -1.0, -1.0])
+    flip6 = np.kron(np.eye(2), flip)
+    to_nmm = np.diag([1.0, 1.0, 1.0, 1e3, 1e3, 1e3])
+    all_labels: list[str] = []
+    analogs = []
+    corners = np.zeros((3, 4, len(plates)))
+    origins = np.zeros((3, len(plates)))
+    cal = np.zeros((6, 6, len(plates)))
+    channel = np.zeros((6, len(plates)), dtype=int)
+    for k, (plate, volts) in enumerate(plates):
+        names = (
+            labels[k]
+            if labels
+            else tuple(f"{c}{plate.id}" for c in ("Fx", "Fy", "Fz", "Mx", "My", "Mz"))
+        )
+        channel[:, k] = np.arange(6) + len(all_labels) + 1
+        all_labels.extend(names)
+        analogs.append(np.asarray(volts, dtype=float).T)
+        cal[:, :, k] = -flip6 @ to_nmm @ plate.calibration_matrix
+        rotation = plate.rotation @ flip
+        half = 0.5 * (plate.size_m if plate.size_m is not None else np.array([0.1, 0.1]))
+        x, y = rotation[:, 0], rotation[:, 1]
+        centre = plate.origin_m
+        for j, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
+            corners[:, j, k] = (centre + sx * half[0] * x + sy * half[1] * y) * 1e3
+        cx, cy = plate.surface_centre_xy_m
+        origins[:, k] = np.array([cx, -cy, -plate.sensor_offset_h_m]) * 1e3
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [rate]
+    c3d["parameters"]["ANALOG"]["RATE"]["value"] = [rate]
+    c3d["parameters"]["ANALOG"]["LABELS"]["value"] = tuple(all_labels)
+    c3d["parameters"]["ANALOG"]["UNITS"]["value"] = tuple("V" for _ in all_labels)
+    c3d["data"]["analogs"] = np.vstack(analogs)[None]
+    c3d["data"]["points"] = np.zeros((4, 0, time.size))
+    c3d.add_parameter("POINT", "UNITS", ["mm"])
+    _add_int_parameter(c3d, "FORCE_PLATFORM", "USED", [len(plates)], [1])
+    _add_int_parameter(c3d, "FORCE_PLATFORM", "TYPE", [4] * len(plates), [len(plates)])
+    _add_int_parameter(c3d, "FORCE_PLATFORM", "ZERO", [1, 0], [2])
+    c3d.add_parameter("FORCE_PLATFORM", "CORNERS", corners)
+    c3d.add_parameter("FORCE_PLATFORM", "ORIGIN", origins)
+    _add_int_parameter(
+        c3d, "FORCE_PLATFORM", "CHANNEL", channel.ravel(order="F").tolist(), list(channel.shape)
+    )
+    c3d.add_parameter("FORCE_PLATFORM", "CAL_MATRIX", cal)
+    with atomic_path(destination) as tmp:
+        written = tmp.with_name(tmp.name + ".c3d")  # ezc3d appends .c3d to other names
+        try:
+            c3d.write(str(written))
+            os.replace(written, tmp)
+        finally:
+            if written.exists():
+                written.unlink()
+
+
+def _add_int_parameter(c3d, group: str, name: str, values: list[int], shape: list[int]) -> None:
+    # ezc3d's add_parameter stores Python ints as floats; FORCE_PLATFORM:USED,
+    # TYPE and CHANNEL must be INT parameters for readers (ezc3d itself included).
+    from ezc3d import ezc3d as swig
+
+    parameter = swig.Parameter(name, "")
+    parameter.set(swig.VecInt([int(v) for v in values]), swig.VecUInt([int(n) for n in shape]))
+    c3d._storage["parameters"].add_parameter(group, parameter)

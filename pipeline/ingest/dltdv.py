@@ -28,7 +28,7 @@ from pipeline.kinematics.landmark_data import (
     Points2D,
     Points3D,
     parse_camera_columns,
-    parse_numeric_rows,
+    parse_numeric_lines,
     parse_xyz_columns,
     read_text_lines,
     split_fields,
@@ -43,16 +43,28 @@ __all__ = [
 ]
 
 
-def _header_and_rows(path: str | os.PathLike, what: str) -> tuple[str, list[str], list[list[str]]]:
+def _header_and_rows(path: str | os.PathLike, what: str) -> tuple[str, list[str], list[str]]:
     source = os.fspath(path)
     lines = read_text_lines(path)
     header = split_fields(lines[0], ",")
     if header and all(_looks_numeric(cell) for cell in header if cell):
-        raise DataError(source, f"no header row (a DLTdv {what} file starts with its column names)", where="line 1")
-    return source, header, [split_fields(line, ",") for line in _data_lines(lines)]
+        raise DataError(
+            source,
+            f"no header row (a DLTdv {what} file starts with its column names)",
+            where="line 1",
+        )
+    return source, header, _data_lines(lines)
 
 
-def read_dltdv_xypts(path: str | os.PathLike, *, offsets: str | os.PathLike | None = None) -> Points2D:
+def _parse(rows: list[str], *, source: str, header: list[str]):
+    return parse_numeric_lines(
+        rows, delimiter=",", source=source, first_line_number=2, header=header
+    )
+
+
+def read_dltdv_xypts(
+    path: str | os.PathLike, *, offsets: str | os.PathLike | None = None
+) -> Points2D:
     """Read a DLTdv ``xypts.csv`` (2-D points of every camera).
 
     Parameters
@@ -68,17 +80,22 @@ def read_dltdv_xypts(path: str | os.PathLike, *, offsets: str | os.PathLike | No
         ``xy`` (n_frames, n_points, n_cameras, 2) in DLTdv pixels; ``offsets`` (n_frames, n_cameras) if given.
     """
     source, header, rows = _header_and_rows(path, "xypts")
-    markers, n_cameras, columns = parse_camera_columns(header, source=source, axis_pairs=(("X", "Y"), ("U", "V")))
-    values = parse_numeric_rows(rows, source=source, first_line_number=2, header=header)
+    markers, n_cameras, columns = parse_camera_columns(
+        header, source=source, axis_pairs=(("X", "Y"), ("U", "V"))
+    )
+    values = _parse(rows, source=source, header=header)
     frame_offsets = None
     if offsets is not None:
         frame_offsets = read_dltdv_offsets(offsets)
         if frame_offsets.shape[1] != n_cameras:
             raise DataError(
-                offsets, f"has {frame_offsets.shape[1]} camera column(s); {source} has {n_cameras} camera(s)"
+                offsets,
+                f"has {frame_offsets.shape[1]} camera column(s); {source} has {n_cameras} camera(s)",
             )
         if frame_offsets.shape[0] != values.shape[0]:
-            raise DataError(offsets, f"has {frame_offsets.shape[0]} rows; {source} has {values.shape[0]}")
+            raise DataError(
+                offsets, f"has {frame_offsets.shape[0]} rows; {source} has {values.shape[0]}"
+            )
     return Points2D(markers=markers, xy=values[:, columns], offsets=frame_offsets, source=source)
 
 
@@ -95,19 +112,25 @@ def read_dltdv_offsets(path: str | os.PathLike) -> np.ndarray:
         match = pattern.match(name)
         if match is None or int(match.group(1)) != index + 1:
             raise DataError(
-                source, f"unexpected column {name!r} (expected cam{index + 1}_offset)", where=f"line 1, column {index + 1}"
+                source,
+                f"unexpected column {name!r} (expected cam{index + 1}_offset)",
+                where=f"line 1, column {index + 1}",
             )
-    values = parse_numeric_rows(rows, source=source, first_line_number=2, header=header)
+    values = _parse(rows, source=source, header=header)
     bad = ~np.isfinite(values) | (values != np.round(values))
     if bad.any():
         row, column = np.argwhere(bad)[0]
         raise DataError(
-            source, f"offset must be a whole number of frames, got {values[row, column]!r}", where=f"line {row + 2}, column {column + 1}"
+            source,
+            f"offset must be a whole number of frames, got {values[row, column]!r}",
+            where=f"line {row + 2}, column {column + 1}",
         )
     return values.astype(np.int64)
 
 
-def read_dltdv_xyzpts(path: str | os.PathLike, *, residuals: str | os.PathLike | None = None) -> Points3D:
+def read_dltdv_xyzpts(
+    path: str | os.PathLike, *, residuals: str | os.PathLike | None = None
+) -> Points3D:
     """Read a DLTdv ``xyzpts.csv`` and, optionally, its ``xyzres.csv``.
 
     Parameters
@@ -124,14 +147,20 @@ def read_dltdv_xyzpts(path: str | os.PathLike, *, residuals: str | os.PathLike |
     """
     source, header, rows = _header_and_rows(path, "xyzpts")
     markers, columns, _ = parse_xyz_columns(header, source=source)
-    values = parse_numeric_rows(rows, source=source, first_line_number=2, header=header)
+    values = _parse(rows, source=source, header=header)
     result = Points3D(markers=markers, xyz=values[:, columns], source=source)
     if residuals is not None:
         residual_markers, residual_values = read_dltdv_xyzres(residuals)
         if residual_markers != markers:
-            raise DataError(residuals, f"points {residual_markers} differ from {source}'s {markers}", where="line 1")
+            raise DataError(
+                residuals,
+                f"points {residual_markers} differ from {source}'s {markers}",
+                where="line 1",
+            )
         if residual_values.shape[0] != values.shape[0]:
-            raise DataError(residuals, f"has {residual_values.shape[0]} rows; {source} has {values.shape[0]}")
+            raise DataError(
+                residuals, f"has {residual_values.shape[0]} rows; {source} has {values.shape[0]}"
+            )
         result.residuals = residual_values
         result.info["residuals_file"] = os.fspath(residuals)
     return result
@@ -151,8 +180,10 @@ def read_dltdv_xyzres(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
     for index, name in enumerate(header):
         if not name.endswith("_dltres") or len(name) == len("_dltres"):
             raise DataError(
-                source, f"unexpected column {name!r} (expected <pt>_dltres)", where=f"line 1, column {index + 1}"
+                source,
+                f"unexpected column {name!r} (expected <pt>_dltres)",
+                where=f"line 1, column {index + 1}",
             )
         markers.append(name[: -len("_dltres")])
-    values = parse_numeric_rows(rows, source=source, first_line_number=2, header=header)
+    values = _parse(rows, source=source, header=header)
     return markers, values

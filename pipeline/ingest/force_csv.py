@@ -60,7 +60,9 @@ def read_force_csv(
         raise DataError(source, "file not found") from None
     lines = text.splitlines()
     header_index = 0
-    while header_index < len(lines) and (not lines[header_index].strip() or lines[header_index].startswith("#")):
+    while header_index < len(lines) and (
+        not lines[header_index].strip() or lines[header_index].startswith("#")
+    ):
         header_index += 1
     if header_index >= len(lines):
         raise DataError(source, "empty file (no header row)", where="line 1")
@@ -69,13 +71,19 @@ def read_force_csv(
     reader = csv.reader(io.StringIO("\n".join(lines[header_index:])), delimiter=delimiter)
     names = [n.strip() for n in next(reader)]
     if all(_looks_numeric(n) for n in names):
-        raise DataError(source, "the first row holds numbers, not column names (a header row is required)", where=f"line {header_index + 1}")
+        raise DataError(
+            source,
+            "the first row holds numbers, not column names (a header row is required)",
+            where=f"line {header_index + 1}",
+        )
     seen = set()
     for name in names:
         if not name:
             raise DataError(source, "empty column name", where=f"line {header_index + 1}")
         if name in seen:
-            raise DataError(source, "duplicated column name", where=f"line {header_index + 1}, column {name!r}")
+            raise DataError(
+                source, "duplicated column name", where=f"line {header_index + 1}, column {name!r}"
+            )
         seen.add(name)
     first_data_line = header_index + 2
     rows = []
@@ -85,7 +93,11 @@ def read_force_csv(
             continue
         if len(fields) != len(names):
             what = "truncated file: last line" if number == len(lines) else "line"
-            raise DataError(source, f"{what} has {len(fields)} fields where the header names {len(names)} columns", where=f"line {number}")
+            raise DataError(
+                source,
+                f"{what} has {len(fields)} fields where the header names {len(names)} columns",
+                where=f"line {number}",
+            )
         row = []
         for name, field in zip(names, fields):
             field = field.strip()
@@ -95,7 +107,9 @@ def read_force_csv(
             try:
                 row.append(float(field))
             except ValueError:
-                raise DataError(source, f"not a number: {field!r}", where=f"line {number}, column {name!r}") from None
+                raise DataError(
+                    source, f"not a number: {field!r}", where=f"line {number}, column {name!r}"
+                ) from None
         rows.append(row)
     if not rows:
         raise DataError(source, "no data rows after the header", where=f"line {header_index + 1}")
@@ -103,13 +117,21 @@ def read_force_csv(
     if time_column is None:
         time_column = next((n for n in names if n.lower() in _TIME_NAMES), None)
     elif time_column not in names:
-        raise DataError(source, f"no time column {time_column!r} (columns: {', '.join(names)})", where=f"line {header_index + 1}")
+        raise DataError(
+            source,
+            f"no time column {time_column!r} (columns: {', '.join(names)})",
+            where=f"line {header_index + 1}",
+        )
     if time_column is not None:
         time = table[:, names.index(time_column)]
-        check_increasing_time(time, source=source, where=f"column {time_column!r}", first_line=first_data_line)
+        check_increasing_time(
+            time, source=source, where=f"column {time_column!r}", first_line=first_data_line
+        )
     else:
         if sample_rate_hz is None:
-            raise DataError(source, "no time column and no sample rate given", where=f"line {header_index + 1}")
+            raise DataError(
+                source, "no time column and no sample rate given", where=f"line {header_index + 1}"
+            )
         time = np.arange(table.shape[0]) / float(sample_rate_hz)
     data = {}
     units = {}
@@ -119,7 +141,12 @@ def read_force_csv(
         data[name] = table[:, k].copy()
         match = _UNIT.search(name)
         units[name] = match.group(1) if match else ""
-    info = {"file": source, "format": "csv", "first_data_line": first_data_line, "time_column": time_column}
+    info = {
+        "file": source,
+        "format": "csv",
+        "first_data_line": first_data_line,
+        "time_column": time_column,
+    }
     return TimeSeries(time, data, units=units, info=info)
 
 

@@ -72,25 +72,39 @@ def read_ati_calibration(path: str | os.PathLike) -> tuple[np.ndarray, str]:
         raise DataError(source, "calibration file not found") from None
     except ElementTree.ParseError as exc:
         line, column = exc.position
-        raise DataError(source, "not a valid ATI .cal (XML) file", where=f"line {line}, column {column}") from None
+        raise DataError(
+            source, "not a valid ATI .cal (XML) file", where=f"line {line}, column {column}"
+        ) from None
     calibration = root if root.tag == "Calibration" else root.find("Calibration")
     if calibration is None:
         raise DataError(source, "no <Calibration> element (not an ATI .cal file?)")
     force_unit = calibration.get("ForceUnits", "N")
     if force_unit != "N":
-        raise DataError(source, f"ForceUnits must be N; got {force_unit!r}", where="key 'Calibration.ForceUnits'")
+        raise DataError(
+            source,
+            f"ForceUnits must be N; got {force_unit!r}",
+            where="key 'Calibration.ForceUnits'",
+        )
     torque_raw = calibration.get("TorqueUnits", "N-mm")
     if torque_raw not in _ATI_TORQUE_UNITS:
-        raise DataError(source, f"TorqueUnits must be N-mm or N-m; got {torque_raw!r}", where="key 'Calibration.TorqueUnits'")
+        raise DataError(
+            source,
+            f"TorqueUnits must be N-mm or N-m; got {torque_raw!r}",
+            where="key 'Calibration.TorqueUnits'",
+        )
     rows = {}
     for axis in calibration.findall("UserAxis"):
         name = axis.get("Name", "")
         try:
             values = [float(v) for v in axis.get("values", "").split()]
         except ValueError:
-            raise DataError(source, "values are not numbers", where=f"key 'UserAxis[{name}]'") from None
+            raise DataError(
+                source, "values are not numbers", where=f"key 'UserAxis[{name}]'"
+            ) from None
         if len(values) != 6:
-            raise DataError(source, f"needs 6 values, got {len(values)}", where=f"key 'UserAxis[{name}]'")
+            raise DataError(
+                source, f"needs 6 values, got {len(values)}", where=f"key 'UserAxis[{name}]'"
+            )
         rows[name] = values
     order = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
     for name in order:
@@ -163,11 +177,17 @@ def bias_signal(
     if drift_window_s is None:
         length = bias_window_s[1] - bias_window_s[0]
         drift_window_s = (time[-1] - length, time[-1])
-    end_mean = window_mean(volts, time, drift_window_s, source=source, where=where.replace("bias", "drift"))
+    end_mean = window_mean(
+        volts, time, drift_window_s, source=source, where=where.replace("bias", "drift")
+    )
     centre_start = 0.5 * (bias_window_s[0] + bias_window_s[1])
     centre_end = 0.5 * (drift_window_s[0] + drift_window_s[1])
     if centre_end <= centre_start:
-        raise DataError(source, "the drift window must come after the bias window", where=where.replace("bias", "drift"))
+        raise DataError(
+            source,
+            "the drift window must come after the bias window",
+            where=where.replace("bias", "drift"),
+        )
     slope = (end_mean - start_mean) / (centre_end - centre_start)
     info.update(drift_window_s=list(drift_window_s), drift_per_s=slope.tolist())
     return start_mean + (time - centre_start)[:, None] * slope, info
@@ -280,7 +300,9 @@ def plate_loads_to_lab(
         centre[:2] = surface_centre_xy_m
     applied_force = loads[:, :3]
     applied_moment = loads[:, 3:6]
-    cop_sensor, applied_free, valid = sensor_cop(applied_force, applied_moment, h=sensor_offset_h_m, min_fz_n=min_fz_n)
+    cop_sensor, applied_free, valid = sensor_cop(
+        applied_force, applied_moment, h=sensor_offset_h_m, min_fz_n=min_fz_n
+    )
     reaction_force = -applied_force
     # Moment of the reaction about the surface centre: M_c = M_o − c × F.
     reaction_moment = -(applied_moment - np.cross(centre, applied_force))
@@ -294,7 +316,12 @@ def plate_loads_to_lab(
 
 
 def cop_from_surface_moment(
-    force: np.ndarray, moment: np.ndarray, *, origin_m: np.ndarray, normal: np.ndarray, min_fz_n: float
+    force: np.ndarray,
+    moment: np.ndarray,
+    *,
+    origin_m: np.ndarray,
+    normal: np.ndarray,
+    min_fz_n: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """CoP and free moment from a lab-frame reaction and its moment about the surface centre.
 

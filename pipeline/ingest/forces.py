@@ -38,7 +38,9 @@ def read_force_file(trial: Trial) -> TimeSeries:
     path = trial.path(spec["file"], key="forces.file")
     fmt = spec["format"]
     if not path.is_file():
-        raise DataError(trial.source, f"force file {spec['file']!r} not found", where="key 'forces.file'")
+        raise DataError(
+            trial.source, f"force file {spec['file']!r} not found", where="key 'forces.file'"
+        )
     if fmt == "lvm":
         from pipeline.ingest.lvm import read_lvm
 
@@ -54,7 +56,9 @@ def read_force_file(trial: Trial) -> TimeSeries:
     if fmt == "csv":
         from pipeline.ingest.force_csv import read_force_csv
 
-        return read_force_csv(path, time_column=spec.get("time_column"), sample_rate_hz=spec["sample_rate_hz"])
+        return read_force_csv(
+            path, time_column=spec.get("time_column"), sample_rate_hz=spec["sample_rate_hz"]
+        )
     if fmt == "mot":
         from pipeline.ingest.mot import read_mot
 
@@ -89,7 +93,9 @@ def load_trial_forces(trial: Trial, settings: Mapping[str, Any]) -> list[TimeSer
     return plates
 
 
-def force_problems(trial: Trial, settings: Mapping[str, Any]) -> tuple[list[TimeSeries], list[DataError]]:
+def force_problems(
+    trial: Trial, settings: Mapping[str, Any]
+) -> tuple[list[TimeSeries], list[DataError]]:
     """Load the plates and collect every problem instead of stopping at the first.
 
     Returns
@@ -110,14 +116,21 @@ def force_problems(trial: Trial, settings: Mapping[str, Any]) -> tuple[list[Time
     problems: list[DataError] = []
     try:
         file_rate = uniform_sample_rate(
-            raw.time, source=source, jitter_fraction=fp["time_jitter_fraction"], first_line=raw.info.get("first_data_line")
+            raw.time,
+            source=source,
+            jitter_fraction=fp["time_jitter_fraction"],
+            first_line=raw.info.get("first_data_line"),
         )
     except DataError as exc:
         return [], [exc]
     declared = float(trial.forces["sample_rate_hz"])
     if abs(file_rate / declared - 1.0) > fp["rate_tolerance"]:
         problems.append(
-            DataError(trial.source, f"declares {declared:g} Hz but {source} is sampled at {file_rate:.6g} Hz", where="key 'forces.sample_rate_hz'")
+            DataError(
+                trial.source,
+                f"declares {declared:g} Hz but {source} is sampled at {file_rate:.6g} Hz",
+                where="key 'forces.sample_rate_hz'",
+            )
         )
     trigger = None
     if trial.sync.get("method") == "trigger":
@@ -126,47 +139,96 @@ def force_problems(trial: Trial, settings: Mapping[str, Any]) -> tuple[list[Time
             problems.append(_missing(trial, raw, name, "sync.trigger_channel"))
         else:
             trigger = raw[name]
-            problems.extend(_channel_problems(trigger, name, raw, source, check_saturation=False, fp=fp))
+            problems.extend(
+                _channel_problems(trigger, name, raw, source, check_saturation=False, fp=fp)
+            )
     plates = []
     for index, plate in enumerate(trial.plates):
         try:
-            plates.append(_plate_series(trial, plate, index, raw, source, trigger, fp, problems))
+            series = _plate_series(trial, plate, index, raw, source, trigger, fp, problems)
         except DataError as exc:
             problems.append(exc)
+            continue
+        if series is not None:
+            plates.append(series)
     return plates, problems
 
 
 def _missing(trial: Trial, raw: TimeSeries, name: str, key: str) -> DataError:
     available = ", ".join(repr(c) for c in raw.channels[:20])
-    return DataError(trial.source, f"column {name!r} is not in {raw.info.get('file')} (it has {available})", where=f"key {key!r}")
+    return DataError(
+        trial.source,
+        f"column {name!r} is not in {raw.info.get('file')} (it has {available})",
+        where=f"key {key!r}",
+    )
+
+
+_VOLT_LABELS = {"v", "volt", "volts"}
+_MILLIVOLT_LABELS = {"mv", "millivolt", "millivolts"}
+
+
+def _unit_problem(unit: str, signal: str, component: str) -> str | None:
+    """A problem when the file's own unit label contradicts forces.signal (unlabelled: no check)."""
+    label = unit.strip().lower()
+    if not label:
+        return None
+    if signal == "volts" and label in _MILLIVOLT_LABELS:
+        return "the file labels this channel mV but forces.signal is 'volts' (V expected)"
+    if (
+        signal in ("forces", "lab_grf")
+        and (label in _VOLT_LABELS or label in _MILLIVOLT_LABELS)
+        and not component.startswith("CoP")
+    ):
+        return f"the file labels this channel {unit!r} but forces.signal is {signal!r} (N, N·m expected); use signal 'volts' with a calibration"
+    return None
 
 
 def _channel_problems(values, name, raw, source, *, check_saturation, fp) -> list[DataError]:
     problems = []
     missing = np.isnan(values)
     if missing.all():
-        problems.append(DataError(source, "channel holds no numbers (NaN-only / empty)", where=f"column {name!r}"))
+        problems.append(
+            DataError(
+                source, "channel holds no numbers (NaN-only / empty)", where=f"column {name!r}"
+            )
+        )
         return problems
     if missing.any():
         i = int(np.argmax(missing))
         first = raw.info.get("first_data_line")
-        where = f"line {first + i}, column {name!r}" if first is not None else f"column {name!r}, sample {i}"
-        problems.append(DataError(source, f"{int(missing.sum())} missing value(s), the first here", where=where))
+        where = (
+            f"line {first + i}, column {name!r}"
+            if first is not None
+            else f"column {name!r}, sample {i}"
+        )
+        problems.append(
+            DataError(source, f"{int(missing.sum())} missing value(s), the first here", where=where)
+        )
     if check_saturation:
         peak = float(np.nanmax(np.abs(values)))
         if peak > fp["max_abs_volts"]:
             problems.append(
-                DataError(source, f"values up to {peak:g} exceed the ±{fp['max_abs_volts']:g} V input range: is the channel in mV, not V?", where=f"column {name!r}")
+                DataError(
+                    source,
+                    f"values up to {peak:g} exceed the ±{fp['max_abs_volts']:g} V input range: is the channel in mV, not V?",
+                    where=f"column {name!r}",
+                )
             )
         elif peak >= fp["saturation_v"]:
             n = int((np.abs(values) >= fp["saturation_v"]).sum())
             problems.append(
-                DataError(source, f"saturated: {n} sample(s) at |V| >= {fp['saturation_v']:g} V (the amplifier clipped)", where=f"column {name!r}")
+                DataError(
+                    source,
+                    f"saturated: {n} sample(s) at |V| >= {fp['saturation_v']:g} V (the amplifier clipped)",
+                    where=f"column {name!r}",
+                )
             )
     return problems
 
 
-def _plate_series(trial, plate: PlateSpec, index, raw, source, trigger, fp, problems) -> TimeSeries:
+def _plate_series(
+    trial, plate: PlateSpec, index, raw, source, trigger, fp, problems
+) -> TimeSeries | None:
     signal = trial.forces["signal"]
     key = f"plates[{index}].channels"
     columns = {}
@@ -176,12 +238,25 @@ def _plate_series(trial, plate: PlateSpec, index, raw, source, trigger, fp, prob
             local.append(_missing(trial, raw, name, f"{key}.{component}"))
             continue
         columns[component] = raw[name]
-        local.extend(_channel_problems(raw[name], name, raw, source, check_saturation=signal == "volts", fp=fp))
+        unit_problem = _unit_problem(raw.unit(name), signal, component)
+        if unit_problem:
+            local.append(DataError(source, unit_problem, where=f"column {name!r}"))
+        local.extend(
+            _channel_problems(
+                raw[name], name, raw, source, check_saturation=signal == "volts", fp=fp
+            )
+        )
     if local:
         problems.extend(local)
-        raise local.pop()  # already listed; stops this plate
+        return None  # this plate cannot be computed; its problems are listed
     time = raw.time
-    info: dict[str, Any] = {"file": source, "format": trial.forces["format"], "signal": signal, "plate": plate.id, "leg": plate.leg}
+    info: dict[str, Any] = {
+        "file": source,
+        "format": trial.forces["format"],
+        "signal": signal,
+        "plate": plate.id,
+        "leg": plate.leg,
+    }
     if signal == "lab_grf":
         lab = _lab_grf(columns, plate, trial, fp)
     else:
@@ -203,8 +278,13 @@ def _plate_series(trial, plate: PlateSpec, index, raw, source, trigger, fp, prob
             loads[:, 3:] *= plate.torque_to_nm
             if plate.bias_window_s is not None:
                 bias, bias_info = bias_signal(
-                    loads, time, bias_window_s=plate.bias_window_s, drift_window_s=plate.drift_window_s,
-                    remove_drift=bool(fp["remove_drift"]), source=trial.source, where=f"key 'plates[{index}].bias_window_s'",
+                    loads,
+                    time,
+                    bias_window_s=plate.bias_window_s,
+                    drift_window_s=plate.drift_window_s,
+                    remove_drift=bool(fp["remove_drift"]),
+                    source=trial.source,
+                    where=f"key 'plates[{index}].bias_window_s'",
                 )
                 loads = loads - bias
                 info.update(bias_info)
@@ -263,4 +343,11 @@ def _lab_grf(columns, plate: PlateSpec, trial: Trial, fp) -> dict[str, np.ndarra
     moment = np.cross(point - origin, force) + torque
     cop = np.where(valid[:, None], point, np.nan)
     free = np.where(valid, torque @ normal, np.nan)
-    return {"force": force, "moment": moment, "cop": cop, "free_moment": free, "normal": normal, "origin": origin}
+    return {
+        "force": force,
+        "moment": moment,
+        "cop": cop,
+        "free_moment": free,
+        "normal": normal,
+        "origin": origin,
+    }

@@ -22,6 +22,7 @@ missing fields.
 from __future__ import annotations
 
 import os
+
 import numpy as np
 
 from pipeline.errors import DataError
@@ -74,13 +75,21 @@ def read_lvm(path: str | os.PathLike) -> TimeSeries:
 
 def _parse(lines: list[str], source: str) -> TimeSeries:
     if not lines or not lines[0].startswith("LabVIEW Measurement"):
-        raise DataError(source, "not a LabVIEW Measurement file (first line must be 'LabVIEW Measurement')", where="line 1")
+        raise DataError(
+            source,
+            "not a LabVIEW Measurement file (first line must be 'LabVIEW Measurement')",
+            where="line 1",
+        )
     sep = _find_separator(lines, source)
     header: dict[str, str] = {}
     index = 1
     while True:
         if index >= len(lines):
-            raise DataError(source, f"file header never ends (no {END_OF_HEADER} line): truncated?", where=f"line {index}")
+            raise DataError(
+                source,
+                f"file header never ends (no {END_OF_HEADER} line): truncated?",
+                where=f"line {index}",
+            )
         fields = lines[index].split(sep)
         index += 1
         if fields[0] == END_OF_HEADER:
@@ -89,12 +98,22 @@ def _parse(lines: list[str], source: str) -> TimeSeries:
             header[fields[0]] = fields[1] if len(fields) > 1 else ""
     decimal = header.get("Decimal_Separator", ".")
     if decimal not in (".", ","):
-        raise DataError(source, f"Decimal_Separator must be '.' or ','; got {decimal!r}", where="key 'Decimal_Separator'")
+        raise DataError(
+            source,
+            f"Decimal_Separator must be '.' or ','; got {decimal!r}",
+            where="key 'Decimal_Separator'",
+        )
     if decimal == sep:
-        raise DataError(source, "Decimal_Separator and Separator are both ','", where="key 'Decimal_Separator'")
+        raise DataError(
+            source, "Decimal_Separator and Separator are both ','", where="key 'Decimal_Separator'"
+        )
     x_columns = header.get("X_Columns", "One")
     if x_columns not in ("No", "One", "Multi"):
-        raise DataError(source, f"X_Columns must be No, One or Multi; got {x_columns!r}", where="key 'X_Columns'")
+        raise DataError(
+            source,
+            f"X_Columns must be No, One or Multi; got {x_columns!r}",
+            where="key 'X_Columns'",
+        )
 
     segments = []
     while True:
@@ -105,17 +124,26 @@ def _parse(lines: list[str], source: str) -> TimeSeries:
         segment, index = _parse_segment(lines, index, sep, decimal, x_columns, source)
         segments.append(segment)
     if not segments:
-        raise DataError(source, "no data segment after the file header: truncated?", where=f"line {len(lines)}")
+        raise DataError(
+            source, "no data segment after the file header: truncated?", where=f"line {len(lines)}"
+        )
 
     names = segments[0]["names"]
     for seg in segments[1:]:
         if seg["names"] != names:
-            raise DataError(source, f"segment columns {seg['names']} differ from the first segment's {names}", where=f"line {seg['names_line']}")
+            raise DataError(
+                source,
+                f"segment columns {seg['names']} differ from the first segment's {names}",
+                where=f"line {seg['names_line']}",
+            )
     time = np.concatenate([seg["time"] for seg in segments])
     values = np.vstack([seg["values"] for seg in segments]) if names else np.empty((time.size, 0))
     first_line = segments[0]["first_data_line"]
     check_increasing_time(
-        time, source=source, where="column 'X_Value'", first_line=first_line if len(segments) == 1 else None
+        time,
+        source=source,
+        where="column 'X_Value'",
+        first_line=first_line if len(segments) == 1 else None,
     )
     data = {name: values[:, k].copy() for k, name in enumerate(names)}
     units = {name: segments[0]["units"][k] for k, name in enumerate(names)}
@@ -140,9 +168,15 @@ def _find_separator(lines: list[str], source: str) -> str:
             char = line[len("Separator")]
             value = line[len("Separator") + 1 :].strip("\t,")
             if value not in _SEPARATORS:
-                raise DataError(source, f"Separator must be Tab or Comma; got {value!r}", where=f"line {number}")
+                raise DataError(
+                    source, f"Separator must be Tab or Comma; got {value!r}", where=f"line {number}"
+                )
             if _SEPARATORS[value] != char:
-                raise DataError(source, f"Separator line says {value} but is itself separated by {char!r}", where=f"line {number}")
+                raise DataError(
+                    source,
+                    f"Separator line says {value} but is itself separated by {char!r}",
+                    where=f"line {number}",
+                )
             return char
         if line.startswith(END_OF_HEADER):
             break
@@ -162,7 +196,11 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
     header_lines: dict[str, int] = {}
     while True:
         if index >= len(lines):
-            raise DataError(source, f"segment header never ends (no {END_OF_HEADER} line): truncated?", where=f"line {index}")
+            raise DataError(
+                source,
+                f"segment header never ends (no {END_OF_HEADER} line): truncated?",
+                where=f"line {index}",
+            )
         fields = lines[index].split(sep)
         index += 1
         if fields[0] == END_OF_HEADER:
@@ -177,7 +215,9 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
     try:
         n_channels = int(seg_header["Channels"][0])
     except (ValueError, IndexError):
-        raise DataError(source, "Channels must be an integer", where=f"line {header_lines['Channels']}") from None
+        raise DataError(
+            source, "Channels must be an integer", where=f"line {header_lines['Channels']}"
+        ) from None
     stride = 2 if x_columns == "Multi" else 1
 
     def per_channel(key: str, default: str) -> list[str]:
@@ -192,23 +232,37 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
         try:
             delta_x.append(_number(field, decimal) if field else float("nan"))
         except ValueError:
-            raise DataError(source, f"Delta_X of channel {k + 1} is not a number: {field!r}", where=f"line {header_lines['Delta_X']}") from None
+            raise DataError(
+                source,
+                f"Delta_X of channel {k + 1} is not a number: {field!r}",
+                where=f"line {header_lines['Delta_X']}",
+            ) from None
     x0 = []
     for field in per_channel("X0", "0"):
         try:
             x0.append(_number(field, decimal) if field else 0.0)
         except ValueError:
-            raise DataError(source, f"X0 is not a number: {field!r}", where=f"line {header_lines['X0']}") from None
+            raise DataError(
+                source, f"X0 is not a number: {field!r}", where=f"line {header_lines['X0']}"
+            ) from None
     samples = []
     for field in per_channel("Samples", ""):
         try:
             samples.append(int(field) if field else None)
         except ValueError:
-            raise DataError(source, f"Samples is not an integer: {field!r}", where=f"line {header_lines['Samples']}") from None
+            raise DataError(
+                source,
+                f"Samples is not an integer: {field!r}",
+                where=f"line {header_lines['Samples']}",
+            ) from None
     units = per_channel("Y_Unit_Label", "")
 
     if index >= len(lines):
-        raise DataError(source, "no column-name line after the segment header: truncated?", where=f"line {index}")
+        raise DataError(
+            source,
+            "no column-name line after the segment header: truncated?",
+            where=f"line {index}",
+        )
     names_line = index + 1
     name_fields = lines[index].split(sep)
     index += 1
@@ -223,68 +277,78 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
             f"{n_fields} column names for {n_channels} channel(s) with X_Columns {x_columns} (expected {expected})",
             where=f"line {names_line}",
         )
-    value_cols = [1 + k for k in range(n_channels)] if x_columns != "Multi" else [1 + 2 * k for k in range(n_channels)]
+    value_cols = (
+        [1 + k for k in range(n_channels)]
+        if x_columns != "Multi"
+        else [1 + 2 * k for k in range(n_channels)]
+    )
     names = [name_fields[c] for c in value_cols]
     seen = set()
     for name in names:
         if name in seen:
-            raise DataError(source, "duplicated column name", where=f"line {names_line}, column {name!r}")
+            raise DataError(
+                source, "duplicated column name", where=f"line {names_line}, column {name!r}"
+            )
         seen.add(name)
 
-    rows = []
-    x_values = []
-    comments = []
     first_data_line = index + 1
     max_fields = n_fields + (1 if has_comment else 0)
-    while index < len(lines):
-        line = lines[index]
-        if not line.strip(sep + " "):
-            break
-        fields = line.split(sep)
-        number = index + 1
-        index += 1
-        if len(fields) < n_fields:
-            truncated = index >= len(lines) or not any(l.strip(sep + " ") for l in lines[index:])
-            what = "truncated file: last line" if truncated else "line"
-            raise DataError(source, f"{what} has {len(fields)} of {n_fields} fields", where=f"line {number}")
-        if len(fields) > max_fields:
-            raise DataError(source, f"{len(fields)} fields where the columns allow {max_fields} (extra column?)", where=f"line {number}")
-        row = []
-        for c, name in zip(value_cols, names):
-            field = fields[c].strip()
-            if not field:
-                row.append(np.nan)
-                continue
-            try:
-                row.append(_number(field, decimal))
-            except ValueError:
-                raise DataError(source, f"not a number: {field!r}", where=f"line {number}, column {name!r}") from None
-        rows.append(row)
-        if x_columns != "No":
-            xs = []
-            for c in (0,) if x_columns == "One" else [2 * k for k in range(n_channels)]:
-                field = fields[c].strip()
-                try:
-                    xs.append(_number(field, decimal) if field else np.nan)
-                except ValueError:
-                    raise DataError(source, f"not a number: {field!r}", where=f"line {number}, column 'X_Value'") from None
-            x_values.append(xs)
-        comments.append(fields[n_fields].strip() if has_comment and len(fields) > n_fields else "")
-    values = np.array(rows, dtype=float).reshape(len(rows), n_channels)
+    x_cols = (
+        []
+        if x_columns == "No"
+        else ([0] if x_columns == "One" else [2 * k for k in range(n_channels)])
+    )
+    block_end = index
+    while block_end < len(lines) and lines[block_end].strip(sep + " "):
+        block_end += 1
+    fast = _fast_block(
+        lines[index:block_end], sep, decimal, n_fields, max_fields, value_cols, x_cols
+    )
+    if fast is not None:
+        values, x_values, comments = fast
+        index = block_end
+    else:
+        values, x_values, comments, index = _slow_block(
+            lines,
+            index,
+            sep,
+            decimal,
+            n_fields,
+            max_fields,
+            value_cols,
+            names,
+            x_cols,
+            has_comment,
+            source,
+        )
     if x_columns == "No":
-        valid = [k for k in range(n_channels) if np.isfinite(delta_x[k]) and (samples[k] is None or samples[k] > 0)]
+        valid = [
+            k
+            for k in range(n_channels)
+            if np.isfinite(delta_x[k]) and (samples[k] is None or samples[k] > 0)
+        ]
         if not valid:
-            raise DataError(source, "X_Columns No needs a Delta_X for each channel", where=f"line {header_lines.get('Delta_X', names_line - 1)}")
+            raise DataError(
+                source,
+                "X_Columns No needs a Delta_X for each channel",
+                where=f"line {header_lines.get('Delta_X', names_line - 1)}",
+            )
         steps = {delta_x[k] for k in valid}
         if len(steps) > 1:
-            raise DataError(source, f"channels have different Delta_X {sorted(steps)} but share one time base", where=f"line {header_lines['Delta_X']}")
-        time = x0[valid[0]] + np.arange(len(rows)) * delta_x[valid[0]]
+            raise DataError(
+                source,
+                f"channels have different Delta_X {sorted(steps)} but share one time base",
+                where=f"line {header_lines['Delta_X']}",
+            )
+        time = x0[valid[0]] + np.arange(values.shape[0]) * delta_x[valid[0]]
     else:
-        xs = np.array(x_values, dtype=float).reshape(len(rows), -1)
+        xs = np.asarray(x_values, dtype=float).reshape(values.shape[0], -1)
         time = xs[:, 0]
         if xs.shape[1] > 1:
             filled = ~np.isnan(xs)
-            differs = filled & (np.abs(xs - time[:, None]) > 1e-12 * np.maximum(1.0, np.abs(time[:, None])))
+            differs = filled & (
+                np.abs(xs - time[:, None]) > 1e-12 * np.maximum(1.0, np.abs(time[:, None]))
+            )
             if differs.any():
                 row, col = np.argwhere(differs)[0]
                 raise DataError(
@@ -308,6 +372,110 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
         index,
     )
 
+
+def _fast_block(block, sep, decimal, n_fields, max_fields, value_cols, x_cols):
+    """Parse a well-formed data block with pandas' C parser; None if anything looks off.
+
+    The line-by-line parser (:func:`_slow_block`) then re-reads the block and
+    names the offending line and column, so error messages do not depend on
+    which path ran.
+    """
+    if not block:
+        return None
+    counts = [line.count(sep) for line in block]
+    if min(counts) < n_fields - 1 or max(counts) > max_fields - 1:
+        return None
+    import io
+
+    import pandas as pd
+
+    wanted = sorted(set(value_cols) | set(x_cols))
+    try:
+        frame = pd.read_csv(
+            io.StringIO("\n".join(block)),
+            sep=sep,
+            header=None,
+            names=list(range(max(counts) + 1)),  # pandas refuses more names than fields
+            usecols=wanted,
+            decimal=decimal,
+            dtype=float,
+            engine="c",
+            na_values=[""],
+            keep_default_na=False,
+            skip_blank_lines=False,
+        )
+    except (ValueError, TypeError, pd.errors.ParserError):
+        return None
+    if len(frame) != len(block):
+        return None
+    values = frame[value_cols].to_numpy(dtype=float)
+    x_values = frame[x_cols].to_numpy(dtype=float) if x_cols else np.empty((len(block), 0))
+    if max(counts) >= n_fields:
+        comments = [
+            line.split(sep)[n_fields].strip() if count >= n_fields else ""
+            for line, count in zip(block, counts)
+        ]
+    else:
+        comments = [""] * len(block)
+    return values, x_values, comments
+
+
+def _slow_block(
+    lines, index, sep, decimal, n_fields, max_fields, value_cols, names, x_cols, has_comment, source
+):
+    """Line-by-line parse of a data block, naming the line and column of any problem."""
+    rows = []
+    x_values = []
+    comments = []
+    while index < len(lines):
+        line = lines[index]
+        if not line.strip(sep + " "):
+            break
+        fields = line.split(sep)
+        number = index + 1
+        index += 1
+        if len(fields) < n_fields:
+            truncated = index >= len(lines) or not any(
+                rest.strip(sep + " ") for rest in lines[index:]
+            )
+            what = "truncated file: last line" if truncated else "line"
+            raise DataError(
+                source, f"{what} has {len(fields)} of {n_fields} fields", where=f"line {number}"
+            )
+        if len(fields) > max_fields:
+            raise DataError(
+                source,
+                f"{len(fields)} fields where the columns allow {max_fields} (extra column?)",
+                where=f"line {number}",
+            )
+        row = []
+        for c, name in zip(value_cols, names):
+            field = fields[c].strip()
+            if not field:
+                row.append(np.nan)
+                continue
+            try:
+                row.append(_number(field, decimal))
+            except ValueError:
+                raise DataError(
+                    source, f"not a number: {field!r}", where=f"line {number}, column {name!r}"
+                ) from None
+        rows.append(row)
+        if x_cols:
+            xs = []
+            for c in x_cols:
+                field = fields[c].strip()
+                try:
+                    xs.append(_number(field, decimal) if field else np.nan)
+                except ValueError:
+                    raise DataError(
+                        source, f"not a number: {field!r}", where=f"line {number}, column 'X_Value'"
+                    ) from None
+            x_values.append(xs)
+        comments.append(fields[n_fields].strip() if has_comment and len(fields) > n_fields else "")
+    values = np.array(rows, dtype=float).reshape(len(rows), len(value_cols))
+    x_array = np.array(x_values, dtype=float).reshape(len(rows), len(x_cols))
+    return values, x_array, comments, index
 
 
 def format_lvm(

@@ -67,7 +67,9 @@ class MayaCamCalibration:
         return -self.rotation.T @ self.translation
 
 
-def read_mayacam(path: str | os.PathLike, *, rotation_tolerance: float = 1e-6) -> MayaCamCalibration:
+def read_mayacam(
+    path: str | os.PathLike, *, rotation_tolerance: float = 1e-6
+) -> MayaCamCalibration:
     """Read one MayaCam 2.0 calibration file (read-only).
 
     Parameters
@@ -97,15 +99,27 @@ def read_mayacam(path: str | os.PathLike, *, rotation_tolerance: float = 1e-6) -
             continue
         if name not in _BLOCKS:
             raise DataError(
-                source, f"unknown block {lines[index].strip()!r} (expected one of {', '.join(_BLOCKS)})", where=f"line {index + 1}"
+                source,
+                f"unknown block {lines[index].strip()!r} (expected one of {', '.join(_BLOCKS)})",
+                where=f"line {index + 1}",
             )
         if name in blocks:
             raise DataError(source, f"block {name!r} appears twice", where=f"line {index + 1}")
         start = index + 1
         index = start
         rows = []
-        while index < len(lines) and lines[index].strip() and lines[index].strip().lower() not in _BLOCKS:
-            rows.append([cell.strip() for cell in lines[index].replace("\t", ",").split(",") if cell.strip() != ""])
+        while (
+            index < len(lines)
+            and lines[index].strip()
+            and lines[index].strip().lower() not in _BLOCKS
+        ):
+            rows.append(
+                [
+                    cell.strip()
+                    for cell in lines[index].replace("\t", ",").split(",")
+                    if cell.strip() != ""
+                ]
+            )
             index += 1
         blocks[name] = (start + 1, rows)
     for name in _BLOCKS:
@@ -118,17 +132,27 @@ def read_mayacam(path: str | os.PathLike, *, rotation_tolerance: float = 1e-6) -
             rows = [[cell] for cell in rows[0]]  # also accept "tx,ty,tz" on one line
         if len(rows) != n_rows or any(len(row) != n_columns for row in rows):
             shape = f"{len(rows)} row(s) of {sorted({len(r) for r in rows})} value(s)"
-            raise DataError(source, f"block {name!r} must be {n_rows} x {n_columns} numbers, got {shape}", where=f"line {line}")
+            raise DataError(
+                source,
+                f"block {name!r} must be {n_rows} x {n_columns} numbers, got {shape}",
+                where=f"line {line}",
+            )
         values[name] = parse_numeric_rows(rows, source=source, first_line_number=line)
         if not np.isfinite(values[name]).all():
             raise DataError(source, f"block {name!r} has a non-finite number", where=f"line {line}")
     width, height = values["image size"][0]
     if width != round(width) or height != round(height) or width <= 0 or height <= 0:
-        raise DataError(source, f"image size must be two positive integers, got {width:g}, {height:g}", where=f"line {blocks['image size'][0]}")
+        raise DataError(
+            source,
+            f"image size must be two positive integers, got {width:g}, {height:g}",
+            where=f"line {blocks['image size'][0]}",
+        )
     K = values["camera matrix"]
     if not np.allclose(K[2], [0.0, 0.0, 1.0]) or K[1, 0] != 0 or K[0, 0] <= 0 or K[1, 1] <= 0:
         raise DataError(
-            source, "camera matrix must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0", where=f"line {blocks['camera matrix'][0]}"
+            source,
+            "camera matrix must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0",
+            where=f"line {blocks['camera matrix'][0]}",
         )
     R = values["rotation"]
     deviation = float(np.abs(R @ R.T - np.eye(3)).max())

@@ -61,13 +61,17 @@ def read_mot(path: str | os.PathLike) -> TimeSeries:
             key, _, value = stripped.partition("=")
             header[key.strip()] = value.strip()
     if end is None:
-        raise DataError(source, "no 'endheader' line (not an OpenSim .mot file?)", where=f"line {len(lines)}")
+        raise DataError(
+            source, "no 'endheader' line (not an OpenSim .mot file?)", where=f"line {len(lines)}"
+        )
     names_index = end + 1
     while names_index < len(lines) and not lines[names_index].strip():
         names_index += 1
     if names_index >= len(lines):
         raise DataError(source, "no column-name line after 'endheader'", where=f"line {end + 1}")
-    names = lines[names_index].split("\t") if "\t" in lines[names_index] else lines[names_index].split()
+    names = (
+        lines[names_index].split("\t") if "\t" in lines[names_index] else lines[names_index].split()
+    )
     names = [n.strip() for n in names]
     while names and not names[-1]:
         names.pop()
@@ -76,7 +80,9 @@ def read_mot(path: str | os.PathLike) -> TimeSeries:
     seen = set()
     for name in names:
         if name in seen:
-            raise DataError(source, "duplicated column name", where=f"line {names_index + 1}, column {name!r}")
+            raise DataError(
+                source, "duplicated column name", where=f"line {names_index + 1}, column {name!r}"
+            )
         seen.add(name)
     first_data_line = names_index + 2
     rows = []
@@ -87,27 +93,51 @@ def read_mot(path: str | os.PathLike) -> TimeSeries:
         while len(fields) > len(names) and not fields[-1].strip():
             fields.pop()
         if len(fields) != len(names):
-            raise DataError(source, f"{len(fields)} fields where the header names {len(names)} columns", where=f"line {number}")
+            raise DataError(
+                source,
+                f"{len(fields)} fields where the header names {len(names)} columns",
+                where=f"line {number}",
+            )
         try:
             rows.append([float(f) if f.strip() else np.nan for f in fields])
         except ValueError:
             bad = next(i for i, f in enumerate(fields) if not _is_number(f))
-            raise DataError(source, f"not a number: {fields[bad]!r}", where=f"line {number}, column {names[bad]!r}") from None
+            raise DataError(
+                source,
+                f"not a number: {fields[bad]!r}",
+                where=f"line {number}, column {names[bad]!r}",
+            ) from None
     table = np.array(rows, dtype=float).reshape(len(rows), len(names))
     for key, expected in (("nRows", table.shape[0]), ("nColumns", len(names))):
         if key in header:
             try:
                 declared = int(header[key])
             except ValueError:
-                raise DataError(source, f"{key} is not an integer: {header[key]!r}", where=f"key {key!r}") from None
+                raise DataError(
+                    source, f"{key} is not an integer: {header[key]!r}", where=f"key {key!r}"
+                ) from None
             if declared != expected:
-                raise DataError(source, f"header declares {declared} but the table has {expected} (truncated or extra?)", where=f"key {key!r}")
+                raise DataError(
+                    source,
+                    f"header declares {declared} but the table has {expected} (truncated or extra?)",
+                    where=f"key {key!r}",
+                )
     time = table[:, 0]
     check_increasing_time(time, source=source, where="column 'time'", first_line=first_data_line)
     degrees = header.get("inDegrees", "no").lower() == "yes"
     data = {name: table[:, k].copy() for k, name in enumerate(names) if k > 0}
     units = {name: _unit(name, degrees) for name in data}
-    return TimeSeries(time, data, units=units, info={"file": source, "format": "mot", "header": header, "first_data_line": first_data_line})
+    return TimeSeries(
+        time,
+        data,
+        units=units,
+        info={
+            "file": source,
+            "format": "mot",
+            "header": header,
+            "first_data_line": first_data_line,
+        },
+    )
 
 
 def _is_number(field: str) -> bool:

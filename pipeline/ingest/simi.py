@@ -21,7 +21,12 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.kinematics.landmark_data import Points3D, parse_numeric_rows, read_text_lines, split_fields
+from pipeline.kinematics.landmark_data import (
+    Points3D,
+    parse_numeric_rows,
+    read_text_lines,
+    split_fields,
+)
 
 
 def read_simi_table(
@@ -67,14 +72,29 @@ def read_simi_table(
     """
     source = os.fspath(path)
     if decimal not in (".", ","):
-        raise DataError(spec_source, f"must be '.' or ',', got {decimal!r}", where="key 'kinematics.table.decimal'")
+        raise DataError(
+            spec_source,
+            f"must be '.' or ',', got {decimal!r}",
+            where="key 'kinematics.table.decimal'",
+        )
     if decimal == delimiter:
-        raise DataError(spec_source, "decimal separator equals the delimiter", where="key 'kinematics.table.decimal'")
+        raise DataError(
+            spec_source,
+            "decimal separator equals the delimiter",
+            where="key 'kinematics.table.decimal'",
+        )
     if not isinstance(columns, Mapping) or not columns:
-        raise DataError(spec_source, "must map each landmark to its [x, y, z] columns", where="key 'kinematics.columns'")
+        raise DataError(
+            spec_source,
+            "must map each landmark to its [x, y, z] columns",
+            where="key 'kinematics.columns'",
+        )
     lines = read_text_lines(path)
     if skip_lines >= len(lines):
-        raise DataError(source, f"has {len(lines)} line(s); the header row is expected after {skip_lines} skipped line(s)")
+        raise DataError(
+            source,
+            f"has {len(lines)} line(s); the header row is expected after {skip_lines} skipped line(s)",
+        )
     header_number = skip_lines + 1
     header = split_fields(lines[skip_lines], delimiter)
     body = lines[skip_lines + 1 :]
@@ -83,19 +103,31 @@ def read_simi_table(
 
     def column_index(column: str | int, key: str) -> int:
         if isinstance(column, bool):
-            raise DataError(spec_source, f"column must be a name or a 1-based number, got {column!r}", where=f"key '{key}'")
+            raise DataError(
+                spec_source,
+                f"column must be a name or a 1-based number, got {column!r}",
+                where=f"key '{key}'",
+            )
         if isinstance(column, int):
             if not 1 <= column <= len(header):
                 raise DataError(
-                    spec_source, f"column {column} is outside the table's {len(header)} columns ({source})", where=f"key '{key}'"
+                    spec_source,
+                    f"column {column} is outside the table's {len(header)} columns ({source})",
+                    where=f"key '{key}'",
                 )
             return column - 1
         if column not in header:
             raise DataError(
-                source, f"no column {column!r} (asked for by {spec_source} key '{key}')", where=f"line {header_number}"
+                source,
+                f"no column {column!r} (asked for by {spec_source} key '{key}')",
+                where=f"line {header_number}",
             )
         if header.count(column) > 1:
-            raise DataError(source, f"column name {column!r} appears more than once", where=f"line {header_number}")
+            raise DataError(
+                source,
+                f"column name {column!r} appears more than once",
+                where=f"line {header_number}",
+            )
         return header.index(column)
 
     markers = list(columns)
@@ -104,38 +136,60 @@ def read_simi_table(
         entry = columns[marker]
         key = f"kinematics.columns.{marker}"
         if isinstance(entry, (str, bytes)) or not isinstance(entry, Sequence) or len(entry) != 3:
-            raise DataError(spec_source, f"must be three columns [x, y, z], got {entry!r}", where=f"key '{key}'")
+            raise DataError(
+                spec_source, f"must be three columns [x, y, z], got {entry!r}", where=f"key '{key}'"
+            )
         for a, column in enumerate(entry):
             index[m, a] = column_index(column, key)
-    frame_index = None if frame_column is None else column_index(frame_column, "kinematics.table.frame_column")
+    frame_index = (
+        None
+        if frame_column is None
+        else column_index(frame_column, "kinematics.table.frame_column")
+    )
 
     rows = [split_fields(line, delimiter) for line in body]
     for offset, row in enumerate(rows):
         if len(row) != len(header):
             what = "truncated row" if len(row) < len(header) else "extra cells in row"
             raise DataError(
-                source, f"{what}: {len(row)} cells, the header has {len(header)}", where=f"line {header_number + 1 + offset}"
+                source,
+                f"{what}: {len(row)} cells, the header has {len(header)}",
+                where=f"line {header_number + 1 + offset}",
             )
-    wanted = sorted(set(index.ravel().tolist()) | ({frame_index} if frame_index is not None else set()))
+    wanted = sorted(
+        set(index.ravel().tolist()) | ({frame_index} if frame_index is not None else set())
+    )
     selected = [[row[c] for c in wanted] for row in rows]
     values = np.empty((len(rows), len(header)))
     if rows:
-        parsed = _parse_selected(selected, wanted, header, source=source, first_line=header_number + 1, decimal=decimal)
+        parsed = _parse_selected(
+            selected, wanted, header, source=source, first_line=header_number + 1, decimal=decimal
+        )
         values[:, wanted] = parsed
     xyz = values[:, index] if rows else np.empty((0, len(markers), 3))
     frames = None
     if frame_index is not None and rows:
         from pipeline.ingest.xmalab import _frame_numbers
 
-        frames = _frame_numbers(values[:, frame_index], source=source, first_line_number=header_number + 1)
-    info = {"columns": {m: list(columns[m]) for m in markers}, "delimiter": delimiter, "decimal": decimal}
+        frames = _frame_numbers(
+            values[:, frame_index], source=source, first_line_number=header_number + 1
+        )
+    info = {
+        "columns": {m: list(columns[m]) for m in markers},
+        "delimiter": delimiter,
+        "decimal": decimal,
+    }
     return Points3D(markers=markers, xyz=xyz, frames=frames, info=info, source=source)
 
 
 def _parse_selected(selected, wanted, header, *, source, first_line, decimal):
     try:
         return parse_numeric_rows(
-            selected, source=source, first_line_number=first_line, header=[header[c] for c in wanted], decimal=decimal
+            selected,
+            source=source,
+            first_line_number=first_line,
+            header=[header[c] for c in wanted],
+            decimal=decimal,
         )
     except DataError as exc:
         # Re-point the column number from the selection to the file's own column.
@@ -144,5 +198,7 @@ def _parse_selected(selected, wanted, header, *, source, first_line, decimal):
         match = re.match(r"line (\d+), column (\d+)(.*)", exc.where or "")
         if match:
             column = wanted[int(match.group(2)) - 1] + 1
-            raise DataError(source, exc.problem, where=f"line {match.group(1)}, column {column}{match.group(3)}") from None
+            raise DataError(
+                source, exc.problem, where=f"line {match.group(1)}, column {column}{match.group(3)}"
+            ) from None
         raise

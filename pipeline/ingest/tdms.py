@@ -54,13 +54,19 @@ def read_tdms(path: str | os.PathLike, *, group: str | None = None) -> TimeSerie
             raise DataError(source, "holds no channel with data")
         if len(groups) > 1:
             names = ", ".join(repr(g.name) for g in groups)
-            raise DataError(source, f"several groups hold data ({names}); name one in forces.tdms_group", where="key 'forces.tdms_group'")
+            raise DataError(
+                source,
+                f"several groups hold data ({names}); name one in forces.tdms_group",
+                where="key 'forces.tdms_group'",
+            )
         chosen = groups[0]
     else:
         matches = [g for g in tdms.groups() if g.name == group]
         if not matches:
             names = ", ".join(repr(g.name) for g in tdms.groups())
-            raise DataError(source, f"no group {group!r} (groups: {names})", where="key 'forces.tdms_group'")
+            raise DataError(
+                source, f"no group {group!r} (groups: {names})", where="key 'forces.tdms_group'"
+            )
         chosen = matches[0]
     channels = [ch for ch in chosen.channels() if len(ch)]
     if not channels:
@@ -69,16 +75,28 @@ def read_tdms(path: str | os.PathLike, *, group: str | None = None) -> TimeSerie
     n = len(channels[0])
     for name, length in lengths.items():
         if length != n:
-            raise DataError(source, f"{length} samples where channel {channels[0].name!r} has {n} (mismatched stream lengths)", where=f"channel {name!r}")
+            raise DataError(
+                source,
+                f"{length} samples where channel {channels[0].name!r} has {n} (mismatched stream lengths)",
+                where=f"channel {name!r}",
+            )
     increments = []
     for ch in channels:
         inc = ch.properties.get("wf_increment")
         if inc is None or not inc > 0:
-            raise DataError(source, "no positive wf_increment: the sample rate is unknown", where=f"channel {ch.name!r}")
+            raise DataError(
+                source,
+                "no positive wf_increment: the sample rate is unknown",
+                where=f"channel {ch.name!r}",
+            )
         increments.append(float(inc))
     if max(increments) - min(increments) > 1e-9 * max(increments):
         worst = channels[int(np.argmax(np.abs(np.array(increments) - increments[0])))].name
-        raise DataError(source, f"wf_increment {max(increments):g} s differs from {increments[0]:g} s (inconsistent rates)", where=f"channel {worst!r}")
+        raise DataError(
+            source,
+            f"wf_increment {max(increments):g} s differs from {increments[0]:g} s (inconsistent rates)",
+            where=f"channel {worst!r}",
+        )
     offset = float(channels[0].properties.get("wf_start_offset", 0.0) or 0.0)
     time = offset + np.arange(n) * increments[0]
     data = {ch.name: np.asarray(ch[:], dtype=float) for ch in channels}

@@ -18,13 +18,20 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
 from pipeline.errors import DataError
 from pipeline.kinematics.landmark_data import Points3D, parse_numeric_rows, read_text_lines
 
 _UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
-_KEYS = ("DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate", "OrigDataStartFrame", "OrigNumFrames")
+_KEYS = (
+    "DataRate",
+    "CameraRate",
+    "NumFrames",
+    "NumMarkers",
+    "Units",
+    "OrigDataRate",
+    "OrigDataStartFrame",
+    "OrigNumFrames",
+)
 
 
 def read_trc(path: str | os.PathLike) -> Points3D:
@@ -46,23 +53,37 @@ def read_trc(path: str | os.PathLike) -> Points3D:
     source = os.fspath(path)
     lines = read_text_lines(path)
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
-        raise DataError(source, "not a TRC file (line 1 must start with 'PathFileType')", where="line 1")
+        raise DataError(
+            source, "not a TRC file (line 1 must start with 'PathFileType')", where="line 1"
+        )
     keys = [cell.strip() for cell in lines[1].split("\t")]
     values = [cell.strip() for cell in lines[2].split("\t")]
     for key in ("DataRate", "NumFrames", "NumMarkers", "Units"):
         if key not in keys:
-            raise DataError(source, f"header lacks {key!r} (expected {', '.join(_KEYS)})", where="line 2")
+            raise DataError(
+                source, f"header lacks {key!r} (expected {', '.join(_KEYS)})", where="line 2"
+            )
     if len(values) < len(keys):
-        raise DataError(source, f"{len(values)} header values for {len(keys)} header keys", where="line 3")
+        raise DataError(
+            source, f"{len(values)} header values for {len(keys)} header keys", where="line 3"
+        )
     header = dict(zip(keys, values))
 
     def number(key: str, integer: bool = False) -> float:
         try:
             value = float(header[key])
         except ValueError:
-            raise DataError(source, f"{key} must be a number, got {header[key]!r}", where=f"line 3, column {keys.index(key) + 1}") from None
-        if integer and value != int(value) or value < 0:
-            raise DataError(source, f"{key} must be a non-negative integer, got {header[key]!r}", where=f"line 3, column {keys.index(key) + 1}")
+            raise DataError(
+                source,
+                f"{key} must be a number, got {header[key]!r}",
+                where=f"line 3, column {keys.index(key) + 1}",
+            ) from None
+        if (integer and value != int(value)) or value < 0:
+            raise DataError(
+                source,
+                f"{key} must be a non-negative integer, got {header[key]!r}",
+                where=f"line 3, column {keys.index(key) + 1}",
+            )
         return value
 
     rate = number("DataRate")
@@ -70,20 +91,29 @@ def read_trc(path: str | os.PathLike) -> Points3D:
     n_markers = int(number("NumMarkers", integer=True))
     unit = header["Units"]
     if unit not in _UNITS:
-        raise DataError(source, f"Units must be one of {', '.join(_UNITS)}, got {unit!r}", where=f"line 3, column {keys.index('Units') + 1}")
+        raise DataError(
+            source,
+            f"Units must be one of {', '.join(_UNITS)}, got {unit!r}",
+            where=f"line 3, column {keys.index('Units') + 1}",
+        )
     names_row = lines[3].rstrip("\r\n").split("\t")
     if len(names_row) < 2 or names_row[0].strip() != "Frame#" or names_row[1].strip() != "Time":
         raise DataError(source, "line 4 must start with 'Frame#' and 'Time'", where="line 4")
     markers = [cell.strip() for cell in names_row[2:] if cell.strip()]
     if len(markers) != n_markers:
-        raise DataError(source, f"{len(markers)} marker names, NumMarkers says {n_markers}", where="line 4")
+        raise DataError(
+            source, f"{len(markers)} marker names, NumMarkers says {n_markers}", where="line 4"
+        )
     if len(set(markers)) != len(markers):
         raise DataError(source, "marker names repeat", where="line 4")
     axes_row = [cell.strip() for cell in lines[4].split("\t")]
     expected = [f"{axis}{m + 1}" for m in range(n_markers) for axis in "XYZ"]
     got = [cell for cell in axes_row[2:] if cell]
     if got != expected:
-        first_bad = next((i for i, (a, b) in enumerate(zip(got, expected)) if a != b), min(len(got), len(expected)))
+        first_bad = next(
+            (i for i, (a, b) in enumerate(zip(got, expected)) if a != b),
+            min(len(got), len(expected)),
+        )
         raise DataError(
             source,
             f"coordinate labels must be X1 Y1 Z1 ... Z{n_markers}; found {len(got)} labels, first mismatch at label {first_bad + 1}",
@@ -103,15 +133,31 @@ def read_trc(path: str | os.PathLike) -> Points3D:
             cells.pop()  # trailing tab
         if len(cells) != n_columns:
             what = "truncated row" if len(cells) < n_columns else "extra cells in row"
-            raise DataError(source, f"{what}: {len(cells)} cells, expected {n_columns}", where=f"line {body_start + offset + 1}")
+            raise DataError(
+                source,
+                f"{what}: {len(cells)} cells, expected {n_columns}",
+                where=f"line {body_start + offset + 1}",
+            )
         rows.append(cells)
     if len(rows) != n_frames:
-        raise DataError(source, f"has {len(rows)} data rows, NumFrames says {n_frames} (truncated file?)")
+        raise DataError(
+            source, f"has {len(rows)} data rows, NumFrames says {n_frames} (truncated file?)"
+        )
     column_names = ["Frame#", "Time"] + [f"{m}_{axis}" for m in markers for axis in "XYZ"]
-    values_array = parse_numeric_rows(rows, source=source, first_line_number=body_start + 1, header=column_names)
+    values_array = parse_numeric_rows(
+        rows, source=source, first_line_number=body_start + 1, header=column_names
+    )
     from pipeline.ingest.xmalab import _frame_numbers
 
     frames = _frame_numbers(values_array[:, 0], source=source, first_line_number=body_start + 1)
     xyz = values_array[:, 2:].reshape(len(rows), n_markers, 3)
     info = {"time_s": values_array[:, 1], "header": header}
-    return Points3D(markers=markers, xyz=xyz, frames=frames, unit=unit, frame_rate_hz=rate, info=info, source=source)
+    return Points3D(
+        markers=markers,
+        xyz=xyz,
+        frames=frames,
+        unit=unit,
+        frame_rate_hz=rate,
+        info=info,
+        source=source,
+    )

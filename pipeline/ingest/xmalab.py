@@ -31,6 +31,7 @@ from pipeline.kinematics.landmark_data import (
     Points2D,
     Points3D,
     parse_camera_columns,
+    parse_numeric_lines,
     parse_numeric_rows,
     parse_xyz_columns,
     read_text_lines,
@@ -87,15 +88,20 @@ def read_xmalab_2d(path: str | os.PathLike) -> Points2D:
         header_line = header_line[match.end() :]
     header = split_fields(header_line, ",")
     if header and all(_looks_numeric(cell) for cell in header if cell):
-        raise DataError(source, "no header row (export the 2-D points with the header option)", where="line 1")
+        raise DataError(
+            source, "no header row (export the 2-D points with the header option)", where="line 1"
+        )
     markers, n_cameras, columns = parse_camera_columns(header, source=source)
     if n_offsets and n_offsets != n_cameras:
         raise DataError(
-            source, f"{n_offsets} offset columns for {n_cameras} cameras", where="line 1, offset header"
+            source,
+            f"{n_offsets} offset columns for {n_cameras} cameras",
+            where="line 1, offset header",
         )
     full_header = [f"cam{j}_offset" for j in range(n_offsets)] + header
-    rows = [split_fields(line, ",") for line in _data_lines(lines)]
-    values = parse_numeric_rows(rows, source=source, first_line_number=2, header=full_header)
+    values = parse_numeric_lines(
+        _data_lines(lines), delimiter=",", source=source, first_line_number=2, header=full_header
+    )
     offsets = values[:, :n_offsets] if n_offsets else None
     xy = values[:, n_offsets:][:, columns]
     return Points2D(markers=markers, xy=xy, offsets=offsets, source=source)
@@ -125,16 +131,23 @@ def read_xmalab_3d(path: str | os.PathLike) -> Points3D:
     lines = read_text_lines(path)
     header = split_fields(lines[0], ",")
     if header and all(_looks_numeric(cell) for cell in header if cell):
-        raise DataError(source, "no header row (export the 3-D points with the header option)", where="line 1")
+        raise DataError(
+            source, "no header row (export the 3-D points with the header option)", where="line 1"
+        )
     has_frame = header[0].lower() == "frame"
     marker_header = header[1:] if has_frame else header
     markers, columns, suffixes = parse_xyz_columns(
         marker_header, source=source, suffix_pattern=r"(?:_(?P<hz>[0-9]+(?:\.[0-9]+)?)Hz)?"
     )
     if len(set(suffixes)) > 1:
-        raise DataError(source, f"markers filtered at different frequencies: {sorted(set(suffixes))}", where="line 1")
-    rows = [split_fields(line, ",") for line in _data_lines(lines)]
-    values = parse_numeric_rows(rows, source=source, first_line_number=2, header=header)
+        raise DataError(
+            source,
+            f"markers filtered at different frequencies: {sorted(set(suffixes))}",
+            where="line 1",
+        )
+    values = parse_numeric_lines(
+        _data_lines(lines), delimiter=",", source=source, first_line_number=2, header=header
+    )
     frames = None
     if has_frame:
         frames = _frame_numbers(values[:, 0], source=source, first_line_number=2)
@@ -150,14 +163,18 @@ def _frame_numbers(column: np.ndarray, *, source: str, first_line_number: int) -
     if bad.any():
         row = int(np.argmax(bad))
         raise DataError(
-            source, f"frame number must be an integer, got {column[row]!r}", where=f"line {first_line_number + row}, column 1"
+            source,
+            f"frame number must be an integer, got {column[row]!r}",
+            where=f"line {first_line_number + row}, column 1",
         )
     frames = column.astype(np.int64)
     steps = np.diff(frames)
     if (steps <= 0).any():
         row = int(np.argmax(steps <= 0)) + 1
         raise DataError(
-            source, f"frame numbers must increase, {frames[row - 1]} then {frames[row]}", where=f"line {first_line_number + row}, column 1"
+            source,
+            f"frame numbers must increase, {frames[row - 1]} then {frames[row]}",
+            where=f"line {first_line_number + row}, column 1",
         )
     return frames
 
@@ -196,13 +213,23 @@ def read_dlt_coefficients(path: str | os.PathLike, *, n_cameras: int | None = No
             "has 8 rows: a 2-D (planar) DLT, which cannot reconstruct 3-D points; 11 rows are needed",
         )
     if len(rows) != 11:
-        raise DataError(source, f"has {len(rows)} rows; a 3-D DLT has 11 rows (one column per camera)")
-    values = parse_numeric_rows(rows, source=source, first_line_number=1, header=[f"camera {c + 1}" for c in range(len(rows[0]))])
+        raise DataError(
+            source, f"has {len(rows)} rows; a 3-D DLT has 11 rows (one column per camera)"
+        )
+    values = parse_numeric_rows(
+        rows,
+        source=source,
+        first_line_number=1,
+        header=[f"camera {c + 1}" for c in range(len(rows[0]))],
+    )
     if not np.isfinite(values).all():
         row, column = np.argwhere(~np.isfinite(values))[0]
-        raise DataError(source, "DLT coefficients must be finite", where=f"line {row + 1}, column {column + 1}")
+        raise DataError(
+            source, "DLT coefficients must be finite", where=f"line {row + 1}, column {column + 1}"
+        )
     if n_cameras is not None and values.shape[1] != n_cameras:
         raise DataError(
-            source, f"has coefficients for {values.shape[1]} camera(s); the landmark file has {n_cameras}"
+            source,
+            f"has coefficients for {values.shape[1]} camera(s); the landmark file has {n_cameras}",
         )
     return values.T.copy()

@@ -29,10 +29,14 @@ from pipeline.validation import check_option, check_range
 __all__ = ["FORMATS", "load_trial_kinematics", "resolve_landmarks"]
 
 FORMATS = ("xmalab", "xmalab3d", "dltdv", "simi", "trc")
+# Undistortion models by the SHA-256 of their JSON file, or of their grid image and fit options.
+_MODELS: dict[str, Any] = {}
 _UNIT_TO_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 
 
-def resolve_landmarks(landmarks: Mapping[str, Any], *, source: str = "trial.json") -> dict[str, list[tuple[str, str]]]:
+def resolve_landmarks(
+    landmarks: Mapping[str, Any], *, source: str = "trial.json"
+) -> dict[str, list[tuple[str, str]]]:
     """Channel names and markers of each landmark role.
 
     Parameters
@@ -62,7 +66,11 @@ def resolve_landmarks(landmarks: Mapping[str, Any], *, source: str = "trial.json
         elif isinstance(value, list) and value and all(isinstance(v, str) and v for v in value):
             resolved[role] = [(f"{role}_{i + 1}", marker) for i, marker in enumerate(value)]
         else:
-            raise DataError(source, f"must be a marker name or a list of marker names, got {value!r}", where=where)
+            raise DataError(
+                source,
+                f"must be a marker name or a list of marker names, got {value!r}",
+                where=where,
+            )
     return resolved
 
 
@@ -110,23 +118,51 @@ def load_trial_kinematics(
     channels_of = resolve_landmarks(landmarks, source=spec_source)
     fmt = check_option(spec.get("format"), FORMATS, name="kinematics.format", source=spec_source)
     rate = check_range(
-        spec.get("frame_rate_hz"), name="kinematics.frame_rate_hz", low=0, low_inclusive=False, unit="Hz", source=spec_source
+        spec.get("frame_rate_hz"),
+        name="kinematics.frame_rate_hz",
+        low=0,
+        low_inclusive=False,
+        unit="Hz",
+        source=spec_source,
     )
     first_frame = spec.get("first_frame", 1)
     if isinstance(first_frame, bool) or not isinstance(first_frame, int):
-        raise DataError(spec_source, f"must be an integer frame number, got {first_frame!r}", where="key 'kinematics.first_frame'")
-    unit = check_option(spec.get("length_unit", "mm"), tuple(_UNIT_TO_M), name="kinematics.length_unit", source=spec_source)
+        raise DataError(
+            spec_source,
+            f"must be an integer frame number, got {first_frame!r}",
+            where="key 'kinematics.first_frame'",
+        )
+    unit = check_option(
+        spec.get("length_unit", "mm"),
+        tuple(_UNIT_TO_M),
+        name="kinematics.length_unit",
+        source=spec_source,
+    )
     files: dict[str, Any] = {}
-    info: dict[str, Any] = {"format": fmt, "files": files, "pixel_convention": None, "undistortion": None}
+    info: dict[str, Any] = {
+        "format": fmt,
+        "files": files,
+        "pixel_convention": None,
+        "undistortion": None,
+    }
     wanted_markers = [marker for pairs in channels_of.values() for _, marker in pairs]
 
     if fmt in ("xmalab", "dltdv") and spec.get("points_2d"):
         markers, xyz, residual, reconstruction_info = _from_2d(
-            trial_dir, spec, fmt, wanted_markers, config=config, spec_source=spec_source, files=files, info=info
+            trial_dir,
+            spec,
+            fmt,
+            wanted_markers,
+            config=config,
+            spec_source=spec_source,
+            files=files,
+            info=info,
         )
         frames_in_file = None
     else:
-        points = _read_3d(trial_dir, spec, fmt, rate=rate, unit=unit, spec_source=spec_source, files=files)
+        points = _read_3d(
+            trial_dir, spec, fmt, rate=rate, unit=unit, spec_source=spec_source, files=files
+        )
         if points.unit is not None:
             unit = points.unit
         markers, xyz, frames_in_file = points.markers, points.xyz, points.frames
@@ -136,24 +172,34 @@ def load_trial_kinematics(
             reconstruction_info["file_residual_median"] = {
                 m: _nan_stat(np.nanmedian, points.residuals[:, i]) for i, m in enumerate(markers)
             }
-            reconstruction_info["file_residual_note"] = "DLTdv xyzres: RMS of the DLT equations (about pixels), not metres"
+            reconstruction_info["file_residual_note"] = (
+                "DLTdv xyzres: RMS of the DLT equations (about pixels), not metres"
+            )
         for key in ("filter_hz",):
             if key in points.info:
                 reconstruction_info[key] = points.info[key]
 
-    frames, xyz, residual = _frame_axis(frames_in_file, xyz, residual, first_frame=first_frame, source=_main_file(files))
+    frames, xyz, residual = _frame_axis(
+        frames_in_file, xyz, residual, first_frame=first_frame, source=_main_file(files)
+    )
     column_of = {m: i for i, m in enumerate(markers)}
     for role, pairs in channels_of.items():
         for _, marker in pairs:
             if marker not in column_of and role not in column_of:
                 available = ", ".join(markers[:12]) + (" ..." if len(markers) > 12 else "")
                 raise DataError(
-                    spec_source, f"marker {marker!r} is not in {_main_file(files)} (it has: {available})", where=f"key 'landmarks.{role}'"
+                    spec_source,
+                    f"marker {marker!r} is not in {_main_file(files)} (it has: {available})",
+                    where=f"key 'landmarks.{role}'",
                 )
     unit_to_m = _UNIT_TO_M[unit]
     lab = spec.get("lab_frame") or {}
     if not isinstance(lab, Mapping):
-        raise DataError(spec_source, "must be an object with rotation and origin_m", where="key 'kinematics.lab_frame'")
+        raise DataError(
+            spec_source,
+            "must be an object with rotation and origin_m",
+            where="key 'kinematics.lab_frame'",
+        )
     from pipeline.kinematics.dlt import to_lab_frame
     from pipeline.kinematics.gaps import fill_gaps
 
@@ -161,9 +207,15 @@ def load_trial_kinematics(
         rotation = None if lab.get("rotation") is None else np.asarray(lab["rotation"], dtype=float)
         origin = None if lab.get("origin_m") is None else np.asarray(lab["origin_m"], dtype=float)
     except (TypeError, ValueError):
-        raise DataError(spec_source, "rotation and origin_m must be numbers", where="key 'kinematics.lab_frame'") from None
+        raise DataError(
+            spec_source, "rotation and origin_m must be numbers", where="key 'kinematics.lab_frame'"
+        ) from None
     lab_xyz = to_lab_frame(
-        xyz, unit_to_m=unit_to_m, rotation=rotation, origin_m=origin, source=spec_source,
+        xyz,
+        unit_to_m=unit_to_m,
+        rotation=rotation,
+        origin_m=origin,
+        source=spec_source,
         tolerance=float(config["rotation_orthonormal_tolerance"]),
     )
     max_gap = int(config["max_gap_frames"])
@@ -175,7 +227,9 @@ def load_trial_kinematics(
     for role, pairs in channels_of.items():
         for channel, marker in pairs:
             column = column_of.get(marker, column_of.get(role))
-            filled, was_filled, report = fill_gaps(lab_xyz[:, column], max_gap_frames=max_gap, frames=frames)
+            filled, was_filled, report = fill_gaps(
+                lab_xyz[:, column], max_gap_frames=max_gap, frames=frames
+            )
             channel_residual = residual[:, column] * unit_to_m
             channel_residual[was_filled] = np.nan
             data[channel] = filled
@@ -198,7 +252,9 @@ def load_trial_kinematics(
         {
             "frames": frames.tolist(),
             "frame_rate_hz": rate,
-            "landmark_channels": {role: [c for c, _ in pairs] for role, pairs in channels_of.items()},
+            "landmark_channels": {
+                role: [c for c, _ in pairs] for role, pairs in channels_of.items()
+            },
             "markers": marker_of_channel,
             "length_unit": unit,
             "unit_to_m": unit_to_m,
@@ -229,18 +285,34 @@ def _main_file(files: Mapping[str, Any]) -> str:
     return "the landmark file"
 
 
-def _trial_path(trial_dir: Path, spec: Mapping[str, Any], key: str, *, spec_source: str, required: bool = True, inside: bool = True):
+def _trial_path(
+    trial_dir: Path,
+    spec: Mapping[str, Any],
+    key: str,
+    *,
+    spec_source: str,
+    required: bool = True,
+    inside: bool = True,
+):
     value = spec.get(key)
     if value is None or value == "":
         if required:
-            raise DataError(spec_source, "required for this format", where=f"key 'kinematics.{key}'")
+            raise DataError(
+                spec_source, "required for this format", where=f"key 'kinematics.{key}'"
+            )
         return None
     if not isinstance(value, str):
-        raise DataError(spec_source, f"must be a path (string), got {value!r}", where=f"key 'kinematics.{key}'")
-    return _resolve(trial_dir, value, where=f"key 'kinematics.{key}'", spec_source=spec_source, inside=inside)
+        raise DataError(
+            spec_source, f"must be a path (string), got {value!r}", where=f"key 'kinematics.{key}'"
+        )
+    return _resolve(
+        trial_dir, value, where=f"key 'kinematics.{key}'", spec_source=spec_source, inside=inside
+    )
 
 
-def _resolve(trial_dir: Path, value: str, *, where: str, spec_source: str, inside: bool = True) -> Path:
+def _resolve(
+    trial_dir: Path, value: str, *, where: str, spec_source: str, inside: bool = True
+) -> Path:
     path = Path(value)
     if not path.is_absolute():
         path = trial_dir / path
@@ -248,7 +320,9 @@ def _resolve(trial_dir: Path, value: str, *, where: str, spec_source: str, insid
         try:
             path.resolve().relative_to(trial_dir.resolve())
         except ValueError:
-            raise DataError(spec_source, f"{value!r} is outside the trial folder", where=where) from None
+            raise DataError(
+                spec_source, f"{value!r} is outside the trial folder", where=where
+            ) from None
     return path
 
 
@@ -265,6 +339,18 @@ def _record(files: dict, key: str, path: Path) -> None:
 
 
 def _read_3d(trial_dir, spec, fmt, *, rate, unit, spec_source, files):
+    if fmt == "xmalab":
+        raise DataError(
+            spec_source,
+            "the xmalab format needs its 2-D points (use format xmalab3d for a 3-D points export)",
+            where="key 'kinematics.points_2d'",
+        )
+    if fmt == "dltdv" and not spec.get("points_3d"):
+        raise DataError(
+            spec_source,
+            "dltdv needs points_2d (xypts, reconstructed here) or points_3d (xyzpts)",
+            where="key 'kinematics.points_2d'",
+        )
     path = _trial_path(trial_dir, spec, "points_3d", spec_source=spec_source)
     _record(files, "points_3d", path)
     if fmt == "xmalab3d":
@@ -274,7 +360,9 @@ def _read_3d(trial_dir, spec, fmt, *, rate, unit, spec_source, files):
     if fmt == "dltdv":
         from pipeline.ingest.dltdv import read_dltdv_xyzpts
 
-        residuals = _trial_path(trial_dir, spec, "residuals_3d", spec_source=spec_source, required=False)
+        residuals = _trial_path(
+            trial_dir, spec, "residuals_3d", spec_source=spec_source, required=False
+        )
         if residuals is not None:
             _record(files, "residuals_3d", residuals)
         return read_dltdv_xyzpts(path, residuals=residuals)
@@ -284,11 +372,15 @@ def _read_3d(trial_dir, spec, fmt, *, rate, unit, spec_source, files):
         points = read_trc(path)
         if "length_unit" in spec and spec["length_unit"] != points.unit:
             raise DataError(
-                spec_source, f"says {spec['length_unit']!r} but {path} is in {points.unit!r}", where="key 'kinematics.length_unit'"
+                spec_source,
+                f"says {spec['length_unit']!r} but {path} is in {points.unit!r}",
+                where="key 'kinematics.length_unit'",
             )
         if points.frame_rate_hz is not None and abs(points.frame_rate_hz - rate) > 1e-6 * rate:
             raise DataError(
-                spec_source, f"says {rate:g} Hz but {path} has DataRate {points.frame_rate_hz:g}", where="key 'kinematics.frame_rate_hz'"
+                spec_source,
+                f"says {rate:g} Hz but {path} has DataRate {points.frame_rate_hz:g}",
+                where="key 'kinematics.frame_rate_hz'",
             )
         return points
     from pipeline.ingest.simi import read_simi_table
@@ -298,10 +390,16 @@ def _read_3d(trial_dir, spec, fmt, *, rate, unit, spec_source, files):
         raise DataError(spec_source, "must be an object", where="key 'kinematics.table'")
     unknown = set(table) - {"delimiter", "decimal", "skip_lines", "frame_column"}
     if unknown:
-        raise DataError(spec_source, f"unknown option(s) {sorted(unknown)}", where="key 'kinematics.table'")
+        raise DataError(
+            spec_source, f"unknown option(s) {sorted(unknown)}", where="key 'kinematics.table'"
+        )
     skip = table.get("skip_lines", 0)
     if isinstance(skip, bool) or not isinstance(skip, int) or skip < 0:
-        raise DataError(spec_source, f"must be a non-negative integer, got {skip!r}", where="key 'kinematics.table.skip_lines'")
+        raise DataError(
+            spec_source,
+            f"must be a non-negative integer, got {skip!r}",
+            where="key 'kinematics.table.skip_lines'",
+        )
     return read_simi_table(
         path,
         spec.get("columns"),
@@ -323,8 +421,8 @@ def _frame_axis(frames_in_file, xyz, residual, *, first_frame: int, source: str)
     frames = np.arange(frames_in_file[0], frames_in_file[-1] + 1)
     if len(frames) == n:
         return frames, xyz, residual
-    full = np.full((len(frames),) + xyz.shape[1:], np.nan)
-    full_residual = np.full((len(frames),) + residual.shape[1:], np.nan)
+    full = np.full((len(frames), *xyz.shape[1:]), np.nan)
+    full_residual = np.full((len(frames), *residual.shape[1:]), np.nan)
     rows = frames_in_file - frames[0]
     full[rows] = xyz
     full_residual[rows] = residual
@@ -338,21 +436,40 @@ def _pixel_convention(spec, *, spec_source):
     where = "key 'kinematics.pixel_convention'"
     if not isinstance(value, Mapping):
         raise DataError(
-            spec_source, "required for 2-D exports (the file does not record its pixel origin, y axis or distortion)", where=where
+            spec_source,
+            "required for 2-D exports (the file does not record its pixel origin, y axis or distortion)",
+            where=where,
         )
     origin = value.get("origin")
     if isinstance(origin, bool) or origin not in (0, 1):
-        raise DataError(spec_source, f"must be 0 or 1, got {origin!r}", where="key 'kinematics.pixel_convention.origin'")
-    y_axis = check_option(value.get("y_axis"), ("down", "up"), name="kinematics.pixel_convention.y_axis", source=spec_source)
+        raise DataError(
+            spec_source,
+            f"must be 0 or 1, got {origin!r}",
+            where="key 'kinematics.pixel_convention.origin'",
+        )
+    y_axis = check_option(
+        value.get("y_axis"),
+        ("down", "up"),
+        name="kinematics.pixel_convention.y_axis",
+        source=spec_source,
+    )
     distorted = value.get("distorted")
     if not isinstance(distorted, bool):
-        raise DataError(spec_source, f"must be true or false, got {distorted!r}", where="key 'kinematics.pixel_convention.distorted'")
+        raise DataError(
+            spec_source,
+            f"must be true or false, got {distorted!r}",
+            where="key 'kinematics.pixel_convention.distorted'",
+        )
     return PixelConvention(int(origin), y_axis), distorted
 
 
 def _per_camera(value, n_cameras, *, key, spec_source):
     if not isinstance(value, list) or len(value) != n_cameras:
-        raise DataError(spec_source, f"must be a list with one entry per camera ({n_cameras})", where=f"key '{key}'")
+        raise DataError(
+            spec_source,
+            f"must be a list with one entry per camera ({n_cameras})",
+            where=f"key '{key}'",
+        )
     return value
 
 
@@ -378,14 +495,31 @@ def _from_2d(trial_dir, spec, fmt, wanted_markers, *, config, spec_source, files
     if points.offsets is not None:
         info["camera_offsets_frames"] = sorted({tuple(row) for row in points.offsets.tolist()})[:10]
     convention, distorted = _pixel_convention(spec, spec_source=spec_source)
-    info["pixel_convention"] = {"origin": convention.origin, "y_axis": convention.y_axis, "distorted": distorted}
+    info["pixel_convention"] = {
+        "origin": convention.origin,
+        "y_axis": convention.y_axis,
+        "distorted": distorted,
+    }
 
     image_sizes: list[tuple[int, int] | None] = [None] * n_cameras
     if spec.get("image_size_px") is not None:
-        sizes = _per_camera(spec["image_size_px"], n_cameras, key="kinematics.image_size_px", spec_source=spec_source)
+        sizes = _per_camera(
+            spec["image_size_px"],
+            n_cameras,
+            key="kinematics.image_size_px",
+            spec_source=spec_source,
+        )
         for c, size in enumerate(sizes):
-            if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)):
-                raise DataError(spec_source, f"must be [width, height] in pixels, got {size!r}", where=f"key 'kinematics.image_size_px[{c}]'")
+            if not (
+                isinstance(size, list)
+                and len(size) == 2
+                and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)
+            ):
+                raise DataError(
+                    spec_source,
+                    f"must be [width, height] in pixels, got {size!r}",
+                    where=f"key 'kinematics.image_size_px[{c}]'",
+                )
             image_sizes[c] = (size[0], size[1])
 
     if spec.get("dlt_coefficients"):
@@ -397,20 +531,49 @@ def _from_2d(trial_dir, spec, fmt, wanted_markers, *, config, spec_source, files
     elif spec.get("camera_calibrations"):
         from pipeline.ingest.mayacam import read_mayacam
 
-        entries = _per_camera(spec["camera_calibrations"], n_cameras, key="kinematics.camera_calibrations", spec_source=spec_source)
+        entries = _per_camera(
+            spec["camera_calibrations"],
+            n_cameras,
+            key="kinematics.camera_calibrations",
+            spec_source=spec_source,
+        )
         coefficients = np.empty((n_cameras, 11))
         for c, entry in enumerate(entries):
             if not isinstance(entry, str):
-                raise DataError(spec_source, f"must be a path, got {entry!r}", where=f"key 'kinematics.camera_calibrations[{c}]'")
-            cam_path = _resolve(trial_dir, entry, where=f"key 'kinematics.camera_calibrations[{c}]'", spec_source=spec_source)
+                raise DataError(
+                    spec_source,
+                    f"must be a path, got {entry!r}",
+                    where=f"key 'kinematics.camera_calibrations[{c}]'",
+                )
+            cam_path = _resolve(
+                trial_dir,
+                entry,
+                where=f"key 'kinematics.camera_calibrations[{c}]'",
+                spec_source=spec_source,
+            )
             _record(files, f"camera_calibrations[{c}]", cam_path)
-            calibration = read_mayacam(cam_path, rotation_tolerance=float(config["rotation_orthonormal_tolerance"]))
+            calibration = read_mayacam(
+                cam_path, rotation_tolerance=float(config["rotation_orthonormal_tolerance"])
+            )
             coefficients[c] = dlt.dlt_from_mayacam(calibration)
             _agree(image_sizes, c, calibration.image_size_px, cam_path, spec_source)
     else:
-        raise DataError(spec_source, "2-D points need dlt_coefficients or camera_calibrations", where="key 'kinematics.dlt_coefficients'")
+        raise DataError(
+            spec_source,
+            "2-D points need dlt_coefficients or camera_calibrations",
+            where="key 'kinematics.dlt_coefficients'",
+        )
 
-    models = _undistortion_models(trial_dir, spec, n_cameras, distorted, image_sizes, config=config, spec_source=spec_source, files=files)
+    models = _undistortion_models(
+        trial_dir,
+        spec,
+        n_cameras,
+        distorted,
+        image_sizes,
+        config=config,
+        spec_source=spec_source,
+        files=files,
+    )
     needs_height = distorted or convention != dlt.DLT_CONVENTION
     for c in range(n_cameras):
         if needs_height and image_sizes[c] is None:
@@ -428,12 +591,16 @@ def _from_2d(trial_dir, spec, fmt, wanted_markers, *, config, spec_source, files
     for c in range(n_cameras):
         height = None if image_sizes[c] is None else image_sizes[c][1]
         camera_xy = xy[:, :, c].reshape(-1, 2)
-        canonical = dlt.convert_pixels(camera_xy, source=convention, target=dlt.CANONICAL, image_height=height)
+        canonical = dlt.convert_pixels(
+            camera_xy, source=convention, target=dlt.CANONICAL, image_height=height
+        )
         if distorted:
             before = np.isfinite(canonical).all(axis=1)
             canonical = models[c].undistort(canonical)
             lost[f"camera {c + 1}"] = int((before & ~np.isfinite(canonical).all(axis=1)).sum())
-        pixels[c] = dlt.convert_pixels(canonical, source=dlt.CANONICAL, target=dlt.DLT_CONVENTION, image_height=height)
+        pixels[c] = dlt.convert_pixels(
+            canonical, source=dlt.CANONICAL, target=dlt.DLT_CONVENTION, image_height=height
+        )
     result = dlt.reconstruct_points(pixels, coefficients)
     xyz = np.full((n_frames, len(points.markers), 3), np.nan)
     residual = np.full((n_frames, len(points.markers)), np.nan)
@@ -441,7 +608,13 @@ def _from_2d(trial_dir, spec, fmt, wanted_markers, *, config, spec_source, files
     residual[:, selected] = result.residual.reshape(n_frames, len(selected))
     rms = result.rms_px.reshape(n_frames, len(selected))
     if distorted:
-        info["undistortion"] = {f"camera {c + 1}": models[c].to_dict() for c in range(n_cameras)}
+        info["undistortion"] = {}
+        for c in range(n_cameras):
+            model_dict = models[c].to_dict()
+            image = files.get(f"undistortion.grid_images[{c}]")
+            if image is not None:  # this trial's copy of the (possibly shared, cached) grid image
+                model_dict["info"] = dict(model_dict["info"], image=image["path"])
+            info["undistortion"][f"camera {c + 1}"] = model_dict
         info["undistortion_points_outside_grid"] = lost
     reconstruction = {
         "reconstructed_here": True,
@@ -450,7 +623,9 @@ def _from_2d(trial_dir, spec, fmt, wanted_markers, *, config, spec_source, files
         "image_size_px": [list(s) if s else None for s in image_sizes],
         "dlt_coefficients": coefficients.tolist(),
         "residual_definition": "sqrt(2 sum_c d_c^2 / (2 n_cameras - 3)), d_c = distance from camera c's ray (m)",
-        "rms_px_by_marker": {points.markers[s]: _nan_stat(np.nanmedian, rms[:, i]) for i, s in enumerate(selected)},
+        "rms_px_by_marker": {
+            points.markers[s]: _nan_stat(np.nanmedian, rms[:, i]) for i, s in enumerate(selected)
+        },
     }
     return points.markers, xyz, residual, reconstruction
 
@@ -460,71 +635,139 @@ def _agree(image_sizes, c, size, path, spec_source):
         image_sizes[c] = tuple(size)
     elif tuple(image_sizes[c]) != tuple(size):
         raise DataError(
-            spec_source, f"camera {c + 1} is {list(image_sizes[c])} px but {path} says {list(size)}", where="key 'kinematics.image_size_px'"
+            spec_source,
+            f"camera {c + 1} is {list(image_sizes[c])} px but {path} says {list(size)}",
+            where="key 'kinematics.image_size_px'",
         )
 
 
-def _undistortion_models(trial_dir, spec, n_cameras, distorted, image_sizes, *, config, spec_source, files):
+def _undistortion_models(
+    trial_dir, spec, n_cameras, distorted, image_sizes, *, config, spec_source, files
+):
     if not distorted:
         return [None] * n_cameras
-    from pipeline.kinematics.undistort import fit_undistortion, load_undistortion_model, read_grid_image
+    from pipeline.kinematics.undistort import (
+        fit_undistortion,
+        load_undistortion_model,
+        read_grid_image,
+    )
 
     value = spec.get("undistortion")
     where = "key 'kinematics.undistortion'"
     if not isinstance(value, Mapping):
-        raise DataError(spec_source, "distorted points need an undistortion (grid_images or model_file)", where=where)
+        raise DataError(
+            spec_source,
+            "distorted points need an undistortion (grid_images or model_file)",
+            where=where,
+        )
     models = []
     if value.get("model_file"):
         entries = value["model_file"]
         entries = [entries] * n_cameras if isinstance(entries, str) and n_cameras == 1 else entries
-        entries = _per_camera(entries, n_cameras, key="kinematics.undistortion.model_file", spec_source=spec_source)
+        entries = _per_camera(
+            entries, n_cameras, key="kinematics.undistortion.model_file", spec_source=spec_source
+        )
         for c, entry in enumerate(entries):
             key = f"kinematics.undistortion.model_file[{c}]"
             if not isinstance(entry, str):
                 raise DataError(spec_source, f"must be a path, got {entry!r}", where=f"key '{key}'")
-            model_path = _resolve(trial_dir, entry, where=f"key '{key}'", spec_source=spec_source, inside=False)
+            model_path = _resolve(
+                trial_dir, entry, where=f"key '{key}'", spec_source=spec_source, inside=False
+            )
             _record(files, f"undistortion.model_file[{c}]", model_path)
-            model = load_undistortion_model(model_path)
+            digest = files[f"undistortion.model_file[{c}]"]["sha256"]
+            model = _MODELS.get(digest)
+            if model is None:  # a model reused trial after trial is parsed once per process
+                model = load_undistortion_model(model_path)
+                _remember(digest, model)
             _agree(image_sizes, c, model.image_size_px, model_path, spec_source)
             models.append(model)
         return models
-    entries = _per_camera(value.get("grid_images"), n_cameras, key="kinematics.undistortion.grid_images", spec_source=spec_source)
+    entries = _per_camera(
+        value.get("grid_images"),
+        n_cameras,
+        key="kinematics.undistortion.grid_images",
+        spec_source=spec_source,
+    )
     spacing = value.get("grid_spacing_px")
     if spacing is not None:
-        spacing = check_range(spacing, name="kinematics.undistortion.grid_spacing_px", low=0, low_inclusive=False, unit="px", source=spec_source)
-    polarity = check_option(value.get("blob_polarity", "bright"), ("bright", "dark"), name="kinematics.undistortion.blob_polarity", source=spec_source)
-    model_kind = check_option(value.get("model", "local_weighted_mean"), ("local_weighted_mean",), name="kinematics.undistortion.model", source=spec_source)
+        spacing = check_range(
+            spacing,
+            name="kinematics.undistortion.grid_spacing_px",
+            low=0,
+            low_inclusive=False,
+            unit="px",
+            source=spec_source,
+        )
+    polarity = check_option(
+        value.get("blob_polarity", "bright"),
+        ("bright", "dark"),
+        name="kinematics.undistortion.blob_polarity",
+        source=spec_source,
+    )
+    model_kind = check_option(
+        value.get("model", "local_weighted_mean"),
+        ("local_weighted_mean", "radial"),
+        name="kinematics.undistortion.model",
+        source=spec_source,
+    )
     centres = value.get("centre_px")
     if centres is not None:
-        centres = _per_camera(centres, n_cameras, key="kinematics.undistortion.centre_px", spec_source=spec_source)
+        centres = _per_camera(
+            centres, n_cameras, key="kinematics.undistortion.centre_px", spec_source=spec_source
+        )
     for c, entry in enumerate(entries):
         key = f"kinematics.undistortion.grid_images[{c}]"
         if not isinstance(entry, str):
             raise DataError(spec_source, f"must be a path, got {entry!r}", where=f"key '{key}'")
         image_path = _resolve(trial_dir, entry, where=f"key '{key}'", spec_source=spec_source)
         _record(files, f"undistortion.grid_images[{c}]", image_path)
-        image = read_grid_image(image_path)
         centre = None
         if centres is not None and centres[c] is not None:
             centre = centres[c]
-            if not (isinstance(centre, list) and len(centre) == 2 and all(isinstance(v, (int, float)) for v in centre)):
-                raise DataError(spec_source, f"must be [x, y] in pixels, got {centre!r}", where=f"key 'kinematics.undistortion.centre_px[{c}]'")
-        model = fit_undistortion(
-            image,
-            spacing_px=spacing,
-            centre_px=centre,
-            polarity=polarity,
-            n_neighbours=int(config["lwm_neighbours"]),
-            min_area_px=float(config["grid_min_blob_area_px"]),
-            max_area_px=float(config["grid_max_blob_area_px"]),
-            min_circularity=float(config["grid_min_circularity"]),
-            area_tolerance=float(config["grid_blob_area_tolerance"]),
-            match_tolerance=float(config["grid_match_tolerance"]),
-            refine_iterations=int(config["undistort_refine_iterations"]),
-            lookup_step_px=float(config["undistort_lookup_step_px"]),
-            source=os.fspath(image_path),
-        )
-        model.info.update({"image": os.fspath(image_path), "image_sha256": files[f"undistortion.grid_images[{c}]"]["sha256"], "model": model_kind})
+            if not (
+                isinstance(centre, list)
+                and len(centre) == 2
+                and all(isinstance(v, (int, float)) for v in centre)
+            ):
+                raise DataError(
+                    spec_source,
+                    f"must be [x, y] in pixels, got {centre!r}",
+                    where=f"key 'kinematics.undistortion.centre_px[{c}]'",
+                )
+        options = {
+            "spacing_px": spacing,
+            "centre_px": None if centre is None else tuple(float(v) for v in centre),
+            "polarity": polarity,
+            "n_neighbours": int(config["lwm_neighbours"]),
+            "min_area_px": float(config["grid_min_blob_area_px"]),
+            "max_area_px": float(config["grid_max_blob_area_px"]),
+            "min_circularity": float(config["grid_min_circularity"]),
+            "area_tolerance": float(config["grid_blob_area_tolerance"]),
+            "match_tolerance": float(config["grid_match_tolerance"]),
+            "refine_iterations": int(config["undistort_refine_iterations"]),
+            "lookup_step_px": float(config["undistort_lookup_step_px"]),
+            "model": model_kind,
+        }
+        digest = files[f"undistortion.grid_images[{c}]"]["sha256"]
+        cache_key = repr((digest, sorted(options.items())))
+        model = _MODELS.get(cache_key)
+        if (
+            model is None
+        ):  # a session's grid image, shared by its trials, is fitted once per process
+            model = fit_undistortion(
+                read_grid_image(image_path), source=os.fspath(image_path), **options
+            )
+            model.info.update(
+                {"image": os.fspath(image_path), "image_sha256": digest, "model": model_kind}
+            )
+            _remember(cache_key, model)
         _agree(image_sizes, c, model.image_size_px, image_path, spec_source)
         models.append(model)
     return models
+
+
+def _remember(key: str, model) -> None:
+    if len(_MODELS) >= 8:
+        _MODELS.pop(next(iter(_MODELS)))
+    _MODELS[key] = model

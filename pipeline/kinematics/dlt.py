@@ -73,7 +73,9 @@ CANONICAL = PixelConvention(0, "down")
 DLT_CONVENTION = PixelConvention(1, "up")
 
 
-def convention_matrix(convention: PixelConvention, *, image_height: float | None = None) -> np.ndarray:
+def convention_matrix(
+    convention: PixelConvention, *, image_height: float | None = None
+) -> np.ndarray:
     """Homogeneous 3 × 3 matrix taking canonical pixels to ``convention``.
 
     Parameters
@@ -154,8 +156,8 @@ def projection_from_dlt(coefficients: np.ndarray) -> np.ndarray:
     coefficients = np.asarray(coefficients, dtype=float)
     if coefficients.shape[-1] != 11:
         raise ValueError(f"DLT coefficients must have 11 entries, got shape {coefficients.shape}")
-    ones = np.ones(coefficients.shape[:-1] + (1,))
-    return np.concatenate([coefficients, ones], axis=-1).reshape(coefficients.shape[:-1] + (3, 4))
+    ones = np.ones((*coefficients.shape[:-1], 1))
+    return np.concatenate([coefficients, ones], axis=-1).reshape((*coefficients.shape[:-1], 3, 4))
 
 
 def dlt_from_projection(projection: np.ndarray) -> np.ndarray:
@@ -172,7 +174,7 @@ def dlt_from_projection(projection: np.ndarray) -> np.ndarray:
     if np.any(np.abs(scale) < 1e-12 * np.abs(projection).max(axis=(-2, -1))):
         raise ValueError("P[2, 3] is zero: the object-space origin is in the camera's focal plane")
     normalized = projection / scale[..., None, None]
-    return normalized.reshape(projection.shape[:-2] + (12,))[..., :11].copy()
+    return normalized.reshape((*projection.shape[:-2], 12))[..., :11].copy()
 
 
 def projection_from_mayacam(
@@ -203,8 +205,14 @@ def projection_from_mayacam(
     ndarray, shape (3, 4)
         ``T K [R | t]`` with ``T`` from :func:`convention_matrix`.
     """
-    extrinsic = np.hstack([np.asarray(rotation, float), np.asarray(translation, float).reshape(3, 1)])
-    return convention_matrix(convention, image_height=image_height) @ np.asarray(camera_matrix, float) @ extrinsic
+    extrinsic = np.hstack(
+        [np.asarray(rotation, float), np.asarray(translation, float).reshape(3, 1)]
+    )
+    return (
+        convention_matrix(convention, image_height=image_height)
+        @ np.asarray(camera_matrix, float)
+        @ extrinsic
+    )
 
 
 def mayacam_from_projection(
@@ -234,9 +242,13 @@ def mayacam_from_projection(
     rotation : ndarray, shape (3, 3)
     translation : ndarray, shape (3,)
     """
-    canonical = np.linalg.solve(convention_matrix(convention, image_height=image_height), np.asarray(projection, float))
+    canonical = np.linalg.solve(
+        convention_matrix(convention, image_height=image_height), np.asarray(projection, float)
+    )
     if np.linalg.det(canonical[:, :3]) < 0:
-        canonical = -canonical  # P is defined up to scale, sign included: pick the one with det(R) = +1
+        canonical = (
+            -canonical
+        )  # P is defined up to scale, sign included: pick the one with det(R) = +1
     upper, rotation = scipy.linalg.rq(canonical[:, :3])
     signs = np.diag(np.sign(np.diag(upper)))
     upper = upper @ signs
@@ -322,60 +334,76 @@ def reconstruct_points(pixels: np.ndarray, coefficients: np.ndarray) -> Reconstr
     """
     pixels = np.asarray(pixels, dtype=float)
     coefficients = np.asarray(coefficients, dtype=float)
-    n_cameras, n_points = pixels.shape[:2]
+    n_cameras, _n_points = pixels.shape[:2]
     if coefficients.shape != (n_cameras, 11):
         raise ValueError(f"need coefficients of shape ({n_cameras}, 11), got {coefficients.shape}")
     seen = np.isfinite(pixels).all(axis=-1)  # (n_cameras, n_points)
-    u = np.where(seen, pixels[..., 0], 0.0)
-    v = np.where(seen, pixels[..., 1], 0.0)
-    L = coefficients[:, None, :]  # (n_cameras, 1, 11)
-    weight = seen.astype(float)
-    # Rows of the linear system, one pair per camera: a · X = b.
-    a_u = np.stack([L[..., 0] - u * L[..., 8], L[..., 1] - u * L[..., 9], L[..., 2] - u * L[..., 10]], axis=-1)
-    a_v = np.stack([L[..., 4] - v * L[..., 8], L[..., 5] - v * L[..., 9], L[..., 6] - v * L[..., 10]], axis=-1)
-    b_u = u - L[..., 3]
-    b_v = v - L[..., 7]
-    a_u *= weight[..., None]
-    a_v *= weight[..., None]
-    b_u *= weight
-    b_v *= weight
-    normal = np.einsum("cpi,cpj->pij", a_u, a_u) + np.einsum("cpi,cpj->pij", a_v, a_v)
-    rhs = np.einsum("cpi,cp->pi", a_u, b_u) + np.einsum("cpi,cp->pi", a_v, b_v)
     used = seen.sum(axis=0)
-    ok = used >= 2
-    xyz = np.full((n_points, 3), np.nan)
-    if ok.any():
-        determinant = np.linalg.det(normal[ok])
-        solvable = np.abs(determinant) > 0
-        index = np.flatnonzero(ok)[solvable]
-        xyz[index] = np.linalg.solve(normal[index], rhs[index][..., None])[..., 0]
-        ok = np.zeros(n_points, dtype=bool)
-        ok[index] = True
-    dof = 2 * used - 3
-    res_u = np.einsum("cpi,pi->cp", a_u, np.nan_to_num(xyz)) - b_u
-    res_v = np.einsum("cpi,pi->cp", a_v, np.nan_to_num(xyz)) - b_v
+    # Rows of the linear system, one pair per camera: a · X = b, written out per component so
+    # that 10^5 points cost a few array operations per camera.
+    rows = []
+    for c in range(n_cameras):
+        L = coefficients[c]
+        u = np.where(seen[c], pixels[c, :, 0], 0.0)
+        v = np.where(seen[c], pixels[c, :, 1], 0.0)
+        weight = seen[c].astype(float)
+        a_u = [(L[0] - u * L[8]) * weight, (L[1] - u * L[9]) * weight, (L[2] - u * L[10]) * weight]
+        a_v = [(L[4] - v * L[8]) * weight, (L[5] - v * L[9]) * weight, (L[6] - v * L[10]) * weight]
+        rows.append((a_u, (u - L[3]) * weight))
+        rows.append((a_v, (v - L[7]) * weight))
+    normal = [[sum(a[i] * a[j] for a, _ in rows) for j in range(3)] for i in range(3)]
+    rhs = [sum(a[i] * b for a, b in rows) for i in range(3)]
+    # Cramer's rule on the symmetric 3 x 3 normal equations.
+    (n00, n01, n02), (_, n11, n12), (_, _, n22) = normal
+    c00 = n11 * n22 - n12 * n12
+    c01 = n02 * n12 - n01 * n22
+    c02 = n01 * n12 - n02 * n11
+    c11 = n00 * n22 - n02 * n02
+    c12 = n01 * n02 - n00 * n12
+    c22 = n00 * n11 - n01 * n01
+    determinant = n00 * c00 + n01 * c01 + n02 * c02
+    scale = np.maximum(np.abs(n00 * n11 * n22), np.finfo(float).tiny)
+    ok = (used >= 2) & (np.abs(determinant) > 1e-12 * scale)
     with np.errstate(invalid="ignore", divide="ignore"):
-        rms_px = np.sqrt((res_u**2 + res_v**2).sum(axis=0) / dof)
-        ray_sq = _ray_distance_squared(pixels, coefficients, xyz, seen)
-        residual = np.sqrt(2.0 * ray_sq.sum(axis=0) / dof)
-    rms_px[~ok] = np.nan
-    residual[~ok] = np.nan
+        inverse_det = np.where(ok, 1.0 / np.where(ok, determinant, 1.0), np.nan)
+    x = (c00 * rhs[0] + c01 * rhs[1] + c02 * rhs[2]) * inverse_det
+    y = (c01 * rhs[0] + c11 * rhs[1] + c12 * rhs[2]) * inverse_det
+    z = (c02 * rhs[0] + c12 * rhs[1] + c22 * rhs[2]) * inverse_det
+    xyz = np.stack([x, y, z], axis=1)
+    safe = np.where(ok[:, None], xyz, 0.0)
+    sum_sq = sum(
+        (a[0] * safe[:, 0] + a[1] * safe[:, 1] + a[2] * safe[:, 2] - b) ** 2 for a, b in rows
+    )
+    ray_sq = _ray_distance_squared(pixels, coefficients, safe, seen)
+    dof = np.where(ok, 2 * used - 3, 1)
+    rms_px = np.where(ok, np.sqrt(sum_sq / dof), np.nan)
+    residual = np.where(ok, np.sqrt(2.0 * ray_sq / dof), np.nan)
     return Reconstruction(xyz=xyz, residual=residual, rms_px=rms_px, n_cameras=used)
 
 
 def _ray_distance_squared(
     pixels: np.ndarray, coefficients: np.ndarray, xyz: np.ndarray, seen: np.ndarray
 ) -> np.ndarray:
-    """Squared distance of each point from each camera's ray through its pixel, (n_cameras, n_points)."""
-    P = projection_from_dlt(coefficients)  # (c, 3, 4)
-    M_inv = np.linalg.inv(P[:, :, :3])
-    centres = -np.einsum("cij,cj->ci", M_inv, P[:, :, 3])  # (c, 3)
-    homogeneous = np.concatenate([np.nan_to_num(pixels), np.ones(pixels.shape[:2] + (1,))], axis=-1)
-    directions = np.einsum("cij,cpj->cpi", M_inv, homogeneous)
-    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
-    offset = np.nan_to_num(xyz)[None, :, :] - centres[:, None, :]
-    perpendicular = np.cross(offset, directions)  # |a x d| for unit d: no cancellation, unlike |a|^2 - (a.d)^2
-    return np.where(seen, np.einsum("cpi,cpi->cp", perpendicular, perpendicular), 0.0)
+    """Sum over cameras of the squared distance of each point from the camera's ray through its pixel, (n_points,)."""
+    total = np.zeros(xyz.shape[0])
+    for c, L in enumerate(coefficients):
+        P = projection_from_dlt(L)
+        M_inv = np.linalg.inv(P[:, :3])
+        centre = -M_inv @ P[:, 3]
+        u = np.where(seen[c], pixels[c, :, 0], 0.0)
+        v = np.where(seen[c], pixels[c, :, 1], 0.0)
+        direction = [M_inv[i, 0] * u + M_inv[i, 1] * v + M_inv[i, 2] for i in range(3)]
+        norm = np.sqrt(direction[0] ** 2 + direction[1] ** 2 + direction[2] ** 2)
+        d = [component / norm for component in direction]
+        o = [xyz[:, i] - centre[i] for i in range(3)]
+        # |o x d|² for unit d: no cancellation, unlike |o|² - (o·d)²
+        cross_sq = (
+            (o[1] * d[2] - o[2] * d[1]) ** 2
+            + (o[2] * d[0] - o[0] * d[2]) ** 2
+            + (o[0] * d[1] - o[1] * d[0]) ** 2
+        )
+        total += np.where(seen[c], cross_sq, 0.0)
+    return total
 
 
 def to_lab_frame(
@@ -415,7 +443,9 @@ def to_lab_frame(
     if R.shape != (3, 3) or o.shape != (3,):
         raise DataError(source, "rotation must be 3 x 3 and origin_m 3 numbers", where=where)
     if np.abs(R @ R.T - np.eye(3)).max() > tolerance or np.linalg.det(R) < 0:
-        raise DataError(source, "rotation is not a proper rotation matrix (orthonormal, det +1)", where=where)
+        raise DataError(
+            source, "rotation is not a proper rotation matrix (orthonormal, det +1)", where=where
+        )
     return (np.asarray(points, dtype=float) * unit_to_m) @ R.T + o
 
 
@@ -481,4 +511,9 @@ def mayacam_from_dlt(
     K, R, t = mayacam_from_projection(
         projection_from_dlt(coefficients), image_height=image_size_px[1], convention=convention
     )
-    return MayaCamCalibration(image_size_px=tuple(int(v) for v in image_size_px), camera_matrix=K, rotation=R, translation=t)
+    return MayaCamCalibration(
+        image_size_px=tuple(int(v) for v in image_size_px),
+        camera_matrix=K,
+        rotation=R,
+        translation=t,
+    )

@@ -56,13 +56,20 @@ def ideal_grid_points(
         Canonical pixels of the grid points inside the image.
     """
     width, height = image_size_px
-    origin = np.array([(width - 1) / 2, (height - 1) / 2] if origin_px is None else origin_px, dtype=float)
+    origin = np.array(
+        [(width - 1) / 2, (height - 1) / 2] if origin_px is None else origin_px, dtype=float
+    )
     n = int(np.ceil(np.hypot(width, height) / spacing_px)) + 1
     i, j = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
     angle = np.radians(angle_deg)
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     points = origin + spacing_px * np.stack([i.ravel(), j.ravel()], axis=1) @ rotation.T
-    inside = (points[:, 0] >= 0) & (points[:, 0] <= width - 1) & (points[:, 1] >= 0) & (points[:, 1] <= height - 1)
+    inside = (
+        (points[:, 0] >= 0)
+        & (points[:, 0] <= width - 1)
+        & (points[:, 1] >= 0)
+        & (points[:, 1] <= height - 1)
+    )
     return points[inside]
 
 
@@ -106,14 +113,24 @@ def render_grid_image(
     shift = 4  # cv2 fixed-point bits for sub-pixel circle centres
     canvas = np.full((height * factor, width * factor), plate_level, dtype=np.float32)
     scale = factor * (1 << shift)
-    radius = int(round(dot_radius_px * scale))
+    radius = round(dot_radius_px * scale)
     for x, y in np.asarray(dot_centres_px, dtype=float):
         # Canonical pixel centres: pixel (0, 0) covers [-0.5, 0.5]; at 4x its sub-pixels centre at (k + 0.5)/4 - 0.5.
-        cx = int(round(((x + 0.5) * factor - 0.5) * (1 << shift)))
-        cy = int(round(((y + 0.5) * factor - 0.5) * (1 << shift)))
-        cv2.circle(canvas, (cx, cy), radius, float(dot_level), thickness=-1, lineType=cv2.LINE_AA, shift=shift)
+        cx = round(((x + 0.5) * factor - 0.5) * (1 << shift))
+        cy = round(((y + 0.5) * factor - 0.5) * (1 << shift))
+        cv2.circle(
+            canvas,
+            (cx, cy),
+            radius,
+            float(dot_level),
+            thickness=-1,
+            lineType=cv2.LINE_AA,
+            shift=shift,
+        )
     image = cv2.resize(canvas, (width, height), interpolation=cv2.INTER_AREA)
-    centre = np.array([(width - 1) / 2, (height - 1) / 2] if field_centre_px is None else field_centre_px)
+    centre = np.array(
+        [(width - 1) / 2, (height - 1) / 2] if field_centre_px is None else field_centre_px
+    )
     field_radius = 0.48 * min(width, height) if field_radius_px is None else field_radius_px
     ys, xs = np.mgrid[0:height, 0:width]
     image[np.hypot(xs - centre[0], ys - centre[1]) > field_radius] = 0.0

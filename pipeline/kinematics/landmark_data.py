@@ -168,7 +168,9 @@ def parse_numeric_rows(
             line = first_line_number + offset
             what = "truncated row" if len(row) < n_columns else "extra cells in row"
             raise DataError(
-                source, f"{what}: {len(row)} cells, the header has {n_columns}", where=f"line {line}"
+                source,
+                f"{what}: {len(row)} cells, the header has {n_columns}",
+                where=f"line {line}",
             )
     if not rows:
         return np.empty((0, n_columns))
@@ -246,7 +248,11 @@ def parse_camera_columns(
         axes_seen.add(axis)
         slot = found.setdefault(marker, {}).setdefault(camera, {})
         if axis in slot:
-            raise DataError(source, f"duplicate column {name!r}", where=f"line {line_number}, column {index + 1}")
+            raise DataError(
+                source,
+                f"duplicate column {name!r}",
+                where=f"line {line_number}, column {index + 1}",
+            )
         slot[axis] = index
     pair = next((p for p in axis_pairs if axes_seen <= set(p)), None)
     if pair is None:
@@ -331,7 +337,11 @@ def parse_xyz_columns(
         marker = match["marker"]
         slot = found.setdefault(marker, {})
         if match["axis"] in slot:
-            raise DataError(source, f"duplicate column {name!r}", where=f"line {line_number}, column {index + 1}")
+            raise DataError(
+                source,
+                f"duplicate column {name!r}",
+                where=f"line {line_number}, column {index + 1}",
+            )
         slot[match["axis"]] = index
         groups = match.groupdict()
         suffix_of[marker] = groups.get("hz") or ""
@@ -341,6 +351,77 @@ def parse_xyz_columns(
     for m, (marker, axes) in enumerate(found.items()):
         for a, axis in enumerate("XYZ"):
             if axis not in axes:
-                raise DataError(source, f"missing column {marker}_{axis}", where=f"line {line_number}")
+                raise DataError(
+                    source, f"missing column {marker}_{axis}", where=f"line {line_number}"
+                )
             columns[m, a] = axes[axis]
     return list(found), columns, [suffix_of[m] for m in found]
+
+
+def parse_numeric_lines(
+    lines: list[str],
+    *,
+    delimiter: str,
+    source: str | os.PathLike,
+    first_line_number: int,
+    header: list[str],
+    decimal: str = ".",
+) -> np.ndarray:
+    """:func:`parse_numeric_rows` for whole lines, with a fast path for large exports.
+
+    The cell count of every line is checked first (a short line is a truncated row, never a row of
+    NaN); well-formed tables are then parsed by pandas' C reader, and anything it refuses is parsed
+    again cell by cell so that the error names the line and column.
+
+    Parameters
+    ----------
+    lines : list of str
+        Data lines (no header).
+    delimiter : str
+        A single-character cell separator.
+    source, first_line_number, header, decimal
+        As in :func:`parse_numeric_rows`.
+
+    Returns
+    -------
+    ndarray, shape (len(lines), len(header))
+    """
+    import io
+
+    import pandas as pd
+
+    expected = len(header) - 1
+    counts = [line.count(delimiter) for line in lines]
+    if any(count != expected for count in counts) or not lines:
+        return parse_numeric_rows(
+            [split_fields(line, delimiter) for line in lines],
+            source=source,
+            first_line_number=first_line_number,
+            header=header,
+            decimal=decimal,
+        )
+    try:
+        frame = pd.read_csv(
+            io.StringIO("\n".join(lines)),
+            sep=delimiter,
+            header=None,
+            dtype=float,
+            na_values=sorted(MISSING_CELLS),
+            keep_default_na=False,
+            skip_blank_lines=False,
+            skipinitialspace=True,
+            decimal=decimal,
+            engine="c",
+        )
+        values = frame.to_numpy(dtype=float)
+        if values.shape == (len(lines), len(header)):
+            return values
+    except (ValueError, pd.errors.ParserError):
+        pass
+    return parse_numeric_rows(
+        [split_fields(line, delimiter) for line in lines],
+        source=source,
+        first_line_number=first_line_number,
+        header=header,
+        decimal=decimal,
+    )

@@ -60,47 +60,60 @@ class LocalWeightedMeanMap:
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Map points, shape (..., 2) → (..., 2); NaN where no control point covers a point."""
-        from scipy.spatial import cKDTree
-
         points = np.asarray(points, dtype=float)
         flat = points.reshape(-1, 2)
         out = np.full_like(flat, np.nan)
-        finite = np.isfinite(flat).all(axis=1)
-        query = flat[finite]
-        if query.size == 0:
-            return out.reshape(points.shape)
-        tree = _tree_cache(self, cKDTree)
-        out[finite] = self._evaluate(query, tree, k=min(len(self.radii), 16))
+        finite = np.flatnonzero(np.isfinite(flat).all(axis=1))
+        for start in range(0, finite.size, _CHUNK):
+            rows = finite[start : start + _CHUNK]
+            out[rows] = self._evaluate(flat[rows])
         return out.reshape(points.shape)
 
-    def _evaluate(self, query: np.ndarray, tree, *, k: int) -> np.ndarray:
-        r_max = float(self.radii.max())
-        distance, index = tree.query(query, k=k, distance_upper_bound=r_max)
-        distance = distance.reshape(len(query), -1)
-        index = index.reshape(len(query), -1)
-        result = np.empty((len(query), 2))
-        # Exact where the k-th neighbour is beyond every radius; the others are redone with more neighbours.
-        incomplete = np.isfinite(distance[:, -1]) & (distance[:, -1] < r_max) if k < len(self.radii) else np.zeros(len(query), bool)
-        if incomplete.any():
-            result[incomplete] = self._evaluate(query[incomplete], tree, k=min(2 * k, len(self.radii)))
-        done = ~incomplete
-        distance, index, query = distance[done], index[done], query[done]
-        valid = np.isfinite(distance)
-        safe_index = np.where(valid, index, 0)
-        ratio = np.where(valid, distance / self.radii[safe_index], 1.0)
-        ratio = np.minimum(ratio, 1.0)  # w(1) = 0: points beyond a radius get no weight
+    def _evaluate(self, query: np.ndarray) -> np.ndarray:
+        """Exact LWM at ``query`` (q, 2): every control point i contributes where |p - c_i| < r_i.
+
+        The pairs are found from the control points' side (one ball query per control point, of its
+        own radius, in a tree of the query points), so the result is exact for any spread of radii.
+        """
+        from scipy.spatial import cKDTree
+
+        balls = cKDTree(query).query_ball_point(self.control_points, self.radii)
+        counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
+        result = np.full((len(query), 2), np.nan)
+        if counts.sum() == 0:
+            return result
+        q = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls if b])
+        i = np.repeat(np.arange(len(balls)), counts)
+        dx = query[q, 0] - self.control_points[i, 0]
+        dy = query[q, 1] - self.control_points[i, 1]
+        ratio = np.minimum(np.hypot(dx, dy) / self.radii[i], 1.0)
         weight = 1.0 - 3.0 * ratio**2 + 2.0 * ratio**3
-        delta = query[:, None, :] - self.control_points[safe_index]
-        dx, dy = delta[..., 0], delta[..., 1]
-        cx, cy = self.coef_x[safe_index], self.coef_y[safe_index]
-        quadratic = dx * dy, dx * dx, dy * dy
-        fx = cx[..., 0] + cx[..., 1] * dx + cx[..., 2] * dy + cx[..., 3] * quadratic[0] + cx[..., 4] * quadratic[1] + cx[..., 5] * quadratic[2]
-        fy = cy[..., 0] + cy[..., 1] * dx + cy[..., 2] * dy + cy[..., 3] * quadratic[0] + cy[..., 4] * quadratic[1] + cy[..., 5] * quadratic[2]
-        total = weight.sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mapped = np.stack([(weight * fx).sum(axis=1) / total, (weight * fy).sum(axis=1) / total], axis=1)
-        mapped[total <= 0] = np.nan
-        result[done] = mapped
+        dxy, dxx, dyy = dx * dy, dx * dx, dy * dy
+        cx, cy = self.coef_x[i], self.coef_y[i]
+        fx = (
+            cx[:, 0]
+            + cx[:, 1] * dx
+            + cx[:, 2] * dy
+            + cx[:, 3] * dxy
+            + cx[:, 4] * dxx
+            + cx[:, 5] * dyy
+        )
+        fy = (
+            cy[:, 0]
+            + cy[:, 1] * dx
+            + cy[:, 2] * dy
+            + cy[:, 3] * dxy
+            + cy[:, 4] * dxx
+            + cy[:, 5] * dyy
+        )
+        total = np.bincount(q, weights=weight, minlength=len(query))
+        covered = total > 0
+        result[covered, 0] = (
+            np.bincount(q, weights=weight * fx, minlength=len(query))[covered] / total[covered]
+        )
+        result[covered, 1] = (
+            np.bincount(q, weights=weight * fy, minlength=len(query))[covered] / total[covered]
+        )
         return result
 
     def to_dict(self) -> dict[str, Any]:
@@ -123,31 +136,41 @@ class LocalWeightedMeanMap:
         except (TypeError, ValueError):
             raise DataError(source, "must hold arrays of numbers", where=f"key '{key}'") from None
         m = len(control)
-        if control.shape != (m, 2) or coef_x.shape != (m, 6) or coef_y.shape != (m, 6) or radii.shape != (m,) or m < 6:
+        if (
+            control.shape != (m, 2)
+            or coef_x.shape != (m, 6)
+            or coef_y.shape != (m, 6)
+            or radii.shape != (m,)
+            or m < 6
+        ):
             raise DataError(
                 source,
                 "inconsistent shapes (need control_points m x 2, coef_x/coef_y m x 6, radii m, m >= 6)",
                 where=f"key '{key}'",
             )
-        if not (np.isfinite(control).all() and np.isfinite(coef_x).all() and np.isfinite(coef_y).all() and (radii > 0).all()):
-            raise DataError(source, "non-finite coefficients or non-positive radii", where=f"key '{key}'")
+        if not (
+            np.isfinite(control).all()
+            and np.isfinite(coef_x).all()
+            and np.isfinite(coef_y).all()
+            and (radii > 0).all()
+        ):
+            raise DataError(
+                source, "non-finite coefficients or non-positive radii", where=f"key '{key}'"
+            )
         return cls(control, coef_x, coef_y, radii)
 
 
-_TREES: dict[int, tuple[Any, Any]] = {}
+_CHUNK = 20000  # query points per evaluation block (bounds the memory of the pair arrays)
+
+# Lookup tables by model content, so that a model reused from its JSON file for trial after trial
+# (``undistortion.model_file``) is tabulated once per process. Small and bounded.
+_TABLES: dict[str, tuple] = {}
+_MAX_TABLES = 8
 
 
-def _tree_cache(mapping: LocalWeightedMeanMap, tree_class):
-    """A KD-tree of the control points, built once per mapping object."""
-    key = id(mapping)
-    cached = _TREES.get(key)
-    if cached is None or cached[0] is not mapping.control_points:
-        cached = (mapping.control_points, tree_class(mapping.control_points))
-        _TREES[key] = cached
-    return cached[1]
-
-
-def fit_local_weighted_mean(source_points: np.ndarray, target_points: np.ndarray, *, n_neighbours: int = 12) -> LocalWeightedMeanMap:
+def fit_local_weighted_mean(
+    source_points: np.ndarray, target_points: np.ndarray, *, n_neighbours: int = 12
+) -> LocalWeightedMeanMap:
     """Fit XMALab's local weighted-mean mapping taking ``source_points`` to ``target_points``.
 
     Parameters
@@ -190,7 +213,9 @@ def fit_local_weighted_mean(source_points: np.ndarray, target_points: np.ndarray
     pinv = np.linalg.pinv(basis)  # (m, 6, k)
     coef_x = np.einsum("mjk,mk->mj", pinv, target_points[index][..., 0])
     coef_y = np.einsum("mjk,mk->mj", pinv, target_points[index][..., 1])
-    unscale = np.stack([np.ones(m), 1 / radii, 1 / radii, 1 / radii**2, 1 / radii**2, 1 / radii**2], axis=1)
+    unscale = np.stack(
+        [np.ones(m), 1 / radii, 1 / radii, 1 / radii**2, 1 / radii**2, 1 / radii**2], axis=1
+    )
     return LocalWeightedMeanMap(source_points.copy(), coef_x * unscale, coef_y * unscale, radii)
 
 
@@ -279,9 +304,21 @@ class UndistortionModel:
         out[~finite] = np.nan
         return out.reshape(points.shape)
 
+    def content_digest(self) -> str:
+        """SHA-256 of the mapping coefficients and settings (identifies a model across save/load)."""
+        import hashlib
+
+        digest = hashlib.sha256()
+        for mapping in (self.undistort_map, self.distort_map):
+            for array in (mapping.control_points, mapping.coef_x, mapping.coef_y, mapping.radii):
+                digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+        digest.update(f"{self.refine_iterations}:{float(self.lookup_step_px)!r}".encode())
+        return digest.hexdigest()
+
     def _lookup_table(self):
-        cached = getattr(self, "_table", None)
-        if cached is not None and cached[1] == self.lookup_step_px:
+        key = self.content_digest()
+        cached = _TABLES.get(key)
+        if cached is not None:
             return cached
         step = float(self.lookup_step_px)
         low = np.floor(self.undistort_map.control_points.min(axis=0) / step) * step
@@ -291,7 +328,9 @@ class UndistortionModel:
         grid = np.stack(np.meshgrid(xs, ys), axis=-1)  # (ny, nx, 2)
         values = self._undistort_exact(grid)
         table = (low, step, values[..., 0], values[..., 1])
-        self._table = table
+        if len(_TABLES) >= _MAX_TABLES:
+            _TABLES.pop(next(iter(_TABLES)))
+        _TABLES[key] = table
         return table
 
     def _undistort_exact(self, points: np.ndarray) -> np.ndarray:
@@ -321,44 +360,66 @@ class UndistortionModel:
         }
 
     @classmethod
-    def from_dict(cls, values: dict[str, Any], *, source: str = "undistortion model") -> UndistortionModel:
+    def from_dict(
+        cls, values: dict[str, Any], *, source: str = "undistortion model"
+    ) -> UndistortionModel:
         """Rebuild a model from :meth:`to_dict` output; errors name the key."""
         if not isinstance(values, dict):
             raise DataError(source, "must be a JSON object", where="(top level)")
         if values.get("schema") != MODEL_SCHEMA:
-            raise DataError(source, f"must be {MODEL_SCHEMA!r}, got {values.get('schema')!r}", where="key 'schema'")
+            raise DataError(
+                source,
+                f"must be {MODEL_SCHEMA!r}, got {values.get('schema')!r}",
+                where="key 'schema'",
+            )
         if values.get("model") != "local_weighted_mean":
             raise DataError(source, f"unknown model {values.get('model')!r}", where="key 'model'")
         size = values.get("image_size_px")
-        if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) and v > 0 for v in size)):
-            raise DataError(source, "must be [width, height], positive integers", where="key 'image_size_px'")
+        if not (
+            isinstance(size, list)
+            and len(size) == 2
+            and all(isinstance(v, int) and v > 0 for v in size)
+        ):
+            raise DataError(
+                source, "must be [width, height], positive integers", where="key 'image_size_px'"
+            )
         iterations = values.get("refine_iterations", 2)
         if not isinstance(iterations, int) or iterations < 0:
-            raise DataError(source, "must be a non-negative integer", where="key 'refine_iterations'")
+            raise DataError(
+                source, "must be a non-negative integer", where="key 'refine_iterations'"
+            )
         step = values.get("lookup_step_px", 4.0)
         if not isinstance(step, (int, float)) or step < 0:
-            raise DataError(source, "must be a non-negative number (0: exact)", where="key 'lookup_step_px'")
+            raise DataError(
+                source, "must be a non-negative number (0: exact)", where="key 'lookup_step_px'"
+            )
         for key in ("undistort", "distort"):
             if not isinstance(values.get(key), dict):
                 raise DataError(source, "missing or not an object", where=f"key '{key}'")
         return cls(
             image_size_px=(size[0], size[1]),
-            undistort_map=LocalWeightedMeanMap.from_dict(values["undistort"], source=source, key="undistort"),
-            distort_map=LocalWeightedMeanMap.from_dict(values["distort"], source=source, key="distort"),
+            undistort_map=LocalWeightedMeanMap.from_dict(
+                values["undistort"], source=source, key="undistort"
+            ),
+            distort_map=LocalWeightedMeanMap.from_dict(
+                values["distort"], source=source, key="distort"
+            ),
             refine_iterations=iterations,
             lookup_step_px=float(step),
             info=dict(values.get("info") or {}),
         )
 
 
-def save_undistortion_model(model: UndistortionModel, destination: str | os.PathLike) -> None:
+def save_undistortion_model(
+    model: UndistortionModel | RadialUndistortionModel, destination: str | os.PathLike
+) -> None:
     """Write a model as JSON atomically (into an output folder, never beside raw data)."""
     from pipeline.fileio import write_json_atomic
 
     write_json_atomic(destination, model.to_dict())
 
 
-def load_undistortion_model(path: str | os.PathLike) -> UndistortionModel:
+def load_undistortion_model(path: str | os.PathLike) -> UndistortionModel | RadialUndistortionModel:
     """Read a model saved by :func:`save_undistortion_model` (read-only)."""
     import json
 
@@ -370,8 +431,19 @@ def load_undistortion_model(path: str | os.PathLike) -> UndistortionModel:
     except FileNotFoundError:
         raise DataError(path, "undistortion model file not found") from None
     except json.JSONDecodeError as exc:
-        raise DataError(path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}") from None
-    return UndistortionModel.from_dict(values, source=os.fspath(path))
+        raise DataError(
+            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
+        ) from None
+    return undistortion_model_from_dict(values, source=os.fspath(path))
+
+
+def undistortion_model_from_dict(
+    values: dict[str, Any], *, source: str = "undistortion model"
+) -> UndistortionModel | RadialUndistortionModel:
+    """Rebuild either kind of model from its ``to_dict()`` (dispatching on ``"model"``)."""
+    if isinstance(values, dict) and values.get("model") == "radial":
+        return RadialUndistortionModel.from_dict(values, source=source)
+    return UndistortionModel.from_dict(values, source=source)
 
 
 def read_grid_image(path: str | os.PathLike) -> np.ndarray:
@@ -385,7 +457,9 @@ def read_grid_image(path: str | os.PathLike) -> np.ndarray:
             buffer = np.frombuffer(handle.read(), dtype=np.uint8)
     except FileNotFoundError:
         raise DataError(path, "grid image not found") from None
-    image = cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH) if buffer.size else None
+    image = (
+        cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH) if buffer.size else None
+    )
     if image is None:
         raise DataError(path, "not an image OpenCV can read")
     return image
@@ -467,7 +541,7 @@ def _refine_centroid(intensity: np.ndarray, centre: np.ndarray, diameter: float)
     """Background-subtracted intensity centroid in a square window around one blob."""
     height, width = intensity.shape
     half = int(np.ceil(0.5 * diameter + 2))
-    x0, y0 = int(round(centre[0])), int(round(centre[1]))
+    x0, y0 = round(centre[0]), round(centre[1])
     if x0 - half < 0 or y0 - half < 0 or x0 + half >= width or y0 + half >= height:
         return centre
     window = intensity[y0 - half : y0 + half + 1, x0 - half : x0 + half + 1]
@@ -533,7 +607,9 @@ def match_grid(
         raise ValueError(f"found only {len(dots)} grid dots; at least 9 are needed")
     tree = cKDTree(dots)
     width, height = image_size_px
-    centre = np.array([(width - 1) / 2, (height - 1) / 2] if centre_px is None else centre_px, dtype=float)
+    centre = np.array(
+        [(width - 1) / 2, (height - 1) / 2] if centre_px is None else centre_px, dtype=float
+    )
     origin = int(tree.query(centre)[1])
     _, neighbours = tree.query(dots[origin], k=5)
     vectors = dots[neighbours[1:]] - dots[origin]
@@ -565,7 +641,9 @@ def match_grid(
     distorted = dots[list(assigned.values())]
     radius = np.hypot(indices[:, 0], indices[:, 1])
     inner = radius <= inner_radius_spacings
-    origin_px, spacing, angle = _fit_similarity(indices[inner].astype(float), distorted[inner], spacing_px)
+    origin_px, spacing, angle = _fit_similarity(
+        indices[inner].astype(float), distorted[inner], spacing_px
+    )
     # a1 has the largest x and a2 the largest y component, so (a1, a2) is right-handed in the
     # y-down image for any grid rotation: index (i, j) maps to o + s Rot(angle) (i, j).
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
@@ -605,8 +683,9 @@ def fit_undistortion(
     match_tolerance: float = 0.3,
     refine_iterations: int = 2,
     lookup_step_px: float = 4.0,
+    model: str = "local_weighted_mean",
     source: str = "grid image",
-) -> UndistortionModel:
+) -> UndistortionModel | RadialUndistortionModel:
     """Detect, match and fit: an :class:`UndistortionModel` from one calibration-grid image.
 
     Parameters
@@ -619,12 +698,15 @@ def fit_undistortion(
         Settings ``kinematics.lwm_neighbours``, ``grid_min_blob_area_px``, ``grid_max_blob_area_px``,
         ``grid_min_circularity``, ``grid_blob_area_tolerance``, ``grid_match_tolerance``,
         ``undistort_refine_iterations``, ``undistort_lookup_step_px``.
+    model : {"local_weighted_mean", "radial"}
+        XMALab's local weighted mean (default), or an OpenCV-style radial-tangential model
+        (:func:`fit_radial_model`), which suits intensifiers whose distortion is close to radial.
     source : str
         Named in errors (the image file).
 
     Returns
     -------
-    UndistortionModel
+    UndistortionModel or RadialUndistortionModel
         ``info`` records the spacing, angle, origin, dot counts and the RMS / max residual of the
         fitted maps at the control points (px).
 
@@ -644,14 +726,27 @@ def fit_undistortion(
     )
     try:
         match = match_grid(
-            dots, image_size_px=(width, height), spacing_px=spacing_px, centre_px=centre_px, tolerance=match_tolerance
+            dots,
+            image_size_px=(width, height),
+            spacing_px=spacing_px,
+            centre_px=centre_px,
+            tolerance=match_tolerance,
         )
     except ValueError as exc:
         raise DataError(source, f"calibration grid not found: {exc}") from None
     if len(match.distorted) < max(3 * n_neighbours, 30):
         raise DataError(
-            source, f"only {len(match.distorted)} of {len(dots)} dots matched to the grid; need at least {max(3 * n_neighbours, 30)}"
+            source,
+            f"only {len(match.distorted)} of {len(dots)} dots matched to the grid; need at least {max(3 * n_neighbours, 30)}",
         )
+    if model == "radial":
+        radial = fit_radial_model(
+            match, image_size_px=(int(width), int(height)), spacing_px=spacing_px
+        )
+        radial.info.update({"n_dots_detected": len(dots), "polarity": polarity})
+        return radial
+    if model != "local_weighted_mean":
+        raise ValueError(f"model must be 'local_weighted_mean' or 'radial', got {model!r}")
     undistort_map = fit_local_weighted_mean(match.distorted, match.ideal, n_neighbours=n_neighbours)
     distort_map = fit_local_weighted_mean(match.ideal, match.distorted, n_neighbours=n_neighbours)
     back = undistort_map(match.distorted) - match.ideal
@@ -676,3 +771,232 @@ def fit_undistortion(
         lookup_step_px=lookup_step_px,
         info=info,
     )
+
+
+@dataclass
+class RadialUndistortionModel:
+    """OpenCV-style radial-tangential distortion about a fitted centre (canonical pixels).
+
+    With ``u = (p_ideal − centre) / scale`` and ``r² = |u|²``, the distorted point is
+    ``centre + scale · d(u)``, ``d(u) = u (1 + k1 r² + k2 r⁴) + (2 p1 ux uy + p2 (r² + 2 ux²),
+    p1 (r² + 2 uy²) + 2 p2 ux uy)`` (OpenCV's ``k1, k2, p1, p2``, with a pixel scale instead of a
+    focal length). :meth:`undistort` inverts it by OpenCV's fixed-point iteration.
+
+    Attributes
+    ----------
+    image_size_px : (int, int)
+    centre_px : ndarray, shape (2,)
+        Distortion centre.
+    scale_px : float
+        Normalizing radius (px).
+    k1, k2, p1, p2 : float
+        Coefficients (dimensionless, in units of ``scale_px``).
+    support_radius_px : float
+        Distorted points farther than this from the centre (beyond the calibrated grid) give NaN.
+    iterations : int
+        Fixed-point iterations of :meth:`undistort`.
+    info : dict
+        Provenance (as :class:`UndistortionModel`).
+    """
+
+    image_size_px: tuple[int, int]
+    centre_px: np.ndarray
+    scale_px: float
+    k1: float
+    k2: float
+    p1: float
+    p2: float
+    support_radius_px: float
+    iterations: int = 20
+    info: dict[str, Any] = field(default_factory=dict)
+
+    model: str = "radial"
+
+    def _distort_normalized(self, u: np.ndarray) -> np.ndarray:
+        x, y = u[..., 0], u[..., 1]
+        r2 = x * x + y * y
+        radial = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
+        dx = 2 * self.p1 * x * y + self.p2 * (r2 + 2 * x * x)
+        dy = self.p1 * (r2 + 2 * y * y) + 2 * self.p2 * x * y
+        return np.stack([x * radial + dx, y * radial + dy], axis=-1)
+
+    def distort(self, points: np.ndarray) -> np.ndarray:
+        """Undistorted → distorted pixels, shape (..., 2)."""
+        u = (np.asarray(points, dtype=float) - self.centre_px) / self.scale_px
+        return self.centre_px + self.scale_px * self._distort_normalized(u)
+
+    def undistort(self, points: np.ndarray, *, exact: bool = False) -> np.ndarray:
+        """Distorted → undistorted pixels, shape (..., 2); NaN beyond ``support_radius_px``."""
+        points = np.asarray(points, dtype=float)
+        target = (points - self.centre_px) / self.scale_px
+        u = target.copy()
+        for _ in range(self.iterations):
+            x, y = u[..., 0], u[..., 1]
+            r2 = x * x + y * y
+            radial = 1.0 + self.k1 * r2 + self.k2 * r2 * r2
+            dx = 2 * self.p1 * x * y + self.p2 * (r2 + 2 * x * x)
+            dy = self.p1 * (r2 + 2 * y * y) + 2 * self.p2 * x * y
+            u = np.stack([(target[..., 0] - dx) / radial, (target[..., 1] - dy) / radial], axis=-1)
+        out = self.centre_px + self.scale_px * u
+        outside = np.hypot(*np.moveaxis(points - self.centre_px, -1, 0)) > self.support_radius_px
+        out[outside] = np.nan
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "schema": MODEL_SCHEMA,
+            "model": "radial",
+            "image_size_px": list(self.image_size_px),
+            "centre_px": [float(v) for v in self.centre_px],
+            "scale_px": float(self.scale_px),
+            "k1": float(self.k1),
+            "k2": float(self.k2),
+            "p1": float(self.p1),
+            "p2": float(self.p2),
+            "support_radius_px": float(self.support_radius_px),
+            "iterations": int(self.iterations),
+            "info": self.info,
+        }
+
+    @classmethod
+    def from_dict(
+        cls, values: dict[str, Any], *, source: str = "undistortion model"
+    ) -> RadialUndistortionModel:
+        if values.get("schema") != MODEL_SCHEMA:
+            raise DataError(
+                source,
+                f"must be {MODEL_SCHEMA!r}, got {values.get('schema')!r}",
+                where="key 'schema'",
+            )
+        size = values.get("image_size_px")
+        if not (
+            isinstance(size, list)
+            and len(size) == 2
+            and all(isinstance(v, int) and v > 0 for v in size)
+        ):
+            raise DataError(
+                source, "must be [width, height], positive integers", where="key 'image_size_px'"
+            )
+        numbers = {}
+        for key in ("scale_px", "k1", "k2", "p1", "p2", "support_radius_px"):
+            value = values.get(key)
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not np.isfinite(value)
+            ):
+                raise DataError(
+                    source, f"must be a finite number, got {value!r}", where=f"key '{key}'"
+                )
+            numbers[key] = float(value)
+        centre = values.get("centre_px")
+        if not (
+            isinstance(centre, list)
+            and len(centre) == 2
+            and all(isinstance(v, (int, float)) for v in centre)
+        ):
+            raise DataError(source, "must be [x, y]", where="key 'centre_px'")
+        iterations = values.get("iterations", 20)
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            raise DataError(source, "must be a positive integer", where="key 'iterations'")
+        return cls(
+            image_size_px=(size[0], size[1]),
+            centre_px=np.array(centre, dtype=float),
+            iterations=iterations,
+            info=dict(values.get("info") or {}),
+            **numbers,
+        )
+
+
+def fit_radial_model(
+    match: GridMatch, *, image_size_px: tuple[int, int], spacing_px: float | None = None
+) -> RadialUndistortionModel:
+    """Fit :class:`RadialUndistortionModel` and the ideal grid jointly to matched grid dots.
+
+    Unknowns: the ideal grid's origin, rotation and (unless ``spacing_px`` is given) spacing, the
+    distortion centre and ``k1, k2, p1, p2``; ``scipy.optimize.least_squares`` on the distance
+    between the distorted ideal grid and the detected dots. The distortion is the identity to first
+    order at its centre, which fixes the grid's scale.
+
+    Parameters
+    ----------
+    match : GridMatch
+        From :func:`match_grid` (its ``ideal`` grid is the starting guess).
+    image_size_px : (int, int)
+    spacing_px : float, optional
+        Known ideal spacing.
+
+    Returns
+    -------
+    RadialUndistortionModel
+    """
+    from scipy.optimize import least_squares
+
+    indices = match.indices.astype(float)
+    detected = match.distorted
+    scale = float(np.hypot(*(detected - match.origin_px).T).max())
+    fixed_spacing = spacing_px is not None
+
+    def unpack(theta):
+        ox, oy, angle = theta[:3]
+        spacing = spacing_px if fixed_spacing else match.spacing_px * np.exp(theta[3])
+        rest = theta[3:] if fixed_spacing else theta[4:]
+        return np.array([ox, oy]), angle, spacing, rest[:2], rest[2:]
+
+    def model_of(theta):
+        origin, angle, spacing, centre, coefficients = unpack(theta)
+        rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+        ideal = origin + spacing * indices @ rotation.T
+        radial = RadialUndistortionModel(
+            image_size_px, centre, scale, *coefficients, support_radius_px=np.inf
+        )
+        return ideal, radial
+
+    def residual(theta):
+        ideal, radial = model_of(theta)
+        return (radial.distort(ideal) - detected).ravel()
+
+    start = (
+        [*match.origin_px, match.angle_rad]
+        + ([] if fixed_spacing else [0.0])
+        + [*match.origin_px, 0, 0, 0, 0]
+    )
+    # Bounds keep the centre in the image and the decentering terms small: a centre far outside the
+    # field, traded against p1, p2 and the grid's scale, is a near-degenerate direction of this model.
+    width, height = image_size_px
+    inf = np.inf
+    lower = (
+        [-inf, -inf, -inf]
+        + ([] if fixed_spacing else [-0.2])
+        + [0.0, 0.0, -inf, -inf, -0.05, -0.05]
+    )
+    upper = (
+        [inf, inf, inf]
+        + ([] if fixed_spacing else [0.2])
+        + [width - 1.0, height - 1.0, inf, inf, 0.05, 0.05]
+    )
+    solution = least_squares(
+        residual,
+        np.array(start, dtype=float),
+        method="trf",
+        bounds=(lower, upper),
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+    )
+    ideal, radial = model_of(solution.x)
+    error = np.hypot(*(radial.undistort(detected) - ideal).T)
+    radial.support_radius_px = float(np.hypot(*(detected - radial.centre_px).T).max())
+    _, angle, spacing, _, _ = unpack(solution.x)
+    radial.info = {
+        "n_dots_matched": len(detected),
+        "spacing_px": float(spacing),
+        "angle_deg": float(np.degrees(angle)),
+        "origin_px": unpack(solution.x)[0].tolist(),
+        "fit_rms_px": float(np.sqrt(np.mean(error**2))),
+        "fit_max_px": float(error.max()),
+        "max_displacement_px": float(np.hypot(*(detected - ideal).T).max()),
+        "optimizer_status": int(solution.status),
+        "optimizer_message": str(solution.message),
+    }
+    return radial

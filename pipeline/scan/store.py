@@ -294,6 +294,16 @@ def assemble_dataset(
     scan_dir = Path(scan_dir)
     fingerprint = manifest["fingerprint"]
     kinds = chunk_variables(scan_dir, chunk_list[0], fingerprint)
+    expected = set(kinds) | {"__range__", "__fingerprint__"}
+    for chunk in chunk_list[1:]:
+        with _open_chunk(scan_dir, chunk, fingerprint) as data:
+            if set(data.files) != expected:
+                extra = sorted(set(data.files) ^ expected)
+                raise DataError(
+                    chunk_path(scan_dir, chunk.index),
+                    f"holds other variables than chunk 0 (differing: {', '.join(extra)}); the evaluator broke its contract",
+                    where=f"key {extra[0]!r}",
+                )
     coords = grid.coords()
     attrs = dataset_attributes(manifest)
     out = Path(out)

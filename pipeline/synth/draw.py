@@ -102,7 +102,7 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
 
     lo_l0, hi_l0 = settings["rest_length_range_m"]
     for draw in range(1, int(settings["max_draws"]) + 1):
-        mass = float(rng.uniform(*settings["mass_range_kg"]))
+        mass = round(float(rng.uniform(*settings["mass_range_kg"])), 4)  # a lab scale: 0.1 g
         speed = float(rng.uniform(*settings["speed_range_m_s"]))
         gr = float(rng.uniform(*settings["gr_range"]))
         k_hat = K_HAT_SLOPE * gr + K_HAT_INTERCEPT + float(rng.normal(0.0, settings["k_hat_residual_sd"]))

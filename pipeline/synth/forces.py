@@ -17,7 +17,7 @@ bias offset on every channel.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -67,7 +67,7 @@ class PlateGeometry:
 
     plate_id: int
     origin_m: np.ndarray
-    rotation: np.ndarray = SENSOR_ROTATION
+    rotation: np.ndarray = field(default_factory=SENSOR_ROTATION.copy)
     sensor_offset_h_m: float = SENSOR_OFFSET_H_M
     size_m: tuple = PLATE_SIZE_M
 

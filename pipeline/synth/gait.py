@@ -64,6 +64,12 @@ class GaitModel:
         support began (negative: the leg shortens and the bird loses energy).
     push_time_hat : float
         Dimensionless duration of the rest-length ramp.
+    propulsion : float
+        Each leg in contact also pushes horizontally with ``propulsion`` times its spring
+        force's magnitude (a hip torque; the ``speed_change`` variant accelerates or brakes
+        steadily with it); 0 for the pure BSLIP.
+    propulsion_feet : tuple of int
+        The feet whose legs push so (empty: every foot).
     start_in_flight : bool
         The running variant starts at a flight apex.
     """
@@ -75,6 +81,8 @@ class GaitModel:
     push_foot: int | None = None
     push_fraction: float = 0.0
     push_time_hat: float = 0.5
+    propulsion: float = 0.0
+    propulsion_feet: tuple = ()
     start_in_flight: bool = False
 
 
@@ -158,7 +166,8 @@ class GaitSimulation:
     def leg_force_hat(self, foot: int, t_hat, state=None) -> np.ndarray:
         """Ground reaction of ``foot`` on the body in body weights, shape (n, 2): spring along the leg.
 
-        f̂ = (l̂0/l̂ − 1)(x̂ − x̂_F, ŷ) while in contact (eqs. 3–4), zero otherwise.
+        f̂ = (l̂0/l̂ − 1)(x̂ − x̂_F, ŷ) while in contact (eqs. 3–4), zero otherwise (plus the
+        horizontal ``propulsion`` term of the speed-change variant).
         """
         t_hat = np.atleast_1d(np.asarray(t_hat, dtype=float))
         s = self.state(t_hat) if state is None else state
@@ -166,7 +175,11 @@ class GaitSimulation:
         length = np.hypot(rel[:, 0], rel[:, 1])
         l0 = self.rest_length_hat(foot, t_hat)
         magnitude = np.where(self.in_contact(foot, t_hat), np.maximum(l0 / length - 1.0, 0.0), 0.0)
-        return rel * magnitude[:, None]
+        force = rel * magnitude[:, None]
+        m = self.model
+        if m.propulsion and (not m.propulsion_feet or foot in m.propulsion_feet):
+            force[:, 0] += m.propulsion * magnitude * length
+        return force
 
 
 def _leg_angle(x, y, x_foot):
@@ -222,6 +235,8 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
                 length = math.hypot(rx, ry)
                 c = rest(f, tt) / length - 1.0
                 ax += rx * c
+                if model.propulsion and (not model.propulsion_feet or f in model.propulsion_feet):
+                    ax += model.propulsion * abs(c) * length
                 ay += ry * c
             return [y[2], y[3], ax, ay]
 
@@ -406,16 +421,20 @@ class BirdGait:
         return self.simulation.leg_force_hat(foot, self.to_hat_time(t_s)) * self.body_weight_n
 
     def swing_foot_m(self, stance_foot: int, t_s) -> np.ndarray:
-        """Where the fixed-aperture policy holds the swing foot (m), shape (n, 2).
+        """Where the swing-leg policy holds the swing foot (m), shape (n, 2).
 
-        CoM + l0 (cos(α − φ0), −sin(α − φ0)) with α the angle of ``stance_foot``'s leg
-        (section 2.3.1); on the ground exactly at the swing leg's touch-down.
+        Fixed aperture: CoM + l0 (cos(α − φ0), −sin(α − φ0)) with α the angle of
+        ``stance_foot``'s leg (section 2.3.1); fixed attack: CoM + l0 (cos α0, −sin α0). On the
+        ground exactly at the swing leg's touch-down.
         """
         th = self.to_hat_time(t_s)
         s = self.simulation.state(th)
-        xf = self.simulation.feet_x_hat[stance_foot]
-        alpha = np.pi - np.arctan2(s[:, 1], s[:, 0] - xf)
-        theta = alpha - math.radians(self.simulation.model.angle_deg)
+        if self.simulation.model.policy == "aperture":
+            xf = self.simulation.feet_x_hat[stance_foot]
+            alpha = np.pi - np.arctan2(s[:, 1], s[:, 0] - xf)
+            theta = alpha - math.radians(self.simulation.model.angle_deg)
+        else:  # fixed angle of attack: the swing leg keeps α0 to the ground
+            theta = np.full(len(s), math.radians(self.simulation.model.angle_deg))
         l0 = self.simulation.model.k_hat
         out = np.stack([s[:, 0] + l0 * np.cos(theta), s[:, 1] - l0 * np.sin(theta)], axis=1)
         out *= self.length_unit_m

@@ -27,8 +27,9 @@ IMAGE_SIZE_PX = (1024, 1024)
 #: Distance of each camera's centre from the track centre (mm) and focal length (px).
 CAMERA_DISTANCE_MM = 1000.0
 FOCAL_PX = CAMERA_DISTANCE_MM / 0.62
-#: Radial distortion coefficient (px⁻²) about the image centre: 8 px at r = 490 px.
-DISTORTION_K1 = 8.0 / 490.0**3
+#: Radial distortion coefficients (px⁻²) of the two intensifiers about the image centre:
+#: 8 px (camera 1) and 6 px (camera 2) at r = 490 px.
+DISTORTION_K1 = (8.0 / 490.0**3, 6.0 / 490.0**3)
 #: Calibration grid: hole spacing (undistorted px) and radius (px).
 GRID_SPACING_PX = 40.0
 GRID_DOT_RADIUS_PX = 5.0
@@ -52,6 +53,7 @@ class XrayCamera:
 
     name: str
     projection: np.ndarray
+    index: int = 0
 
     def project_undistorted(self, points_mm: np.ndarray) -> np.ndarray:
         """Canonical undistorted pixels (..., 2) of lab points (..., 3) in mm."""
@@ -60,7 +62,7 @@ class XrayCamera:
 
     def project(self, points_mm: np.ndarray) -> np.ndarray:
         """Canonical *distorted* pixels (..., 2): what the digitizer sees on the intensifier image."""
-        return distort(self.project_undistorted(points_mm))
+        return distort(self.project_undistorted(points_mm), camera=self.index)
 
     def dlt_coefficients(self) -> np.ndarray:
         """The 11 DLT coefficients for 1-based, y-up, undistorted pixels (XMALab / DLTdv convention)."""
@@ -70,7 +72,7 @@ class XrayCamera:
         return dlt_from_projection(to_dlt @ self.projection)
 
 
-def _look_at(name: str, centre_mm, x_axis, y_axis) -> XrayCamera:
+def _look_at(name: str, index: int, centre_mm, x_axis, y_axis) -> XrayCamera:
     x_axis = np.asarray(x_axis, dtype=float)
     y_axis = np.asarray(y_axis, dtype=float)
     z_axis = np.cross(x_axis, y_axis)
@@ -79,7 +81,7 @@ def _look_at(name: str, centre_mm, x_axis, y_axis) -> XrayCamera:
     width, height = IMAGE_SIZE_PX
     intrinsics = np.array([[FOCAL_PX, 0.0, (width - 1) / 2], [0.0, FOCAL_PX, (height - 1) / 2], [0.0, 0.0, 1.0]])
     extrinsics = np.hstack([rotation, (-rotation @ centre)[:, None]])
-    return XrayCamera(name, intrinsics @ extrinsics)
+    return XrayCamera(name, intrinsics @ extrinsics, index)
 
 
 def default_cameras() -> tuple[XrayCamera, XrayCamera]:
@@ -93,8 +95,8 @@ def default_cameras() -> tuple[XrayCamera, XrayCamera]:
     """
     cx, cy, cz = FIELD_CENTRE_MM
     # image right = travel (+x); image down = lab -y (LL) or lab +z (DV)
-    ll = _look_at("latero_lateral", (cx, cy, cz + CAMERA_DISTANCE_MM), (1, 0, 0), (0, -1, 0))
-    dv = _look_at("dorso_ventral", (cx, cy + CAMERA_DISTANCE_MM, cz), (1, 0, 0), (0, 0, 1))
+    ll = _look_at("latero_lateral", 0, (cx, cy, cz + CAMERA_DISTANCE_MM), (1, 0, 0), (0, -1, 0))
+    dv = _look_at("dorso_ventral", 1, (cx, cy + CAMERA_DISTANCE_MM, cz), (1, 0, 0), (0, 0, 1))
     return ll, dv
 
 
@@ -103,11 +105,11 @@ def _image_centre() -> tuple[float, float]:
     return ((width - 1) / 2, (height - 1) / 2)
 
 
-def distort(points_px: np.ndarray) -> np.ndarray:
-    """Image-intensifier pincushion distortion of canonical pixels (..., 2)."""
+def distort(points_px: np.ndarray, *, camera: int) -> np.ndarray:
+    """Image-intensifier pincushion distortion of canonical pixels (..., 2) of camera ``camera`` (0-based)."""
     from pipeline.kinematics.grid_image import radial_distort
 
-    return radial_distort(points_px, centre_px=_image_centre(), k1=DISTORTION_K1)
+    return radial_distort(points_px, centre_px=_image_centre(), k1=DISTORTION_K1[camera])
 
 
 def inside_field(points_px: np.ndarray, *, margin_px: float = 10.0) -> np.ndarray:
@@ -116,17 +118,19 @@ def inside_field(points_px: np.ndarray, *, margin_px: float = 10.0) -> np.ndarra
     return np.hypot(*(np.asarray(points_px) - c).T) <= FIELD_RADIUS_PX - margin_px
 
 
-def grid_image() -> np.ndarray:
-    """Calibration-grid image (uint8, 1024 × 1024) of the distortion, the same for both cameras.
+def grid_image(camera: int) -> np.ndarray:
+    """Calibration-grid image (uint8, 1024 × 1024) of camera ``camera``'s (0-based) distortion.
 
     Holes on the undistorted grid (spacing :data:`GRID_SPACING_PX`, origin the image centre) are
-    drawn at their distorted positions inside the circular field, with the renderer's fixed-seed
-    noise, so the image is reproducible byte for byte.
+    drawn at their distorted positions inside the circular field, without noise (so that the
+    PNG compresses to a few tens of kB and is reproducible byte for byte).
     """
     from pipeline.kinematics.grid_image import ideal_grid_points, render_grid_image
 
     ideal = ideal_grid_points(image_size_px=IMAGE_SIZE_PX, spacing_px=GRID_SPACING_PX)
-    return render_grid_image(distort(ideal), image_size_px=IMAGE_SIZE_PX, dot_radius_px=GRID_DOT_RADIUS_PX, seed=0)
+    return render_grid_image(
+        distort(ideal, camera=camera), image_size_px=IMAGE_SIZE_PX, dot_radius_px=GRID_DOT_RADIUS_PX, noise_sd=0.0
+    )
 
 
 def png_bytes(image: np.ndarray) -> bytes:

@@ -24,12 +24,14 @@ def _no_rec():
     return np.empty(0), np.empty(0), np.empty((0, 4)), np.empty((0, 7, 4)), np.empty((0, 8))
 
 
-def _step(state, x_foot=0.0, h_foot=0.0, h_next=0.0, policy=0, angle=PHI0, flight=True, mode=0, tmax=30.0):
+def _step(
+    state, x_foot=0.0, h_foot=0.0, h_next=0.0, policy=0, angle=PHI0, flight=True, mode=0, tmax=30.0
+):
     out = np.empty(4)
     logs = _logs()
     res = fast.step(
         np.asarray(state, float), x_foot, h_foot, h_next, policy, angle, K, flight, mode,
-        1e-11, 1e-12, tmax, 100000, out, *logs, *_no_rec(),
+        1e-11, 1e-12, tmax, 0.1, 100000, out, *logs, *_no_rec(),
     )  # fmt: skip
     return res, out, logs
 
@@ -63,7 +65,7 @@ def test_rhs_is_minus_gradient_of_the_potential(x, y, xb, hb, both):
 def test_energy_is_conserved_at_every_event(dy, dx):
     y = Y_STAR + dy
     speed = ltp_speed(dx, y, E, K)
-    (status, n_ev, _, _), out, (kind, t, state, aux) = _step([dx, y, speed, 0.0])
+    (status, n_ev, _, _), _out, (kind, _t, state, aux) = _step([dx, y, speed, 0.0])
     assert status == fast.OK
     feet = [[0.0, 0.0]]
     for i in range(n_ev):
@@ -88,8 +90,8 @@ def test_energy_is_conserved_at_every_event(dy, dx):
 def test_step_is_invariant_to_an_x_translation(shift, dy, dx):
     y = Y_STAR + dy
     s0 = [dx, y, ltp_speed(dx, y, E, K), 0.0]
-    (st0, n0, t0, _), out0, logs0 = _step(s0)
-    (st1, n1, t1, _), out1, logs1 = _step([dx + shift, y, s0[2], 0.0], x_foot=shift)
+    (st0, n0, t0, _), out0, _logs0 = _step(s0)
+    (st1, n1, t1, _), out1, _logs1 = _step([dx + shift, y, s0[2], 0.0], x_foot=shift)
     assert st0 == st1 and n0 == n1
     assert math.isclose(t0, t1, rel_tol=1e-8, abs_tol=1e-8)
     np.testing.assert_allclose(out1[0] - shift, out0[0], atol=1e-8)
@@ -98,7 +100,7 @@ def test_step_is_invariant_to_an_x_translation(shift, dy, dx):
 
 def test_touchdown_on_raised_ground_lands_on_that_height_and_conserves_energy():
     speed = ltp_speed(0.0, Y_STAR, E, K)
-    (status, n_ev, _, _), out, (kind, t, state, aux) = _step([0.0, Y_STAR, speed, 0.0], h_next=0.3)
+    (status, n_ev, _, _), out, (kind, _t, state, aux) = _step([0.0, Y_STAR, speed, 0.0], h_next=0.3)
     assert kind[0] == fast.EV_TOUCHDOWN and aux[0, 1] == 0.3
     td = state[0]
     # the new leg has exactly rest length at touch-down
@@ -112,7 +114,7 @@ def test_touchdown_on_raised_ground_lands_on_that_height_and_conserves_energy():
         assert math.isclose(float(total_energy(out, last_foot, K)), E, rel_tol=1e-9)
 
 
-@njit
+@njit(cache=True)
 def _jitted_caller(y):
     # issue 5 writes loops like this one: the kernels must be nopython-callable
     kind = np.zeros(8, dtype=np.int64)
@@ -121,8 +123,21 @@ def _jitted_caller(y):
     aux = np.zeros((8, 2))
     total = 0.0
     for i in range(3):
-        status, r, rising = fast.symmetric_residual_nb(
-            y + 0.01 * i, 10.0, 0, math.radians(65.0), 5.3, 1e-11, 1e-12, 30.0, 100000, kind, t, st, aux
+        _status, r, _rising = fast.symmetric_residual_nb(
+            y + 0.01 * i,
+            10.0,
+            0,
+            math.radians(65.0),
+            5.3,
+            1e-11,
+            1e-12,
+            30.0,
+            0.1,
+            100000,
+            kind,
+            t,
+            st,
+            aux,
         )
         total += r
     return total
@@ -137,12 +152,18 @@ def test_dense_output_matches_a_separate_integration():
     # the recorded dense output at an interior time equals a step-by-step integration to that time
     speed = ltp_speed(0.0, Y_STAR, E, K)
     cap = 2000
-    rec = (np.zeros(cap), np.zeros(cap), np.zeros((cap, 4)), np.zeros((cap, 7, 4)), np.zeros((cap, 8)))
+    rec = (
+        np.zeros(cap),
+        np.zeros(cap),
+        np.zeros((cap, 4)),
+        np.zeros((cap, 7, 4)),
+        np.zeros((cap, 8)),
+    )
     out = np.empty(4)
     logs = _logs()
-    status, n_ev, t_end, n_rec = fast.step(
+    _status, _n_ev, _t_end, _n_rec = fast.step(
         np.array([0.0, Y_STAR, speed, 0.0]), 0.0, 0.0, 0.0, 0, PHI0, K, True, 0, 1e-11, 1e-12,
-        30.0, 100000, out, *logs, *rec,
+        30.0, 0.1, 100000, out, *logs, *rec,
     )  # fmt: skip
     t0, h, y0, F, cfg = rec
     i = 3  # a single-support step before touch-down
@@ -156,5 +177,7 @@ def test_dense_output_matches_a_separate_integration():
         fast.rhs(s, cfg[i, :7], d)
         return d
 
-    ref = solve_ivp(f, (t0[i], t0[i] + 0.5 * h[i]), y0[i], method="DOP853", rtol=1e-13, atol=1e-14).y[:, -1]
+    ref = solve_ivp(
+        f, (t0[i], t0[i] + 0.5 * h[i]), y0[i], method="DOP853", rtol=1e-13, atol=1e-14
+    ).y[:, -1]
     np.testing.assert_allclose(mid, ref, atol=1e-10)

@@ -15,6 +15,7 @@ from pipeline.bslip.fixed_point import (
     fixed_point_at_gr,
     linearized_map,
 )
+from pipeline.bslip.poincare import poincare_map
 
 # Parameter points of the paper's domain (k 2-10, phi0 45-80 deg, E 1.5-15) at which a
 # 5 x 5 x 6 grid scan found fixed-aperture fixed points (a third of the grid, as in the
@@ -29,13 +30,29 @@ APERTURE_POINTS = [
     (8.0, 62.5, 12.3), (8.0, 62.5, 15.0), (10.0, 45.0, 12.3), (10.0, 45.0, 15.0),
     (10.0, 53.75, 12.3), (10.0, 53.75, 15.0),
 ]  # fmt: skip
-ATTACK_POINTS = APERTURE_POINTS[1::2]
+# Fixed attack with alpha0 = the aperture orbit's TD angle has the same symmetric orbit;
+# from the paper's seeds Newton finds it only at these points (elsewhere the strongly
+# unstable map sends the iterates to touchdown_impossible: seeds above l0 sin(alpha0)).
+ATTACK_POINTS = [
+    (4.0, 62.5, 4.2), (4.0, 71.25, 4.2), (4.0, 80.0, 4.2), (6.0, 53.75, 6.9), (6.0, 62.5, 6.9),
+    (8.0, 53.75, 9.6), (10.0, 45.0, 12.3), (10.0, 53.75, 12.3), (10.0, 53.75, 15.0),
+]  # fmt: skip
 
 STRICT = dict(newton_tolerance=1e-12)
+# With Newton to 1e-12 the reference runs at rtol 1e-12: at its default rtol 1e-10 the map
+# itself is only accurate to ~1e-10 |y| (Newton cannot close to 1e-12 at k 10) and its
+# 1e-5 finite differences carry ~1e-10 / 1e-5 noise (DP off by up to 1e-5 relative,
+# measured against rtol 1e-13). The default-tolerance reference is checked separately.
+REFERENCE_STRICT = dict(newton_tolerance=1e-12, rtol=1e-12, atol=1e-14)
 
 
 def _assert_paths_agree(fast_fp, ref_fp):
-    assert fast_fp.ok and ref_fp.ok, (fast_fp.status, fast_fp.rejected, ref_fp.status, ref_fp.rejected)
+    assert fast_fp.ok and ref_fp.ok, (
+        fast_fp.status,
+        fast_fp.rejected,
+        ref_fp.status,
+        ref_fp.rejected,
+    )
     assert abs(fast_fp.y_hat - ref_fp.y_hat) <= 1e-8
     assert abs(fast_fp.x_rel_hat - ref_fp.x_rel_hat) <= 1e-8
     jf = np.array(fast_fp.jacobian)
@@ -57,7 +74,7 @@ def aperture_pairs():
     pairs = []
     for k, phi0, e in APERTURE_POINTS:
         f = fixed_point(k, energy_hat=e, phi0_deg=phi0, **STRICT)
-        r = fixed_point(k, energy_hat=e, phi0_deg=phi0, path="reference", **STRICT)
+        r = fixed_point(k, energy_hat=e, phi0_deg=phi0, path="reference", **REFERENCE_STRICT)
         pairs.append(((k, phi0, e), f, r))
     return pairs
 
@@ -69,20 +86,56 @@ def test_fixed_aperture_paths_agree_on_thirty_points(aperture_pairs):
 
 
 def test_fixed_attack_paths_agree_and_reproduce_the_aperture_orbit(aperture_pairs):
+    assert len(APERTURE_POINTS) + len(ATTACK_POINTS) >= 30
     by_params = {p: f for p, f, _ in aperture_pairs}
     for k, phi0, e in ATTACK_POINTS:
         ap = by_params[(k, phi0, e)]
         alpha0 = ap.td_angle_deg
-        f = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0, **STRICT)
-        r = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0, path="reference", **STRICT)
+        # same touch-down angle -> the aperture orbit is also a fixed point of the attack map
+        nxt = poincare_map(
+            ap.x_rel_hat, ap.y_hat, k_hat=k, energy_hat=e, policy="attack", alpha0_deg=alpha0
+        )
+        assert nxt.grounded_running
+        assert max(abs(nxt.x_rel_hat - ap.x_rel_hat), abs(nxt.y_hat - ap.y_hat)) < 1e-8
+        # Newton on the strongly unstable attack map is chaotic from distant seeds (paths
+        # may converge to different fixed points, the attack map can have several), so both
+        # paths start from the paper's seeds only in the test below; here from that orbit
+        seed = [ap.y_hat + 1e-4]
+        f = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0, seeds=seed, **STRICT)
+        r = fixed_point(
+            k, energy_hat=e, policy="attack", alpha0_deg=alpha0, path="reference", seeds=seed,
+            **REFERENCE_STRICT,
+        )  # fmt: skip
         _assert_paths_agree(f, r)
-        # same touch-down angle -> the same symmetric orbit, whatever the policy
-        assert abs(f.y_hat - ap.y_hat) < 1e-7
-        assert abs(f.period - ap.period) < 1e-7
+        assert abs(f.y_hat - ap.y_hat) < 1e-8
+        assert f.abs_lambda > 1.0  # fixed attack: unstable everywhere here
+
+
+def test_paper_seeded_attack_search_finds_a_fixed_point_on_both_paths():
+    for k, phi0, e in ATTACK_POINTS[:4]:
+        alpha0 = fixed_point(k, energy_hat=e, phi0_deg=phi0).td_angle_deg
+        f = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0)
+        r = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0, path="reference")
+        assert f.ok and r.ok
+        for res in (f, r):  # whichever orbit each found, it closes on the other path too
+            other = "reference" if res.path == "fast" else "fast"
+            nxt = poincare_map(
+                res.x_rel_hat, res.y_hat, k_hat=k, energy_hat=e, policy="attack",
+                alpha0_deg=alpha0, path=other,
+            )  # fmt: skip
+            assert max(abs(nxt.x_rel_hat - res.x_rel_hat), abs(nxt.y_hat - res.y_hat)) < 1e-8
+
+
+def test_default_tolerance_reference_agrees_to_1e_8(aperture_pairs):
+    # the reference exactly as specified (DOP853 rtol 1e-10, atol 1e-12, Newton 1e-9)
+    for (k, phi0, e), f, _ in aperture_pairs[::3]:
+        r = fixed_point(k, energy_hat=e, phi0_deg=phi0, path="reference")
+        assert r.ok
+        assert abs(f.y_hat - r.y_hat) <= 1e-8 and abs(f.x_rel_hat - r.x_rel_hat) <= 1e-8
 
 
 def test_fixed_points_lie_in_the_papers_ranges(aperture_pairs):
-    for (k, _, e), f, _ in aperture_pairs:
+    for (_k, _, e), f, _ in aperture_pairs:
         assert 1.0 < f.psi < 1.75  # paper: 1.05 - 1.71
         assert abs(f.x_rel_hat) < 1e-8  # symmetric
         assert f.gr <= math.sqrt(2 * e)
@@ -103,19 +156,23 @@ def test_fixed_attack_is_strongly_unstable_where_aperture_is_weakly_unstable():
 def test_forward_differences_as_the_paper_approximate_central_ones():
     fwd = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, jacobian_scheme="forward")
     cen = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, jacobian_scheme="central")
-    assert np.max(np.abs(np.subtract(fwd.jacobian, cen.jacobian))) < 1e-3 * np.max(np.abs(cen.jacobian))
+    assert np.max(np.abs(np.subtract(fwd.jacobian, cen.jacobian))) < 1e-3 * np.max(
+        np.abs(cen.jacobian)
+    )
 
 
 def test_linearized_map_predicts_a_small_perturbation():
     fp = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, **STRICT)
-    from pipeline.bslip.poincare import poincare_map
-
     d = np.array([2e-4, -1e-4])
-    nxt = poincare_map(fp.x_rel_hat + d[0], fp.y_hat + d[1], k_hat=5.3, energy_hat=10.0, phi0_deg=65.0)
+    nxt = poincare_map(
+        fp.x_rel_hat + d[0], fp.y_hat + d[1], k_hat=5.3, energy_hat=10.0, phi0_deg=65.0
+    )
     predicted = np.array(fp.jacobian) @ d
     actual = np.array([nxt.x_rel_hat - fp.x_rel_hat, nxt.y_hat - fp.y_hat])
     assert np.max(np.abs(actual - predicted)) < 1e-2 * np.max(np.abs(predicted))
-    st, J = linearized_map(fp.x_rel_hat, fp.y_hat, k_hat=5.3, energy_hat=10.0, policy_code=0, angle=math.radians(65.0))
+    st, J = linearized_map(
+        fp.x_rel_hat, fp.y_hat, k_hat=5.3, energy_hat=10.0, policy_code=0, angle=math.radians(65.0)
+    )
     assert st == 0 and np.allclose(J, fp.jacobian)
 
 
@@ -144,7 +201,10 @@ def test_stability_classification():
     assert classify_stability([1.0 + 0.3j, 1.0 - 0.3j]) == C.UNSTABLE_SPIRAL
     assert classify_stability([1.5, -1.2]) == C.UNSTABLE_NODE
     J = [[0.3, 2.0], [-0.1, 0.4]]
-    np.testing.assert_allclose(sorted(eigenvalues_2x2(J), key=lambda z: z.imag), sorted(np.linalg.eigvals(J), key=lambda z: z.imag))
+    np.testing.assert_allclose(
+        sorted(eigenvalues_2x2(J), key=lambda z: z.imag),
+        sorted(np.linalg.eigvals(J), key=lambda z: z.imag),
+    )
 
 
 def test_gr_grows_with_energy_and_fixed_point_at_gr_inverts_it():

@@ -70,7 +70,9 @@ def test_paper_seeds_follow_the_power_law_spacing():
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
-@given(k=st.floats(2.0, 10.0), e=st.floats(1.5, 15.0), u=st.floats(0.0, 1.0), x=st.floats(-0.5, 0.5))
+@given(
+    k=st.floats(2.0, 10.0), e=st.floats(1.5, 15.0), u=st.floats(0.0, 1.0), x=st.floats(-0.5, 0.5)
+)
 def test_gr_never_exceeds_sqrt_two_energy_and_closes_the_energy(k, e, u, x):
     bounds = ltp_height_bounds(k, e)
     if bounds is None:

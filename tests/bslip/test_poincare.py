@@ -24,11 +24,11 @@ def _both_paths(state, policy, angle_deg, *, mode=0, t_max=30.0, flight=True, h_
     out = np.empty(4)
     code = fast.step(
         np.asarray(state, float), 0.0, 0.0, h_next, policy, math.radians(angle_deg), K, flight,
-        mode, 1e-11, 1e-12, t_max, 100000, out, *logs, *empty,
+        mode, 1e-11, 1e-12, t_max, 0.1, 100000, out, *logs, *empty,
     )[0]  # fmt: skip
     ref = reference.step(
         state, 0.0, 0.0, h_next, policy_code=policy, angle=math.radians(angle_deg), l0=K,
-        allow_flight=flight, mode=mode, t_max=t_max,
+        allow_flight=flight, mode=mode, t_max=t_max, h_max=0.1,
     )  # fmt: skip
     return C.STATUS_NAMES[code], C.STATUS_NAMES[ref.status]
 
@@ -86,7 +86,11 @@ def test_grounded_running_step_and_result_dict():
     r = poincare_map(0.0, 4.0209, k_hat=K, energy_hat=10.0, phi0_deg=65.0)
     assert r.grounded_running
     d = r.to_dict()
-    assert d["status"] == "ok" and [e["event"] for e in d["events"]] == ["touchdown", "takeoff", "ltp"]
+    assert d["status"] == "ok" and [e["event"] for e in d["events"]] == [
+        "touchdown",
+        "takeoff",
+        "ltp",
+    ]
 
 
 def test_map_paths_agree_on_an_arbitrary_state():

@@ -31,7 +31,9 @@ def calibration_matrices(seed: int = 7) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(2):
-        matrix = np.diag([2.0, 2.0, 4.0, 60.0, 60.0, 50.0]) + rng.normal(0, 0.02, (6, 6)) * np.array([[1.0]] * 3 + [[30.0]] * 3)
+        matrix = np.diag([2.0, 2.0, 4.0, 60.0, 60.0, 50.0]) + rng.normal(
+            0, 0.02, (6, 6)
+        ) * np.array([[1.0]] * 3 + [[30.0]] * 3)
         out.append(matrix)
     return out
 
@@ -47,13 +49,19 @@ def truth(time: np.ndarray) -> list[dict[str, np.ndarray]]:
         fore_aft = np.where(loaded, -0.2 * weight * np.sin(2 * np.pi * phase), 0.0)
         lateral = np.where(loaded, 0.05 * weight * np.sin(np.pi * phase), 0.0)
         force = np.column_stack([fore_aft, vertical, lateral])
-        cop = np.column_stack([origin[0] - 0.02 + 0.04 * phase, np.zeros_like(time), 0.006 + 0.0 * phase])
+        cop = np.column_stack(
+            [origin[0] - 0.02 + 0.04 * phase, np.zeros_like(time), 0.006 + 0.0 * phase]
+        )
         free = np.where(loaded, 1e-4 * np.sin(np.pi * phase), 0.0)
-        plates.append({"force": force, "cop": cop, "free_moment": free, "origin": np.array(origin, float)})
+        plates.append(
+            {"force": force, "cop": cop, "free_moment": free, "origin": np.array(origin, float)}
+        )
     return plates
 
 
-def sensor_volts(plate_truth: dict[str, np.ndarray], matrix_si: np.ndarray, bias: np.ndarray) -> np.ndarray:
+def sensor_volts(
+    plate_truth: dict[str, np.ndarray], matrix_si: np.ndarray, bias: np.ndarray
+) -> np.ndarray:
     """Voltages (n, 6) that give ``plate_truth`` through ``matrix_si`` (torque rows in N·m/V)."""
     rotation = DEFAULT_PLATE_ROTATION
     applied_force = -plate_truth["force"] @ rotation  # = -R^T g, row-wise
@@ -66,7 +74,9 @@ def sensor_volts(plate_truth: dict[str, np.ndarray], matrix_si: np.ndarray, bias
     return np.linalg.solve(matrix_si, loads.T).T + bias
 
 
-def trial_spec(lvm_name: str = "force/plates.lvm", matrices: list[np.ndarray] | None = None) -> dict:
+def trial_spec(
+    lvm_name: str = "force/plates.lvm", matrices: list[np.ndarray] | None = None
+) -> dict:
     """A complete trial.json (schema_version 1) for the synthetic LVM trial."""
     matrices = matrices if matrices is not None else calibration_matrices()
     plates = []
@@ -105,18 +115,35 @@ def trial_spec(lvm_name: str = "force/plates.lvm", matrices: list[np.ndarray] | 
         },
         "forces": {"format": "lvm", "file": lvm_name, "sample_rate_hz": RATE_HZ, "signal": "volts"},
         "plates": plates,
-        "sync": {"method": "trigger", "trigger_channel": "Trigger", "level_v": 2.5, "kinematics_trigger_frame": 251},
+        "sync": {
+            "method": "trigger",
+            "trigger_channel": "Trigger",
+            "level_v": 2.5,
+            "kinematics_trigger_frame": 251,
+        },
         "landmarks": {
-            "beak_tip": "tob", "occiput": "occ", "caudal_cervical": "cmc",
-            "hip_l": "hipL", "hip_r": "hipR", "knee_l": "kneeL", "knee_r": "kneeR",
-            "intertarsal_l": "itjL", "intertarsal_r": "itjR", "tmp_l": "tmpL", "tmp_r": "tmpR",
-            "toe_tip_l": "tomtL", "toe_tip_r": "tomtR", "trunk": ["tr1", "tr2", "tr3"],
+            "beak_tip": "tob",
+            "occiput": "occ",
+            "caudal_cervical": "cmc",
+            "hip_l": "hipL",
+            "hip_r": "hipR",
+            "knee_l": "kneeL",
+            "knee_r": "kneeR",
+            "intertarsal_l": "itjL",
+            "intertarsal_r": "itjR",
+            "tmp_l": "tmpL",
+            "tmp_r": "tmpR",
+            "toe_tip_l": "tomtL",
+            "toe_tip_r": "tomtR",
+            "trunk": ["tr1", "tr2", "tr3"],
         },
         "segment_table": "builtin:synthetic_quail",
     }
 
 
-def force_channels(time: np.ndarray | None = None, seed: int = 7) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def force_channels(
+    time: np.ndarray | None = None, seed: int = 7
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The LVM columns (volts) of the synthetic trial: Fx1..Mz1, Fx2..Mz2, Trigger."""
     if time is None:
         time = np.arange(int(DURATION_S * RATE_HZ)) / RATE_HZ
@@ -132,14 +159,25 @@ def force_channels(time: np.ndarray | None = None, seed: int = 7) -> tuple[np.nd
     return time, channels
 
 
-def write_trial(folder: Path, *, spec: dict | None = None, channels: dict | None = None, time=None, decimal: str = ",") -> Path:
+def write_trial(
+    folder: Path,
+    *,
+    spec: dict | None = None,
+    channels: dict | None = None,
+    time=None,
+    decimal: str = ",",
+    unit: str = "Volts",
+) -> Path:
     """Write a synthetic trial folder (trial.json + force/plates.lvm + placeholder x-ray files)."""
     folder = Path(folder)
     if channels is None:
         time, channels = force_channels(time)
     spec = copy.deepcopy(spec) if spec is not None else trial_spec()
-    units = {name: "Volts" for name in channels}
-    write_text_atomic(folder / spec["forces"]["file"], format_lvm(time, channels, units=units, decimal_separator=decimal))
+    units = {name: unit for name in channels}
+    write_text_atomic(
+        folder / spec["forces"]["file"],
+        format_lvm(time, channels, units=units, decimal_separator=decimal),
+    )
     for name in ("points_2d", "dlt_coefficients"):
         if spec["kinematics"].get(name):
             write_text_atomic(folder / spec["kinematics"][name], "placeholder\n")

@@ -52,7 +52,9 @@ def test_real_dltdv8_export_one_camera_eight_tracks():
 
 @pytest.mark.external
 def test_real_dltdv8_xyz_and_residuals_are_all_nan_for_one_camera():
-    points = read_dltdv_xyzpts(external_file(REAL + "xyzpts.csv"), residuals=external_file(REAL + "xyzres.csv"))
+    points = read_dltdv_xyzpts(
+        external_file(REAL + "xyzpts.csv"), residuals=external_file(REAL + "xyzres.csv")
+    )
     assert points.xyz.shape == (1481, 8, 3)
     assert points.markers == [f"pt{i}" for i in range(1, 9)]
     assert np.isnan(points.xyz).all() and np.isnan(points.residuals).all()
@@ -80,9 +82,16 @@ def test_dltdv_dlt_files_use_the_same_reader_and_refuse_2d_dlts():
     [
         ("pt1_cam1_X,pt1_cam1_V\n1,2\n", "coordinate suffixes", "line 1"),
         ("pt1_cam1_X,pt1_cam1_Y,pt1_cam1_X\n1,2,3\n", "duplicate column", "line 1, column 3"),
-        ("pt1_cam1_X,pt1_cam1_Y\n1,2\n3,\u00e9\n", "not a number", "line 3, column 2 ('pt1_cam1_Y')"),
+        (
+            "pt1_cam1_X,pt1_cam1_Y\n1,2\n3,\u00e9\n",
+            "not a number",
+            "line 3, column 2 ('pt1_cam1_Y')",
+        ),
         ("pt1_cam1_X,pt1_cam1_Y\n1,2\n3\n", "truncated row", "line 3"),
         ("1,2\n3,4\n", "no header row", "line 1"),
+        ("pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X\n1,2,3\n", "missing column pt1_cam2_Y", "line 1"),
+        ("pt1_cam1_X,pt1_cam1_Y,frame\n1,2,3\n", "unexpected column 'frame'", "line 1, column 3"),
+        ("pt1_cam1_X,pt1_cam1_Y\n1,2,3\n", "extra cells", "line 2"),
     ],
 )
 def test_xypts_bad_input(tmp_path, text, message, where):
@@ -96,7 +105,9 @@ def test_offsets_must_match_cameras_and_rows(tmp_path):
     with pytest.raises(DataError, match="1 camera column"):
         read_dltdv_xypts(xypts, offsets=write(tmp_path, "o1.csv", "cam1_offset\n0\n0\n0\n"))
     with pytest.raises(DataError, match="has 2 rows"):
-        read_dltdv_xypts(xypts, offsets=write(tmp_path, "o2.csv", "cam1_offset,cam2_offset\n0,0\n0,0\n"))
+        read_dltdv_xypts(
+            xypts, offsets=write(tmp_path, "o2.csv", "cam1_offset,cam2_offset\n0,0\n0,0\n")
+        )
 
 
 @pytest.mark.parametrize(
@@ -114,6 +125,28 @@ def test_offsets_bad_input(tmp_path, text, message, where):
 
 def test_xyzres_must_match_xyzpts(tmp_path):
     with pytest.raises(DataError, match="differ"):
-        read_dltdv_xyzpts(DATA / "dltdv_xyzpts.csv", residuals=write(tmp_path, "r.csv", "pt1_dltres,pt9_dltres\n1,2\n1,2\n1,2\n"))
+        read_dltdv_xyzpts(
+            DATA / "dltdv_xyzpts.csv",
+            residuals=write(tmp_path, "r.csv", "pt1_dltres,pt9_dltres\n1,2\n1,2\n1,2\n"),
+        )
     with pytest.raises(DataError, match="unexpected column 'pt1_res'"):
         read_dltdv_xyzres(write(tmp_path, "r2.csv", "pt1_res\n1\n"))
+
+
+@pytest.mark.parametrize(
+    ("text", "message", "where"),
+    [
+        ("pt1_X,pt1_Y\n1,2\n", "missing column pt1_Z", "line 1"),
+        ("pt1_X,pt1_Y,pt1_Z,pt1_W\n1,2,3,4\n", "unexpected column 'pt1_W'", "line 1, column 4"),
+        ("pt1_X,pt1_Y,pt1_Z\n1,2,3\n1,2\n", "truncated row", "line 3"),
+        (
+            "pt1_X,pt1_Y,pt1_Z\n1,2,3\n1,2,3;4\n",
+            "not a number: '3;4'",
+            "line 3, column 3 ('pt1_Z')",
+        ),
+    ],
+)
+def test_xyzpts_bad_input(tmp_path, text, message, where):
+    with pytest.raises(DataError) as error:
+        read_dltdv_xyzpts(write(tmp_path, "xyzpts.csv", text))
+    assert message in error.value.problem and error.value.where == where

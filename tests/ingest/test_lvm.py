@@ -125,7 +125,13 @@ def test_written_file_round_trips_with_decimal_commas(tmp_path):
     np.testing.assert_allclose(ts.time, time, atol=1e-15)
 
 
-def _base(tmp_path: Path, *, body: str | None = None, names: str = "X_Value\tFz1\tFz2\tComment", x: str = "One") -> Path:
+def _base(
+    tmp_path: Path,
+    *,
+    body: str | None = None,
+    names: str = "X_Value\tFz1\tFz2\tComment",
+    x: str = "One",
+) -> Path:
     header = (
         "LabVIEW Measurement\t\nWriter_Version\t2\nSeparator\tTab\nDecimal_Separator\t.\n"
         f"X_Columns\t{x}\n***End_of_Header***\t\n\t\nChannels\t2\t\t\nY_Unit_Label\tVolts\tVolts\t\n"
@@ -209,3 +215,66 @@ def test_separator_tag_must_match_its_own_line(tmp_path):
     path = _base(tmp_path)
     path.write_text(path.read_text().replace("Separator\tTab", "Separator\tComma"))
     assert "Separator" in _error(path)
+
+
+def _two_segments(first: dict, second: dict) -> str:
+    a = format_lvm(np.arange(3) / 1000.0, first).splitlines()
+    b = format_lvm(np.arange(3, 6) / 1000.0, second).splitlines()
+    header_end = a.index("***End_of_Header***\t") + 1
+    return "\n".join(a) + "\n\n" + "\n".join(b[header_end:]) + "\n"
+
+
+def test_two_segments_are_concatenated(tmp_path):
+    path = tmp_path / "two.lvm"
+    path.write_text(
+        _two_segments({"Fz1": np.array([1.0, 2.0, 3.0])}, {"Fz1": np.array([4.0, 5.0, 6.0])})
+    )
+    ts = read_lvm(path)
+    assert ts.info["segments"] == 2
+    np.testing.assert_array_equal(ts["Fz1"], [1, 2, 3, 4, 5, 6])
+    np.testing.assert_allclose(ts.time, np.arange(6) / 1000.0, atol=1e-15)
+
+
+def test_segments_with_different_columns_are_refused(tmp_path):
+    path = tmp_path / "two.lvm"
+    path.write_text(_two_segments({"Fz1": np.zeros(3)}, {"Fz2": np.zeros(3)}))
+    with pytest.raises(DataError, match="segment columns"):
+        read_lvm(path)
+
+
+def _lvm_files() -> list[Path]:
+    from tests.conftest import EXTERNAL_DATA
+
+    files = [DATA / "plate_comma_one.lvm"]
+    external = EXTERNAL_DATA / "lvm_read-testdata"
+    if external.is_dir():
+        files += sorted(external.glob("*.lvm"))
+    return files
+
+
+@pytest.mark.parametrize("path", _lvm_files(), ids=lambda p: p.name)
+def test_fast_and_line_by_line_parsers_agree(path, monkeypatch):
+    import pipeline.ingest.lvm as lvm
+
+    fast = read_lvm(path)
+    monkeypatch.setattr(lvm, "_fast_block", lambda *args, **kwargs: None)
+    slow = read_lvm(path)
+    assert fast.channels == slow.channels
+    np.testing.assert_array_equal(fast.time, slow.time)
+    for name in fast.channels:
+        np.testing.assert_array_equal(fast[name], slow[name])
+    assert fast.info["comments"] == slow.info["comments"]
+
+
+def test_the_fast_parser_is_used_on_a_clean_file(tmp_path, monkeypatch):
+    import pipeline.ingest.lvm as lvm
+
+    used = []
+    original = lvm._fast_block
+    monkeypatch.setattr(
+        lvm,
+        "_fast_block",
+        lambda *a, **k: used.append(original(*a, **k) is not None) or original(*a, **k),
+    )
+    read_lvm(DATA / "plate_comma_one.lvm")
+    assert used == [True]

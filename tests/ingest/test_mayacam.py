@@ -22,10 +22,14 @@ REAL = [
 def test_hand_made_file():
     calibration = read_mayacam(DATA / "mayacam_synthetic.txt")
     assert calibration.image_size_px == (1280, 1024)
-    np.testing.assert_array_equal(calibration.camera_matrix, [[5000, 0, 640.5], [0, 5000.25, 512.75], [0, 0, 1]])
+    np.testing.assert_array_equal(
+        calibration.camera_matrix, [[5000, 0, 640.5], [0, 5000.25, 512.75], [0, 0, 1]]
+    )
     np.testing.assert_array_equal(calibration.translation, [10.5, -20.25, 1000.0])
     # Camera centre -R^T t: R maps world x to camera -z... check against the definition directly.
-    np.testing.assert_allclose(calibration.rotation @ calibration.camera_centre + calibration.translation, 0, atol=1e-12)
+    np.testing.assert_allclose(
+        calibration.rotation @ calibration.camera_centre + calibration.translation, 0, atol=1e-12
+    )
 
 
 @pytest.mark.external

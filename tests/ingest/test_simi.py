@@ -52,7 +52,11 @@ def test_point_decimal_table(tmp_path):
 def test_bad_column_map_names_the_trial_json_key(columns, message, where):
     with pytest.raises(DataError) as error:
         read(columns=columns)
-    assert error.value.source == "trial.json" and message in error.value.problem and error.value.where == where
+    assert (
+        error.value.source == "trial.json"
+        and message in error.value.problem
+        and error.value.where == where
+    )
 
 
 def test_column_missing_from_the_header_names_the_file_line():
@@ -81,7 +85,7 @@ def test_bad_rows(tmp_path, body, message, where):
 
 
 def test_bad_table_options():
-    with pytest.raises(DataError, match="must be '.' or ','"):
+    with pytest.raises(DataError, match=r"must be '\.' or ','"):
         read(decimal=";")
     with pytest.raises(DataError, match="header row is expected"):
         read(skip_lines=50)

@@ -42,13 +42,30 @@ def set_line(index, text):
     ("edit", "message", "where"),
     [
         (set_line(0, "Something\t4"), "not a TRC file", "line 1"),
-        (set_line(2, "1000.00\t1000.00\t4\t2\tinch\t1000.00\t1\t4"), "Units must be one of", "line 3, column 5"),
-        (set_line(2, "1000.00\t1000.00\t4\t3\tmm\t1000.00\t1\t4"), "2 marker names, NumMarkers says 3", "line 4"),
-        (set_line(2, "fast\t1000.00\t4\t2\tmm\t1000.00\t1\t4"), "DataRate must be a number", "line 3, column 1"),
+        (
+            set_line(2, "1000.00\t1000.00\t4\t2\tinch\t1000.00\t1\t4"),
+            "Units must be one of",
+            "line 3, column 5",
+        ),
+        (
+            set_line(2, "1000.00\t1000.00\t4\t3\tmm\t1000.00\t1\t4"),
+            "2 marker names, NumMarkers says 3",
+            "line 4",
+        ),
+        (
+            set_line(2, "fast\t1000.00\t4\t2\tmm\t1000.00\t1\t4"),
+            "DataRate must be a number",
+            "line 3, column 1",
+        ),
         (set_line(4, "\t\tX1\tY1\tZ1\tX2\tY2"), "coordinate labels", "line 5"),
         (set_line(3, "Frame\tTime\ttob\t\t\thipL"), "must start with 'Frame#'", "line 4"),
         (set_line(7, "2\t0.001\t101.0\t81.0"), "truncated row", "line 8"),
-        (set_line(7, "2\t0.001\t101.0\t81.0\tx\t1\t2\t3"), "not a number: 'x'", "line 8, column 5 ('tob_Z')"),
+        (set_line(7, "2\t0.001\t101.0\t81.0\t1\t2\t3\t4\t5\t6"), "extra cells", "line 8"),
+        (
+            set_line(7, "2\t0.001\t101.0\t81.0\tx\t1\t2\t3"),
+            "not a number: 'x'",
+            "line 8, column 5 ('tob_Z')",
+        ),
         (lambda lines: lines.pop(), "has 3 data rows, NumFrames says 4", None),
     ],
 )

@@ -35,8 +35,10 @@ def test_2d_offset_header_without_commas_is_split_off():
 
 def test_2d_without_offsets_and_comma_separated_offsets_read_alike(tmp_path):
     text = (DATA / "xmalab_points2d_offsets.csv").read_text().splitlines()
-    plain = [text[0].replace("cam0_offsetcam1_offset", "")] + [row.split(",", 2)[2] for row in text[1:]]
-    spaced = [text[0].replace("cam0_offsetcam1_offset", "cam0_offset,cam1_offset,")] + text[1:]
+    plain = [text[0].replace("cam0_offsetcam1_offset", "")] + [
+        row.split(",", 2)[2] for row in text[1:]
+    ]
+    spaced = [text[0].replace("cam0_offsetcam1_offset", "cam0_offset,cam1_offset,"), *text[1:]]
     reference = read_xmalab_2d(DATA / "xmalab_points2d_offsets.csv")
     for name, lines in (("plain.csv", plain), ("spaced.csv", spaced)):
         points = read_xmalab_2d(write(tmp_path, name, "\n".join(lines) + "\n"))
@@ -64,14 +66,24 @@ def test_real_deepxromm_export_matches_an_independent_pandas_parse():
     ("header", "rows", "message", "where"),
     [
         ("a_cam1_X,a_cam1_Y,a_cam2_X", ["1,2,3"], "missing column a_cam2_Y", "line 1"),
-        ("a_cam1_X,a_cam1_Y,b_cam1_X,b_cam1_Y,b_cam2_X,b_cam2_Y", ["1,2,3,4,5,6"], "marker 'b' has cameras", "line 1"),
+        (
+            "a_cam1_X,a_cam1_Y,b_cam1_X,b_cam1_Y,b_cam2_X,b_cam2_Y",
+            ["1,2,3,4,5,6"],
+            "marker 'b' has cameras",
+            "line 1",
+        ),
         ("a_cam1_X,a_cam1_Y,extra", ["1,2,3"], "unexpected column 'extra'", "line 1, column 3"),
         ("a_cam2_X,a_cam2_Y", ["1,2"], "expected cam1..cam1", "line 1"),
         ("a_cam1_X,a_cam1_Y", ["1,2", "1,x"], "not a number: 'x'", "line 3, column 2 ('a_cam1_Y')"),
         ("a_cam1_X,a_cam1_Y", ["1,2", "1"], "truncated row", "line 3"),
         ("a_cam1_X,a_cam1_Y", ["1,2,3"], "extra cells", "line 2"),
         ("1.0,2.0", ["1,2"], "no header row", "line 1"),
-        ("cam0_offsetcam1_offsetcam2_offseta_cam1_X,a_cam1_Y,a_cam2_X,a_cam2_Y", ["0,0,0,1,2,3,4"], "3 offset columns for 2 cameras", "line 1, offset header"),
+        (
+            "cam0_offsetcam1_offsetcam2_offseta_cam1_X,a_cam1_Y,a_cam2_X,a_cam2_Y",
+            ["0,0,0,1,2,3,4"],
+            "3 offset columns for 2 cameras",
+            "line 1, offset header",
+        ),
     ],
 )
 def test_2d_bad_input_names_line_and_column(tmp_path, header, rows, message, where):
@@ -111,9 +123,17 @@ def test_3d_without_frame_column_or_suffix(tmp_path):
     ("text", "message", "where"),
     [
         ("Frame,a_X,a_Y\n1,2,3\n", "missing column a_Z", "line 1"),
-        ("Frame,a_X,a_Y,a_Z\n1,2,3,4\n1,2,3,4\n", "frame numbers must increase", "line 3, column 1"),
+        (
+            "Frame,a_X,a_Y,a_Z\n1,2,3,4\n1,2,3,4\n",
+            "frame numbers must increase",
+            "line 3, column 1",
+        ),
         ("Frame,a_X,a_Y,a_Z\n1.5,2,3,4\n", "frame number must be an integer", "line 2, column 1"),
-        ("a_30Hz_X,a_30Hz_Y,a_30Hz_Z,b_10Hz_X,b_10Hz_Y,b_10Hz_Z\n1,2,3,4,5,6\n", "different frequencies", "line 1"),
+        (
+            "a_30Hz_X,a_30Hz_Y,a_30Hz_Z,b_10Hz_X,b_10Hz_Y,b_10Hz_Z\n1,2,3,4,5,6\n",
+            "different frequencies",
+            "line 1",
+        ),
         ("a_X,a_Y,a_Z\n1,2,abc\n", "not a number: 'abc'", "line 2, column 3 ('a_Z')"),
     ],
 )
@@ -157,7 +177,8 @@ def test_dlt_camera_count_must_match_the_landmark_file():
 def test_dlt_whitespace_separated_is_accepted(tmp_path):
     rows = (DATA / "xmalab_dlt.csv").read_text().replace(",", "  ")
     np.testing.assert_array_equal(
-        read_dlt_coefficients(write(tmp_path, "dlt.txt", rows)), read_dlt_coefficients(DATA / "xmalab_dlt.csv")
+        read_dlt_coefficients(write(tmp_path, "dlt.txt", rows)),
+        read_dlt_coefficients(DATA / "xmalab_dlt.csv"),
     )
 
 

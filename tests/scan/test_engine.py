@@ -171,3 +171,30 @@ def test_load_scan_refuses_files_that_are_not_scans(tmp_path):
         load_scan(tmp_path / "x.nc")
     with pytest.raises(DataError, match="not found"):
         load_scan(tmp_path / "missing.nc")
+
+
+def test_strings_of_any_length_and_empty_ones_survive_the_file(tmp_path):
+    grid = make_grid(k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=(3, 2, 5))
+    spec = resolve_evaluator(f"{TOY}:labels")
+    ds = load_scan(run_scan(grid, spec, out=tmp_path / "a.nc", backend="serial", progress=False, chunk_points=4).out)
+    direct = toy_evaluators.labels(grid.points(), policy="aperture", options={})
+    assert ds["label"].values.ravel().astype(str).tolist() == direct["label"].tolist()
+    assert "" in direct["label"].tolist() and "ψ > 1.05, φ0" in direct["label"].tolist()
+
+
+def test_chunks_with_other_variables_are_refused_at_assembly(tmp_path):
+    import numpy as np
+
+    from pipeline.scan.store import write_chunk
+
+    grid = small_grid()
+    spec = resolve_evaluator("admissible")
+    first = run_scan(grid, spec, out=tmp_path / "a.nc", backend="serial", progress=False, chunk_points=40)
+    fingerprint = json.loads((first.scan_dir / "manifest.json").read_text())["fingerprint"]
+    chunk = chunks(grid, 40)[2]
+    results = dict(np.load(chunk_path(first.scan_dir, 2)))
+    results = {k: v for k, v in results.items() if not k.startswith("__")}
+    results["extra"] = np.zeros(chunk.n_points)
+    write_chunk(first.scan_dir, chunk, results, fingerprint=fingerprint)
+    with pytest.raises(DataError, match="other variables than chunk 0"):
+        run_scan(grid, spec, out=tmp_path / "a.nc", backend="serial", progress=False, chunk_points=40)

@@ -73,3 +73,10 @@ def die_once(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dic
 def wrong_length(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
     """Breaks the contract: one value too few."""
     return {"x": np.zeros(len(points) - 1)}
+
+
+def labels(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Strings of varying length, empty ones and non-ASCII ones."""
+    choices = np.array(["", "ok", "ψ > 1.05, φ0", "a much longer status string than the others"], dtype=object)
+    index = (np.arange(len(points)) + np.round(points[:, 2]).astype(int)) % len(choices)
+    return {"label": choices[index]}

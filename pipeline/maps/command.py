@@ -1,0 +1,155 @@
+"""The map-specific options of ``groundrun map`` (issue 5), kept out of the scan engine's command.
+
+``pipeline/commands/map.py`` calls three functions from here:
+:func:`add_map_arguments` (the options), :func:`settings_for_map` (``--search``
+overrides ``[maps] search``) and :func:`after_scan` (the fixed-attack map, the
+summary and the plots once the dataset is written). Nothing heavy is imported
+at module level.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from pipeline.errors import UsageError
+
+_MAP_OPTIONS = ("search", "summary_json", "plots", "attack_out", "attack_map")
+
+
+def add_map_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--search``, ``--summary-json``, ``--plots``, ``--attack-out`` and ``--attack-map``."""
+    group = parser.add_argument_group("periodic-solution map (evaluator 'periodic', issue 5)")
+    group.add_argument(
+        "--search",
+        choices=("paper", "exhaustive", "both"),
+        default=None,
+        help="fixed-point search: the paper's ten starts, the exhaustive symmetric search, or both "
+        "(default: settings [maps] search)",
+    )
+    group.add_argument(
+        "--summary-json", metavar="FILE", default=None, help="also save the printed summary as JSON"
+    )
+    group.add_argument(
+        "--plots", metavar="DIR", default=None, help="write Fig. 4A/4C/4D as PNG and SVG into DIR"
+    )
+    group.add_argument(
+        "--attack-out",
+        metavar="FILE.nc",
+        default=None,
+        help="after a fixed-aperture map, also scan the fixed-angle-of-attack map over the same "
+        "k_hat and E_hat axes with an alpha0 range covering every touch-down angle of its solutions",
+    )
+    group.add_argument(
+        "--attack-map",
+        metavar="FILE.nc",
+        default=None,
+        help="an existing fixed-angle-of-attack map for the summary (volume ratio) and Fig. 4D",
+    )
+
+
+def _wants_maps(args: argparse.Namespace) -> bool:
+    return any(getattr(args, name, None) is not None for name in _MAP_OPTIONS)
+
+
+def settings_for_map(args: argparse.Namespace, settings: Any) -> Any:
+    """The settings with ``--search`` applied; refuses map options with another evaluator."""
+    if not _wants_maps(args):
+        return settings
+    from pipeline.scan.evaluator import EVALUATOR_ALIASES
+
+    if EVALUATOR_ALIASES.get(args.evaluator, args.evaluator) != EVALUATOR_ALIASES["periodic"]:
+        raise UsageError(
+            "--search/--summary-json/--plots/--attack-out/--attack-map need --evaluator periodic"
+        )
+    if args.attack_out is not None and args.attack_map is not None:
+        raise UsageError("give --attack-out or --attack-map, not both")
+    if (args.attack_out or args.attack_map) and args.policy != "aperture":
+        raise UsageError("--attack-out/--attack-map go with a --policy aperture map")
+    if args.search is not None:
+        settings = settings.with_overrides({"maps": {"search": args.search}}, source="--search")
+    return settings
+
+
+def attack_alpha0_range(ds: Any) -> tuple[float, float]:
+    """Whole-degree α0 range covering every touch-down angle of a fixed-aperture map's solutions.
+
+    Raises
+    ------
+    UsageError
+        If the map has no solution (so no touch-down angle to cover).
+    """
+    import numpy as np
+
+    exists = np.asarray(ds["exists"].values, dtype=bool)
+    td = np.asarray(ds["td_angle_deg"].values)[exists]
+    td = td[np.isfinite(td)]
+    if td.size == 0:
+        raise UsageError("the fixed-aperture map has no periodic solution: no alpha0 range to scan")
+    return float(math.floor(td.min())), float(math.ceil(td.max()))
+
+
+def after_scan(args: argparse.Namespace, settings: Any, grid: Any, evaluator: Any, backend: dict) -> None:
+    """The fixed-attack map (``--attack-out``), the printed/saved summary and the plots.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``groundrun map``'s parsed options.
+    settings : pipeline.settings.Settings
+    grid : pipeline.scan.Grid
+        The grid just scanned.
+    evaluator : pipeline.scan.EvaluatorSpec
+    backend : dict
+        ``run_scan`` backend keywords (``backend_from_args``).
+    """
+    if not _wants_maps(args):
+        return
+    from pipeline.fileio import write_json_atomic
+    from pipeline.maps.summary import format_summary, summarize
+    from pipeline.scan import load_scan, make_grid, run_scan
+
+    ds = load_scan(args.out)
+    attack_ds = None
+    if args.attack_out is not None:
+        low, high = attack_alpha0_range(ds)
+        k_axis, _, e_axis = grid.axes
+        attack_grid = make_grid(
+            k_hat=(k_axis.start, k_axis.stop),
+            angle_deg=(low, high),
+            energy_hat=(e_axis.start, e_axis.stop),
+            counts=grid.shape,
+            policy="attack",
+            source="--attack-out",
+        )
+        if not args.quiet:
+            print(
+                f"groundrun map: fixed-angle-of-attack map over alpha0 {low:g}-{high:g} deg "
+                f"(every touch-down angle of the fixed-aperture solutions) -> {args.attack_out}",
+                file=sys.stderr,
+            )
+        attack_backend = dict(backend)
+        attack_backend["scan_dir"] = None
+        run_scan(attack_grid, evaluator, out=Path(args.attack_out), settings=settings, **attack_backend)
+        attack_ds = load_scan(args.attack_out)
+    elif args.attack_map is not None:
+        attack_ds = load_scan(args.attack_map)
+    summary = summarize(
+        ds, psi_share_threshold=float(settings["maps"]["psi_share_threshold"]), attack_ds=attack_ds
+    )
+    files = {"map_file": str(args.out)}
+    if attack_ds is not None:
+        files["attack_map_file"] = str(args.attack_out or args.attack_map)
+    summary = {**files, **summary}
+    print(format_summary(summary))
+    if args.summary_json is not None:
+        write_json_atomic(args.summary_json, summary)
+    if args.plots is not None:
+        from pipeline.maps.plots import write_plots
+
+        written = write_plots(ds, args.plots, attack_ds=attack_ds, dpi=int(settings["maps"]["plot_dpi"]))
+        if not args.quiet:
+            print(f"groundrun map: {len(written)} plot files -> {args.plots}", file=sys.stderr)

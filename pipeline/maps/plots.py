@@ -1,0 +1,168 @@
+"""Plots of the periodic-solution maps: Fig. 4A, 4C, 4D of Andrada et al. (2013), PNG and SVG.
+
+- ``fig4a_psi``: ψ over the periodic domain in the (k̂, φ0, GR) view (energy replaced by the
+  grounded-running speed, as the paper's Fig. 4A–C).
+- ``fig4c_stability_aperture``: stability type of the fixed-aperture solutions, (k̂, φ0, GR).
+- ``fig4d_stability_attack``: stability type of the fixed-angle-of-attack map's solutions over
+  (k̂, α0, Ê), with its (k̂, α0) projection (the paper's J-shape), when that map is given.
+- ``fig4d_attack_on_aperture_orbits``: stability type of the fixed-attack map linearised on the
+  fixed-aperture orbits (α0 = each orbit's touch-down angle), in the (k̂, φ0, GR) view.
+
+matplotlib (Agg) is imported inside the functions. Files are written atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline.fileio import atomic_path
+
+STABILITY_STYLE = {
+    "stable_node": ("#1a9850", "stable node"),
+    "stable_spiral": ("#91cf60", "stable spiral"),
+    "saddle": ("#fc8d59", "saddle"),
+    "unstable_spiral": ("#4575b4", "unstable spiral"),
+    "unstable_node": ("#d73027", "unstable node"),
+}
+
+
+def _points(ds: Any, third: str) -> dict[str, np.ndarray]:
+    angle = "phi0_deg" if "phi0_deg" in ds.coords else "alpha0_deg"
+    exists = np.asarray(ds["exists"].values, dtype=bool)
+    grids = np.meshgrid(
+        ds.coords["k_hat"].values, ds.coords[angle].values, ds.coords["energy_hat"].values, indexing="ij"
+    )
+    out = {"k_hat": grids[0][exists], "angle": grids[1][exists], "angle_name": angle}
+    out["third"] = grids[2][exists] if third == "energy_hat" else np.asarray(ds[third].values)[exists]
+    return out
+
+
+def _save(fig: Any, out_dir: Path, stem: str, dpi: int) -> list[Path]:
+    written = []
+    for fmt in ("png", "svg"):
+        target = out_dir / f"{stem}.{fmt}"
+        with atomic_path(target) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
+        written.append(target)
+    return written
+
+
+def _axis_labels(ax: Any, angle_name: str, third: str) -> None:
+    ax.set_xlabel("dimensionless stiffness k̂ = l̂₀ (–)")
+    ax.set_ylabel("aperture angle φ₀ (°)" if angle_name == "phi0_deg" else "angle of attack α₀ (°)")
+    label = "grounded-running speed GR (–)" if third == "gr" else "energy Ê (–)"
+    if hasattr(ax, "set_zlabel"):
+        ax.set_zlabel(label)
+
+
+def _stability_scatter(ax: Any, pts: dict, stability: np.ndarray, *, size: float) -> None:
+    for kind, (color, label) in STABILITY_STYLE.items():
+        sel = stability == kind
+        if not sel.any():
+            continue
+        ax.scatter(
+            pts["k_hat"][sel], pts["angle"][sel], pts["third"][sel], s=size, c=color,
+            label=f"{label} ({int(sel.sum())}, {100.0 * sel.mean():.1f} %)", depthshade=False,
+        )  # fmt: skip
+
+
+def _marker_size(n: int) -> float:
+    return float(np.clip(4000.0 / max(n, 1), 0.5, 12.0))
+
+
+def plot_psi(ds: Any, out_dir: Path, *, dpi: int = 150) -> list[Path]:
+    """Fig. 4A: leg compression ψ at the LTP over the periodic domain, (k̂, φ0, GR) view."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = _points(ds, "gr")
+    psi = np.asarray(ds["psi"].values)[np.asarray(ds["exists"].values, dtype=bool)]
+    fig = plt.figure(figsize=(7.5, 6.0))
+    ax = fig.add_subplot(projection="3d")
+    sc = ax.scatter(pts["k_hat"], pts["angle"], pts["third"], c=psi, cmap="viridis",
+                    s=_marker_size(psi.size), depthshade=False)  # fmt: skip
+    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.12, label="leg compression ψ at the LTP (body weights)")
+    _axis_labels(ax, pts["angle_name"], "gr")
+    ax.set_title(f"Fig. 4A: periodic grounded running, fixed aperture ({psi.size} solutions)")
+    paths = _save(fig, out_dir, "fig4a_psi", dpi)
+    plt.close(fig)
+    return paths
+
+
+def plot_stability(ds: Any, out_dir: Path, *, stem: str, title: str, third: str, stability_var: str = "stability", dpi: int = 150, projection: bool = False) -> list[Path]:  # fmt: skip
+    """A stability-type scatter of a map's periodic points (Fig. 4C, 4D), optionally with its (k̂, angle) projection."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    exists = np.asarray(ds["exists"].values, dtype=bool)
+    stability = np.asarray(ds[stability_var].values).astype(str)[exists]
+    pts = _points(ds, third)
+    fig = plt.figure(figsize=(13.0 if projection else 8.0, 6.0))
+    ax = fig.add_subplot(1, 2 if projection else 1, 1, projection="3d")
+    _stability_scatter(ax, pts, stability, size=_marker_size(stability.size))
+    _axis_labels(ax, pts["angle_name"], third)
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize="small", title="stability type (count, share)")
+    if projection:
+        ax2 = fig.add_subplot(1, 2, 2)
+        for kind, (color, label) in STABILITY_STYLE.items():
+            sel = stability == kind
+            if sel.any():
+                ax2.scatter(pts["k_hat"][sel], pts["angle"][sel], s=6, c=color, label=label, alpha=0.5)
+        _axis_labels(ax2, pts["angle_name"], third)
+        ax2.set_title("(k̂, angle) projection")
+        ax2.legend(fontsize="small")
+    paths = _save(fig, out_dir, stem, dpi)
+    plt.close(fig)
+    return paths
+
+
+def write_plots(ds: Any, out_dir: str | Path, *, attack_ds: Any = None, dpi: int = 150) -> list[Path]:
+    """Write every plot of a fixed-aperture map (and of the fixed-attack map, if given).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The map of the ``periodic`` evaluator (fixed-aperture or fixed-attack policy).
+    out_dir : path
+        Folder for the PNG and SVG files (created).
+    attack_ds : xarray.Dataset, optional
+        The fixed-angle-of-attack map, for Fig. 4D.
+    dpi : int
+        PNG resolution.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    aperture = "phi0_deg" in ds.coords
+    if aperture:
+        paths += plot_psi(ds, out_dir, dpi=dpi)
+        paths += plot_stability(
+            ds, out_dir, stem="fig4c_stability_aperture", third="gr", dpi=dpi,
+            title="Fig. 4C: stability of the fixed-aperture solutions",
+        )  # fmt: skip
+        paths += plot_stability(
+            ds, out_dir, stem="fig4d_attack_on_aperture_orbits", third="gr", dpi=dpi,
+            stability_var="attack_stability",
+            title="Fixed angle of attack (α₀ = TD angle) on the fixed-aperture orbits",
+        )  # fmt: skip
+    else:
+        attack_ds = ds
+    if attack_ds is not None:
+        paths += plot_stability(
+            attack_ds, out_dir, stem="fig4d_stability_attack", third="energy_hat", dpi=dpi,
+            projection=True, title="Fig. 4D: stability of the fixed-angle-of-attack solutions",
+        )  # fmt: skip
+    return paths

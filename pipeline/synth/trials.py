@@ -1,0 +1,477 @@
+"""Synthetic quail trials: the whole chain from a seed to a trial folder with its truth.
+
+:func:`build_trial` draws the bird (:mod:`pipeline.synth.draw`), runs its BSLIP gait
+(:mod:`pipeline.synth.gait`), dresses it with a skeleton (:mod:`pipeline.synth.skeleton`),
+images it through two distorted x-ray cameras (:mod:`pipeline.synth.imaging`), measures it
+with two force plates in volts (:mod:`pipeline.synth.forces`), computes the truth
+(:mod:`pipeline.synth.truth`) and renders every file in memory; :func:`generate_trials`
+writes ``n`` of them. One :class:`numpy.random.SeedSequence` per batch is spawned into one
+generator per trial, so trial *i* of seed *S* is the same whatever ``n`` is, and the same
+seed writes byte-identical files (no timestamps anywhere).
+
+Gait layout: the gait starts at the lower turning point of foot 0 (a steady fixed point);
+foot 2 stands on plate 1 and foot 3 on plate 2, the plates in line along x, 2 mm apart,
+centred on the cameras' field; feet 1 and 4 land off the plates. The kinematic recording
+runs from plate 1's touch-down minus ``pre_touchdown_s`` to plate 2's take-off plus
+``post_takeoff_s``; the force record starts ``force_lead_samples`` earlier (the offset
+between the streams, recovered from the trigger channel) and ends ``force_tail_samples``
+later.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.synth import forces as F
+from pipeline.synth import imaging
+from pipeline.synth.draw import TemplateParameters, draw_template_parameters
+from pipeline.synth.gait import BirdGait, GaitModel, simulate_gait
+from pipeline.synth.skeleton import MARKER_NAMES, NON_CRITICAL_MARKERS, build_skeleton
+from pipeline.synth.truth import criteria_truth, stance_truth, touchdown_angles
+
+#: Indices of the feet on plate 1 and plate 2.
+PLATE_FEET = (2, 3)
+NOISE_LEVELS = ("default", "off")
+FAIL_KINDS = ("cop_off_plate", "speed_change", "aerial", "phase_shift")
+#: Which criterion each --fail variant violates (pipeline.criteria names).
+FAIL_CRITERION = {
+    "cop_off_plate": "cop_outside_plate",
+    "speed_change": "speed_difference",
+    "aerial": "aerial_phase",
+    "phase_shift": "phase_shift",
+}
+SCHEMA = "groundrun-synthetic-truth/1"
+
+
+@dataclass(frozen=True)
+class SynthOptions:
+    """How to generate a batch (the ``groundrun synth`` flags).
+
+    Attributes
+    ----------
+    kinematics_format : {"xmalab", "dltdv"}
+    force_format : {"lvm", "csv", "tdms"}
+    noise : {"default", "off"}
+        ``"off"``: no digitizing noise, no gaps, no force noise and no drift (bias offsets,
+        calibration, distortion and the stream offset stay: they are exactly removable).
+    com_bias_mm : float
+        Drift of the kinematic CoM along +x over the recording (mm), 0 = none.
+    fail : str or None
+        One of :data:`FAIL_KINDS`: every trial of the batch violates that criterion.
+    """
+
+    kinematics_format: str = "xmalab"
+    force_format: str = "lvm"
+    noise: str = "default"
+    com_bias_mm: float = 0.0
+    fail: str | None = None
+
+
+@dataclass
+class SyntheticTrial:
+    """One trial in memory: its files (relative path -> text or bytes) and its truth."""
+
+    trial_id: str
+    files: dict = field(default_factory=dict)
+    truth: dict = field(default_factory=dict)
+    gait: BirdGait | None = None
+    skeleton: object = None
+
+
+class _Redraw(Exception):
+    """This draw cannot make a valid trial (layout, field of view, variant): draw again."""
+
+
+def trial_rngs(seed: int, n: int) -> list[np.random.Generator]:
+    """One independent generator per trial, spawned from ``seed`` (trial i does not depend on n)."""
+    children = np.random.SeedSequence(int(seed)).spawn(int(n))
+    return [np.random.default_rng(child) for child in children]
+
+
+def _plate_layout(feet_x: np.ndarray, settings) -> float:
+    """x-offset (m) putting foot 2 on plate 1 and foot 3 on plate 2, feet 1 and 4 off them."""
+    length = F.PLATE_SIZE_M[0]
+    pitch = length + F.PLATE_GAP_M
+    m_in = settings["plate_margin_m"]
+    m_off = 0.004
+    c1 = -pitch / 2
+    f1, f2, f3, f4 = (feet_x[i] for i in (1, 2, 3, 4))
+    # a = position of foot 2 relative to plate 1's centre
+    lo = max(-length / 2 + m_in, pitch - length / 2 + m_in - (f3 - f2), pitch + length / 2 + m_off - (f4 - f2))
+    hi = min(length / 2 - m_in, pitch + length / 2 - m_in - (f3 - f2), (f2 - f1) - length / 2 - m_off)
+    if lo > hi:
+        raise _Redraw("steps do not fit the in-line plates")
+    return c1 + 0.5 * (lo + hi) - f2
+
+
+def _gait_for(params: TemplateParameters, fail: str | None, settings):
+    """The gait model and (for the walking variant, changed) bird parameters of a trial."""
+    from pipeline.synth.failures import variant_model
+
+    base = GaitModel(
+        k_hat=params.k_hat,
+        policy="aperture",
+        angle_deg=params.phi0_deg,
+        start_state=(params.x_rel_hat, params.y_hat, params.gr, 0.0),
+    )
+    if fail in (None, "cop_off_plate"):
+        return base, params
+    out = variant_model(base, params, fail, settings=settings)
+    if out is None:
+        raise _Redraw(f"no {fail} gait for this bird")
+    return out
+
+
+def build_trial(rng: np.random.Generator, *, trial_id: str, animal_id: str, options: SynthOptions, settings) -> SyntheticTrial:  # fmt: skip
+    """Draw and render one synthetic trial (nothing is written).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The trial's own generator.
+    trial_id, animal_id : str
+    options : SynthOptions
+    settings : Settings
+        Uses ``settings["synth"]`` and the pipeline's segment table.
+
+    Returns
+    -------
+    SyntheticTrial
+    """
+    s = settings["synth"]
+    for _attempt in range(int(s["max_draws"])):
+        params = draw_template_parameters(rng, settings=s)
+        try:
+            return _render(rng, params, trial_id=trial_id, animal_id=animal_id, options=options, settings=settings)
+        except _Redraw:
+            continue
+    raise RuntimeError(f"{trial_id}: no valid synthetic trial in {s['max_draws']} draws")
+
+
+def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: SynthOptions, settings) -> SyntheticTrial:
+    from pipeline.com import load_segment_table
+
+    s = settings["synth"]
+    noisy = options.noise == "default"
+    model, params = _gait_for(params, options.fail, s)
+    sim = simulate_gait(model, n_touchdowns=6, extra_time_hat=0.5)
+    if sim.status != "ok" or len(sim.feet_x_hat) < 7:
+        raise _Redraw(f"gait: {sim.status}")
+    gait = BirdGait(sim, params.mass_kg, params.omega0_rad_s)
+    x_offset = _plate_layout(gait.feet_x_m, s)
+    td, to = gait.touchdown_s, gait.takeoff_s
+    p1, p2 = PLATE_FEET
+    pre = min(s["pre_touchdown_s"], 0.9 * (td[p1] - td[p1 - 1]))
+    start = td[p1] - pre
+    stop = min(to[p2] + s["post_takeoff_s"], to[p2 + 1] - 0.002, td[p2 + 3] - 0.002)
+    rate = float(s["frame_rate_hz"])
+    n_frames = int(math.floor((stop - start) * rate)) + 1
+    gait = replace(gait, x_offset_m=x_offset, time_offset_s=-start)
+    time_s = np.arange(n_frames) / rate
+
+    # skeleton ------------------------------------------------------------------------
+    first_leg = "l" if rng.random() < 0.5 else "r"
+    hold = {j: float(rng.uniform(*s["hold_range_s"])) for j in range(2, len(gait.feet_x_m))}
+    for j in hold:
+        hold[j] = _feasible_hold(gait, j, hold[j])
+    table = load_segment_table("builtin:synthetic_quail")
+    try:
+        skeleton = build_skeleton(
+            gait, time_s, first_leg=first_leg, hold_s=hold, segment_table=table, com_bias_m=options.com_bias_mm * 1e-3
+        )
+    except ValueError as exc:
+        raise _Redraw(str(exc)) from None
+
+    # plates --------------------------------------------------------------------------
+    feet_z = {j: (-0.010 if skeleton.leg_of_foot[j] == "l" else 0.010) * skeleton.body_scale for j in range(len(gait.feet_x_m))}  # fmt: skip
+    pitch = F.PLATE_SIZE_M[0] + F.PLATE_GAP_M
+    plates = [F.PlateGeometry(1, np.array([-pitch / 2, 0.0, 0.0])), F.PlateGeometry(2, np.array([pitch / 2, 0.0, 0.0]))]
+    if options.fail == "cop_off_plate":
+        # plate 2 sits laterally so that foot 3's CoP lies fail_cop_outside_m beyond its edge
+        z3 = feet_z[p2]
+        shift = z3 - np.sign(z3) * (F.PLATE_SIZE_M[1] / 2 + s["fail_cop_outside_m"])
+        plates[1] = F.PlateGeometry(2, np.array([pitch / 2, 0.0, shift]))
+    feet_points = {j: np.array([gait.feet_x_m[j], 0.0, feet_z[j]]) for j in range(len(gait.feet_x_m))}
+    for j, plate in zip(PLATE_FEET, plates):
+        if options.fail != "cop_off_plate" or plate.plate_id == 1:
+            if not plate.contains(feet_points[j], margin_m=s["plate_margin_m"] - 1e-9):
+                raise _Redraw("foot not on its plate")
+    for j in (1, 4):
+        if any(pl.contains(feet_points[j], margin_m=-0.004) for pl in plates):
+            raise _Redraw("an off-plate foot lands on a plate")
+
+    # kinematics: project, noise, gaps ------------------------------------------------
+    cameras = imaging.default_cameras()
+    roles = list(MARKER_NAMES)
+    positions_mm = np.stack([skeleton.landmarks[r] for r in roles], axis=1) * 1000.0  # (n, m, 3)
+    pixels = np.stack([cam.project(positions_mm) for cam in cameras], axis=2)  # (n, m, 2 cams, 2)
+    if not imaging.inside_field(pixels.reshape(-1, 2)).all():
+        raise _Redraw("a landmark leaves the x-ray field")
+    if noisy:
+        pixels = pixels + rng.normal(0.0, s["digitizing_sd_px"], pixels.shape)
+    gaps = []
+    if noisy:
+        candidates = [r for r in ("knee_l", "knee_r", "intertarsal_l", "intertarsal_r", "trunk_2", "occiput")]
+        chosen = rng.choice(len(candidates), size=int(s["short_gaps"]), replace=False)
+        for c in sorted(int(i) for i in chosen):
+            length = int(rng.integers(s["short_gap_frames"][0], s["short_gap_frames"][1] + 1))
+            first = int(rng.integers(15, n_frames - 15 - length))
+            m = roles.index(candidates[c])
+            pixels[first : first + length, m] = np.nan
+            gaps.append({"marker": MARKER_NAMES[candidates[c]], "first_frame": first + 1, "frames": length})
+        for role in NON_CRITICAL_MARKERS:
+            length = int(min(s["long_gap_frames"], n_frames - 20))
+            first = int(rng.integers(10, n_frames - 10 - length))
+            m = roles.index(role)
+            pixels[first : first + length, m] = np.nan
+            gaps.append({"marker": MARKER_NAMES[role], "first_frame": first + 1, "frames": length})
+    markers = [MARKER_NAMES[r] for r in roles]
+
+    # forces ----------------------------------------------------------------------------
+    lead = int(rng.integers(s["force_lead_samples"][0], s["force_lead_samples"][1] + 1))
+    n_force = lead + n_frames + int(s["force_tail_samples"])
+    force_rate = float(s["force_rate_hz"])
+    force_time_kin = (np.arange(n_force) - lead) / force_rate  # kinematic clock
+    channels = {}
+    plate_specs = []
+    for plate, foot in zip(plates, PLATE_FEET):
+        grf2 = gait.leg_force_n(foot, force_time_kin)
+        grf = np.column_stack([grf2, np.zeros(n_force)])
+        loads = F.sensor_loads(grf, feet_points[foot], plate)
+        if noisy:
+            loads = loads + F.measurement_errors(
+                rng,
+                n_force,
+                force_noise_sd_n=s["force_noise_sd_n"],
+                torque_noise_sd_n_mm=s["torque_noise_sd_n_mm"],
+                force_drift_n=s["force_drift_n"],
+                torque_drift_n_mm=s["torque_drift_n_mm"],
+            )
+        matrix = F.calibration_matrix(plate.plate_id)
+        bias = rng.uniform(-s["bias_range_v"], s["bias_range_v"], 6)
+        volts = F.volts_from_loads(loads, matrix) + bias
+        names = {c: f"{c}{plate.plate_id}" for c in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")}
+        for i, c in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
+            channels[names[c]] = volts[:, i]
+        plate_specs.append(
+            {
+                "id": plate.plate_id,
+                "channels": names,
+                "size_m": list(plate.size_m),
+                "origin_m": [float(v) for v in plate.origin_m],
+                "rotation": plate.rotation.tolist(),
+                "sensor_offset_h_m": plate.sensor_offset_h_m,
+                "calibration": {"matrix": matrix.tolist(), "file": None, "torque_unit": "N·mm"},
+                "bias_window_s": list(s["bias_window_s"]),
+                "leg": "infer",
+            }
+        )
+    channels["Trigger"] = F.trigger_signal(n_force, lead)
+    force_time = np.arange(n_force) / force_rate
+
+    # files ------------------------------------------------------------------------------
+    from pipeline.synth import writers as W
+
+    files: dict = {}
+    kin_fmt = options.kinematics_format
+    if kin_fmt == "xmalab":
+        points_name, dlt_name = "xray/points2d.csv", "xray/dlt.csv"
+        convention = {"origin": 0, "y_axis": "down", "distorted": True}
+        file_pixels = pixels
+    else:  # dltdv: 1-based, y up
+        points_name, dlt_name = "xray/xypts.csv", "xray/dlt_coefs.csv"
+        convention = {"origin": 1, "y_axis": "up", "distorted": True}
+        file_pixels = pixels.copy()
+        file_pixels[..., 0] += 1.0
+        file_pixels[..., 1] = imaging.IMAGE_SIZE_PX[1] - file_pixels[..., 1]
+    files[points_name] = W.points_2d_csv(markers, file_pixels)
+    files[dlt_name] = W.dlt_csv(np.stack([cam.dlt_coefficients() for cam in cameras]))
+    files["xray/grid_cam1.png"] = _grid_png(0)
+    files["xray/grid_cam2.png"] = _grid_png(1)
+    force_file = {"lvm": "force/plates.lvm", "csv": "force/plates.csv", "tdms": "force/plates.tdms"}[options.force_format]
+    if options.force_format == "lvm":
+        files[force_file] = W.lvm_text(force_time, channels)
+    elif options.force_format == "csv":
+        files[force_file] = W.force_csv_text(force_time, channels)
+    else:
+        files[force_file] = W.tdms_bytes(force_time, channels)
+
+    landmarks = {role: MARKER_NAMES[role] for role in roles if not role.startswith("trunk_") and role != "tail"}
+    landmarks["trunk"] = [MARKER_NAMES[f"trunk_{i}"] for i in (1, 2, 3)]
+    trial_json = {
+        "schema_version": 1,
+        "trial_id": trial_id,
+        "animal_id": animal_id,
+        "species": "Coturnix coturnix",
+        "body_mass_kg": params.mass_kg,
+        "date": "2012-05-03",
+        "direction_of_travel": "+x",
+        "notes": "synthetic trial (groundrun synth); truth in truth.json",
+        "kinematics": {
+            "format": kin_fmt,
+            "points_2d": points_name,
+            "points_3d": None,
+            "dlt_coefficients": dlt_name,
+            "offsets": None,
+            "frame_rate_hz": rate,
+            "first_frame": 1,
+            "length_unit": "mm",
+            "pixel_convention": convention,
+            "undistortion": {
+                "grid_images": ["xray/grid_cam1.png", "xray/grid_cam2.png"],
+                "grid_spacing_px": imaging.GRID_SPACING_PX,
+                "model": "local_weighted_mean",
+            },
+            "image_size_px": [list(imaging.IMAGE_SIZE_PX), list(imaging.IMAGE_SIZE_PX)],
+        },
+        "forces": {"format": options.force_format, "file": force_file, "sample_rate_hz": force_rate, "signal": "volts"},
+        "plates": plate_specs,
+        "sync": {"method": "trigger", "trigger_channel": "Trigger", "level_v": 2.5, "kinematics_trigger_frame": 1},
+        "landmarks": landmarks,
+        "segment_table": "builtin:synthetic_quail",
+    }
+    files["trial.json"] = W.json_text(trial_json)
+
+    # truth -------------------------------------------------------------------------------
+    stances = []
+    for step, (plate, foot) in enumerate(zip(plates, PLATE_FEET), start=1):
+        st = stance_truth(gait, foot)
+        st.update(step=step, plate=plate.plate_id, leg={"l": "left", "r": "right"}[skeleton.leg_of_foot[foot]])
+        st["cop_m"] = feet_points[foot].tolist()
+        stances.append(st)
+    angles = touchdown_angles(gait, skeleton, p1, p2)
+    criteria = criteria_truth(gait, plates, PLATE_FEET, stances=stances)
+    thresholds = settings["criteria"]
+    failed = []
+    if criteria["cop_outside_plate_m"] > thresholds["cop_margin_m"]:
+        failed.append("cop_outside_plate")
+    if criteria["speed_difference"] > thresholds["max_speed_difference"]:
+        failed.append("speed_difference")
+    if criteria["aerial_s"] > thresholds["max_aerial_s"]:
+        failed.append("aerial_phase")
+    if criteria["phase_shift_deg"] > thresholds["max_phase_shift_deg"]:
+        failed.append("phase_shift")
+    expected = [FAIL_CRITERION[options.fail]] if options.fail else []
+    if failed != expected:
+        raise _Redraw(f"criteria {failed} instead of {expected}")
+    from pipeline.synth.failures import margin_ok
+
+    if not margin_ok(criteria, options.fail, thresholds):
+        raise _Redraw("criterion too close to its threshold")
+    order = ("step", "plate", "leg", "k_hat", "psi", "gr")
+    stance_out = [{**{k: st[k] for k in order}, **{k: v for k, v in st.items() if k not in order}} for st in stances]
+    truth = {
+        "schema": SCHEMA,
+        "trial_id": trial_id,
+        "options": asdict(options),
+        "stances": stance_out,
+        "trial": {
+            "alpha0_deg": angles["alpha0_deg"],
+            "phi0_deg": angles["phi0_deg"],
+            "phi_leg0_deg": angles["phi_leg0_deg"],
+            "alpha_leg0_deg": angles["alpha_leg0_deg"],
+            "touchdown_plate2_s": angles["touchdown_s"],
+            "k_hat_mean": 0.5 * (stances[0]["k_hat"] + stances[1]["k_hat"]),
+            "gr_mean": 0.5 * (stances[0]["gr"] + stances[1]["gr"]),
+        },
+        "criteria": criteria,
+        "expected": {"accepted": not expected, "reject_reasons": expected},
+        "model": {
+            **params.to_dict(),
+            "policy": model.policy,
+            "policy_angle_deg": model.angle_deg,
+            "propulsion": model.propulsion,
+        },
+        "generating": {
+            "first_leg": {"l": "left", "r": "right"}[first_leg],
+            "hold_before_touchdown_s": {str(j): hold[j] for j in sorted(hold)},
+            "feet_x_m": [float(v) for v in gait.feet_x_m],
+            "touchdown_s": [float(v) for v in gait.touchdown_s],
+            "takeoff_s": [float(v) for v in gait.takeoff_s],
+            "x_offset_m": x_offset,
+            "kinematic_start_gait_s": start,
+            "n_frames": n_frames,
+            "force_lead_samples": lead,
+            "n_force_samples": n_force,
+            "segment_lengths_m": skeleton.segment_lengths_m,
+            "body_scale": skeleton.body_scale,
+            "com_bias_mm": options.com_bias_mm,
+            "noise": options.noise,
+            "digitizing_sd_px": s["digitizing_sd_px"] if noisy else 0.0,
+            "force_noise_sd_n": s["force_noise_sd_n"] if noisy else 0.0,
+            "torque_noise_sd_n_mm": s["torque_noise_sd_n_mm"] if noisy else 0.0,
+            "force_drift_n": s["force_drift_n"] if noisy else 0.0,
+            "gaps": gaps,
+            "cameras": {"image_size_px": list(imaging.IMAGE_SIZE_PX), "distortion_k1_px2": list(imaging.DISTORTION_K1)},
+        },
+    }
+    files["truth.json"] = W.json_text(truth)
+    return SyntheticTrial(trial_id=trial_id, files=files, truth=truth, gait=gait, skeleton=skeleton)
+
+
+def _feasible_hold(gait: BirdGait, foot: int, hold: float) -> float:
+    """Shorten a swing toe's hold so that it starts after the leg's take-off (within ~half its
+    swing) and the held toe never dips below the ground (fixed attack holds it at α0 while the
+    CoM may still be low)."""
+    swing = gait.touchdown_s[foot] - gait.takeoff_s[foot - 2]
+    hold = min(hold, 0.45 * swing)
+    td = gait.touchdown_s[foot]
+    times = np.linspace(td - hold, td, 200, endpoint=False)
+    height = gait.swing_foot_m(foot - 1, times)[:, 1]
+    below = np.nonzero(height < 0.0)[0]
+    if below.size:
+        hold = td - times[below[-1]] - 0.001
+    return float(hold)
+
+
+_GRID_PNG: dict = {}
+
+
+def _grid_png(camera: int) -> bytes:
+    # the cameras never change: render each grid once per process
+    if camera not in _GRID_PNG:
+        _GRID_PNG[camera] = imaging.png_bytes(imaging.grid_image(camera))
+    return _GRID_PNG[camera]
+
+
+def generate_trials(n: int, seed: int, out_dir, *, options: SynthOptions, settings, progress=None) -> list[Path]:
+    """Write ``n`` synthetic trial folders ``out_dir/<trial_id>/`` (each with its ``truth.json``).
+
+    Parameters
+    ----------
+    n : int
+    seed : int
+    out_dir : path-like
+    options : SynthOptions
+    settings : Settings
+    progress : callable, optional
+        Called with each finished trial's folder.
+
+    Returns
+    -------
+    list of Path
+        The trial folders, in order.
+    """
+    out_dir = Path(out_dir)
+    from pipeline.synth.writers import write_files
+
+    folders = []
+    for i, rng in enumerate(trial_rngs(seed, n)):
+        trial_id = trial_name(seed, i, options)
+        trial = build_trial(rng, trial_id=trial_id, animal_id=f"SQ{i % 4 + 1}", options=options, settings=settings)
+        folder = out_dir / trial_id
+        write_files(folder, trial.files)
+        folders.append(folder)
+        if progress is not None:
+            progress(folder)
+    return folders
+
+
+def trial_name(seed: int, index: int, options: SynthOptions) -> str:
+    """``S<seed>_T<index+1>`` plus the variant (``_fail-aerial``) — stable folder names."""
+    suffix = f"_fail-{options.fail}" if options.fail else ""
+    return f"S{seed}_T{index + 1:03d}{suffix}"

@@ -1,0 +1,67 @@
+"""``groundrun fixed-point``: JSON keys, table, policies, GR, errors."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from pipeline.cli import main
+
+REQUIRED = {
+    "k_hat",
+    "energy_hat",
+    "policy",
+    "status",
+    "y_hat",
+    "x_rel_hat",
+    "psi",
+    "gr",
+    "eigenvalues",
+    "stability",
+}
+
+
+def _json(capsys, argv):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_json_output_has_the_issue_keys(capsys):
+    d = _json(capsys, ["fixed-point", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--json"])
+    assert REQUIRED <= set(d) and "phi0_deg" in d
+    assert d["status"] == "ok" and d["stability"] == "unstable_spiral"
+    assert all(len(pair) == 2 for pair in d["eigenvalues"])
+    assert {"period", "contact_time", "double_support_time", "td_angle_deg"} <= set(d)
+    assert d["gr"] <= math.sqrt(2 * d["energy_hat"])
+
+
+def test_paths_agree_through_the_cli(capsys):
+    base = ["fixed-point", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--json"]
+    fast = _json(capsys, base)
+    ref = _json(capsys, [*base, "--path", "reference"])
+    assert abs(fast["y_hat"] - ref["y_hat"]) < 1e-8 and ref["path"] == "reference"
+
+
+def test_attack_policy_and_table(capsys):
+    assert main(["fixed-point", "--k-hat", "5.3", "--alpha0", "49.8547", "--energy", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "alpha0_deg" in out and "stability" in out and "saddle" in out
+
+
+def test_gr_instead_of_energy(capsys):
+    d = _json(capsys, ["fixed-point", "--k-hat", "5.3", "--phi0", "65", "--gr", "3.0", "--json"])
+    assert d["status"] == "ok" and abs(d["gr"] - 3.0) < 1e-9
+
+
+def test_no_fixed_point_is_a_status_not_an_error(capsys):
+    d = _json(capsys, ["fixed-point", "--k-hat", "10", "--phi0", "50", "--energy", "8", "--json"])
+    assert d["status"] == "no_admissible_ltp" and d["y_hat"] is None
+    assert main(["fixed-point", "--k-hat", "10", "--phi0", "50", "--energy", "8"]) == 0
+    assert "no_admissible_ltp" in capsys.readouterr().out
+
+
+def test_usage_errors(capsys):
+    assert main(["fixed-point", "--k-hat", "5.3", "--energy", "10", "--policy", "aperture"]) == 2
+    assert "--phi0" in capsys.readouterr().err
+    assert main(["fixed-point", "--k-hat", "5.3", "--phi0", "200", "--energy", "10"]) == 1
+    assert "phi0_deg" in capsys.readouterr().err

@@ -1,0 +1,83 @@
+"""``groundrun process``: tables written, exit 1 when any trial failed, --quiet."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from pipeline.cli import main
+from pipeline.process import FAILED_COLUMNS, STEP_COLUMNS, TRIAL_COLUMNS
+from tests.test_process import GAIT, _readers_available, write_trial_folder
+
+needs_readers = pytest.mark.skipif(
+    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
+)
+
+
+def _settings_file(tmp_path):
+    path = tmp_path / "settings.toml"
+    path.write_text(
+        "[events]\nforce_threshold_n = 0.02\nhysteresis_n = 0.01\ntoe_contact_height_m = 0.0015\n"
+    )
+    return path
+
+
+@needs_readers
+def test_folder_of_good_trials_exits_0_and_writes_every_table(tmp_path, capsys):
+    root = tmp_path / "trials"
+    write_trial_folder(root / "SIM_T01", GAIT)
+    out = tmp_path / "out"
+    status = main(
+        [
+            "process",
+            str(root),
+            "--out",
+            str(out),
+            "--settings",
+            str(_settings_file(tmp_path)),
+            "--quiet",
+        ]
+    )
+    assert status == 0
+    assert capsys.readouterr().out == ""
+    assert list(pd.read_csv(out / "steps.csv").columns) == STEP_COLUMNS
+    trials = pd.read_csv(out / "trials.csv")
+    assert list(trials.columns) == TRIAL_COLUMNS and len(trials) == 1
+    failed = pd.read_csv(out / "failed.csv")
+    assert list(failed.columns) == FAILED_COLUMNS and failed.empty
+    assert (out / "series" / "SIM_T01.parquet").is_file()
+
+
+@needs_readers
+def test_a_bad_trial_is_listed_the_others_processed_and_the_exit_status_is_1(tmp_path, capsys):
+    root = tmp_path / "trials"
+    write_trial_folder(root / "SIM_T01", GAIT)
+    (root / "BAD").mkdir()
+    (root / "BAD" / "trial.json").write_text('{"schema_version": 1, "trial_id": "BAD"}')
+    out = tmp_path / "out"
+    status = main(
+        ["process", str(root), "--out", str(out), "--settings", str(_settings_file(tmp_path))]
+    )
+    captured = capsys.readouterr()
+    assert status == 1
+    assert "1 trial(s) processed" in captured.out and "1 failed" in captured.out
+    assert "failed:" in captured.err and "BAD" in captured.err
+    failed = pd.read_csv(out / "failed.csv")
+    assert failed["trial_id"].tolist() == ["BAD"]
+    assert len(pd.read_csv(out / "trials.csv")) == 1
+
+
+def test_path_that_is_no_trial_folder_is_a_failure_not_a_crash(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    out = tmp_path / "out"
+    status = main(["process", str(empty), "--out", str(out), "--quiet"])
+    assert status == 1
+    failed = pd.read_csv(out / "failed.csv")
+    assert "holds no trial.json" in failed["error"].iloc[0]
+
+
+def test_missing_out_option_is_a_usage_error(tmp_path):
+    with pytest.raises(SystemExit) as info:
+        main(["process", str(tmp_path)])
+    assert info.value.code == 2
