@@ -183,9 +183,16 @@ def load_trial_kinematics(
         frames_in_file, xyz, residual, first_frame=first_frame, source=_main_file(files)
     )
     column_of = {m: i for i, m in enumerate(markers)}
+    channel_column: dict[str, int] = {}
     for role, pairs in channels_of.items():
-        for _, marker in pairs:
-            if marker not in column_of and role not in column_of:
+        for channel, marker in pairs:
+            if marker in column_of:
+                channel_column[channel] = column_of[marker]
+            elif (
+                len(pairs) == 1 and role in column_of
+            ):  # a simi column map keyed by the role itself
+                channel_column[channel] = column_of[role]
+            else:
                 available = ", ".join(markers[:12]) + (" ..." if len(markers) > 12 else "")
                 raise DataError(
                     spec_source,
@@ -224,25 +231,23 @@ def load_trial_kinematics(
     gaps: dict[str, Any] = {}
     marker_of_channel: dict[str, str] = {}
     summaries: dict[str, Any] = {}
-    for role, pairs in channels_of.items():
-        for channel, marker in pairs:
-            column = column_of.get(marker, column_of.get(role))
-            filled, was_filled, report = fill_gaps(
-                lab_xyz[:, column], max_gap_frames=max_gap, frames=frames
-            )
-            channel_residual = residual[:, column] * unit_to_m
-            channel_residual[was_filled] = np.nan
-            data[channel] = filled
-            data[f"residual_{channel}"] = channel_residual
-            data[f"gap_filled_{channel}"] = was_filled
-            units.update({channel: "m", f"residual_{channel}": "m", f"gap_filled_{channel}": "1"})
-            gaps[channel] = report.as_dict()
-            marker_of_channel[channel] = markers[column]
-            summaries[channel] = {
-                "frames_present": int(np.isfinite(lab_xyz[:, column]).all(axis=1).sum()),
-                "median_residual_m": _nan_stat(np.nanmedian, channel_residual),
-                "max_residual_m": _nan_stat(np.nanmax, channel_residual),
-            }
+    for channel, column in channel_column.items():
+        filled, was_filled, report = fill_gaps(
+            lab_xyz[:, column], max_gap_frames=max_gap, frames=frames
+        )
+        channel_residual = residual[:, column] * unit_to_m
+        channel_residual[was_filled] = np.nan
+        data[channel] = filled
+        data[f"residual_{channel}"] = channel_residual
+        data[f"gap_filled_{channel}"] = was_filled
+        units.update({channel: "m", f"residual_{channel}": "m", f"gap_filled_{channel}": "1"})
+        gaps[channel] = report.as_dict()
+        marker_of_channel[channel] = markers[column]
+        summaries[channel] = {
+            "frames_present": int(np.isfinite(lab_xyz[:, column]).all(axis=1).sum()),
+            "median_residual_m": _nan_stat(np.nanmedian, channel_residual),
+            "max_residual_m": _nan_stat(np.nanmax, channel_residual),
+        }
     reconstruction_info["channels"] = summaries
     for channel, extra in reconstruction_info.pop("rms_px_by_marker", {}).items():
         for ch, marker in marker_of_channel.items():

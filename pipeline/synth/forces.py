@@ -128,13 +128,18 @@ def measurement_errors(
 
 
 def trigger_signal(n_samples: int, rise_index: int, *, high_v: float = 5.0) -> np.ndarray:
-    """TTL trigger: 0 V before sample ``rise_index``, ``high_v`` from it on (the post-trigger).
+    """TTL post-trigger: 0 V, then a one-sample rise that crosses half its height at ``rise_index``.
+
+    The edge's 50 % crossing (what :func:`pipeline.sync.first_rising_edge` interpolates at a
+    2.5 V level) falls exactly on sample ``rise_index``, the force sample of kinematic frame 1,
+    so the recovered stream offset is a whole number of samples.
 
     Examples
     --------
     >>> trigger_signal(5, 2).tolist()
-    [0.0, 0.0, 5.0, 5.0, 5.0]
+    [0.0, 0.0, 2.5, 5.0, 5.0]
     """
     out = np.zeros(n_samples)
-    out[rise_index:] = high_v
+    out[rise_index] = 0.5 * high_v
+    out[rise_index + 1 :] = high_v
     return out
