@@ -214,17 +214,23 @@ def main() -> int:
         "import time; t=time.perf_counter(); from pipeline.bslip import fixed_point; "
         "r=fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0); print(time.perf_counter()-t)"
     )
-    walls, inner = [], []
+    import resource
+
+    walls, cpus, inner = [], [], []
     for _ in range(3):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         res = subprocess.run(
             [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
         )
         walls.append(time.perf_counter() - t0)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
         inner.append(float(res.stdout.strip()))
     print(
-        f"\nnew process ready (interpreter + import + cached compile + one fixed point): "
-        f"median {statistics.median(walls):.2f} s wall, of which import+first fixed point {statistics.median(inner):.2f} s"
+        "\nnew process ready (interpreter + import + cached compile + one fixed point): "
+        f"median {statistics.median(walls):.2f} s wall, {statistics.median(cpus):.2f} s CPU; "
+        f"import + first fixed point inside it {statistics.median(inner):.2f} s wall"
     )
     return 0
 

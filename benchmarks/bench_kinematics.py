@@ -8,7 +8,9 @@ fit excluded. Two variants are timed side by side in one run:
 - ``distorted``: points distorted, with a previously fitted undistortion model reused from a JSON
   file (``undistortion.model_file``), so the grid fit is excluded but the undistortion is timed.
 
-The synthetic trial is written to a temporary folder first (not timed). Run from the repository root::
+The synthetic trial is written to a temporary folder first (not timed). Wall-clock and CPU
+(process) medians are both printed: on a loaded machine the CPU time is the steadier figure. Run from
+the repository root::
 
     .venv/bin/python benchmarks/bench_kinematics.py [--repeats 15]
 """
@@ -149,6 +151,7 @@ def main() -> None:
         folder = Path(tmp)
         specs, landmarks, truth = write_trial(folder)
         times: dict[str, list[float]] = {name: [] for name in specs}
+        cpu_times: dict[str, list[float]] = {name: [] for name in specs}
         errors = {}
         for (
             name,
@@ -160,13 +163,15 @@ def main() -> None:
             errors[name] = (float(np.nanmedian(error)), float(np.nanmax(error)))
         for _ in range(args.repeats):
             for name, spec in specs.items():  # interleaved, side by side
-                start = time.perf_counter()
+                start, cpu = time.perf_counter(), time.process_time()
                 load_trial_kinematics(folder, spec, landmarks, settings=settings)
                 times[name].append(time.perf_counter() - start)
+                cpu_times[name].append(time.process_time() - cpu)
         for name in specs:
             median = statistics.median(times[name]) * 1e3
             print(
-                f"{name:12s} median {median:7.1f} ms  (min {min(times[name]) * 1e3:.1f}, max {max(times[name]) * 1e3:.1f}; "
+                f"{name:12s} median {median:7.1f} ms wall, {statistics.median(cpu_times[name]) * 1e3:.1f} ms CPU "
+                f"(wall min {min(times[name]) * 1e3:.1f}, max {max(times[name]) * 1e3:.1f}; "
                 f"{args.repeats} runs)  target <= 100 ms: {'ok' if median <= 100 else 'MISSED'}; "
                 f"3-D error median {errors[name][0] * 1e6:.1f} µm, max {errors[name][1] * 1e6:.1f} µm"
             )

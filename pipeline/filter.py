@@ -360,4 +360,6 @@ def propose_cutoff(
     if segment.size <= 4 * design_lowpass(1.0, sample_rate_hz, order=order).padlen:
         return math.nan
     cutoffs = np.arange(1.0, top + 0.5, 1.0)
-    return residual_analysis(segment, sample_rate_hz, order=order, cutoffs_hz=cutoffs, tail_fraction=tail_fraction).proposed_cutoff_hz
+    return residual_analysis(
+        segment, sample_rate_hz, order=order, cutoffs_hz=cutoffs, tail_fraction=tail_fraction
+    ).proposed_cutoff_hz

@@ -293,12 +293,13 @@ def process_signals(
     meta : TrialMeta
         Ids, body mass, plate geometry, segment table.
     settings : Settings or mapping
-        Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``,
-        ``forceplate``.
+        Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``.
 
     Returns
     -------
     TrialResult
+        Steps are the first two plates touched (in time order); the trial's angles
+        are taken at the second one's touch-down.
 
     Raises
     ------
@@ -359,11 +360,20 @@ def process_signals(
     }
     # Winter's residual analysis on the raw signals: a proposal, reported, not applied
     raw_vertical = np.sum([s["force"][:, 1] for s in forces], axis=0)
-    raw_com_height = com_stage.kinematic_com({n: kinematics[n] for n in landmark_channels}, meta.segment_table)[:, 1]
-    residual_kwargs = {"order": int(f_set["order"]), "tail_fraction": float(f_set["residual_tail_fraction"])}
+    raw_com_height = com_stage.kinematic_com(
+        {n: kinematics[n] for n in landmark_channels}, meta.segment_table
+    )[:, 1]
+    residual_kwargs = {
+        "order": int(f_set["order"]),
+        "tail_fraction": float(f_set["residual_tail_fraction"]),
+    }
     proposals = {
-        "residual_force_cutoff_hz": propose_cutoff(raw_vertical, kinematics.sample_rate_hz, **residual_kwargs),
-        "residual_kinematics_cutoff_hz": propose_cutoff(raw_com_height, kinematics.sample_rate_hz, **residual_kwargs),
+        "residual_force_cutoff_hz": propose_cutoff(
+            raw_vertical, kinematics.sample_rate_hz, **residual_kwargs
+        ),
+        "residual_kinematics_cutoff_hz": propose_cutoff(
+            raw_com_height, kinematics.sample_rate_hz, **residual_kwargs
+        ),
     }
     landmarks = {n: kin_f[n] for n in landmark_channels}
     toes = {leg: _role(landmarks, f"toe_tip_{s}", source) for leg, s in LEG_SUFFIX.items()}

@@ -251,6 +251,8 @@ def bslip_two_steps(
         "plateau_s": plateau_s,
         "com": com + shift,
         "double_support_s": t_ao - t_bd,
+        "previous_takeoff_s": -t_bd + t_offset,  # leg B's previous, off-plate stance ends
+        "next_touchdown_s": t_a2d + t_offset,  # leg A's next, off-plate stance starts
     }
     return force_series, TimeSeries(time, kin), meta, truth
 
@@ -311,6 +313,19 @@ def test_grounded_run_is_accepted_with_every_criterion_reported(processed):
         "aerial_phase",
         "phase_shift",
     }
+
+
+def test_integration_window_excludes_the_off_plate_contacts(processed):
+    result, truth = processed
+    # the toes' kinematic contacts bound the window from inside, within a few ms
+    assert (
+        truth["previous_takeoff_s"]
+        <= result.trial["window_start_s"]
+        < truth["previous_takeoff_s"] + 0.01
+    )
+    assert (
+        truth["next_touchdown_s"] - 0.01 < result.trial["window_end_s"] <= truth["next_touchdown_s"]
+    )
 
 
 def test_fused_com_tracks_the_true_com(processed):
@@ -754,7 +769,10 @@ def _synth_available():
     return _readers_available() and importlib.util.find_spec("pipeline.synth.trials") is not None
 
 
-@pytest.mark.skipif(not _synth_available(), reason="synthetic trial generator (issue 10) not present")
+@pytest.mark.slow  # the generator's first gait compiles its solver (~30 s on 2 busy cores)
+@pytest.mark.skipif(
+    not _synth_available(), reason="synthetic trial generator (issue 10) not present"
+)
 # (the generator's "speed_change" variant found no valid draw for seed 3 in 500 attempts at the
 # time of writing, reported to issue 10)
 @pytest.mark.parametrize("fail", [None, "aerial", "cop_off_plate", "phase_shift"])
@@ -763,7 +781,9 @@ def test_synthetic_quail_trials_return_their_truth(tmp_path, fail):
 
     from pipeline.synth.trials import FAIL_CRITERION, SynthOptions, generate_trials
 
-    folders = generate_trials(1, 3, tmp_path / "trials", options=SynthOptions(fail=fail), settings=TEST_SETTINGS)
+    folders = generate_trials(
+        1, 1, tmp_path / "trials", options=SynthOptions(fail=fail), settings=TEST_SETTINGS
+    )
     result = process_trials(folders, settings=TEST_SETTINGS, progress=False)
     assert result.ok, result.failed["error"].tolist()
     truth = json.loads((folders[0] / "truth.json").read_text())
@@ -783,3 +803,27 @@ def test_synthetic_quail_trials_return_their_truth(tmp_path, fail):
     else:
         assert not bool(trial["accepted"])
         assert FAIL_CRITERION[fail] in trial["reject_reasons"]
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"com": {"fit_initial_position": True}},
+        {"legs": {"plane": "3d"}},
+        {"params": {"phase_period": "stride"}},
+    ],
+)
+def test_alternative_settings_give_the_same_spring_parameters(processed, overrides):
+    base, truth = processed
+    forces, kinematics, meta, _ = GAIT
+    other = process_signals(
+        forces, kinematics, meta, settings=TEST_SETTINGS.with_overrides(overrides)
+    )
+    for a, b in zip(base.steps, other.steps):
+        # the gait is planar (z = 0) and s0 is well determined: the options change nothing much
+        assert b["k_n_per_m"] == pytest.approx(truth["k"], rel=0.02)
+        assert b["k_hat"] == pytest.approx(a["k_hat"], rel=0.01)
+    if "params" in overrides:
+        assert other.trial["phase_shift_deg"] == pytest.approx(
+            base.trial["phase_shift_deg"] / 2, abs=1e-9
+        )

@@ -725,8 +725,6 @@ def _integrate_phase(
     cfg,
     policy,
     angle,
-    sin_a,
-    cos_a,
     h_next,
     alpha_to,
     omega,
@@ -747,12 +745,18 @@ def _integrate_phase(
     rec_F,
     rec_cfg,
     n_rec,
+    sin_a=math.nan,
+    cos_a=math.nan,
 ):
     """Integrate one contact phase from (t0, s) until an event, ``t_end`` or failure.
 
     ``s`` is overwritten with the state at the end. Returns (slot or negative code,
     time, next step size, steps used, records used). ``budget`` bounds the steps.
+    ``sin_a``, ``cos_a`` = sin/cos of ``angle`` (computed here when omitted).
     """
+    if not (sin_a == sin_a):
+        sin_a = math.sin(angle)
+        cos_a = math.cos(angle)
     f = work[4]
     y_new = work[5]
     stage = work[6]
@@ -778,7 +782,7 @@ def _integrate_phase(
             return _PHASE_TIME_EXHAUSTED, t, h, steps, n_rec
         if steps >= budget:
             return _PHASE_FAILED, t, h, steps, n_rec
-        min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+        min_step = 10.0 * 2.220446049250313e-16 * max(abs(t), 1e-300)
         rejected = False
         while True:
             if h < min_step:
@@ -800,13 +804,14 @@ def _integrate_phase(
                 if err == 0.0:
                     factor = 10.0
                 else:
-                    factor = min(10.0, 0.9 * err ** (-1.0 / 8.0))
+                    # 0.9 err^(-1/8) by square roots (cheaper than pow)
+                    factor = min(10.0, 0.9 / math.sqrt(math.sqrt(math.sqrt(err))))
                 if rejected:
                     factor = min(1.0, factor)
                 h_used = h_try
                 h = h_try * factor
                 break
-            h = h_try * max(0.2, 0.9 * err ** (-1.0 / 8.0))
+            h = h_try * max(0.2, 0.9 / math.sqrt(math.sqrt(math.sqrt(err))))
             rejected = True
             if steps >= budget:
                 return _PHASE_FAILED, t, h, steps, n_rec
@@ -1029,8 +1034,6 @@ def step(
             cfg,
             policy,
             angle,
-            sin_a,
-            cos_a,
             h_next,
             alpha_to,
             omega,
@@ -1051,6 +1054,8 @@ def step(
             rec_F,
             rec_cfg,
             n_rec,
+            sin_a,
+            cos_a,
         )
         steps_left -= used
         t = t_new

@@ -233,7 +233,10 @@ def load_trial_kinematics(
     summaries: dict[str, Any] = {}
     for channel, column in channel_column.items():
         filled, was_filled, report = fill_gaps(
-            lab_xyz[:, column], max_gap_frames=max_gap, frames=frames
+            lab_xyz[:, column],
+            max_gap_frames=max_gap,
+            window_frames=int(config["gap_spline_window_frames"]),
+            frames=frames,
         )
         channel_residual = residual[:, column] * unit_to_m
         channel_residual[was_filled] = np.nan
@@ -277,10 +280,13 @@ def load_trial_kinematics(
 
 
 def _nan_stat(function, values: np.ndarray) -> float | None:
+    """``function`` (np.nanmedian, np.nanmax) of the finite values, or None if there are none."""
     values = np.asarray(values, dtype=float)
-    if not np.isfinite(values).any():
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
         return None
-    return float(function(values))
+    plain = {np.nanmedian: np.median, np.nanmax: np.max}.get(function, function)
+    return float(plain(finite))
 
 
 def _main_file(files: Mapping[str, Any]) -> str:

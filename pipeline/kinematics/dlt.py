@@ -351,10 +351,20 @@ def reconstruct_points(pixels: np.ndarray, coefficients: np.ndarray) -> Reconstr
         a_v = [(L[4] - v * L[8]) * weight, (L[5] - v * L[9]) * weight, (L[6] - v * L[10]) * weight]
         rows.append((a_u, (u - L[3]) * weight))
         rows.append((a_v, (v - L[7]) * weight))
-    normal = [[sum(a[i] * a[j] for a, _ in rows) for j in range(3)] for i in range(3)]
+
+    def total(i: int, j: int) -> np.ndarray:
+        return sum(a[i] * a[j] for a, _ in rows)
+
+    n00, n01, n02, n11, n12, n22 = (
+        total(0, 0),
+        total(0, 1),
+        total(0, 2),
+        total(1, 1),
+        total(1, 2),
+        total(2, 2),
+    )
     rhs = [sum(a[i] * b for a, b in rows) for i in range(3)]
     # Cramer's rule on the symmetric 3 x 3 normal equations.
-    (n00, n01, n02), (_, n11, n12), (_, _, n22) = normal
     c00 = n11 * n22 - n12 * n12
     c01 = n02 * n12 - n01 * n22
     c02 = n01 * n12 - n02 * n11

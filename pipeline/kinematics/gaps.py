@@ -2,8 +2,9 @@
 
 A gap is a run of consecutive frames where a landmark is missing (NaN). Interior gaps of at most
 ``max_gap_frames`` frames (settings ``kinematics.max_gap_frames``) are filled by a cubic spline
-(``scipy.interpolate.CubicSpline``, not-a-knot) through all valid samples of that landmark, and the
-filled frames are flagged. Longer gaps, and gaps at the start or end of the trial (which a spline
+(``scipy.interpolate.CubicSpline``, not-a-knot) through the landmark's valid samples within
+``window_frames`` (settings ``kinematics.gap_spline_window_frames``; or three gap lengths) on either side of the gap, and the filled frames
+are flagged. Longer gaps, and gaps at the start or end of the trial (which a spline
 could only extrapolate), stay NaN and are reported.
 """
 
@@ -62,6 +63,7 @@ def fill_gaps(
     values: np.ndarray,
     *,
     max_gap_frames: int,
+    window_frames: int = 30,
     frames: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, GapReport]:
     """Fill interior gaps of at most ``max_gap_frames`` samples by cubic spline.
@@ -72,6 +74,9 @@ def fill_gaps(
         One landmark's samples (e.g. its (n, 3) coordinates); a sample is missing if any component is NaN.
     max_gap_frames : int
         Longest gap filled (frames); 0 fills nothing.
+    window_frames : int
+        The spline of a gap runs through the valid samples within this many frames (or three gap
+        lengths, if more) on either side.
     frames : array_like of int, shape (n,), optional
         Frame numbers for the report (default 1..n).
 
@@ -117,12 +122,17 @@ def fill_gaps(
         report.too_few_samples = True
         report.unfilled.extend(span for _, _, span in to_fill)
         to_fill = []
-    if to_fill:
-        spline = CubicSpline(valid.astype(float), matrix[valid], axis=0)
-        for start, stop, span in to_fill:
-            index = np.arange(start, stop)
-            out[index] = spline(index.astype(float))
-            was_filled[index] = True
-            report.filled.append(span)
+    for start, stop, span in to_fill:
+        # The spline runs through the valid samples near the gap: those within window_frames (or three
+        # gap lengths) of it. A not-a-knot cubic spline is local enough that farther samples do not
+        # change the filled values measurably, and the cost no longer grows with the trial's length.
+        reach = max(window_frames, 3 * (stop - start))
+        near = valid[(valid >= start - reach) & (valid < stop + reach)]
+        if near.size < 4:
+            near = valid
+        index = np.arange(start, stop)
+        out[index] = CubicSpline(near.astype(float), matrix[near], axis=0)(index.astype(float))
+        was_filled[index] = True
+        report.filled.append(span)
     report.unfilled.sort()
     return out.reshape(values.shape), was_filled, report

@@ -47,8 +47,12 @@ def ideal_grid_points(
     spacing_px: float,
     origin_px: tuple[float, float] | None = None,
     angle_deg: float = 0.0,
+    lattice: str = "square",
 ) -> np.ndarray:
-    """Ideal grid positions covering the image: ``origin + spacing · Rot(angle) · (i, j)``.
+    """Ideal grid positions covering the image: ``origin + spacing · Rot(angle) · (i e1 + j e2)``.
+
+    ``e1 = (1, 0)``; ``e2 = (0, 1)`` for a square lattice, ``(cos 60°, sin 60°)`` for a hexagonal one
+    (XMALab's perforated plate).
 
     Returns
     -------
@@ -60,10 +64,15 @@ def ideal_grid_points(
         [(width - 1) / 2, (height - 1) / 2] if origin_px is None else origin_px, dtype=float
     )
     n = int(np.ceil(np.hypot(width, height) / spacing_px)) + 1
+    if lattice not in ("square", "hexagonal"):
+        raise ValueError(f"lattice must be 'square' or 'hexagonal', got {lattice!r}")
+    n = 2 * n if lattice == "hexagonal" else n
     i, j = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij")
+    phi = np.radians(90.0 if lattice == "square" else 60.0)
+    unit = np.stack([i.ravel() + j.ravel() * np.cos(phi), j.ravel() * np.sin(phi)], axis=1)
     angle = np.radians(angle_deg)
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
-    points = origin + spacing_px * np.stack([i.ravel(), j.ravel()], axis=1) @ rotation.T
+    points = origin + spacing_px * unit @ rotation.T
     inside = (
         (points[:, 0] >= 0)
         & (points[:, 0] <= width - 1)

@@ -370,8 +370,9 @@ def parse_numeric_lines(
     """:func:`parse_numeric_rows` for whole lines, with a fast path for large exports.
 
     The cell count of every line is checked first (a short line is a truncated row, never a row of
-    NaN); well-formed tables are then parsed by pandas' C reader, and anything it refuses is parsed
-    again cell by cell so that the error names the line and column.
+    NaN); well-formed tables are then parsed by pandas' C reader (with its default missing-value
+    spellings, a superset of :data:`MISSING_CELLS`), and anything it refuses is parsed again cell by
+    cell so that the error names the line and column.
 
     Parameters
     ----------
@@ -405,9 +406,7 @@ def parse_numeric_lines(
             io.StringIO("\n".join(lines)),
             sep=delimiter,
             header=None,
-            dtype=float,
-            na_values=sorted(MISSING_CELLS),
-            keep_default_na=False,
+            dtype=float,  # pandas' default missing-value spellings include those of MISSING_CELLS
             skip_blank_lines=False,
             skipinitialspace=True,
             decimal=decimal,

@@ -15,7 +15,7 @@ Two LWM maps are fitted: distorted → ideal (to undistort landmarks) and ideal 
 distort synthetic points, and to refine undistortion by fixed-point iteration as XMALab does). A
 point that no control point covers is returned as NaN, never passed through unchanged.
 
-What the fitter expects of the grid image (see docs/kinematics.md): a square grid of round holes
+What the fitter expects of the grid image (see docs/kinematics.md): a square or hexagonal grid of round holes
 (bright, default) or beads (dark), of known or nearly constant spacing near the centre; the grid's
 origin is the dot nearest to ``centre_px`` (default the image centre); everything outside the
 circular field dark. The ideal grid is a similarity (origin, rotation, spacing) fitted to the inner
@@ -237,6 +237,8 @@ class GridMatch:
         Rotation of the grid's i-axis from the image x-axis.
     origin_px : ndarray, shape (2,)
         Ideal position of the origin dot.
+    lattice_deg : float
+        Angle between the grid's two index directions: 90 (square) or 60 / 120 (hexagonal).
     """
 
     distorted: np.ndarray
@@ -245,6 +247,7 @@ class GridMatch:
     spacing_px: float
     angle_rad: float
     origin_px: np.ndarray
+    lattice_deg: float = 90.0
 
 
 @dataclass
@@ -611,13 +614,27 @@ def match_grid(
         [(width - 1) / 2, (height - 1) / 2] if centre_px is None else centre_px, dtype=float
     )
     origin = int(tree.query(centre)[1])
-    _, neighbours = tree.query(dots[origin], k=5)
-    vectors = dots[neighbours[1:]] - dots[origin]
+    distance, neighbours = tree.query(dots[origin], k=min(7, len(dots)))
+    near = neighbours[1:][
+        distance[1:] <= 1.3 * distance[1]
+    ]  # the 4 (square) or 6 (hexagonal) neighbours
+    vectors = dots[near] - dots[origin]
     a1 = vectors[np.argmax(vectors[:, 0])]
-    a2 = vectors[np.argmax(vectors[:, 1])]
-    cosine = abs(a1 @ a2) / (np.linalg.norm(a1) * np.linalg.norm(a2))
-    if cosine > 0.3:
-        raise ValueError("the dots nearest the grid origin do not form a square grid")
+    others = vectors[~np.all(vectors == a1, axis=1)]
+    if len(others) == 0:
+        raise ValueError("the dot at the grid origin has no neighbours")
+    a2 = others[np.argmax(others[:, 1])]
+    between = np.degrees(
+        np.arccos(np.clip(a1 @ a2 / (np.linalg.norm(a1) * np.linalg.norm(a2)), -1, 1))
+    )
+    lattice_deg = next(
+        (ideal for ideal in (90.0, 60.0, 120.0) if abs(between - ideal) < 12.0), None
+    )
+    if lattice_deg is None:
+        raise ValueError(
+            f"the dots nearest the grid origin form neither a square nor a hexagonal grid "
+            f"(neighbours {between:.0f} deg apart)"
+        )
     basis = {(1, 0): a1, (0, 1): a2, (-1, 0): -a1, (0, -1): -a2}
     assigned: dict[tuple[int, int], int] = {(0, 0): origin}
     used = {origin}
@@ -639,16 +656,32 @@ def match_grid(
                 queue.append(target)
     indices = np.array(list(assigned), dtype=int)
     distorted = dots[list(assigned.values())]
-    radius = np.hypot(indices[:, 0], indices[:, 1])
-    inner = radius <= inner_radius_spacings
-    origin_px, spacing, angle = _fit_similarity(
-        indices[inner].astype(float), distorted[inner], spacing_px
-    )
     # a1 has the largest x and a2 the largest y component, so (a1, a2) is right-handed in the
-    # y-down image for any grid rotation: index (i, j) maps to o + s Rot(angle) (i, j).
+    # y-down image for any grid rotation: index (i, j) maps to o + s Rot(angle) (i e1 + j e2), with
+    # e1 = (1, 0) and e2 = (cos φ, sin φ), φ = 90° (square) or 60° / 120° (hexagonal).
+    unit = lattice_positions(indices, lattice_deg)
+    inner = np.hypot(unit[:, 0], unit[:, 1]) <= inner_radius_spacings
+    origin_px, spacing, angle = _fit_similarity(unit[inner], distorted[inner], spacing_px)
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
-    ideal = origin_px + spacing * indices @ rotation.T
-    return GridMatch(distorted, indices, ideal, float(spacing), float(angle), origin_px)
+    ideal = origin_px + spacing * unit @ rotation.T
+    return GridMatch(
+        distorted, indices, ideal, float(spacing), float(angle), origin_px, lattice_deg
+    )
+
+
+def lattice_positions(indices: np.ndarray, lattice_deg: float = 90.0) -> np.ndarray:
+    """Unit-spacing positions ``i e1 + j e2`` of grid indices, shape (m, 2).
+
+    Examples
+    --------
+    >>> lattice_positions(np.array([[1, 1]]), 60.0).round(6).tolist()
+    [[1.5, 0.866025]]
+    """
+    phi = np.radians(lattice_deg)
+    indices = np.asarray(indices, dtype=float)
+    return np.stack(
+        [indices[:, 0] + indices[:, 1] * np.cos(phi), indices[:, 1] * np.sin(phi)], axis=1
+    )
 
 
 def _fit_similarity(indices: np.ndarray, points: np.ndarray, spacing: float | None):
@@ -757,6 +790,7 @@ def fit_undistortion(
         "spacing_px": match.spacing_px,
         "angle_deg": float(np.degrees(match.angle_rad)),
         "origin_px": match.origin_px.tolist(),
+        "lattice_deg": match.lattice_deg,
         "polarity": polarity,
         "n_neighbours": n_neighbours,
         "fit_rms_px": float(np.sqrt(np.mean(error**2))),
@@ -932,7 +966,7 @@ def fit_radial_model(
     """
     from scipy.optimize import least_squares
 
-    indices = match.indices.astype(float)
+    indices = lattice_positions(match.indices, match.lattice_deg)
     detected = match.distorted
     scale = float(np.hypot(*(detected - match.origin_px).T).max())
     fixed_spacing = spacing_px is not None
@@ -993,6 +1027,7 @@ def fit_radial_model(
         "spacing_px": float(spacing),
         "angle_deg": float(np.degrees(angle)),
         "origin_px": unpack(solution.x)[0].tolist(),
+        "lattice_deg": match.lattice_deg,
         "fit_rms_px": float(np.sqrt(np.mean(error**2))),
         "fit_max_px": float(error.max()),
         "max_displacement_px": float(np.hypot(*(detected - ideal).T).max()),

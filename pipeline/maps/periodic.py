@@ -90,7 +90,7 @@ VARIABLES: dict[str, dict[str, str]] = {
     "x_rel_hat": {"units": "1", "long_name": "fixed point: LTP x_rel_hat* (0 for a symmetric orbit)"},
     "psi": {"units": "1", "long_name": "leg compression at the LTP psi = l0_hat - l_hat (body weights)"},
     "gr": {"units": "1", "long_name": "grounded-running speed GR at the LTP"},
-    "energy_hat": {"units": "1", "long_name": "energy E_hat of the orbit"},
+    "orbit_energy_hat": {"units": "1", "long_name": "energy E_hat of the orbit (the grid's, or from GR in a fixed-GR slice)"},
     "td_angle_deg": {"units": "deg", "long_name": "acute angle of the new leg with the ground at touch-down"},
     "period": {"units": "1/omega0", "long_name": "step period LTP to LTP"},
     "double_support_time": {"units": "1/omega0", "long_name": "double-support time"},
@@ -270,10 +270,11 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
         "exhaustive_status": np.array([status_name(c) for c in icol["exhaustive_status_code"]], dtype=str),
         "paper_status": np.array([status_name(c) for c in icol["paper_status_code"]], dtype=str),
     }
-    for name in ("y_hat", "x_rel_hat", "psi", "gr", "energy_hat", "td_angle_deg", "period",
+    for name in ("y_hat", "x_rel_hat", "psi", "gr", "td_angle_deg", "period",
                  "double_support_time", "contact_time", "lambda1_re", "lambda1_im", "lambda2_re",
                  "lambda2_im", "abs_lambda", "closure"):  # fmt: skip
         out[name] = col[name]
+    out["orbit_energy_hat"] = col["energy_hat"]
     out["stability"] = np.array([_stability_name(c) for c in icol["stability_code"]], dtype=str)
     out["n_fixed_points"] = icol["n_fixed_points"]
     out["n_newton_solutions"] = icol["n_newton_solutions"]

@@ -40,13 +40,13 @@ def periodic_at_gr(k_hat: Any, phi0_deg: Any, gr: float, *, policy: str = "apert
     -------
     xarray.Dataset
         Over (``k_hat``, ``phi0_deg`` | ``alpha0_deg``): the variables of
-        :data:`pipeline.maps.periodic.VARIABLES`; ``energy_hat`` is the energy of the
+        :data:`pipeline.maps.periodic.VARIABLES`; ``orbit_energy_hat`` is the energy of the
         orbit found, ``gr`` equals the requested speed where ``exists``. Attribute ``gr``.
 
     Examples
     --------
     >>> ds = periodic_at_gr([5.3], [65.0], 3.2128040426)
-    >>> bool(ds["exists"][0, 0]), round(float(ds["energy_hat"][0, 0]), 6)
+    >>> bool(ds["exists"][0, 0]), round(float(ds["orbit_energy_hat"][0, 0]), 6)
     (True, 10.0)
     """
     import xarray as xr
@@ -73,11 +73,11 @@ def periodic_at_gr(k_hat: Any, phi0_deg: Any, gr: float, *, policy: str = "apert
     angle_name = "phi0_deg" if policy == "aperture" else "alpha0_deg"
     dims = ("k_hat", angle_name)
     shape = (k_axis.size, angle_axis.size)
+    newton_only = ("found_by_paper", "n_newton_solutions", "newton_asymmetric", "newton_extra")
     data = {
         name: (dims, values.reshape(shape), VARIABLES.get(name, {}))
         for name, values in out.items()
-        if not name.startswith("paper_") and name not in ("found_by_paper", "n_newton_solutions",
-                                                          "newton_asymmetric", "newton_extra")  # fmt: skip
+        if not name.startswith("paper_") and name not in newton_only
     }
     ds = xr.Dataset(
         data,
@@ -104,7 +104,7 @@ def periodic_at_points(k_hat: Any, phi0_deg: Any, gr: Any, *, policy: str = "ape
     -------
     dict of str to ndarray, each (n,)
         As :func:`pipeline.maps.periodic.search_points` at fixed GR (``exists``, ``psi``,
-        ``energy_hat``, ``stability``, ...).
+        ``orbit_energy_hat``, ``stability``, ...).
 
     Examples
     --------

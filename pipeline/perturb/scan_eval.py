@@ -45,7 +45,7 @@ MAP_VARIABLES = {
     "y_hat": "y_hat",
     "x_rel_hat": "x_rel_hat",
     "status": "status",
-    "periodic": "periodic",
+    "periodic": "periodic",  # else "exists" (pipeline.maps), else status == "ok"
     "td_angle_deg": "td_angle_deg",
     "psi": "psi",
 }
@@ -129,6 +129,8 @@ def _load_map(path: str, sha256: str, names: tuple[tuple[str, str], ...]) -> dic
             where=f"variables {names['y_hat']!r}, {names['x_rel_hat']!r}",
         )
     periodic = grab("periodic", None)
+    if periodic is None and "exists" in ds:  # pipeline.maps.periodic names it so
+        periodic = np.asarray(ds["exists"].transpose(*dims).values)
     if periodic is None:
         status = grab("status", None)
         if status is None:

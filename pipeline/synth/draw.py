@@ -78,6 +78,22 @@ class TemplateParameters:
         return asdict(self)
 
 
+def foot_spacing_hat(k_hat: float, alpha0_deg: float, phi0_deg: float) -> float:
+    """Distance between consecutive feet of a fixed-aperture orbit (dimensionless).
+
+    At touch-down the new leg has its rest length l̂0 at α0 to the ground, so the CoM is at
+    ŷ = l̂0 sin α0, the new foot l̂0 cos α0 ahead of it, and the old foot, whose leg is at
+    α0 + φ0 from the forward ground, −ŷ cot(α0 + φ0) behind it.
+
+    Examples
+    --------
+    >>> round(foot_spacing_hat(5.0, 45.0, 90.0), 12)  # legs at ±45°: 2 l0 cos 45°
+    7.071067811865
+    """
+    a0, phi = math.radians(alpha0_deg), math.radians(phi0_deg)
+    return k_hat * math.cos(a0) - k_hat * math.sin(a0) / math.tan(a0 + phi)
+
+
 def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateParameters:
     """Draw one bird as the paper's quails (Table 2), redrawing until a fixed point exists.
 
@@ -98,7 +114,6 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
         If ``max_draws`` draws in a row were rejected (the settings exclude every quail).
     """
     from pipeline.bslip.fixed_point import fixed_point_at_gr
-    from pipeline.synth.gait import GaitModel, simulate_gait
 
     lo_l0, hi_l0 = settings["rest_length_range_m"]
     for draw in range(1, int(settings["max_draws"]) + 1):
@@ -115,14 +130,7 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
         fp = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0)
         if not fp.ok:
             continue
-        # foot spacing of the periodic orbit: one step of the gait itself
-        sim = simulate_gait(
-            GaitModel(k_hat=k_hat, policy="aperture", angle_deg=phi0, start_state=(fp.x_rel_hat, fp.y_hat, fp.gr, 0.0)),
-            n_touchdowns=1,
-        )
-        if sim.status != "ok" or len(sim.feet_x_hat) < 2:
-            continue
-        step = (sim.feet_x_hat[1] - sim.feet_x_hat[0]) * length_unit
+        step = foot_spacing_hat(k_hat, fp.td_angle_deg, phi0) * length_unit
         if step < settings["min_step_length_m"]:
             continue
         return TemplateParameters(

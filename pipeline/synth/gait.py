@@ -223,6 +223,8 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
     t_stop = np.inf
 
     def rest(foot, tt):
+        if model.push_foot is None or foot != model.push_foot:
+            return l0  # the common case, without numpy overhead inside the right-hand side
         return float(sim.rest_length_hat(foot, tt))
 
     while True:

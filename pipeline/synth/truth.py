@@ -36,16 +36,15 @@ def _lowest_point_s(gait: BirdGait, start_s: float, stop_s: float) -> float:
     """Time (s) of the CoM's lowest point in [start_s, stop_s] (root of ẏ where it is interior)."""
     from scipy.optimize import brentq
 
-    times = np.linspace(start_s, stop_s, 2001)
-    _, velocity, _ = gait.com(times)
-    position, _, _ = gait.com(times)
-    i = int(np.argmin(position[:, 1]))
+    sim = gait.simulation
+    times = np.linspace(start_s, stop_s, 401)
+    state = sim.state(gait.to_hat_time(times))
+    i = int(np.argmin(state[:, 1]))
     lo, hi = max(i - 1, 0), min(i + 1, times.size - 1)
-    vy = velocity[:, 1]
-    if vy[lo] < 0.0 < vy[hi]:
+    if state[lo, 3] < 0.0 < state[hi, 3]:
 
         def vertical_speed(t):
-            return float(gait.com(np.array([t]))[1][0, 1])
+            return float(sim.state(gait.to_hat_time(t))[0, 3])
 
         return float(brentq(vertical_speed, times[lo], times[hi], xtol=1e-14, rtol=1e-15))
     return float(times[i])

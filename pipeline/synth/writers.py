@@ -23,8 +23,16 @@ KINEMATICS_FORMATS = ("xmalab", "dltdv")
 FORCE_FORMATS = ("lvm", "csv", "tdms")
 
 
-def _number(value: float, digits: int) -> str:
-    return "NaN" if not np.isfinite(value) else f"{value:.{digits}f}"
+def _rows_text(values: np.ndarray, digits: int, *, decimal: str = ".", separator: str = ",") -> list[str]:
+    """One text line per row of a 2-D float array, ``digits`` decimals, ``NaN`` for missing cells."""
+    n_rows, n_cols = values.shape
+    template = separator.join([f"%.{digits}f"] * n_cols)
+    lines = [template % tuple(row) for row in values.tolist()]
+    if np.isnan(values).any():
+        lines = [line.replace("nan", "NaN") for line in lines]
+    if decimal != ".":
+        lines = [line.replace(".", decimal) for line in lines]
+    return lines
 
 
 def points_2d_csv(markers: list[str], pixels: np.ndarray, *, digits: int = 4) -> str:
@@ -44,8 +52,7 @@ def points_2d_csv(markers: list[str], pixels: np.ndarray, *, digits: int = 4) ->
     """
     n_frames, n_markers, n_cameras, _ = pixels.shape
     header = ",".join(f"{m}_cam{c + 1}_{axis}" for m in markers for c in range(n_cameras) for axis in "XY")
-    flat = pixels.reshape(n_frames, -1)
-    lines = [header] + [",".join(_number(v, digits) for v in row) for row in flat]
+    lines = [header, *_rows_text(pixels.reshape(n_frames, -1), digits)]
     return "\n".join(lines) + "\n"
 
 
@@ -62,19 +69,29 @@ def dlt_csv(coefficients: np.ndarray) -> str:
 
 
 def lvm_text(time_s: np.ndarray, channels: dict[str, np.ndarray]) -> str:
-    """LabVIEW ``.lvm`` text in volts: tab separated, decimal commas, one time column."""
+    """LabVIEW ``.lvm`` text in volts: tab separated, decimal commas, one time column.
+
+    The layout is exactly :func:`pipeline.ingest.lvm.format_lvm`'s (``x_columns="One"``,
+    decimal commas, 6 decimals; tested byte for byte), with the data block formatted a row at a
+    time, which is what makes writing 125 trials fast.
+    """
     from pipeline.ingest.lvm import format_lvm
 
-    return format_lvm(time_s, channels, decimal_separator=",", x_columns="One", date="2012/05/03", clock="10:00:00,000")
+    names = list(channels)
+    header = format_lvm(time_s[:2], {n: np.asarray(channels[n][:2]) for n in names}, decimal_separator=",", x_columns="One", date="2012/05/03", clock="10:00:00,000")  # fmt: skip
+    header_lines = header.split("\n")[:-3]  # drop the two data rows and the final newline
+    samples_line = "Samples\t" + "\t".join(str(len(time_s)) for _ in names) + "\t"
+    header_lines = [samples_line if line.startswith("Samples\t") else line for line in header_lines]
+    data = np.column_stack([time_s] + [np.asarray(channels[n], dtype=float) for n in names])
+    rows = _rows_text(data, 6, decimal=",", separator="\t")
+    return "\n".join(header_lines + rows) + "\n"
 
 
 def force_csv_text(time_s: np.ndarray, channels: dict[str, np.ndarray]) -> str:
     """Plain CSV: ``time`` then one column per channel (volts), 6 decimals."""
     names = list(channels)
-    lines = ["time," + ",".join(names)]
     data = np.column_stack([time_s] + [channels[n] for n in names])
-    lines += [",".join(f"{v:.6f}" for v in row) for row in data]
-    return "\n".join(lines) + "\n"
+    return "\n".join(["time," + ",".join(names), *_rows_text(data, 6)]) + "\n"
 
 
 def tdms_bytes(time_s: np.ndarray, channels: dict[str, np.ndarray], *, group: str = "Forces") -> bytes:

@@ -27,9 +27,29 @@ def settings_file(tmp_path, chunk_points):
 def test_map_writes_the_grid_it_was_given(tmp_path, capsys):
     out = tmp_path / "m.nc"
     status = cli.main(
-        ["map", "--evaluator", "admissible", "--k-hat-range", "2", "8", "--phi0-range", "50", "70",
-         "--energy-range", "2", "12", "--n", "4", "--n-energy", "6", "--out", str(out), "--quiet",
-         "--settings", settings_file(tmp_path, 10)]
+        [
+            "map",
+            "--evaluator",
+            "admissible",
+            "--k-hat-range",
+            "2",
+            "8",
+            "--phi0-range",
+            "50",
+            "70",
+            "--energy-range",
+            "2",
+            "12",
+            "--n",
+            "4",
+            "--n-energy",
+            "6",
+            "--out",
+            str(out),
+            "--quiet",
+            "--settings",
+            settings_file(tmp_path, 10),
+        ]
     )
     assert status == 0
     ds = load_scan(out)
@@ -44,15 +64,57 @@ def test_attack_policy_needs_its_own_angle_range(tmp_path, capsys):
     out = str(tmp_path / "m.nc")
     assert cli.main(["map", "--evaluator", "admissible", "--policy", "attack", "--out", out]) == 2
     assert "--alpha0-range" in capsys.readouterr().err
-    assert cli.main(["map", "--evaluator", "admissible", "--phi0-range", "40", "60", "--policy", "attack", "--alpha0-range", "50", "80", "--out", out]) == 2
+    assert (
+        cli.main(
+            [
+                "map",
+                "--evaluator",
+                "admissible",
+                "--phi0-range",
+                "40",
+                "60",
+                "--policy",
+                "attack",
+                "--alpha0-range",
+                "50",
+                "80",
+                "--out",
+                out,
+            ]
+        )
+        == 2
+    )
     status = cli.main(
-        ["map", "--evaluator", "admissible", "--policy", "attack", "--alpha0-range", "50", "80", "--n", "3", "--out", out, "--quiet"]
+        [
+            "map",
+            "--evaluator",
+            "admissible",
+            "--policy",
+            "attack",
+            "--alpha0-range",
+            "50",
+            "80",
+            "--n",
+            "3",
+            "--out",
+            out,
+            "--quiet",
+        ]
     )
     assert status == 0 and "alpha0_deg" in load_scan(out).dims
 
 
 def test_changed_arguments_on_an_existing_scan_dir_are_one_line_errors(tmp_path, capsys):
-    args = ["map", "--evaluator", "admissible", "--n", "3", "--out", str(tmp_path / "m.nc"), "--quiet"]
+    args = [
+        "map",
+        "--evaluator",
+        "admissible",
+        "--n",
+        "3",
+        "--out",
+        str(tmp_path / "m.nc"),
+        "--quiet",
+    ]
     assert cli.main(args) == 0
     assert cli.main([*args, "--n-energy", "4"]) == 1
     err = capsys.readouterr().err.strip()
@@ -75,19 +137,41 @@ def test_missing_default_evaluator_is_a_one_line_error(tmp_path, capsys):
 
 def run_map(tmp_path, name, extra=()):
     return [
-        sys.executable, "-m", "pipeline", "map", "--evaluator", "tests.scan.toy_evaluators:slow",
-        "--n", "4", "--out", str(tmp_path / name), "--settings", settings_file(tmp_path, 4), "--quiet", *extra,
+        sys.executable,
+        "-m",
+        "pipeline",
+        "map",
+        "--evaluator",
+        "tests.scan.toy_evaluators:slow",
+        "--n",
+        "4",
+        "--out",
+        str(tmp_path / name),
+        "--settings",
+        settings_file(tmp_path, 4),
+        "--quiet",
+        *extra,
     ]
 
 
 def test_a_killed_map_resumed_gives_the_same_dataset_as_an_uninterrupted_one(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     # 64 points in 16 chunks of 0.2 s: kill the whole process group (pool workers too) mid-way.
-    process = subprocess.Popen(run_map(tmp_path, "killed.nc"), cwd=REPO, env=env, start_new_session=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process = subprocess.Popen(
+        run_map(tmp_path, "killed.nc"),
+        cwd=REPO,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     chunk_dir = tmp_path / "killed.nc.chunks"
     deadline = time.monotonic() + 60
-    while len(list(chunk_dir.glob("chunk_*.npz"))) < 3 and time.monotonic() < deadline and process.poll() is None:
+    while (
+        len(list(chunk_dir.glob("chunk_*.npz"))) < 3
+        and time.monotonic() < deadline
+        and process.poll() is None
+    ):
         time.sleep(0.02)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=30)
@@ -95,10 +179,24 @@ def test_a_killed_map_resumed_gives_the_same_dataset_as_an_uninterrupted_one(tmp
     assert process.returncode == -signal.SIGKILL and 3 <= n_before < 16
     assert not (tmp_path / "killed.nc").exists()
 
-    resumed = subprocess.run(run_map(tmp_path, "killed.nc")[:-1], cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    resumed = subprocess.run(
+        run_map(tmp_path, "killed.nc")[:-1],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert resumed.returncode == 0, resumed.stderr
     assert f"({16 - n_before} computed, {n_before} reused)" in resumed.stderr
-    whole = subprocess.run(run_map(tmp_path, "whole.nc"), cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    whole = subprocess.run(
+        run_map(tmp_path, "whole.nc"),
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert whole.returncode == 0, whole.stderr
     assert load_scan(tmp_path / "killed.nc").identical(load_scan(tmp_path / "whole.nc"))
 
@@ -106,8 +204,17 @@ def test_a_killed_map_resumed_gives_the_same_dataset_as_an_uninterrupted_one(tmp
 @pytest.mark.cluster
 def test_workers_option_runs_on_a_local_cluster(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    on_cluster = subprocess.run(run_map(tmp_path, "c.nc", ["--workers", "2"]), cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    on_cluster = subprocess.run(
+        run_map(tmp_path, "c.nc", ["--workers", "2"]),
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert on_cluster.returncode == 0, on_cluster.stderr
-    on_pool = subprocess.run(run_map(tmp_path, "p.nc"), cwd=REPO, env=env, capture_output=True, text=True, timeout=120)
+    on_pool = subprocess.run(
+        run_map(tmp_path, "p.nc"), cwd=REPO, env=env, capture_output=True, text=True, timeout=120
+    )
     assert on_pool.returncode == 0, on_pool.stderr
     assert load_scan(tmp_path / "c.nc").identical(load_scan(tmp_path / "p.nc"))

@@ -12,10 +12,25 @@ from pipeline.perturb.experiment import steps_to_fall
 
 
 def test_single_point_json_has_the_required_keys(capsys):
-    args = ["perturb", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--order", "down-up", "--height", "0.1", "--json"]
+    args = [
+        "perturb",
+        "--k-hat",
+        "5.3",
+        "--phi0",
+        "65",
+        "--energy",
+        "10",
+        "--order",
+        "down-up",
+        "--height",
+        "0.1",
+        "--json",
+    ]
     assert cli.main(args) == 0
     record = json.loads(capsys.readouterr().out)
-    expected = steps_to_fall(5.3, energy_hat=10.0, phi0_deg=65.0, order="down-up", height_fraction=0.1)
+    expected = steps_to_fall(
+        5.3, energy_hat=10.0, phi0_deg=65.0, order="down-up", height_fraction=0.1
+    )
     assert record["steps"] == expected.steps
     assert record["first_flight_step"] == expected.first_flight_step
     assert record["fall_reason"] == expected.fall_reason
@@ -23,14 +38,36 @@ def test_single_point_json_has_the_required_keys(capsys):
 
 
 def test_unperturbed_point_prints_null_fall_reason_and_flight(capsys):
-    args = ["perturb", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--height", "0", "--json"]
+    args = [
+        "perturb",
+        "--k-hat",
+        "5.3",
+        "--phi0",
+        "65",
+        "--energy",
+        "10",
+        "--height",
+        "0",
+        "--json",
+    ]
     assert cli.main(args) == 0
     record = json.loads(capsys.readouterr().out)
     assert (record["steps"], record["fall_reason"], record["first_flight_step"]) == (50, None, None)
 
 
 def test_attack_policy_from_alpha0_alone(capsys):
-    args = ["perturb", "--k-hat", "5.3", "--alpha0", "49.85", "--energy", "10", "--order", "down-up", "--json"]
+    args = [
+        "perturb",
+        "--k-hat",
+        "5.3",
+        "--alpha0",
+        "49.85",
+        "--energy",
+        "10",
+        "--order",
+        "down-up",
+        "--json",
+    ]
     assert cli.main(args) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["policy"] == "attack" and record["alpha0_deg"] == 49.85
@@ -39,8 +76,19 @@ def test_attack_policy_from_alpha0_alone(capsys):
 
 def test_settings_file_changes_a_rule(tmp_path, capsys):
     settings = tmp_path / "s.toml"
-    settings.write_text('[perturb]\nallow_flight = false\n')
-    args = ["perturb", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--json", "--settings", str(settings)]
+    settings.write_text("[perturb]\nallow_flight = false\n")
+    args = [
+        "perturb",
+        "--k-hat",
+        "5.3",
+        "--phi0",
+        "65",
+        "--energy",
+        "10",
+        "--json",
+        "--settings",
+        str(settings),
+    ]
     assert cli.main(args) == 0
     record = json.loads(capsys.readouterr().out)
     assert record["fall_reason"] == "flight_not_allowed"
@@ -72,7 +120,14 @@ def test_bad_height_is_a_one_line_data_error(capsys):
 
 
 def test_missing_map_file_is_a_one_line_data_error(tmp_path, capsys):
-    args = ["perturb", "--map", str(tmp_path / "none.nc"), "--out", str(tmp_path / "p.nc"), "--quiet"]
+    args = [
+        "perturb",
+        "--map",
+        str(tmp_path / "none.nc"),
+        "--out",
+        str(tmp_path / "p.nc"),
+        "--quiet",
+    ]
     assert cli.main(args) == 1
     assert "scan file not found" in capsys.readouterr().err
 
@@ -81,8 +136,23 @@ def test_map_run_writes_summary_plots_and_animation(tmp_path, capsys):
     map_file = tmp_path / "map.nc"
     settings = tmp_path / "s.toml"
     settings.write_text("[perturb]\nanimation_steps = 1\nanimation_fps = 5\n")
-    grid = ["--k-hat-range", "4", "7", "--phi0-range", "55", "70", "--energy-range", "6", "12", "--n", "2"]
-    assert cli.main(["map", "--evaluator", "fixed-point", *grid, "--out", str(map_file), "--quiet"]) == 0
+    grid = [
+        "--k-hat-range",
+        "4",
+        "7",
+        "--phi0-range",
+        "55",
+        "70",
+        "--energy-range",
+        "6",
+        "12",
+        "--n",
+        "2",
+    ]
+    assert (
+        cli.main(["map", "--evaluator", "fixed-point", *grid, "--out", str(map_file), "--quiet"])
+        == 0
+    )
     summary_file = tmp_path / "summary.json"
     gif = tmp_path / "run.gif"
     args = [

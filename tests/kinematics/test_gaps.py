@@ -60,3 +60,16 @@ def test_valid_samples_never_change_and_only_flagged_samples_are_new(missing, ma
     assert (np.isfinite(out) == (~missing | flag)).all()
     runs = find_gaps(missing)
     assert len(report.filled) + len(report.unfilled) + len(report.edges) == len(runs)
+
+
+def test_windowed_spline_matches_a_spline_through_every_sample():
+    from scipy.interpolate import CubicSpline
+
+    t = np.arange(2000.0)
+    x = np.sin(2 * np.pi * t / 180.0) + 0.3 * np.cos(2 * np.pi * t / 47.0)
+    x[[300, 301, 302, 1500, 1501, 1502, 1503, 1504, 1505, 1506, 1507]] = np.nan
+    valid = np.isfinite(x)
+    everything = CubicSpline(t[valid], x[valid])(t[~valid])
+    filled, flag, _ = fill_gaps(x, max_gap_frames=10, window_frames=30)
+    np.testing.assert_allclose(filled[~valid], everything, atol=1e-7)
+    assert flag.sum() == 11

@@ -282,3 +282,27 @@ def test_grid_images_are_read_read_only_in_8_and_16_bit(tmp_path):
         read_grid_image(tmp_path / "not.png")
     with pytest.raises(DataError, match="grid image not found"):
         read_grid_image(tmp_path / "absent.png")
+
+
+@pytest.mark.parametrize(("angle_deg", "lattice_deg"), [(20.0, 60.0), (-25.0, 120.0)])
+def test_hexagonal_grid_of_a_perforated_plate(angle_deg, lattice_deg):
+    ideal = ideal_grid_points(
+        image_size_px=SIZE, spacing_px=18.0, angle_deg=angle_deg, lattice="hexagonal"
+    )
+    image = render_grid_image(
+        radial_distort(ideal, centre_px=IMAGE_CENTRE, k1=K1), image_size_px=SIZE, seed=7
+    )
+    model = fit_undistortion(image, spacing_px=18.0)
+    assert model.info["lattice_deg"] == lattice_deg
+    assert model.info["angle_deg"] == pytest.approx(angle_deg, abs=0.02)
+    truth = test_points_inside(seed=7)
+    error = np.hypot(
+        *(model.undistort(radial_distort(truth, centre_px=IMAGE_CENTRE, k1=K1)) - truth).T
+    )
+    assert np.sqrt(np.mean(error**2)) < 0.05 and error.max() < 0.15
+
+
+def test_a_grid_that_is_neither_square_nor_hexagonal_is_refused():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="neither a square nor a hexagonal"):
+        match_grid(rng.uniform(0, 200, (60, 2)), image_size_px=(200, 200))

@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from pipeline import cli
 from pipeline.scan import load_scan
 
 
+@pytest.mark.slow  # two process-pool scans: ~25 s on a loaded 2-core machine
 def test_map_command_writes_map_attack_map_summary_and_plots(tmp_path, capsys):
     settings = tmp_path / "settings.toml"
     settings.write_text("[scan]\nchunk_points = 14\n")

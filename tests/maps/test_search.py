@@ -141,7 +141,7 @@ def test_fixed_gr_mode_gives_the_orbit_of_the_energy_map():
     ours = fixed_points_at(KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"])
     at_gr = search_points(np.array([[KNOWN["k_hat"], math.radians(KNOWN["phi0_deg"]), ours["gr"]]]), policy="aperture", energy_mode=1)  # fmt: skip
     assert at_gr["exists"][0]
-    assert at_gr["energy_hat"][0] == pytest.approx(KNOWN["energy_hat"], abs=1e-8)
+    assert at_gr["orbit_energy_hat"][0] == pytest.approx(KNOWN["energy_hat"], abs=1e-8)
     assert at_gr["y_hat"][0] == pytest.approx(ours["y_hat"], abs=1e-8)
     assert at_gr["gr"][0] == pytest.approx(ours["gr"], abs=1e-12)
 
@@ -157,3 +157,19 @@ def test_stability_code_and_eigenvalues_match_the_solver(values):
     ref = eigenvalues_2x2(J.tolist())
     assert complex(l1r, l1i) == ref[0] and complex(l2r, l2i) == ref[1]
     assert STABILITY_NAMES[S.classify_code(l1r, l1i, l2r, l2i)] == classify_stability(ref)
+
+
+def test_newton_flags_a_real_asymmetric_fixed_point_beside_the_symmetric_one():
+    # a 24^3 grid point where the paper's seeding converges to an asymmetric orbit first
+    k_hat, phi0_deg, energy = 2 + 8 * 11 / 23, 45 + 35 * 1 / 23, 1.5 + 13.5 * 7 / 23
+    out = fixed_points_at(k_hat, energy_hat=energy, phi0_deg=phi0_deg)
+    assert out["newton_asymmetric"] and out["multiple_fixed_points"]
+    assert out["n_fixed_points"] == 1 and out["found_by_exhaustive"]
+    x_rel, y = out["paper_x_rel_hat"], out["paper_y_hat"]
+    assert abs(x_rel) > 0.05
+    # independent check on the scipy reference path: it closes and is pure grounded running
+    nxt = poincare_map(x_rel, y, k_hat=k_hat, energy_hat=energy, phi0_deg=phi0_deg, path="reference")
+    assert nxt.status == "ok" and nxt.grounded_running
+    assert abs(nxt.x_rel_hat - x_rel) < 1e-7 and abs(nxt.y_hat - y) < 1e-7
+    # and it is not the symmetric one the exhaustive search reports
+    assert abs(out["y_hat"] - y) > 1e-3 and out["x_rel_hat"] == 0.0

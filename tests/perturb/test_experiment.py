@@ -46,7 +46,13 @@ def run(k_hat, phi0_deg, energy_hat, order="down-up", height=0.1, **rules):
 
 def test_unperturbed_quail_orbit_reaches_the_cap_without_flight():
     r = run(5.3, 65.0, 10.0, height=0.0)
-    assert (r.status, r.steps, r.fall_reason, r.first_flight_step, r.flights) == ("ok", 50, None, None, 0)
+    assert (r.status, r.steps, r.fall_reason, r.first_flight_step, r.flights) == (
+        "ok",
+        50,
+        None,
+        None,
+        0,
+    )
     assert r.footholds == 50
 
 
@@ -80,13 +86,20 @@ def test_fixed_aperture_fall_reasons_are_reached(point, order, reason):
 
 def test_attack_step_down_foot_never_reaches_the_lowered_ground():
     # the CoM starts above the lowered touch-down height: the foot cannot rise through it
-    r = steps_to_fall(5.3, energy_hat=10.0, alpha0_deg=_td_angle(), policy="attack", height_fraction=0.1)
+    r = steps_to_fall(
+        5.3, energy_hat=10.0, alpha0_deg=_td_angle(), policy="attack", height_fraction=0.1
+    )
     assert (r.steps, r.fall_reason, r.footholds) == (0, "touchdown_impossible", 0)
 
 
 def test_attack_step_up_falls_without_ever_touching_down():
     r = steps_to_fall(
-        5.3, energy_hat=10.0, alpha0_deg=_td_angle(), policy="attack", height_fraction=0.1, order="up-down"
+        5.3,
+        energy_hat=10.0,
+        alpha0_deg=_td_angle(),
+        policy="attack",
+        height_fraction=0.1,
+        order="up-down",
     )
     assert r.fall_reason == "ground"
     assert r.footholds == 0 and r.flights == 1
@@ -107,12 +120,16 @@ def test_ltp_step_rule_stops_when_the_gait_has_no_single_support_ltp():
 
 
 def test_no_touchdown_within_the_step_time_bound():
-    r = steps_to_fall(**QUAIL, height_fraction=0.1, rules=Rules(), options=RunOptions(max_step_time=0.05))
+    r = steps_to_fall(
+        **QUAIL, height_fraction=0.1, rules=Rules(), options=RunOptions(max_step_time=0.05)
+    )
     assert (r.steps, r.fall_reason, r.footholds) == (0, "no_touchdown", 0)
 
 
 def test_integration_failure_when_the_step_budget_is_tiny():
-    r = steps_to_fall(**QUAIL, height_fraction=0.1, rules=Rules(), options=RunOptions(max_integrator_steps=2))
+    r = steps_to_fall(
+        **QUAIL, height_fraction=0.1, rules=Rules(), options=RunOptions(max_integrator_steps=2)
+    )
     assert r.fall_reason == "integration_failure"
 
 
@@ -201,7 +218,9 @@ def test_touchdowns_land_on_the_displaced_footholds_at_rest_length_and_aperture(
     np.testing.assert_allclose(length, 5.3, rtol=1e-12)
     # single-support touch-downs: the new leg sits phi0 ahead of the stance leg
     single = rec.event_kind[td] == K.EV_TOUCHDOWN
-    prior_stance = [rec.rec_cfg[np.searchsorted(rec.rec_t0, rec.event_time[i]) - 1, 1:3] for i in td[single]]
+    prior_stance = [
+        rec.rec_cfg[np.searchsorted(rec.rec_t0, rec.event_time[i]) - 1, 1:3] for i in td[single]
+    ]
     for i, (xs, hs) in zip(td[single], prior_stance, strict=True):
         s = rec.event_state[i]
         stance = math.pi - math.atan2(s[1] - hs, s[0] - xs)
@@ -210,10 +229,14 @@ def test_touchdowns_land_on_the_displaced_footholds_at_rest_length_and_aperture(
 
 
 def test_unperturbed_ltps_follow_the_solvers_poincare_map():
-    fp, r = _recorded(order="down-up", height_fraction=0.0, rules={"step_rule": "ltp", "max_steps": 6})
+    fp, r = _recorded(
+        order="down-up", height_fraction=0.0, rules={"step_rule": "ltp", "max_steps": 6}
+    )
     rec = r.record
     ltp = np.flatnonzero(rec.event_kind == K.EV_LTP)
-    ours = np.column_stack([rec.event_state[ltp, 0] - rec.event_aux[ltp, 0], rec.event_state[ltp, 1]])
+    ours = np.column_stack(
+        [rec.event_state[ltp, 0] - rec.event_aux[ltp, 0], rec.event_state[ltp, 1]]
+    )
     options = RunOptions()
     ev = (np.zeros(16, dtype=np.int64), np.zeros(16), np.zeros((16, 4)), np.zeros((16, 2)))
     state = np.array([fp.x_rel_hat, fp.y_hat])
@@ -233,7 +256,12 @@ def test_first_step_onto_a_displaced_foothold_matches_the_solvers_step_kernel(or
     # the solver's kernel takes one ground height for the step's touch-down: the same physics.
     # A small level change keeps the single-support LTP (at 0.1 l0 it moves into double support)
     point = (5.3, 65.0, 10.0)
-    fp, r = _recorded(point, order=order, height_fraction=0.01, rules={"step_rule": "ltp", "displaced_footholds": 3})
+    fp, r = _recorded(
+        point,
+        order=order,
+        height_fraction=0.01,
+        rules={"step_rule": "ltp", "displaced_footholds": 3},
+    )
     rec = r.record
     first_ltp = np.flatnonzero(rec.event_kind == K.EV_LTP)[0]
     options = RunOptions()

@@ -30,14 +30,18 @@ def small_map(tmp_path_factory, settings):
     folder = tmp_path_factory.mktemp("map")
     grid = make_grid(k_hat=(4.0, 7.0), angle_deg=(55.0, 70.0), energy_hat=(6.0, 12.0), counts=3)
     spec = resolve_evaluator("fixed-point", settings=settings)
-    report = run_scan(grid, spec, out=folder / "map.nc", settings=settings, backend="serial", progress=False)
+    report = run_scan(
+        grid, spec, out=folder / "map.nc", settings=settings, backend="serial", progress=False
+    )
     return report.out
 
 
 @pytest.fixture(scope="module")
 def perturbed(small_map, tmp_path_factory, settings):
     out = tmp_path_factory.mktemp("perturb") / "perturb.nc"
-    report = perturbation_scan(small_map, out=out, settings=settings, backend="serial", progress=False)
+    report = perturbation_scan(
+        small_map, out=out, settings=settings, backend="serial", progress=False
+    )
     return report, load_scan(out)
 
 
@@ -56,9 +60,14 @@ def test_each_point_matches_the_single_point_api(perturbed, settings):
     options = RunOptions.from_settings(settings)
     index = np.argwhere(ds["periodic"].values)
     for i, j, k in index[:: max(1, len(index) // 4)]:
-        k_hat, phi0, energy = (float(ds[d].values[n]) for d, n in zip(("k_hat", "phi0_deg", "energy_hat"), (i, j, k), strict=True))
+        k_hat, phi0, energy = (
+            float(ds[d].values[n])
+            for d, n in zip(("k_hat", "phi0_deg", "energy_hat"), (i, j, k), strict=True)
+        )
         for order in ("down-up", "up-down"):
-            r = steps_to_fall(k_hat, energy_hat=energy, phi0_deg=phi0, order=order, rules=rules, options=options)
+            r = steps_to_fall(
+                k_hat, energy_hat=energy, phi0_deg=phi0, order=order, rules=rules, options=options
+            )
             s = order.replace("-", "_")
             assert ds[f"steps_{s}"].values[i, j, k] == r.steps
             assert ds[f"fall_reason_{s}"].values[i, j, k] == (r.fall_reason or "")
@@ -70,14 +79,19 @@ def test_result_does_not_depend_on_the_chunking(small_map, settings):
     points = grid.points()
     options = perturbation_options(small_map, settings)
     whole = evaluate_chunk(points, policy="aperture", options=options)
-    parts = [evaluate_chunk(points[a:b], policy="aperture", options=options) for a, b in ((0, 10), (10, 27))]
+    parts = [
+        evaluate_chunk(points[a:b], policy="aperture", options=options)
+        for a, b in ((0, 10), (10, 27))
+    ]
     for name, values in whole.items():
         np.testing.assert_array_equal(values, np.concatenate([p[name] for p in parts]))
 
 
 def test_resume_reuses_every_chunk_and_gives_the_same_dataset(small_map, perturbed, settings):
     report, ds = perturbed
-    again = perturbation_scan(small_map, out=report.out, settings=settings, backend="serial", progress=False)
+    again = perturbation_scan(
+        small_map, out=report.out, settings=settings, backend="serial", progress=False
+    )
     assert again.n_computed == 0 and again.n_reused == report.n_chunks
     ds2 = load_scan(again.out)
     for name in ds.data_vars:
@@ -88,12 +102,21 @@ def test_changed_rule_refuses_to_mix_with_old_chunks(small_map, perturbed, setti
     report, _ = perturbed
     changed = settings.with_overrides({"perturb": {"leading_leg_unloads": "swing"}})
     with pytest.raises(DataError):
-        perturbation_scan(small_map, out=report.out, settings=changed, backend="serial", progress=False)
+        perturbation_scan(
+            small_map, out=report.out, settings=changed, backend="serial", progress=False
+        )
 
 
-def test_attack_runs_on_an_aperture_map_use_each_orbits_touchdown_angle(small_map, tmp_path, settings):
+def test_attack_runs_on_an_aperture_map_use_each_orbits_touchdown_angle(
+    small_map, tmp_path, settings
+):
     report = perturbation_scan(
-        small_map, out=tmp_path / "attack.nc", settings=settings, policy="attack", backend="serial", progress=False
+        small_map,
+        out=tmp_path / "attack.nc",
+        settings=settings,
+        policy="attack",
+        backend="serial",
+        progress=False,
     )
     ds = load_scan(report.out)
     td = load_scan(small_map)["td_angle_deg"].values
@@ -121,7 +144,12 @@ def test_summary_counts_add_up(perturbed):
 
 def test_zero_height_fixed_aperture_survives_at_every_periodic_point(small_map, tmp_path, settings):
     report = perturbation_scan(
-        small_map, out=tmp_path / "zero.nc", settings=settings, height_fraction=0.0, backend="serial", progress=False
+        small_map,
+        out=tmp_path / "zero.nc",
+        settings=settings,
+        height_fraction=0.0,
+        backend="serial",
+        progress=False,
     )
     ds = load_scan(report.out)
     periodic = ds["periodic"].values

@@ -44,7 +44,9 @@ def test_speeds_and_compressions_at_the_bounds(k_hat, energy_hat):
     # GR is largest as psi -> 1 (the highest state): GR^2 = D there.
     np.testing.assert_allclose(out["gr_max"] ** 2, discriminant, rtol=1e-12, atol=1e-12)
     assert out["gr_min"] <= out["gr_max"] < np.sqrt(2 * energy_hat)
-    if k_hat - 1 - np.sqrt(discriminant) > 0:  # kinetic-energy bound active: the lowest state stands still
+    if (
+        k_hat - 1 - np.sqrt(discriminant) > 0
+    ):  # kinetic-energy bound active: the lowest state stands still
         assert out["gr_min"] < 1e-6
     else:  # ground bound active
         np.testing.assert_allclose(out["gr_min"], np.sqrt(2 * energy_hat - k_hat**2), rtol=1e-9)

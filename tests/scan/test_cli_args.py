@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from pipeline.errors import DataError, UsageError
-from pipeline.scan.cli_args import add_backend_arguments, add_grid_arguments, backend_from_args, grid_from_args
+from pipeline.scan.cli_args import (
+    add_backend_arguments,
+    add_grid_arguments,
+    backend_from_args,
+    grid_from_args,
+)
 
 
 def parse(*argv):
@@ -22,24 +27,54 @@ def test_defaults_are_the_papers_domain_on_24_points_per_axis():
     grid = grid_from_args(parse())
     assert grid.policy == "aperture" and grid.shape == (24, 24, 24)
     coords = grid.coords()
-    assert (coords["k_hat"][[0, -1]].tolist(), coords["phi0_deg"][[0, -1]].tolist(), coords["energy_hat"][[0, -1]].tolist()) == (
+    assert (
+        coords["k_hat"][[0, -1]].tolist(),
+        coords["phi0_deg"][[0, -1]].tolist(),
+        coords["energy_hat"][[0, -1]].tolist(),
+    ) == (
         [2.0, 10.0],
         [45.0, 80.0],
         [1.5, 15.0],
     )
-    assert backend_from_args(parse()) == {"backend": "pool", "workers": None, "scheduler": None, "scan_dir": None, "progress": True}
+    assert backend_from_args(parse()) == {
+        "backend": "pool",
+        "workers": None,
+        "scheduler": None,
+        "scan_dir": None,
+        "progress": True,
+    }
 
 
 def test_per_axis_counts_override_n_and_attack_scans_alpha0():
-    grid = grid_from_args(parse("--policy", "attack", "--alpha0-range", "40", "85", "--n", "5", "--n-alpha0", "7", "--n-energy", "3"))
+    grid = grid_from_args(
+        parse(
+            "--policy",
+            "attack",
+            "--alpha0-range",
+            "40",
+            "85",
+            "--n",
+            "5",
+            "--n-alpha0",
+            "7",
+            "--n-energy",
+            "3",
+        )
+    )
     assert grid.dims == ("k_hat", "alpha0_deg", "energy_hat") and grid.shape == (5, 7, 3)
     np.testing.assert_array_equal(grid.coords()["alpha0_deg"], np.linspace(40, 85, 7))
 
 
 def test_workers_or_scheduler_select_dask():
     assert backend_from_args(parse("--workers", "3"))["backend"] == "dask"
-    chosen = backend_from_args(parse("--scheduler", "tcp://10.0.0.1:8786", "--quiet", "--scan-dir", "x"))
-    assert chosen["backend"] == "dask" and chosen["scheduler"] == "tcp://10.0.0.1:8786" and not chosen["progress"]
+    chosen = backend_from_args(
+        parse("--scheduler", "tcp://10.0.0.1:8786", "--quiet", "--scan-dir", "x")
+    )
+    assert (
+        chosen["backend"] == "dask"
+        and chosen["scheduler"] == "tcp://10.0.0.1:8786"
+        and not chosen["progress"]
+    )
     with pytest.raises(SystemExit):
         parse("--workers", "2", "--scheduler", "tcp://h:8786")
     with pytest.raises(UsageError):
@@ -48,7 +83,11 @@ def test_workers_or_scheduler_select_dask():
 
 @pytest.mark.parametrize(
     "argv",
-    [("--policy", "attack"), ("--policy", "attack", "--alpha0-range", "40", "80", "--phi0-range", "45", "80"), ("--alpha0-range", "40", "80")],
+    [
+        ("--policy", "attack"),
+        ("--policy", "attack", "--alpha0-range", "40", "80", "--phi0-range", "45", "80"),
+        ("--alpha0-range", "40", "80"),
+    ],
 )
 def test_angle_range_must_belong_to_the_policy(argv):
     with pytest.raises(UsageError):

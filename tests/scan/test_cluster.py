@@ -14,7 +14,9 @@ TOY = "tests.scan.toy_evaluators"
 @pytest.fixture(scope="module")
 def client():
     distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     client = distributed.Client(cluster)
     try:
         yield client
@@ -35,19 +37,42 @@ def data_only(ds):
 
 def test_local_cluster_and_local_pool_give_bit_identical_datasets(tmp_path, client):
     spec = resolve_evaluator(f"{TOY}:continuation")
-    on_pool = load_scan(run_scan(grid(), spec, out=tmp_path / "pool.nc", backend="pool", workers=2, progress=False, chunk_points=7).out)
-    report = run_scan(grid(), spec, out=tmp_path / "dask.nc", client=client, progress=False, chunk_points=7)
+    on_pool = load_scan(
+        run_scan(
+            grid(),
+            spec,
+            out=tmp_path / "pool.nc",
+            backend="pool",
+            workers=2,
+            progress=False,
+            chunk_points=7,
+        ).out
+    )
+    report = run_scan(
+        grid(), spec, out=tmp_path / "dask.nc", client=client, progress=False, chunk_points=7
+    )
     assert report.n_workers == 2
     assert load_scan(report.out).identical(on_pool)
 
 
 def test_a_worker_killed_mid_scan_changes_nothing(tmp_path, client):
     reference = load_scan(
-        run_scan(grid(), resolve_evaluator(f"{TOY}:continuation"), out=tmp_path / "ref.nc", backend="serial", progress=False, chunk_points=7).out
+        run_scan(
+            grid(),
+            resolve_evaluator(f"{TOY}:continuation"),
+            out=tmp_path / "ref.nc",
+            backend="serial",
+            progress=False,
+            chunk_points=7,
+        ).out
     )
     marker = tmp_path / "killed"
-    spec = resolve_evaluator(f"{TOY}:die_once", options={"kill_at_k_hat": 5.0, "marker": str(marker), "sleep_s": 0.1})
-    report = run_scan(grid(), spec, out=tmp_path / "a.nc", client=client, progress=False, chunk_points=7)
+    spec = resolve_evaluator(
+        f"{TOY}:die_once", options={"kill_at_k_hat": 5.0, "marker": str(marker), "sleep_s": 0.1}
+    )
+    report = run_scan(
+        grid(), spec, out=tmp_path / "a.nc", client=client, progress=False, chunk_points=7
+    )
     assert marker.exists()  # a worker process really died (SIGKILL) during the scan
     assert data_only(load_scan(report.out)).identical(data_only(reference))
     client.wait_for_workers(2, timeout=60)  # the nanny restarts it for the next test
@@ -55,9 +80,25 @@ def test_a_worker_killed_mid_scan_changes_nothing(tmp_path, client):
 
 def test_real_solver_scan_is_bit_identical_on_cluster_and_pool(tmp_path, client):
     bslip = pytest.importorskip("pipeline.bslip.fixed_point")
-    bslip.fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)  # fill numba's cache before the workers need it
+    bslip.fixed_point(
+        5.3, energy_hat=10.0, phi0_deg=65.0
+    )  # fill numba's cache before the workers need it
     small = make_grid(k_hat=(3, 7), angle_deg=(55, 70), energy_hat=(5, 12), counts=(2, 2, 3))
     spec = resolve_evaluator("fixed-point")
-    on_pool = load_scan(run_scan(small, spec, out=tmp_path / "pool.nc", backend="pool", workers=2, progress=False, chunk_points=3).out)
-    on_dask = load_scan(run_scan(small, spec, out=tmp_path / "dask.nc", client=client, progress=False, chunk_points=3).out)
+    on_pool = load_scan(
+        run_scan(
+            small,
+            spec,
+            out=tmp_path / "pool.nc",
+            backend="pool",
+            workers=2,
+            progress=False,
+            chunk_points=3,
+        ).out
+    )
+    on_dask = load_scan(
+        run_scan(
+            small, spec, out=tmp_path / "dask.nc", client=client, progress=False, chunk_points=3
+        ).out
+    )
     assert on_dask.identical(on_pool) and (on_pool["status"].values == "ok").any()

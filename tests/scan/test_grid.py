@@ -15,14 +15,20 @@ from pipeline.scan.grid import chunks, grid_from_dict, make_grid
 
 
 def paper_grid(n=24, policy="aperture"):
-    return make_grid(k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=n, policy=policy)
+    return make_grid(
+        k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=n, policy=policy
+    )
 
 
 def test_axes_are_linspace_with_both_ends():
     grid = make_grid(k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=(5, 8, 24))
     coords = grid.coords()
     assert coords["k_hat"].tolist() == [2.0, 4.0, 6.0, 8.0, 10.0]
-    assert coords["phi0_deg"][0] == 45.0 and coords["phi0_deg"][-1] == 80.0 and coords["phi0_deg"].size == 8
+    assert (
+        coords["phi0_deg"][0] == 45.0
+        and coords["phi0_deg"][-1] == 80.0
+        and coords["phi0_deg"].size == 8
+    )
     np.testing.assert_array_equal(coords["energy_hat"], np.linspace(1.5, 15, 24))
 
 
@@ -44,13 +50,19 @@ def test_points_follow_c_order_with_angles_in_radians():
 def test_chunks_partition_the_points_in_order(n_points, chunk_points):
     # a 1 x 1 x n grid with distinct energy ends has n points
     grid = make_grid(
-        k_hat=(4, 4), angle_deg=(60, 60), energy_hat=(1.5, 1.5 if n_points == 1 else 15), counts=(1, 1, n_points)
+        k_hat=(4, 4),
+        angle_deg=(60, 60),
+        energy_hat=(1.5, 1.5 if n_points == 1 else 15),
+        counts=(1, 1, n_points),
     )
     parts = chunks(grid, chunk_points)
     assert [c.index for c in parts] == list(range(len(parts)))
     covered = np.concatenate([np.arange(c.start, c.stop) for c in parts])
     np.testing.assert_array_equal(covered, np.arange(n_points))
-    assert all(c.n_points == chunk_points for c in parts[:-1]) and 1 <= parts[-1].n_points <= chunk_points
+    assert (
+        all(c.n_points == chunk_points for c in parts[:-1])
+        and 1 <= parts[-1].n_points <= chunk_points
+    )
 
 
 def test_fingerprint_is_sha256_of_canonical_json_and_changes_with_every_field():
@@ -69,11 +81,20 @@ def test_fingerprint_is_sha256_of_canonical_json_and_changes_with_every_field():
 
 
 @given(
-    low=st.floats(0.1, 50), width=st.floats(0.01, 50), n=st.integers(2, 30), policy=st.sampled_from(["aperture", "attack"])
+    low=st.floats(0.1, 50),
+    width=st.floats(0.01, 50),
+    n=st.integers(2, 30),
+    policy=st.sampled_from(["aperture", "attack"]),
 )
 @settings(max_examples=40, deadline=None)
 def test_grid_round_trips_through_its_dict(low, width, n, policy):
-    grid = make_grid(k_hat=(low, low + width), angle_deg=(10, 170), energy_hat=(low, low + 2 * width), counts=n, policy=policy)
+    grid = make_grid(
+        k_hat=(low, low + width),
+        angle_deg=(10, 170),
+        energy_hat=(low, low + 2 * width),
+        counts=n,
+        policy=policy,
+    )
     again = grid_from_dict(json.loads(json.dumps(grid.to_dict())))
     assert again == grid and again.fingerprint() == grid.fingerprint()
 

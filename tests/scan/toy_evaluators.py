@@ -22,7 +22,9 @@ VERSION = "toy-1"
 VARIABLES = {"root": {"units": "1", "long_name": "real root of y^3 + k y - E"}}
 
 
-def continuation(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+def continuation(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
     """Newton on y³ + k̂·y·sin(angle) − Ê = 0, each point started from the previous root."""
     tolerance = options.get("tolerance", 1e-6)
     roots = np.empty(len(points))
@@ -31,12 +33,14 @@ def continuation(points: np.ndarray, *, policy: str, options: dict[str, Any]) ->
     y = 1.0
     for i, (k_hat, angle, energy) in enumerate(points):
         slope = k_hat * np.sin(angle)
-        for n in range(1, 100):
+        count = 0
+        while count < 99:
+            count += 1
             step = (y**3 + slope * y - energy) / (3 * y**2 + slope)
             y -= step
             if abs(step) < tolerance:
                 break
-        roots[i], iterations[i] = y, n
+        roots[i], iterations[i] = y, count
         status[i] = "converged" if abs(step) < tolerance else "max_iterations"
     return {
         "root": roots,
@@ -70,13 +74,17 @@ def die_once(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dic
     return continuation(points, policy=policy, options={})
 
 
-def wrong_length(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+def wrong_length(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
     """Breaks the contract: one value too few."""
     return {"x": np.zeros(len(points) - 1)}
 
 
 def labels(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
     """Strings of varying length, empty ones and non-ASCII ones."""
-    choices = np.array(["", "ok", "ψ > 1.05, φ0", "a much longer status string than the others"], dtype=object)
+    choices = np.array(
+        ["", "ok", "ψ > 1.05, φ0", "a much longer status string than the others"], dtype=object
+    )
     index = (np.arange(len(points)) + np.round(points[:, 2]).astype(int)) % len(choices)
     return {"label": choices[index]}
