@@ -59,7 +59,9 @@ def _warm(options: dict) -> int:
     return os.getpid()
 
 
-def run_grid(pool: cf.Executor, points: np.ndarray, options: dict, chunk: int) -> tuple[float, dict]:
+def run_grid(
+    pool: cf.Executor, points: np.ndarray, options: dict, chunk: int
+) -> tuple[float, dict]:
     began = time.perf_counter()
     parts = list(pool.map(_evaluate, [points[i : i + chunk] for i in range(0, len(points), chunk)], [options] * ((len(points) + chunk - 1) // chunk)))  # fmt: skip
     seconds = time.perf_counter() - began
@@ -68,13 +70,26 @@ def run_grid(pool: cf.Executor, points: np.ndarray, options: dict, chunk: int) -
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--search", choices=("exhaustive", "both", "paper"), default="exhaustive")
-    parser.add_argument("--slice-points", type=int, default=20000, help="random 100³ points timed for the extrapolation")
+    parser.add_argument(
+        "--slice-points",
+        type=int,
+        default=20000,
+        help="random 100³ points timed for the extrapolation",
+    )
     parser.add_argument("--full-100", action="store_true", help="time the whole 100³ grid once")
-    parser.add_argument("--check-dense", type=int, default=0, metavar="N", help="compare the 24³ result with N residual samples")
+    parser.add_argument(
+        "--check-dense",
+        type=int,
+        default=0,
+        metavar="N",
+        help="compare the 24³ result with N residual samples",
+    )
     args = parser.parse_args(argv)
 
     from pipeline.maps.periodic import default_options
@@ -120,7 +135,11 @@ def main(argv=None) -> int:
         dense = search_points(pts24, policy="aperture", options=dense_opts)
         same = np.array_equal(dense["n_fixed_points"], out24["n_fixed_points"])
         both = dense["exists"] & out24["exists"]
-        dy = float(np.nanmax(np.abs(dense["y_hat"][both] - out24["y_hat"][both]))) if both.any() else 0.0
+        dy = (
+            float(np.nanmax(np.abs(dense["y_hat"][both] - out24["y_hat"][both])))
+            if both.any()
+            else 0.0
+        )
         print(f"dense check: {args.check_dense} samples find {int(dense['found_by_exhaustive'].sum())} periodic points, "
               f"{options['maps']['residual_samples']} samples {int(out24['found_by_exhaustive'].sum())}; "
               f"identical fixed-point counts at every point: {same}; max |dy*| {dy:.2g}")  # fmt: skip

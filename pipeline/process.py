@@ -746,12 +746,49 @@ def _safe_name(trial_id: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(trial_id))
 
 
+def process_one(trial_dir: str | os.PathLike, settings: Mapping[str, Mapping[str, Any]]) -> tuple[str, Any]:
+    """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
+
+    This is the unit of work a batch sends to its workers.
+    """
+    try:
+        return "ok", process_trial(trial_dir, settings=settings)
+    except GroundrunError as exc:
+        return "failed", str(exc)
+    except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
+        return "failed", f"internal error: {type(exc).__name__}: {exc}".replace("\n", " ")
+
+
+def collect(trial_dirs: list[Path], outcomes: list[tuple[str, Any]]) -> ProcessResult:
+    """Assemble the batch tables from :func:`process_one`'s outcomes, in trial order."""
+    step_rows: list[dict[str, Any]] = []
+    trial_rows: list[dict[str, Any]] = []
+    failed_rows: list[dict[str, Any]] = []
+    series: dict[str, pd.DataFrame] = {}
+    for trial_dir, (status, value) in zip(trial_dirs, outcomes):
+        if status == "failed":
+            failed_rows.append({"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": value})
+            continue
+        step_rows.extend(value.steps)
+        trial_rows.append(value.trial)
+        series[value.trial["trial_id"]] = value.series
+    return ProcessResult(
+        steps=_frame(step_rows, STEP_COLUMNS),
+        trials=_frame(trial_rows, TRIAL_COLUMNS),
+        failed=_frame(failed_rows, FAILED_COLUMNS),
+        series=series,
+    )
+
+
 def process_trials(
     trial_dirs: Iterable[str | os.PathLike],
     *,
     settings: Mapping[str, Mapping[str, Any]],
     out_dir: str | os.PathLike | None = None,
     progress: bool = True,
+    backend: str = "serial",
+    workers: int | None = None,
+    scheduler: str | None = None,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -765,48 +802,37 @@ def process_trials(
         Where to write the tables and series (atomically); nothing is written if None.
     progress : bool
         Show a tqdm progress bar on stderr.
+    backend : {"serial", "pool", "dask"}
+        Where trials run: in this process, on a local process pool (``workers``
+        processes, default all cores), or on Dask (a LocalCluster of ``workers``
+        processes, or the running scheduler at ``scheduler``) — the scan engine's
+        backends (:mod:`pipeline.scan.engine`). Results do not depend on it.
 
     Returns
     -------
     ProcessResult
         ``steps`` (one row per stance), ``trials`` (one row per processed trial,
         accepted or rejected), ``failed`` (trial folder, trial id if known, the
-        one-line error) and ``series`` (per-trial time-series frames).
+        one-line error) and ``series`` (per-trial time-series frames), in the
+        order of ``trial_dirs``.
     """
+    import concurrent.futures as cf
+
     from tqdm import tqdm
 
+    from pipeline.scan.engine import open_backend
+
     trial_dirs = [Path(p) for p in trial_dirs]
-    step_rows: list[dict[str, Any]] = []
-    trial_rows: list[dict[str, Any]] = []
-    failed_rows: list[dict[str, Any]] = []
-    series: dict[str, pd.DataFrame] = {}
-    for trial_dir in tqdm(trial_dirs, desc="trials", unit="trial", disable=not progress):
-        try:
-            result = process_trial(trial_dir, settings=settings)
-        except GroundrunError as exc:
-            failed_rows.append(
-                {
-                    "trial_dir": str(trial_dir),
-                    "trial_id": _trial_id_of(trial_dir),
-                    "error": str(exc),
-                }
-            )
-            continue
-        except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
-            error = f"internal error: {type(exc).__name__}: {exc}".replace("\n", " ")
-            failed_rows.append(
-                {"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": error}
-            )
-            continue
-        step_rows.extend(result.steps)
-        trial_rows.append(result.trial)
-        series[result.trial["trial_id"]] = result.series
-    result = ProcessResult(
-        steps=_frame(step_rows, STEP_COLUMNS),
-        trials=_frame(trial_rows, TRIAL_COLUMNS),
-        failed=_frame(failed_rows, FAILED_COLUMNS),
-        series=series,
-    )
+    if backend == "pool" and len(trial_dirs) <= 1:
+        backend = "serial"  # no pool start-up for a single trial
+    outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
+    with open_backend(backend, workers=workers, scheduler=scheduler) as executor:
+        futures = {executor.submit(process_one, str(d), settings): i for i, d in enumerate(trial_dirs)}
+        with tqdm(total=len(futures), desc="trials", unit="trial", disable=not progress) as bar:
+            for future in cf.as_completed(futures):
+                outcomes[futures[future]] = future.result()
+                bar.update(1)
+    result = collect(trial_dirs, outcomes)
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result

@@ -2,7 +2,7 @@
 
 :func:`run_batch` is what ``groundrun run TRIALS/ --out RESULTS/`` calls:
 
-1. every trial folder below ``TRIALS/`` is processed (:func:`pipeline.process.process_trial`),
+1. every trial folder below ``TRIALS/`` is processed (:func:`pipeline.process.process_trials`),
    in parallel on a local process pool by default or on Dask (the same backends as the
    parameter scans); a trial that cannot be processed is listed in ``failed.csv`` and
    never stops the batch;
@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import __version__
-from pipeline.errors import DataError, GroundrunError
+from pipeline.errors import DataError
 
 
 @dataclass
@@ -42,62 +42,6 @@ class RunResult:
     overlay: pd.DataFrame | None
     written: list[Path] = field(default_factory=list)
     manifest: dict[str, Any] = field(default_factory=dict)
-
-
-def _process_one(trial_dir: str, settings) -> tuple[str, Any]:
-    """Process one trial in a worker: ``("ok", TrialResult)`` or ``("failed", one-line error)``."""
-    from pipeline.process import process_trial
-
-    try:
-        return "ok", process_trial(trial_dir, settings=settings)
-    except GroundrunError as exc:
-        return "failed", str(exc)
-    except Exception as exc:  # a bug, not bad input: the batch goes on, reported in one line
-        return "failed", f"internal error: {type(exc).__name__}: {exc}".replace("\n", " ")
-
-
-def process_in_parallel(trial_dirs: list[Path], *, settings, backend: str = "pool", workers: int | None = None,
-                        scheduler: str | None = None, progress: bool = True):
-    """Process trials on a backend of the scan engine; results in the order of ``trial_dirs``.
-
-    Returns
-    -------
-    pipeline.process.ProcessResult
-    """
-    import concurrent.futures as cf
-
-    from tqdm import tqdm
-
-    from pipeline.process import FAILED_COLUMNS, STEP_COLUMNS, TRIAL_COLUMNS, ProcessResult, _trial_id_of
-    from pipeline.scan.engine import _Backend
-
-    outcomes: dict[int, tuple[str, Any]] = {}
-    if backend == "pool" and len(trial_dirs) <= 1:
-        backend = "serial"  # no pool start-up for a single trial
-    runner = _Backend(backend, workers=workers, scheduler=scheduler, client=None)
-    try:
-        futures = {runner.executor.submit(_process_one, str(d), settings): i for i, d in enumerate(trial_dirs)}
-        with tqdm(total=len(futures), desc="trials", unit="trial", disable=not progress) as bar:
-            for future in cf.as_completed(futures):
-                outcomes[futures[future]] = future.result()
-                bar.update(1)
-    finally:
-        runner.close()
-    step_rows, trial_rows, failed_rows, series = [], [], [], {}
-    for index, trial_dir in enumerate(trial_dirs):
-        status, value = outcomes[index]
-        if status == "failed":
-            failed_rows.append({"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": value})
-            continue
-        step_rows.extend(value.steps)
-        trial_rows.append(value.trial)
-        series[value.trial["trial_id"]] = value.series
-    return ProcessResult(
-        steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS),
-        trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS),
-        failed=pd.DataFrame(failed_rows, columns=FAILED_COLUMNS),
-        series=series,
-    )
 
 
 def input_files(trial_dirs: list[Path]) -> list[Path]:
@@ -163,7 +107,7 @@ def run_batch(
         Progress bars on stderr.
     """
     from pipeline import stats
-    from pipeline.process import write_outputs
+    from pipeline.process import process_trials, write_outputs
     from pipeline.trial import find_trials
 
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -175,8 +119,8 @@ def run_batch(
     for trial_dir in trial_dirs:
         if out.resolve().is_relative_to(trial_dir.resolve()):
             raise DataError(out, f"the results folder must not be inside the trial folder {trial_dir} (raw data stay untouched)")
-    processed = process_in_parallel(trial_dirs, settings=settings, backend=backend, workers=workers,
-                                    scheduler=scheduler, progress=progress)
+    processed = process_trials(trial_dirs, settings=settings, backend=backend, workers=workers,
+                               scheduler=scheduler, progress=progress)
     written = write_outputs(processed, out)
 
     statistics = None

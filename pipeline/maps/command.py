@@ -92,7 +92,9 @@ def attack_alpha0_range(ds: Any) -> tuple[float, float]:
     return float(math.floor(td.min())), float(math.ceil(td.max()))
 
 
-def after_scan(args: argparse.Namespace, settings: Any, grid: Any, evaluator: Any, backend: dict) -> None:
+def after_scan(
+    args: argparse.Namespace, settings: Any, grid: Any, evaluator: Any, backend: dict
+) -> None:
     """The fixed-attack map (``--attack-out``), the printed/saved summary and the plots.
 
     Parameters
@@ -133,7 +135,9 @@ def after_scan(args: argparse.Namespace, settings: Any, grid: Any, evaluator: An
             )
         attack_backend = dict(backend)
         attack_backend["scan_dir"] = None
-        run_scan(attack_grid, evaluator, out=Path(args.attack_out), settings=settings, **attack_backend)
+        run_scan(
+            attack_grid, evaluator, out=Path(args.attack_out), settings=settings, **attack_backend
+        )
         attack_ds = load_scan(args.attack_out)
     elif args.attack_map is not None:
         attack_ds = load_scan(args.attack_map)
@@ -150,6 +154,8 @@ def after_scan(args: argparse.Namespace, settings: Any, grid: Any, evaluator: An
     if args.plots is not None:
         from pipeline.maps.plots import write_plots
 
-        written = write_plots(ds, args.plots, attack_ds=attack_ds, dpi=int(settings["maps"]["plot_dpi"]))
+        written = write_plots(
+            ds, args.plots, attack_ds=attack_ds, dpi=int(settings["maps"]["plot_dpi"])
+        )
         if not args.quiet:
             print(f"groundrun map: {len(written)} plot files -> {args.plots}", file=sys.stderr)

@@ -69,7 +69,11 @@ SOLVER_KEYS = (
 def _source_digest() -> str:
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256()
-    for path in [here / "periodic.py", here / "search.py", *sorted((here.parent / "bslip").glob("*.py"))]:
+    for path in [
+        here / "periodic.py",
+        here / "search.py",
+        *sorted((here.parent / "bslip").glob("*.py")),
+    ]:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
@@ -82,16 +86,31 @@ VERSION = f"1+src.{_source_digest()}"
 STABILITY_NAMES = ("stable_node", "stable_spiral", "saddle", "unstable_spiral", "unstable_node")
 
 VARIABLES: dict[str, dict[str, str]] = {
-    "exists": {"units": "1", "long_name": "a grounded-running fixed point was found (either search)"},
+    "exists": {
+        "units": "1",
+        "long_name": "a grounded-running fixed point was found (either search)",
+    },
     "status": {"units": "1", "long_name": "ok, or why no fixed point was found"},
     "exhaustive_status": {"units": "1", "long_name": "status of the exhaustive symmetric search"},
     "paper_status": {"units": "1", "long_name": "status of the paper's ten-start seeding"},
     "y_hat": {"units": "1", "long_name": "fixed point: LTP height y_hat*"},
-    "x_rel_hat": {"units": "1", "long_name": "fixed point: LTP x_rel_hat* (0 for a symmetric orbit)"},
-    "psi": {"units": "1", "long_name": "leg compression at the LTP psi = l0_hat - l_hat (body weights)"},
+    "x_rel_hat": {
+        "units": "1",
+        "long_name": "fixed point: LTP x_rel_hat* (0 for a symmetric orbit)",
+    },
+    "psi": {
+        "units": "1",
+        "long_name": "leg compression at the LTP psi = l0_hat - l_hat (body weights)",
+    },
     "gr": {"units": "1", "long_name": "grounded-running speed GR at the LTP"},
-    "orbit_energy_hat": {"units": "1", "long_name": "energy E_hat of the orbit (the grid's, or from GR in a fixed-GR slice)"},
-    "td_angle_deg": {"units": "deg", "long_name": "acute angle of the new leg with the ground at touch-down"},
+    "orbit_energy_hat": {
+        "units": "1",
+        "long_name": "energy E_hat of the orbit (the grid's, or from GR in a fixed-GR slice)",
+    },
+    "td_angle_deg": {
+        "units": "deg",
+        "long_name": "acute angle of the new leg with the ground at touch-down",
+    },
     "period": {"units": "1/omega0", "long_name": "step period LTP to LTP"},
     "double_support_time": {"units": "1/omega0", "long_name": "double-support time"},
     "contact_time": {"units": "1/omega0", "long_name": "contact time of one leg"},
@@ -102,31 +121,97 @@ VARIABLES: dict[str, dict[str, str]] = {
     "abs_lambda": {"units": "1", "long_name": "max |lambda_i| of DP"},
     "stability": {"units": "1", "long_name": "stability type ('' where no fixed point)"},
     "closure": {"units": "1", "long_name": "max |P(s*) - s*|"},
-    "n_fixed_points": {"units": "1", "long_name": "symmetric fixed points found by the exhaustive search"},
-    "n_newton_solutions": {"units": "1", "long_name": "distinct accepted fixed points of the paper's seeding"},
-    "paper_seed_index": {"units": "1", "long_name": "first paper seed (1-10) giving an accepted fixed point, -1 none"},
-    "found_by_exhaustive": {"units": "1", "long_name": "the exhaustive symmetric search found a fixed point"},
-    "found_by_paper": {"units": "1", "long_name": "the paper's ten-start seeding found a fixed point"},
-    "multiple_fixed_points": {"units": "1", "long_name": "more than one fixed point at this point (either search)"},
-    "newton_asymmetric": {"units": "1", "long_name": "Newton found an asymmetric fixed point (|x_rel*| > symmetry_tolerance)"},
-    "newton_extra": {"units": "1", "long_name": "Newton found a symmetric fixed point the exhaustive search missed"},
-    "y_hat_other": {"units": "1", "long_name": "second-highest symmetric fixed point (NaN if only one)"},
-    "paper_y_hat": {"units": "1", "long_name": "y_hat* of the paper seeding's first accepted solution"},
-    "paper_x_rel_hat": {"units": "1", "long_name": "x_rel_hat* of the paper seeding's first accepted solution"},
-    "paper_abs_lambda": {"units": "1", "long_name": "max |lambda_i| at the paper seeding's solution"},
-    "paper_stability": {"units": "1", "long_name": "stability type at the paper seeding's solution"},
-    "attack_status": {"units": "1", "long_name": "fixed-attack linearisation on this orbit: ok or why not"},
-    "attack_lambda1_re": {"units": "1", "long_name": "fixed attack on this orbit: eigenvalue 1, real part"},
-    "attack_lambda1_im": {"units": "1", "long_name": "fixed attack on this orbit: eigenvalue 1, imaginary part"},
-    "attack_lambda2_re": {"units": "1", "long_name": "fixed attack on this orbit: eigenvalue 2, real part"},
-    "attack_lambda2_im": {"units": "1", "long_name": "fixed attack on this orbit: eigenvalue 2, imaginary part"},
+    "n_fixed_points": {
+        "units": "1",
+        "long_name": "symmetric fixed points found by the exhaustive search",
+    },
+    "n_newton_solutions": {
+        "units": "1",
+        "long_name": "distinct accepted fixed points of the paper's seeding",
+    },
+    "paper_seed_index": {
+        "units": "1",
+        "long_name": "first paper seed (1-10) giving an accepted fixed point, -1 none",
+    },
+    "found_by_exhaustive": {
+        "units": "1",
+        "long_name": "the exhaustive symmetric search found a fixed point",
+    },
+    "found_by_paper": {
+        "units": "1",
+        "long_name": "the paper's ten-start seeding found a fixed point",
+    },
+    "multiple_fixed_points": {
+        "units": "1",
+        "long_name": "more than one fixed point at this point (either search)",
+    },
+    "newton_asymmetric": {
+        "units": "1",
+        "long_name": "Newton found an asymmetric fixed point (|x_rel*| > symmetry_tolerance)",
+    },
+    "newton_extra": {
+        "units": "1",
+        "long_name": "Newton found a symmetric fixed point the exhaustive search missed",
+    },
+    "y_hat_other": {
+        "units": "1",
+        "long_name": "second-highest symmetric fixed point (NaN if only one)",
+    },
+    "paper_y_hat": {
+        "units": "1",
+        "long_name": "y_hat* of the paper seeding's first accepted solution",
+    },
+    "paper_x_rel_hat": {
+        "units": "1",
+        "long_name": "x_rel_hat* of the paper seeding's first accepted solution",
+    },
+    "paper_abs_lambda": {
+        "units": "1",
+        "long_name": "max |lambda_i| at the paper seeding's solution",
+    },
+    "paper_stability": {
+        "units": "1",
+        "long_name": "stability type at the paper seeding's solution",
+    },
+    "attack_status": {
+        "units": "1",
+        "long_name": "fixed-attack linearisation on this orbit: ok or why not",
+    },
+    "attack_lambda1_re": {
+        "units": "1",
+        "long_name": "fixed attack on this orbit: eigenvalue 1, real part",
+    },
+    "attack_lambda1_im": {
+        "units": "1",
+        "long_name": "fixed attack on this orbit: eigenvalue 1, imaginary part",
+    },
+    "attack_lambda2_re": {
+        "units": "1",
+        "long_name": "fixed attack on this orbit: eigenvalue 2, real part",
+    },
+    "attack_lambda2_im": {
+        "units": "1",
+        "long_name": "fixed attack on this orbit: eigenvalue 2, imaginary part",
+    },
     "attack_abs_lambda": {"units": "1", "long_name": "fixed attack on this orbit: max |lambda_i|"},
     "attack_stability": {"units": "1", "long_name": "fixed attack on this orbit: stability type"},
     "attack_closure": {"units": "1", "long_name": "fixed attack on this orbit: max |P(s*) - s*|"},
-    "y_hat_low": {"units": "1", "long_name": "lowest LTP height searched (open bound; NaN if none)"},
-    "y_hat_high": {"units": "1", "long_name": "highest LTP height searched (open bound; NaN if none)"},
-    "n_residual_evaluations": {"units": "1", "long_name": "symmetric-residual evaluations of the exhaustive search"},
-    "n_rejected_roots": {"units": "1", "long_name": "polished residual roots rejected by the map verification (TD while falling not counted)"},
+    "y_hat_low": {
+        "units": "1",
+        "long_name": "lowest LTP height searched (open bound; NaN if none)",
+    },
+    "y_hat_high": {
+        "units": "1",
+        "long_name": "highest LTP height searched (open bound; NaN if none)",
+    },
+    "n_residual_evaluations": {
+        "units": "1",
+        "long_name": "symmetric-residual evaluations of the exhaustive search",
+    },
+    "n_rejected_roots": {
+        "units": "1",
+        "long_name": "polished residual roots rejected by the map verification (TD while falling not counted)",
+    },
 }
 
 
@@ -139,7 +224,6 @@ def status_name(code: int) -> str:
     ('ok', 'no_admissible_ltp', 'flight_not_allowed')
     """
     from pipeline.bslip.constants import STATUS_NAMES
-
     from pipeline.maps import search as S
 
     names = {
@@ -188,7 +272,9 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
     }
 
 
-def _option_vectors(options: dict[str, Any], *, energy_mode: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def _option_vectors(
+    options: dict[str, Any], *, energy_mode: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     from pipeline.maps import search as S
 
     defaults = default_options()
@@ -208,7 +294,10 @@ def _option_vectors(options: dict[str, Any], *, energy_mode: int = 0) -> tuple[n
         "max_integrator_steps": int(solver["max_integrator_steps"]),
         "max_events": int(solver["max_events"]),
         "energy_mode": int(energy_mode),
-        "cosine_spacing": int(check_option(maps["sample_spacing"], ("cosine", "uniform"), name="maps.sample_spacing") == "cosine"),
+        "cosine_spacing": int(
+            check_option(maps["sample_spacing"], ("cosine", "uniform"), name="maps.sample_spacing")
+            == "cosine"
+        ),
     }
     fvals = {
         "root_tolerance": maps["root_tolerance"],
@@ -267,7 +356,9 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     out: dict[str, np.ndarray] = {
         "exists": exists,
         "status": np.array([status_name(c) for c in icol["status_code"]], dtype=str),
-        "exhaustive_status": np.array([status_name(c) for c in icol["exhaustive_status_code"]], dtype=str),
+        "exhaustive_status": np.array(
+            [status_name(c) for c in icol["exhaustive_status_code"]], dtype=str
+        ),
         "paper_status": np.array([status_name(c) for c in icol["paper_status_code"]], dtype=str),
     }
     for name in ("y_hat", "x_rel_hat", "psi", "gr", "td_angle_deg", "period",
@@ -288,15 +379,20 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     out["paper_y_hat"] = col["paper_y_hat"]
     out["paper_x_rel_hat"] = col["paper_x_rel_hat"]
     out["paper_abs_lambda"] = col["paper_abs_lambda"]
-    out["paper_stability"] = np.array([_stability_name(c) for c in icol["paper_stability_code"]], dtype=str)
+    out["paper_stability"] = np.array(
+        [_stability_name(c) for c in icol["paper_stability_code"]], dtype=str
+    )
     attack = policy == "aperture"
     out["attack_status"] = np.array(
-        [status_name(c) if attack else "not_searched" for c in icol["attack_status_code"]], dtype=str
+        [status_name(c) if attack else "not_searched" for c in icol["attack_status_code"]],
+        dtype=str,
     )
     for name in ("attack_lambda1_re", "attack_lambda1_im", "attack_lambda2_re", "attack_lambda2_im",
                  "attack_abs_lambda"):  # fmt: skip
         out[name] = col[name]
-    out["attack_stability"] = np.array([_stability_name(c) for c in icol["attack_stability_code"]], dtype=str)
+    out["attack_stability"] = np.array(
+        [_stability_name(c) for c in icol["attack_stability_code"]], dtype=str
+    )
     out["attack_closure"] = col["attack_closure"]
     out["y_hat_low"] = col["y_hat_low"]
     out["y_hat_high"] = col["y_hat_high"]
@@ -305,7 +401,9 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     return out
 
 
-def evaluate_chunk(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+def evaluate_chunk(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
     """Scan evaluator (contract: :mod:`pipeline.scan.evaluator`): the periodic-solution map at every point.
 
     Parameters
@@ -360,7 +458,9 @@ def fixed_points_at(k_hat: float, *, energy_hat: float, policy: str = "aperture"
     """
     angle = phi0_deg if policy == "aperture" else alpha0_deg
     if angle is None:
-        raise ValueError(f"the {policy} policy needs {'phi0_deg' if policy == 'aperture' else 'alpha0_deg'}")
+        raise ValueError(
+            f"the {policy} policy needs {'phi0_deg' if policy == 'aperture' else 'alpha0_deg'}"
+        )
     out = search_points(
         np.array([[float(k_hat), math.radians(float(angle)), float(energy_hat)]]),
         policy=policy,

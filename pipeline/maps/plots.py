@@ -33,10 +33,15 @@ def _points(ds: Any, third: str) -> dict[str, np.ndarray]:
     angle = "phi0_deg" if "phi0_deg" in ds.coords else "alpha0_deg"
     exists = np.asarray(ds["exists"].values, dtype=bool)
     grids = np.meshgrid(
-        ds.coords["k_hat"].values, ds.coords[angle].values, ds.coords["energy_hat"].values, indexing="ij"
+        ds.coords["k_hat"].values,
+        ds.coords[angle].values,
+        ds.coords["energy_hat"].values,
+        indexing="ij",
     )
     out = {"k_hat": grids[0][exists], "angle": grids[1][exists], "angle_name": angle}
-    out["third"] = grids[2][exists] if third == "energy_hat" else np.asarray(ds[third].values)[exists]
+    out["third"] = (
+        grids[2][exists] if third == "energy_hat" else np.asarray(ds[third].values)[exists]
+    )
     return out
 
 
@@ -86,7 +91,9 @@ def plot_psi(ds: Any, out_dir: Path, *, dpi: int = 150) -> list[Path]:
     ax = fig.add_subplot(projection="3d")
     sc = ax.scatter(pts["k_hat"], pts["angle"], pts["third"], c=psi, cmap="viridis",
                     s=_marker_size(psi.size), depthshade=False)  # fmt: skip
-    fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.12, label="leg compression ψ at the LTP (body weights)")
+    fig.colorbar(
+        sc, ax=ax, shrink=0.7, pad=0.12, label="leg compression ψ at the LTP (body weights)"
+    )
     _axis_labels(ax, pts["angle_name"], "gr")
     ax.set_title(f"Fig. 4A: periodic grounded running, fixed aperture ({psi.size} solutions)")
     paths = _save(fig, out_dir, "fig4a_psi", dpi)
@@ -115,7 +122,9 @@ def plot_stability(ds: Any, out_dir: Path, *, stem: str, title: str, third: str,
         for kind, (color, label) in STABILITY_STYLE.items():
             sel = stability == kind
             if sel.any():
-                ax2.scatter(pts["k_hat"][sel], pts["angle"][sel], s=6, c=color, label=label, alpha=0.5)
+                ax2.scatter(
+                    pts["k_hat"][sel], pts["angle"][sel], s=6, c=color, label=label, alpha=0.5
+                )
         _axis_labels(ax2, pts["angle_name"], third)
         ax2.set_title("(k̂, angle) projection")
         ax2.legend(fontsize="small")
@@ -124,7 +133,9 @@ def plot_stability(ds: Any, out_dir: Path, *, stem: str, title: str, third: str,
     return paths
 
 
-def write_plots(ds: Any, out_dir: str | Path, *, attack_ds: Any = None, dpi: int = 150) -> list[Path]:
+def write_plots(
+    ds: Any, out_dir: str | Path, *, attack_ds: Any = None, dpi: int = 150
+) -> list[Path]:
     """Write every plot of a fixed-aperture map (and of the fixed-attack map, if given).
 
     Parameters

@@ -285,7 +285,7 @@ def _polish(a, fa, b, fb, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t
             c = (a * fb - b * fa) / (fb - fa)
             if not (a < c < b) and not (b < c < a):
                 c = 0.5 * (a + b)
-        st, fc, rising = _residual(c, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, fc, _ = _residual(c, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         evals += 1
         if st != fast.OK:
             return c, math.inf, evals, False
@@ -356,7 +356,11 @@ def _verify(y, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state,
         return 2
     if st != fast.OK or n_ev != 3:
         return 1
-    if ev_kind[0] != fast.EV_TOUCHDOWN or ev_kind[1] != fast.EV_TAKEOFF or ev_kind[2] != fast.EV_LTP:
+    if (
+        ev_kind[0] != fast.EV_TOUCHDOWN
+        or ev_kind[1] != fast.EV_TAKEOFF
+        or ev_kind[2] != fast.EV_LTP
+    ):
         return 1
     closure = max(abs(out[0]), abs(out[1] - y))
     psi = k_hat - y
@@ -582,7 +586,11 @@ def paper_search(k_hat, angle, energy, policy, iopt, fopt, sols, ev_kind, ev_t, 
         )  # fmt: skip
         if st != fast.OK or n_ev != 3:
             continue
-        if ev_kind[0] != fast.EV_TOUCHDOWN or ev_kind[1] != fast.EV_TAKEOFF or ev_kind[2] != fast.EV_LTP:
+        if (
+            ev_kind[0] != fast.EV_TOUCHDOWN
+            or ev_kind[1] != fast.EV_TAKEOFF
+            or ev_kind[2] != fast.EV_LTP
+        ):
             continue
         if not ev_state[0, 3] > 0.0:
             continue
@@ -701,12 +709,18 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
         fl[F_XREL] = x_star
         energy = res[F_E]
         lin = _linearise(x_star, y_star, energy, policy, angle, k_hat, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-        fl[F_L1R], fl[F_L1I], fl[F_L2R], fl[F_L2I], fl[F_ABS] = lin[1], lin[2], lin[3], lin[4], lin[5]
+        fl[F_L1R], fl[F_L1I], fl[F_L2R], fl[F_L2I], fl[F_ABS] = (
+            lin[1],
+            lin[2],
+            lin[3],
+            lin[4],
+            lin[5],
+        )
         it[I_STAB] = lin[6]
         if policy == 0:
             # the same orbit under the fixed-angle-of-attack policy with α0 = its TD angle
             out = np.empty(2)
-            st, n_ev = fast.poincare_map_nb(
+            st, _ = fast.poincare_map_nb(
                 x_star, y_star, energy, 1, theta, k_hat, True, fopt[FO_RTOL], fopt[FO_ATOL],
                 fopt[FO_TMAX], fopt[FO_HMAX], iopt[IO_MAXSTEPS], out, ev_kind, ev_t, ev_state, ev_aux,
             )  # fmt: skip
@@ -714,7 +728,13 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
                 fl[F_ACLOSURE] = max(abs(out[0] - x_star), abs(out[1] - y_star))
                 lin = _linearise(x_star, y_star, energy, 1, theta, k_hat, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
                 it[I_ASTATUS] = ST_OK if lin[0] == fast.OK else ST_SAMPLE_FAILURE + lin[0]
-                fl[F_AL1R], fl[F_AL1I], fl[F_AL2R], fl[F_AL2I], fl[F_AABS] = lin[1], lin[2], lin[3], lin[4], lin[5]
+                fl[F_AL1R], fl[F_AL1I], fl[F_AL2R], fl[F_AL2I], fl[F_AABS] = (
+                    lin[1],
+                    lin[2],
+                    lin[3],
+                    lin[4],
+                    lin[5],
+                )
                 it[I_ASTAB] = lin[6]
             else:
                 it[I_ASTATUS] = ST_SAMPLE_FAILURE + st

@@ -64,7 +64,9 @@ def periodic_at_gr(k_hat: Any, phi0_deg: Any, gr: float, *, policy: str = "apert
         check_range(float(k_axis.min()), name="k_hat", low=0.0, low_inclusive=False)
     if np.any((angle_axis <= 0.0) | (angle_axis >= 180.0)):
         bad = float(angle_axis[(angle_axis <= 0.0) | (angle_axis >= 180.0)][0])
-        check_range(bad, name="phi0_deg", low=0.0, high=180.0, low_inclusive=False, high_inclusive=False)
+        check_range(
+            bad, name="phi0_deg", low=0.0, high=180.0, low_inclusive=False, high_inclusive=False
+        )
     opts = dict(options or {})
     opts["maps"] = {**opts.get("maps", {}), "search": "exhaustive"}
     kk, aa = np.meshgrid(k_axis, np.radians(angle_axis), indexing="ij")
@@ -82,7 +84,11 @@ def periodic_at_gr(k_hat: Any, phi0_deg: Any, gr: float, *, policy: str = "apert
     ds = xr.Dataset(
         data,
         coords={
-            "k_hat": ("k_hat", k_axis, {"units": "1", "long_name": "dimensionless stiffness k_hat"}),
+            "k_hat": (
+                "k_hat",
+                k_axis,
+                {"units": "1", "long_name": "dimensionless stiffness k_hat"},
+            ),
             angle_name: (angle_name, angle_axis, {"units": "deg"}),
         },
         attrs={"gr": gr, "policy": policy, "method": "exhaustive symmetric search at fixed GR"},

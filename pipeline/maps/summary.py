@@ -109,7 +109,9 @@ def _threshold_key(threshold: float) -> str:
     return "psi_share_below_" + f"{threshold:g}".replace(".", "_")
 
 
-def summarize(ds: Any, *, psi_share_threshold: float = 1.6, attack_ds: Any = None) -> dict[str, Any]:
+def summarize(
+    ds: Any, *, psi_share_threshold: float = 1.6, attack_ds: Any = None
+) -> dict[str, Any]:
     """Summary numbers of one map (and, with ``attack_ds``, the fixed-attack volume ratio).
 
     Parameters

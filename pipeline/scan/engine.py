@@ -405,3 +405,23 @@ def _progress_bar(
     )
     bar.set_postfix_str(f"chunks {chunks_done}/{n_chunks}", refresh=False)
     return bar
+
+
+@contextlib.contextmanager
+def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: str | None = None):
+    """An executor on one of the engine's backends, closed on exit.
+
+    For work other than grid scans that wants the same backends (the batch of
+    trials in :func:`pipeline.process.process_trials`): ``"serial"`` (this
+    process), ``"pool"`` (local processes, ``workers`` or all cores) or ``"dask"``
+    (a LocalCluster of ``workers`` processes, or the scheduler at ``scheduler``).
+
+    Yields
+    ------
+    concurrent.futures.Executor
+    """
+    backend = _Backend(kind, workers=workers, scheduler=scheduler, client=None)
+    try:
+        yield backend.executor
+    finally:
+        backend.close()

@@ -72,10 +72,16 @@ _FLOATS = (
 VARIABLES: dict[str, dict[str, str]] = {
     "status": {"units": "1", "long_name": "fixed-point search status (ok or the failure)"},
     "y_hat": {"units": "1", "long_name": "fixed point: LTP height y_hat*"},
-    "x_rel_hat": {"units": "1", "long_name": "fixed point: LTP x_rel_hat* (0 for a symmetric orbit)"},
+    "x_rel_hat": {
+        "units": "1",
+        "long_name": "fixed point: LTP x_rel_hat* (0 for a symmetric orbit)",
+    },
     "psi": {"units": "1", "long_name": "leg compression at the LTP psi = l0_hat - l_hat"},
     "gr": {"units": "1", "long_name": "grounded-running speed GR at the LTP"},
-    "td_angle_deg": {"units": "deg", "long_name": "acute angle of the new leg with the ground at touch-down"},
+    "td_angle_deg": {
+        "units": "deg",
+        "long_name": "acute angle of the new leg with the ground at touch-down",
+    },
     "lambda1_re": {"units": "1", "long_name": "eigenvalue 1 of DP, real part"},
     "lambda1_im": {"units": "1", "long_name": "eigenvalue 1 of DP, imaginary part"},
     "lambda2_re": {"units": "1", "long_name": "eigenvalue 2 of DP, real part"},
@@ -83,7 +89,10 @@ VARIABLES: dict[str, dict[str, str]] = {
     "abs_lambda": {"units": "1", "long_name": "max |lambda_i|"},
     "closure": {"units": "1", "long_name": "max |P(s*) - s*|"},
     "stability": {"units": "1", "long_name": "stability type of the fixed point ('' where none)"},
-    "newton_iterations": {"units": "1", "long_name": "iterations of the accepted Newton run (-1 where none)"},
+    "newton_iterations": {
+        "units": "1",
+        "long_name": "iterations of the accepted Newton run (-1 where none)",
+    },
     "seed_index": {"units": "1", "long_name": "paper seed (1-10) that converged (-1 where none)"},
 }
 
@@ -101,10 +110,15 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
         ``{"path": "fast", "solver": {settings key: value}}``.
     """
     solver = settings["solver"]
-    return {"path": "fast", "solver": {key: solver[key] for key in SOLVER_KEYWORDS if key in solver}}
+    return {
+        "path": "fast",
+        "solver": {key: solver[key] for key in SOLVER_KEYWORDS if key in solver},
+    }
 
 
-def evaluate_chunk(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[str, np.ndarray]:
+def evaluate_chunk(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
     """Scan evaluator (contract: :mod:`pipeline.scan.evaluator`): the fixed point at every point.
 
     Parameters
@@ -145,7 +159,15 @@ def evaluate_chunk(points: np.ndarray, *, policy: str, options: dict[str, Any]) 
         status[i] = result.status
         stability[i] = result.stability
         if result.ok:
-            for name in ("y_hat", "x_rel_hat", "psi", "gr", "td_angle_deg", "abs_lambda", "closure"):
+            for name in (
+                "y_hat",
+                "x_rel_hat",
+                "psi",
+                "gr",
+                "td_angle_deg",
+                "abs_lambda",
+                "closure",
+            ):
                 out[name][i] = getattr(result, name)
             (l1, l2) = result.eigenvalues
             out["lambda1_re"][i], out["lambda1_im"][i] = l1.real, l1.imag

@@ -37,6 +37,15 @@ def test_map_command_writes_map_attack_map_summary_and_plots(tmp_path, capsys):
 
 
 def test_map_options_need_the_periodic_evaluator(tmp_path, capsys):
-    args = ["map", "--evaluator", "admissible", "--n", "2", "--out", str(tmp_path / "m.nc"), "--quiet"]
+    args = [
+        "map",
+        "--evaluator",
+        "admissible",
+        "--n",
+        "2",
+        "--out",
+        str(tmp_path / "m.nc"),
+        "--quiet",
+    ]
     assert cli.main([*args, "--summary-json", str(tmp_path / "s.json")]) == 2
     assert "need --evaluator periodic" in capsys.readouterr().err

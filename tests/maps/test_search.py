@@ -35,7 +35,9 @@ def test_admissible_interval_is_conditions_one_and_two_and_the_touchdown_bound()
             assert status == S.ST_TOUCHDOWN_IMPOSSIBLE
         else:
             assert status == S.ST_OK
-            assert low == pytest.approx(lo, abs=1e-15) and high == pytest.approx(bounds[1], abs=1e-15)
+            assert low == pytest.approx(lo, abs=1e-15) and high == pytest.approx(
+                bounds[1], abs=1e-15
+            )
     # 2E - 2k + 1 <= 0: nothing admissible
     assert S.admissible_interval(10.0, 1.0, 8.0, 0, 0)[0] == S.ST_NO_ADMISSIBLE_LTP
     # fixed attack: the CoM must start below the touch-down height k sin(alpha0)
@@ -44,7 +46,9 @@ def test_admissible_interval_is_conditions_one_and_two_and_the_touchdown_bound()
 
 
 def test_known_point_matches_the_solver_fixed_point():
-    ours = fixed_points_at(KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"])
+    ours = fixed_points_at(
+        KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"]
+    )
     ref = fixed_point(KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"])
     assert ours["status"] == "ok" and ref.ok
     assert ours["n_fixed_points"] == 1 and ours["found_by_paper"] and ours["found_by_exhaustive"]
@@ -108,7 +112,9 @@ def test_roots_are_zeros_of_the_reference_residual_and_close_the_reference_map()
 
 
 def test_fixed_attack_stability_on_the_aperture_orbit_is_the_attack_map_fixed_point():
-    ours = fixed_points_at(KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"])
+    ours = fixed_points_at(
+        KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"]
+    )
     ref = fixed_point(KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], policy="attack", alpha0_deg=ours["td_angle_deg"])  # fmt: skip
     assert ref.ok and ref.y_hat == pytest.approx(ours["y_hat"], abs=1e-7)
     assert ours["attack_closure"] < 1e-8
@@ -138,7 +144,9 @@ def test_default_sampling_finds_the_same_fixed_points_as_dense_sampling():
 
 
 def test_fixed_gr_mode_gives_the_orbit_of_the_energy_map():
-    ours = fixed_points_at(KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"])
+    ours = fixed_points_at(
+        KNOWN["k_hat"], energy_hat=KNOWN["energy_hat"], phi0_deg=KNOWN["phi0_deg"]
+    )
     at_gr = search_points(np.array([[KNOWN["k_hat"], math.radians(KNOWN["phi0_deg"]), ours["gr"]]]), policy="aperture", energy_mode=1)  # fmt: skip
     assert at_gr["exists"][0]
     assert at_gr["orbit_energy_hat"][0] == pytest.approx(KNOWN["energy_hat"], abs=1e-8)
@@ -168,7 +176,9 @@ def test_newton_flags_a_real_asymmetric_fixed_point_beside_the_symmetric_one():
     x_rel, y = out["paper_x_rel_hat"], out["paper_y_hat"]
     assert abs(x_rel) > 0.05
     # independent check on the scipy reference path: it closes and is pure grounded running
-    nxt = poincare_map(x_rel, y, k_hat=k_hat, energy_hat=energy, phi0_deg=phi0_deg, path="reference")
+    nxt = poincare_map(
+        x_rel, y, k_hat=k_hat, energy_hat=energy, phi0_deg=phi0_deg, path="reference"
+    )
     assert nxt.status == "ok" and nxt.grounded_running
     assert abs(nxt.x_rel_hat - x_rel) < 1e-7 and abs(nxt.y_hat - y) < 1e-7
     # and it is not the symmetric one the exhaustive search reports

@@ -14,7 +14,11 @@ def test_summary_of_the_hand_built_map_matches_hand_computation(tiny_map, tiny_a
     s = summarize(tiny_map, attack_ds=tiny_attack_map)
     assert s["n_points"] == 8 and s["n_periodic"] == 4
     assert s["n_periodic_paper_seeding"] == 3
-    assert s["n_periodic_exhaustive"] == 4 and s["n_added_by_exhaustive"] == 1 and s["n_paper_only"] == 0
+    assert (
+        s["n_periodic_exhaustive"] == 4
+        and s["n_added_by_exhaustive"] == 1
+        and s["n_paper_only"] == 0
+    )
     assert s["fraction_periodic"] == 0.5
     assert (s["psi_min"], s["psi_max"]) == (1.1, 1.7)
     assert s["psi_share_below_1_6"] == 0.75
@@ -22,7 +26,9 @@ def test_summary_of_the_hand_built_map_matches_hand_computation(tiny_map, tiny_a
     # periodic points at energies 10, 10, 5, 10
     assert s["energy_min_periodic"] == 5.0
     assert (s["td_angle_min_deg"], s["td_angle_max_deg"]) == (48.0, 61.0)
-    assert s["stability_shares"]["unstable_spiral"] == 0.75 and s["stability_shares"]["saddle"] == 0.25
+    assert (
+        s["stability_shares"]["unstable_spiral"] == 0.75 and s["stability_shares"]["saddle"] == 0.25
+    )
     assert s["stability_shares"]["stable_node"] == 0.0
     assert s["abs_lambda_mean"]["unstable_spiral"] == pytest.approx(1.1)
     assert s["abs_lambda_sd"]["unstable_spiral"] == pytest.approx(0.1)
