@@ -701,11 +701,28 @@ def load_synchronized(trial: Any, settings: Mapping[str, Mapping[str, Any]]):
     from pipeline.ingest.forces import load_trial_forces
     from pipeline.sync import synchronize_trial
 
-    forces = load_trial_forces(trial, settings)
+    forces = load_trial_forces(trial, settings)  # already rotated into the travel frame
     kinematics = kinematics_stage.load_trial_kinematics(
         trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings
     )
-    return synchronize_trial(trial, kinematics, forces, settings)
+    return synchronize_trial(trial, kinematics_in_travel_frame(kinematics, trial), forces, settings)
+
+
+def kinematics_in_travel_frame(kinematics: TimeSeries, trial: Any) -> TimeSeries:
+    """Landmarks rotated into the travel frame (+x the direction of travel), the flip recorded.
+
+    A trial run towards −x (``direction_of_travel`` in ``trial.json``) is rotated by
+    180° about the vertical, as its forces are (:func:`pipeline.ingest.forces.load_trial_forces`),
+    so that both streams share the frame the stages assume.
+    """
+    if not trial.mirrored:
+        return kinematics
+    rotated = {
+        name: trial.to_travel_frame(values)
+        for name, values in kinematics.data.items()
+        if values.ndim == 2 and values.shape[1] == 3
+    }
+    return kinematics.with_data(rotated, mirrored=True)
 
 
 def process_trial(

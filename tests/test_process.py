@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -620,6 +622,26 @@ def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path)
             for k, v in row.items()
         }
         assert schema_problems(row, "trials.schema.json") == []
+
+
+@pytest.mark.skipif(
+    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
+)
+def test_trial_run_towards_minus_x_gives_the_same_parameters_as_towards_plus_x(tmp_path):
+    forward = write_trial_folder(tmp_path / "trials" / "FWD", GAIT, trial_id="FWD")
+    backward = write_trial_folder(tmp_path / "trials" / "BWD", GAIT, trial_id="BWD", travel="-x")
+    spec = json.loads((backward / "trial.json").read_text())
+    spec["direction_of_travel"] = "-x"
+    (backward / "trial.json").write_text(json.dumps(spec))
+    result = process_trials([forward, backward], settings=TEST_SETTINGS, progress=False)
+    assert result.failed.empty, result.failed.to_dict()
+    fwd, bwd = (result.steps[result.steps.trial_id == t] for t in ("FWD", "BWD"))
+    for column in ("k_n_per_m", "k_hat", "psi", "gr", "l0_m"):
+        np.testing.assert_allclose(bwd[column].to_numpy(), fwd[column].to_numpy(), rtol=1e-9, err_msg=column)
+    trials = result.trials.set_index("trial_id")
+    for column in ("alpha0_deg", "phi0_deg", "phi_leg0_deg"):
+        assert trials.loc["BWD", column] == pytest.approx(trials.loc["FWD", column], abs=1e-7), column
+    assert bool(trials.loc["BWD", "mirrored"]) and not bool(trials.loc["FWD", "mirrored"])
 
 
 # ---------------------------------------------------------------- real data: the ostrich (Rankin et al. 2016)

@@ -190,9 +190,9 @@ def format_summary(summary: Mapping[str, Any]) -> str:
                 f"    {name:>6} steps: {100 * b['share']:5.1f} %  ({b['count']}){ref_text}"
             )
         lines.append(f"    flight phases: {100 * s['flight_share']:.1f} % of runs")
-        lines.append(
-            f"    first flight during the perturbation: {100 * s['flight_in_perturbation_share_of_flights']:.1f} % of those"
-        )
+        during = s["flight_in_perturbation_share_of_flights"]
+        during_text = f"{100 * during:.1f} % of those" if during == during else "n/a (no flight)"
+        lines.append(f"    first flight during the perturbation: {during_text}")
         lines.append(
             f"    swing leg never touched down: {100 * s['never_touched_down_share']:.1f} %"
         )

@@ -117,3 +117,14 @@ def test_roots_of_the_symmetric_residual_are_the_newton_fixed_points(k, phi0, e)
     assert abs(root - fp.y_hat) < 1e-8
     ref = symmetric_residual(fp.y_hat, k_hat=k, energy_hat=e, phi0_deg=phi0, path="reference")
     assert ref.status == C.OK and abs(ref.residual) < 1e-8
+
+
+def test_step_size_cap_keeps_a_touchdown_that_a_long_step_would_skip():
+    # the attack TD height y - l0 sin(alpha0) crosses zero up and (past the unloaded leg)
+    # down again within ~0.3 time units here; uncapped scipy steps jumped over both
+    # crossings and reported a lift-off instead (found by the cross-path tests)
+    kw = dict(k_hat=10.0, energy_hat=12.3, policy="attack", alpha0_deg=62.426341775126346)
+    for path in ("fast", "reference"):
+        r = poincare_map(0.0, 8.398619436839454, path=path, **kw)
+        assert r.status == C.OK
+        assert [e[0] for e in r.events] == ["touchdown", "takeoff", "ltp"]
