@@ -41,7 +41,9 @@ def timed(command: list[str]) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--n", type=int, default=125)
     parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
@@ -49,15 +51,44 @@ def main() -> None:
     print(f"processor: {processor_name()}; python {platform.python_version()}")
     with tempfile.TemporaryDirectory() as tmp:
         trials = Path(tmp) / "trials"
-        t_synth = timed([*groundrun, "synth", "--n", str(args.n), "--seed", "2013", "--out", str(trials)])
+        t_synth = timed(
+            [*groundrun, "synth", "--n", str(args.n), "--seed", "2013", "--out", str(trials)]
+        )
         print(f"synth {args.n} trials: {t_synth:.1f} s (not part of the target)")
         without, with_figures = [], []
         for repeat in range(args.repeats):
-            without.append(timed([*groundrun, "run", str(trials), "--out", str(Path(tmp) / f"r{repeat}"), "--no-check-figures", "--quiet"]))
-            with_figures.append(timed([*groundrun, "run", str(trials), "--out", str(Path(tmp) / f"f{repeat}"), "--quiet"]))
-        print(f"groundrun run, {args.n} trials, no check figures: median {statistics.median(without):.1f} s wall "
-              f"(target <= 60 s) over {len(without)} run(s)")
-        print(f"groundrun run, {args.n} trials, with check figures: median {statistics.median(with_figures):.1f} s wall")
+            without.append(
+                timed(
+                    [
+                        *groundrun,
+                        "run",
+                        str(trials),
+                        "--out",
+                        str(Path(tmp) / f"r{repeat}"),
+                        "--no-check-figures",
+                        "--quiet",
+                    ]
+                )
+            )
+            with_figures.append(
+                timed(
+                    [
+                        *groundrun,
+                        "run",
+                        str(trials),
+                        "--out",
+                        str(Path(tmp) / f"f{repeat}"),
+                        "--quiet",
+                    ]
+                )
+            )
+        print(
+            f"groundrun run, {args.n} trials, no check figures: median {statistics.median(without):.1f} s wall "
+            f"(target <= 60 s) over {len(without)} run(s)"
+        )
+        print(
+            f"groundrun run, {args.n} trials, with check figures: median {statistics.median(with_figures):.1f} s wall"
+        )
 
 
 if __name__ == "__main__":

@@ -12,7 +12,9 @@ HERE = Path(__file__).resolve().parent
 
 
 def write(name, cells):
-    notebook = new_notebook(cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3"}})
+    notebook = new_notebook(
+        cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3"}}
+    )
     nbformat.write(notebook, HERE / name)
 
 
@@ -29,7 +31,9 @@ SOLVER = [
         "from pipeline.bslip import GRAVITY_M_S2, BirdScale, fixed_point, simulate_fixed_point\n"
         "from pipeline import overlay"
     ),
-    new_markdown_cell("## One fixed point, computed by the compiled path and by the scipy reference path"),
+    new_markdown_cell(
+        "## One fixed point, computed by the compiled path and by the scipy reference path"
+    ),
     new_code_cell(
         "fast = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, path='fast')\n"
         "ref = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, path='reference')\n"
@@ -97,7 +101,9 @@ ONE_TRIAL = [
         "trial = load_trial(trial_dir)\n"
         "print(trial.trial_id, trial.animal_id, trial.body_mass_kg, 'kg')"
     ),
-    new_markdown_cell("## Ingest: force plates (volts → forces with each plate's 6 × 6 calibration) and x-ray landmarks (DLT)"),
+    new_markdown_cell(
+        "## Ingest: force plates (volts → forces with each plate's 6 × 6 calibration) and x-ray landmarks (DLT)"
+    ),
     new_code_cell(
         "plates = load_trial_forces(trial, settings)\n"
         "for plate in plates:\n"
@@ -112,7 +118,9 @@ ONE_TRIAL = [
         "plt.axis('equal'); plt.xlabel('x (mm)'); plt.ylabel('y (mm)'); plt.legend(); plt.title('reconstructed landmarks, sagittal plane')\n"
         "print('max reconstruction residual (mm):', max(np.nanmax(kinematics[c]) for c in kinematics.channels if c.startswith('residual_')) * 1e3)"
     ),
-    new_markdown_cell("## Synchronize (trigger) and filter (zero-lag Butterworth, cutoff corrected for the double pass)"),
+    new_markdown_cell(
+        "## Synchronize (trigger) and filter (zero-lag Butterworth, cutoff corrected for the double pass)"
+    ),
     new_code_cell(
         "synced = synchronize_trial(trial, kinematics, plates, settings)\n"
         "print(f'force offset {synced.force_offset_s * 1e3:.1f} ms, method {synced.method}, resampling {synced.resampling}')\n"
@@ -123,7 +131,9 @@ ONE_TRIAL = [
         "plt.legend(); plt.xlabel('time (s)'); plt.ylabel('Fz plate 1 (N)')\n"
         "print(filtered.info['filter'])"
     ),
-    new_markdown_cell("## Events: touch-down and take-off from the vertical force (threshold with hysteresis)"),
+    new_markdown_cell(
+        "## Events: touch-down and take-off from the vertical force (threshold with hysteresis)"
+    ),
     new_code_cell(
         "e = settings['events']\n"
         "for i, plate in enumerate(synced.forces):\n"
@@ -182,19 +192,17 @@ RESULTS = [
         "trials[['trial_id', 'animal_id', 'alpha0_deg', 'phi0_deg', 'phi_leg0_deg', 'k_hat_mean', 'gr_mean', 'accepted', 'reject_reasons']]"
     ),
     new_code_cell(
-        "statistics = stats.compute_statistics(steps, trials)\n"
-        "statistics.correlation_matrix"
+        "statistics = stats.compute_statistics(steps, trials)\nstatistics.correlation_matrix"
     ),
     new_code_cell("stats.regression_display(statistics.regressions)"),
     new_markdown_cell("## The overlay: which birds run where the BSLIP has a periodic solution"),
     new_code_cell(
         "overlay = pd.read_csv(out / 'overlay.csv')\n"
-        "print(f\"{overlay.inside.mean():.0%} of accepted trials inside the periodic domain\")\n"
+        'print(f"{overlay.inside.mean():.0%} of accepted trials inside the periodic domain")\n'
         "overlay"
     ),
     new_code_cell(
-        "from IPython.display import Image\n"
-        "Image(filename=str(out / 'figures' / 'overlay.png'))"
+        "from IPython.display import Image\nImage(filename=str(out / 'figures' / 'overlay.png'))"
     ),
 ]
 

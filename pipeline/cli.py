@@ -59,11 +59,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"groundrun {__version__}")
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--settings", metavar="FILE", help="TOML settings file overriding the defaults")
+    common.add_argument(
+        "--settings", metavar="FILE", help="TOML settings file overriding the defaults"
+    )
     common.add_argument("--debug", action="store_true", help="show a traceback on errors")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, module in _available_commands().items():
-        sub = subparsers.add_parser(name, help=module.HELP, description=module.HELP, parents=[common])
+        sub = subparsers.add_parser(
+            name, help=module.HELP, description=module.HELP, parents=[common]
+        )
         module.add_arguments(sub)
         sub.set_defaults(_module=module)
     return parser

@@ -41,10 +41,18 @@ def _save(fig, destination: Path) -> Path:
 
 
 def _plates(series: pd.DataFrame) -> list[int]:
-    return sorted({int(c.split("_")[1][1:]) for c in series.columns if c.startswith("force_p") and c.endswith("_y_n")})
+    return sorted(
+        {
+            int(c.split("_")[1][1:])
+            for c in series.columns
+            if c.startswith("force_p") and c.endswith("_y_n")
+        }
+    )
 
 
-def trial_check_figure(trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame, destination) -> Path:
+def trial_check_figure(
+    trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame, destination
+) -> Path:
     """One trial's check figure (four panels), written atomically as PNG.
 
     Parameters
@@ -67,8 +75,16 @@ def trial_check_figure(trial: pd.Series, steps: pd.DataFrame, series: pd.DataFra
 
     ax = axes[0, 0]
     for plate in _plates(series):
-        line = ax.plot(t, series[f"force_p{plate}_y_n"] / weight, label=f"plate {plate} vertical")[0]
-        ax.plot(t, series[f"force_p{plate}_x_n"] / weight, "--", color=line.get_color(), label=f"plate {plate} fore–aft")
+        line = ax.plot(t, series[f"force_p{plate}_y_n"] / weight, label=f"plate {plate} vertical")[
+            0
+        ]
+        ax.plot(
+            t,
+            series[f"force_p{plate}_x_n"] / weight,
+            "--",
+            color=line.get_color(),
+            label=f"plate {plate} fore–aft",
+        )
     for row in steps.itertuples():
         ax.axvline(row.touchdown_s, color="green", lw=0.8)
         ax.axvline(row.takeoff_s, color="red", lw=0.8)
@@ -83,21 +99,34 @@ def trial_check_figure(trial: pd.Series, steps: pd.DataFrame, series: pd.DataFra
     ax.plot(t, series["com_fused_y_m"] * 1e3, label="fused CoM height (GRF + kinematics)")
     window = series["in_com_window"].to_numpy(dtype=bool)
     if window.any():
-        ax.axvspan(t[window][0], t[window][-1], color="grey", alpha=0.15, label="integration window")
+        ax.axvspan(
+            t[window][0], t[window][-1], color="grey", alpha=0.15, label="integration window"
+        )
     twin = ax.twinx()
-    twin.plot(t, (series["com_fused_x_m"] - series["com_kinematic_x_m"]) * 1e3, color="black", lw=0.8)
+    twin.plot(
+        t, (series["com_fused_x_m"] - series["com_kinematic_x_m"]) * 1e3, color="black", lw=0.8
+    )
     twin.set_ylabel("fused − kinematic, fore–aft (mm)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("CoM height (mm)")
-    ax.set_title(f"Centre of mass (RMS fused–kinematic {1e3 * float(trial['com_fused_kinematic_rms_m']):.2f} mm)")
+    ax.set_title(
+        f"Centre of mass (RMS fused–kinematic {1e3 * float(trial['com_fused_kinematic_rms_m']):.2f} mm)"
+    )
     ax.legend(fontsize=7, loc="lower left")
 
     ax = axes[1, 0]
     for row in steps.itertuples():
         inside = (t >= row.touchdown_s) & (t <= row.takeoff_s)
         length = series[f"leg_length_p{row.plate}_m"].to_numpy()[inside] * 1e3
-        force = np.hypot(series[f"force_p{row.plate}_x_n"].to_numpy()[inside], series[f"force_p{row.plate}_y_n"].to_numpy()[inside])
-        ax.plot(length, force / weight, label=f"step {row.step} (plate {row.plate}): k̂ = {row.k_hat:.2f}, ψ = {row.psi:.2f}")
+        force = np.hypot(
+            series[f"force_p{row.plate}_x_n"].to_numpy()[inside],
+            series[f"force_p{row.plate}_y_n"].to_numpy()[inside],
+        )
+        ax.plot(
+            length,
+            force / weight,
+            label=f"step {row.step} (plate {row.plate}): k̂ = {row.k_hat:.2f}, ψ = {row.psi:.2f}",
+        )
         ax.plot([row.l0_m * 1e3], [0], "k|", ms=12)
     ax.set_xlabel("virtual leg length CoM–CoP (mm)")
     ax.set_ylabel("|GRF| (body weights)")
@@ -109,23 +138,45 @@ def trial_check_figure(trial: pd.Series, steps: pd.DataFrame, series: pd.DataFra
     if second is not None:
         before = (t >= second.touchdown_s - 0.080) & (t <= second.touchdown_s)
         time_to_td = (t[before] - second.touchdown_s) * 1e3
-        ax.plot(time_to_td, series["phi_deg"].to_numpy()[before], label="aperture between virtual legs φ")
-        ax.plot(time_to_td, series["phi_leg_deg"].to_numpy()[before], label="aperture between legs φleg")
+        ax.plot(
+            time_to_td,
+            series["phi_deg"].to_numpy()[before],
+            label="aperture between virtual legs φ",
+        )
+        ax.plot(
+            time_to_td, series["phi_leg_deg"].to_numpy()[before], label="aperture between legs φleg"
+        )
         suffix = "l" if second.leg == "left" else "r"
         if f"alpha_leg_{suffix}_deg" in series:
-            ax.plot(time_to_td, series[f"alpha_leg_{suffix}_deg"].to_numpy()[before], label="swing-leg orientation αleg")
+            ax.plot(
+                time_to_td,
+                series[f"alpha_leg_{suffix}_deg"].to_numpy()[before],
+                label="swing-leg orientation αleg",
+            )
         onset = float(trial["aperture_plateau_onset_s"])
         if np.isfinite(onset):
-            ax.axvline(-onset * 1e3, color="black", ls=":", label=f"aperture plateau from {onset * 1e3:.0f} ms before TD")
+            ax.axvline(
+                -onset * 1e3,
+                color="black",
+                ls=":",
+                label=f"aperture plateau from {onset * 1e3:.0f} ms before TD",
+            )
     ax.set_xlabel("time before touch-down on the second plate (ms)")
     ax.set_ylabel("angle (°)")
-    ax.set_title(f"Angles before TD: φ0 = {float(trial['phi0_deg']):.1f}°, α0 = {float(trial['alpha0_deg']):.1f}°")
+    ax.set_title(
+        f"Angles before TD: φ0 = {float(trial['phi0_deg']):.1f}°, α0 = {float(trial['alpha0_deg']):.1f}°"
+    )
     ax.legend(fontsize=7)
     return _save(fig, Path(destination))
 
 
-def normalized_stance_forces(steps: pd.DataFrame, series_by_trial: dict[str, pd.DataFrame], trials: pd.DataFrame,
-                             *, n_points: int = 101) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def normalized_stance_forces(
+    steps: pd.DataFrame,
+    series_by_trial: dict[str, pd.DataFrame],
+    trials: pd.DataFrame,
+    *,
+    n_points: int = 101,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every stance's vertical and fore–aft GRF (body weights) resampled to 0–100 % of stance.
 
     Returns
@@ -146,12 +197,26 @@ def normalized_stance_forces(steps: pd.DataFrame, series_by_trial: dict[str, pd.
             continue
         weight = float(masses.loc[row.trial_id]) * GRAVITY_M_S2
         stance = (t[inside] - row.touchdown_s) / (row.takeoff_s - row.touchdown_s) * 100.0
-        vertical.append(np.interp(percent, stance, series[f"force_p{row.plate}_y_n"].to_numpy()[inside] / weight))
-        fore_aft.append(np.interp(percent, stance, series[f"force_p{row.plate}_x_n"].to_numpy()[inside] / weight))
-    return percent, np.array(vertical).reshape(-1, n_points), np.array(fore_aft).reshape(-1, n_points)
+        vertical.append(
+            np.interp(
+                percent, stance, series[f"force_p{row.plate}_y_n"].to_numpy()[inside] / weight
+            )
+        )
+        fore_aft.append(
+            np.interp(
+                percent, stance, series[f"force_p{row.plate}_x_n"].to_numpy()[inside] / weight
+            )
+        )
+    return (
+        percent,
+        np.array(vertical).reshape(-1, n_points),
+        np.array(fore_aft).reshape(-1, n_points),
+    )
 
 
-def grf_summary_figure(steps: pd.DataFrame, series_by_trial: dict[str, pd.DataFrame], trials: pd.DataFrame, destination) -> Path:
+def grf_summary_figure(
+    steps: pd.DataFrame, series_by_trial: dict[str, pd.DataFrame], trials: pd.DataFrame, destination
+) -> Path:
     """Fig. 2A: GRF normalized to stance, mean ± s.d. over all stances (PNG)."""
     plt = _pyplot()
     percent, vertical, fore_aft = normalized_stance_forces(steps, series_by_trial, trials)
@@ -159,7 +224,9 @@ def grf_summary_figure(steps: pd.DataFrame, series_by_trial: dict[str, pd.DataFr
     for ax, values, name in ((axes[0], vertical, "vertical"), (axes[1], fore_aft, "fore–aft")):
         if len(values):
             mean, sd = values.mean(axis=0), values.std(axis=0)
-            ax.plot(percent, mean, color="firebrick", lw=2, label=f"mean (n = {len(values)} stances)")
+            ax.plot(
+                percent, mean, color="firebrick", lw=2, label=f"mean (n = {len(values)} stances)"
+            )
             ax.plot(percent, mean + sd, color="grey", lw=1, label="± 1 s.d.")
             ax.plot(percent, mean - sd, color="grey", lw=1)
         ax.axhline(0, color="black", lw=0.5)
@@ -184,11 +251,19 @@ def write_figures(processed, fig_dir, *, check_figures: bool = True) -> list[Pat
     fig_dir = Path(fig_dir)
     written = []
     if len(processed.steps):
-        written.append(grf_summary_figure(processed.steps, processed.series, processed.trials, fig_dir / "grf_normalized.png"))
+        written.append(
+            grf_summary_figure(
+                processed.steps, processed.series, processed.trials, fig_dir / "grf_normalized.png"
+            )
+        )
     if check_figures:
         for trial in processed.trials.itertuples(index=False):
             row = pd.Series(trial._asdict())
             steps = processed.steps[processed.steps["trial_id"] == row["trial_id"]]
             series = processed.series[row["trial_id"]]
-            written.append(trial_check_figure(row, steps, series, fig_dir / "trials" / f"{_safe_name(row['trial_id'])}.png"))
+            written.append(
+                trial_check_figure(
+                    row, steps, series, fig_dir / "trials" / f"{_safe_name(row['trial_id'])}.png"
+                )
+            )
     return written

@@ -63,7 +63,9 @@ def write_text_atomic(destination: str | os.PathLike, text: str) -> Path:
 
 def write_json_atomic(destination: str | os.PathLike, obj: Any) -> Path:
     """Write ``obj`` as indented JSON atomically and return the path."""
-    return write_text_atomic(destination, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n")
+    return write_text_atomic(
+        destination, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n"
+    )
 
 
 def write_csv_atomic(destination: str | os.PathLike, frame: Any, **to_csv_kwargs: Any) -> Path:

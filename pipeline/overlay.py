@@ -45,7 +45,9 @@ def overlay_points(trial_table: pd.DataFrame, *, path: str = "fast") -> pd.DataF
         if not all(np.isfinite(v) for v in values) or row.gr <= 0 or row.k_hat <= 1:
             status, psi_model, energy = "invalid_parameters", np.nan, np.nan
         else:
-            result = fixed_point_at_gr(float(row.k_hat), gr=float(row.gr), phi0_deg=float(row.phi0_deg), path=path)
+            result = fixed_point_at_gr(
+                float(row.k_hat), gr=float(row.gr), phi0_deg=float(row.phi0_deg), path=path
+            )
             status = result.status
             psi_model = result.psi if result.status == "ok" else np.nan
             energy = result.energy_hat if result.status == "ok" else np.nan
@@ -108,7 +110,9 @@ def map_slice_at_gr(gr: float, *, k_hat=None, phi0_deg=None, path: str = "fast")
     from pipeline.bslip import fixed_point_at_gr
 
     k_axis = np.linspace(2.0, 10.0, 25) if k_hat is None else np.asarray(k_hat, dtype=float)
-    phi_axis = np.linspace(45.0, 80.0, 25) if phi0_deg is None else np.asarray(phi0_deg, dtype=float)
+    phi_axis = (
+        np.linspace(45.0, 80.0, 25) if phi0_deg is None else np.asarray(phi0_deg, dtype=float)
+    )
     psi = np.full((k_axis.size, phi_axis.size), np.nan)
     for i, k in enumerate(k_axis):
         for j, phi in enumerate(phi_axis):
@@ -133,8 +137,12 @@ def map_slice_from_saved(dataset, gr: float, *, gr_tolerance: float | None = Non
     gr : float
         The GR of the slice.
     """
-    gr_values = np.asarray(dataset["gr"].transpose("k_hat", "phi0_deg", "energy_hat").values, dtype=float)
-    psi_values = np.asarray(dataset["psi"].transpose("k_hat", "phi0_deg", "energy_hat").values, dtype=float)
+    gr_values = np.asarray(
+        dataset["gr"].transpose("k_hat", "phi0_deg", "energy_hat").values, dtype=float
+    )
+    psi_values = np.asarray(
+        dataset["psi"].transpose("k_hat", "phi0_deg", "energy_hat").values, dtype=float
+    )
     if gr_tolerance is None:
         steps = np.abs(np.diff(gr_values, axis=2))
         gr_tolerance = 0.5 * float(np.nanmax(steps)) if np.isfinite(steps).any() else np.inf
@@ -167,13 +175,32 @@ def overlay_figure(points: pd.DataFrame, background: MapSlice, destination) -> N
     from pipeline.fileio import atomic_path
 
     fig, (ax_map, ax_psi) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
-    extent = [background.phi0_deg[0], background.phi0_deg[-1], background.k_hat[0], background.k_hat[-1]]
+    extent = [
+        background.phi0_deg[0],
+        background.phi0_deg[-1],
+        background.k_hat[0],
+        background.k_hat[-1],
+    ]
     finite = points["psi_measured"].to_numpy(dtype=float)
     levels = background.psi[np.isfinite(background.psi)]
-    vmin = np.nanmin(np.concatenate([levels, finite[np.isfinite(finite)]])) if levels.size or np.isfinite(finite).any() else 1.0
-    vmax = np.nanmax(np.concatenate([levels, finite[np.isfinite(finite)]])) if levels.size or np.isfinite(finite).any() else 1.7
+    vmin = (
+        np.nanmin(np.concatenate([levels, finite[np.isfinite(finite)]]))
+        if levels.size or np.isfinite(finite).any()
+        else 1.0
+    )
+    vmax = (
+        np.nanmax(np.concatenate([levels, finite[np.isfinite(finite)]]))
+        if levels.size or np.isfinite(finite).any()
+        else 1.7
+    )
     image = ax_map.imshow(
-        background.psi, origin="lower", aspect="auto", extent=extent, cmap="viridis", vmin=vmin, vmax=vmax,
+        background.psi,
+        origin="lower",
+        aspect="auto",
+        extent=extent,
+        cmap="viridis",
+        vmin=vmin,
+        vmax=vmax,
         interpolation="nearest",
     )
     fig.colorbar(image, ax=ax_map, label="leg compression ψ (body weights)")
@@ -182,16 +209,35 @@ def overlay_figure(points: pd.DataFrame, background: MapSlice, destination) -> N
         marker = markers[index % len(markers)]
         inside = group[group["inside"]]
         outside = group[~group["inside"]]
-        ax_map.scatter(inside["phi0_deg"], inside["k_hat"], c=inside["psi_measured"], cmap="viridis", vmin=vmin, vmax=vmax,
-                       marker=marker, edgecolors="white", s=60, label=f"{animal} (inside)")
-        ax_map.scatter(outside["phi0_deg"], outside["k_hat"], facecolors="none", edgecolors="red", marker=marker, s=60,
-                       label=f"{animal} (outside)" if len(outside) else None)
+        ax_map.scatter(
+            inside["phi0_deg"],
+            inside["k_hat"],
+            c=inside["psi_measured"],
+            cmap="viridis",
+            vmin=vmin,
+            vmax=vmax,
+            marker=marker,
+            edgecolors="white",
+            s=60,
+            label=f"{animal} (inside)",
+        )
+        ax_map.scatter(
+            outside["phi0_deg"],
+            outside["k_hat"],
+            facecolors="none",
+            edgecolors="red",
+            marker=marker,
+            s=60,
+            label=f"{animal} (outside)" if len(outside) else None,
+        )
         ax_psi.scatter(group["psi_measured"], group["psi_model"], marker=marker, label=str(animal))
     ax_map.set_xlabel("aperture angle at touch-down φ0 (°)")
     ax_map.set_ylabel("dimensionless stiffness k̂")
     share = points["inside"].mean() if len(points) else np.nan
-    ax_map.set_title(f"Periodic grounded running at GR = {background.gr:.2f} (map: {background.source})\n"
-                     f"birds inside the periodic domain at their own GR: {share:.0%}")
+    ax_map.set_title(
+        f"Periodic grounded running at GR = {background.gr:.2f} (map: {background.source})\n"
+        f"birds inside the periodic domain at their own GR: {share:.0%}"
+    )
     ax_map.legend(fontsize=7, loc="upper right")
     lims = [0.9, 1.8]
     ax_psi.plot(lims, lims, color="grey", lw=1, label="model = measured")

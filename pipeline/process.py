@@ -763,7 +763,9 @@ def _safe_name(trial_id: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(trial_id))
 
 
-def process_one(trial_dir: str | os.PathLike, settings: Mapping[str, Mapping[str, Any]]) -> tuple[str, Any]:
+def process_one(
+    trial_dir: str | os.PathLike, settings: Mapping[str, Mapping[str, Any]]
+) -> tuple[str, Any]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
     This is the unit of work a batch sends to its workers.
@@ -784,7 +786,9 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, Any]]) -> ProcessR
     series: dict[str, pd.DataFrame] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
         if status == "failed":
-            failed_rows.append({"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": value})
+            failed_rows.append(
+                {"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": value}
+            )
             continue
         step_rows.extend(value.steps)
         trial_rows.append(value.trial)
@@ -844,7 +848,9 @@ def process_trials(
         backend = "serial"  # no pool start-up for a single trial
     outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
     with open_backend(backend, workers=workers, scheduler=scheduler) as executor:
-        futures = {executor.submit(process_one, str(d), settings): i for i, d in enumerate(trial_dirs)}
+        futures = {
+            executor.submit(process_one, str(d), settings): i for i, d in enumerate(trial_dirs)
+        }
         with tqdm(total=len(futures), desc="trials", unit="trial", disable=not progress) as bar:
             for future in cf.as_completed(futures):
                 outcomes[futures[future]] = future.result()

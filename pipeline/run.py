@@ -52,7 +52,9 @@ def input_files(trial_dirs: list[Path]) -> list[Path]:
     return files
 
 
-def build_manifest(trials_root: Path, trial_dirs: list[Path], settings, *, started: str, options: dict) -> dict:
+def build_manifest(
+    trials_root: Path, trial_dirs: list[Path], settings, *, started: str, options: dict
+) -> dict:
     """The run manifest: inputs with SHA-256, settings, versions, time, options."""
     from pipeline.fileio import sha256_of_file
 
@@ -65,7 +67,11 @@ def build_manifest(trials_root: Path, trial_dirs: list[Path], settings, *, start
         "trials_root": str(trials_root),
         "options": options,
         "inputs": [
-            {"path": os.path.relpath(p, trials_root), "sha256": sha256_of_file(p), "bytes": p.stat().st_size}
+            {
+                "path": os.path.relpath(p, trials_root),
+                "sha256": sha256_of_file(p),
+                "bytes": p.stat().st_size,
+            }
             for p in input_files(trial_dirs)
         ],
         "settings_source": settings.source,
@@ -118,9 +124,18 @@ def run_batch(
         raise DataError(root, "no trial folders (folders with a trial.json) found")
     for trial_dir in trial_dirs:
         if out.resolve().is_relative_to(trial_dir.resolve()):
-            raise DataError(out, f"the results folder must not be inside the trial folder {trial_dir} (raw data stay untouched)")
-    processed = process_trials(trial_dirs, settings=settings, backend=backend, workers=workers,
-                               scheduler=scheduler, progress=progress)
+            raise DataError(
+                out,
+                f"the results folder must not be inside the trial folder {trial_dir} (raw data stay untouched)",
+            )
+    processed = process_trials(
+        trial_dirs,
+        settings=settings,
+        backend=backend,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+    )
     written = write_outputs(processed, out)
 
     statistics = None
@@ -128,15 +143,23 @@ def run_batch(
     if len(processed.trials):
         pairs = tuple(tuple(p) for p in settings["stats"]["regressions"])
         statistics = stats.compute_statistics(
-            processed.steps, processed.trials, pairs=pairs, accepted_only=bool(settings["stats"]["accepted_only"])
+            processed.steps,
+            processed.trials,
+            pairs=pairs,
+            accepted_only=bool(settings["stats"]["accepted_only"]),
         )
         written += stats.write_statistics(statistics, out / "stats")
         overlay_table, overlay_files = _overlay(statistics.trial_table, out, map_path=map_path)
         written += overlay_files
     written += _figures(processed, out, check_figures=check_figures)
 
-    options = {"map": str(map_path) if map_path else None, "check_figures": check_figures, "backend": backend,
-               "workers": workers, "scheduler": scheduler}
+    options = {
+        "map": str(map_path) if map_path else None,
+        "check_figures": check_figures,
+        "backend": backend,
+        "workers": workers,
+        "scheduler": scheduler,
+    }
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options)
     manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
     manifest["n_trials"] = len(trial_dirs)
@@ -145,10 +168,18 @@ def run_batch(
     from pipeline.fileio import write_json_atomic
 
     written.append(write_json_atomic(out / "manifest.json", manifest))
-    return RunResult(process=processed, statistics=statistics, overlay=overlay_table, written=written, manifest=manifest)
+    return RunResult(
+        process=processed,
+        statistics=statistics,
+        overlay=overlay_table,
+        written=written,
+        manifest=manifest,
+    )
 
 
-def _overlay(trial_table: pd.DataFrame, out: Path, *, map_path) -> tuple[pd.DataFrame | None, list[Path]]:
+def _overlay(
+    trial_table: pd.DataFrame, out: Path, *, map_path
+) -> tuple[pd.DataFrame | None, list[Path]]:
     from pipeline import overlay
     from pipeline.fileio import write_csv_atomic
 

@@ -59,7 +59,9 @@ class Settings(Mapping):
         canonical = json.dumps(self._values, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canonical.encode()).hexdigest()
 
-    def with_overrides(self, overrides: Mapping[str, Mapping[str, Any]], *, source: str = "overrides") -> Settings:
+    def with_overrides(
+        self, overrides: Mapping[str, Mapping[str, Any]], *, source: str = "overrides"
+    ) -> Settings:
         """A new :class:`Settings` with ``overrides`` merged in (checked like a user file)."""
         merged = _merge(self._values, overrides, source=source)
         _validate_sections(merged, source=source)
@@ -86,7 +88,9 @@ def _merge(base: dict[str, dict[str, Any]], overrides: Mapping[str, Any], *, sou
     for section, values in overrides.items():
         if section not in merged:
             known = ", ".join(sorted(merged))
-            raise DataError(source, f"unknown settings section (known: {known})", where=f"key '{section}'")
+            raise DataError(
+                source, f"unknown settings section (known: {known})", where=f"key '{section}'"
+            )
         if not isinstance(values, Mapping):
             raise DataError(source, "must be a table of settings", where=f"key '{section}'")
         for key, value in values.items():

@@ -79,7 +79,9 @@ def significance_mark(p_value: float) -> str:
     return ""
 
 
-def trial_level_table(steps: pd.DataFrame, trials: pd.DataFrame, *, accepted_only: bool = True) -> pd.DataFrame:
+def trial_level_table(
+    steps: pd.DataFrame, trials: pd.DataFrame, *, accepted_only: bool = True
+) -> pd.DataFrame:
     """One row per trial: its angles and the two-step means of k̂, ψ and GR.
 
     Parameters
@@ -99,7 +101,11 @@ def trial_level_table(steps: pd.DataFrame, trials: pd.DataFrame, *, accepted_onl
         ``psi``, ``gr`` as the mean over the trial's stances, plus ``n_steps``.
     """
     _require_columns(steps, ("trial_id", *STEP_LEVEL), name="steps table")
-    _require_columns(trials, ("trial_id", "animal_id", "alpha0_deg", "phi_leg0_deg", "phi0_deg"), name="trials table")
+    _require_columns(
+        trials,
+        ("trial_id", "animal_id", "alpha0_deg", "phi_leg0_deg", "phi0_deg"),
+        name="trials table",
+    )
     chosen = trials
     if accepted_only and "accepted" in trials:
         chosen = trials[trials["accepted"].astype(bool)]
@@ -110,7 +116,9 @@ def trial_level_table(steps: pd.DataFrame, trials: pd.DataFrame, *, accepted_onl
     return table.reset_index(drop=True)
 
 
-def step_level_table(steps: pd.DataFrame, trials: pd.DataFrame, *, accepted_only: bool = True) -> pd.DataFrame:
+def step_level_table(
+    steps: pd.DataFrame, trials: pd.DataFrame, *, accepted_only: bool = True
+) -> pd.DataFrame:
     """One row per stance of the chosen trials, with the animal id attached."""
     _require_columns(steps, ("trial_id", *STEP_LEVEL), name="steps table")
     _require_columns(trials, ("trial_id", "animal_id"), name="trials table")
@@ -127,13 +135,18 @@ def _level_of_pair(a: str, b: str) -> str:
     return "step" if a in STEP_LEVEL and b in STEP_LEVEL and {a, b} == {"gr", "k_hat"} else "trial"
 
 
-def _data_for_pair(a: str, b: str, trial_table: pd.DataFrame, step_table: pd.DataFrame) -> pd.DataFrame:
+def _data_for_pair(
+    a: str, b: str, trial_table: pd.DataFrame, step_table: pd.DataFrame
+) -> pd.DataFrame:
     source = step_table if _level_of_pair(a, b) == "step" else trial_table
     return source[[a, b, "animal_id"]].dropna()
 
 
 def correlation_table(
-    trial_table: pd.DataFrame, step_table: pd.DataFrame, *, parameters: tuple[str, ...] = tuple(PARAMETER_LABELS)
+    trial_table: pd.DataFrame,
+    step_table: pd.DataFrame,
+    *,
+    parameters: tuple[str, ...] = tuple(PARAMETER_LABELS),
 ) -> pd.DataFrame:
     """Pearson correlations for every pair of ``parameters`` (long format).
 
@@ -163,16 +176,28 @@ def correlation_table(
             else:
                 r, p = float("nan"), float("nan")
             rows.append(
-                {"a": a, "b": b, "level": _level_of_pair(a, b), "n": n, "r": r, "p_value": p, "mark": significance_mark(p)}
+                {
+                    "a": a,
+                    "b": b,
+                    "level": _level_of_pair(a, b),
+                    "n": n,
+                    "r": r,
+                    "p_value": p,
+                    "mark": significance_mark(p),
+                }
             )
     return pd.DataFrame(rows, columns=["a", "b", "level", "n", "r", "p_value", "mark"])
 
 
-def correlation_matrix(correlations: pd.DataFrame, *, parameters: tuple[str, ...] = tuple(PARAMETER_LABELS)) -> pd.DataFrame:
+def correlation_matrix(
+    correlations: pd.DataFrame, *, parameters: tuple[str, ...] = tuple(PARAMETER_LABELS)
+) -> pd.DataFrame:
     """Table 1's layout: a symmetric matrix of ``r`` with significance marks, as strings."""
     labels = [PARAMETER_LABELS.get(p, p) for p in parameters]
-    matrix = pd.DataFrame("", index=labels, columns=[PARAMETER_SYMBOLS.get(p, p) for p in parameters])
-    for i, p in enumerate(parameters):
+    matrix = pd.DataFrame(
+        "", index=labels, columns=[PARAMETER_SYMBOLS.get(p, p) for p in parameters]
+    )
+    for i in range(len(parameters)):
         matrix.iloc[i, i] = "1"
     index = {p: i for i, p in enumerate(parameters)}
     for row in correlations.itertuples():
@@ -211,7 +236,9 @@ class RegressionFit:
         return f"{y} = {self.slope:.3g}{x} {sign} {abs(self.intercept):.3g}{unit}"
 
 
-def fit_regression(data: pd.DataFrame, response: str, predictor: str, *, level: str) -> RegressionFit:
+def fit_regression(
+    data: pd.DataFrame, response: str, predictor: str, *, level: str
+) -> RegressionFit:
     """Ordinary least squares and a random-intercept mixed model of one pair.
 
     Parameters
@@ -238,7 +265,22 @@ def fit_regression(data: pd.DataFrame, response: str, predictor: str, *, level: 
     n_animals = int(clean["animal_id"].nunique())
     nan = float("nan")
     if n < 3:
-        return RegressionFit(response, predictor, level, n, n_animals, nan, nan, nan, nan, nan, nan, nan, nan, "too_few_points")
+        return RegressionFit(
+            response,
+            predictor,
+            level,
+            n,
+            n_animals,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            "too_few_points",
+        )
     x = sm.add_constant(clean[predictor].to_numpy(dtype=float))
     y = clean[response].to_numpy(dtype=float)
     ols = sm.OLS(y, x).fit()
@@ -252,7 +294,12 @@ def fit_regression(data: pd.DataFrame, response: str, predictor: str, *, level: 
                 model = sm.MixedLM(y, x, groups=clean["animal_id"].astype(str).to_numpy())
                 fit = model.fit(reml=True, method=["lbfgs", "powell"])
                 animal_var = float(np.asarray(fit.cov_re)[0, 0])
-                mixed = (float(fit.fe_params[1]), float(fit.fe_params[0]), float(fit.pvalues[1]), float(np.sqrt(max(animal_var, 0.0))))
+                mixed = (
+                    float(fit.fe_params[1]),
+                    float(fit.fe_params[0]),
+                    float(fit.pvalues[1]),
+                    float(np.sqrt(max(animal_var, 0.0))),
+                )
                 converged = bool(getattr(fit, "converged", True))
                 status = "ok" if converged else "not_converged"
                 if animal_var <= 1e-12 * max(float(np.var(y)), 1e-300):
@@ -261,8 +308,17 @@ def fit_regression(data: pd.DataFrame, response: str, predictor: str, *, level: 
                 status = "singular"
         del caught  # statsmodels' convergence chatter is summarized by mixed_status
     return RegressionFit(
-        response, predictor, level, n, n_animals, slope, intercept, float(ols.rsquared), float(ols.pvalues[1]),
-        *mixed, status,
+        response,
+        predictor,
+        level,
+        n,
+        n_animals,
+        slope,
+        intercept,
+        float(ols.rsquared),
+        float(ols.pvalues[1]),
+        *mixed,
+        status,
     )
 
 
@@ -331,9 +387,13 @@ def regression_display(regressions: pd.DataFrame) -> pd.DataFrame:
             "r²": regressions["r_squared"].map(lambda v: f"{v:.3f}" if np.isfinite(v) else "n/a"),
             "p-value": regressions["p_value"].map(format_p),
             "n": regressions["n"],
-            "mixed slope": regressions["mixed_slope"].map(lambda v: f"{v:.3g}" if np.isfinite(v) else "n/a"),
+            "mixed slope": regressions["mixed_slope"].map(
+                lambda v: f"{v:.3g}" if np.isfinite(v) else "n/a"
+            ),
             "mixed p": regressions["mixed_p_value"].map(format_p),
-            "animal s.d.": regressions["mixed_animal_sd"].map(lambda v: f"{v:.3g}" if np.isfinite(v) else "n/a"),
+            "animal s.d.": regressions["mixed_animal_sd"].map(
+                lambda v: f"{v:.3g}" if np.isfinite(v) else "n/a"
+            ),
             "animals": regressions["n_animals"],
             "mixed status": regressions["mixed_status"],
         }
@@ -360,7 +420,13 @@ def to_latex(frame: pd.DataFrame, *, index: bool = False, caption: str = "") -> 
 
     def escape(value: object) -> str:
         text = str(value)
-        for char, replacement in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#")):
+        for char, replacement in (
+            ("\\", r"\textbackslash{}"),
+            ("&", r"\&"),
+            ("%", r"\%"),
+            ("_", r"\_"),
+            ("#", r"\#"),
+        ):
             text = text.replace(char, replacement)
         return text
 
@@ -459,12 +525,29 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
         f"n = {n_trials} trials from {n_animals} animals (GR–k̂: n = {n_steps} stances; otherwise "
         "two-step means of GR, k̂ and ψ)."
     )
-    caption2 = "Table 2. Linear regressions (OLS) beside mixed models with animal as random intercept."
-    display = regression_display(result.regressions)
-    written.append(write_text_atomic(out / "table1_correlations.md", caption1 + "\n\n" + to_markdown(result.correlation_matrix, index=True)))
-    written.append(write_text_atomic(out / "table1_correlations.tex", to_latex(result.correlation_matrix, index=True, caption=caption1)))
-    written.append(
-        write_text_atomic(out / "table2_regressions.md", caption2 + "\n\n" + to_markdown(display) + "\n" + MIXED_MODEL_NOTE + "\n")
+    caption2 = (
+        "Table 2. Linear regressions (OLS) beside mixed models with animal as random intercept."
     )
-    written.append(write_text_atomic(out / "table2_regressions.tex", to_latex(display, caption=caption2)))
+    display = regression_display(result.regressions)
+    written.append(
+        write_text_atomic(
+            out / "table1_correlations.md",
+            caption1 + "\n\n" + to_markdown(result.correlation_matrix, index=True),
+        )
+    )
+    written.append(
+        write_text_atomic(
+            out / "table1_correlations.tex",
+            to_latex(result.correlation_matrix, index=True, caption=caption1),
+        )
+    )
+    written.append(
+        write_text_atomic(
+            out / "table2_regressions.md",
+            caption2 + "\n\n" + to_markdown(display) + "\n" + MIXED_MODEL_NOTE + "\n",
+        )
+    )
+    written.append(
+        write_text_atomic(out / "table2_regressions.tex", to_latex(display, caption=caption2))
+    )
     return written

@@ -12,14 +12,18 @@ from pathlib import Path
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-EXTERNAL_DATA = Path(os.environ.get("GROUNDRUN_EXTERNAL_DATA", REPO_ROOT.parent / "shared" / "data" / "external"))
+EXTERNAL_DATA = Path(
+    os.environ.get("GROUNDRUN_EXTERNAL_DATA", REPO_ROOT.parent / "shared" / "data" / "external")
+)
 
 
 @pytest.fixture(scope="session")
 def external_data() -> Path:
     """Folder of real external test files; skips the test where it is absent."""
     if not EXTERNAL_DATA.is_dir():
-        pytest.skip(f"external test data not found at {EXTERNAL_DATA} (../shared is absent on this machine)")
+        pytest.skip(
+            f"external test data not found at {EXTERNAL_DATA} (../shared is absent on this machine)"
+        )
     return EXTERNAL_DATA
 
 

@@ -46,6 +46,8 @@ def test_settings_command_prints_the_merged_settings(tmp_path, capsys):
 
 
 def test_python_dash_m_pipeline_runs_the_cli():
-    result = subprocess.run([sys.executable, "-m", "pipeline", "--version"], capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "pipeline", "--version"], capture_output=True, text=True
+    )
     assert result.returncode == 0
     assert result.stdout.startswith("groundrun ")

@@ -14,8 +14,14 @@ def test_point_on_a_known_orbit_is_inside_and_model_psi_matches_the_orbit():
     orbit = fixed_point(5.3, energy_hat=6.0, phi0_deg=65.0)
     assert orbit.status == "ok"
     table = pd.DataFrame(
-        {"trial_id": ["on_orbit", "too_fast"], "animal_id": ["A", "A"], "k_hat": [5.3, 5.3],
-         "phi0_deg": [65.0, 65.0], "gr": [orbit.gr, 60.0], "psi": [orbit.psi + 0.01, 1.3]}
+        {
+            "trial_id": ["on_orbit", "too_fast"],
+            "animal_id": ["A", "A"],
+            "k_hat": [5.3, 5.3],
+            "phi0_deg": [65.0, 65.0],
+            "gr": [orbit.gr, 60.0],
+            "psi": [orbit.psi + 0.01, 1.3],
+        }
     )
     points = overlay.overlay_points(table).set_index("trial_id")
     assert bool(points.loc["on_orbit", "inside"])
@@ -34,8 +40,23 @@ def test_slice_marks_the_known_orbit_as_periodic(tmp_path):
     assert background.periodic[0, 0]
     assert background.psi[0, 0] == pytest.approx(orbit.psi, abs=1e-6)
     points = overlay.overlay_points(
-        pd.DataFrame({"trial_id": ["t"], "animal_id": ["A"], "k_hat": [5.3], "phi0_deg": [65.0], "gr": [orbit.gr], "psi": [1.3]})
+        pd.DataFrame(
+            {
+                "trial_id": ["t"],
+                "animal_id": ["A"],
+                "k_hat": [5.3],
+                "phi0_deg": [65.0],
+                "gr": [orbit.gr],
+                "psi": [1.3],
+            }
+        )
     )
     out = tmp_path / "overlay.png"
-    overlay.overlay_figure(points, overlay.map_slice_at_gr(orbit.gr, k_hat=np.linspace(4.5, 6, 3), phi0_deg=[60.0, 65.0, 70.0]), out)
+    overlay.overlay_figure(
+        points,
+        overlay.map_slice_at_gr(
+            orbit.gr, k_hat=np.linspace(4.5, 6, 3), phi0_deg=[60.0, 65.0, 70.0]
+        ),
+        out,
+    )
     assert out.stat().st_size > 10_000

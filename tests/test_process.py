@@ -12,9 +12,8 @@ k, k_hat, psi, GR, alpha0, phi0 and the plateau onset.
 
 from __future__ import annotations
 
-import math
-
 import json
+import math
 
 import numpy as np
 import pandas as pd
@@ -637,10 +636,14 @@ def test_trial_run_towards_minus_x_gives_the_same_parameters_as_towards_plus_x(t
     assert result.failed.empty, result.failed.to_dict()
     fwd, bwd = (result.steps[result.steps.trial_id == t] for t in ("FWD", "BWD"))
     for column in ("k_n_per_m", "k_hat", "psi", "gr", "l0_m"):
-        np.testing.assert_allclose(bwd[column].to_numpy(), fwd[column].to_numpy(), rtol=1e-9, err_msg=column)
+        np.testing.assert_allclose(
+            bwd[column].to_numpy(), fwd[column].to_numpy(), rtol=1e-9, err_msg=column
+        )
     trials = result.trials.set_index("trial_id")
     for column in ("alpha0_deg", "phi0_deg", "phi_leg0_deg"):
-        assert trials.loc["BWD", column] == pytest.approx(trials.loc["FWD", column], abs=1e-7), column
+        assert trials.loc["BWD", column] == pytest.approx(trials.loc["FWD", column], abs=1e-7), (
+            column
+        )
     assert bool(trials.loc["BWD", "mirrored"]) and not bool(trials.loc["FWD", "mirrored"])
 
 

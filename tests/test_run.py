@@ -24,7 +24,11 @@ def _example_trials() -> list[Path]:
 
 
 def _snapshot(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.fixture(scope="module")
@@ -46,10 +50,19 @@ def batch(tmp_path_factory):
 
 
 def test_run_writes_tables_statistics_overlay_figures_and_manifest(batch):
-    _, out, result, _ = batch
-    for name in ("steps.csv", "trials.csv", "failed.csv", "overlay.csv", "manifest.json",
-                 "stats/table1_correlations.md", "stats/table2_regressions.md", "stats/regressions.csv",
-                 "figures/overlay.png", "figures/grf_normalized.png"):
+    _, out, _, _ = batch
+    for name in (
+        "steps.csv",
+        "trials.csv",
+        "failed.csv",
+        "overlay.csv",
+        "manifest.json",
+        "stats/table1_correlations.md",
+        "stats/table2_regressions.md",
+        "stats/regressions.csv",
+        "figures/overlay.png",
+        "figures/grf_normalized.png",
+    ):
         assert (out / name).is_file(), name
     trials = pd.read_csv(out / "trials.csv")
     assert len(trials) == 2
@@ -60,7 +73,7 @@ def test_run_writes_tables_statistics_overlay_figures_and_manifest(batch):
 
 
 def test_bad_trial_is_listed_in_failed_and_the_batch_goes_on(batch):
-    _, out, result, _ = batch
+    _, out, _, _ = batch
     failed = pd.read_csv(out / "failed.csv")
     assert len(failed) == 1
     assert failed.trial_dir.iloc[0].endswith("broken_trial")
@@ -68,7 +81,7 @@ def test_bad_trial_is_listed_in_failed_and_the_batch_goes_on(batch):
 
 
 def test_manifest_hashes_every_input_file(batch):
-    root, out, _, before = batch
+    _, out, _, before = batch
     manifest = json.loads((out / "manifest.json").read_text())
     hashed = {item["path"]: item["sha256"] for item in manifest["inputs"]}
     assert hashed == before
@@ -82,7 +95,7 @@ def test_raw_trial_folders_are_left_untouched(batch):
 
 
 def test_overlay_rows_are_the_accepted_trials(batch):
-    _, out, result, _ = batch
+    _, out, _, _ = batch
     overlay = pd.read_csv(out / "overlay.csv")
     trials = pd.read_csv(out / "trials.csv")
     assert set(overlay.trial_id) == set(trials.trial_id[trials.accepted])

@@ -19,7 +19,13 @@ def _paper_like_tables(seed: int = 1, n_animals: int = 4, trials_per_animal: int
             gr_steps = rng.uniform(0.9, 2.0) + rng.normal(0, 0.05, 2)
             gr_mean = gr_steps.mean()
             step_rows += [
-                {"trial_id": trial_id, "step": s + 1, "gr": g, "k_hat": 1.21 * g + 3.24 + rng.normal(0, 0.4), "psi": 0.27 * g + 0.883 + rng.normal(0, 0.05)}
+                {
+                    "trial_id": trial_id,
+                    "step": s + 1,
+                    "gr": g,
+                    "k_hat": 1.21 * g + 3.24 + rng.normal(0, 0.4),
+                    "psi": 0.27 * g + 0.883 + rng.normal(0, 0.05),
+                }
                 for s, g in enumerate(gr_steps)
             ]
             phi_leg0 = 15.46 * gr_mean + 38.4 + rng.normal(0, 2)
@@ -43,7 +49,9 @@ def test_trial_level_table_uses_two_step_means_and_only_accepted_trials():
     assert len(table) == len(trials) - 1
     expected = steps[steps.trial_id == "A1T2"][["k_hat", "psi", "gr"]].mean()
     row = table.set_index("trial_id").loc["A1T2"]
-    np.testing.assert_allclose(row[["k_hat", "psi", "gr"]].to_numpy(dtype=float), expected.to_numpy(), rtol=1e-12)
+    np.testing.assert_allclose(
+        row[["k_hat", "psi", "gr"]].to_numpy(dtype=float), expected.to_numpy(), rtol=1e-12
+    )
 
 
 def test_correlations_match_numpy_and_use_stances_only_for_gr_k_hat():
@@ -53,10 +61,14 @@ def test_correlations_match_numpy_and_use_stances_only_for_gr_k_hat():
     gr_k = corr.loc[("k_hat", "gr")]
     accepted_steps = result.step_table
     assert gr_k.level == "step" and gr_k.n == len(accepted_steps)
-    assert gr_k.r == pytest.approx(np.corrcoef(accepted_steps.k_hat, accepted_steps.gr)[0, 1], abs=1e-12)
+    assert gr_k.r == pytest.approx(
+        np.corrcoef(accepted_steps.k_hat, accepted_steps.gr)[0, 1], abs=1e-12
+    )
     phi = corr.loc[("phi0_deg", "gr")]
     assert phi.level == "trial" and phi.n == len(result.trial_table)
-    assert phi.r == pytest.approx(np.corrcoef(result.trial_table.phi0_deg, result.trial_table.gr)[0, 1], abs=1e-12)
+    assert phi.r == pytest.approx(
+        np.corrcoef(result.trial_table.phi0_deg, result.trial_table.gr)[0, 1], abs=1e-12
+    )
     assert phi.mark == "**"  # a strong built-in relation over 19 trials
 
 
@@ -75,7 +87,9 @@ def test_regressions_recover_the_generating_slopes_and_match_polyfit():
     assert len(table) == len(stats.PAPER_REGRESSIONS)
     k = table.loc["k̂–GR"]
     slope, intercept = np.polyfit(result.step_table.gr, result.step_table.k_hat, 1)
-    assert k.slope == pytest.approx(slope, rel=1e-10) and k.intercept == pytest.approx(intercept, rel=1e-10)
+    assert k.slope == pytest.approx(slope, rel=1e-10) and k.intercept == pytest.approx(
+        intercept, rel=1e-10
+    )
     assert k.slope == pytest.approx(1.21, abs=0.3)
     phi = table.loc["φ0–GR"]
     assert phi.slope == pytest.approx(10.12, abs=1.5)
@@ -105,7 +119,13 @@ def test_outputs_are_written_as_csv_markdown_and_latex(tmp_path):
     steps, trials = _paper_like_tables()
     written = stats.write_statistics(stats.compute_statistics(steps, trials), tmp_path)
     names = {p.name for p in written}
-    assert {"table1_correlations.md", "table1_correlations.tex", "table2_regressions.md", "table2_regressions.tex", "regressions.csv"} <= names
+    assert {
+        "table1_correlations.md",
+        "table1_correlations.tex",
+        "table2_regressions.md",
+        "table2_regressions.tex",
+        "regressions.csv",
+    } <= names
     md = (tmp_path / "table2_regressions.md").read_text()
     assert "k̂–GR" in md and "MixedLM" in md
     tex = (tmp_path / "table2_regressions.tex").read_text()

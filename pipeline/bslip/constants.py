@@ -42,9 +42,10 @@ LEADING_LEG_UNLOADED = "leading_leg_unloaded"
 #: Symmetric residual only: take-off or an LTP came before the CoM passed the midpoint
 #: between the feet in double support.
 NO_MIDPOINT = "no_midpoint"
-#: The start state is not a lower turning point the model can have: negative kinetic
-#: energy, a stance leg longer than its rest length, ŷ at or below the ground, or a
-#: vertical force not above body weight (paper, sec. 2.3.2 conditions I and II).
+#: The start state cannot start a step: negative kinetic energy at the LTP, a stance leg
+#: longer than its rest length, ŷ at or below the ground, or x̂' <= 0. (A state with
+#: ŷ' = 0 but vertical force below body weight is allowed: the map stays defined for
+#: Newton's iterates; the fixed-point acceptance checks ψ > 1.)
 INADMISSIBLE_STATE = "inadmissible_state"
 #: Fixed-point search: Newton-Raphson did not converge from any of the seeds.
 NEWTON_DIVERGED = "newton_diverged"
@@ -83,7 +84,7 @@ STATUS_MESSAGES = {
     NO_LTP: "no single-support lower turning point within max_step_time or max_events",
     LEADING_LEG_UNLOADED: "the leading leg reached its rest length during double support",
     NO_MIDPOINT: "take-off or an LTP came before the CoM passed the midpoint between the feet",
-    INADMISSIBLE_STATE: "the start state is not an admissible lower turning point",
+    INADMISSIBLE_STATE: "the start state cannot start a step (kinetic energy < 0, leg longer than rest length, CoM at the ground, or no forward speed)",
     NEWTON_DIVERGED: "Newton-Raphson did not converge from any seed",
     NOT_GROUNDED_RUNNING: "Newton converged, but no orbit was pure grounded running",
     NO_ADMISSIBLE_LTP: "no LTP height satisfies psi > 1 and positive kinetic energy (2E - 2k + 1 <= 0)",

@@ -7,18 +7,39 @@ from pathlib import Path
 
 from pipeline.settings import Settings
 
-HELP = "process every trial, then statistics, the map overlay, figures and a manifest (the main job)"
+HELP = (
+    "process every trial, then statistics, the map overlay, figures and a manifest (the main job)"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("trials", metavar="TRIALS", help="a trial folder or a folder of trial folders")
-    parser.add_argument("--out", metavar="RESULTS", required=True, help="results folder (tables, figures, manifest)")
-    parser.add_argument("--map", metavar="FILE", help="a saved map (`groundrun map --out FILE`) for the overlay's background")
-    parser.add_argument("--no-check-figures", action="store_true", help="skip the per-trial check figures")
+    parser.add_argument(
+        "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
+    )
+    parser.add_argument(
+        "--out", metavar="RESULTS", required=True, help="results folder (tables, figures, manifest)"
+    )
+    parser.add_argument(
+        "--map",
+        metavar="FILE",
+        help="a saved map (`groundrun map --out FILE`) for the overlay's background",
+    )
+    parser.add_argument(
+        "--no-check-figures", action="store_true", help="skip the per-trial check figures"
+    )
     backend = parser.add_mutually_exclusive_group()
-    backend.add_argument("--workers", type=int, metavar="N", help="start a dask LocalCluster of N worker processes")
-    backend.add_argument("--scheduler", metavar="ADDR", help="use a running dask scheduler, e.g. tcp://HOST:8786")
-    parser.add_argument("--processes", type=int, metavar="N", help="size of the local process pool (default: all cores)")
+    backend.add_argument(
+        "--workers", type=int, metavar="N", help="start a dask LocalCluster of N worker processes"
+    )
+    backend.add_argument(
+        "--scheduler", metavar="ADDR", help="use a running dask scheduler, e.g. tcp://HOST:8786"
+    )
+    parser.add_argument(
+        "--processes",
+        type=int,
+        metavar="N",
+        help="size of the local process pool (default: all cores)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -31,15 +52,25 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     backend = "dask" if (args.workers or args.scheduler) else "pool"
     workers = args.workers if backend == "dask" else args.processes
     result = run_batch(
-        Path(args.trials), Path(args.out), settings=settings, map_path=args.map,
-        check_figures=not args.no_check_figures, backend=backend, workers=workers,
-        scheduler=args.scheduler, progress=not args.quiet,
+        Path(args.trials),
+        Path(args.out),
+        settings=settings,
+        map_path=args.map,
+        check_figures=not args.no_check_figures,
+        backend=backend,
+        workers=workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
     )
     processed = result.process
     accepted = int(processed.trials["accepted"].astype(bool).sum()) if len(processed.trials) else 0
-    print(f"{len(processed.trials)} trials processed ({accepted} accepted), {len(processed.failed)} failed")
+    print(
+        f"{len(processed.trials)} trials processed ({accepted} accepted), {len(processed.failed)} failed"
+    )
     if result.overlay is not None and len(result.overlay):
-        print(f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain")
+        print(
+            f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"
+        )
     for row in processed.failed.itertuples():
         print(f"failed: {row.trial_dir}: {row.error}")
     print(f"results in {args.out}")

@@ -15,5 +15,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
-    print(json.dumps({"source": settings.source, "digest": settings.digest(), "settings": settings.as_dict()}, indent=2))
+    print(
+        json.dumps(
+            {
+                "source": settings.source,
+                "digest": settings.digest(),
+                "settings": settings.as_dict(),
+            },
+            indent=2,
+        )
+    )
     return 0

@@ -11,9 +11,17 @@ HELP = "the paper's Table 1 correlations and Table 2 regressions (plus mixed mod
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("results", metavar="RESULTS", help="a results folder written by `groundrun process` or `groundrun run`")
-    parser.add_argument("--out", metavar="DIR", help="where to write the tables (default: RESULTS/stats)")
-    parser.add_argument("--all-trials", action="store_true", help="include trials rejected by the paper's criteria")
+    parser.add_argument(
+        "results",
+        metavar="RESULTS",
+        help="a results folder written by `groundrun process` or `groundrun run`",
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="where to write the tables (default: RESULTS/stats)"
+    )
+    parser.add_argument(
+        "--all-trials", action="store_true", help="include trials rejected by the paper's criteria"
+    )
 
 
 def read_results_table(path: Path):
@@ -41,8 +49,24 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     result = stats.compute_statistics(steps, trials, pairs=pairs, accepted_only=accepted_only)
     out = Path(args.out) if args.out else results / "stats"
     written = stats.write_statistics(result, out)
-    print(f"{len(result.trial_table)} trials, {len(result.step_table)} stances, "
-          f"{result.trial_table['animal_id'].nunique()} animals")
-    print(stats.to_markdown(stats.regression_display(result.regressions)[["Linear model", "Regression's equation", "r²", "p-value", "n", "mixed slope", "mixed p"]]))
+    print(
+        f"{len(result.trial_table)} trials, {len(result.step_table)} stances, "
+        f"{result.trial_table['animal_id'].nunique()} animals"
+    )
+    print(
+        stats.to_markdown(
+            stats.regression_display(result.regressions)[
+                [
+                    "Linear model",
+                    "Regression's equation",
+                    "r²",
+                    "p-value",
+                    "n",
+                    "mixed slope",
+                    "mixed p",
+                ]
+            ]
+        )
+    )
     print(f"wrote {len(written)} files to {out}")
     return 0

@@ -409,8 +409,38 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
             "cameras": {"image_size_px": list(imaging.IMAGE_SIZE_PX), "distortion_k1_px2": list(imaging.DISTORTION_K1)},
         },
     }
+    if options.com_bias_mm:
+        truth["com_bias_effect"] = _com_bias_effect(gait, skeleton, stances, angles, options.com_bias_mm * 1e-3, time_s)
     files["truth.json"] = W.json_text(truth)
     return SyntheticTrial(trial_id=trial_id, files=files, truth=truth, gait=gait, skeleton=skeleton)
+
+
+def _com_bias_effect(gait, skeleton, stances, angles, bias_m, time_s) -> dict:
+    """What the paper's definitions give when the CoM carries the skeleton's drift (exact signals).
+
+    The fused CoM inherits the kinematic CoM's drift: the forces fix only accelerations, and a
+    linear drift is absorbed by the fitted initial velocity (section 2.1.4, Daley et al. 2006).
+    """
+    duration = float(time_s[-1] - time_s[0])
+
+    def bias(t):
+        t = np.asarray(t, dtype=float)
+        offset = np.zeros((t.size, 2))
+        offset[:, 0] = bias_m * (t - time_s[0]) / duration
+        rate = np.zeros((t.size, 2))
+        rate[:, 0] = bias_m / duration
+        return offset, rate
+
+    biased = [stance_truth(gait, st["foot"], com_bias=bias) for st in stances]
+    biased_angles = touchdown_angles(gait, skeleton, PLATE_FEET[0], PLATE_FEET[1], com_bias=bias)
+    return {
+        "stances": [{k: b[k] for k in ("k_hat", "psi", "gr", "l0_m", "k_n_per_m")} for b in biased],
+        "trial": {k: biased_angles[k] for k in ("alpha0_deg", "phi0_deg", "phi_leg0_deg")},
+        "relative_change_percent": {
+            k: [100.0 * (b[k] - st[k]) / st[k] for b, st in zip(biased, stances)] for k in ("k_hat", "psi", "gr")
+        },
+        "change_deg": {k: biased_angles[k] - angles[k] for k in ("alpha0_deg", "phi0_deg", "phi_leg0_deg")},
+    }
 
 
 def _feasible_hold(gait: BirdGait, foot: int, hold: float) -> float:

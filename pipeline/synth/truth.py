@@ -50,7 +50,16 @@ def _lowest_point_s(gait: BirdGait, start_s: float, stop_s: float) -> float:
     return float(times[i])
 
 
-def stance_truth(gait: BirdGait, foot: int) -> dict:
+def _com(gait: BirdGait, times: np.ndarray, com_bias) -> tuple[np.ndarray, np.ndarray]:
+    position, velocity, _ = gait.com(times)
+    if com_bias is not None:
+        offset, rate = com_bias(times)
+        position = position + offset
+        velocity = velocity + rate
+    return position, velocity
+
+
+def stance_truth(gait: BirdGait, foot: int, *, com_bias=None) -> dict:
     """The paper's template parameters of one stance, from the exact gait.
 
     Parameters
@@ -58,6 +67,10 @@ def stance_truth(gait: BirdGait, foot: int) -> dict:
     gait : BirdGait
     foot : int
         Foot index (its touch-down, take-off and the neighbouring feet must be in the gait).
+    com_bias : callable, optional
+        ``t -> (offset (n, 2) m, rate (n, 2) m/s)`` added to the CoM before applying the
+        definitions: what a perfect pipeline reports when its CoM carries that bias (the
+        ``--com-bias`` sensitivity). The bias must not move the lowest point (x-only drift).
 
     Returns
     -------
@@ -77,7 +90,7 @@ def stance_truth(gait: BirdGait, foot: int) -> dict:
     ss_stop = min(ss_stop, to)
     t_mid = _lowest_point_s(gait, ss_start, ss_stop)
     times = np.array([td, to, t_mid])
-    position, velocity, _ = gait.com(times)
+    position, velocity = _com(gait, times, com_bias)
     lengths = np.hypot(position[:, 0] - foot_x, position[:, 1])
     grf_mid = float(np.hypot(*gait.leg_force_n(foot, np.array([t_mid]))[0]))
     l_td, l_to, l_mid = (float(v) for v in lengths)
@@ -119,7 +132,7 @@ def _acute_to_ground(vector: np.ndarray) -> float:
     return min(deg, 180.0 - deg)
 
 
-def touchdown_angles(gait: BirdGait, skeleton, hind_foot: int, new_foot: int) -> dict:
+def touchdown_angles(gait: BirdGait, skeleton, hind_foot: int, new_foot: int, *, com_bias=None) -> dict:
     """α0, φ0, φ_leg0 and α_leg0 (deg) at ``new_foot``'s touch-down, from the exact signals.
 
     The hip comes from the skeleton's exact landmarks interpolated to the touch-down instant
@@ -127,7 +140,7 @@ def touchdown_angles(gait: BirdGait, skeleton, hind_foot: int, new_foot: int) ->
     are at the feet (the new toe lands on its foot point; the hind toe stands on its own).
     """
     t = float(gait.touchdown_s[new_foot])
-    com = gait.com(np.array([t]))[0][0]
+    com = _com(gait, np.array([t]), com_bias)[0][0]
     hind = np.array([gait.feet_x_m[hind_foot], 0.0])
     new = np.array([gait.feet_x_m[new_foot], 0.0])
     from scipy.interpolate import CubicSpline

@@ -21,8 +21,15 @@ def test_stats_command_writes_tables_from_a_results_folder(tmp_path, capsys):
             "accepted": [True] * 7 + [False],
         }
     )
-    steps = pd.DataFrame({"trial_id": np.repeat(trials.trial_id.to_numpy(), 2), "step": [1, 2] * 8,
-                          "k_hat": 1.2 * gr + 3.2 + rng.normal(0, 0.1, 16), "psi": 0.27 * gr + 0.88, "gr": gr})
+    steps = pd.DataFrame(
+        {
+            "trial_id": np.repeat(trials.trial_id.to_numpy(), 2),
+            "step": [1, 2] * 8,
+            "k_hat": 1.2 * gr + 3.2 + rng.normal(0, 0.1, 16),
+            "psi": 0.27 * gr + 0.88,
+            "gr": gr,
+        }
+    )
     trials.to_csv(tmp_path / "trials.csv", index=False)
     steps.to_csv(tmp_path / "steps.csv", index=False)
     assert cli.main(["stats", str(tmp_path)]) == 0
