@@ -122,6 +122,8 @@ def sample():
                 pass
 
 
+with open("/proc/self/status") as handle:
+    after_imports_mb = int(next(line for line in handle if line.startswith("VmRSS")).split()[1]) / 1024
 trace = sys.argv[3] == "1"
 if trace:
     tracemalloc.start()
@@ -136,6 +138,7 @@ sampler.join()
 peak = tracemalloc.get_traced_memory()[1] if trace else None
 print(json.dumps({
     "client_vmhwm_mb": vmhwm_mb(os.getpid()),
+    "client_rss_after_imports_mb": after_imports_mb,
     "worker_vmhwm_mb": max(peaks.values(), default=float("nan")),
     "wall_s": wall, "n_chunks": report.n_chunks, "n_workers": report.n_workers,
     "tracemalloc_peak_mb": None if peak is None else peak / 2**20,
@@ -191,7 +194,7 @@ def main() -> int:
             f"  wall {plain['wall_s']:.1f} s, {plain['n_chunks']} chunks, {plain['n_workers']} workers"
         )
         print(
-            f"  peak RSS client {plain['client_vmhwm_mb']:.0f} MB (VmHWM), largest worker {plain['worker_vmhwm_mb']:.0f} MB (sampled VmHWM)"
+            f"  peak RSS client {plain['client_vmhwm_mb']:.0f} MB (VmHWM; {plain['client_rss_after_imports_mb']:.0f} MB after imports), largest worker {plain['worker_vmhwm_mb']:.0f} MB (sampled VmHWM)"
         )
         print(
             f"  tracemalloc peak (client, Python + numpy allocations) {traced['tracemalloc_peak_mb']:.1f} MB"

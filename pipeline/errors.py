@@ -43,12 +43,21 @@ class DataError(GroundrunError):
         self.where = where
         super().__init__(self._message())
 
+    def __reduce__(self):
+        # Picklable despite the keyword-only ``where``, so that an error raised in a
+        # process-pool or dask worker (pipeline.scan) reaches the client intact.
+        return (_rebuild_data_error, (type(self), self.source, self.problem, self.where))
+
     def _message(self) -> str:
         parts = [self.source]
         if self.where:
             parts.append(self.where)
         parts.append(self.problem)
         return ": ".join(parts)
+
+
+def _rebuild_data_error(cls: type, source: str, problem: str, where: str | None) -> DataError:
+    return cls(source, problem, where=where)
 
 
 class UsageError(GroundrunError):

@@ -23,9 +23,18 @@ SEED = 2013
 STANCE_KEYS = ("k_hat", "psi", "gr")
 ANGLE_KEYS = ("alpha0_deg", "phi0_deg")
 
-#: Mean change (quiet trials, seed 2013, n = 6) caused by --com-bias 3, as documented in
-#: docs/synthetic_trials.md: relative (%) for k̂, ψ, GR, degrees for α0, φ0.
-COM_BIAS_3MM_SENSITIVITY = {"k_hat": None, "psi": None, "gr": None, "alpha0_deg": None, "phi0_deg": None}
+#: Mean change caused by --com-bias 3 (quiet trials, seed 2013, n = 6), as documented in
+#: docs/synthetic_trials.md: the paper's definitions applied to the exact signals with the
+#: drifted CoM (truth.json "com_bias_effect"); relative (%) for k̂, ψ, GR, degrees for α0, φ0.
+COM_BIAS_3MM_SENSITIVITY = {
+    "k_hat": -1.317,
+    "psi": 0.0,
+    "gr": 0.368,
+    "alpha0_deg": 0.741,
+    "phi0_deg": 0.339,
+}
+#: How closely the pipeline's shift must follow the exact-signal shift, per stance / trial.
+SHIFT_TOLERANCE = {"k_hat": 0.3, "psi": 0.1, "gr": 0.3, "alpha0_deg": 0.15, "phi0_deg": 0.15}
 
 
 def _run(tmp_path_factory, name, n, **options):
@@ -111,19 +120,43 @@ def test_each_fail_variant_is_rejected_for_its_reason_only(tmp_path_factory, kin
     for trial_id, truth in truths.items():
         row = result.trials[result.trials.trial_id == trial_id].iloc[0]
         assert not bool(row["accepted"])
-        reasons = [r.split(":")[0] for r in str(row["reject_reasons"]).split(";") if r.strip()]
-        assert [r.strip() for r in reasons] == truth["expected"]["reject_reasons"], row["reject_reasons"]
+        reasons = [
+            r.split(":")[0].strip() for r in str(row["reject_reasons"]).split(";") if r.strip()
+        ]
+        assert reasons == truth["expected"]["reject_reasons"], row["reject_reasons"]
+
+
+def test_documented_com_bias_sensitivity_is_what_the_definitions_give(tmp_path):
+    # generation only (no pipeline): pins the numbers quoted in docs/synthetic_trials.md
+    folders = generate_trials(
+        6, SEED, tmp_path, options=SynthOptions(noise="off", com_bias_mm=3.0), settings=SETTINGS
+    )
+    changes = {key: [] for key in COM_BIAS_3MM_SENSITIVITY}
+    for folder in folders:
+        effect = json.loads((folder / "truth.json").read_text())["com_bias_effect"]
+        for key in STANCE_KEYS:
+            changes[key].extend(effect["relative_change_percent"][key])
+        for key in ANGLE_KEYS:
+            changes[key].append(effect["change_deg"][key])
+    for key, documented in COM_BIAS_3MM_SENSITIVITY.items():
+        assert float(np.mean(changes[key])) == pytest.approx(documented, abs=1e-3), key
 
 
 @pytest.mark.slow
-def test_com_bias_moves_the_parameters_as_documented(quiet_run, biased_run):
+def test_com_bias_moves_the_pipelines_parameters_as_the_definitions_predict(quiet_run, biased_run):
     base = _errors(*quiet_run)
-    biased = _errors(*biased_run)
-    shifts = {key: [] for key in (*STANCE_KEYS, *ANGLE_KEYS)}
+    biased_result, biased_truths = biased_run
+    biased = _errors(biased_result, biased_truths)
     for trial_id, (errors, _) in biased.items():
-        for key in shifts:
-            shifts[key].extend(np.subtract(errors[key], base[trial_id][0][key]))
-    measured = {key: float(np.mean(v)) for key, v in shifts.items()}
-    for key, documented in COM_BIAS_3MM_SENSITIVITY.items():
-        assert documented is not None, measured
-        assert measured[key] == pytest.approx(documented, rel=0.25, abs=0.05), (key, measured)
+        effect = biased_truths[trial_id]["com_bias_effect"]
+        for key in STANCE_KEYS:
+            # pipeline shift (biased − unbiased, both relative to the unbiased truth) vs the exact shift
+            shift = np.subtract(errors[key], base[trial_id][0][key])
+            assert np.all(np.abs(shift - np.array(effect["relative_change_percent"][key])) <= SHIFT_TOLERANCE[key]), (trial_id, key, shift)  # fmt: skip
+        for key in ANGLE_KEYS:
+            shift = errors[key][0] - base[trial_id][0][key][0]
+            assert abs(shift - effect["change_deg"][key]) <= SHIFT_TOLERANCE[key], (
+                trial_id,
+                key,
+                shift,
+            )

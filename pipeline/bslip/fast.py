@@ -775,6 +775,15 @@ def _integrate_phase(
     # that LTP is the start, not an event
     if -1e-9 < g_old[_S_LTP] < 0.0:
         g_old[_S_LTP] = 0.0
+    # a leg that starts the phase at rest length (just touched down) may dip and return
+    # to rest length inside the first step: arm its event from zero (as scipy's g <= 0)
+    zero_start_a = phase != PHASE_FLIGHT and abs(g_old[_S_REST_A]) <= 1e-12
+    zero_start_b = phase == PHASE_DOUBLE and abs(g_old[_S_REST_B]) <= 1e-12
+    if zero_start_a:
+        g_old[_S_REST_A] = -0.0
+    if zero_start_b:
+        g_old[_S_REST_B] = -0.0
+    first = True
     steps = 0
     rec_cap = rec_t0.shape[0]
     while True:
@@ -824,15 +833,61 @@ def _integrate_phase(
         best_theta = 2.0
         have_dense = False
         for slot in range(_N_SLOTS):
-            if g_old[slot] < 0.0 and g_new[slot] >= 0.0:
+            from_zero = first and (
+                (slot == _S_REST_A and zero_start_a) or (slot == _S_REST_B and zero_start_b)
+            )
+            grazing = False
+            if (
+                slot == _S_LTP
+                and phase == PHASE_SINGLE
+                and g_old[slot] < 0.0
+                and g_new[slot] < 0.0
+                and K[0, 3] > 0.0
+                and K[12, 3] < 0.0
+            ):
+                # y' has a maximum inside the step: it may touch zero there (grazing LTP)
                 if not have_dense:
                     _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
                     have_dense = True
-                # Illinois on the dense output
+                for j in range(1, 16):
+                    dense_eval(F, s, j / 16.0, probe)
+                    if probe[3] >= 0.0:
+                        grazing = True
+                        break
+            if (g_old[slot] < 0.0 or from_zero or grazing) and (g_new[slot] >= 0.0 or grazing):
+                if not have_dense:
+                    _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
+                    have_dense = True
                 a = 0.0
                 fa = g_old[slot]
                 b = 1.0
                 fb = g_new[slot]
+                if grazing:
+                    b = j / 16.0
+                    fb = probe[3]
+                if from_zero:
+                    # find where the leg is compressed inside the step, if anywhere
+                    fa = 0.0
+                    for j in range(1, 16):
+                        dense_eval(F, s, j / 16.0, probe)
+                        _event_values(
+                            t + j / 16.0 * h_used, probe, phase, cfg, policy, angle, sin_a,
+                            cos_a, h_next, alpha_to, omega, t_to, mode, g_tmp,
+                        )  # fmt: skip
+                        if g_tmp[slot] < 0.0:
+                            a = j / 16.0
+                            fa = g_tmp[slot]
+                        elif fa < 0.0:
+                            b = j / 16.0
+                            fb = g_tmp[slot]
+                            break
+                    if not fa < 0.0:
+                        # never compressed: it unloads at once
+                        if 0.0 < best_theta:
+                            best_theta = 0.0
+                            best = slot
+                        continue
+                # Illinois on the dense output
                 side = 0
                 c = 1.0
                 for _ in range(200):
@@ -894,6 +949,7 @@ def _integrate_phase(
                 s[j] = probe[j]
             return best, t + best_theta * h_used, h, steps, n_rec
         t = t_new
+        first = False
         for j in range(4):
             s[j] = y_new[j]
             f[j] = K[12, j]

@@ -225,6 +225,21 @@ def step(
         return out
 
 
+def _rest_event(x_foot, h_foot, l0, t_start):
+    """Leg length minus rest length; a leg that starts the phase at rest length (it just
+    touched down) counts as compressed until it measurably is (1e-6 time units, rounding
+    level 1e-12), so that scipy's tiny first step or a dip and return to rest length inside
+    the first step is found at the return, not at the start."""
+
+    def rest(t, s):
+        value = math.hypot(s[0] - x_foot, s[1] - h_foot) - l0
+        if t - t_start <= 1e-6 and abs(value) <= 1e-12:
+            return -1e-300
+        return value
+
+    return rest
+
+
 def _phase_events(phase, cfg, policy_code, angle, h_next, flight, mode, t_start):
     """Terminal events of one phase, each crossing from negative to positive."""
     _, xa, ha, _, xb, hb, l0 = cfg
@@ -241,19 +256,20 @@ def _phase_events(phase, cfg, policy_code, angle, h_next, flight, mode, t_start)
                 return (s[1] - h_next) - l0 * math.sin(angle)
 
         def ltp(t, s):
-            # the start of a step is an LTP itself (ŷ' = 0): not an event there
-            return 1.0 if t == t_start else s[3]
+            # a phase starting at an LTP (ŷ' = 0 up to rounding) does not end there at once;
+            # a phase starting while the CoM falls (after take-off) must see the crossing
+            return 1.0 if t == t_start and s[3] > -1e-9 else s[3]
 
         events += [
             _event(td, "td"),
-            _event(lambda t, s: math.hypot(s[0] - xa, s[1] - ha) - l0, "rest_a"),
+            _event(_rest_event(xa, ha, l0, t_start), "rest_a"),
             _event(ltp, "ltp"),
             _event(lambda t, s: ha - s[1], "ground"),
         ]
     elif phase == C.PHASE_DOUBLE:
         events += [
-            _event(lambda t, s: math.hypot(s[0] - xa, s[1] - ha) - l0, "rest_a"),
-            _event(lambda t, s: math.hypot(s[0] - xb, s[1] - hb) - l0, "rest_b"),
+            _event(_rest_event(xa, ha, l0, t_start), "rest_a"),
+            _event(_rest_event(xb, hb, l0, t_start), "rest_b"),
             _event(lambda t, s: min(ha, hb) - s[1], "ground"),
         ]
         if mode == 1:

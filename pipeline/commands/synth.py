@@ -10,21 +10,54 @@ from pipeline.settings import Settings
 HELP = "write synthetic quail trial folders (lab formats + truth.json) from a seed"
 
 _KINEMATICS = ("xmalab", "dltdv")
-_FORCES = ("lvm", "csv", "tdms")
+_FORCES = ("lvm", "csv", "tdms", "c3d")
 _NOISE = ("default", "off")
 _FAIL = ("cop_off_plate", "speed_change", "aerial", "phase_shift")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``--n``, ``--seed``, ``--out`` and the format, noise, bias and failure options."""
-    parser.add_argument("--n", type=int, default=18, help="number of trials (default 18, as the paper's steady runs)")
-    parser.add_argument("--seed", type=int, required=True, help="seed: the same seed writes byte-identical files")
-    parser.add_argument("--out", required=True, metavar="DIR", help="folder to write the trial folders into")
-    parser.add_argument("--kinematics-format", choices=_KINEMATICS, default="xmalab", help="x-ray landmark export format")
-    parser.add_argument("--force-format", choices=_FORCES, default="lvm", help="force-plate file format (volts)")
-    parser.add_argument("--noise", choices=_NOISE, default="default", help="measurement noise: the documented defaults, or none")
-    parser.add_argument("--com-bias", type=float, default=0.0, metavar="MM", help="drift of the kinematic CoM along +x over the recording (mm)")
-    parser.add_argument("--fail", choices=_FAIL, default=None, metavar="KIND", help=f"every trial violates one acceptance criterion: {', '.join(_FAIL)}")
+    parser.add_argument(
+        "--n",
+        type=int,
+        default=18,
+        help="number of trials (default 18, as the paper's steady runs)",
+    )
+    parser.add_argument(
+        "--seed", type=int, required=True, help="seed: the same seed writes byte-identical files"
+    )
+    parser.add_argument(
+        "--out", required=True, metavar="DIR", help="folder to write the trial folders into"
+    )
+    parser.add_argument(
+        "--kinematics-format",
+        choices=_KINEMATICS,
+        default="xmalab",
+        help="x-ray landmark export format",
+    )
+    parser.add_argument(
+        "--force-format", choices=_FORCES, default="lvm", help="force-plate file format (volts)"
+    )
+    parser.add_argument(
+        "--noise",
+        choices=_NOISE,
+        default="default",
+        help="measurement noise: the documented defaults, or none",
+    )
+    parser.add_argument(
+        "--com-bias",
+        type=float,
+        default=0.0,
+        metavar="MM",
+        help="drift of the kinematic CoM along +x over the recording (mm)",
+    )
+    parser.add_argument(
+        "--fail",
+        choices=_FAIL,
+        default=None,
+        metavar="KIND",
+        help=f"every trial violates one acceptance criterion: {', '.join(_FAIL)}",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -42,6 +75,8 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         com_bias_mm=float(args.com_bias),
         fail=args.fail,
     )
-    folders = generate_trials(args.n, args.seed, args.out, options=options, settings=settings, progress=lambda f: print(f))
+    folders = generate_trials(
+        args.n, args.seed, args.out, options=options, settings=settings, progress=lambda f: print(f)
+    )
     print(f"wrote {len(folders)} synthetic trial(s) to {args.out}")
     return 0

@@ -151,7 +151,35 @@ def force_problems(
             continue
         if series is not None:
             plates.append(series)
+    if plates and len(plates) == len(trial.plates):
+        problem = _body_weight_problem(trial, plates, fp)
+        if problem is not None:
+            problems.append(problem)
     return plates, problems
+
+
+def _body_weight_problem(trial: Trial, plates: list[TimeSeries], fp) -> DataError | None:
+    """A problem when no plate's vertical reaction comes near the body weight.
+
+    Every stance of a walking or running bird peaks near or above one body
+    weight (the paper's quails at 1.6, section 3.1). A most-loaded plate peaking
+    below ``forceplate.min_peak_body_weights`` body weights means ``body_mass_kg``
+    is too large (grams typed as kilograms, which the 160 kg bound of
+    :mod:`pipeline.trial` cannot catch for a bird under 160 g) or the forces are
+    not in newtons.
+    """
+    weight = trial.body_mass_kg * GRAVITY_M_S2
+    peak = max(float(np.nanmax(s["force"][:, 1], initial=0.0)) for s in plates)
+    limit = float(fp["min_peak_body_weights"])
+    if peak >= limit * weight:
+        return None
+    return DataError(
+        trial.source,
+        f"the most loaded plate peaks at {peak:.4g} N = {peak / weight:.3g} body weights of "
+        f"{trial.body_mass_kg:g} kg (at least {limit:g} expected): is body_mass_kg in grams, "
+        "or the force signal not in N?",
+        where="key 'body_mass_kg'",
+    )
 
 
 def _missing(trial: Trial, raw: TimeSeries, name: str, key: str) -> DataError:

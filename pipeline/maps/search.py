@@ -651,6 +651,7 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
         it[I_NFP] = n_roots
         it[I_FEXH] = 1 if n_roots > 0 else 0
     sols = np.full((8, 2), math.nan)
+    paper_lin = np.full(4, math.nan)
     n_sol = 0
     if search & SEARCH_PAPER and emode == ENERGY_MODE_ENERGY:
         st, n_sol, first = paper_search(k_hat, angle, third, policy, iopt, fopt, sols, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
@@ -665,6 +666,7 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
             lin = _linearise(sols[0, 0], sols[0, 1], energy, policy, angle, k_hat, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
             fl[F_PABS] = lin[5]
             it[I_PSTAB] = lin[6]
+            paper_lin[0], paper_lin[1], paper_lin[2], paper_lin[3] = lin[1], lin[2], lin[3], lin[4]
         for m in range(min(n_sol, sols.shape[0])):
             if abs(sols[m, 0]) > fopt[FO_SYM]:
                 it[I_ASYM] = 1
@@ -699,6 +701,12 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
             fl[F_GR] = fast.ltp_speed(x_star, y_star, third, k_hat)
             fl[F_E] = third
             fl[F_ABS] = fl[F_PABS]
+            fl[F_L1R], fl[F_L1I], fl[F_L2R], fl[F_L2I] = (
+                paper_lin[0],
+                paper_lin[1],
+                paper_lin[2],
+                paper_lin[3],
+            )
             it[I_STAB] = it[I_PSTAB]
     if have:
         theta = res[F_YOTHER]

@@ -202,7 +202,23 @@ def summarize(
                     & ~_flat(attack_ds, "found_by_paper").astype(bool)
                 ).sum()
             ),
+            "n_paper_only": int(
+                (
+                    _flat(attack_ds, "found_by_paper").astype(bool)
+                    & ~_flat(attack_ds, "found_by_exhaustive").astype(bool)
+                ).sum()
+            ),
+            "n_multiple_fixed_points": int(
+                _flat(attack_ds, "multiple_fixed_points").astype(bool).sum()
+            ),
+            "n_newton_asymmetric": int(_flat(attack_ds, "newton_asymmetric").astype(bool).sum()),
             "fraction_periodic": float(att_exists.mean()) if att_exists.size else None,
+            "psi_min": _finite_or_none(np.nanmin(_flat(attack_ds, "psi")[att_exists]))
+            if att_exists.any()
+            else None,
+            "psi_max": _finite_or_none(np.nanmax(_flat(attack_ds, "psi")[att_exists]))
+            if att_exists.any()
+            else None,
             "box_volume_axis_units": att_volume["box_volume"],
             "periodic_volume_axis_units": att_volume["periodic_volume"],
             **{

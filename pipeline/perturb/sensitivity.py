@@ -23,6 +23,8 @@ DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
     "swing_foot_below_ground=wait": {"swing_foot_below_ground": "wait"},
     "displaced_footholds=2": {"displaced_footholds": 2},
     "displaced_footholds=5": {"displaced_footholds": 5},
+    "displaced_footholds=50": {"displaced_footholds": 50},
+    "first_displaced_foothold=3": {"first_displaced_foothold": 3},
     "permissive (ignore, swing, wait)": {
         "unloading_touchdown": "ignore",
         "leading_leg_unloads": "swing",

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError, GroundrunError
-from pipeline.scan.evaluator import EvaluatorError, EvaluatorSpec, evaluate_chunk_task
+from pipeline.scan.evaluator import EvaluatorSpec, evaluate_chunk_task
 from pipeline.scan.grid import Grid, chunks
 from pipeline.scan.store import (
     assemble_dataset,
@@ -365,8 +365,8 @@ def _run_chunks(
                 chunk = pending.pop(future)
                 try:
                     results, seconds = future.result()
-                except EvaluatorError:
-                    raise
+                except GroundrunError:
+                    raise  # a broken contract or bad input (EvaluatorError, DataError): retrying cannot help
                 except Exception as exc:
                     if runner.broken(exc):
                         broken = exc

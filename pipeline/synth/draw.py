@@ -120,8 +120,16 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
         mass = round(float(rng.uniform(*settings["mass_range_kg"])), 4)  # a lab scale: 0.1 g
         speed = float(rng.uniform(*settings["speed_range_m_s"]))
         gr = float(rng.uniform(*settings["gr_range"]))
-        k_hat = K_HAT_SLOPE * gr + K_HAT_INTERCEPT + float(rng.normal(0.0, settings["k_hat_residual_sd"]))
-        phi0 = PHI0_SLOPE_DEG * gr + PHI0_INTERCEPT_DEG + float(rng.normal(0.0, settings["phi0_residual_sd_deg"]))
+        k_hat = (
+            K_HAT_SLOPE * gr
+            + K_HAT_INTERCEPT
+            + float(rng.normal(0.0, settings["k_hat_residual_sd"]))
+        )
+        phi0 = (
+            PHI0_SLOPE_DEG * gr
+            + PHI0_INTERCEPT_DEG
+            + float(rng.normal(0.0, settings["phi0_residual_sd_deg"]))
+        )
         omega0 = gr * GRAVITY_M_S2 / speed
         length_unit = GRAVITY_M_S2 / omega0**2
         rest_length = k_hat * length_unit
@@ -130,6 +138,10 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
         fp = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0)
         if not fp.ok:
             continue
+        # scale with the solved orbit's GR (equal to the drawn one to the solver's tolerance)
+        omega0 = fp.gr * GRAVITY_M_S2 / speed
+        length_unit = GRAVITY_M_S2 / omega0**2
+        rest_length = k_hat * length_unit
         step = foot_spacing_hat(k_hat, fp.td_angle_deg, phi0) * length_unit
         if step < settings["min_step_length_m"]:
             continue
@@ -152,4 +164,6 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
             step_length_m=float(step),
             draws=draw,
         )
-    raise RuntimeError(f"no acceptable synthetic quail in {settings['max_draws']} draws (check the [synth] ranges)")
+    raise RuntimeError(
+        f"no acceptable synthetic quail in {settings['max_draws']} draws (check the [synth] ranges)"
+    )

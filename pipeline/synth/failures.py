@@ -70,7 +70,12 @@ def walking_model(*, k_hat: float, alpha0_deg: float, speed_hat: float) -> GaitM
     from scipy.optimize import brentq
 
     def residual(y0):
-        m = GaitModel(k_hat=k_hat, policy="attack", angle_deg=alpha0_deg, start_state=(0.0, y0, speed_hat, 0.0))
+        m = GaitModel(
+            k_hat=k_hat,
+            policy="attack",
+            angle_deg=alpha0_deg,
+            start_state=(0.0, y0, speed_hat, 0.0),
+        )
         sim = simulate_gait(m, n_touchdowns=1, extra_time_hat=5.0)
         if len(sim.feet_x_hat) < 2 or not np.isfinite(sim.takeoff_hat[0]):
             return math.nan
@@ -81,7 +86,12 @@ def walking_model(*, k_hat: float, alpha0_deg: float, speed_hat: float) -> GaitM
     for (ya, fa), (yb, fb) in zip(zip(heights, values), zip(heights[1:], values[1:])):
         if np.isfinite(fa) and np.isfinite(fb) and fa * fb < 0:
             y0 = brentq(residual, yb, ya, xtol=1e-13)
-            return GaitModel(k_hat=k_hat, policy="attack", angle_deg=alpha0_deg, start_state=(0.0, y0, speed_hat, 0.0))
+            return GaitModel(
+                k_hat=k_hat,
+                policy="attack",
+                angle_deg=alpha0_deg,
+                start_state=(0.0, y0, speed_hat, 0.0),
+            )
     return None
 
 
@@ -107,11 +117,15 @@ def running_model(*, k_hat: float, gr: float, flight_hat: float) -> GaitModel | 
         )
 
     def residual(alpha0_deg):
-        sim = simulate_gait(model(alpha0_deg), n_touchdowns=0, extra_time_hat=0.0, max_phase_time_hat=20.0)
+        sim = simulate_gait(
+            model(alpha0_deg), n_touchdowns=0, extra_time_hat=0.0, max_phase_time_hat=20.0
+        )
         # integrate the first stance up to the midpoint
         if not sim.feet_x_hat:
             return math.nan
-        sim = simulate_gait(model(alpha0_deg), n_touchdowns=1, extra_time_hat=0.0, max_phase_time_hat=20.0)
+        sim = simulate_gait(
+            model(alpha0_deg), n_touchdowns=1, extra_time_hat=0.0, max_phase_time_hat=20.0
+        )
         if len(sim.phases) < 2:
             return math.nan
         stance = sim.phases[1]
@@ -143,10 +157,14 @@ def variant_model(base: GaitModel, params, fail: str, *, settings):
         None when the variant has no solution for this bird (the caller redraws).
     """
     if fail == "speed_change":
-        return replace(base, propulsion=float(settings["fail_propulsion"]), propulsion_feet=(2, 3)), params
+        return replace(
+            base, propulsion=float(settings["fail_propulsion"]), propulsion_feet=(2, 3)
+        ), params
     if fail == "aerial":
-        model = running_model(k_hat=params.k_hat, gr=params.gr, flight_hat=FLIGHT_TIME_S * params.omega0_rad_s)
-        return (None if model is None else (model, params))
+        model = running_model(
+            k_hat=params.k_hat, gr=params.gr, flight_hat=FLIGHT_TIME_S * params.omega0_rad_s
+        )
+        return None if model is None else (model, params)
     if fail == "phase_shift":
         # a stiffer walking leg of the same rest length: ω0 = √(k̂ g / l0)
         omega0 = math.sqrt(WALK_K_HAT * GRAVITY_M_S2 / params.rest_length_m)

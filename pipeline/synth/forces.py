@@ -78,7 +78,9 @@ class PlateGeometry:
         return bool(dx <= self.size_m[0] / 2 - margin_m and dz <= self.size_m[1] / 2 - margin_m)
 
 
-def sensor_loads(grf_lab_n: np.ndarray, point_lab_m: np.ndarray, plate: PlateGeometry) -> np.ndarray:
+def sensor_loads(
+    grf_lab_n: np.ndarray, point_lab_m: np.ndarray, plate: PlateGeometry
+) -> np.ndarray:
     """Sensor-frame load (n, 6) the foot applies: Fx, Fy, Fz (N), Mx, My, Mz (N·mm) about the sensor origin.
 
     Parameters
@@ -93,7 +95,7 @@ def sensor_loads(grf_lab_n: np.ndarray, point_lab_m: np.ndarray, plate: PlateGeo
     --------
     >>> p = PlateGeometry(1, np.zeros(3))
     >>> loads = sensor_loads(np.array([[0.0, 2.0, 0.0]]), np.array([0.01, 0.0, 0.0]), p)
-    >>> np.round(loads, 9).tolist()  # 2 N down at x = 10 mm: My = -x·Fz = 20 N·mm
+    >>> (np.round(loads, 9) + 0.0).tolist()  # 2 N down at x = 10 mm: My = -x·Fz = 20 N·mm
     [[0.0, 0.0, -2.0, 0.0, 20.0, 0.0]]
     """
     rotation = plate.rotation

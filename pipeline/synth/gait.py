@@ -301,7 +301,14 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
 
         t_max = min(t + max_phase_time_hat, t_stop)
         sol = solve_ivp(
-            rhs, (t, t_max), s, method="DOP853", rtol=RTOL, atol=ATOL, events=events, dense_output=True
+            rhs,
+            (t, t_max),
+            s,
+            method="DOP853",
+            rtol=RTOL,
+            atol=ATOL,
+            events=events,
+            dense_output=True,
         )
         t_new = float(sol.t[-1])
         s_new = sol.y[:, -1].copy()
@@ -414,7 +421,9 @@ class BirdGait:
         position = s[:, :2] * L
         position[:, 0] += self.x_offset_m
         velocity = s[:, 2:] * (L * self.omega0_rad_s)
-        force = sum(self.simulation.leg_force_hat(f, th, s) for f in range(len(self.simulation.feet_x_hat)))
+        force = sum(
+            self.simulation.leg_force_hat(f, th, s) for f in range(len(self.simulation.feet_x_hat))
+        )
         acceleration = (force - np.array([0.0, 1.0])) * GRAVITY_M_S2
         return position, velocity, acceleration
 

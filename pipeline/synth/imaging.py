@@ -79,7 +79,9 @@ def _look_at(name: str, index: int, centre_mm, x_axis, y_axis) -> XrayCamera:
     rotation = np.vstack([x_axis, y_axis, z_axis])
     centre = np.asarray(centre_mm, dtype=float)
     width, height = IMAGE_SIZE_PX
-    intrinsics = np.array([[FOCAL_PX, 0.0, (width - 1) / 2], [0.0, FOCAL_PX, (height - 1) / 2], [0.0, 0.0, 1.0]])
+    intrinsics = np.array(
+        [[FOCAL_PX, 0.0, (width - 1) / 2], [0.0, FOCAL_PX, (height - 1) / 2], [0.0, 0.0, 1.0]]
+    )
     extrinsics = np.hstack([rotation, (-rotation @ centre)[:, None]])
     return XrayCamera(name, intrinsics @ extrinsics, index)
 
@@ -129,7 +131,10 @@ def grid_image(camera: int) -> np.ndarray:
 
     ideal = ideal_grid_points(image_size_px=IMAGE_SIZE_PX, spacing_px=GRID_SPACING_PX)
     return render_grid_image(
-        distort(ideal, camera=camera), image_size_px=IMAGE_SIZE_PX, dot_radius_px=GRID_DOT_RADIUS_PX, noise_sd=0.0
+        distort(ideal, camera=camera),
+        image_size_px=IMAGE_SIZE_PX,
+        dot_radius_px=GRID_DOT_RADIUS_PX,
+        noise_sd=0.0,
     )
 
 

@@ -120,7 +120,9 @@ def _hermite_velocity_basis(u):
     return -4 * u**3 + 7 * u**4 - 3 * u**5
 
 
-def toe_trajectories(gait: BirdGait, time_s: np.ndarray, hold_s: dict, *, clearance_m: float) -> dict:
+def toe_trajectories(
+    gait: BirdGait, time_s: np.ndarray, hold_s: dict, *, clearance_m: float
+) -> dict:
     """Sagittal (x, y) toe-tip path of each foot's leg over ``time_s``.
 
     Parameters
@@ -167,14 +169,20 @@ def toe_trajectories(gait: BirdGait, time_s: np.ndarray, hold_s: dict, *, cleara
             duration = t_hold - to[j]
             u = (time_s[protraction] - to[j]) / duration
             p0 = np.array([feet_x[j], 0.0])
-            path = p0 + (p1 - p0) * _quintic(u)[:, None] + (v1 * duration) * _hermite_velocity_basis(u)[:, None]
+            path = (
+                p0
+                + (p1 - p0) * _quintic(u)[:, None]
+                + (v1 * duration) * _hermite_velocity_basis(u)[:, None]
+            )
             path[:, 1] += clearance_m * np.sin(np.pi * u) ** 2
             out[side][protraction] = path
     del sim
     return out
 
 
-def _two_link(hip: np.ndarray, target: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+def _two_link(
+    hip: np.ndarray, target: np.ndarray, a: float, b: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Pantograph IK in the sagittal plane: unit vectors u (thigh, tarsometatarsus) and w (tibiotarsus).
 
     ``target − hip = a·u + b·w`` with the knee (u) rotated forward (counter-clockwise) of the
@@ -257,7 +265,9 @@ def build_skeleton(
             z_hip = hip[:, 2]
             z_toe = FOOT_Z_M[side] * scale
             # lateral position blends from hip to toe along the chain
-            fractions = np.cumsum((_SEGMENT_SHARES[0], _SEGMENT_SHARES[1], _SEGMENT_SHARES[2])) / (1.0 + _TOE_FRACTION)
+            fractions = np.cumsum((_SEGMENT_SHARES[0], _SEGMENT_SHARES[1], _SEGMENT_SHARES[2])) / (
+                1.0 + _TOE_FRACTION
+            )
             for role, xy, frac in ((f"knee_{side}", knee2, fractions[0]), (f"intertarsal_{side}", itj2, fractions[1]), (f"tmp_{side}", tmp2, fractions[2])):  # fmt: skip
                 lm[role] = np.column_stack([xy, z_hip + (z_toe - z_hip) * frac])
             lm[f"toe_tip_{side}"] = np.column_stack([toe2, np.full(n, z_toe)])

@@ -54,7 +54,7 @@ class SynthOptions:
     Attributes
     ----------
     kinematics_format : {"xmalab", "dltdv"}
-    force_format : {"lvm", "csv", "tdms"}
+    force_format : {"lvm", "csv", "tdms", "c3d"}
     noise : {"default", "off"}
         ``"off"``: no digitizing noise, no gaps, no force noise and no drift (bias offsets,
         calibration, distortion and the stream offset stay: they are exactly removable).
@@ -101,8 +101,14 @@ def _plate_layout(feet_x: np.ndarray, settings) -> float:
     c1 = -pitch / 2
     f1, f2, f3, f4 = (feet_x[i] for i in (1, 2, 3, 4))
     # a = position of foot 2 relative to plate 1's centre
-    lo = max(-length / 2 + m_in, pitch - length / 2 + m_in - (f3 - f2), pitch + length / 2 + m_off - (f4 - f2))
-    hi = min(length / 2 - m_in, pitch + length / 2 - m_in - (f3 - f2), (f2 - f1) - length / 2 - m_off)
+    lo = max(
+        -length / 2 + m_in,
+        pitch - length / 2 + m_in - (f3 - f2),
+        pitch + length / 2 + m_off - (f4 - f2),
+    )
+    hi = min(
+        length / 2 - m_in, pitch + length / 2 - m_in - (f3 - f2), (f2 - f1) - length / 2 - m_off
+    )
     if lo > hi:
         raise _Redraw("steps do not fit the in-line plates")
     return c1 + 0.5 * (lo + hi) - f2
@@ -146,13 +152,22 @@ def build_trial(rng: np.random.Generator, *, trial_id: str, animal_id: str, opti
     for _attempt in range(int(s["max_draws"])):
         params = draw_template_parameters(rng, settings=s)
         try:
-            return _render(rng, params, trial_id=trial_id, animal_id=animal_id, options=options, settings=settings)
+            return _render(
+                rng,
+                params,
+                trial_id=trial_id,
+                animal_id=animal_id,
+                options=options,
+                settings=settings,
+            )
         except _Redraw:
             continue
     raise RuntimeError(f"{trial_id}: no valid synthetic trial in {s['max_draws']} draws")
 
 
-def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: SynthOptions, settings) -> SyntheticTrial:
+def _render(
+    rng, params: TemplateParameters, *, trial_id, animal_id, options: SynthOptions, settings
+) -> SyntheticTrial:
     from pipeline.com import load_segment_table
 
     s = settings["synth"]
@@ -169,7 +184,7 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
     start = td[p1] - pre
     stop = min(to[p2] + s["post_takeoff_s"], to[p2 + 1] - 0.002, td[p2 + 3] - 0.002)
     rate = float(s["frame_rate_hz"])
-    n_frames = int(math.floor((stop - start) * rate)) + 1
+    n_frames = math.floor((stop - start) * rate) + 1
     gait = replace(gait, x_offset_m=x_offset, time_offset_s=-start)
     time_s = np.arange(n_frames) / rate
 
@@ -181,7 +196,12 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
     table = load_segment_table("builtin:synthetic_quail")
     try:
         skeleton = build_skeleton(
-            gait, time_s, first_leg=first_leg, hold_s=hold, segment_table=table, com_bias_m=options.com_bias_mm * 1e-3
+            gait,
+            time_s,
+            first_leg=first_leg,
+            hold_s=hold,
+            segment_table=table,
+            com_bias_m=options.com_bias_mm * 1e-3,
         )
     except ValueError as exc:
         raise _Redraw(str(exc)) from None
@@ -189,13 +209,18 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
     # plates --------------------------------------------------------------------------
     feet_z = {j: (-0.010 if skeleton.leg_of_foot[j] == "l" else 0.010) * skeleton.body_scale for j in range(len(gait.feet_x_m))}  # fmt: skip
     pitch = F.PLATE_SIZE_M[0] + F.PLATE_GAP_M
-    plates = [F.PlateGeometry(1, np.array([-pitch / 2, 0.0, 0.0])), F.PlateGeometry(2, np.array([pitch / 2, 0.0, 0.0]))]
+    plates = [
+        F.PlateGeometry(1, np.array([-pitch / 2, 0.0, 0.0])),
+        F.PlateGeometry(2, np.array([pitch / 2, 0.0, 0.0])),
+    ]
     if options.fail == "cop_off_plate":
         # plate 2 sits laterally so that foot 3's CoP lies fail_cop_outside_m beyond its edge
         z3 = feet_z[p2]
         shift = z3 - np.sign(z3) * (F.PLATE_SIZE_M[1] / 2 + s["fail_cop_outside_m"])
         plates[1] = F.PlateGeometry(2, np.array([pitch / 2, 0.0, shift]))
-    feet_points = {j: np.array([gait.feet_x_m[j], 0.0, feet_z[j]]) for j in range(len(gait.feet_x_m))}
+    feet_points = {
+        j: np.array([gait.feet_x_m[j], 0.0, feet_z[j]]) for j in range(len(gait.feet_x_m))
+    }
     for j, plate in zip(PLATE_FEET, plates):
         if options.fail != "cop_off_plate" or plate.plate_id == 1:
             if not plate.contains(feet_points[j], margin_m=s["plate_margin_m"] - 1e-9):
@@ -215,14 +240,18 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
         pixels = pixels + rng.normal(0.0, s["digitizing_sd_px"], pixels.shape)
     gaps = []
     if noisy:
-        candidates = [r for r in ("knee_l", "knee_r", "intertarsal_l", "intertarsal_r", "trunk_2", "occiput")]
+        candidates = [
+            r for r in ("knee_l", "knee_r", "intertarsal_l", "intertarsal_r", "trunk_2", "occiput")
+        ]
         chosen = rng.choice(len(candidates), size=int(s["short_gaps"]), replace=False)
         for c in sorted(int(i) for i in chosen):
             length = int(rng.integers(s["short_gap_frames"][0], s["short_gap_frames"][1] + 1))
             first = int(rng.integers(15, n_frames - 15 - length))
             m = roles.index(candidates[c])
             pixels[first : first + length, m] = np.nan
-            gaps.append({"marker": MARKER_NAMES[candidates[c]], "first_frame": first + 1, "frames": length})
+            gaps.append(
+                {"marker": MARKER_NAMES[candidates[c]], "first_frame": first + 1, "frames": length}
+            )
         for role in NON_CRITICAL_MARKERS:
             length = int(min(s["long_gap_frames"], n_frames - 20))
             first = int(rng.integers(10, n_frames - 10 - length))
@@ -292,15 +321,21 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
     files[dlt_name] = W.dlt_csv(np.stack([cam.dlt_coefficients() for cam in cameras]))
     files["xray/grid_cam1.png"] = _grid_png(0)
     files["xray/grid_cam2.png"] = _grid_png(1)
-    force_file = {"lvm": "force/plates.lvm", "csv": "force/plates.csv", "tdms": "force/plates.tdms"}[options.force_format]
+    force_file = f"force/plates.{options.force_format}"
     if options.force_format == "lvm":
         files[force_file] = W.lvm_text(force_time, channels)
     elif options.force_format == "csv":
         files[force_file] = W.force_csv_text(force_time, channels)
-    else:
+    elif options.force_format == "tdms":
         files[force_file] = W.tdms_bytes(force_time, channels)
+    else:
+        files[force_file] = W.c3d_bytes(force_time, channels)
 
-    landmarks = {role: MARKER_NAMES[role] for role in roles if not role.startswith("trunk_") and role != "tail"}
+    landmarks = {
+        role: MARKER_NAMES[role]
+        for role in roles
+        if not role.startswith("trunk_") and role != "tail"
+    }
     landmarks["trunk"] = [MARKER_NAMES[f"trunk_{i}"] for i in (1, 2, 3)]
     trial_json = {
         "schema_version": 1,
@@ -328,9 +363,19 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
             },
             "image_size_px": [list(imaging.IMAGE_SIZE_PX), list(imaging.IMAGE_SIZE_PX)],
         },
-        "forces": {"format": options.force_format, "file": force_file, "sample_rate_hz": force_rate, "signal": "volts"},
+        "forces": {
+            "format": options.force_format,
+            "file": force_file,
+            "sample_rate_hz": force_rate,
+            "signal": "volts",
+        },
         "plates": plate_specs,
-        "sync": {"method": "trigger", "trigger_channel": "Trigger", "level_v": 2.5, "kinematics_trigger_frame": 1},
+        "sync": {
+            "method": "trigger",
+            "trigger_channel": "Trigger",
+            "level_v": 2.5,
+            "kinematics_trigger_frame": 1,
+        },
         "landmarks": landmarks,
         "segment_table": "builtin:synthetic_quail",
     }
@@ -340,7 +385,11 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
     stances = []
     for step, (plate, foot) in enumerate(zip(plates, PLATE_FEET), start=1):
         st = stance_truth(gait, foot)
-        st.update(step=step, plate=plate.plate_id, leg={"l": "left", "r": "right"}[skeleton.leg_of_foot[foot]])
+        st.update(
+            step=step,
+            plate=plate.plate_id,
+            leg={"l": "left", "r": "right"}[skeleton.leg_of_foot[foot]],
+        )
         st["cop_m"] = feet_points[foot].tolist()
         stances.append(st)
     angles = touchdown_angles(gait, skeleton, p1, p2)
@@ -363,7 +412,10 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
     if not margin_ok(criteria, options.fail, thresholds):
         raise _Redraw("criterion too close to its threshold")
     order = ("step", "plate", "leg", "k_hat", "psi", "gr")
-    stance_out = [{**{k: st[k] for k in order}, **{k: v for k, v in st.items() if k not in order}} for st in stances]
+    stance_out = [
+        {**{k: st[k] for k in order}, **{k: v for k, v in st.items() if k not in order}}
+        for st in stances
+    ]
     truth = {
         "schema": SCHEMA,
         "trial_id": trial_id,
@@ -406,11 +458,16 @@ def _render(rng, params: TemplateParameters, *, trial_id, animal_id, options: Sy
             "torque_noise_sd_n_mm": s["torque_noise_sd_n_mm"] if noisy else 0.0,
             "force_drift_n": s["force_drift_n"] if noisy else 0.0,
             "gaps": gaps,
-            "cameras": {"image_size_px": list(imaging.IMAGE_SIZE_PX), "distortion_k1_px2": list(imaging.DISTORTION_K1)},
+            "cameras": {
+                "image_size_px": list(imaging.IMAGE_SIZE_PX),
+                "distortion_k1_px2": list(imaging.DISTORTION_K1),
+            },
         },
     }
     if options.com_bias_mm:
-        truth["com_bias_effect"] = _com_bias_effect(gait, skeleton, stances, angles, options.com_bias_mm * 1e-3, time_s)
+        truth["com_bias_effect"] = _com_bias_effect(
+            gait, skeleton, stances, angles, options.com_bias_mm * 1e-3, time_s
+        )
     files["truth.json"] = W.json_text(truth)
     return SyntheticTrial(trial_id=trial_id, files=files, truth=truth, gait=gait, skeleton=skeleton)
 
@@ -437,9 +494,12 @@ def _com_bias_effect(gait, skeleton, stances, angles, bias_m, time_s) -> dict:
         "stances": [{k: b[k] for k in ("k_hat", "psi", "gr", "l0_m", "k_n_per_m")} for b in biased],
         "trial": {k: biased_angles[k] for k in ("alpha0_deg", "phi0_deg", "phi_leg0_deg")},
         "relative_change_percent": {
-            k: [100.0 * (b[k] - st[k]) / st[k] for b, st in zip(biased, stances)] for k in ("k_hat", "psi", "gr")
+            k: [100.0 * (b[k] - st[k]) / st[k] for b, st in zip(biased, stances)]
+            for k in ("k_hat", "psi", "gr")
         },
-        "change_deg": {k: biased_angles[k] - angles[k] for k in ("alpha0_deg", "phi0_deg", "phi_leg0_deg")},
+        "change_deg": {
+            k: biased_angles[k] - angles[k] for k in ("alpha0_deg", "phi0_deg", "phi_leg0_deg")
+        },
     }
 
 
@@ -468,7 +528,9 @@ def _grid_png(camera: int) -> bytes:
     return _GRID_PNG[camera]
 
 
-def generate_trials(n: int, seed: int, out_dir, *, options: SynthOptions, settings, progress=None) -> list[Path]:
+def generate_trials(
+    n: int, seed: int, out_dir, *, options: SynthOptions, settings, progress=None
+) -> list[Path]:
     """Write ``n`` synthetic trial folders ``out_dir/<trial_id>/`` (each with its ``truth.json``).
 
     Parameters
@@ -492,7 +554,9 @@ def generate_trials(n: int, seed: int, out_dir, *, options: SynthOptions, settin
     folders = []
     for i, rng in enumerate(trial_rngs(seed, n)):
         trial_id = trial_name(seed, i, options)
-        trial = build_trial(rng, trial_id=trial_id, animal_id=f"SQ{i % 4 + 1}", options=options, settings=settings)
+        trial = build_trial(
+            rng, trial_id=trial_id, animal_id=f"SQ{i % 4 + 1}", options=options, settings=settings
+        )
         folder = out_dir / trial_id
         write_files(folder, trial.files)
         folders.append(folder)

@@ -132,7 +132,9 @@ def _acute_to_ground(vector: np.ndarray) -> float:
     return min(deg, 180.0 - deg)
 
 
-def touchdown_angles(gait: BirdGait, skeleton, hind_foot: int, new_foot: int, *, com_bias=None) -> dict:
+def touchdown_angles(
+    gait: BirdGait, skeleton, hind_foot: int, new_foot: int, *, com_bias=None
+) -> dict:
     """α0, φ0, φ_leg0 and α_leg0 (deg) at ``new_foot``'s touch-down, from the exact signals.
 
     The hip comes from the skeleton's exact landmarks interpolated to the touch-down instant

@@ -4,7 +4,7 @@ Kinematics: XMALab 2-D points CSV (``<marker>_cam<j>_X/_Y``, ``NaN`` where not d
 or DLTdv ``xypts.csv`` (same header style), with the headerless 11 × n_cameras DLT
 coefficient CSV and the calibration-grid PNGs. Forces: LabVIEW ``.lvm`` (tab separated,
 decimal commas, one time column; written with :func:`pipeline.ingest.lvm.format_lvm`),
-plain CSV, or TDMS (npTDMS). Every writer returns the bytes or text so that the same
+plain CSV, TDMS (npTDMS) or C3D analogs (ezc3d). Every writer returns the bytes or text so that the same
 trial always gives the same files; files are written atomically.
 """
 
@@ -20,12 +20,14 @@ import numpy as np
 from pipeline.fileio import atomic_path, write_text_atomic
 
 KINEMATICS_FORMATS = ("xmalab", "dltdv")
-FORCE_FORMATS = ("lvm", "csv", "tdms")
+FORCE_FORMATS = ("lvm", "csv", "tdms", "c3d")
 
 
-def _rows_text(values: np.ndarray, digits: int, *, decimal: str = ".", separator: str = ",") -> list[str]:
+def _rows_text(
+    values: np.ndarray, digits: int, *, decimal: str = ".", separator: str = ","
+) -> list[str]:
     """One text line per row of a 2-D float array, ``digits`` decimals, ``NaN`` for missing cells."""
-    n_rows, n_cols = values.shape
+    _n_rows, n_cols = values.shape
     template = separator.join([f"%.{digits}f"] * n_cols)
     lines = [template % tuple(row) for row in values.tolist()]
     if np.isnan(values).any():
@@ -50,8 +52,10 @@ def points_2d_csv(markers: list[str], pixels: np.ndarray, *, digits: int = 4) ->
     a_cam1_X,a_cam1_Y,a_cam2_X,a_cam2_Y
     1.0000,2.0000,3.0000,NaN
     """
-    n_frames, n_markers, n_cameras, _ = pixels.shape
-    header = ",".join(f"{m}_cam{c + 1}_{axis}" for m in markers for c in range(n_cameras) for axis in "XY")
+    n_frames, _n_markers, n_cameras, _ = pixels.shape
+    header = ",".join(
+        f"{m}_cam{c + 1}_{axis}" for m in markers for c in range(n_cameras) for axis in "XY"
+    )
     lines = [header, *_rows_text(pixels.reshape(n_frames, -1), digits)]
     return "\n".join(lines) + "\n"
 
@@ -94,25 +98,61 @@ def force_csv_text(time_s: np.ndarray, channels: dict[str, np.ndarray]) -> str:
     return "\n".join(["time," + ",".join(names), *_rows_text(data, 6)]) + "\n"
 
 
-def tdms_bytes(time_s: np.ndarray, channels: dict[str, np.ndarray], *, group: str = "Forces") -> bytes:
+def tdms_bytes(
+    time_s: np.ndarray, channels: dict[str, np.ndarray], *, group: str = "Forces"
+) -> bytes:
     """A TDMS file (npTDMS writer): one group, one float64 channel per signal, ``wf_increment`` set."""
     from nptdms import ChannelObject, GroupObject, RootObject, TdmsWriter
 
     step = float(time_s[1] - time_s[0])
     buffer = io.BytesIO()
     with TdmsWriter(buffer) as writer:
-        objects = [RootObject(properties={"name": "groundrun synthetic trial"}), GroupObject(group, properties={})]
+        objects = [
+            RootObject(properties={"name": "groundrun synthetic trial"}),
+            GroupObject(group, properties={}),
+        ]
         for name, values in channels.items():
             objects.append(
                 ChannelObject(
                     group,
                     name,
                     np.asarray(values, dtype=np.float64),
-                    properties={"wf_increment": step, "wf_start_offset": float(time_s[0]), "unit_string": "V"},
+                    properties={
+                        "wf_increment": step,
+                        "wf_start_offset": float(time_s[0]),
+                        "unit_string": "V",
+                    },
                 )
             )
         writer.write_segment(objects)
     return buffer.getvalue()
+
+
+def c3d_bytes(time_s: np.ndarray, channels: dict[str, np.ndarray]) -> bytes:
+    """A C3D file (ezc3d writer) with the channels as analogs in volts and no markers.
+
+    Analog rate = the sample rate; ANALOG:LABELS are the channel names, so ``trial.json`` maps
+    them like any other file's columns (signal ``volts``). Stored as floats (4 bytes: 1e-7 V).
+    """
+    import tempfile
+
+    import ezc3d
+
+    rate = 1.0 / float(time_s[1] - time_s[0])
+    names = list(channels)
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = np.array([rate])
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = ()
+    c3d["parameters"]["ANALOG"]["RATE"]["value"] = np.array([rate])
+    c3d["parameters"]["ANALOG"]["LABELS"]["value"] = tuple(names)
+    c3d["parameters"]["ANALOG"]["UNITS"]["value"] = tuple("V" for _ in names)
+    c3d["data"]["points"] = np.zeros((4, 0, len(time_s)))
+    c3d["data"]["analogs"] = np.vstack([np.asarray(channels[n], dtype=float) for n in names])[None]
+    with tempfile.TemporaryDirectory() as folder:  # ezc3d writes only to a path
+        path = os.path.join(folder, "plates.c3d")
+        c3d.write(path)
+        with open(path, "rb") as handle:
+            return handle.read()
 
 
 def write_bytes_atomic(destination: str | os.PathLike, data: bytes) -> Path:

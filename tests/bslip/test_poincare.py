@@ -128,3 +128,46 @@ def test_step_size_cap_keeps_a_touchdown_that_a_long_step_would_skip():
         r = poincare_map(0.0, 8.398619436839454, path=path, **kw)
         assert r.status == C.OK
         assert [e[0] for e in r.events] == ["touchdown", "takeoff", "ltp"]
+
+
+def test_barely_compressed_new_leg_unloads_at_the_right_time_on_both_paths():
+    # the attack TD compresses the new leg at only 0.015 l0 per unit time; the hind leg takes
+    # off 0.023 later and the new leg unloads 0.006 after that (flight): an event that
+    # starts at zero must be found where the leg returns to rest length, not at the start
+    kw = dict(k_hat=5.792445082736656, energy_hat=9.964996597086776, policy="attack",
+              alpha0_deg=52.066286919704)  # fmt: skip
+    results = [
+        poincare_map(0.1754691370672845, 1.9650675821732262, path=p, **kw)
+        for p in ("fast", "reference")
+    ]
+    for r in results:
+        assert r.status == C.OK
+        assert [e[0] for e in r.events][:3] == ["touchdown", "takeoff", "liftoff"]
+    assert abs(results[0].events[2][1] - results[1].events[2][1]) < 1e-8
+    assert abs(results[0].x_rel_hat - results[1].x_rel_hat) < 1e-8
+
+
+def test_paths_agree_on_random_states_across_the_domain():
+    # seeded random LTP states over the paper's domain, both policies, flight allowed:
+    # the same status, the same event sequence and (if ok) the same next state
+    from pipeline.bslip.model import ltp_height_bounds
+
+    rng = np.random.default_rng(23)
+    compared = 0
+    while compared < 120:
+        k, phi0, e = rng.uniform(2, 10), rng.uniform(45, 80), rng.uniform(1.5, 15)
+        bounds = ltp_height_bounds(k, e)
+        if bounds is None:
+            continue
+        y, x = rng.uniform(*bounds), rng.uniform(-0.3, 0.3)
+        if rng.integers(0, 2) == 0:
+            kw = dict(k_hat=k, energy_hat=e, phi0_deg=phi0)
+        else:
+            kw = dict(k_hat=k, energy_hat=e, policy="attack", alpha0_deg=rng.uniform(30, 70))
+        a = poincare_map(x, y, **kw)
+        b = poincare_map(x, y, path="reference", **kw)
+        assert a.status == b.status, (x, y, kw)
+        assert [ev[0] for ev in a.events] == [ev[0] for ev in b.events], (x, y, kw)
+        if a.status == C.OK:
+            assert abs(a.x_rel_hat - b.x_rel_hat) < 1e-8 and abs(a.y_hat - b.y_hat) < 1e-8
+        compared += 1

@@ -123,6 +123,24 @@ def test_calibrated_forces_in_millivolts_are_refused_by_body_weight(tmp_path):
     assert any("body weights" in p and "mV" in p for p in problems)
 
 
+@pytest.mark.parametrize(
+    "typed_mass, refused",
+    [(fx.BODY_MASS_KG, False), (fx.BODY_MASS_KG * 500.0, True), (fx.BODY_MASS_KG * 10, True)],
+)
+def test_body_mass_too_large_for_the_forces_is_refused_naming_the_key(tmp_path, typed_mass, refused):
+    # A bird under 160 g whose mass is typed in grams (here 105 "kg") passes the
+    # 160 kg bound of trial.json; its plates then peak at a tiny fraction of the
+    # "body weight". A mass ten times too large is caught the same way.
+    assert typed_mass < 160.0
+    spec = fx.trial_spec()
+    spec["body_mass_kg"] = typed_mass
+    problems = _problems(fx.write_trial(tmp_path, spec=spec))
+    flagged = [p for p in problems if "key 'body_mass_kg'" in p and "grams" in p]
+    assert bool(flagged) == refused, problems
+    if not refused:
+        assert problems == []
+
+
 def test_saturated_nan_only_and_missing_values_are_each_reported(tmp_path):
     time, channels = fx.force_channels()
     channels = dict(channels)

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pipeline.bslip import fast
 from pipeline.bslip.fixed_point import fixed_point
@@ -283,3 +285,25 @@ def test_runs_are_reproducible():
     a = run(**QUAIL)
     b = run(**QUAIL)
     assert a == b
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(
+    height=st.floats(min_value=0.0, max_value=0.15),
+    order=st.sampled_from(["down-up", "up-down"]),
+    n_displaced=st.integers(min_value=0, max_value=4),
+)
+def test_energy_is_conserved_for_any_level_change(height, order, n_displaced):
+    _, r = _recorded(
+        order=order,
+        height_fraction=height,
+        rules={"displaced_footholds": n_displaced, "max_steps": 8},
+    )
+    rec = r.record
+    s, c = rec.sample(np.linspace(0.0, rec.rec_cfg[-1, 7], 800))
+    energy = s[:, 1] + 0.5 * (s[:, 2] ** 2 + s[:, 3] ** 2)
+    for on, xf, hf in ((c[:, 0], c[:, 1], c[:, 2]), (c[:, 3], c[:, 4], c[:, 5])):
+        energy = energy + np.where(
+            on > 0.5, 0.5 * (c[:, 6] - np.hypot(s[:, 0] - xf, s[:, 1] - hf)) ** 2, 0.0
+        )
+    assert np.max(np.abs(energy - 10.0)) < 1e-8

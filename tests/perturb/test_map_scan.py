@@ -168,3 +168,21 @@ def test_a_changed_map_file_is_refused(small_map, tmp_path, settings):
     points = np.array([[4.0, math.radians(55.0), 6.0]])
     with pytest.raises(DataError, match="changed"):
         evaluate_chunk(points, policy="aperture", options=options)
+
+
+def test_rule_sensitivity_baseline_matches_the_scan_and_a_rule_bites(
+    small_map, perturbed, settings
+):
+    from pipeline.perturb.sensitivity import rule_sensitivity, sensitivity_table
+
+    _, ds = perturbed
+    variants = {"defaults": {}, "no flight": {"allow_flight": False}}
+    results = rule_sensitivity(small_map, settings=settings, variants=variants)
+    expected = summarize_dataset(ds, bins=BINS)["orders"]
+    for order in ("down-up", "up-down"):
+        assert results["defaults"][order]["bins"] == expected[order]["bins"]
+        assert results["defaults"][order]["fall_reasons"] == expected[order]["fall_reasons"]
+        flown = round(expected[order]["flight_share"] * expected[order]["n_runs"])
+        assert results["no flight"][order]["fall_reasons"].get("flight_not_allowed", 0) == flown
+    table = sensitivity_table(results)
+    assert table.count("\n") == 1 + 2 * 2

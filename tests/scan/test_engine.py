@@ -324,3 +324,15 @@ def test_chunks_with_other_variables_are_refused_at_assembly(tmp_path):
         run_scan(
             grid, spec, out=tmp_path / "a.nc", backend="serial", progress=False, chunk_points=40
         )
+
+
+def test_a_data_error_in_a_worker_reaches_the_caller_intact_and_is_not_retried(tmp_path):
+    spec = resolve_evaluator(f"{TOY}:bad_option", options={"mode": "turbo"})
+    with pytest.raises(DataError) as info:
+        run_scan(
+            small_grid(), spec, out=tmp_path / "a.nc", backend="pool", workers=1, progress=False
+        )
+    assert (
+        str(info.value)
+        == "evaluator options: key 'mode': must be one of 'fast', 'slow'; got 'turbo'"
+    )

@@ -88,3 +88,13 @@ def labels(points: np.ndarray, *, policy: str, options: dict[str, Any]) -> dict[
     )
     index = (np.arange(len(points)) + np.round(points[:, 2]).astype(int)) % len(choices)
     return {"label": choices[index]}
+
+
+def bad_option(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
+    """Refuses its options the way stages do: a one-line DataError."""
+    from pipeline.validation import check_option
+
+    check_option(options.get("mode"), ("fast", "slow"), name="mode", source="evaluator options")
+    return {"x": np.zeros(len(points))}

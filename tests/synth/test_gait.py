@@ -20,7 +20,12 @@ def orbit(request):
     k_hat, phi0, gr = request.param
     fp = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0)
     assert fp.ok, fp.message
-    model = GaitModel(k_hat=k_hat, policy="aperture", angle_deg=phi0, start_state=(fp.x_rel_hat, fp.y_hat, fp.gr, 0.0))
+    model = GaitModel(
+        k_hat=k_hat,
+        policy="aperture",
+        angle_deg=phi0,
+        start_state=(fp.x_rel_hat, fp.y_hat, fp.gr, 0.0),
+    )
     return fp, simulate_gait(model, n_touchdowns=4, extra_time_hat=0.5)
 
 
@@ -57,7 +62,11 @@ def test_energy_is_conserved_along_the_gait(orbit):
     energy = s[:, 1] + 0.5 * (s[:, 2] ** 2 + s[:, 3] ** 2)
     for foot, x_foot in enumerate(sim.feet_x_hat):
         on = sim.in_contact(foot, t)
-        energy[on] += total_energy(s[on], [[x_foot, 0.0]], fp.k_hat) - s[on, 1] - 0.5 * (s[on, 2] ** 2 + s[on, 3] ** 2)
+        energy[on] += (
+            total_energy(s[on], [[x_foot, 0.0]], fp.k_hat)
+            - s[on, 1]
+            - 0.5 * (s[on, 2] ** 2 + s[on, 3] ** 2)
+        )
     assert np.max(np.abs(energy - fp.energy_hat)) < 1e-8 * fp.energy_hat
 
 
@@ -75,7 +84,12 @@ def test_touchdown_places_the_new_foot_at_the_aperture_angle(orbit):
 
 def test_si_conversion_scales_time_length_and_force():
     fp = fixed_point_at_gr(5.0, gr=1.6, phi0_deg=65.4)
-    model = GaitModel(k_hat=5.0, policy="aperture", angle_deg=65.4, start_state=(fp.x_rel_hat, fp.y_hat, fp.gr, 0.0))
+    model = GaitModel(
+        k_hat=5.0,
+        policy="aperture",
+        angle_deg=65.4,
+        start_state=(fp.x_rel_hat, fp.y_hat, fp.gr, 0.0),
+    )
     sim = simulate_gait(model, n_touchdowns=2)
     omega0, mass = 25.0, 0.2
     gait = BirdGait(sim, mass, omega0, x_offset_m=0.1, time_offset_s=-0.05)
@@ -94,10 +108,17 @@ def test_si_conversion_scales_time_length_and_force():
 
 def test_shortening_the_hind_leg_during_push_off_removes_energy():
     fp = fixed_point_at_gr(5.0, gr=1.6, phi0_deg=65.4)
-    base = GaitModel(k_hat=5.0, policy="aperture", angle_deg=65.4, start_state=(fp.x_rel_hat, fp.y_hat, fp.gr, 0.0))
+    base = GaitModel(
+        k_hat=5.0,
+        policy="aperture",
+        angle_deg=65.4,
+        start_state=(fp.x_rel_hat, fp.y_hat, fp.gr, 0.0),
+    )
     from dataclasses import replace
 
-    sim = simulate_gait(replace(base, push_foot=0, push_fraction=-0.02, push_time_hat=0.3), n_touchdowns=2)
+    sim = simulate_gait(
+        replace(base, push_foot=0, push_fraction=-0.02, push_time_hat=0.3), n_touchdowns=2
+    )
     t = sim.takeoff_hat[0] + 1e-3
     s = sim.state(t)[0]
     e = total_energy(s, [[sim.feet_x_hat[1], 0.0]], 5.0)

@@ -18,7 +18,13 @@ SETTINGS = load_settings()
 
 def _build(seed=21, index=0, n=1, **options):
     rng = trial_rngs(seed, n)[index]
-    return build_trial(rng, trial_id=f"T{index}", animal_id="SQ1", options=SynthOptions(**options), settings=SETTINGS)
+    return build_trial(
+        rng,
+        trial_id=f"T{index}",
+        animal_id="SQ1",
+        options=SynthOptions(**options),
+        settings=SETTINGS,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -54,9 +60,16 @@ def test_different_trials_differ(noisy_trial):
 def test_files_hold_no_timestamps_or_absolute_paths(noisy_trial):
     import re
 
-    text = noisy_trial.files["trial.json"] + noisy_trial.files["truth.json"] + noisy_trial.files["force/plates.lvm"][:2000]
+    text = (
+        noisy_trial.files["trial.json"]
+        + noisy_trial.files["truth.json"]
+        + noisy_trial.files["force/plates.lvm"][:2000]
+    )
     assert "/tmp" not in text
-    assert set(re.findall(r"\b(?:19|20)\d\d[-/]\d\d[-/]\d\d\b", text)) <= {"2012-05-03", "2012/05/03"}
+    assert set(re.findall(r"\b(?:19|20)\d\d[-/]\d\d[-/]\d\d\b", text)) <= {
+        "2012-05-03",
+        "2012/05/03",
+    }
 
 
 def test_lvm_writer_matches_the_readers_formatter(noisy_trial):
@@ -64,8 +77,18 @@ def test_lvm_writer_matches_the_readers_formatter(noisy_trial):
     from pipeline.synth.writers import lvm_text
 
     time = np.arange(5) / 1000.0
-    channels = {"Fx1": np.array([0.1, -0.25, 1e-7, 3.0, -0.0000004]), "Trigger": np.array([0, 0, 2.5, 5, 5.0])}
-    expected = format_lvm(time, channels, decimal_separator=",", x_columns="One", date="2012/05/03", clock="10:00:00,000")
+    channels = {
+        "Fx1": np.array([0.1, -0.25, 1e-7, 3.0, -0.0000004]),
+        "Trigger": np.array([0, 0, 2.5, 5, 5.0]),
+    }
+    expected = format_lvm(
+        time,
+        channels,
+        decimal_separator=",",
+        x_columns="One",
+        date="2012/05/03",
+        clock="10:00:00,000",
+    )
     assert lvm_text(time, channels) == expected
 
 
@@ -99,7 +122,9 @@ def test_truth_parameters_lie_in_the_papers_ranges(noisy_trial):
     assert 0.18 <= model["mass_kg"] <= 0.24
     assert 0.4 <= model["speed_m_s"] <= 0.8
     assert model["omega0_rad_s"] == pytest.approx(model["gr"] * 9.81 / model["speed_m_s"])
-    assert model["rest_length_m"] == pytest.approx(model["k_hat"] * 9.81 / model["omega0_rad_s"] ** 2)
+    assert model["rest_length_m"] == pytest.approx(
+        model["k_hat"] * 9.81 / model["omega0_rad_s"] ** 2
+    )
 
 
 def test_segment_com_equals_the_gait_com(quiet_trial):
@@ -126,7 +151,9 @@ def test_com_bias_drifts_the_kinematic_com_only():
     assert biased.truth["stances"] == quiet.truth["stances"]
 
 
-def test_toe_tip_stands_on_the_foot_in_stance_and_the_aperture_is_held_before_touchdown(quiet_trial):
+def test_toe_tip_stands_on_the_foot_in_stance_and_the_aperture_is_held_before_touchdown(
+    quiet_trial,
+):
     gait, skeleton = quiet_trial.gait, quiet_trial.skeleton
     t = skeleton.time_s
     for foot in (2, 3):
@@ -151,7 +178,9 @@ def test_toe_tip_stands_on_the_foot_in_stance_and_the_aperture_is_held_before_to
     held = np.nonzero((t >= td - hold + 1e-9) & (t < td))[0]
     before = np.nonzero((t >= gait.takeoff_s[old - 1]) & (t < td - hold - 0.005))[0]
     assert 18e-3 <= hold <= 30e-3
-    assert all(aperture(i) == pytest.approx(quiet_trial.truth["model"]["phi0_deg"], abs=1e-9) for i in held)
+    assert all(
+        aperture(i) == pytest.approx(quiet_trial.truth["model"]["phi0_deg"], abs=1e-9) for i in held
+    )
     assert max(abs(aperture(i) - aperture(held[0])) for i in before) > 5.0
     assert np.all(toe[:, 1] >= -1e-12)
 
@@ -191,7 +220,9 @@ def test_trigger_recovers_the_stream_offset(quiet_trial, quiet_folder):
         trigger_fraction=0.5,
         source="test",
     )
-    assert offset == pytest.approx(quiet_trial.truth["generating"]["force_lead_samples"] / 1000.0, abs=1e-12)
+    assert offset == pytest.approx(
+        quiet_trial.truth["generating"]["force_lead_samples"] / 1000.0, abs=1e-12
+    )
 
 
 @pytest.mark.slow
@@ -199,7 +230,9 @@ def test_kinematics_reconstruct_the_exact_landmarks(quiet_trial, quiet_folder):
     from pipeline.kinematics import load_trial_kinematics
 
     spec = json.loads(quiet_trial.files["trial.json"])
-    kin = load_trial_kinematics(quiet_folder, spec["kinematics"], spec["landmarks"], settings=SETTINGS)
+    kin = load_trial_kinematics(
+        quiet_folder, spec["kinematics"], spec["landmarks"], settings=SETTINGS
+    )
     for role in ("hip_l", "hip_r", "toe_tip_l", "toe_tip_r", "knee_l", "beak_tip"):
         error = kin[role] - quiet_trial.skeleton.landmarks[role]
         assert np.nanmax(np.abs(error)) < 5e-5, role  # 50 µm: undistortion fit + 4-decimal pixels
@@ -210,12 +243,16 @@ def test_kinematics_reconstruct_the_exact_landmarks(quiet_trial, quiet_folder):
 
 def test_noise_defaults_are_applied(noisy_trial):
     gen = noisy_trial.truth["generating"]
-    assert gen["digitizing_sd_px"] == 0.5 and gen["force_noise_sd_n"] == 0.002 and gen["force_drift_n"] == 0.005
+    assert (
+        gen["digitizing_sd_px"] == 0.5
+        and gen["force_noise_sd_n"] == 0.002
+        and gen["force_drift_n"] == 0.005
+    )
     short = [g for g in gen["gaps"] if g["marker"] != "tail"]
     long = [g for g in gen["gaps"] if g["marker"] == "tail"]
     assert len(short) == 3 and all(2 <= g["frames"] <= 5 for g in short)
     assert len(long) == 1 and long[0]["frames"] > SETTINGS["kinematics"]["max_gap_frames"]
-    header, *rows = noisy_trial.files["xray/points2d.csv"].splitlines()
+    _header, *rows = noisy_trial.files["xray/points2d.csv"].splitlines()
     assert sum(row.count("NaN") for row in rows) == 4 * sum(g["frames"] for g in gen["gaps"])
 
 
@@ -235,7 +272,7 @@ def test_fail_variants_break_exactly_their_criterion(kind):
     assert [k for k, v in broken.items() if v] == [FAIL_CRITERION[kind]]
 
 
-@pytest.mark.parametrize(("kinematics_format", "force_format"), [("dltdv", "csv"), ("xmalab", "tdms")])
+@pytest.mark.parametrize(("kinematics_format", "force_format"), [("dltdv", "csv"), ("xmalab", "tdms"), ("xmalab", "c3d")])
 def test_other_formats_read_back(tmp_path, kinematics_format, force_format):
     from pipeline.ingest.forces import load_trial_forces
     from pipeline.trial import load_trial
@@ -247,7 +284,12 @@ def test_other_formats_read_back(tmp_path, kinematics_format, force_format):
     assert trial.truth["stances"] == reference.truth["stances"]
     for series, stance in zip(plates, trial.truth["stances"]):
         assert float(np.nanmax(series["force"][:, 1])) == pytest.approx(
-            float(np.nanmax(reference.gait.leg_force_n(stance["foot"], reference.skeleton.time_s)[:, 1])), rel=2e-3
+            float(
+                np.nanmax(
+                    reference.gait.leg_force_n(stance["foot"], reference.skeleton.time_s)[:, 1]
+                )
+            ),
+            rel=2e-3,
         )
     if kinematics_format == "dltdv":
         from pipeline.ingest.dltdv import read_dltdv_xypts

@@ -1,0 +1,68 @@
+"""``groundrun synth``: folders, determinism through the CLI, usage errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from pipeline import cli
+
+
+def _files(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_synth_writes_n_trial_folders_and_is_deterministic(tmp_path, capsys):
+    assert (
+        cli.main(
+            [
+                "synth",
+                "--n",
+                "2",
+                "--seed",
+                "4",
+                "--out",
+                str(tmp_path / "a"),
+                "--force-format",
+                "csv",
+            ]
+        )
+        == 0
+    )
+    assert (
+        cli.main(
+            [
+                "synth",
+                "--n",
+                "2",
+                "--seed",
+                "4",
+                "--out",
+                str(tmp_path / "b"),
+                "--force-format",
+                "csv",
+            ]
+        )
+        == 0
+    )
+    a, b = _files(tmp_path / "a"), _files(tmp_path / "b")
+    assert len([p for p in a if p.name == "truth.json"]) == 2
+    assert a == b
+    assert "wrote 2 synthetic trial(s)" in capsys.readouterr().out
+
+
+def test_fail_trials_are_named_for_their_variant(tmp_path):
+    assert (
+        cli.main(["synth", "--n", "1", "--seed", "4", "--out", str(tmp_path), "--fail", "aerial"])
+        == 0
+    )
+    assert (tmp_path / "S4_T001_fail-aerial" / "truth.json").is_file()
+
+
+@pytest.mark.parametrize("argv", [["--n", "0"], ["--fail", "walking"], ["--noise", "loud"]])
+def test_bad_usage_exits_2(tmp_path, argv, capsys):
+    try:
+        status = cli.main(["synth", "--seed", "1", "--out", str(tmp_path), *argv])
+    except SystemExit as exit_info:
+        status = exit_info.code
+    assert status == 2
+    assert not any(tmp_path.iterdir())
