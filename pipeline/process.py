@@ -701,10 +701,15 @@ def load_synchronized(trial: Any, settings: Mapping[str, Mapping[str, Any]]):
     from pipeline.ingest.forces import load_trial_forces
     from pipeline.sync import synchronize_trial
 
+    from pipeline.trial import kinematics_problems
+
     forces = load_trial_forces(trial, settings)  # already rotated into the travel frame
     kinematics = kinematics_stage.load_trial_kinematics(
         trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings
     )
+    problems = kinematics_problems(trial, kinematics)  # wrong length unit or direction
+    if problems:
+        raise problems[0]
     return synchronize_trial(trial, kinematics_in_travel_frame(kinematics, trial), forces, settings)
 
 

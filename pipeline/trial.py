@@ -32,6 +32,11 @@ TRIAL_FILE = "trial.json"
 # "210" lands above the upper bound and is refused as grams.
 BIRD_MASS_RANGE_KG = (0.0015, 160.0)
 
+# Physical bounds of a bird's hip-to-toe-tip distance (m): from a hummingbird's
+# ~5 mm to an ostrich's ~1.5 m, with margin. Landmarks in mm read as m (90 m for a
+# quail) or in m read as mm land far outside and are refused (kinematics.length_unit).
+BIRD_LEG_LENGTH_RANGE_M = (0.002, 3.0)
+
 # Sensor axes -> lab axes when trial.json gives no rotation: sensor x forward,
 # sensor y to the bird's left (lab -z), sensor z up (lab y).
 DEFAULT_PLATE_ROTATION = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
@@ -570,6 +575,68 @@ def _build_trial(folder: Path, spec: dict[str, Any], source: str) -> Trial:
     )
 
 
+def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
+    """Landmarks whose units or direction contradict ``trial.json`` (detectable by range).
+
+    Parameters
+    ----------
+    trial : Trial
+    kinematics : TimeSeries
+        From :func:`pipeline.kinematics.load_trial_kinematics`, in the recorded lab
+        frame (before the travel-frame rotation), positions in m.
+
+    Returns
+    -------
+    list of DataError
+        * the median hip–toe-tip distance of a leg outside
+          :data:`BIRD_LEG_LENGTH_RANGE_M` (key ``kinematics.length_unit``: mm read
+          as m, or the reverse);
+        * hips that move towards −x in the travel frame over the trial (key
+          ``direction_of_travel``: a −x run labelled +x or the reverse, which would
+          otherwise give supplementary angles and negative apertures, silently).
+
+        Roles missing from ``kinematics`` are skipped (the stages name them).
+    """
+    problems: list[DataError] = []
+    low, high = BIRD_LEG_LENGTH_RANGE_M
+    unit = trial.kinematics.get("length_unit", "m")
+    for side in ("l", "r"):
+        hip, toe = kinematics.data.get(f"hip_{side}"), kinematics.data.get(f"toe_tip_{side}")
+        if hip is None or toe is None:
+            continue
+        distance = np.linalg.norm(np.asarray(hip, float) - np.asarray(toe, float), axis=1)
+        distance = distance[np.isfinite(distance)]
+        if distance.size == 0:
+            continue
+        median = float(np.median(distance))
+        if not low <= median <= high:
+            problems.append(
+                DataError(
+                    trial.source,
+                    f"the hip_{side}-toe_tip_{side} distance is {median:.4g} m (median), outside any bird's "
+                    f"{low:g}..{high:g} m: are the landmarks in another unit than {unit!r}?",
+                    where="key 'kinematics.length_unit'",
+                )
+            )
+    hips = [kinematics.data.get(role) for role in ("hip_l", "hip_r")]
+    hips = [np.asarray(h, dtype=float) for h in hips if h is not None]
+    if hips:
+        x = trial.to_travel_frame(np.mean(hips, axis=0))[:, 0]
+        finite = np.flatnonzero(np.isfinite(x))
+        if finite.size >= 2:
+            travelled = float(x[finite[-1]] - x[finite[0]])
+            if travelled < 0:
+                problems.append(
+                    DataError(
+                        trial.source,
+                        f"the hips move {-travelled:.3g} m towards -x of the travel frame over the trial: "
+                        f"the bird runs the other way than {trial.direction_of_travel!r}",
+                        where="key 'direction_of_travel'",
+                    )
+                )
+    return problems
+
+
 def validate_trial(trial_dir: str | os.PathLike, settings: Any) -> list[DataError]:
     """Every problem found in a trial folder, without processing it.
 
@@ -596,8 +663,9 @@ def validation_report(
         Schema violations (each naming its key), unit-by-range problems,
         missing files, every force-reader problem (rates, stream lengths,
         NaN-only or saturated channels, mV for V or N), a trigger that never
-        fires, the kinematics reader's problems, and a force record that does
-        not cover the kinematic frames.
+        fires, the kinematics reader's problems, landmarks whose unit or
+        direction contradicts ``trial.json`` (:func:`kinematics_problems`), and a
+        force record that does not cover the kinematic frames.
     notes : list of str
         Checks that were skipped, and why.
     """
@@ -658,6 +726,7 @@ def validation_report(
     except DataError as exc:
         problems.append(exc)
         return problems, notes
+    problems.extend(kinematics_problems(trial, kinematics))
     if forces_ok:
         try:
             offset, edge = offset_for(kinematics)
