@@ -41,6 +41,47 @@ def foot_point(cop: np.ndarray, toe_tip: np.ndarray) -> np.ndarray:
     return np.where(valid[:, None], cop, np.asarray(toe_tip, dtype=float))
 
 
+def cop_toe_distance_leg_lengths(
+    cop: np.ndarray, toe_tip: np.ndarray, hip: np.ndarray, stance: np.ndarray
+) -> float:
+    """How far the CoP lies from the stance toe tip, in leg lengths (dimensionless).
+
+    The median over the stance samples with a valid CoP of the horizontal (x, z)
+    CoP–toe-tip distance, divided by the median hip–toe-tip distance. The CoP
+    lies under the foot, so this stays well below 1 (a toe is shorter than the
+    leg); a plate ``origin_m`` in mm, a sensor depth ``h`` in mm or a wrong plate
+    rotation puts it far above (section 2.1.3: CoP and landmarks share the lab frame).
+
+    Parameters
+    ----------
+    cop, toe_tip, hip : ndarray, shape (n, 3)
+        CoP (NaN where invalid), toe tip and hip of the stance leg (m, lab frame).
+    stance : ndarray of bool, shape (n,)
+        Samples of this stance.
+
+    Returns
+    -------
+    float
+        NaN when no stance sample has a valid CoP.
+
+    Examples
+    --------
+    >>> toe = np.zeros((3, 3)); hip = np.tile([0.0, 0.1, 0.0], (3, 1))
+    >>> cop = np.tile([-0.02, 0.0, 0.0], (3, 1))
+    >>> round(cop_toe_distance_leg_lengths(cop, toe, hip, np.ones(3, bool)), 6)
+    0.2
+    """
+    cop = np.asarray(cop, dtype=float)
+    toe_tip = np.asarray(toe_tip, dtype=float)
+    use = np.asarray(stance, dtype=bool) & np.all(np.isfinite(cop), axis=1)
+    use &= np.all(np.isfinite(toe_tip), axis=1) & np.all(np.isfinite(hip), axis=1)
+    if not use.any():
+        return math.nan
+    horizontal = np.linalg.norm((cop[use] - toe_tip[use])[:, [0, 2]], axis=1)
+    leg = np.linalg.norm(np.asarray(hip, dtype=float)[use] - toe_tip[use], axis=1)
+    return float(np.median(horizontal) / np.median(leg))
+
+
 def leg_length(top: np.ndarray, foot: np.ndarray, *, plane: str = "sagittal") -> np.ndarray:
     """Distance from the top point (CoM or hip) to the foot point, shape (n,), metres.
 

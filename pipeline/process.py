@@ -396,6 +396,22 @@ def process_signals(
     legs = [_infer_leg(p, c, time, cop, toes) for p, c, cop in zip(meta.plates, contacts, cops)]
     order = sorted(range(len(contacts)), key=lambda i: contacts[i].touchdown_s)
     first, second = order[0], order[1]
+    # The CoP lies under the stance foot: a plate geometry in the wrong unit (origin_m
+    # or sensor_offset_h_m in mm) or a wrong rotation puts it far away, and every leg
+    # length, angle and k would be silently wrong (docs/method.md, "Foot point").
+    limit = float(l_set["max_cop_toe_distance_leg_lengths"])
+    for i in order[:2]:
+        ratio = legs_stage.cop_toe_distance_leg_lengths(
+            cops[i], toes[legs[i]], hips[legs[i]], contacts[i].covers(time)
+        )
+        if ratio > limit:
+            raise DataError(
+                source,
+                f"the CoP lies {ratio:.3g} leg lengths from the {legs[i]} toe tip in stance "
+                f"(at most {limit:g} expected): are the plate's origin_m, sensor_offset_h_m or "
+                "rotation wrong, or not in metres?",
+                where=f"plate {meta.plates[i].id}",
+            )
     if legs[first] == legs[second]:
         warnings.append(
             f"plates {meta.plates[first].id} and {meta.plates[second].id} carry the same leg ({legs[first]})"

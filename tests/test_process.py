@@ -647,6 +647,22 @@ def test_trial_run_towards_minus_x_gives_the_same_parameters_as_towards_plus_x(t
     assert bool(trials.loc["BWD", "mirrored"]) and not bool(trials.loc["FWD", "mirrored"])
 
 
+@pytest.mark.skipif(
+    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
+)
+def test_a_plus_x_run_labelled_minus_x_fails_naming_the_key_instead_of_mirrored_angles(tmp_path):
+    # Before the check this trial was processed and accepted with alpha0 ~ 130 deg and
+    # negative apertures (the mirror of a run that needed none).
+    folder = write_trial_folder(tmp_path / "trials" / "MISLABEL", GAIT, trial_id="MISLABEL")
+    spec = json.loads((folder / "trial.json").read_text())
+    spec["direction_of_travel"] = "-x"
+    (folder / "trial.json").write_text(json.dumps(spec))
+    result = process_trials([folder], settings=TEST_SETTINGS, progress=False)
+    assert result.trials.empty
+    assert len(result.failed) == 1
+    assert "key 'direction_of_travel'" in result.failed.iloc[0]["error"]
+
+
 # ---------------------------------------------------------------- real data: the ostrich (Rankin et al. 2016)
 #
 # ../shared/data/external/rankin2016-ostrich/SOURCE.md: one idealised stride of a walk and a run, 200 Hz.

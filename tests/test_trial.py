@@ -10,7 +10,14 @@ import pytest
 from pipeline.errors import DataError
 from pipeline.schemas import schema_problems
 from pipeline.settings import load_settings
-from pipeline.trial import find_trials, load_trial, trial_problems, validate_trial
+from pipeline.timeseries import TimeSeries
+from pipeline.trial import (
+    find_trials,
+    kinematics_problems,
+    load_trial,
+    trial_problems,
+    validate_trial,
+)
 from tests.ingest import plate_fixtures as fx
 
 
@@ -175,3 +182,41 @@ def test_validate_trial_lists_problems_from_every_part(tmp_path):
     problems = [str(p) for p in validate_trial(folder, load_settings())]
     assert any("kinematics.dlt_coefficients" in p and "not found" in p for p in problems)
     assert any("forces.sample_rate_hz" in p for p in problems)
+
+
+def _walking_landmarks(scale=1.0, towards=+1.0, n=200):
+    """Hips 0.08 m above toes, moving 0.7 m/s along ``towards`` x (lab frame, metres * scale)."""
+    t = np.arange(n) / 1000.0
+    hip = np.column_stack([towards * 0.7 * t, np.full(n, 0.08), np.zeros(n)]) * scale
+    toe = hip - np.array([0.0, 0.08, 0.0]) * scale
+    data = {"hip_l": hip, "hip_r": hip.copy(), "toe_tip_l": toe, "toe_tip_r": toe.copy()}
+    return TimeSeries(t, data)
+
+
+@pytest.mark.parametrize("direction, towards", [("+x", +1.0), ("-x", -1.0)])
+def test_landmarks_consistent_with_trial_json_have_no_problems(tmp_path, direction, towards):
+    spec = fx.trial_spec()
+    spec["direction_of_travel"] = direction
+    trial = load_trial(fx.write_trial(tmp_path, spec=spec))
+    assert kinematics_problems(trial, _walking_landmarks(towards=towards)) == []
+
+
+@pytest.mark.parametrize("direction, towards", [("+x", -1.0), ("-x", +1.0)])
+def test_a_run_labelled_with_the_wrong_direction_is_refused_naming_the_key(
+    tmp_path, direction, towards
+):
+    # Mirroring a run that was not towards -x (or not mirroring one that was) makes
+    # every angle supplementary and every aperture negative: refuse, do not compute.
+    spec = fx.trial_spec()
+    spec["direction_of_travel"] = direction
+    trial = load_trial(fx.write_trial(tmp_path, spec=spec))
+    problems = [str(p) for p in kinematics_problems(trial, _walking_landmarks(towards=towards))]
+    assert len(problems) == 1 and "key 'direction_of_travel'" in problems[0], problems
+
+
+@pytest.mark.parametrize("scale", [1000.0, 1e-3])
+def test_landmarks_in_the_wrong_length_unit_are_refused_naming_the_key(tmp_path, scale):
+    trial = load_trial(fx.write_trial(tmp_path))
+    problems = [str(p) for p in kinematics_problems(trial, _walking_landmarks(scale=scale))]
+    assert len(problems) == 2  # one per leg
+    assert all("key 'kinematics.length_unit'" in p for p in problems), problems

@@ -116,7 +116,7 @@ def plot_stability(ds: Any, out_dir: Path, *, stem: str, title: str, third: str,
     _stability_scatter(ax, pts, stability, size=_marker_size(stability.size))
     _axis_labels(ax, pts["angle_name"], third)
     ax.set_title(title)
-    ax.legend(loc="upper left", fontsize="small", title="stability type (count, share)")
+    ax.legend(loc="upper left", fontsize="small", title="stability type (count, share)", markerscale=3)
     if projection:
         ax2 = fig.add_subplot(1, 2, 2)
         for kind, (color, label) in STABILITY_STYLE.items():
@@ -127,7 +127,8 @@ def plot_stability(ds: Any, out_dir: Path, *, stem: str, title: str, third: str,
                 )
         _axis_labels(ax2, pts["angle_name"], third)
         ax2.set_title("(k̂, angle) projection")
-        ax2.legend(fontsize="small")
+        ax2.legend(fontsize="small", markerscale=2)
+        fig.subplots_adjust(wspace=0.35)
     paths = _save(fig, out_dir, stem, dpi)
     plt.close(fig)
     return paths

@@ -124,7 +124,7 @@ class _Backend:
 
             if self._scheduler:
                 try:
-                    self._client = Client(self._scheduler, timeout="30s")
+                    self._client = Client(self._scheduler, timeout="10s")
                 except (OSError, TimeoutError) as exc:
                     raise DataError(
                         "--scheduler", f"cannot reach dask scheduler {self._scheduler!r} ({exc})"
@@ -262,6 +262,9 @@ def run_scan(
     n_workers = 0
     compute_began = time.perf_counter()
     if missing:
+        runner = _Backend(backend, workers=workers, scheduler=scheduler, client=client)
+        n_workers = runner.n_workers
+        compute_began = time.perf_counter()
         bar = _progress_bar(
             grid.n_points,
             sum(chunk_list[i].n_points for i in done),
@@ -269,9 +272,6 @@ def run_scan(
             n_reused,
             progress,
         )
-        runner = _Backend(backend, workers=workers, scheduler=scheduler, client=client)
-        n_workers = runner.n_workers
-        compute_began = time.perf_counter()
         try:
             evaluator_seconds, n_retries = _run_chunks(
                 runner,

@@ -21,7 +21,7 @@ rest-length range, or a step shorter than ``min_step_length_m``.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -76,6 +76,15 @@ class TemplateParameters:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+_FIXED_POINT_FIELDS = ("y_hat", "x_rel_hat", "gr", "energy_hat", "psi", "period", "double_support_time", "td_angle_deg")
+
+
+def _q(value: float) -> float:
+    """``value`` rounded to 12 significant digits (absolute 1e-13 below 0.1, for x̂_rel* ≈ 0)."""
+    value = float(value)
+    return round(value, 13) if abs(value) < 0.1 else float(f"{value:.12g}")
 
 
 def foot_spacing_hat(k_hat: float, alpha0_deg: float, phi0_deg: float) -> float:
@@ -138,6 +147,10 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
         fp = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0)
         if not fp.ok:
             continue
+        # Quantize the solver's answer to 12 significant digits (it is converged to ~1e-10):
+        # the gait starts from these numbers, so refactors of the solver that move its last
+        # bits do not change the synthetic files.
+        fp = replace(fp, **{k: _q(getattr(fp, k)) for k in _FIXED_POINT_FIELDS})
         # scale with the solved orbit's GR (equal to the drawn one to the solver's tolerance)
         omega0 = fp.gr * GRAVITY_M_S2 / speed
         length_unit = GRAVITY_M_S2 / omega0**2

@@ -162,11 +162,28 @@ def write_bytes_atomic(destination: str | os.PathLike, data: bytes) -> Path:
     return Path(destination)
 
 
-def json_text(obj) -> str:
-    """Indented JSON with a trailing newline (floats as Python's shortest round-trip repr)."""
-    from pipeline.fileio import _json_default
+def _rounded(obj, digits: int):
+    if isinstance(obj, float):
+        return float(f"{obj:.{digits}g}") if np.isfinite(obj) else None
+    if isinstance(obj, np.generic):
+        return _rounded(obj.item(), digits)
+    if isinstance(obj, np.ndarray):
+        return _rounded(obj.tolist(), digits)
+    if isinstance(obj, dict):
+        return {k: _rounded(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_rounded(v, digits) for v in obj]
+    return obj
 
-    return json.dumps(obj, indent=2, default=_json_default) + "\n"
+
+def json_text(obj, *, digits: int = 12) -> str:
+    """Indented JSON with a trailing newline, floats rounded to ``digits`` significant digits.
+
+    Twelve digits are far beyond any tolerance, and they keep the files byte-identical across
+    platforms and library versions whose floating-point results differ in the last bits.
+    Non-finite floats (a take-off after the simulation's end) are written as null.
+    """
+    return json.dumps(_rounded(obj, digits), indent=2) + "\n"
 
 
 def write_files(folder: str | os.PathLike, files: dict[str, str | bytes]) -> list[Path]:

@@ -121,18 +121,24 @@ def test_changed_arguments_on_an_existing_scan_dir_are_one_line_errors(tmp_path,
     assert len(err.splitlines()) == 1 and "manifest.json" in err and "grid.axes[2].count" in err
 
 
-def test_missing_default_evaluator_is_a_one_line_error(tmp_path, capsys):
-    import importlib
-
-    try:
-        importlib.import_module("pipeline.maps.periodic")
-    except ImportError:
-        pass
-    else:
-        pytest.skip("the periodic-solution evaluator is installed")
-    assert cli.main(["map", "--n", "2", "--out", str(tmp_path / "m.nc")]) == 1
+def test_an_evaluator_that_cannot_be_imported_is_a_one_line_error(tmp_path, capsys):
+    assert (
+        cli.main(
+            [
+                "map",
+                "--n",
+                "2",
+                "--evaluator",
+                "no_such_package.module:evaluate_chunk",
+                "--out",
+                str(tmp_path / "m.nc"),
+            ]
+        )
+        == 1
+    )
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--evaluator admissible" in err
+    assert len(err.splitlines()) == 1 and "no_such_package.module" in err
+    assert not (tmp_path / "m.nc.chunks").exists()
 
 
 def run_map(tmp_path, name, extra=()):

@@ -336,3 +336,45 @@ def test_a_data_error_in_a_worker_reaches_the_caller_intact_and_is_not_retried(t
         str(info.value)
         == "evaluator options: key 'mode': must be one of 'fast', 'slow'; got 'turbo'"
     )
+
+
+def test_progress_bar_counts_points_and_chunks(tmp_path, capsys):
+    grid = small_grid()  # 120 points
+    run_scan(
+        grid,
+        resolve_evaluator("admissible"),
+        out=tmp_path / "a.nc",
+        backend="serial",
+        chunk_points=50,
+    )
+    err = capsys.readouterr().err
+    assert "120/120" in err and "chunks 3/3" in err
+
+
+def test_resuming_from_any_subset_of_chunks_gives_the_same_dataset(tmp_path):
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    grid = small_grid()
+    spec = resolve_evaluator(f"{TOY}:continuation")
+    reference = load_scan(
+        run_scan(
+            grid, spec, out=tmp_path / "ref.nc", backend="serial", progress=False, chunk_points=11
+        ).out
+    )
+    n_chunks = len(chunks(grid, 11))
+
+    @given(st.sets(st.integers(0, n_chunks - 1)))
+    @settings(
+        max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    )
+    def check(deleted):
+        for index in deleted:
+            chunk_path(tmp_path / "ref.nc.chunks", index).unlink()
+        report = run_scan(
+            grid, spec, out=tmp_path / "ref.nc", backend="serial", progress=False, chunk_points=11
+        )
+        assert report.n_computed == len(deleted)
+        assert load_scan(report.out).identical(reference)
+
+    check()
