@@ -141,6 +141,7 @@ print(json.dumps({
     "client_rss_after_imports_mb": after_imports_mb,
     "worker_vmhwm_mb": max(peaks.values(), default=float("nan")),
     "wall_s": wall, "n_chunks": report.n_chunks, "n_workers": report.n_workers,
+    "compute_s": report.compute_seconds, "assemble_s": report.assemble_seconds,
     "tracemalloc_peak_mb": None if peak is None else peak / 2**20,
 }))
 """
@@ -191,7 +192,8 @@ def main() -> int:
         plain = memory_run(args.memory_n, False, work)
         traced = memory_run(args.memory_n, True, work)
         print(
-            f"  wall {plain['wall_s']:.1f} s, {plain['n_chunks']} chunks, {plain['n_workers']} workers"
+            f"  wall {plain['wall_s']:.1f} s ({plain['compute_s']:.1f} s chunks, {plain['assemble_s']:.1f} s assembly), "
+            f"{plain['n_chunks']} chunks, {plain['n_workers']} workers"
         )
         print(
             f"  peak RSS client {plain['client_vmhwm_mb']:.0f} MB (VmHWM; {plain['client_rss_after_imports_mb']:.0f} MB after imports), largest worker {plain['worker_vmhwm_mb']:.0f} MB (sampled VmHWM)"

@@ -53,7 +53,16 @@ class Midstance:
 
 
 def lowest_point(time: np.ndarray, height: np.ndarray, mask: np.ndarray) -> Midstance:
-    """Lowest ``height`` inside ``mask``, refined by a parabola through three samples.
+    """Lowest turning point of ``height`` inside ``mask``, refined by a parabola through three samples.
+
+    The LTP is a local minimum: the lowest *interior* local minimum of the masked
+    samples is taken (a sample lower than its predecessor and not higher than its
+    successor, both inside the mask). Only when there is none (the CoM falls or rises
+    throughout: walking) is the lowest masked sample returned, flagged
+    ``interior=False``. Preferring the turning point keeps a single-support mask that
+    runs on past the next foot's touch-down (whose kinematic detection can be a few ms
+    late) from moving midstance to the stance's end, where the CoM may already be
+    lower again.
 
     Parameters
     ----------
@@ -69,15 +78,24 @@ def lowest_point(time: np.ndarray, height: np.ndarray, mask: np.ndarray) -> Mids
     >>> t = np.linspace(0, 1, 11)
     >>> round(lowest_point(t, (t - 0.437) ** 2, np.ones(11, bool)).time_s, 6)
     0.437
+
+    A mask running on into the next fall: the turning point, not the lower end.
+
+    >>> y = np.array([1.0, 0.5, 0.2, 0.4, 0.3, 0.1, 0.0, -0.1, -0.2, -0.3, -0.4])
+    >>> m = lowest_point(t, y, np.ones(11, bool)); (round(m.time_s, 3), m.interior)
+    (0.21, True)
     """
     mask = np.asarray(mask, dtype=bool) & np.isfinite(height)
     if not mask.any():
         return Midstance(math.nan, False)
     candidates = np.flatnonzero(mask)
-    i = int(candidates[np.argmin(height[candidates])])
-    interior = bool(0 < i < time.size - 1 and mask[i - 1] and mask[i + 1])
-    if not interior:
+    inner = candidates[(candidates > 0) & (candidates < time.size - 1)]
+    inner = inner[mask[inner - 1] & mask[inner + 1]]
+    turning = inner[(height[inner - 1] > height[inner]) & (height[inner] <= height[inner + 1])]
+    if turning.size == 0:
+        i = int(candidates[np.argmin(height[candidates])])
         return Midstance(float(time[i]), False)
+    i = int(turning[np.argmin(height[turning])])
     y0, y1, y2 = height[i - 1], height[i], height[i + 1]
     curvature = y0 - 2.0 * y1 + y2
     shift = 0.0 if curvature <= 0 else 0.5 * (y0 - y2) / curvature

@@ -805,12 +805,26 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, Any]]) -> ProcessR
     trial_rows: list[dict[str, Any]] = []
     failed_rows: list[dict[str, Any]] = []
     series: dict[str, pd.DataFrame] = {}
+    first_dir: dict[str, Path] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
         if status == "failed":
             failed_rows.append(
                 {"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": value}
             )
             continue
+        trial_id = value.trial["trial_id"]
+        if trial_id in first_dir:
+            # series/<trial_id>.parquet and users' joins are keyed by the id: a second
+            # trial with it would overwrite the first's series and double its rows.
+            error = DataError(
+                Path(trial_dir) / "trial.json",
+                f"trial id {trial_id!r} is already used by {first_dir[trial_id]}; "
+                "trial ids must be unique within a batch",
+                where="key 'trial_id'",
+            )
+            failed_rows.append({"trial_dir": str(trial_dir), "trial_id": trial_id, "error": str(error)})
+            continue
+        first_dir[trial_id] = Path(trial_dir)
         step_rows.extend(value.steps)
         trial_rows.append(value.trial)
         series[value.trial["trial_id"]] = value.series
@@ -865,6 +879,8 @@ def process_trials(
     from pipeline.scan.engine import open_backend
 
     trial_dirs = [Path(p) for p in trial_dirs]
+    if out_dir is not None:
+        check_output_folder(out_dir, trial_dirs)
     if backend == "pool" and len(trial_dirs) <= 1:
         backend = "serial"  # no pool start-up for a single trial
     outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
@@ -880,6 +896,28 @@ def process_trials(
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result
+
+
+def check_output_folder(out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]) -> None:
+    """Refuse an output folder that is, or lies inside, one of the trial folders.
+
+    Nothing is ever written beside raw data (docs/CONTRIBUTING.md).
+
+    Raises
+    ------
+    UsageError
+        Naming the output folder and the trial folder it lies in.
+    """
+    from pipeline.errors import UsageError
+
+    out = Path(out_dir).resolve()
+    for trial_dir in trial_dirs:
+        folder = Path(trial_dir).resolve()
+        if out == folder or folder in out.parents:
+            raise UsageError(
+                f"--out {out_dir}: lies inside the trial folder {trial_dir}; outputs are never "
+                "written beside raw data, choose a folder outside the trials"
+            )
 
 
 def _trial_id_of(trial_dir: Path) -> str:

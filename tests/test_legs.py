@@ -129,3 +129,18 @@ def test_pre_touchdown_course_ends_with_the_touchdown_geometry():
     assert plateau_onset(
         course.time_to_td_s, np.degrees(course.phi), tolerance=1.0
     ) == pytest.approx(-course.time_to_td_s[0])
+
+
+def test_cop_toe_distance_is_in_leg_lengths_and_ignores_invalid_cop():
+    from pipeline.legs import cop_toe_distance_leg_lengths
+
+    n = 50
+    toe = np.zeros((n, 3))
+    hip = np.tile([0.03, 0.09, 0.0], (n, 1))  # 0.0949 m leg
+    cop = np.tile([-0.02, 0.0, 0.01], (n, 1))  # 0.02236 m behind-and-beside the toe tip
+    cop[:5] = np.nan  # below the CoP threshold: ignored
+    cop[5] = [100.0, 0.0, 0.0]  # one outlier sample does not move the median
+    stance = np.ones(n, bool)
+    expected = np.hypot(0.02, 0.01) / np.hypot(0.03, 0.09)
+    assert cop_toe_distance_leg_lengths(cop, toe, hip, stance) == pytest.approx(expected)
+    assert np.isnan(cop_toe_distance_leg_lengths(cop, toe, hip, np.zeros(n, bool)))

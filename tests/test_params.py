@@ -192,6 +192,21 @@ def test_lowest_point_refines_between_samples():
     assert not edge.interior and edge.time_s == 0.0
 
 
+def test_midstance_is_the_turning_point_even_when_the_mask_runs_on_to_a_lower_end():
+    # Single support that (from a late or missed kinematic touch-down of the next
+    # foot) runs on to the stance's end, where the CoM has fallen below its LTP again:
+    # the LTP is the interior turning point, not the lower end (synthetic trial
+    # S2013_T004, plate 2, had "leg does not shorten" and psi -98 % from this).
+    t = np.linspace(0.0, 0.2, 201)
+    height = 0.08 - 0.01 * np.sin(2 * np.pi * (t - 0.01) / 0.16)  # LTP at t = 0.05
+    height[t > 0.17] -= 0.05 * (t[t > 0.17] - 0.17)  # and lower still at the end
+    assert np.argmin(height) == t.size - 1  # the end is the lowest sample
+    mid = lowest_point(t, height, np.ones(t.size, bool))
+    assert mid.interior and mid.time_s == pytest.approx(0.05, abs=2e-4)
+    # a CoM falling (or rising) all through single support has no LTP: still flagged
+    assert not lowest_point(t, -t, np.ones(t.size, bool)).interior
+
+
 @settings(max_examples=15, deadline=None)
 @given(dx=st.floats(-3, 3), dy=st.floats(-1, 1), dz=st.floats(-1, 1), dt=st.floats(-50, 50))
 def test_parameters_are_invariant_to_lab_translation_and_time_shift(dx, dy, dz, dt):

@@ -367,6 +367,32 @@ def test_a_cop_outside_its_plate_rejects_the_trial():
     assert result.trial["cop_outside_m"] == pytest.approx(0.005, abs=1e-9)
 
 
+@pytest.mark.parametrize("offset_m", [np.array([46.0, 0, 0]), np.array([0, 0, 5.0])])
+def test_a_cop_far_from_its_toe_is_a_plate_geometry_error_not_numbers(offset_m):
+    # A plate origin (or sensor depth) typed in mm moves the CoP metres away from the
+    # foot; before the check this trial was processed and accepted with NaN k and
+    # near-zero apertures, since the CoP is still "inside" the equally wrong plate.
+    forces, kinematics, meta, _ = GAIT
+    moved = [forces[0], forces[1].with_data({"cop": forces[1]["cop"] + offset_m})]
+    geometry = TrialMeta(
+        meta.trial_id,
+        meta.animal_id,
+        meta.body_mass_kg,
+        (
+            meta.plates[0],
+            PlateGeometry(
+                meta.plates[1].id,
+                meta.plates[1].leg,
+                meta.plates[1].origin_m + offset_m,
+                meta.plates[1].size_m,
+            ),
+        ),
+        meta.segment_table,
+    )
+    with pytest.raises(DataError, match=r"plate 2: the CoP lies .* leg lengths from the"):
+        process_signals(moved, kinematics, geometry, settings=TEST_SETTINGS)
+
+
 def test_unloaded_plate_is_a_data_error_naming_the_plate():
     forces, kinematics, meta, _ = GAIT
     empty = [forces[0], forces[1].with_data({"force": np.zeros_like(forces[1]["force"])})]
@@ -407,6 +433,22 @@ def test_results_are_invariant_to_translating_the_lab_and_shifting_time(processe
     ):
         assert moved.trial[name] == pytest.approx(base.trial[name], rel=1e-6, abs=1e-6), name
     assert moved.trial["accepted"] == base.trial["accepted"]
+
+
+def test_a_second_trial_with_the_same_id_fails_instead_of_overwriting_the_first(tmp_path):
+    from pipeline.process import TrialResult, collect
+
+    def result(value):
+        series = pd.DataFrame({"time_s": [0.0], "marker": [value]})
+        return "ok", TrialResult([{"trial_id": "Q1_T03", "k_hat": value}], {"trial_id": "Q1_T03"}, series, [])
+
+    dirs = [tmp_path / "a", tmp_path / "b"]
+    batch = collect(dirs, [result(1.0), result(2.0)])
+    assert batch.steps["k_hat"].tolist() == [1.0]
+    assert batch.series["Q1_T03"]["marker"].tolist() == [1.0]  # the first trial's series is kept
+    assert batch.failed["trial_dir"].tolist() == [str(dirs[1])]
+    error = batch.failed["error"].iloc[0]
+    assert "key 'trial_id'" in error and str(dirs[0]) in error and "\n" not in error
 
 
 def test_batch_goes_on_past_a_bad_trial_and_lists_it_in_failed(tmp_path):

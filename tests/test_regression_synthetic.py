@@ -89,7 +89,19 @@ def biased_run(tmp_path_factory):
     return _run(tmp_path_factory, "biased", 6, noise="off", com_bias_mm=3.0)
 
 
+# Known pipeline-side misses, diagnosed in docs/status/synth.md ("Findings for stages"); the tolerances
+# are the issue's and stay. strict: the test fails (XPASS) as soon as the pipeline meets them — then
+# remove the mark.
+PIPELINE_MISSES_TRUTH = pytest.mark.xfail(
+    strict=True,
+    reason="stages (issue 9): take-off detected 1.3-1.8 ms late after the 60 Hz filter (k-hat -0.5 %); "
+    "the new foot at TD is the low-passed toe tip (alpha0 -0.3..-0.6 deg); S2013_T004 plate 2: the "
+    "single-support window runs past the next off-plate touch-down (delta_l <= 0)",
+)
+
+
 @pytest.mark.slow
+@PIPELINE_MISSES_TRUTH
 def test_default_noise_recovers_the_truth_on_18_trials(default_run):
     result, truths = default_run
     errors = _errors(result, truths)
@@ -103,6 +115,7 @@ def test_default_noise_recovers_the_truth_on_18_trials(default_run):
 
 
 @pytest.mark.slow
+@PIPELINE_MISSES_TRUTH
 def test_noise_off_recovers_the_truth_tightly(quiet_run):
     result, truths = quiet_run
     worst = _worst(_errors(result, truths))

@@ -649,18 +649,42 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
 
 @njit(cache=True)
 def _error_norm(s, y_new, h, K, rtol, atol):
+    """scipy's DOP853 error norm of the last step (stages K, scale from s and y_new).
+
+    Only the eight non-zero entries of E5 and E3 (stages 0, 5..11) are used, and each
+    component is divided by its scale once: this norm runs at every step."""
     e5 = 0.0
     e3 = 0.0
     for j in range(4):
-        sc = atol + max(abs(s[j]), abs(y_new[j])) * rtol
-        a5 = 0.0
-        a3 = 0.0
-        for m in range(13):
-            k = K[m, j]
-            a5 += _E5[m] * k
-            a3 += _E3[m] * k
-        a5 /= sc
-        a3 /= sc
+        inv = 1.0 / (atol + max(abs(s[j]), abs(y_new[j])) * rtol)
+        k0 = K[0, j]
+        k5 = K[5, j]
+        k6 = K[6, j]
+        k7 = K[7, j]
+        k8 = K[8, j]
+        k9 = K[9, j]
+        k10 = K[10, j]
+        k11 = K[11, j]
+        a5 = (
+            _E5[0] * k0
+            + _E5[5] * k5
+            + _E5[6] * k6
+            + _E5[7] * k7
+            + _E5[8] * k8
+            + _E5[9] * k9
+            + _E5[10] * k10
+            + _E5[11] * k11
+        ) * inv
+        a3 = (
+            _E3[0] * k0
+            + _E3[5] * k5
+            + _E3[6] * k6
+            + _E3[7] * k7
+            + _E3[8] * k8
+            + _E3[9] * k9
+            + _E3[10] * k10
+            + _E3[11] * k11
+        ) * inv
         e5 += a5 * a5
         e3 += a3 * a3
     if e5 == 0.0 and e3 == 0.0:
@@ -1034,14 +1058,19 @@ def step(
         Number of recorded integrator steps.
     """
     max_events = ev_kind.shape[0]
-    K = np.empty((16, 4))
-    F = np.empty((7, 4))
-    work = np.empty((8, 4))
-    g_old = np.empty(_N_SLOTS)
-    g_new = np.empty(_N_SLOTS)
-    g_tmp = np.empty(_N_SLOTS)
-    cfg = np.zeros(7)
-    s = np.empty(4)
+    # one allocation for all scratch arrays (views into it): step() is called per map
+    buf = np.empty(64 + 28 + 32 + 3 * _N_SLOTS + 7 + 4)
+    K = buf[0:64].reshape((16, 4))
+    F = buf[64:92].reshape((7, 4))
+    work = buf[92:124].reshape((8, 4))
+    o = 124
+    g_old = buf[o : o + _N_SLOTS]
+    g_new = buf[o + _N_SLOTS : o + 2 * _N_SLOTS]
+    g_tmp = buf[o + 2 * _N_SLOTS : o + 3 * _N_SLOTS]
+    o += 3 * _N_SLOTS
+    cfg = buf[o : o + 7]
+    cfg[:] = 0.0
+    s = buf[o + 7 : o + 11]
     for j in range(4):
         s[j] = state[j]
         out_state[j] = state[j]
@@ -1381,3 +1410,61 @@ def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol,
         if not math.isfinite(sx + sy):
             break
     return OK, -1, closure
+
+
+@njit(cache=True)
+def symmetric_newton_nb(y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """Fixed point of P from the seed (0, ŷ), using the orbit's symmetry first.
+
+    Same arguments, result and convergence criterion (max|P(s) − s| < ``tol``) as
+    :func:`newton_nb` from (0, ŷ); cheaper where the seed leads to a symmetric orbit.
+
+    1. Secant iteration on the symmetric residual r(ŷ) of :func:`symmetric_residual_nb`
+       (half a step per evaluation; the first slope by a forward difference of size
+       ``fd_step``), while every iterate touches down rising and reaches the
+       double-support midpoint, until the correction is below 1e-11 (1e-11·ŷ above 1).
+    2. :func:`newton_nb` from (0, ŷ_r) with the remaining iteration budget: it returns at
+       once when the map already closes there to ``tol`` (the root of r is a fixed point
+       of P up to the integrator's error), else it polishes in 2-D.
+    3. If step 1 leaves the symmetric-residual domain or does not converge, or step 2
+       fails, the plain :func:`newton_nb` from the seed (the paper's algorithm) decides.
+
+    Returns
+    -------
+    status, iterations, closure
+        As :func:`newton_nb`; ``iterations`` counts the secant steps plus the 2-D Newton
+        iterations of step 2, or only the 2-D iterations of the fallback in step 3.
+    """
+    y_cur = y
+    st, r_cur, rising = symmetric_residual_nb(y_cur, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+    converged = False
+    steps = 0
+    if st == OK and rising and r_cur == r_cur:
+        y_prev = y_cur + fd_step
+        st, r_prev, rising = symmetric_residual_nb(y_prev, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st == OK and rising:
+            for _ in range(max_iter):
+                if r_cur == 0.0:
+                    converged = True
+                    break
+                slope = (r_cur - r_prev) / (y_cur - y_prev)
+                if not (math.isfinite(slope) and slope != 0.0):
+                    break
+                dy = -r_cur / slope
+                y_prev = y_cur
+                r_prev = r_cur
+                y_cur = y_cur + dy
+                steps += 1
+                if not math.isfinite(y_cur):
+                    break
+                if abs(dy) <= 1e-11 * max(1.0, abs(y_cur)):
+                    converged = True
+                    break
+                st, r_cur, rising = symmetric_residual_nb(y_cur, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+                if st != OK or not rising:
+                    break
+    if converged and steps < max_iter:
+        st, it, closure = newton_nb(0.0, y_cur, energy, policy, angle, l0, tol, max_iter - steps, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st == OK and it >= 0:
+            return OK, steps + it, closure
+    return newton_nb(0.0, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip

@@ -6,6 +6,7 @@
 - :mod:`pipeline.maps.summary`: the summary numbers of sec. 3.2.
 - :mod:`pipeline.maps.plots`: Fig. 4A, 4C, 4D and the (k̂, φ0, GR) view.
 - :mod:`pipeline.maps.slice`: a (k̂, φ0) slice at fixed GR (for the birds' overlay).
+- :mod:`pipeline.maps.command`: the map options of ``groundrun map``.
 
 See docs/maps.md. Importing this package compiles nothing.
 """

@@ -67,6 +67,23 @@ def perturbation_options(
     }
 
 
+def check_map(options: dict[str, Any]) -> int:
+    """Read the map named in evaluator ``options`` as a worker would; return its periodic-point count.
+
+    Raises
+    ------
+    DataError
+        If the map lacks the fixed-point variables or changed since the options were made.
+    """
+    from pipeline.perturb.scan_eval import MAP_VARIABLES, _load_map
+
+    names = {**MAP_VARIABLES, **options.get("map_variables", {})}
+    data = _load_map(
+        options["map_file"], options.get("map_sha256", ""), tuple(sorted(names.items()))
+    )
+    return int(data["periodic"].sum())
+
+
 def perturbation_scan(
     map_file: str | os.PathLike,
     *,
@@ -104,10 +121,16 @@ def perturbation_scan(
     from pipeline.settings import default_settings
 
     settings = settings if settings is not None else default_settings()
-    grid = scan_metadata(load_scan(map_file))["grid"]
+    map_ds = load_scan(map_file, lazy=True)
+    try:
+        grid = scan_metadata(map_ds)["grid"]
+    finally:
+        map_ds.close()
     options = perturbation_options(
         map_file, settings, orders=orders, height_fraction=height_fraction, policy=policy
     )
+    # check the map in the client, so that a bad map is one line here, not a failed chunk on a worker
+    check_map(options)
     spec = resolve_evaluator(EVALUATOR_PATH, options=options)
     spec = type(spec)(spec.path, spec.version, spec.options, variables_for(options["orders"]))
     return run_scan(grid, spec, out=Path(out), settings=settings, **engine)

@@ -104,7 +104,22 @@ def _load_map(path: str, sha256: str, names: tuple[tuple[str, str], ...]) -> dic
     if sha256 and sha256_of_file(path) != sha256:
         raise DataError(path, "map file changed since the scan started (sha256 differs)")
     names = dict(names)
-    ds = load_scan(path)
+    # lazily: a maps dataset holds dozens of variables, a run needs five
+    ds = load_scan(path, lazy=True)
+    try:
+        return _map_arrays(ds, path, names)
+    finally:
+        ds.close()
+
+
+def _map_arrays(ds: Any, path: str, names: dict[str, str]) -> dict[str, Any]:
+    missing = [names[key] for key in ("y_hat", "x_rel_hat") if names[key] not in ds]
+    if missing:
+        raise DataError(
+            path,
+            "map has no fixed-point variables",
+            where=f"variables {', '.join(map(repr, missing))}",
+        )
     dims = list(ds[names["y_hat"]].dims)
     if len(dims) != 3:
         raise DataError(
@@ -122,12 +137,6 @@ def _load_map(path: str, sha256: str, names: tuple[tuple[str, str], ...]) -> dic
 
     y_hat = grab("y_hat", None)
     x_rel = grab("x_rel_hat", None)
-    if y_hat is None or x_rel is None:
-        raise DataError(
-            path,
-            "map has no fixed-point variables",
-            where=f"variables {names['y_hat']!r}, {names['x_rel_hat']!r}",
-        )
     periodic = grab("periodic", None)
     if periodic is None and "exists" in ds:  # pipeline.maps.periodic names it so
         periodic = np.asarray(ds["exists"].transpose(*dims).values)

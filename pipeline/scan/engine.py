@@ -64,7 +64,9 @@ class ScanReport:
     wall_seconds : float
         Wall time of :func:`run_scan`, backend start-up included (s).
     compute_seconds : float
-        Wall time from the first submission to the last chunk written (s).
+        Wall time from the backend's start to the last chunk written (s).
+    assemble_seconds : float
+        Wall time of the NetCDF assembly (s).
     n_workers : int
         Workers of the backend (0 when nothing was computed).
     """
@@ -78,6 +80,7 @@ class ScanReport:
     evaluator_seconds: float
     wall_seconds: float
     compute_seconds: float
+    assemble_seconds: float
     n_workers: int
 
 
@@ -290,6 +293,7 @@ def run_scan(
             bar.close()
             runner.close()
     compute_seconds = time.perf_counter() - compute_began
+    assemble_began = time.perf_counter()
     assemble_dataset(
         scan_dir,
         out,
@@ -308,6 +312,7 @@ def run_scan(
         evaluator_seconds=evaluator_seconds,
         wall_seconds=time.perf_counter() - began,
         compute_seconds=compute_seconds if missing else 0.0,
+        assemble_seconds=time.perf_counter() - assemble_began,
         n_workers=n_workers,
     )
 

@@ -78,7 +78,16 @@ class TemplateParameters:
         return asdict(self)
 
 
-_FIXED_POINT_FIELDS = ("y_hat", "x_rel_hat", "gr", "energy_hat", "psi", "period", "double_support_time", "td_angle_deg")
+_FIXED_POINT_FIELDS = (
+    "y_hat",
+    "x_rel_hat",
+    "gr",
+    "energy_hat",
+    "psi",
+    "period",
+    "double_support_time",
+    "td_angle_deg",
+)
 
 
 def _q(value: float) -> float:

@@ -26,6 +26,7 @@ others to pass clearly, so the expected rejection is robust to the measurement n
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -61,11 +62,13 @@ def _midpoint_vertical_speed(sim, hind: int, lead: int) -> float:
     return float(sim.state(t)[0, 3])
 
 
+@functools.lru_cache(maxsize=8)
 def walking_model(*, k_hat: float, alpha0_deg: float, speed_hat: float) -> GaitModel | None:
     """A symmetric periodic BSLIP walk: start at the single-support apex (x̂_rel = 0, ŷ' = 0).
 
     The apex height ŷ0 is the root of the double-support midpoint's ŷ' (scanned below l̂0,
-    refined by Brent's method). None if no root.
+    refined by Brent's method). None if no root. Dimensionless, so the same for every bird
+    (cached).
     """
     from scipy.optimize import brentq
 
@@ -117,12 +120,7 @@ def running_model(*, k_hat: float, gr: float, flight_hat: float) -> GaitModel | 
         )
 
     def residual(alpha0_deg):
-        sim = simulate_gait(
-            model(alpha0_deg), n_touchdowns=0, extra_time_hat=0.0, max_phase_time_hat=20.0
-        )
-        # integrate the first stance up to the midpoint
-        if not sim.feet_x_hat:
-            return math.nan
+        # the first flight and stance (to its take-off)
         sim = simulate_gait(
             model(alpha0_deg), n_touchdowns=1, extra_time_hat=0.0, max_phase_time_hat=20.0
         )
@@ -184,7 +182,7 @@ def variant_model(base: GaitModel, params, fail: str, *, settings):
     raise ValueError(f"unknown --fail kind {fail!r}")
 
 
-def margin_ok(criteria: dict, fail: str | None, thresholds) -> bool:
+def margin_ok(criteria: dict, fail: str | None) -> bool:
     """Whether every criterion is clearly on its side of the threshold (robust to the noise).
 
     The violated one must exceed its threshold by a margin (CoP 3 mm, speed difference 8 %,

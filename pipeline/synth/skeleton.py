@@ -140,7 +140,6 @@ def toe_trajectories(
         ``{"l": (n, 2), "r": (n, 2)}`` toe positions (m), the leg of foot j being
         ``"r"`` for even j and ``"l"`` for odd j (relabelled by the caller).
     """
-    sim = gait.simulation
     feet_x = gait.feet_x_m
     td = gait.touchdown_s
     to = gait.takeoff_s
@@ -176,7 +175,6 @@ def toe_trajectories(
             )
             path[:, 1] += clearance_m * np.sin(np.pi * u) ** 2
             out[side][protraction] = path
-    del sim
     return out
 
 

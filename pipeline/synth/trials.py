@@ -409,7 +409,7 @@ def _render(
         raise _Redraw(f"criteria {failed} instead of {expected}")
     from pipeline.synth.failures import margin_ok
 
-    if not margin_ok(criteria, options.fail, thresholds):
+    if not margin_ok(criteria, options.fail):
         raise _Redraw("criterion too close to its threshold")
     order = ("step", "plate", "leg", "k_hat", "psi", "gr")
     stance_out = [

@@ -175,3 +175,19 @@ def test_map_run_writes_summary_plots_and_animation(tmp_path, capsys):
     with Image.open(gif) as image:
         assert image.n_frames >= 2
     assert summary["animation"]["frames"] >= 2
+
+
+def test_a_map_without_fixed_points_is_a_one_line_data_error(tmp_path, capsys):
+    map_file = tmp_path / "adm.nc"
+    assert (
+        cli.main(
+            ["map", "--evaluator", "admissible", "--n", "2", "--out", str(map_file), "--quiet"]
+        )
+        == 0
+    )
+    assert (
+        cli.main(["perturb", "--map", str(map_file), "--out", str(tmp_path / "p.nc"), "--quiet"])
+        == 1
+    )
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no fixed-point variables" in err

@@ -81,3 +81,19 @@ def test_missing_out_option_is_a_usage_error(tmp_path):
     with pytest.raises(SystemExit) as info:
         main(["process", str(tmp_path)])
     assert info.value.code == 2
+
+
+@pytest.mark.parametrize("inside", ["out", "."])
+def test_an_output_folder_inside_a_trial_folder_is_refused_before_anything_is_written(
+    tmp_path, capsys, inside
+):
+    trial = tmp_path / "Q1_T03"
+    trial.mkdir()
+    (trial / "trial.json").write_text('{"schema_version": 1, "trial_id": "Q1_T03"}')
+    before = sorted(p.name for p in trial.rglob("*"))
+    status = main(["process", str(trial), "--out", str(trial / inside), "--quiet"])
+    captured = capsys.readouterr()
+    assert status == 2
+    assert "inside the trial folder" in captured.err and len(captured.err.strip().splitlines()) == 1
+    assert "Traceback" not in captured.err
+    assert sorted(p.name for p in trial.rglob("*")) == before  # nothing beside the raw data

@@ -186,3 +186,14 @@ def test_rule_sensitivity_baseline_matches_the_scan_and_a_rule_bites(
         assert results["no flight"][order]["fall_reasons"].get("flight_not_allowed", 0) == flown
     table = sensitivity_table(results)
     assert table.count("\n") == 1 + 2 * 2
+
+
+def test_a_scan_without_fixed_points_is_a_one_line_data_error(tmp_path, settings):
+    grid = make_grid(k_hat=(4.0, 7.0), angle_deg=(55.0, 70.0), energy_hat=(6.0, 12.0), counts=2)
+    spec = resolve_evaluator("admissible")
+    admissible = run_scan(
+        grid, spec, out=tmp_path / "adm.nc", settings=settings, backend="serial", progress=False
+    )
+    options = perturbation_options(admissible.out, settings)
+    with pytest.raises(DataError, match="no fixed-point variables"):
+        evaluate_chunk(grid.points(), policy="aperture", options=options)

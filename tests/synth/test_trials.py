@@ -272,7 +272,9 @@ def test_fail_variants_break_exactly_their_criterion(kind):
     assert [k for k, v in broken.items() if v] == [FAIL_CRITERION[kind]]
 
 
-@pytest.mark.parametrize(("kinematics_format", "force_format"), [("dltdv", "csv"), ("xmalab", "tdms"), ("xmalab", "c3d")])
+@pytest.mark.parametrize(
+    ("kinematics_format", "force_format"), [("dltdv", "csv"), ("xmalab", "tdms"), ("xmalab", "c3d")]
+)
 def test_other_formats_read_back(tmp_path, kinematics_format, force_format):
     from pipeline.ingest.forces import load_trial_forces
     from pipeline.trial import load_trial
