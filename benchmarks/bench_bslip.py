@@ -62,19 +62,26 @@ def median_time(fn, repeats, inner=1):
     return statistics.median(times)
 
 
-def search_fast(k, phi0, e, opt):
+def search_fast(k, phi0, e, opt, symmetric=True):
+    """The fast path's search from the paper's seeds, as :func:`fixed_point` runs it
+    (``fast.symmetric_newton_nb`` per seed); ``symmetric=False``: plain 2-D Newton
+    (``fast.newton_nb``, the paper's algorithm, the fast path's search before)."""
     from pipeline.bslip import fast
     from pipeline.bslip.model import paper_seeds
 
     out = np.empty(2)
     n = 16
     logs = (np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)))
+    args = (
+        e, 0, math.radians(phi0), k, 1e-9, 30, opt["newton_fd_step"], opt["fast_rtol"],
+        opt["fast_atol"], opt["max_step_time"], opt["max_step_size"],
+        opt["max_integrator_steps"], out, *logs,
+    )  # fmt: skip
     for y in paper_seeds(k, e):
-        st, it, _ = fast.newton_nb(
-            0.0, float(y), e, 0, math.radians(phi0), k, 1e-9, 30, opt["newton_fd_step"],
-            opt["fast_rtol"], opt["fast_atol"], opt["max_step_time"], opt["max_step_size"],
-            opt["max_integrator_steps"], out, *logs,
-        )  # fmt: skip
+        if symmetric:
+            st, it, _ = fast.symmetric_newton_nb(float(y), *args)
+        else:
+            st, it, _ = fast.newton_nb(0.0, float(y), *args)
         if st == 0 and it >= 0:
             return out.copy()
     return None
@@ -181,6 +188,13 @@ def main() -> int:
         t_fast_fp = median_time(
             lambda k=k, phi0=phi0, e=e: search_fast(k, phi0, e, opt), repeats, inner=20
         )
+        t_newton_fp = median_time(
+            lambda k=k, phi0=phi0, e=e: search_fast(k, phi0, e, opt, symmetric=False),
+            repeats,
+            inner=10,
+        )
+        found = search_fast(k, phi0, e, opt)
+        assert found is not None and max(abs(found[0] - x), abs(found[1] - y)) < 1e-9
         counter = {"maps": 0, "rhs": 0}
         t_scipy_fp = median_time(
             lambda k=k, phi0=phi0, e=e, c=counter: search_scipy(k, phi0, e, opt, math.inf, c),
@@ -189,26 +203,33 @@ def main() -> int:
         maps_per_fp = counter["maps"] / max(3, repeats // 2)
         t_fast_full = median_time(lambda k=k, phi0=phi0, e=e: fixed_point(k, energy_hat=e, phi0_deg=phi0), repeats, inner=10)  # fmt: skip
         rows.append(
-            (k, phi0, e, t_fast_map, t_scipy_map, t_ref_map, rhs_per_map, t_fast_fp, t_scipy_fp, maps_per_fp, t_fast_full)
+            (k, phi0, e, t_fast_map, t_scipy_map, t_ref_map, rhs_per_map, t_fast_fp, t_scipy_fp, maps_per_fp, t_fast_full, t_newton_fp)
         )  # fmt: skip
 
     print()
     print(
         f"{'k_hat':>6} {'phi0':>6} {'E':>5} | {'map fast':>9} {'scipy':>8} {'ratio':>6} {'ref*':>8} {'rhs':>5} |"
-        f" {'fp fast':>8} {'scipy':>8} {'ratio':>6} {'maps':>5} | {'fixed_point()':>13}"
+        f" {'fp fast':>8} {'scipy':>8} {'ratio':>6} {'maps':>5} | {'fixed_point()':>13} | {'fp 2-D Newton':>13} {'ratio':>6}"
     )
-    for k, phi0, e, tfm, tsm, trm, rhs, tff, tsf, maps, tfull in rows:
+    for k, phi0, e, tfm, tsm, trm, rhs, tff, tsf, maps, tfull, tnf in rows:
         print(
             f"{k:6.2f} {phi0:6.2f} {e:5.1f} | {tfm * 1e6:7.1f}us {tsm * 1e3:6.2f}ms {tsm / tfm:6.0f} {trm * 1e3:6.2f}ms {rhs:5.0f} |"
-            f" {tff * 1e3:6.3f}ms {tsf * 1e3:6.1f}ms {tsf / tff:6.0f} {maps:5.1f} | {tfull * 1e3:11.3f}ms"
+            f" {tff * 1e3:6.3f}ms {tsf * 1e3:6.1f}ms {tsf / tff:6.0f} {maps:5.1f} | {tfull * 1e3:11.3f}ms |"
+            f" {tnf * 1e3:11.3f}ms {tsf / tnf:6.0f}"
         )
     med = [statistics.median(col) for col in zip(*rows)]
     print(
         f"median              | {med[3] * 1e6:7.1f}us {med[4] * 1e3:6.2f}ms {med[4] / med[3]:6.0f} {med[5] * 1e3:6.2f}ms {med[6]:5.0f} |"
-        f" {med[7] * 1e3:6.3f}ms {med[8] * 1e3:6.1f}ms {med[8] / med[7]:6.0f} {med[9]:5.1f} | {med[10] * 1e3:11.3f}ms"
+        f" {med[7] * 1e3:6.3f}ms {med[8] * 1e3:6.1f}ms {med[8] / med[7]:6.0f} {med[9]:5.1f} | {med[10] * 1e3:11.3f}ms |"
+        f" {med[11] * 1e3:11.3f}ms {med[8] / med[11]:6.0f}"
     )
     print("ref* = reference path with the default max_step_size; rhs = scipy RHS calls per map;")
     print("maps = scipy map evaluations per converged fixed point (search from the paper's seeds)")
+    print(
+        "fp fast = fast.symmetric_newton_nb per seed (secant on the symmetric residual, then 2-D"
+        " Newton), as fixed_point() runs it;\nfp 2-D Newton = fast.newton_nb per seed (the paper's"
+        " algorithm, the fast path's search before), ratio against the same scipy search"
+    )
 
     code = (
         "import time; t=time.perf_counter(); from pipeline.bslip import fixed_point; "

@@ -131,7 +131,13 @@ def main(argv=None) -> int:
         from pipeline.maps.periodic import search_points
 
         dense_opts = default_options()
-        dense_opts["maps"].update(search="exhaustive", residual_samples=args.check_dense)
+        # an independent reference: dense uniform samples, no fold search
+        dense_opts["maps"].update(
+            search="exhaustive",
+            residual_samples=args.check_dense,
+            sample_spacing="uniform",
+            fold_iterations=0,
+        )
         dense = search_points(pts24, policy="aperture", options=dense_opts)
         same = np.array_equal(dense["n_fixed_points"], out24["n_fixed_points"])
         both = dense["exists"] & out24["exists"]

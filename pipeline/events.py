@@ -170,6 +170,87 @@ def plate_contacts(
     )
 
 
+def _ramp_zero(time: np.ndarray, force: np.ndarray, indices: np.ndarray) -> float:
+    """Zero crossing of the least-squares line through ``force[indices]`` (NaN if flat)."""
+    slope, intercept = np.polyfit(time[indices], force[indices], 1)
+    return float(-intercept / slope) if slope != 0 else math.nan
+
+
+def refine_edges(
+    time: np.ndarray,
+    vertical_force: np.ndarray,
+    contact: Contact,
+    *,
+    ramp_upper_n: float,
+    min_points: int = 3,
+    max_shift_s: float = 0.005,
+) -> Contact:
+    """TD and TO where the force ramps extrapolate to zero, not where they cross the threshold.
+
+    A threshold is crossed only after the leg has been loaded by that force, so a
+    threshold TD is late and a threshold TO early by about threshold / (dF/dt);
+    the leg is then already compressed at the "TD", which shortens l_TD and l_TO
+    and raises k (section 2.1.4's k = GRF_mid / Δl). Fitting a line to the
+    force ramp between zero and ``ramp_upper_n`` just inside the contact and
+    extrapolating it to zero force removes that bias for a spring-like leg, whose
+    force rises linearly from zero.
+
+    Parameters
+    ----------
+    time : ndarray, shape (n,)
+        Sample times (s).
+    vertical_force : ndarray, shape (n,)
+        Vertical force (N), preferably unfiltered (the low-pass rounds the ramp's foot).
+    contact : Contact
+        From :func:`plate_contacts`.
+    ramp_upper_n : float
+        Samples with force up to this value (N) at each end of the contact form the ramp.
+    min_points : int
+        Fewer ramp samples than this leave that edge at its threshold time.
+    max_shift_s : float
+        An extrapolated edge further than this from the threshold time (s), or on the
+        wrong side of it, is not trusted and the threshold time is kept.
+
+    Returns
+    -------
+    Contact
+        The same contact with refined ``touchdown_s`` and ``takeoff_s``.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 0.05, 0.001)
+    >>> f = np.clip(40.0 * np.minimum(t - 0.0105, 0.0405 - t), 0, None)   # ramps from 0 at 10.5 and 40.5 ms
+    >>> c = plate_contacts(t, f, force_threshold_n=0.05, hysteresis_n=0.0)[0]
+    >>> r = refine_edges(t, f, c, ramp_upper_n=0.2)
+    >>> round(c.touchdown_s * 1e3, 2), round(r.touchdown_s * 1e3, 2), round(r.takeoff_s * 1e3, 2)
+    (11.75, 10.5, 40.5)
+    """
+    time = np.asarray(time, dtype=float)
+    force = np.asarray(vertical_force, dtype=float)
+    touchdown, takeoff = contact.touchdown_s, contact.takeoff_s
+    if math.isfinite(touchdown):
+        i = contact.first_index
+        ramp = []
+        while i <= contact.last_index and np.isfinite(force[i]) and force[i] <= ramp_upper_n:
+            ramp.append(i)
+            i += 1
+        if len(ramp) >= min_points:
+            zero = _ramp_zero(time, force, np.array(ramp))
+            if math.isfinite(zero) and touchdown - max_shift_s <= zero <= touchdown:
+                touchdown = zero
+    if math.isfinite(takeoff):
+        i = contact.last_index
+        ramp = []
+        while i >= contact.first_index and np.isfinite(force[i]) and force[i] <= ramp_upper_n:
+            ramp.append(i)
+            i -= 1
+        if len(ramp) >= min_points:
+            zero = _ramp_zero(time, force, np.array(ramp[::-1]))
+            if math.isfinite(zero) and takeoff <= zero <= takeoff + max_shift_s:
+                takeoff = zero
+    return Contact(contact.plate, touchdown, takeoff, contact.first_index, contact.last_index)
+
+
 @dataclass(frozen=True)
 class SupportPhase:
     """An interval with a constant number of feet on the ground.

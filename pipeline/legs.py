@@ -34,11 +34,63 @@ from pipeline.validation import check_option
 PLANES = ("sagittal", "3d")
 
 
-def foot_point(cop: np.ndarray, toe_tip: np.ndarray) -> np.ndarray:
-    """The CoP where it is valid (finite), else the toe tip; shape (n, 3), metres."""
+def foot_point(
+    cop: np.ndarray,
+    toe_tip: np.ndarray,
+    *,
+    stance: np.ndarray | None = None,
+    invalid_cop: str = "toe_tip",
+) -> np.ndarray:
+    """The virtual leg's foot point: the CoP where it is valid (finite), else a stand-in.
+
+    Parameters
+    ----------
+    cop : ndarray, shape (n, 3)
+        Centre of pressure (m), NaN where Fz is below the CoP threshold.
+    toe_tip : ndarray, shape (n, 3)
+        Tip of the middle toe (m).
+    stance : ndarray of bool, shape (n,), optional
+        The samples of this leg's stance on the plate (needed for ``"nearest_valid_cop"``).
+    invalid_cop : {"toe_tip", "nearest_valid_cop"}
+        Where the CoP is invalid (at TD and TO, section 2.1.4): the toe-tip landmark
+        (the issue's rule), or, inside the stance, the stance's nearest valid CoP — the
+        foot does not move in stance, and the low-passed toe tip is smeared across its
+        abrupt stop at TD and start at TO (on the synthetic trials: k̂ 1.4 % and α0
+        0.3–0.7° off with the toe tip, 0.1 % and 0.03° with the nearest CoP). Outside
+        the stance the toe tip is used either way.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+
+    Examples
+    --------
+    >>> cop = np.array([[np.nan] * 3, [1.0, 0, 0], [2.0, 0, 0], [np.nan] * 3])
+    >>> toe = np.full((4, 3), 9.0)
+    >>> foot_point(cop, toe)[:, 0].tolist()
+    [9.0, 1.0, 2.0, 9.0]
+    >>> foot_point(cop, toe, stance=np.array([1, 1, 1, 0], bool), invalid_cop="nearest_valid_cop")[:, 0].tolist()
+    [1.0, 1.0, 2.0, 9.0]
+    """
     cop = np.asarray(cop, dtype=float)
     valid = np.all(np.isfinite(cop), axis=1)
-    return np.where(valid[:, None], cop, np.asarray(toe_tip, dtype=float))
+    foot = np.where(valid[:, None], cop, np.asarray(toe_tip, dtype=float))
+    if invalid_cop == "toe_tip":
+        return foot
+    if invalid_cop != "nearest_valid_cop":
+        raise ValueError(
+            f"invalid_cop must be 'toe_tip' or 'nearest_valid_cop', got {invalid_cop!r}"
+        )
+    if stance is None:
+        raise ValueError("invalid_cop='nearest_valid_cop' needs the stance mask")
+    stance = np.asarray(stance, dtype=bool)
+    valid_in_stance = np.flatnonzero(valid & stance)
+    if valid_in_stance.size == 0:
+        return foot
+    for i in np.flatnonzero(stance & ~valid):
+        nearest = valid_in_stance[np.argmin(np.abs(valid_in_stance - i))]
+        foot[i] = cop[nearest]
+    return foot
 
 
 def cop_toe_distance_leg_lengths(

@@ -181,6 +181,9 @@ class TrialResult:
         velocity, leg lengths and angles, energies).
     criteria : list of Criterion
     warnings : list of str
+    provenance : dict
+        JSON-ready record of how the trial was read (filled by :func:`process_trial`,
+        see :func:`trial_provenance`); empty from :func:`process_signals`.
     """
 
     steps: list[dict[str, Any]]
@@ -188,6 +191,7 @@ class TrialResult:
     series: pd.DataFrame
     criteria: list[criteria_stage.Criterion]
     warnings: list[str] = field(default_factory=list)
+    provenance: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -198,6 +202,7 @@ class ProcessResult:
     trials: pd.DataFrame
     failed: pd.DataFrame
     series: dict[str, pd.DataFrame]
+    provenance: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -254,6 +259,21 @@ def _infer_leg(
     return min(
         distance, key=lambda leg: distance[leg] if math.isfinite(distance[leg]) else math.inf
     )
+
+
+def _stance_samples(contact: events_stage.Contact, time: np.ndarray) -> np.ndarray:
+    """The samples from the one at or before TD to the one at or after TO, so that
+    values interpolated at the (refined) TD and TO times come from the stance's own
+    foot point."""
+    first = max(0, int(np.searchsorted(time, contact.touchdown_s, side="right")) - 1)
+    last = min(time.size - 1, int(np.searchsorted(time, contact.takeoff_s, side="left")))
+    if not np.isfinite(contact.touchdown_s):
+        first = 0
+    if not np.isfinite(contact.takeoff_s):
+        last = time.size - 1
+    mask = np.zeros(time.size, dtype=bool)
+    mask[first : last + 1] = True
+    return mask
 
 
 def _index_window(time: np.ndarray, start_s: float, end_s: float) -> tuple[int, int]:
@@ -383,7 +403,14 @@ def process_signals(
     force_arrays = [s["force"] for s in force_f]
     cops = [s["cop"] for s in force_f]
     contacts = []
-    for plate, force in zip(meta.plates, force_arrays):
+    # Events on the unfiltered vertical force by default: the zero-lag low-pass
+    # rounds the kink where the spring force returns to zero, so the filtered Fz
+    # crosses threshold - hysteresis 1-2 ms late at take-off (measured on the
+    # synthetic trials), which lengthens l_TO and biases k_hat.
+    event_forces = (
+        [s["force"] for s in forces] if e_set["detect_on_unfiltered_force"] else force_arrays
+    )
+    for plate, force in zip(meta.plates, event_forces):
         found = events_stage.plate_contacts(
             time,
             force[:, 1],
@@ -392,7 +419,16 @@ def process_signals(
             min_contact_s=e_set["min_contact_s"],
             plate=plate.id,
         )
-        contacts.append(_complete_contact(found, plate.id, source))
+        contact = _complete_contact(found, plate.id, source)
+        if e_set["edge_model"] == "linear_ramp":
+            contact = events_stage.refine_edges(
+                time,
+                force[:, 1],
+                contact,
+                ramp_upper_n=e_set["ramp_upper_n"],
+                max_shift_s=e_set["ramp_max_shift_s"],
+            )
+        contacts.append(contact)
     legs = [_infer_leg(p, c, time, cop, toes) for p, c, cop in zip(meta.plates, contacts, cops)]
     order = sorted(range(len(contacts)), key=lambda i: contacts[i].touchdown_s)
     first, second = order[0], order[1]
@@ -499,7 +535,15 @@ def process_signals(
 
     # -- per-stance parameters
     plane = l_set["plane"]
-    feet = [legs_stage.foot_point(cop, toes[leg]) for cop, leg in zip(cops, legs)]
+    feet = [
+        legs_stage.foot_point(
+            cop,
+            toes[leg],
+            stance=_stance_samples(contact, time),
+            invalid_cop=l_set["invalid_cop_foot"],
+        )
+        for cop, leg, contact in zip(cops, legs, contacts)
+    ]
     steps = []
     stance_params = []
     cop_outside = []
@@ -755,7 +799,64 @@ def process_trial(
     trial = load_trial(trial_dir)
     synced = load_synchronized(trial, settings)
     meta = trial_meta(trial, settings)
-    return process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result.provenance = trial_provenance(trial, synced, settings)
+    return result
+
+
+def trial_provenance(trial: Any, synced: Any, settings: Any) -> dict[str, Any]:
+    """How one trial was read: the record ``write_outputs`` puts in ``provenance/<trial_id>.json``.
+
+    Holds the synchronization actually used (method, ``force_offset_s`` found, trigger
+    time, resampling; issue 7 "record the offset found"), each plate's ingest record
+    (calibration source, bias, drift), the kinematics record (files, pixel convention,
+    reconstruction residuals, gaps filled and left, issue 8 "longer gaps ... are
+    reported") and the image-intensifier undistortion models, fitted once per grid
+    image: ``undistortion_models`` maps a file name to the model's ``to_dict()``,
+    which ``write_outputs`` writes as ``provenance/undistortion/<name>`` — the JSON
+    that ``kinematics.undistortion.model_file`` reads, so a fit can be reused for
+    other trials (issue 8: "saved in the output's provenance, never beside the raw
+    data"). All values are JSON-ready (numpy converted on writing).
+    """
+    import hashlib
+    import json
+
+    from pipeline.fileio import _json_default
+
+    kinematics_info = dict(synced.kinematics.info)
+    models = {}
+    cameras = {}
+    for camera, model in (kinematics_info.pop("undistortion", None) or {}).items():
+        if not isinstance(model, dict):
+            cameras[camera] = model
+            continue
+        text = json.dumps(model, sort_keys=True, default=_json_default)
+        name = f"{hashlib.sha256(text.encode()).hexdigest()[:16]}.json"
+        models[name] = model
+        cameras[camera] = {"model_file": f"undistortion/{name}", "fit": model.get("info")}
+    kinematics_info["undistortion"] = cameras
+    plates = []
+    for plate in synced.forces:
+        record = dict(plate.info)
+        record.pop("sync", None)
+        plates.append(record)
+    return {
+        "schema": "groundrun.provenance/1",
+        "trial_id": trial.trial_id,
+        "trial_dir": str(trial.trial_dir),
+        "mirrored": bool(trial.mirrored),
+        "settings_digest": _settings_digest(settings),
+        "sync": {
+            "method": synced.method,
+            "force_offset_s": synced.force_offset_s,
+            "trigger_time_s": synced.trigger_time_s,
+            "resampling": synced.resampling,
+            **synced.info,
+        },
+        "plates": plates,
+        "kinematics": kinematics_info,
+        "undistortion_models": models,
+    }
 
 
 def _frame(rows: list[dict[str, Any]], columns: list[str]) -> pd.DataFrame:
@@ -764,8 +865,12 @@ def _frame(rows: list[dict[str, Any]], columns: list[str]) -> pd.DataFrame:
 
 
 def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Path]:
-    """Write ``steps.csv``, ``trials.csv``, ``failed.csv`` and ``series/<trial_id>.parquet`` atomically."""
-    from pipeline.fileio import write_csv_atomic, write_parquet_atomic
+    """Write the tables, ``series/<trial_id>.parquet`` and ``provenance/<trial_id>.json`` atomically.
+
+    ``provenance/undistortion/<name>.json`` holds each undistortion model fitted
+    (see :func:`trial_provenance`), named by its content.
+    """
+    from pipeline.fileio import write_csv_atomic, write_json_atomic, write_parquet_atomic
 
     out = Path(out_dir)
     written = [
@@ -776,6 +881,15 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
     for trial_id, series in result.series.items():
         written.append(
             write_parquet_atomic(out / "series" / f"{_safe_name(trial_id)}.parquet", series)
+        )
+    for trial_id, record in result.provenance.items():
+        record = dict(record)
+        for name, model in record.pop("undistortion_models", {}).items():
+            destination = out / "provenance" / "undistortion" / name
+            if not destination.exists():  # named by content: an existing file is this model
+                written.append(write_json_atomic(destination, model))
+        written.append(
+            write_json_atomic(out / "provenance" / f"{_safe_name(trial_id)}.json", record)
         )
     return written
 
@@ -805,6 +919,7 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, Any]]) -> ProcessR
     trial_rows: list[dict[str, Any]] = []
     failed_rows: list[dict[str, Any]] = []
     series: dict[str, pd.DataFrame] = {}
+    provenance: dict[str, dict[str, Any]] = {}
     first_dir: dict[str, Path] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
         if status == "failed":
@@ -822,17 +937,22 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, Any]]) -> ProcessR
                 "trial ids must be unique within a batch",
                 where="key 'trial_id'",
             )
-            failed_rows.append({"trial_dir": str(trial_dir), "trial_id": trial_id, "error": str(error)})
+            failed_rows.append(
+                {"trial_dir": str(trial_dir), "trial_id": trial_id, "error": str(error)}
+            )
             continue
         first_dir[trial_id] = Path(trial_dir)
         step_rows.extend(value.steps)
         trial_rows.append(value.trial)
         series[value.trial["trial_id"]] = value.series
+        if value.provenance:
+            provenance[trial_id] = value.provenance
     return ProcessResult(
         steps=_frame(step_rows, STEP_COLUMNS),
         trials=_frame(trial_rows, TRIAL_COLUMNS),
         failed=_frame(failed_rows, FAILED_COLUMNS),
         series=series,
+        provenance=provenance,
     )
 
 
@@ -898,7 +1018,9 @@ def process_trials(
     return result
 
 
-def check_output_folder(out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]) -> None:
+def check_output_folder(
+    out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]
+) -> None:
     """Refuse an output folder that is, or lies inside, one of the trial folders.
 
     Nothing is ever written beside raw data (docs/CONTRIBUTING.md).

@@ -673,11 +673,13 @@ def validation_report(
     trial, problems = trial_problems(trial_dir)
     if trial is None:
         return problems, notes
+    missing_kinematics = False
     for key, rel in _paths_in(trial.spec):
         if key == "forces.file" or key.startswith("plates["):
             continue
         path = trial.path(rel, key=key)
         if not path.exists():
+            missing_kinematics = missing_kinematics or key.startswith("kinematics.")
             problems.append(
                 DataError(
                     trial.source,
@@ -718,6 +720,9 @@ def validation_report(
         notes.append(
             "kinematics not checked: pipeline.kinematics.load_trial_kinematics is not available yet"
         )
+        return problems, notes
+    if missing_kinematics:  # listed above; the reader would only report it again
+        notes.append("kinematics not read: a file named in trial.json is missing")
         return problems, notes
     try:
         kinematics = load_trial_kinematics(

@@ -14,6 +14,7 @@ from pipeline.events import (
     check_touchdown,
     contact_count,
     plate_contacts,
+    refine_edges,
     support_phases,
     toe_ground_contacts,
 )
@@ -122,3 +123,26 @@ def test_event_times_shift_with_the_time_base(shift, td, duration):
     (b,) = plate_contacts(time + shift, fz, force_threshold_n=0.2, hysteresis_n=0.05)
     assert b.touchdown_s - shift == pytest.approx(a.touchdown_s, abs=1e-9)
     assert b.takeoff_s - shift == pytest.approx(a.takeoff_s, abs=1e-9)
+
+
+def test_linear_ramp_edges_recover_the_true_touchdown_and_takeoff_under_noise():
+    # A spring-like stance: force rises linearly from zero at TD and returns to zero at TO.
+    rng = np.random.default_rng(3)
+    time = np.arange(0.0, 0.3, 0.001)
+    true_td, true_to = 0.0504, 0.2207
+    force = np.clip(np.minimum(35.0 * (time - true_td), 35.0 * (true_to - time)), 0.0, 2.5)
+    noisy = force + rng.normal(0.0, 0.002, time.size)
+    contact = plate_contacts(time, noisy, force_threshold_n=0.03, hysteresis_n=0.01)[0]
+    # the threshold alone is late at TD and early at TO by about threshold / slope
+    assert contact.touchdown_s - true_td > 0.0005 and true_to - contact.takeoff_s > 0.0003
+    refined = refine_edges(time, noisy, contact, ramp_upper_n=0.3)
+    assert refined.touchdown_s == pytest.approx(true_td, abs=1e-4)
+    assert refined.takeoff_s == pytest.approx(true_to, abs=1e-4)
+
+
+def test_linear_ramp_keeps_the_threshold_time_when_the_ramp_is_too_short():
+    time = np.arange(0.0, 0.05, 0.001)
+    force = np.where((time > 0.01) & (time < 0.04), 2.0, 0.0)  # a step: no ramp samples
+    contact = plate_contacts(time, force, force_threshold_n=0.03, hysteresis_n=0.01)[0]
+    refined = refine_edges(time, force, contact, ramp_upper_n=0.3)
+    assert (refined.touchdown_s, refined.takeoff_s) == (contact.touchdown_s, contact.takeoff_s)

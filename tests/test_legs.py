@@ -144,3 +144,17 @@ def test_cop_toe_distance_is_in_leg_lengths_and_ignores_invalid_cop():
     expected = np.hypot(0.02, 0.01) / np.hypot(0.03, 0.09)
     assert cop_toe_distance_leg_lengths(cop, toe, hip, stance) == pytest.approx(expected)
     assert np.isnan(cop_toe_distance_leg_lengths(cop, toe, hip, np.zeros(n, bool)))
+
+
+def test_nearest_valid_cop_stands_in_for_the_invalid_cop_only_inside_the_stance():
+    from pipeline.legs import foot_point
+
+    cop = np.full((6, 3), np.nan)
+    cop[2:4] = [[0.10, 0.0, 0.01], [0.11, 0.0, 0.01]]
+    toe = np.tile([0.5, 0.02, 0.0], (6, 1))
+    stance = np.array([False, True, True, True, True, False])
+    foot = foot_point(cop, toe, stance=stance, invalid_cop="nearest_valid_cop")
+    np.testing.assert_array_equal(foot[1], cop[2])  # TD side: the first valid CoP
+    np.testing.assert_array_equal(foot[4], cop[3])  # TO side: the last valid CoP
+    np.testing.assert_array_equal(foot[[0, 5]], toe[[0, 5]])  # swing: the toe tip
+    np.testing.assert_array_equal(foot_point(cop, toe)[1], toe[1])  # the rule

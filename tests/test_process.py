@@ -451,6 +451,50 @@ def test_a_second_trial_with_the_same_id_fails_instead_of_overwriting_the_first(
     assert "key 'trial_id'" in error and str(dirs[0]) in error and "\n" not in error
 
 
+def test_provenance_records_the_sync_offset_and_a_reusable_undistortion_model(tmp_path):
+    # Issue 7 "record the offset found", issue 8 "the fitted model is saved in the
+    # output's provenance (never beside the raw data) and can be reused".
+    from types import SimpleNamespace
+
+    from pipeline.kinematics.undistort import (
+        UndistortionModel,
+        fit_local_weighted_mean,
+        load_undistortion_model,
+    )
+    from pipeline.process import ProcessResult, TrialResult, collect, trial_provenance
+
+    grid = np.stack(np.meshgrid(np.arange(0, 101, 20.0), np.arange(0, 101, 20.0)), -1).reshape(-1, 2)
+    distorted = grid + 1e-4 * (grid - 50.0) * np.hypot(*(grid - 50.0).T)[:, None]
+    model = UndistortionModel(
+        (101, 101),
+        fit_local_weighted_mean(distorted, grid, n_neighbours=12),
+        fit_local_weighted_mean(grid, distorted, n_neighbours=12),
+        lookup_step_px=0.0,
+    )
+    kinematics = TimeSeries(np.arange(3) / 1000.0, info={"undistortion": {"camera 1": model.to_dict()}, "gaps": {}})
+    plate = TimeSeries(np.arange(3) / 1000.0, info={"plate": 1, "sync": {"force_offset_s": 0.0123}})
+    synced = SimpleNamespace(
+        kinematics=kinematics, forces=[plate], method="trigger", force_offset_s=0.0123,
+        trigger_time_s=0.2623, resampling="shift", info={"frame_rate_hz": 1000.0},
+    )  # fmt: skip
+    trial = SimpleNamespace(trial_id="Q1_T03", trial_dir=tmp_path / "Q1_T03", mirrored=False)
+    record = trial_provenance(trial, synced, load_settings())
+    assert record["sync"]["force_offset_s"] == 0.0123 and record["sync"]["method"] == "trigger"
+    result = TrialResult([], {"trial_id": "Q1_T03"}, pd.DataFrame({"time_s": [0.0]}), [], provenance=record)
+    batch = collect([trial.trial_dir], [("ok", result)])
+    assert isinstance(batch, ProcessResult)
+    out = tmp_path / "out"
+    from pipeline.process import write_outputs
+
+    write_outputs(batch, out)
+    written = json.loads((out / "provenance" / "Q1_T03.json").read_text())
+    assert written["sync"]["force_offset_s"] == 0.0123
+    model_file = out / "provenance" / written["kinematics"]["undistortion"]["camera 1"]["model_file"]
+    reused = load_undistortion_model(model_file)
+    points = np.array([[30.0, 70.0], [55.0, 41.0]])
+    np.testing.assert_allclose(reused.undistort(points), model.undistort(points), atol=1e-12)
+
+
 def test_batch_goes_on_past_a_bad_trial_and_lists_it_in_failed(tmp_path):
     bad = tmp_path / "broken"
     bad.mkdir()
@@ -637,6 +681,9 @@ def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path)
     result = process_trials([folder, broken], settings=TEST_SETTINGS, out_dir=out, progress=False)
     assert list(result.failed["trial_dir"]) == [str(broken)]
     assert len(result.trials) == 1 and len(result.steps) == 2
+    provenance = json.loads((out / "provenance" / "SIM_T01.json").read_text())
+    assert provenance["sync"]["force_offset_s"] == 0.0 and provenance["sync"]["method"] == "offset"
+    assert "gaps" in provenance["kinematics"]
     _, truth = GAIT[0], GAIT[3]
     direct = process_signals(*GAIT[:3], settings=TEST_SETTINGS)
     for read, computed in zip(result.steps.to_dict(orient="records"), direct.steps):
@@ -649,6 +696,11 @@ def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path)
     assert {"com_fused_x_m", "force_p1_y_n", "cop_p2_x_m", "leg_length_p1_m", "phi_deg"} <= set(
         series.columns
     )
+    # the series are described in data_schemas/ like the tables (issue 9 "Output")
+    for row in (series.iloc[0].to_dict(), series.iloc[len(series) // 2].to_dict()):
+        row = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+        assert schema_problems(row, "series.schema.json") == []
+    assert schema_problems({**row, "k_hat": 1.0}, "series.schema.json")  # closed: new columns documented
     steps_csv = pd.read_csv(out / "steps.csv")
     assert list(steps_csv.columns) == STEP_COLUMNS and len(steps_csv) == 2
     for row in _json_rows(steps_csv):

@@ -94,14 +94,13 @@ def biased_run(tmp_path_factory):
 # remove the mark.
 PIPELINE_MISSES_TRUTH = pytest.mark.xfail(
     strict=True,
-    reason="stages (issue 9): take-off detected 1.3-1.8 ms late after the 60 Hz filter (k-hat -0.5 %); "
-    "the new foot at TD is the low-passed toe tip (alpha0 -0.3..-0.6 deg); S2013_T004 plate 2: the "
-    "single-support window runs past the next off-plate touch-down (delta_l <= 0)",
+    reason="stages (issue 9): the foot point at TD/TO is the 30 Hz low-passed toe tip, 0.1-1.6 mm off; "
+    "l_TD/l_TO err by up to 1.6 mm, k-hat by up to 1.0 % with the noise off (exact foot point: 0.04 mm); "
+    "see docs/status/synth.md",
 )
 
 
 @pytest.mark.slow
-@PIPELINE_MISSES_TRUTH
 def test_default_noise_recovers_the_truth_on_18_trials(default_run):
     result, truths = default_run
     errors = _errors(result, truths)

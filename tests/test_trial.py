@@ -17,6 +17,7 @@ from pipeline.trial import (
     load_trial,
     trial_problems,
     validate_trial,
+    validation_report,
 )
 from tests.ingest import plate_fixtures as fx
 
@@ -220,3 +221,12 @@ def test_landmarks_in_the_wrong_length_unit_are_refused_naming_the_key(tmp_path,
     problems = [str(p) for p in kinematics_problems(trial, _walking_landmarks(scale=scale))]
     assert len(problems) == 2  # one per leg
     assert all("key 'kinematics.length_unit'" in p for p in problems), problems
+
+
+def test_a_missing_kinematics_file_is_listed_once(tmp_path):
+    folder = fx.write_trial(tmp_path)
+    (folder / "xray" / "dlt.csv").unlink()
+    problems, notes = validation_report(folder, load_settings())
+    named = [str(p) for p in problems if "dlt.csv" in str(p)]
+    assert len(named) == 1 and "kinematics.dlt_coefficients" in named[0], named
+    assert any("kinematics not read" in n for n in notes)

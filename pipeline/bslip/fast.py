@@ -1421,8 +1421,9 @@ def symmetric_newton_nb(y, energy, policy, angle, l0, tol, max_iter, fd_step, rt
 
     1. Secant iteration on the symmetric residual r(ŷ) of :func:`symmetric_residual_nb`
        (half a step per evaluation; the first slope by a forward difference of size
-       ``fd_step``), while every iterate touches down rising and reaches the
-       double-support midpoint, until the correction is below 1e-11 (1e-11·ŷ above 1).
+       ``fd_step``), while every iterate reaches the double-support midpoint, until the
+       correction is below max(1e-11, 10 rtol)·max(1, ŷ); the last iterate must touch down
+       rising.
     2. :func:`newton_nb` from (0, ŷ_r) with the remaining iteration budget: it returns at
        once when the map already closes there to ``tol`` (the root of r is a fixed point
        of P up to the integrator's error), else it polishes in 2-D.
@@ -1439,13 +1440,13 @@ def symmetric_newton_nb(y, energy, policy, angle, l0, tol, max_iter, fd_step, rt
     st, r_cur, rising = symmetric_residual_nb(y_cur, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
     converged = False
     steps = 0
-    if st == OK and rising and r_cur == r_cur:
+    if st == OK:
         y_prev = y_cur + fd_step
-        st, r_prev, rising = symmetric_residual_nb(y_prev, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-        if st == OK and rising:
+        st, r_prev, _ = symmetric_residual_nb(y_prev, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        if st == OK:
             for _ in range(max_iter):
                 if r_cur == 0.0:
-                    converged = True
+                    converged = rising
                     break
                 slope = (r_cur - r_prev) / (y_cur - y_prev)
                 if not (math.isfinite(slope) and slope != 0.0):
@@ -1457,11 +1458,13 @@ def symmetric_newton_nb(y, energy, policy, angle, l0, tol, max_iter, fd_step, rt
                 steps += 1
                 if not math.isfinite(y_cur):
                     break
-                if abs(dy) <= 1e-11 * max(1.0, abs(y_cur)):
-                    converged = True
+                if abs(dy) <= max(1e-11, 10.0 * rtol) * max(1.0, abs(y_cur)):
+                    # touch-down direction of the last evaluated iterate, ~1e-8 away (the
+                    # acceptance checks it again on the full map at the fixed point)
+                    converged = rising
                     break
                 st, r_cur, rising = symmetric_residual_nb(y_cur, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-                if st != OK or not rising:
+                if st != OK:
                     break
     if converged and steps < max_iter:
         st, it, closure = newton_nb(0.0, y_cur, energy, policy, angle, l0, tol, max_iter - steps, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip

@@ -38,6 +38,7 @@ MAPS_KEYS = (
     "residual_samples",
     "sample_spacing",
     "edge_bisections",
+    "fold_iterations",
     "edge_fraction",
     "root_tolerance",
     "root_max_iterations",
@@ -294,6 +295,7 @@ def _option_vectors(
         "max_integrator_steps": int(solver["max_integrator_steps"]),
         "max_events": int(solver["max_events"]),
         "energy_mode": int(energy_mode),
+        "fold_iterations": int(maps["fold_iterations"]),
         "cosine_spacing": int(
             check_option(maps["sample_spacing"], ("cosine", "uniform"), name="maps.sample_spacing")
             == "cosine"

@@ -116,7 +116,9 @@ def plot_stability(ds: Any, out_dir: Path, *, stem: str, title: str, third: str,
     _stability_scatter(ax, pts, stability, size=_marker_size(stability.size))
     _axis_labels(ax, pts["angle_name"], third)
     ax.set_title(title)
-    ax.legend(loc="upper left", fontsize="small", title="stability type (count, share)", markerscale=3)
+    ax.legend(
+        loc="upper left", fontsize="small", title="stability type (count, share)", markerscale=3
+    )
     if projection:
         ax2 = fig.add_subplot(1, 2, 2)
         for kind, (color, label) in STABILITY_STYLE.items():

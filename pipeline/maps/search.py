@@ -21,13 +21,14 @@ Exhaustive symmetric search
     from which the touch-down condition can still be met (fixed aperture: swing
     foot above the ground at the LTP, ŷ > k̂ cos φ0; fixed attack: ŷ < k̂ sin α0).
     An empty interval rejects the point at no integration cost. Otherwise r is
-    sampled at ``residual_samples`` heights; every sign change between neighbouring
-    valid samples (status ok, CoM rising at touch-down) is a bracket, polished by the
-    Illinois method to ``root_tolerance`` (the samples are spaced uniformly or, by default,
-    Chebyshev–Lobatto, denser near both bounds where the orbits change fastest); at the edges of the valid runs (where the
-    orbit stops touching down while rising, or stops reaching the midpoint) the
-    validity boundary is located by bisection and the residual there checked for a
-    sign change, so that a root next to such an edge is not lost. Every root is
+    sampled at ``residual_samples`` heights (Chebyshev–Lobatto spaced by default, denser near
+    both bounds where the orbits change fastest). A sample is valid when the sequence LTP → TD →
+    midpoint is reached; every sign change between neighbouring valid samples is a bracket,
+    polished by the Illinois method to ``root_tolerance``. At the edges of the valid runs the
+    validity boundary is located by bisection and the residual there checked for a sign
+    change, so that a root next to a failure region is not lost; and where |r| has a local
+    minimum between samples of one sign, a parabolic search for that minimum looks for a pair
+    of close roots (a fold of the fixed points) and splits it into two brackets. Every root is
     verified on the full Poincaré map: the sequence LTP → TD (rising) → TO → LTP,
     closure |P(s) − s| <= ``closure_tolerance``; then DP by the solver's finite
     differences, its eigenvalues and the stability type; and the fixed-attack map
@@ -158,6 +159,7 @@ IOPT_NAMES = (
     "max_events",
     "energy_mode",
     "cosine_spacing",
+    "fold_iterations",
 )
 FOPT_NAMES = (
     "root_tolerance",
@@ -178,8 +180,8 @@ FOPT_NAMES = (
 )
 (
     IO_SEARCH, IO_SAMPLES, IO_EDGE, IO_ROOTIT, IO_NEWTONIT, IO_SEEDS, IO_ALLSEEDS,
-    IO_CENTRAL, IO_MAXSTEPS, IO_MAXEV, IO_EMODE, IO_COSINE,
-) = range(12)  # fmt: skip
+    IO_CENTRAL, IO_MAXSTEPS, IO_MAXEV, IO_EMODE, IO_COSINE, IO_FOLD,
+) = range(13)  # fmt: skip
 (
     FO_ROOTTOL, FO_CLOSURE, FO_MINPSI, FO_MATCH, FO_SYM, FO_NEWTONTOL, FO_FDSTEP, FO_JSTEP,
     FO_SEEDBASE, FO_SEEDMARGIN, FO_RTOL, FO_ATOL, FO_TMAX, FO_EDGEFRAC, FO_HMAX,
@@ -403,6 +405,48 @@ def _linearise(x_rel, y, energy, policy, angle, k_hat, iopt, fopt, ev_kind, ev_t
 
 
 @njit(cache=True)
+def _fold(ya, ra, yb, rb, yc, rc, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """Look for a pair of close roots where |r| has a local minimum at sample b (a < b < c).
+
+    Successive parabolic steps towards the minimum of sign·r (Brent-style, bracketed in (a, c));
+    as soon as a point with the opposite sign is found, returns it (it splits the interval into
+    two brackets). Returns (found, ŷ, r there, evaluations).
+    """
+    sign = 1.0 if rb > 0.0 else -1.0
+    fa, fb, fc = sign * ra, sign * rb, sign * rc
+    evals = 0
+    for _ in range(iopt[IO_FOLD]):
+        den = (yb - ya) * (fb - fc) - (yb - yc) * (fb - fa)
+        v = 0.5 * (ya + yb)
+        if den != 0.0:
+            v = yb - 0.5 * ((yb - ya) ** 2 * (fb - fc) - (yb - yc) ** 2 * (fb - fa)) / den
+        width = yc - ya
+        if not (ya + 1e-3 * width < v < yc - 1e-3 * width) or abs(v - yb) < 1e-9 * width:
+            # fall back to the middle of the larger side
+            v = 0.5 * (ya + yb) if (yb - ya) > (yc - yb) else 0.5 * (yb + yc)
+        st, rv, _ = _residual(v, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        evals += 1
+        if st != fast.OK:
+            return False, v, math.nan, evals
+        fv = sign * rv
+        if fv <= 0.0:
+            return True, v, rv, evals
+        if fv < fb:
+            if v < yb:
+                yc, fc = yb, fb
+            else:
+                ya, fa = yb, fb
+            yb, fb = v, fv
+        elif v < yb:
+            ya, fa = v, fv
+        else:
+            yc, fc = v, fv
+        if yc - ya <= fopt[FO_ROOTTOL] * max(1.0, abs(yb)):
+            break
+    return False, yb, sign * fb, evals
+
+
+@njit(cache=True)
 def exhaustive_roots(k_hat, angle, third, policy, iopt, fopt, low, high, roots, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """All verified symmetric fixed points ŷ* in (low, high), ascending, written into ``roots``.
 
@@ -448,7 +492,7 @@ def exhaustive_roots(k_hat, angle, third, policy, iopt, fopt, low, high, roots, 
         elif st != fast.OK:
             fail_counts[st] += 1
     # candidate brackets (a, fa, b, fb)
-    cand = np.empty((2 * n + 2, 4))
+    cand = np.empty((3 * n + 2, 4))
     n_cand = 0
     any_valid = False
     for i in range(n):
@@ -487,6 +531,39 @@ def exhaustive_roots(k_hat, angle, third, policy, iopt, fopt, low, high, roots, 
                 cand[n_cand, 2] = b
                 cand[n_cand, 3] = fb
                 n_cand += 1
+    # a local minimum of |r| between two samples of the same sign may hide a pair of close roots
+    # (a fold of the fixed points): search it, and split it into two brackets if r changes sign
+    if iopt[IO_FOLD] > 0:
+        for i in range(1, n - 1):
+            if not (ok[i - 1] and ok[i] and ok[i + 1]):
+                continue
+            if (
+                rs[i] == 0.0
+                or (rs[i - 1] > 0.0) != (rs[i] > 0.0)
+                or (rs[i + 1] > 0.0) != (rs[i] > 0.0)
+            ):
+                continue
+            if not (abs(rs[i]) < abs(rs[i - 1]) and abs(rs[i]) <= abs(rs[i + 1])):
+                continue
+            found, yv, rv, used = _fold(ys[i - 1], rs[i - 1], ys[i], rs[i], ys[i + 1], rs[i + 1], k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+            evals += used
+            if found and n_cand + 2 <= cand.shape[0]:
+                if rv == 0.0:
+                    cand[n_cand, 0] = yv
+                    cand[n_cand, 1] = 0.0
+                    cand[n_cand, 2] = yv
+                    cand[n_cand, 3] = 0.0
+                    n_cand += 1
+                    continue
+                cand[n_cand, 0] = ys[i - 1]
+                cand[n_cand, 1] = rs[i - 1]
+                cand[n_cand, 2] = yv
+                cand[n_cand, 3] = rv
+                cand[n_cand + 1, 0] = yv
+                cand[n_cand + 1, 1] = rv
+                cand[n_cand + 1, 2] = ys[i + 1]
+                cand[n_cand + 1, 3] = rs[i + 1]
+                n_cand += 2
     n_roots = 0
     n_rejected = 0
     n_falling = 0

@@ -57,6 +57,17 @@ def write_xmalab_2d(path: Path, markers, xy) -> None:
     path.write_text(header + "\n" + "\n".join(rows) + "\n")
 
 
+def test_first_frame_sets_the_frame_numbers_on_the_documented_clock():
+    # docs/trial_folder.md and docs/contracts.md: frame f is at (f - 1) / frame_rate_hz,
+    # first_frame is the frame number of the file's first row.
+    ts = load_trial_kinematics(
+        DATA, xmalab_spec(first_frame=251), {"hip_l": "hipL"}, settings=SETTINGS
+    )
+    assert ts.info["frames"][0] == 251
+    np.testing.assert_allclose(ts.time, (np.asarray(ts.info["frames"]) - 1) / 1000.0)
+    assert ts.time[0] == pytest.approx(0.25)
+
+
 def test_xmalab_2d_reconstructs_the_3d_export_in_metres():
     ts = load_trial_kinematics(
         DATA,

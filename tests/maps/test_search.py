@@ -183,3 +183,19 @@ def test_newton_flags_a_real_asymmetric_fixed_point_beside_the_symmetric_one():
     assert abs(nxt.x_rel_hat - x_rel) < 1e-7 and abs(nxt.y_hat - y) < 1e-7
     # and it is not the symmetric one the exhaustive search reports
     assert abs(out["y_hat"] - y) > 1e-3 and out["x_rel_hat"] == 0.0
+
+
+def test_fold_search_finds_a_close_pair_of_roots_between_two_samples():
+    # a 100^3 grid point where two symmetric fixed points lie 0.063 apart, between two samples
+    k_hat, phi0_deg, energy = 2 + 8 * 38 / 99, 45 + 35 * 44 / 99, 1.5 + 13.5 * 26 / 99
+    point = np.array([[k_hat, math.radians(phi0_deg), energy]])
+    without = search_points(point, policy="aperture", options={"maps": {"search": "exhaustive", "fold_iterations": 0}})  # fmt: skip
+    with_fold = search_points(point, policy="aperture", options={"maps": {"search": "exhaustive"}})
+    dense = search_points(point, policy="aperture", options={"maps": {"search": "exhaustive", "residual_samples": 300, "sample_spacing": "uniform", "fold_iterations": 0}})  # fmt: skip
+    assert without["n_fixed_points"][0] == 0
+    assert with_fold["n_fixed_points"][0] == dense["n_fixed_points"][0] == 2
+    for y in (with_fold["y_hat"][0], with_fold["y_hat_other"][0]):
+        res = symmetric_residual(y, k_hat=k_hat, energy_hat=energy, phi0_deg=phi0_deg, path="reference")
+        assert res.status == "ok" and res.rising and abs(res.residual) < 1e-7
+    assert with_fold["y_hat"][0] == pytest.approx(dense["y_hat"][0], abs=1e-9)
+    assert with_fold["y_hat_other"][0] == pytest.approx(dense["y_hat_other"][0], abs=1e-9)
