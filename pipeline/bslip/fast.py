@@ -113,13 +113,19 @@ def rhs(s, cfg, out):
     if cfg[0] > 0.5:
         dx = x - cfg[1]
         dy = y - cfg[2]
-        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        r2 = dx * dx + dy * dy
+        # l0 / sqrt(r2) as l0 sqrt(r2) / r2: the square root and the division are independent
+        # and overlap in the pipeline (the sequential form is the latency chain of a stage)
+        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
         ax += dx * c
         ay += dy * c
     if cfg[3] > 0.5:
         dx = x - cfg[4]
         dy = y - cfg[5]
-        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        r2 = dx * dx + dy * dy
+        # l0 / sqrt(r2) as l0 sqrt(r2) / r2: the square root and the division are independent
+        # and overlap in the pipeline (the sequential form is the latency chain of a stage)
+        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
         ax += dx * c
         ay += dy * c
     out[0] = s[2]
@@ -137,13 +143,19 @@ def _accel(x, y, cfg):
     if cfg[0] > 0.5:
         dx = x - cfg[1]
         dy = y - cfg[2]
-        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        r2 = dx * dx + dy * dy
+        # l0 / sqrt(r2) as l0 sqrt(r2) / r2: the square root and the division are independent
+        # and overlap in the pipeline (the sequential form is the latency chain of a stage)
+        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
         ax += dx * c
         ay += dy * c
     if cfg[3] > 0.5:
         dx = x - cfg[4]
         dy = y - cfg[5]
-        c = l0 / math.sqrt(dx * dx + dy * dy) - 1.0
+        r2 = dx * dx + dy * dy
+        # l0 / sqrt(r2) as l0 sqrt(r2) / r2: the square root and the division are independent
+        # and overlap in the pipeline (the sequential form is the latency chain of a stage)
+        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
         ax += dx * c
         ay += dy * c
     return ax, ay

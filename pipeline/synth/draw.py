@@ -91,9 +91,9 @@ _FIXED_POINT_FIELDS = (
 
 
 def _q(value: float) -> float:
-    """``value`` rounded to 12 significant digits (absolute 1e-13 below 0.1, for x̂_rel* ≈ 0)."""
+    """``value`` rounded to 12 significant digits, and to 1e-10 absolute below 0.1 (x̂_rel* ≈ 0)."""
     value = float(value)
-    return round(value, 13) if abs(value) < 0.1 else float(f"{value:.12g}")
+    return round(value, 10) + 0.0 if abs(value) < 0.1 else float(f"{value:.12g}")
 
 
 def foot_spacing_hat(k_hat: float, alpha0_deg: float, phi0_deg: float) -> float:

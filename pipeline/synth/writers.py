@@ -164,7 +164,9 @@ def write_bytes_atomic(destination: str | os.PathLike, data: bytes) -> Path:
 
 def _rounded(obj, digits: int):
     if isinstance(obj, float):
-        return float(f"{obj:.{digits}g}") if np.isfinite(obj) else None
+        # significant digits, and the same number of decimals: values at round-off level
+        # (a 1e-13 speed difference) print as 0 instead of as noise
+        return round(float(f"{obj:.{digits}g}"), digits - 1) + 0.0 if np.isfinite(obj) else None
     if isinstance(obj, np.generic):
         return _rounded(obj.item(), digits)
     if isinstance(obj, np.ndarray):
@@ -177,7 +179,7 @@ def _rounded(obj, digits: int):
 
 
 def json_text(obj, *, digits: int = 12) -> str:
-    """Indented JSON with a trailing newline, floats rounded to ``digits`` significant digits.
+    """Indented JSON with a trailing newline, floats rounded to ``digits`` significant digits (and digits − 1 decimals).
 
     Twelve digits are far beyond any tolerance, and they keep the files byte-identical across
     platforms and library versions whose floating-point results differ in the last bits.
