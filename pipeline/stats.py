@@ -256,7 +256,10 @@ def fit_regression(
         The OLS slope, intercept, r² and p (of the slope), and the MixedLM slope,
         intercept, p and the animal random-intercept s.d.; ``mixed_status`` is
         ``"ok"``, ``"not_converged"``, ``"singular"`` (no between-animal variance
-        estimable) or ``"too_few_animals"``.
+        estimable), ``"not_identifiable"`` (one observation per animal, so the
+        random intercept cannot be told from the residual) or ``"too_few_animals"``.
+        The mixed p-value is a Wald z-test, optimistic with as few animals as a
+        typical study has (the paper's 4).
     """
     import statsmodels.api as sm
 
@@ -287,7 +290,10 @@ def fit_regression(
     slope, intercept = float(ols.params[1]), float(ols.params[0])
     mixed = (nan, nan, nan, nan)
     status = "too_few_animals"
-    if n_animals >= 2:
+    if n_animals >= 2 and n <= n_animals:
+        # one observation per animal: the random intercept is the residual itself
+        status = "not_identifiable"
+    elif n_animals >= 2:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
@@ -495,7 +501,8 @@ MIXED_MODEL_NOTE = (
     "(statsmodels MixedLM, REML). Trials of one bird are not independent; where birds differ "
     "in their mean, the OLS slope mixes within-bird and between-bird variation and its p-value "
     "overstates the evidence. A 'singular' status means no between-animal variance was "
-    "estimable (the mixed slope then equals the OLS slope)."
+    "estimable (the mixed slope then equals the OLS slope); 'not_identifiable' means one observation "
+    "per animal. The mixed p-value is a Wald z-test and is optimistic with few animals."
 )
 
 

@@ -89,17 +89,6 @@ def biased_run(tmp_path_factory):
     return _run(tmp_path_factory, "biased", 6, noise="off", com_bias_mm=3.0)
 
 
-# Known pipeline-side misses, diagnosed in docs/status/synth.md ("Findings for stages"); the tolerances
-# are the issue's and stay. strict: the test fails (XPASS) as soon as the pipeline meets them — then
-# remove the mark.
-PIPELINE_MISSES_TRUTH = pytest.mark.xfail(
-    strict=True,
-    reason="stages (issue 9): the foot point at TD/TO is the 30 Hz low-passed toe tip, 0.1-1.6 mm off; "
-    "l_TD/l_TO err by up to 1.6 mm, k-hat by up to 1.0 % with the noise off (exact foot point: 0.04 mm); "
-    "see docs/status/synth.md",
-)
-
-
 @pytest.mark.slow
 def test_default_noise_recovers_the_truth_on_18_trials(default_run):
     result, truths = default_run
@@ -114,7 +103,6 @@ def test_default_noise_recovers_the_truth_on_18_trials(default_run):
 
 
 @pytest.mark.slow
-@PIPELINE_MISSES_TRUTH
 def test_noise_off_recovers_the_truth_tightly(quiet_run):
     result, truths = quiet_run
     worst = _worst(_errors(result, truths))

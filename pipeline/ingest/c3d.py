@@ -78,6 +78,48 @@ class C3DPlatform:
         return self.corners_m.mean(axis=0)
 
 
+def _truncation_problem(path: str | os.PathLike) -> str | None:
+    """A problem when the file is shorter than the frames its header declares (else None).
+
+    ezc3d reads a cut-off file up to its end and reports the frames it found, so the
+    declared size is checked here, from the C3D header (words 2-5, 7-9: points, analog
+    measurements per frame, first and last frame, scale factor whose sign selects
+    float or integer storage, first data block) and the processor type in the
+    parameter section (Intel or MIPS; DEC files and files with more frames than the
+    header's 16-bit word holds are not checked).
+    """
+    import struct
+
+    from pipeline.fileio import open_raw
+
+    with open_raw(path, "rb") as handle:
+        header = handle.read(512)
+        if len(header) < 512:
+            return None  # ezc3d names an empty or tiny file
+        parameter_block = header[0]
+        handle.seek(max(parameter_block - 1, 0) * 512)
+        parameter_header = handle.read(4)
+        handle.seek(0, os.SEEK_END)
+        size = handle.tell()
+    if len(parameter_header) < 4:
+        return None
+    order = {84: "<", 86: ">"}.get(parameter_header[3])
+    if order is None:
+        return None
+    points, analogs, first, last = struct.unpack(order + "4H", header[2:10])
+    (scale,) = struct.unpack(order + "f", header[12:16])
+    (data_block,) = struct.unpack(order + "H", header[16:18])
+    if last == 0xFFFF or last < first or data_block < 1:
+        return None
+    frames = last - first + 1
+    bytes_per_frame = (4 * points + analogs) * (4 if scale < 0 else 2)
+    expected = (data_block - 1) * 512 + frames * bytes_per_frame
+    if size >= expected:
+        return None
+    held = max(size - (data_block - 1) * 512, 0) // bytes_per_frame if bytes_per_frame else 0
+    return f"truncated file: the header declares {frames} frames, the file holds {held}"
+
+
 def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
     """Read the analog channels and force-platform descriptions of a C3D file.
 
@@ -106,6 +148,9 @@ def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
     source = str(path)
     if not os.path.isfile(path):
         raise DataError(source, "file not found")
+    truncated = _truncation_problem(path)
+    if truncated:
+        raise DataError(source, truncated)
     try:
         c3d = ezc3d.c3d(os.fspath(path))
     except Exception as exc:  # ezc3d raises RuntimeError/IOError with C++ messages

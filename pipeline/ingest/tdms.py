@@ -7,7 +7,10 @@ properties ``wf_start_offset`` + i·``wf_increment``.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -45,9 +48,18 @@ def read_tdms(path: str | os.PathLike, *, group: str | None = None) -> TimeSerie
     if not os.path.isfile(path):
         raise DataError(source, "file not found")
     try:
-        tdms = TdmsFile.read(path)
+        with _nptdms_warnings() as warnings:
+            tdms = TdmsFile.read(path)
     except Exception as exc:  # npTDMS raises bare ValueError/KeyError/struct.error on bad bytes
         raise DataError(source, f"not a readable TDMS file ({type(exc).__name__}: {exc})") from None
+    # npTDMS reads what it can of a cut-off file and logs a warning: refuse instead,
+    # in one line, and keep its log lines off the technician's screen.
+    for message in warnings:
+        if "less data than expected" in message or "not a multiple of the chunk size" in message:
+            raise DataError(
+                source,
+                "truncated file: its last segment holds less data than its header declares",
+            )
     groups = [g for g in tdms.groups() if any(len(ch) for ch in g.channels())]
     if group is None:
         if not groups:
@@ -110,3 +122,27 @@ def read_tdms(path: str | os.PathLike, *, group: str | None = None) -> TimeSerie
         "wf_start_time": None if start is None else str(start),
     }
     return TimeSeries(time, data, units=units, info=info)
+
+
+@contextlib.contextmanager
+def _nptdms_warnings() -> Iterator[list[str]]:
+    """Collect npTDMS's log messages (instead of letting them reach stderr)."""
+    messages: list[str] = []
+
+    class _Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            messages.append(record.getMessage())
+
+    from nptdms.log import log_manager  # npTDMS prints through its own console handler
+
+    logger = logging.getLogger("nptdms")  # its module loggers propagate here
+    handler = _Collect(level=logging.WARNING)
+    console = log_manager.console_handler
+    console_level = console.level
+    logger.addHandler(handler)
+    console.setLevel(logging.CRITICAL + 1)
+    try:
+        yield messages
+    finally:
+        logger.removeHandler(handler)
+        console.setLevel(console_level)

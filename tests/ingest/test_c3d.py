@@ -131,6 +131,27 @@ def test_not_a_c3d_file_is_one_line(tmp_path):
     assert str(info.value).startswith(str(path)) and "\n" not in str(info.value)
 
 
+def test_a_truncated_file_is_refused_naming_the_frames(tmp_path):
+    # ezc3d reads a cut-off file up to its end and reports fewer frames; the reader
+    # must call it truncated, not hand on a shorter record.
+    from pipeline.ingest.c3d import write_type4_c3d
+    from pipeline.trial import load_trial
+    from tests.ingest.plate_fixtures import write_trial
+
+    trial = load_trial(write_trial(tmp_path / "t"))
+    time = np.arange(400) / 1000.0
+    plates = [(plate, np.zeros((time.size, 6))) for plate in trial.plates]
+    whole = tmp_path / "whole.c3d"
+    write_type4_c3d(whole, time, plates)
+    assert read_c3d(whole)[0].n_samples == 400
+    cut = tmp_path / "cut.c3d"
+    data = whole.read_bytes()
+    cut.write_bytes(data[: len(data) - 10_000])
+    with pytest.raises(DataError, match=r"truncated file: the header declares 400 frames") as info:
+        read_c3d(cut)
+    assert str(info.value).startswith(str(cut)) and "\n" not in str(info.value)
+
+
 def test_our_plates_written_as_type4_read_back_to_the_same_reaction(tmp_path):
     import ezc3d
 

@@ -101,3 +101,24 @@ def test_garbage_is_one_line(tmp_path):
     with pytest.raises(DataError) as info:
         read_tdms(path)
     assert "\n" not in str(info.value)
+
+
+def test_a_truncated_file_is_refused_in_one_line_without_nptdms_log_output(tmp_path, capfd):
+    # npTDMS reads a cut-off file "to the end" and logs warnings on stderr through its
+    # own console handler; the technician must see one line naming the file instead.
+    path = tmp_path / "plates.tdms"
+    props = {"wf_increment": 0.001, "unit_string": "V"}
+    _write(path, [(f"Fz{i}", np.linspace(0, 1, 2000), props) for i in (1, 2)])
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) - 3000])
+    with pytest.raises(DataError, match="truncated file") as info:
+        read_tdms(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+    assert capfd.readouterr().err == ""
+    np.testing.assert_array_equal(read_tdms(_complete(tmp_path))["Fz1"], np.linspace(0, 1, 10))
+
+
+def _complete(tmp_path):
+    path = tmp_path / "ok.tdms"
+    _write(path, [("Fz1", np.linspace(0, 1, 10), {"wf_increment": 0.001})])
+    return path
