@@ -242,9 +242,12 @@ def _infer_leg(
     time: np.ndarray,
     cop: np.ndarray,
     toes: dict[str, np.ndarray],
+    source: str = "trial",
 ) -> str:
-    if plate.leg in LEG_SUFFIX:
-        return plate.leg
+    # The leg on the plate: trial.json's, or (infer) the toe tip nearest the CoP at
+    # mid-contact. A declared leg is checked against that nearest toe: with the legs
+    # swapped, the foot point at TD and TO would be the other leg's toe and every
+    # length and angle silently wrong.
     middle = 0.5 * (contact.touchdown_s + contact.takeoff_s)
     cop_mid = legs_stage.interpolate_rows(time, cop, middle)
     if not np.all(np.isfinite(cop_mid)):
@@ -256,9 +259,20 @@ def _infer_leg(
         )
         for leg, toe in toes.items()
     }
-    return min(
+    nearest = min(
         distance, key=lambda leg: distance[leg] if math.isfinite(distance[leg]) else math.inf
     )
+    if plate.leg not in LEG_SUFFIX:
+        return nearest
+    if nearest != plate.leg and math.isfinite(distance[nearest]):
+        raise DataError(
+            source,
+            f"trial.json gives leg {plate.leg!r}, but at mid-contact the {nearest} toe tip is "
+            f"{1000 * distance[nearest]:.0f} mm from the CoP and the {plate.leg} one "
+            f"{1000 * distance[plate.leg]:.0f} mm: are the legs (or the toe landmarks) swapped?",
+            where=f"plate {plate.id}, key 'leg'",
+        )
+    return plate.leg
 
 
 def _stance_samples(contact: events_stage.Contact, time: np.ndarray) -> np.ndarray:
@@ -429,7 +443,9 @@ def process_signals(
                 max_shift_s=e_set["ramp_max_shift_s"],
             )
         contacts.append(contact)
-    legs = [_infer_leg(p, c, time, cop, toes) for p, c, cop in zip(meta.plates, contacts, cops)]
+    legs = [
+        _infer_leg(p, c, time, cop, toes, source) for p, c, cop in zip(meta.plates, contacts, cops)
+    ]
     order = sorted(range(len(contacts)), key=lambda i: contacts[i].touchdown_s)
     first, second = order[0], order[1]
     # The CoP lies under the stance foot: a plate geometry in the wrong unit (origin_m

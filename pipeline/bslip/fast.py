@@ -846,6 +846,12 @@ def _integrate_phase(
                     return _PHASE_FAILED, t, h, steps, n_rec
                 continue
             if err < 1.0:
+                if not rejected and 10.0 * h_try >= h_max and err <= (0.9 * h_try / h_max) ** 8:
+                    # the next step is capped at h_max anyway (h_try * factor >= h_max): a
+                    # branch instead of the 8th root keeps err off the next step's critical path
+                    h_used = h_try
+                    h = h_max
+                    break
                 if err == 0.0:
                     factor = 10.0
                 else:
@@ -1268,16 +1274,18 @@ def poincare_map_nb(x_rel, y, energy, policy, angle, l0, allow_flight, rtol, ato
     speed = ltp_speed(x_rel, y, energy, l0)
     if not (speed == speed):
         return INADMISSIBLE_STATE, 0
-    s = np.empty(4)
+    # one allocation: start and end state, and zero-length views for "no step recording"
+    buf = np.empty(8)
+    s = buf[0:4]
     s[0] = x_rel
     s[1] = y
     s[2] = speed
     s[3] = 0.0
-    end = np.empty(4)
-    empty1 = np.empty(0)
-    empty2 = np.empty((0, 4))
-    empty3 = np.empty((0, 7, 4))
-    empty4 = np.empty((0, 8))
+    end = buf[4:8]
+    empty1 = buf[0:0]
+    empty2 = empty1.reshape((0, 4))
+    empty3 = empty1.reshape((0, 7, 4))
+    empty4 = empty1.reshape((0, 8))
     status, n_ev, _, _ = step(
         s, 0.0, 0.0, 0.0, policy, angle, l0, allow_flight, MODE_MAP, rtol, atol, t_max,
         h_max, max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
@@ -1309,16 +1317,17 @@ def symmetric_residual_nb(y, energy, policy, angle, l0, rtol, atol, t_max, h_max
     speed = ltp_speed(0.0, y, energy, l0)
     if not (speed == speed):
         return INADMISSIBLE_STATE, math.nan, False
-    s = np.empty(4)
+    buf = np.empty(8)
+    s = buf[0:4]
     s[0] = 0.0
     s[1] = y
     s[2] = speed
     s[3] = 0.0
-    end = np.empty(4)
-    empty1 = np.empty(0)
-    empty2 = np.empty((0, 4))
-    empty3 = np.empty((0, 7, 4))
-    empty4 = np.empty((0, 8))
+    end = buf[4:8]
+    empty1 = buf[0:0]
+    empty2 = empty1.reshape((0, 4))
+    empty3 = empty1.reshape((0, 7, 4))
+    empty4 = empty1.reshape((0, 8))
     status, n_ev, _, _ = step(
         s, 0.0, 0.0, 0.0, policy, angle, l0, False, MODE_RESIDUAL, rtol, atol, t_max,
         h_max, max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,

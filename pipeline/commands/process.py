@@ -17,10 +17,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", required=True, metavar="DIR", help="output folder (created if needed)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    from pipeline.commands._execution import add_execution_arguments
+
+    add_execution_arguments(parser)
 
 
 def run(args: argparse.Namespace, settings) -> int:
     """Process every trial; exit 1 if any trial failed (listed in DIR/failed.csv), else 0."""
+    from pipeline.commands._execution import execution_from_args
     from pipeline.errors import DataError
     from pipeline.process import process_trials
     from pipeline.trial import find_trials
@@ -33,7 +37,11 @@ def run(args: argparse.Namespace, settings) -> int:
         except DataError as exc:
             unreadable.append((root, str(exc)))
     result = process_trials(
-        trial_dirs, settings=settings, out_dir=args.out, progress=not args.quiet
+        trial_dirs,
+        settings=settings,
+        out_dir=args.out,
+        progress=not args.quiet,
+        **execution_from_args(args),
     )
     if unreadable:
         import pandas as pd

@@ -13,6 +13,8 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from pipeline.commands._execution import add_execution_arguments
+
     parser.add_argument(
         "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -27,40 +29,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-check-figures", action="store_true", help="skip the per-trial check figures"
     )
-    backend = parser.add_mutually_exclusive_group()
-    backend.add_argument(
-        "--workers", type=int, metavar="N", help="start a dask LocalCluster of N worker processes"
-    )
-    backend.add_argument(
-        "--scheduler", metavar="ADDR", help="use a running dask scheduler, e.g. tcp://HOST:8786"
-    )
-    parser.add_argument(
-        "--processes",
-        type=int,
-        metavar="N",
-        help="size of the local process pool (default: all cores)",
-    )
+    add_execution_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
-    from pipeline.errors import UsageError
+    from pipeline.commands._execution import execution_from_args
     from pipeline.run import run_batch
 
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be at least 1; got {args.workers}")
-    backend = "dask" if (args.workers or args.scheduler) else "pool"
-    workers = args.workers if backend == "dask" else args.processes
+    execution = execution_from_args(args)
     result = run_batch(
         Path(args.trials),
         Path(args.out),
         settings=settings,
         map_path=args.map,
         check_figures=not args.no_check_figures,
-        backend=backend,
-        workers=workers,
-        scheduler=args.scheduler,
         progress=not args.quiet,
+        **execution,
     )
     processed = result.process
     accepted = int(processed.trials["accepted"].astype(bool).sum()) if len(processed.trials) else 0
