@@ -393,6 +393,23 @@ def test_a_cop_far_from_its_toe_is_a_plate_geometry_error_not_numbers(offset_m):
         process_signals(moved, kinematics, geometry, settings=TEST_SETTINGS)
 
 
+def test_declared_legs_are_checked_against_the_toe_nearest_the_cop(processed):
+    base, _ = processed
+    forces, kinematics, meta, _ = GAIT
+    inferred = {s["plate"]: s["leg"] for s in base.steps}
+
+    def declared(legs):
+        plates = tuple(PlateGeometry(p.id, legs[p.id], p.origin_m, p.size_m) for p in meta.plates)
+        return TrialMeta(meta.trial_id, meta.animal_id, meta.body_mass_kg, plates, meta.segment_table)
+
+    right = process_signals(forces, kinematics, declared(inferred), settings=TEST_SETTINGS)
+    assert [s["k_hat"] for s in right.steps] == [s["k_hat"] for s in base.steps]
+    swapped = {plate: {"left": "right", "right": "left"}[leg] for plate, leg in inferred.items()}
+    # before the check, the swapped declaration took the other leg's toe as the foot at TD/TO
+    with pytest.raises(DataError, match=r"plate \d, key 'leg': trial.json gives leg"):
+        process_signals(forces, kinematics, declared(swapped), settings=TEST_SETTINGS)
+
+
 def test_unloaded_plate_is_a_data_error_naming_the_plate():
     forces, kinematics, meta, _ = GAIT
     empty = [forces[0], forces[1].with_data({"force": np.zeros_like(forces[1]["force"])})]

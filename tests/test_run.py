@@ -110,3 +110,17 @@ def test_results_folder_inside_a_trial_folder_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "must not be inside" in err
     assert not (trial / "results").exists()
+
+
+@pytest.mark.slow
+def test_trials_on_a_process_pool_give_the_same_tables_as_in_process(batch):
+    from pipeline.process import process_trials
+
+    root, _, serial, _ = batch
+    trial_dirs = sorted(p.parent for p in root.glob("*/trial.json"))
+    pooled = process_trials(trial_dirs, settings=load_settings(), backend="pool", workers=2, progress=False)
+    reference = process_trials(trial_dirs, settings=load_settings(), backend="serial", progress=False)
+    pd.testing.assert_frame_equal(pooled.steps, reference.steps)
+    pd.testing.assert_frame_equal(pooled.trials, reference.trials)
+    assert list(pooled.failed.trial_dir) == list(reference.failed.trial_dir)
+    assert len(serial.process.trials) == len(pooled.trials)

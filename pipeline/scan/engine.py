@@ -144,6 +144,15 @@ class _Backend:
         self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
         return self._client.get_executor(pure=False)
 
+    def current_workers(self) -> int:
+        """Workers now (a dask cluster may scale while the scan runs)."""
+        if self.kind == "dask":
+            try:
+                return max(1, len(self._client.scheduler_info()["workers"]))
+            except Exception:
+                return self.n_workers
+        return self.n_workers
+
     def broken(self, exc: BaseException) -> bool:
         return isinstance(exc, cf.process.BrokenProcessPool)
 
@@ -284,7 +293,7 @@ def run_scan(
                 scan_dir=scan_dir,
                 fingerprint=manifest["fingerprint"],
                 max_retries=max_retries,
-                window=max(2, in_flight * runner.n_workers),
+                in_flight=in_flight,
                 bar=bar,
                 chunks_done=n_reused,
                 n_chunks=len(chunk_list),
@@ -326,7 +335,7 @@ def _run_chunks(
     scan_dir: Path,
     fingerprint: str,
     max_retries: int,
-    window: int,
+    in_flight: int,
     bar: Any,
     chunks_done: int,
     n_chunks: int,
@@ -362,6 +371,7 @@ def _run_chunks(
 
     try:
         while queue or pending:
+            window = max(2, in_flight * runner.current_workers())
             while queue and len(pending) < window:
                 submit(queue.popleft())
             finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)

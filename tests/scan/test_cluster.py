@@ -78,6 +78,7 @@ def test_a_worker_killed_mid_scan_changes_nothing(tmp_path, client):
     client.wait_for_workers(2, timeout=60)  # the nanny restarts it for the next test
 
 
+@pytest.mark.slow  # ~5 s warm; far more where the solver's numba cache must be (re)built
 def test_real_solver_scan_is_bit_identical_on_cluster_and_pool(tmp_path, client):
     bslip = pytest.importorskip("pipeline.bslip.fixed_point")
     bslip.fixed_point(
