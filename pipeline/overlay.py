@@ -19,54 +19,66 @@ import numpy as np
 import pandas as pd
 
 
-def overlay_points(trial_table: pd.DataFrame, *, path: str = "fast") -> pd.DataFrame:
+def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
     """Solve the fixed-aperture BSLIP at each bird's (k̂, φ0, GR).
+
+    The symmetric fixed points of speed GR are found by the maps' exhaustive
+    fixed-GR search (:func:`pipeline.maps.slice.periodic_at_points`: every root in ŷ
+    of the symmetric residual at the energy that gives speed GR at the LTP), so a
+    bird is *outside* only when no periodic solution exists there.
 
     Parameters
     ----------
     trial_table : DataFrame
         One row per trial with ``trial_id``, ``animal_id``, ``k_hat``, ``phi0_deg``,
         ``gr`` and ``psi`` (two-step means; see :func:`pipeline.stats.trial_level_table`).
-    path : str
-        Solver path, ``"fast"`` or ``"reference"``.
 
     Returns
     -------
     DataFrame
         ``trial_id``, ``animal_id``, ``k_hat``, ``phi0_deg``, ``gr``, ``psi_measured``,
         ``inside`` (bool), ``psi_model``, ``psi_difference`` (model − measured),
-        ``energy_hat_model``, ``model_status`` (``"ok"`` or the solver's failure status).
+        ``energy_hat_model``, ``stability_model``, ``model_status`` (``"ok"`` or why
+        there is no solution).
     """
-    from pipeline.bslip import fixed_point_at_gr
+    from pipeline.maps.slice import periodic_at_points
 
-    rows = []
-    for row in trial_table.itertuples(index=False):
-        values = (row.k_hat, row.phi0_deg, row.gr)
-        if not all(np.isfinite(v) for v in values) or row.gr <= 0 or row.k_hat <= 1:
-            status, psi_model, energy = "invalid_parameters", np.nan, np.nan
-        else:
-            result = fixed_point_at_gr(
-                float(row.k_hat), gr=float(row.gr), phi0_deg=float(row.phi0_deg), path=path
-            )
-            status = result.status
-            psi_model = result.psi if result.status == "ok" else np.nan
-            energy = result.energy_hat if result.status == "ok" else np.nan
-        rows.append(
-            {
-                "trial_id": row.trial_id,
-                "animal_id": row.animal_id,
-                "k_hat": row.k_hat,
-                "phi0_deg": row.phi0_deg,
-                "gr": row.gr,
-                "psi_measured": getattr(row, "psi", np.nan),
-                "inside": status == "ok",
-                "psi_model": psi_model,
-                "psi_difference": psi_model - getattr(row, "psi", np.nan),
-                "energy_hat_model": energy,
-                "model_status": status,
-            }
-        )
-    return pd.DataFrame(rows)
+    table = trial_table.reset_index(drop=True)
+    k_hat = table["k_hat"].to_numpy(dtype=float)
+    phi0 = table["phi0_deg"].to_numpy(dtype=float)
+    gr = table["gr"].to_numpy(dtype=float)
+    usable = np.isfinite(k_hat) & np.isfinite(phi0) & np.isfinite(gr) & (gr > 0) & (k_hat > 1)
+    n = len(table)
+    inside = np.zeros(n, dtype=bool)
+    psi_model = np.full(n, np.nan)
+    energy = np.full(n, np.nan)
+    stability = np.full(n, "", dtype=object)
+    status = np.full(n, "invalid_parameters", dtype=object)
+    if usable.any():
+        found = periodic_at_points(k_hat[usable], phi0[usable], gr[usable])
+        exists = np.asarray(found["exists"], dtype=bool)
+        inside[usable] = exists
+        psi_model[usable] = np.where(exists, found["psi"], np.nan)
+        energy[usable] = np.where(exists, found["orbit_energy_hat"], np.nan)
+        stability[usable] = np.where(exists, found["stability"], "")
+        status[usable] = np.where(exists, "ok", found["status"])
+    psi_measured = table["psi"].to_numpy(dtype=float) if "psi" in table else np.full(n, np.nan)
+    return pd.DataFrame(
+        {
+            "trial_id": table["trial_id"],
+            "animal_id": table["animal_id"],
+            "k_hat": k_hat,
+            "phi0_deg": phi0,
+            "gr": gr,
+            "psi_measured": psi_measured,
+            "inside": inside,
+            "psi_model": psi_model,
+            "psi_difference": psi_model - psi_measured,
+            "energy_hat_model": energy,
+            "stability_model": stability,
+            "model_status": status,
+        }
+    )
 
 
 @dataclass(frozen=True)
@@ -95,8 +107,8 @@ class MapSlice:
         return np.isfinite(self.psi)
 
 
-def map_slice_at_gr(gr: float, *, k_hat=None, phi0_deg=None, path: str = "fast") -> MapSlice:
-    """Compute the periodic domain in the (k̂, φ0) plane at a fixed GR.
+def map_slice_at_gr(gr: float, *, k_hat=None, phi0_deg=None) -> MapSlice:
+    """The periodic domain in the (k̂, φ0) plane at a fixed GR (exhaustive fixed-GR search).
 
     Parameters
     ----------
@@ -104,22 +116,17 @@ def map_slice_at_gr(gr: float, *, k_hat=None, phi0_deg=None, path: str = "fast")
         Grounded-running speed of the slice (dimensionless).
     k_hat, phi0_deg : array_like, optional
         Grid axes (default: the paper's domain, k̂ 2–10 and φ0 45–80°, 25 × 25).
-    path : str
-        Solver path.
     """
-    from pipeline.bslip import fixed_point_at_gr
+    from pipeline.maps.slice import periodic_at_gr
 
     k_axis = np.linspace(2.0, 10.0, 25) if k_hat is None else np.asarray(k_hat, dtype=float)
     phi_axis = (
         np.linspace(45.0, 80.0, 25) if phi0_deg is None else np.asarray(phi0_deg, dtype=float)
     )
-    psi = np.full((k_axis.size, phi_axis.size), np.nan)
-    for i, k in enumerate(k_axis):
-        for j, phi in enumerate(phi_axis):
-            result = fixed_point_at_gr(float(k), gr=float(gr), phi0_deg=float(phi), path=path)
-            if result.status == "ok":
-                psi[i, j] = result.psi
-    return MapSlice(k_axis, phi_axis, float(gr), psi, "solver")
+    dataset = periodic_at_gr(k_axis, phi_axis, float(gr))
+    exists = np.asarray(dataset["exists"].transpose("k_hat", "phi0_deg").values, dtype=bool)
+    psi = np.asarray(dataset["psi"].transpose("k_hat", "phi0_deg").values, dtype=float)
+    return MapSlice(k_axis, phi_axis, float(gr), np.where(exists, psi, np.nan), "solver")
 
 
 def map_slice_from_saved(dataset, gr: float, *, gr_tolerance: float | None = None) -> MapSlice:

@@ -776,7 +776,6 @@ def load_synchronized(trial: Any, settings: Mapping[str, Mapping[str, Any]]):
     from pipeline import kinematics as kinematics_stage
     from pipeline.ingest.forces import load_trial_forces
     from pipeline.sync import synchronize_trial
-
     from pipeline.trial import kinematics_problems
 
     forces = load_trial_forces(trial, settings)  # already rotated into the travel frame
@@ -1021,11 +1020,16 @@ def process_trials(
         backend = "serial"  # no pool start-up for a single trial
     outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
     with open_backend(backend, workers=workers, scheduler=scheduler) as executor:
-        futures = {
-            executor.submit(process_one, str(d), settings): i for i, d in enumerate(trial_dirs)
-        }
-        with tqdm(total=len(futures), desc="trials", unit="trial", disable=not progress) as bar:
-            for future in cf.as_completed(futures):
+        with tqdm(total=len(trial_dirs), desc="trials", unit="trial", disable=not progress) as bar:
+            futures = {}
+            for i, d in enumerate(trial_dirs):
+                future = executor.submit(process_one, str(d), settings)
+                futures[future] = i
+                if future.done():  # the serial backend runs each trial as it is submitted
+                    outcomes[i] = future.result()
+                    bar.update(1)
+            running = [f for f, i in futures.items() if outcomes[i] is None]
+            for future in cf.as_completed(running):
                 outcomes[futures[future]] = future.result()
                 bar.update(1)
     result = collect(trial_dirs, outcomes)

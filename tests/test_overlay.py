@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from pipeline import overlay
-from pipeline.bslip import fixed_point
+from pipeline.bslip import fixed_point, fixed_point_at_gr
 
 
 def test_point_on_a_known_orbit_is_inside_and_model_psi_matches_the_orbit():
@@ -15,11 +15,11 @@ def test_point_on_a_known_orbit_is_inside_and_model_psi_matches_the_orbit():
     assert orbit.status == "ok"
     table = pd.DataFrame(
         {
-            "trial_id": ["on_orbit", "too_fast"],
+            "trial_id": ["on_orbit", "outside"],
             "animal_id": ["A", "A"],
-            "k_hat": [5.3, 5.3],
-            "phi0_deg": [65.0, 65.0],
-            "gr": [orbit.gr, 60.0],
+            "k_hat": [5.3, 2.0],
+            "phi0_deg": [65.0, 45.0],
+            "gr": [orbit.gr, 1.0],
             "psi": [orbit.psi + 0.01, 1.3],
         }
     )
@@ -29,9 +29,12 @@ def test_point_on_a_known_orbit_is_inside_and_model_psi_matches_the_orbit():
     assert points.loc["on_orbit", "energy_hat_model"] == pytest.approx(6.0, abs=1e-6)
     assert points.loc["on_orbit", "psi_model"] == pytest.approx(orbit.psi, abs=1e-6)
     assert points.loc["on_orbit", "psi_difference"] == pytest.approx(-0.01, abs=1e-6)
-    # GR <= sqrt(2Ê) and the energies searched are bounded: GR = 60 has no solution.
-    assert not bool(points.loc["too_fast", "inside"])
-    assert np.isnan(points.loc["too_fast", "psi_model"])
+    # A soft, steep-legged corner of the domain without periodic grounded running
+    # (cross-checked with the energy-parametrized solver below).
+    assert not bool(points.loc["outside", "inside"])
+    assert np.isnan(points.loc["outside", "psi_model"])
+    assert points.loc["outside", "model_status"] != "ok"
+    assert fixed_point_at_gr(2.0, gr=1.0, phi0_deg=45.0).status != "ok"
 
 
 def test_slice_marks_the_known_orbit_as_periodic(tmp_path):

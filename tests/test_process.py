@@ -400,7 +400,9 @@ def test_declared_legs_are_checked_against_the_toe_nearest_the_cop(processed):
 
     def declared(legs):
         plates = tuple(PlateGeometry(p.id, legs[p.id], p.origin_m, p.size_m) for p in meta.plates)
-        return TrialMeta(meta.trial_id, meta.animal_id, meta.body_mass_kg, plates, meta.segment_table)
+        return TrialMeta(
+            meta.trial_id, meta.animal_id, meta.body_mass_kg, plates, meta.segment_table
+        )
 
     right = process_signals(forces, kinematics, declared(inferred), settings=TEST_SETTINGS)
     assert [s["k_hat"] for s in right.steps] == [s["k_hat"] for s in base.steps]
@@ -457,7 +459,9 @@ def test_a_second_trial_with_the_same_id_fails_instead_of_overwriting_the_first(
 
     def result(value):
         series = pd.DataFrame({"time_s": [0.0], "marker": [value]})
-        return "ok", TrialResult([{"trial_id": "Q1_T03", "k_hat": value}], {"trial_id": "Q1_T03"}, series, [])
+        return "ok", TrialResult(
+            [{"trial_id": "Q1_T03", "k_hat": value}], {"trial_id": "Q1_T03"}, series, []
+        )
 
     dirs = [tmp_path / "a", tmp_path / "b"]
     batch = collect(dirs, [result(1.0), result(2.0)])
@@ -480,7 +484,9 @@ def test_provenance_records_the_sync_offset_and_a_reusable_undistortion_model(tm
     )
     from pipeline.process import ProcessResult, TrialResult, collect, trial_provenance
 
-    grid = np.stack(np.meshgrid(np.arange(0, 101, 20.0), np.arange(0, 101, 20.0)), -1).reshape(-1, 2)
+    grid = np.stack(np.meshgrid(np.arange(0, 101, 20.0), np.arange(0, 101, 20.0)), -1).reshape(
+        -1, 2
+    )
     distorted = grid + 1e-4 * (grid - 50.0) * np.hypot(*(grid - 50.0).T)[:, None]
     model = UndistortionModel(
         (101, 101),
@@ -488,7 +494,9 @@ def test_provenance_records_the_sync_offset_and_a_reusable_undistortion_model(tm
         fit_local_weighted_mean(grid, distorted, n_neighbours=12),
         lookup_step_px=0.0,
     )
-    kinematics = TimeSeries(np.arange(3) / 1000.0, info={"undistortion": {"camera 1": model.to_dict()}, "gaps": {}})
+    kinematics = TimeSeries(
+        np.arange(3) / 1000.0, info={"undistortion": {"camera 1": model.to_dict()}, "gaps": {}}
+    )
     plate = TimeSeries(np.arange(3) / 1000.0, info={"plate": 1, "sync": {"force_offset_s": 0.0123}})
     synced = SimpleNamespace(
         kinematics=kinematics, forces=[plate], method="trigger", force_offset_s=0.0123,
@@ -497,7 +505,9 @@ def test_provenance_records_the_sync_offset_and_a_reusable_undistortion_model(tm
     trial = SimpleNamespace(trial_id="Q1_T03", trial_dir=tmp_path / "Q1_T03", mirrored=False)
     record = trial_provenance(trial, synced, load_settings())
     assert record["sync"]["force_offset_s"] == 0.0123 and record["sync"]["method"] == "trigger"
-    result = TrialResult([], {"trial_id": "Q1_T03"}, pd.DataFrame({"time_s": [0.0]}), [], provenance=record)
+    result = TrialResult(
+        [], {"trial_id": "Q1_T03"}, pd.DataFrame({"time_s": [0.0]}), [], provenance=record
+    )
     batch = collect([trial.trial_dir], [("ok", result)])
     assert isinstance(batch, ProcessResult)
     out = tmp_path / "out"
@@ -506,10 +516,44 @@ def test_provenance_records_the_sync_offset_and_a_reusable_undistortion_model(tm
     write_outputs(batch, out)
     written = json.loads((out / "provenance" / "Q1_T03.json").read_text())
     assert written["sync"]["force_offset_s"] == 0.0123
-    model_file = out / "provenance" / written["kinematics"]["undistortion"]["camera 1"]["model_file"]
+    model_file = (
+        out / "provenance" / written["kinematics"]["undistortion"]["camera 1"]["model_file"]
+    )
     reused = load_undistortion_model(model_file)
     points = np.array([[30.0, 70.0], [55.0, 41.0]])
     np.testing.assert_allclose(reused.undistort(points), model.undistort(points), atol=1e-12)
+
+
+def test_the_progress_bar_advances_as_each_trial_finishes(tmp_path, monkeypatch):
+    # With the serial backend every trial ran inside submit(), before the bar existed:
+    # it jumped from 0 to n at the end (a technician saw nothing move for minutes).
+    import tqdm
+
+    import pipeline.process as process_module
+
+    calls, updates = [], []
+
+    class Bar:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def update(self, n=1):
+            updates.append(len(calls))
+
+    def fake_process_one(trial_dir, settings):
+        calls.append(trial_dir)
+        return "failed", "x"
+
+    monkeypatch.setattr(tqdm, "tqdm", Bar)
+    monkeypatch.setattr(process_module, "process_one", fake_process_one)
+    process_trials([tmp_path / "a", tmp_path / "b", tmp_path / "c"], settings=TEST_SETTINGS)
+    assert updates == [1, 2, 3]
 
 
 def test_batch_goes_on_past_a_bad_trial_and_lists_it_in_failed(tmp_path):
@@ -717,7 +761,8 @@ def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path)
     for row in (series.iloc[0].to_dict(), series.iloc[len(series) // 2].to_dict()):
         row = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
         assert schema_problems(row, "series.schema.json") == []
-    assert schema_problems({**row, "k_hat": 1.0}, "series.schema.json")  # closed: new columns documented
+    undocumented = {**row, "k_hat": 1.0}  # the schema is closed: new columns get documented
+    assert schema_problems(undocumented, "series.schema.json")
     steps_csv = pd.read_csv(out / "steps.csv")
     assert list(steps_csv.columns) == STEP_COLUMNS and len(steps_csv) == 2
     for row in _json_rows(steps_csv):

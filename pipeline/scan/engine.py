@@ -108,6 +108,7 @@ class _Backend:
         self._client = client
         self._own_client = False
         self._cluster = None
+        self._workers_checked = time.monotonic()
         self.executor: cf.Executor = self._start()
 
     def _start(self) -> cf.Executor:
@@ -146,11 +147,11 @@ class _Backend:
 
     def current_workers(self) -> int:
         """Workers now (a dask cluster may scale while the scan runs)."""
-        if self.kind == "dask":
-            try:
-                return max(1, len(self._client.scheduler_info()["workers"]))
-            except Exception:
-                return self.n_workers
+        if self.kind == "dask" and time.monotonic() - self._workers_checked > 2.0:
+            # A scheduler round trip: at most every 2 s, not once per chunk.
+            self._workers_checked = time.monotonic()
+            with contextlib.suppress(Exception):
+                self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
         return self.n_workers
 
     def broken(self, exc: BaseException) -> bool:

@@ -127,7 +127,9 @@ def test_calibrated_forces_in_millivolts_are_refused_by_body_weight(tmp_path):
     "typed_mass, refused",
     [(fx.BODY_MASS_KG, False), (fx.BODY_MASS_KG * 500.0, True), (fx.BODY_MASS_KG * 10, True)],
 )
-def test_body_mass_too_large_for_the_forces_is_refused_naming_the_key(tmp_path, typed_mass, refused):
+def test_body_mass_too_large_for_the_forces_is_refused_naming_the_key(
+    tmp_path, typed_mass, refused
+):
     # A bird under 160 g whose mass is typed in grams (here 105 "kg") passes the
     # 160 kg bound of trial.json; its plates then peak at a tiny fraction of the
     # "body weight". A mass ten times too large is caught the same way.
