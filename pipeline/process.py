@@ -182,8 +182,9 @@ class TrialResult:
     criteria : list of Criterion
     warnings : list of str
     provenance : dict
-        JSON-ready record of how the trial was read (filled by :func:`process_trial`,
-        see :func:`trial_provenance`); empty from :func:`process_signals`.
+        JSON-ready record of how the trial was read: ``filter`` (the designs used,
+        from :func:`process_signals`) and, from :func:`process_trial`, the rest of
+        :func:`trial_provenance`.
     """
 
     steps: list[dict[str, Any]]
@@ -739,7 +740,11 @@ def process_signals(
         np.arange(time.size) <= window[1]
     )
     series = pd.DataFrame(columns)
-    return TrialResult(steps, trial_row, series, criteria, warnings)
+    # the filter designs (requested and Winter-corrected design cutoff, orders, samples
+    # left unfiltered) for provenance/<trial_id>.json; the tables carry the cutoffs
+    filters = {"force": [s.info["filter"]["force"] for s in force_f]}
+    filters["kinematics"] = kin_f.info["filter"]["kinematics"]
+    return TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
 
 
 # --------------------------------------------------------------------------- trial folders
@@ -815,7 +820,7 @@ def process_trial(
     synced = load_synchronized(trial, settings)
     meta = trial_meta(trial, settings)
     result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
-    result.provenance = trial_provenance(trial, synced, settings)
+    result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
     return result
 
 
@@ -883,7 +888,9 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
     """Write the tables, ``series/<trial_id>.parquet`` and ``provenance/<trial_id>.json`` atomically.
 
     ``provenance/undistortion/<name>.json`` holds each undistortion model fitted
-    (see :func:`trial_provenance`), named by its content.
+    (see :func:`trial_provenance`), named by its content. Series and provenance
+    files of trials not in ``result`` (left by an earlier batch in the same folder)
+    are removed, so that the folder describes this batch only.
     """
     from pipeline.fileio import write_csv_atomic, write_json_atomic, write_parquet_atomic
 
@@ -902,11 +909,23 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
         for name, model in record.pop("undistortion_models", {}).items():
             destination = out / "provenance" / "undistortion" / name
             if not destination.exists():  # named by content: an existing file is this model
-                written.append(write_json_atomic(destination, model))
+                write_json_atomic(destination, model)
+            written.append(destination)
         written.append(
             write_json_atomic(out / "provenance" / f"{_safe_name(trial_id)}.json", record)
         )
+    _remove_stale_outputs(out, written)
     return written
+
+
+def _remove_stale_outputs(out: Path, written: list[Path]) -> None:
+    # A reused output folder must not keep series/provenance files of trials that are
+    # not in this batch: users glob series/*.parquet. Only these tool-owned files go.
+    keep = {Path(p).resolve() for p in written}
+    for pattern in ("series/*.parquet", "provenance/*.json", "provenance/undistortion/*.json"):
+        for path in out.glob(pattern):
+            if path.resolve() not in keep:
+                path.unlink()
 
 
 def _safe_name(trial_id: str) -> str:

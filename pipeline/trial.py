@@ -588,9 +588,13 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
     Returns
     -------
     list of DataError
+        * a landmark holding no finite point in any frame (NaN-only channel, key
+          ``landmarks.<role>``);
         * the median hip–toe-tip distance of a leg outside
           :data:`BIRD_LEG_LENGTH_RANGE_M` (key ``kinematics.length_unit``: mm read
           as m, or the reverse);
+        * hips not above the toe tips along lab y (y not up), or travelling more
+          along z than along x (key ``kinematics.lab_frame``);
         * hips that move towards −x in the travel frame over the trial (key
           ``direction_of_travel``: a −x run labelled +x or the reverse, which would
           otherwise give supplementary angles and negative apertures, silently).
@@ -598,6 +602,26 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
         Roles missing from ``kinematics`` are skipped (the stages name them).
     """
     problems: list[DataError] = []
+    channels = kinematics.info.get("landmark_channels") or {
+        name: [name]
+        for name, values in kinematics.data.items()
+        if np.ndim(values) == 2 and np.shape(values)[1] == 3
+    }
+    for role, names in channels.items():
+        names = [names] if isinstance(names, str) else list(names)
+        markers = trial.landmarks.get(role, names)
+        markers = [markers] if isinstance(markers, str) else list(markers)
+        for name, marker in zip(names, markers + names[len(markers) :]):
+            values = kinematics.data.get(name)
+            if values is not None and not np.isfinite(values).any():
+                problems.append(
+                    DataError(
+                        trial.source,
+                        f"marker {marker!r} ({name}) holds no reconstructed point in any frame "
+                        "(NaN-only: not digitized, or not in two cameras)",
+                        where=f"key 'landmarks.{role}'",
+                    )
+                )
     low, high = BIRD_LEG_LENGTH_RANGE_M
     unit = trial.kinematics.get("length_unit", "m")
     for side in ("l", "r"):
@@ -609,6 +633,18 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
         if distance.size == 0:
             continue
         median = float(np.median(distance))
+        height = np.asarray(hip, float)[:, 1] - np.asarray(toe, float)[:, 1]
+        height = height[np.isfinite(height)]
+        if low <= median <= high and height.size and np.median(height) < 0.3 * median:
+            problems.append(
+                DataError(
+                    trial.source,
+                    f"the hip_{side} is not above toe_tip_{side} along lab y (median height "
+                    f"{np.median(height):.3g} m for a {median:.3g} m leg): is y not up? (a DLT "
+                    "space with z up needs kinematics.lab_frame.rotation)",
+                    where="key 'kinematics.lab_frame'",
+                )
+            )
         if not low <= median <= high:
             problems.append(
                 DataError(
@@ -625,7 +661,18 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
         finite = np.flatnonzero(np.isfinite(x))
         if finite.size >= 2:
             travelled = float(x[finite[-1]] - x[finite[0]])
-            if travelled < 0:
+            centre = trial.to_travel_frame(np.mean(hips, axis=0))
+            sideways = float(centre[finite[-1], 2] - centre[finite[0], 2])
+            if abs(sideways) > abs(travelled):
+                problems.append(
+                    DataError(
+                        trial.source,
+                        f"the hips travel {abs(sideways):.3g} m along lab z but {abs(travelled):.3g} m "
+                        "along x: x is not the direction of travel (set kinematics.lab_frame.rotation)",
+                        where="key 'kinematics.lab_frame'",
+                    )
+                )
+            elif travelled < 0:
                 problems.append(
                     DataError(
                         trial.source,

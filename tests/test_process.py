@@ -524,6 +524,40 @@ def test_provenance_records_the_sync_offset_and_a_reusable_undistortion_model(tm
     np.testing.assert_allclose(reused.undistort(points), model.undistort(points), atol=1e-12)
 
 
+def test_the_filter_design_cutoff_is_recorded_in_the_provenance(processed):
+    # default_settings.toml [filter]: "the design cutoff, order and effective order
+    # (2 x order) are written into every output" -- the tables hold only the cutoffs.
+    from pipeline.filter import design_lowpass
+
+    base, _ = processed
+    force = base.provenance["filter"]["force"][0]
+    expected = design_lowpass(
+        TEST_SETTINGS["filter"]["force_cutoff_hz"], 1000.0, order=TEST_SETTINGS["filter"]["order"]
+    )
+    assert force["design_cutoff_hz"] == pytest.approx(expected.design_cutoff_hz)
+    assert force["design_cutoff_hz"] > TEST_SETTINGS["filter"]["force_cutoff_hz"]
+    assert force["effective_order"] == 2 * TEST_SETTINGS["filter"]["order"]
+    kinematics = base.provenance["filter"]["kinematics"]
+    assert kinematics["cutoff_hz"] == TEST_SETTINGS["filter"]["kinematics_cutoff_hz"]
+
+
+def test_a_reused_output_folder_keeps_no_series_of_trials_not_in_this_batch(tmp_path):
+    from pipeline.process import TrialResult, collect, write_outputs
+
+    def ok(trial_id):
+        series = pd.DataFrame({"time_s": [0.0]})
+        record = {"trial_id": trial_id, "undistortion_models": {f"{trial_id}.json": {"m": 1}}}
+        return "ok", TrialResult([], {"trial_id": trial_id}, series, [], provenance=record)
+
+    out = tmp_path / "out"
+    write_outputs(collect([tmp_path / "a", tmp_path / "b"], [ok("A"), ok("B")]), out)
+    (out / "series" / "notes.txt").write_text("mine")  # not a pipeline output: kept
+    write_outputs(collect([tmp_path / "a"], [ok("A")]), out)
+    assert sorted(p.name for p in (out / "series").iterdir()) == ["A.parquet", "notes.txt"]
+    assert sorted(p.name for p in (out / "provenance").glob("*.json")) == ["A.json"]
+    assert sorted(p.name for p in (out / "provenance" / "undistortion").iterdir()) == ["A.json"]
+
+
 def test_the_progress_bar_advances_as_each_trial_finishes(tmp_path, monkeypatch):
     # With the serial backend every trial ran inside submit(), before the bar existed:
     # it jumped from 0 to n at the end (a technician saw nothing move for minutes).

@@ -230,3 +230,32 @@ def test_a_missing_kinematics_file_is_listed_once(tmp_path):
     named = [str(p) for p in problems if "dlt.csv" in str(p)]
     assert len(named) == 1 and "kinematics.dlt_coefficients" in named[0], named
     assert any("kinematics not read" in n for n in notes)
+
+
+def test_a_nan_only_landmark_is_refused_naming_its_role(tmp_path):
+    # before: validate said OK and process failed with "CoM fusion failed: the
+    # kinematic CoM is not finite at the window's start"
+    trial = load_trial(fx.write_trial(tmp_path))
+    kinematics = _walking_landmarks()
+    kinematics = kinematics.with_data({"hip_l": np.full_like(kinematics["hip_l"], np.nan)})
+    problems = [str(p) for p in kinematics_problems(trial, kinematics)]
+    assert (
+        len(problems) == 1 and "key 'landmarks.hip_l'" in problems[0] and "NaN-only" in problems[0]
+    )
+
+
+@pytest.mark.parametrize(
+    "axes, what",
+    [((0, 2, 1), "is not above"), ((2, 1, 0), "along lab z"), ((0, 1, 2), None)],
+)
+def test_a_lab_frame_whose_y_is_not_up_or_x_not_travel_is_refused(tmp_path, axes, what):
+    # e.g. a DLT calibration with z up and no kinematics.lab_frame rotation
+    trial = load_trial(fx.write_trial(tmp_path))
+    walking = _walking_landmarks()
+    permuted = walking.with_data({k: v[:, list(axes)] for k, v in walking.data.items()})
+    problems = [str(p) for p in kinematics_problems(trial, permuted)]
+    if what is None:
+        assert problems == []
+    else:
+        assert problems and all("key 'kinematics.lab_frame'" in p for p in problems), problems
+        assert any(what in p for p in problems), problems

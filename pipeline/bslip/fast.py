@@ -105,29 +105,7 @@ def rhs(s, cfg, out):
     ``cfg`` = (contact A, x_A, h_A, contact B, x_B, h_B, l0) with contact flags 0/1.
     Writes (x', y', x'', y'') into ``out``.
     """
-    x = s[0]
-    y = s[1]
-    l0 = cfg[6]
-    ax = 0.0
-    ay = -1.0
-    if cfg[0] > 0.5:
-        dx = x - cfg[1]
-        dy = y - cfg[2]
-        r2 = dx * dx + dy * dy
-        # l0 / sqrt(r2) as l0 sqrt(r2) / r2: the square root and the division are independent
-        # and overlap in the pipeline (the sequential form is the latency chain of a stage)
-        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
-        ax += dx * c
-        ay += dy * c
-    if cfg[3] > 0.5:
-        dx = x - cfg[4]
-        dy = y - cfg[5]
-        r2 = dx * dx + dy * dy
-        # l0 / sqrt(r2) as l0 sqrt(r2) / r2: the square root and the division are independent
-        # and overlap in the pipeline (the sequential form is the latency chain of a stage)
-        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
-        ax += dx * c
-        ay += dy * c
+    ax, ay = _accel_scalar(s[0], s[1], cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6])
     out[0] = s[2]
     out[1] = s[3]
     out[2] = ax
@@ -161,6 +139,31 @@ def _accel(x, y, cfg):
     return ax, ay
 
 
+@njit(cache=True, inline="always")
+def _accel_scalar(x, y, ca, xa, ha, cb, xb, hb, l0):
+    """(x'', y'') of eqs. (3)–(4) with the contacts as scalars (inlined into the stages).
+
+    Scalars only: an array argument of an inlined function costs an atomic reference
+    count increment and decrement per call (measured: half the map's time)."""
+    ax = 0.0
+    ay = -1.0
+    if ca > 0.5:
+        dx = x - xa
+        dy = y - ha
+        r2 = dx * dx + dy * dy
+        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
+        ax += dx * c
+        ay += dy * c
+    if cb > 0.5:
+        dx = x - xb
+        dy = y - hb
+        r2 = dx * dx + dy * dy
+        c = l0 * math.sqrt(r2) * (1.0 / r2) - 1.0
+        ax += dx * c
+        ay += dy * c
+    return ax, ay
+
+
 @njit(cache=True)
 def leg_angle(x, y, x_foot, h_foot):
     """Stance-leg angle α with the ground on the forward side (rad): π − atan2(y − h, x − x_F).
@@ -179,46 +182,67 @@ def leg_angle_rate(s, x_foot, h_foot):
 
 
 @njit(cache=True)
-def _event_values(
-    t, s, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode, g
-):
-    for i in range(_N_SLOTS):
-        g[i] = -1.0
-    x = s[0]
-    y = s[1]
-    l0 = cfg[6]
+def _event_values_scalar(t, x, y, u, v, phase, ca, xa, ha, cb, xb, hb, l0, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode):  # fmt: skip
+    """The event functions of :func:`_event_values` as a 7-tuple (slots ``_S_*``), scalars only."""
+    g_td = -1.0
+    g_rest_a = -1.0
+    g_rest_b = -1.0
+    g_ltp = -1.0
+    g_ground = -1.0
+    g_reverse = -1.0
+    g_mid = -1.0
     if phase == PHASE_SINGLE:
-        dx = x - cfg[1]
-        dy = y - cfg[2]
+        dx = x - xa
+        dy = y - ha
         length = math.sqrt(dx * dx + dy * dy)
         if policy == 0:
             # sin(alpha - phi0) with alpha = pi - atan2(dy, dx): (dy cos phi0 + dx sin phi0) / l
-            g[_S_TD] = l0 * (dy * cos_a + dx * sin_a) / length - (y - h_next)
+            g_td = l0 * (dy * cos_a + dx * sin_a) / length - (y - h_next)
         else:
-            g[_S_TD] = (y - h_next) - l0 * sin_a
-        g[_S_REST_A] = length - l0
-        g[_S_LTP] = s[3]
-        g[_S_GROUND] = cfg[2] - y
-        g[_S_REVERSE] = -s[2]
+            g_td = (y - h_next) - l0 * sin_a
+        g_rest_a = length - l0
+        g_ltp = v
+        g_ground = ha - y
+        g_reverse = -u
     elif phase == PHASE_DOUBLE:
-        dx = x - cfg[1]
-        dy = y - cfg[2]
-        g[_S_REST_A] = math.sqrt(dx * dx + dy * dy) - l0
-        dx = x - cfg[4]
-        dy = y - cfg[5]
-        g[_S_REST_B] = math.sqrt(dx * dx + dy * dy) - l0
-        g[_S_GROUND] = min(cfg[2], cfg[5]) - y
-        g[_S_REVERSE] = -s[2]
+        dx = x - xa
+        dy = y - ha
+        g_rest_a = math.sqrt(dx * dx + dy * dy) - l0
+        dx = x - xb
+        dy = y - hb
+        g_rest_b = math.sqrt(dx * dx + dy * dy) - l0
+        g_ground = min(ha, hb) - y
+        g_reverse = -u
         if mode == MODE_RESIDUAL:
-            g[_S_MID] = x - 0.5 * (cfg[1] + cfg[4])
+            g_mid = x - 0.5 * (xa + xb)
     else:
         if policy == 0:
             sin_theta = math.sin(alpha_to + omega * (t - t_to) - angle)
         else:
             sin_theta = sin_a
-        g[_S_TD] = l0 * sin_theta - (y - h_next)
-        g[_S_GROUND] = h_next - y
-        g[_S_REVERSE] = -s[2]
+        g_td = l0 * sin_theta - (y - h_next)
+        g_ground = h_next - y
+        g_reverse = -u
+    return g_td, g_rest_a, g_rest_b, g_ltp, g_ground, g_reverse, g_mid
+
+
+@njit(cache=True)
+def _event_values(
+    t, s, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode, g
+):
+    # straight-line array access around a scalar kernel: array arguments used across
+    # branches cost atomic reference counting at every call (this runs at every step)
+    vals = _event_values_scalar(
+        t, s[0], s[1], s[2], s[3], phase, cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5],
+        cfg[6], policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode,
+    )  # fmt: skip
+    g[0] = vals[0]
+    g[1] = vals[1]
+    g[2] = vals[2]
+    g[3] = vals[3]
+    g[4] = vals[4]
+    g[5] = vals[5]
+    g[6] = vals[6]
 
 
 @njit(cache=True)
@@ -263,6 +287,13 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
 
     Written out stage by stage (generated from the tableau, zero coefficients dropped) so
     that everything stays in registers; ``stage`` is unused scratch kept for the interface."""
+    ca = cfg[0]
+    xa = cfg[1]
+    ha = cfg[2]
+    cb = cfg[3]
+    xb = cfg[4]
+    hb = cfg[5]
+    l0 = cfg[6]
     x = s[0]
     y = s[1]
     u = s[2]
@@ -277,21 +308,21 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     pv = v + h * (np.float64(0.05260015195876773) * k0v)
     k1x = pu
     k1y = pv
-    k1u, k1v = _accel(px, py, cfg)
+    k1u, k1v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (np.float64(0.0197250569845379) * k0x + np.float64(0.0591751709536137) * k1x)
     py = y + h * (np.float64(0.0197250569845379) * k0y + np.float64(0.0591751709536137) * k1y)
     pu = u + h * (np.float64(0.0197250569845379) * k0u + np.float64(0.0591751709536137) * k1u)
     pv = v + h * (np.float64(0.0197250569845379) * k0v + np.float64(0.0591751709536137) * k1v)
     k2x = pu
     k2y = pv
-    k2u, k2v = _accel(px, py, cfg)
+    k2u, k2v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (np.float64(0.02958758547680685) * k0x + np.float64(0.08876275643042054) * k2x)
     py = y + h * (np.float64(0.02958758547680685) * k0y + np.float64(0.08876275643042054) * k2y)
     pu = u + h * (np.float64(0.02958758547680685) * k0u + np.float64(0.08876275643042054) * k2u)
     pv = v + h * (np.float64(0.02958758547680685) * k0v + np.float64(0.08876275643042054) * k2v)
     k3x = pu
     k3y = pv
-    k3u, k3v = _accel(px, py, cfg)
+    k3u, k3v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(0.2413651341592667) * k0x
         + np.float64(-0.8845494793282861) * k2x
@@ -314,7 +345,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k4x = pu
     k4y = pv
-    k4u, k4v = _accel(px, py, cfg)
+    k4u, k4v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(0.037037037037037035) * k0x
         + np.float64(0.17082860872947386) * k3x
@@ -337,7 +368,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k5x = pu
     k5y = pv
-    k5u, k5v = _accel(px, py, cfg)
+    k5u, k5v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(0.037109375) * k0x
         + np.float64(0.17025221101954405) * k3x
@@ -364,7 +395,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k6x = pu
     k6y = pv
-    k6u, k6v = _accel(px, py, cfg)
+    k6u, k6v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(0.03709200011850479) * k0x
         + np.float64(0.17038392571223998) * k3x
@@ -395,7 +426,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k7x = pu
     k7y = pv
-    k7u, k7v = _accel(px, py, cfg)
+    k7u, k7v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(0.6241109587160757) * k0x
         + np.float64(-3.3608926294469414) * k3x
@@ -430,7 +461,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k8x = pu
     k8y = pv
-    k8u, k8v = _accel(px, py, cfg)
+    k8u, k8v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(0.47766253643826434) * k0x
         + np.float64(-2.4881146199716677) * k3x
@@ -469,7 +500,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k9x = pu
     k9y = pv
-    k9u, k9v = _accel(px, py, cfg)
+    k9u, k9v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(-0.9371424300859873) * k0x
         + np.float64(5.186372428844064) * k3x
@@ -512,7 +543,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k10x = pu
     k10y = pv
-    k10u, k10v = _accel(px, py, cfg)
+    k10u, k10v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
         np.float64(2.273310147516538) * k0x
         + np.float64(-10.53449546673725) * k3x
@@ -559,7 +590,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     )
     k11x = pu
     k11y = pv
-    k11u, k11v = _accel(px, py, cfg)
+    k11u, k11v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     nx = x + h * (
         np.float64(0.054293734116568765) * k0x
         + np.float64(4.450312892752409) * k5x
@@ -600,7 +631,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
         + np.float64(0.20136540080403034) * k10v
         + np.float64(0.04471061572777259) * k11v
     )
-    k12u, k12v = _accel(nx, ny, cfg)
+    k12u, k12v = _accel_scalar(nx, ny, ca, xa, ha, cb, xb, hb, l0)
     y_new[0] = nx
     y_new[1] = ny
     y_new[2] = nu
@@ -719,7 +750,9 @@ def _dense_coefficients(s, y_new, h, cfg, K, F, stage):
                 a1 += c * K[m, 1]
                 a2 += c * K[m, 2]
                 a3 += c * K[m, 3]
-        ax, ay = _accel(s[0] + h * a0, s[1] + h * a1, cfg)
+        ax, ay = _accel_scalar(
+            s[0] + h * a0, s[1] + h * a1, cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6]
+        )
         K[st, 0] = s[2] + h * a2
         K[st, 1] = s[3] + h * a3
         K[st, 2] = ax

@@ -177,7 +177,7 @@ def _body_weight_problem(trial: Trial, plates: list[TimeSeries], fp) -> DataErro
         trial.source,
         f"the most loaded plate peaks at {peak:.4g} N = {peak / weight:.3g} body weights of "
         f"{trial.body_mass_kg:g} kg (at least {limit:g} expected): is body_mass_kg in grams, "
-        "or the force signal not in N?",
+        "the force signal not in N, or a plate rotation that does not map the sensor's z to lab y (up)?",
         where="key 'body_mass_kg'",
     )
 
@@ -193,6 +193,9 @@ def _missing(trial: Trial, raw: TimeSeries, name: str, key: str) -> DataError:
 
 _VOLT_LABELS = {"v", "volt", "volts"}
 _MILLIVOLT_LABELS = {"mv", "millivolt", "millivolts"}
+_FORCE_LABELS = {
+    "n", "newton", "newtons", "n·m", "n.m", "nm", "n-m", "n*m", "n·mm", "n.mm", "nmm", "n-mm", "n*mm",
+}  # fmt: skip
 
 
 def _unit_problem(unit: str, signal: str, component: str) -> str | None:
@@ -202,6 +205,10 @@ def _unit_problem(unit: str, signal: str, component: str) -> str | None:
         return None
     if signal == "volts" and label in _MILLIVOLT_LABELS:
         return "the file labels this channel mV but forces.signal is 'volts' (V expected)"
+    if signal == "volts" and label in _FORCE_LABELS:
+        # calibrated forces or torques put through the volts calibration: plausible sizes,
+        # wrong numbers
+        return f"the file labels this channel {unit!r} (a force or torque) but forces.signal is 'volts'; use signal 'forces'"
     if (
         signal in ("forces", "lab_grf")
         and (label in _VOLT_LABELS or label in _MILLIVOLT_LABELS)

@@ -36,6 +36,7 @@ _SEARCH_CODES = {"paper": 1, "exhaustive": 2, "both": 3}
 MAPS_KEYS = (
     "search",
     "residual_samples",
+    "residual_samples_attack",
     "sample_spacing",
     "edge_bisections",
     "fold_iterations",
@@ -274,7 +275,7 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
 
 
 def _option_vectors(
-    options: dict[str, Any], *, energy_mode: int = 0
+    options: dict[str, Any], *, energy_mode: int = 0, policy: str = "aperture"
 ) -> tuple[np.ndarray, np.ndarray]:
     from pipeline.maps import search as S
 
@@ -285,7 +286,9 @@ def _option_vectors(
     check_option(solver["jacobian_scheme"], ("central", "forward"), name="solver.jacobian_scheme")
     ivals = {
         "search": _SEARCH_CODES[maps["search"]],
-        "residual_samples": int(maps["residual_samples"]),
+        "residual_samples": int(
+            maps["residual_samples"] if policy == "aperture" else maps["residual_samples_attack"]
+        ),
         "edge_bisections": int(maps["edge_bisections"]),
         "root_max_iterations": int(maps["root_max_iterations"]),
         "newton_max_iterations": int(solver["newton_max_iterations"]),
@@ -347,7 +350,7 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     points = np.ascontiguousarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"points must have shape (n, 3); got {points.shape}")
-    iopt, fopt = _option_vectors(options or {}, energy_mode=energy_mode)
+    iopt, fopt = _option_vectors(options or {}, energy_mode=energy_mode, policy=policy)
     n = points.shape[0]
     floats = np.empty((n, S.N_FLOAT))
     ints = np.empty((n, S.N_INT), dtype=np.int64)

@@ -413,6 +413,13 @@ class BirdGait:
     def takeoff_s(self) -> np.ndarray:
         return self.to_s(self.simulation.takeoff_hat)
 
+    def com_position(self, t_s) -> np.ndarray:
+        """CoM position (m) in the sagittal plane, (n, 2) (cheaper than :meth:`com`)."""
+        s = self.simulation.state(self.to_hat_time(t_s))
+        position = s[:, :2] * self.length_unit_m
+        position[:, 0] += self.x_offset_m
+        return position
+
     def com(self, t_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """CoM position (m), velocity (m/s) and acceleration (m/s²) in the sagittal plane, each (n, 2)."""
         th = self.to_hat_time(t_s)

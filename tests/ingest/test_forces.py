@@ -246,6 +246,14 @@ def test_unit_labels_contradicting_the_signal_are_refused(tmp_path):
     units = {name: "mV" if name == "Fy2" else "Volts" for name in channels}
     (folder / "force" / "plates.lvm").write_text(format_lvm(time, channels, units=units))
     assert any("column 'Fy2'" in p and "labels this channel mV" in p for p in _problems(folder))
+    # calibrated forces (N, N·mm) declared as volts would go through the calibration matrix
+    units = {name: ("N" if name.startswith("F") else "N·mm") for name in channels}
+    units["Trigger"] = "Volts"
+    (folder / "force" / "plates.lvm").write_text(format_lvm(time, channels, units=units))
+    problems = _problems(folder)
+    assert any("column 'Fz1'" in p and "signal is 'volts'" in p for p in problems), problems
+    assert any("column 'Mx2'" in p and "'N·mm'" in p for p in problems), problems
+    assert not any("'Trigger'" in p for p in problems)
     spec = fx.trial_spec()
     spec["forces"]["signal"] = "forces"
     for plate in spec["plates"]:

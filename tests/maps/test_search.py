@@ -199,3 +199,12 @@ def test_fold_search_finds_a_close_pair_of_roots_between_two_samples():
         assert res.status == "ok" and res.rising and abs(res.residual) < 1e-7
     assert with_fold["y_hat"][0] == pytest.approx(dense["y_hat"][0], abs=1e-9)
     assert with_fold["y_hat_other"][0] == pytest.approx(dense["y_hat_other"][0], abs=1e-9)
+
+
+def test_attack_policy_samples_with_its_own_count():
+    point = np.array([[5.3, math.radians(49.85), 10.0]])
+    att = search_points(point, policy="attack", options={"maps": {"search": "exhaustive", "residual_samples_attack": 40}})  # fmt: skip
+    assert att["exists"][0] and att["n_residual_evaluations"][0] >= 40
+    ref = fixed_point(5.3, energy_hat=10.0, policy="attack", alpha0_deg=49.85)
+    assert ref.ok and att["y_hat"][0] == pytest.approx(ref.y_hat, abs=1e-7)
+    assert att["attack_status"][0] == "not_searched"
