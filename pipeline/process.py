@@ -787,7 +787,8 @@ def load_synchronized(trial: Any, settings: Mapping[str, Mapping[str, Any]]):
     kinematics = kinematics_stage.load_trial_kinematics(
         trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings
     )
-    problems = kinematics_problems(trial, kinematics)  # wrong length unit or direction
+    # NaN-only landmarks, wrong length unit, y not up, wrong direction of travel
+    problems = kinematics_problems(trial, kinematics, settings=settings)
     if problems:
         raise problems[0]
     return synchronize_trial(trial, kinematics_in_travel_frame(kinematics, trial), forces, settings)

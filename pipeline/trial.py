@@ -32,11 +32,6 @@ TRIAL_FILE = "trial.json"
 # "210" lands above the upper bound and is refused as grams.
 BIRD_MASS_RANGE_KG = (0.0015, 160.0)
 
-# Physical bounds of a bird's hip-to-toe-tip distance (m): from a hummingbird's
-# ~5 mm to an ostrich's ~1.5 m, with margin. Landmarks in mm read as m (90 m for a
-# quail) or in m read as mm land far outside and are refused (kinematics.length_unit).
-BIRD_LEG_LENGTH_RANGE_M = (0.002, 3.0)
-
 # Sensor axes -> lab axes when trial.json gives no rotation: sensor x forward,
 # sensor y to the bird's left (lab -z), sensor z up (lab y).
 DEFAULT_PLATE_ROTATION = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
@@ -575,7 +570,7 @@ def _build_trial(folder: Path, spec: dict[str, Any], source: str) -> Trial:
     )
 
 
-def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
+def kinematics_problems(trial: Trial, kinematics: Any, *, settings: Any = None) -> list[DataError]:
     """Landmarks whose units or direction contradict ``trial.json`` (detectable by range).
 
     Parameters
@@ -584,6 +579,9 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
     kinematics : TimeSeries
         From :func:`pipeline.kinematics.load_trial_kinematics`, in the recorded lab
         frame (before the travel-frame rotation), positions in m.
+    settings : Settings, optional
+        ``[kinematics]`` ``leg_length_range_m`` and ``min_hip_height_leg_lengths``;
+        default the packaged settings.
 
     Returns
     -------
@@ -591,7 +589,7 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
         * a landmark holding no finite point in any frame (NaN-only channel, key
           ``landmarks.<role>``);
         * the median hip–toe-tip distance of a leg outside
-          :data:`BIRD_LEG_LENGTH_RANGE_M` (key ``kinematics.length_unit``: mm read
+          ``kinematics.leg_length_range_m`` (key ``kinematics.length_unit``: mm read
           as m, or the reverse);
         * hips not above the toe tips along lab y (y not up), or travelling more
           along z than along x (key ``kinematics.lab_frame``);
@@ -622,7 +620,12 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
                         where=f"key 'landmarks.{role}'",
                     )
                 )
-    low, high = BIRD_LEG_LENGTH_RANGE_M
+    if settings is None:
+        from pipeline.settings import load_settings
+
+        settings = load_settings()
+    low, high = (float(v) for v in settings["kinematics"]["leg_length_range_m"])
+    min_height = float(settings["kinematics"]["min_hip_height_leg_lengths"])
     unit = trial.kinematics.get("length_unit", "m")
     for side in ("l", "r"):
         hip, toe = kinematics.data.get(f"hip_{side}"), kinematics.data.get(f"toe_tip_{side}")
@@ -635,7 +638,7 @@ def kinematics_problems(trial: Trial, kinematics: Any) -> list[DataError]:
         median = float(np.median(distance))
         height = np.asarray(hip, float)[:, 1] - np.asarray(toe, float)[:, 1]
         height = height[np.isfinite(height)]
-        if low <= median <= high and height.size and np.median(height) < 0.3 * median:
+        if low <= median <= high and height.size and np.median(height) < min_height * median:
             problems.append(
                 DataError(
                     trial.source,
@@ -778,7 +781,7 @@ def validation_report(
     except DataError as exc:
         problems.append(exc)
         return problems, notes
-    problems.extend(kinematics_problems(trial, kinematics))
+    problems.extend(kinematics_problems(trial, kinematics, settings=settings))
     if forces_ok:
         try:
             offset, edge = offset_for(kinematics)
