@@ -32,6 +32,13 @@ TRIAL_FILE = "trial.json"
 # "210" lands above the upper bound and is refused as grams.
 BIRD_MASS_RANGE_KG = (0.0015, 160.0)
 
+# Physical bounds of a force plate, not tuning knobs: no plate is longer than a few
+# metres, no sensor sits half a metre below its surface. A quail plate's 0.09 m
+# typed as 90 (mm) or h = 5 (mm) lands above them and is refused; the acceptance
+# criterion "CoP outside its plate" would otherwise never fire.
+PLATE_SIZE_MAX_M = 5.0
+SENSOR_DEPTH_MAX_M = 0.5
+
 # Sensor axes -> lab axes when trial.json gives no rotation: sensor x forward,
 # sensor y to the bird's left (lab -z), sensor z up (lab y).
 DEFAULT_PLATE_ROTATION = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
@@ -250,6 +257,10 @@ def trial_problems(trial_dir: str | os.PathLike) -> tuple[Trial | None, list[Dat
         for key, message in schema_problems(spec, "trial.schema.json")
     ]
     if problems:
+        # still report a mass in grams: checkable on its own, and the commonest slip
+        mass = spec.get("body_mass_kg")
+        if isinstance(mass, int | float) and not isinstance(mass, bool) and mass > 0:
+            problems.extend(_mass_problems(mass, source))
         return None, problems
     problems.extend(_semantic_problems(folder, spec, source))
     if problems:
@@ -321,10 +332,10 @@ def find_trials(root: str | os.PathLike) -> list[Path]:
     return found
 
 
-def _semantic_problems(folder: Path, spec: dict[str, Any], source: str) -> list[DataError]:
+def _mass_problems(mass: float, source: str) -> list[DataError]:
+    """``body_mass_kg`` outside any bird (grams or tonnes typed as kilograms)."""
     problems: list[DataError] = []
     low, high = BIRD_MASS_RANGE_KG
-    mass = spec["body_mass_kg"]
     if mass > high:
         problems.append(
             DataError(
@@ -341,6 +352,11 @@ def _semantic_problems(folder: Path, spec: dict[str, Any], source: str) -> list[
                 where="key 'body_mass_kg'",
             )
         )
+    return problems
+
+
+def _semantic_problems(folder: Path, spec: dict[str, Any], source: str) -> list[DataError]:
+    problems = _mass_problems(spec["body_mass_kg"], source)
     for key, rel in _paths_in(spec):
         try:
             resolve_inside(folder, rel, source=source, key=key)
@@ -448,6 +464,26 @@ def _plate_problems(
                 source,
                 "required for signal 'forces': the file's torque unit, 'N·m' or 'N·mm'",
                 where=f"key '{key}.calibration.torque_unit'",
+            )
+        )
+    for j, size in enumerate(plate.get("size_m") or []):
+        if size > PLATE_SIZE_MAX_M:
+            problems.append(
+                DataError(
+                    source,
+                    f"{size:g} m exceeds any force plate ({PLATE_SIZE_MAX_M:g} m): the value looks "
+                    f"like mm; give metres (e.g. {size / 1000:g})",
+                    where=f"key '{key}.size_m[{j}]'",
+                )
+            )
+    depth = plate.get("sensor_offset_h_m")
+    if depth is not None and depth > SENSOR_DEPTH_MAX_M:
+        problems.append(
+            DataError(
+                source,
+                f"{depth:g} m below the surface exceeds any sensor mounting ({SENSOR_DEPTH_MAX_M:g} m): "
+                f"the value looks like mm; give metres (e.g. {depth / 1000:g})",
+                where=f"key '{key}.sensor_offset_h_m'",
             )
         )
     for window_key in ("bias_window_s", "drift_window_s"):

@@ -259,3 +259,25 @@ def test_a_lab_frame_whose_y_is_not_up_or_x_not_travel_is_refused(tmp_path, axes
     else:
         assert problems and all("key 'kinematics.lab_frame'" in p for p in problems), problems
         assert any(what in p for p in problems), problems
+
+
+def test_plate_size_and_sensor_depth_in_mm_are_refused_naming_the_key(tmp_path):
+    # a plate of 90 x 80 "m" keeps every CoP inside it: criterion 1 would never fire
+    spec = fx.trial_spec()
+    spec["plates"][0]["size_m"] = [90, 80]
+    spec["plates"][1]["sensor_offset_h_m"] = 5.0
+    problems = _problems(tmp_path, spec)
+    assert any("key 'plates[0].size_m[0]'" in p and "looks like mm" in p for p in problems)
+    assert any("key 'plates[0].size_m[1]'" in p for p in problems)
+    assert any("key 'plates[1].sensor_offset_h_m'" in p and "looks like mm" in p for p in problems)
+    assert _problems(tmp_path / "ok", fx.trial_spec()) == []
+
+
+def test_a_mass_in_grams_is_listed_even_beside_schema_errors(tmp_path):
+    # validate lists every problem: a schema error elsewhere must not hide the grams
+    spec = fx.trial_spec()
+    spec["body_mass_kg"] = 210
+    spec["date"] = "3 May 2012"
+    problems = _problems(tmp_path, spec)
+    assert any("key 'date'" in p for p in problems)
+    assert any("key 'body_mass_kg'" in p and "grams" in p for p in problems)

@@ -32,6 +32,18 @@ Event log (returned through preallocated arrays, ``max_events = len(ev_kind)``)
     foot (x, h) for touch-downs, the new stance foot for take-off, the stance foot for
     an LTP, (α at lift-off, its rate) for a lift-off, (x midpoint, 0) for a midpoint.
 
+Fixed points
+    :func:`newton_nb` is the paper's 2-D Newton–Raphson from any start;
+    :func:`symmetric_newton_nb` (what :func:`pipeline.bslip.fixed_point.fixed_point` runs per
+    seed) does a secant iteration on the symmetric residual first and hands its root to
+    :func:`newton_nb`, falling back to :func:`newton_nb` from the seed.
+
+Reference counting
+    Array arguments read across branches of a compiled function cost an atomic reference
+    count increment/decrement per call (numba's pruning keeps them): the per-stage and
+    per-step helpers (:func:`_accel_scalar`, :func:`_event_values_scalar`) take scalars,
+    and their array wrappers are straight-line. This halved the map's time.
+
 Step recording (for :func:`pipeline.bslip.simulate.simulate`)
     If ``rec_t0`` has length > 0, every accepted integrator step up to the last event is
     stored: start time ``rec_t0``, size ``rec_h``, start state ``rec_y0`` (n, 4),

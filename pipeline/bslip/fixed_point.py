@@ -1,11 +1,25 @@
 """Symmetric grounded-running fixed points, their linearized map DP and stability (paper sec. 2.3.2).
 
-:func:`fixed_point` searches as the paper does: ten starts (0, ŷ_i) spaced by
-powers of 1.3 between the kinetic-energy lower bound and k̂ − 1.05, each followed by
-a two-dimensional Newton–Raphson on P(s) − s until both components are below
-``newton_tolerance`` (1e-9). The first converged candidate that is pure grounded
-running is accepted; every other candidate is recorded with the reason it was
-rejected. :func:`fixed_point_at_gr` solves for the energy that gives a prescribed
+:func:`fixed_point` searches from the paper's ten starts (0, ŷ_i) spaced by
+powers of 1.3 between the kinetic-energy lower bound and k̂ − 1.05. A candidate is
+converged when both components of P(s) − s are below ``newton_tolerance`` (1e-9),
+as in the paper; the first converged candidate that is pure grounded running is
+accepted; every other candidate is recorded with the reason it was rejected.
+
+How a seed is run to convergence (both paths, the same algorithm): the paper's seeds
+lie on x̂_rel = 0, where the symmetric orbit's fixed point lies too (x̂_rel* = 0 up to the
+integrator's error), so a secant iteration on the symmetric residual r(ŷ) (half a step
+per evaluation, :func:`pipeline.bslip.poincare.symmetric_residual`) goes first; its
+root (touching down while rising) is handed to the paper's two-dimensional
+Newton–Raphson on P(s) − s, which returns at once where the map already closes there
+to ``newton_tolerance`` and polishes in 2-D otherwise. If the secant iteration leaves
+the residual's domain or does not converge, the plain 2-D Newton–Raphson from the seed
+(the paper's algorithm) decides (``fast.symmetric_newton_nb``,
+``_symmetric_newton_reference``). Where the paper's Newton converges, the accepted fixed
+point is the same (to ~1e-10; 126 of 126 grid points with a fixed point, both policies);
+the secant can also converge from a seed where the paper's Newton does not, so a seed
+earlier than the paper's may be the accepted one, and a fixed point may be found where
+the paper's Newton finds none (15 of 588 grid points). :func:`fixed_point_at_gr` solves for the energy that gives a prescribed
 grounded-running speed GR.
 """
 
@@ -56,9 +70,12 @@ class FixedPointResult:
     closure : float
         max |P(s*) − s*|.
     newton_iterations, seed_index : int
-        Iterations of the accepted Newton run and its seed (1-based).
+        Iterations that converged the accepted candidate (secant steps on the symmetric
+        residual plus 2-D Newton iterations after them, or the 2-D Newton iterations of
+        the fallback from the seed; see the module docstring) and its seed (1-based).
     rejected : tuple of (float, str)
-        (seed ŷ, reason) of every candidate tried and rejected before acceptance.
+        (seed ŷ, reason) of every candidate tried and rejected before acceptance (a seed
+        whose secant and 2-D Newton both failed carries the 2-D Newton's reason).
     path, jacobian_scheme : str
     jacobian_step : float
     """

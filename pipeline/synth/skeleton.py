@@ -6,10 +6,13 @@ section 2.1.4, Fig. 1B). Each leg is thigh (hip–knee), tibiotarsus (knee–int
 joint), tarsometatarsus (intertarsal–tarsometatarso-phalangeal joint, "tmp") and toe
 (tmp–tip of the middle toe). In stance the toe tip sits on the foot point of the gait,
 i.e. on the CoP. In swing the toe tip is protracted from the take-off point and then,
-for the last ``hold`` seconds before touch-down (drawn in 20–30 ms, section 3.1), held so
-that both aperture angles stay constant until touch-down (section 3.1, Fig. 2D): the angle at
-the CoM between the stance foot and the toe at φ0, the fixed-aperture policy of the model
-(section 2.3.1), and the angle at the hip at its touch-down value φ_leg0 (:func:`held_toe`). The knee
+for the last ``hold`` seconds before touch-down (drawn in 20–30 ms, section 3.1), held
+where the fixed-aperture policy holds the model's swing foot (φ0 ahead of the stance leg,
+section 2.3.1), so that the aperture between virtual legs stays constant until touch-down and
+the toe lands almost at ground speed (0.1 m/s forward). The aperture between legs (toe–hip–toe)
+then drifts by 5–8° over the hold, the hips lying 2–3 cm from the CoM; holding it constant too
+(the toe on the intersection of the rays from CoM and hip) was tried and rejected: the toe then
+hits the ground at ~2.4 m/s (docs/synthetic_trials.md). The knee
 and intertarsal joints follow from a pantograph leg (thigh parallel to the
 tarsometatarsus) by two-link inverse kinematics.
 
@@ -121,54 +124,9 @@ def _hermite_velocity_basis(u):
     return -4 * u**3 + 7 * u**4 - 3 * u**5
 
 
-def _signed_angle(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))
-
-
-def _rotate(v: np.ndarray, angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
-
-
-def held_toe(
-    gait: BirdGait, stance_foot: int, new_foot: int, t: np.ndarray, hip_offset=None
-) -> np.ndarray:
-    """Where the swing toe is held before ``new_foot``'s touch-down (m), shape (n, 2).
-
-    Without ``hip_offset`` (or under a fixed angle of attack): the model's swing foot
-    (:meth:`BirdGait.swing_foot_m`). With it (fixed aperture): the point that keeps *both*
-    apertures at their touch-down values — the angle at the CoM between the stance foot and the
-    toe (φ0) and the angle at the hip (φ_leg0) — i.e. the intersection of the ray from the CoM at
-    φ0 from the stance leg with the ray from the hip at φ_leg0; it reaches the new foot at TD.
-
-    Parameters
-    ----------
-    hip_offset : callable, optional
-        ``t -> (n, 2)`` sagittal hip position minus the gait CoM (m).
-    """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    if hip_offset is None or gait.simulation.model.policy != "aperture":
-        return gait.swing_foot_m(stance_foot, t)
-    stance = np.array([gait.feet_x_m[stance_foot], 0.0])
-    new = np.array([gait.feet_x_m[new_foot], 0.0])
-    t_td = np.array([gait.touchdown_s[new_foot]])
-    com_td = gait.com_position(t_td)[0]
-    hip_td = com_td + hip_offset(t_td)[0]
-    phi = _signed_angle(stance - com_td, new - com_td)
-    phi_leg = _signed_angle(stance - hip_td, new - hip_td)
-    com = gait.com_position(t)
-    hip = com + hip_offset(t)
-    u = _rotate(stance - com, phi)
-    w = _rotate(stance - hip, phi_leg)
-    d = hip - com
-    cross_uw = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
-    a = (d[:, 0] * w[:, 1] - d[:, 1] * w[:, 0]) / cross_uw
-    return com + a[:, None] * u
-
-
 def toe_trajectories(
-    gait: BirdGait, time_s: np.ndarray, hold_s: dict, *, clearance_m: float, hip_offset=None
-) -> tuple[dict, dict]:
+    gait: BirdGait, time_s: np.ndarray, hold_s: dict, *, clearance_m: float
+) -> dict:
     """Sagittal (x, y) toe-tip path of each foot's leg over ``time_s``.
 
     Parameters
@@ -179,23 +137,18 @@ def toe_trajectories(
         Hold time before touch-down for each foot index >= 2 whose swing is in the recording.
     clearance_m : float
         Peak extra lift of the swing toe above the straight blend (m).
-    hip_offset : dict of int to callable, optional
-        By leg parity (0: even feet, 1: odd feet): ``t -> (n, 2)`` hip minus gait CoM (m), to
-        hold both apertures constant (:func:`held_toe`).
 
     Returns
     -------
-    toes : dict
-        ``{0: (n, 2), 1: (n, 2)}`` toe positions (m) of the legs of even and odd feet.
-    holds : dict of int to float
-        The hold actually used per foot (shortened where the held toe would dip below ground).
+    dict
+        ``{"l": (n, 2), "r": (n, 2)}`` toe positions (m), the leg of foot j being
+        ``"r"`` for even j and ``"l"`` for odd j (relabelled by the caller).
     """
     feet_x = gait.feet_x_m
     td = gait.touchdown_s
     to = gait.takeoff_s
     n_feet = len(feet_x)
     out = {0: np.full((time_s.size, 2), np.nan), 1: np.full((time_s.size, 2), np.nan)}
-    holds = dict(hold_s)
     for j in range(n_feet):
         side = j % 2
         # stance of foot j
@@ -205,27 +158,17 @@ def toe_trajectories(
         # swing from foot j's take-off to foot j+2's touch-down
         if j + 2 >= n_feet or not np.isfinite(to[j]):
             continue
-        offset = None if hip_offset is None else hip_offset[side]
-
-        def target(t, j=j, offset=offset):
-            return held_toe(gait, j + 1, j + 2, t, offset)
-
         t_td = td[j + 2]
-        probe = np.linspace(t_td - holds[j + 2], t_td, 100, endpoint=False)
-        below = np.nonzero(target(probe)[:, 1] < 0.0)[0]
-        if below.size:
-            holds[j + 2] = float(t_td - probe[below[-1]] - 0.001)
-        t_hold = t_td - holds[j + 2]
+        hold = hold_s[j + 2]
+        t_hold = t_td - hold
         held = (time_s >= t_hold) & (time_s < t_td)
         if held.any():
-            out[side][held] = target(time_s[held])
+            out[side][held] = gait.swing_foot_m(j + 1, time_s[held])
         protraction = (time_s >= to[j]) & (time_s < t_hold)
         if protraction.any():
             eps = 1e-6
-            p1 = target(np.array([t_hold]))[0]
-            v1 = (target(np.array([t_hold + eps]))[0] - target(np.array([t_hold - eps]))[0]) / (
-                2 * eps
-            )
+            p1 = gait.swing_foot_m(j + 1, np.array([t_hold]))[0]
+            v1 = (gait.swing_foot_m(j + 1, np.array([t_hold + eps]))[0] - gait.swing_foot_m(j + 1, np.array([t_hold - eps]))[0]) / (2 * eps)  # fmt: skip
             duration = t_hold - to[j]
             u = (time_s[protraction] - to[j]) / duration
             p0 = np.array([feet_x[j], 0.0])
@@ -236,17 +179,7 @@ def toe_trajectories(
             )
             path[:, 1] += clearance_m * np.sin(np.pi * u) ** 2
             out[side][protraction] = path
-    return out, holds
-
-
-def _interpolator(time_s: np.ndarray, values: np.ndarray):
-    """``t -> (n, 2)`` linear interpolation of ``values`` (n, 2) sampled at ``time_s``, constant outside."""
-
-    def at(t):
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        return np.column_stack([np.interp(t, time_s, values[:, k]) for k in range(values.shape[1])])
-
-    return at
+    return out
 
 
 def _two_link(
@@ -303,20 +236,24 @@ def build_skeleton(
     n = time_s.size
     scale = (gait.mass_kg / 0.2) ** (1.0 / 3.0)
     l0 = gait.rest_length_m
-    com2, _, _ = gait.com(time_s)
+    com2 = gait.com_position(time_s)
     target = np.column_stack([com2, np.zeros(n)])
     ramp = (time_s - time_s[0]) / (time_s[-1] - time_s[0])
     bias = np.zeros((n, 3))
     bias[:, 0] = com_bias_m * ramp
     target = target + bias
 
+    toes_by_parity = toe_trajectories(gait, time_s, hold_s, clearance_m=0.10 * l0)
     other = "r" if first_leg == "l" else "l"
     side_of_parity = {0: first_leg, 1: other}
+    toes = {side_of_parity[p]: xy for p, xy in toes_by_parity.items()}
+    if any(np.isnan(xy).any() for xy in toes.values()):
+        raise ValueError("toe trajectory undefined inside the recording (gait too short)")
     toe_len = _TOE_FRACTION * l0
     toe_to_tmp = toe_len * np.array([-math.cos(_TOE_ANGLE_RAD), math.sin(_TOE_ANGLE_RAD)])
     offsets = {k: np.array(v) * scale for k, v in _BODY_OFFSETS.items()}
 
-    def assemble(body: np.ndarray, shares_total: float, toes: dict) -> dict:
+    def assemble(body: np.ndarray, shares_total: float) -> dict:
         lm = {role: body + off for role, off in offsets.items()}
         a = (_SEGMENT_SHARES[0] + _SEGMENT_SHARES[2]) * shares_total
         b = _SEGMENT_SHARES[1] * shares_total
@@ -338,39 +275,21 @@ def build_skeleton(
             lm[f"toe_tip_{side}"] = np.column_stack([toe2, np.full(n, z_toe)])
         return lm
 
-    # Outer iterations: the held swing toe keeps both apertures constant, which needs the hips,
-    # which depend (through the legs' mass) on the toes. Iteration 0 holds the model's swing
-    # foot; then the hips of the previous iteration define the held toe (four more rounds:
-    # the leg aperture is then constant to ~0.02° over the hold).
-    hip_offset = None
+    # leg length: reach every hip–tmp distance with the body at the CoM (then iterate)
     body = target.copy()
-    total_length = None
-    for _outer in range(5):
-        toes_by_parity, holds = toe_trajectories(
-            gait, time_s, hold_s, clearance_m=0.10 * l0, hip_offset=hip_offset
-        )
-        toes = {side_of_parity[p]: xy for p, xy in toes_by_parity.items()}
-        if any(np.isnan(xy).any() for xy in toes.values()):
-            raise ValueError("toe trajectory undefined inside the recording (gait too short)")
-        if total_length is None:
-            # leg length: reach every hip–tmp distance with the body at the CoM (margin 8 %)
-            reach = 0.0
-            for side in ("l", "r"):
-                hip = (body + offsets[f"hip_{side}"])[:, :2]
-                reach = max(reach, float(np.max(np.hypot(*(toes[side] + toe_to_tmp - hip).T))))
-            total_length = (reach + 0.01 * l0) / _MAX_REACH
-        for _ in range(200):
-            lm = assemble(body, total_length, toes)
-            com = kinematic_com(lm, segment_table)
-            error = target - com
-            body = body + error
-            if np.max(np.abs(error)) < 1e-13:
-                break
-        lm = assemble(body, total_length, toes)
-        hip_offset = {
-            p: _interpolator(time_s, lm[f"hip_{side_of_parity[p]}"][:, :2] - com2) for p in (0, 1)
-        }
-    hold_s = holds
+    reach = 0.0
+    for side in ("l", "r"):
+        hip = (body + offsets[f"hip_{side}"])[:, :2]
+        reach = max(reach, float(np.max(np.hypot(*(toes[side] + toe_to_tmp - hip).T))))
+    total_length = (reach + 0.01 * l0) / _MAX_REACH
+    for _ in range(200):
+        lm = assemble(body, total_length)
+        com = kinematic_com(lm, segment_table)
+        error = target - com
+        body = body + error
+        if np.max(np.abs(error)) < 1e-13:
+            break
+    lm = assemble(body, total_length)
     # check the pantograph never over-stretched (the IK clips silently otherwise)
     for side in ("l", "r"):
         d = np.hypot(*(lm[f"tmp_{side}"][:, :2] - lm[f"hip_{side}"][:, :2]).T)

@@ -195,7 +195,9 @@ def test_fold_search_finds_a_close_pair_of_roots_between_two_samples():
     assert without["n_fixed_points"][0] == 0
     assert with_fold["n_fixed_points"][0] == dense["n_fixed_points"][0] == 2
     for y in (with_fold["y_hat"][0], with_fold["y_hat_other"][0]):
-        res = symmetric_residual(y, k_hat=k_hat, energy_hat=energy, phi0_deg=phi0_deg, path="reference")
+        res = symmetric_residual(
+            y, k_hat=k_hat, energy_hat=energy, phi0_deg=phi0_deg, path="reference"
+        )
         assert res.status == "ok" and res.rising and abs(res.residual) < 1e-7
     assert with_fold["y_hat"][0] == pytest.approx(dense["y_hat"][0], abs=1e-9)
     assert with_fold["y_hat_other"][0] == pytest.approx(dense["y_hat_other"][0], abs=1e-9)

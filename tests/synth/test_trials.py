@@ -151,7 +151,7 @@ def test_com_bias_drifts_the_kinematic_com_only():
     assert biased.truth["stances"] == quiet.truth["stances"]
 
 
-def test_toe_tip_stands_on_the_foot_in_stance_and_both_apertures_are_held_before_touchdown(
+def test_toe_tip_stands_on_the_foot_in_stance_and_the_aperture_is_held_before_touchdown(
     quiet_trial,
 ):
     gait, skeleton = quiet_trial.gait, quiet_trial.skeleton
@@ -183,16 +183,11 @@ def test_toe_tip_stands_on_the_foot_in_stance_and_both_apertures_are_held_before
     )
     assert max(abs(aperture(i) - aperture(held[0])) for i in before) > 5.0
     assert np.all(toe[:, 1] >= -1e-12)
-    # the leg aperture toe1–hip–toe2 is held too (paper section 3.1, Fig. 2D), at its TD value
-    hip = skeleton.landmarks[f"hip_{side}"][:, :2]
-
-    def leg_aperture(i):
-        a, b = foot_old - hip[i], toe[i] - hip[i]
-        return math.degrees(math.acos(a @ b / np.linalg.norm(a) / np.linalg.norm(b)))
-
-    held_leg = [leg_aperture(i) for i in held]
-    assert max(held_leg) - min(held_leg) < 0.05
-    assert held_leg[-1] == pytest.approx(quiet_trial.truth["trial"]["phi_leg0_deg"], abs=0.05)
+    # fixed aperture: the swing leg retracts with the stance leg, so the toe lands nearly at ground
+    # speed (the paper's "ground speed matching", section 4.1), much slower than the CoM moves
+    i_td = int(np.searchsorted(t, td))
+    toe_speed = np.hypot(*(toe[i_td - 1] - toe[i_td - 2])) * 1000.0
+    assert toe_speed < np.hypot(*gait.com(np.array([td]))[1][0])
 
 
 def test_forces_read_back_as_the_exact_ground_reaction_and_cop(quiet_trial, quiet_folder):
