@@ -62,10 +62,10 @@ def median_time(fn, repeats, inner=1):
     return statistics.median(times)
 
 
-def search_fast(k, phi0, e, opt, symmetric=True):
+def search_fast(k, phi0, e, opt, symmetric=False):
     """The fast path's search from the paper's seeds, as :func:`fixed_point` runs it
-    (``fast.symmetric_newton_nb`` per seed); ``symmetric=False``: plain 2-D Newton
-    (``fast.newton_nb``, the paper's algorithm, the fast path's search before)."""
+    (``fast.newton_nb`` per seed, the paper's 2-D Newton); ``symmetric=True``: the
+    alternative ``fast.symmetric_newton_nb`` (secant on the symmetric residual first)."""
     from pipeline.bslip import fast
     from pipeline.bslip.model import paper_seeds
 
@@ -188,12 +188,12 @@ def main() -> int:
         t_fast_fp = median_time(
             lambda k=k, phi0=phi0, e=e: search_fast(k, phi0, e, opt), repeats, inner=20
         )
-        t_newton_fp = median_time(
-            lambda k=k, phi0=phi0, e=e: search_fast(k, phi0, e, opt, symmetric=False),
+        t_symmetric_fp = median_time(
+            lambda k=k, phi0=phi0, e=e: search_fast(k, phi0, e, opt, symmetric=True),
             repeats,
-            inner=10,
+            inner=20,
         )
-        found = search_fast(k, phi0, e, opt)
+        found = search_fast(k, phi0, e, opt, symmetric=True)
         assert found is not None and max(abs(found[0] - x), abs(found[1] - y)) < 1e-9
         counter = {"maps": 0, "rhs": 0}
         t_scipy_fp = median_time(
@@ -203,13 +203,13 @@ def main() -> int:
         maps_per_fp = counter["maps"] / max(3, repeats // 2)
         t_fast_full = median_time(lambda k=k, phi0=phi0, e=e: fixed_point(k, energy_hat=e, phi0_deg=phi0), repeats, inner=10)  # fmt: skip
         rows.append(
-            (k, phi0, e, t_fast_map, t_scipy_map, t_ref_map, rhs_per_map, t_fast_fp, t_scipy_fp, maps_per_fp, t_fast_full, t_newton_fp)
+            (k, phi0, e, t_fast_map, t_scipy_map, t_ref_map, rhs_per_map, t_fast_fp, t_scipy_fp, maps_per_fp, t_fast_full, t_symmetric_fp)
         )  # fmt: skip
 
     print()
     print(
         f"{'k_hat':>6} {'phi0':>6} {'E':>5} | {'map fast':>9} {'scipy':>8} {'ratio':>6} {'ref*':>8} {'rhs':>5} |"
-        f" {'fp fast':>8} {'scipy':>8} {'ratio':>6} {'maps':>5} | {'fixed_point()':>13} | {'fp 2-D Newton':>13} {'ratio':>6}"
+        f" {'fp fast':>8} {'scipy':>8} {'ratio':>6} {'maps':>5} | {'fixed_point()':>13} | {'fp symmetric':>13} {'ratio':>6}"
     )
     for k, phi0, e, tfm, tsm, trm, rhs, tff, tsf, maps, tfull, tnf in rows:
         print(
@@ -226,9 +226,9 @@ def main() -> int:
     print("ref* = reference path with the default max_step_size; rhs = scipy RHS calls per map;")
     print("maps = scipy map evaluations per converged fixed point (search from the paper's seeds)")
     print(
-        "fp fast = fast.symmetric_newton_nb per seed (secant on the symmetric residual, then 2-D"
-        " Newton), as fixed_point() runs it;\nfp 2-D Newton = fast.newton_nb per seed (the paper's"
-        " algorithm, the fast path's search before), ratio against the same scipy search"
+        "fp fast = fast.newton_nb per seed (the paper's 2-D Newton), as fixed_point() runs it;\n"
+        "fp symmetric = the alternative fast.symmetric_newton_nb per seed (secant on the symmetric"
+        " residual, then 2-D Newton; not the default), ratio against the same scipy search"
     )
 
     code = (

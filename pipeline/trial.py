@@ -410,6 +410,28 @@ def _plate_problems(
                     where=f"key '{key}.channels'",
                 )
             )
+    if "corners_m" in plate:
+        problems.extend(_corner_problems(plate, key, source))
+    for j, size in enumerate(plate.get("size_m") or []):
+        if size > PLATE_SIZE_MAX_M:
+            problems.append(
+                DataError(
+                    source,
+                    f"{size:g} m exceeds any force plate ({PLATE_SIZE_MAX_M:g} m): the value looks "
+                    f"like mm; give metres (e.g. {size / 1000:g})",
+                    where=f"key '{key}.size_m[{j}]'",
+                )
+            )
+    depth = plate.get("sensor_offset_h_m")
+    if depth is not None and depth > SENSOR_DEPTH_MAX_M:
+        problems.append(
+            DataError(
+                source,
+                f"{depth:g} m below the surface exceeds any sensor mounting ({SENSOR_DEPTH_MAX_M:g} m): "
+                f"the value looks like mm; give metres (e.g. {depth / 1000:g})",
+                where=f"key '{key}.sensor_offset_h_m'",
+            )
+        )
     if signal == "lab_grf":
         return problems
     if "sensor_offset_h_m" not in plate:
@@ -420,11 +442,11 @@ def _plate_problems(
                 where=f"key '{key}.sensor_offset_h_m'",
             )
         )
-    if "origin_m" not in plate:
+    if "origin_m" not in plate and "corners_m" not in plate:
         problems.append(
             DataError(
                 source,
-                "required (lab position of the plate-surface centre, m)",
+                "required (lab position of the plate-surface centre, m), or corners_m",
                 where=f"key '{key}.origin_m'",
             )
         )
@@ -466,26 +488,6 @@ def _plate_problems(
                 where=f"key '{key}.calibration.torque_unit'",
             )
         )
-    for j, size in enumerate(plate.get("size_m") or []):
-        if size > PLATE_SIZE_MAX_M:
-            problems.append(
-                DataError(
-                    source,
-                    f"{size:g} m exceeds any force plate ({PLATE_SIZE_MAX_M:g} m): the value looks "
-                    f"like mm; give metres (e.g. {size / 1000:g})",
-                    where=f"key '{key}.size_m[{j}]'",
-                )
-            )
-    depth = plate.get("sensor_offset_h_m")
-    if depth is not None and depth > SENSOR_DEPTH_MAX_M:
-        problems.append(
-            DataError(
-                source,
-                f"{depth:g} m below the surface exceeds any sensor mounting ({SENSOR_DEPTH_MAX_M:g} m): "
-                f"the value looks like mm; give metres (e.g. {depth / 1000:g})",
-                where=f"key '{key}.sensor_offset_h_m'",
-            )
-        )
     for window_key in ("bias_window_s", "drift_window_s"):
         window = plate.get(window_key)
         if window is not None and not window[0] < window[1]:
@@ -496,6 +498,76 @@ def _plate_problems(
                     where=f"key '{key}.{window_key}'",
                 )
             )
+    return problems
+
+
+# Corners given beside origin_m / size_m must agree with them to this much (m): a
+# typing tolerance, not a tuning knob (1 mm, the paper's CoP resolution).
+CORNER_AGREEMENT_M = 1e-3
+
+
+def plate_geometry_from_corners(corners_m: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Surface centre (3,) and size (length along lab x, width along lab z) (2,) from four corners (m).
+
+    Examples
+    --------
+    >>> centre, size = plate_geometry_from_corners(
+    ...     [[0.09, 0, 0.04], [0.0, 0, 0.04], [0.0, 0, -0.04], [0.09, 0, -0.04]])
+    >>> centre.round(6).tolist(), size.round(6).tolist()
+    ([0.045, 0.0, 0.0], [0.09, 0.08])
+    """
+    corners = np.asarray(corners_m, dtype=float)
+    size = np.array([np.ptp(corners[:, 0]), np.ptp(corners[:, 2])])
+    return corners.mean(axis=0), size
+
+
+def _corner_problems(plate: dict[str, Any], key: str, source: str) -> list[DataError]:
+    corners = np.asarray(plate["corners_m"], dtype=float)
+    where = f"key '{key}.corners_m'"
+    if np.ptp(corners[:, 1]) > CORNER_AGREEMENT_M:
+        return [
+            DataError(
+                source,
+                "the corners are not at one height: the surface must be level (lab y up)",
+                where=where,
+            )
+        ]
+    centre, size = plate_geometry_from_corners(corners)
+    edges = np.linalg.norm(corners - np.roll(corners, -1, axis=0), axis=1)
+    if (
+        abs(edges[0] - edges[2]) > CORNER_AGREEMENT_M
+        or abs(edges[1] - edges[3]) > CORNER_AGREEMENT_M
+    ):
+        return [
+            DataError(
+                source,
+                "the corners do not form a rectangle (in order around the edge)",
+                where=where,
+            )
+        ]
+    problems = []
+    if (
+        "origin_m" in plate
+        and np.linalg.norm(centre - np.asarray(plate["origin_m"], float)) > CORNER_AGREEMENT_M
+    ):
+        problems.append(
+            DataError(
+                source,
+                f"origin_m {plate['origin_m']} is not the corners' centre {centre.round(4).tolist()}",
+                where=where,
+            )
+        )
+    if (
+        "size_m" in plate
+        and np.max(np.abs(size - np.asarray(plate["size_m"], float))) > CORNER_AGREEMENT_M
+    ):
+        problems.append(
+            DataError(
+                source,
+                f"size_m {plate['size_m']} is not the corners' extent along x and z {size.round(4).tolist()}",
+                where=where,
+            )
+        )
     return problems
 
 
@@ -549,11 +621,17 @@ def _build_plate(folder: Path, plate: dict[str, Any], i: int, source: str) -> Pl
         if "rotation" in plate
         else DEFAULT_PLATE_ROTATION.copy()
     )
+    origin = plate.get("origin_m", [0.0, 0.0, 0.0])
+    size = plate.get("size_m")
+    if "corners_m" in plate:
+        centre, extent = plate_geometry_from_corners(plate["corners_m"])
+        origin = plate.get("origin_m", centre)
+        size = plate.get("size_m", extent)
     return PlateSpec(
         id=int(plate["id"]),
         channels=dict(plate["channels"]),
-        size_m=np.asarray(plate["size_m"], dtype=float) if "size_m" in plate else None,
-        origin_m=np.asarray(plate.get("origin_m", [0.0, 0.0, 0.0]), dtype=float),
+        size_m=np.asarray(size, dtype=float) if size is not None else None,
+        origin_m=np.asarray(origin, dtype=float),
         rotation=rotation,
         sensor_offset_h_m=float(plate.get("sensor_offset_h_m", 0.0)),
         surface_centre_xy_m=np.asarray(plate.get("surface_centre_xy_m", [0.0, 0.0]), dtype=float),

@@ -33,10 +33,14 @@ Event log (returned through preallocated arrays, ``max_events = len(ev_kind)``)
     an LTP, (α at lift-off, its rate) for a lift-off, (x midpoint, 0) for a midpoint.
 
 Fixed points
-    :func:`newton_nb` is the paper's 2-D Newton–Raphson from any start;
-    :func:`symmetric_newton_nb` (what :func:`pipeline.bslip.fixed_point.fixed_point` runs per
-    seed) does a secant iteration on the symmetric residual first and hands its root to
-    :func:`newton_nb`, falling back to :func:`newton_nb` from the seed.
+    :func:`newton_nb` is the paper's 2-D Newton–Raphson from any start (what
+    :func:`pipeline.bslip.fixed_point.fixed_point` runs per seed). :func:`symmetric_newton_nb`
+    is a faster alternative from a seed (0, ŷ): a secant iteration on the symmetric residual
+    first, its root handed to :func:`newton_nb`, else :func:`newton_nb` from the seed. Where
+    the paper's Newton converges it gives the same fixed point (126 of 126 grid points,
+    both policies, within 1e-9), but it also converges from seeds where the paper's Newton
+    does not (an earlier ``seed_index`` at 20 of them; a fixed point where the paper's
+    search finds none at 15 of 588 grid points), so it is not the default.
 
 Reference counting
     Array arguments read across branches of a compiled function cost an atomic reference

@@ -1,25 +1,11 @@
 """Symmetric grounded-running fixed points, their linearized map DP and stability (paper sec. 2.3.2).
 
-:func:`fixed_point` searches from the paper's ten starts (0, ŷ_i) spaced by
-powers of 1.3 between the kinetic-energy lower bound and k̂ − 1.05. A candidate is
-converged when both components of P(s) − s are below ``newton_tolerance`` (1e-9),
-as in the paper; the first converged candidate that is pure grounded running is
-accepted; every other candidate is recorded with the reason it was rejected.
-
-How a seed is run to convergence (both paths, the same algorithm): the paper's seeds
-lie on x̂_rel = 0, where the symmetric orbit's fixed point lies too (x̂_rel* = 0 up to the
-integrator's error), so a secant iteration on the symmetric residual r(ŷ) (half a step
-per evaluation, :func:`pipeline.bslip.poincare.symmetric_residual`) goes first; its
-root (touching down while rising) is handed to the paper's two-dimensional
-Newton–Raphson on P(s) − s, which returns at once where the map already closes there
-to ``newton_tolerance`` and polishes in 2-D otherwise. If the secant iteration leaves
-the residual's domain or does not converge, the plain 2-D Newton–Raphson from the seed
-(the paper's algorithm) decides (``fast.symmetric_newton_nb``,
-``_symmetric_newton_reference``). Where the paper's Newton converges, the accepted fixed
-point is the same (to ~1e-10; 126 of 126 grid points with a fixed point, both policies);
-the secant can also converge from a seed where the paper's Newton does not, so a seed
-earlier than the paper's may be the accepted one, and a fixed point may be found where
-the paper's Newton finds none (15 of 588 grid points). :func:`fixed_point_at_gr` solves for the energy that gives a prescribed
+:func:`fixed_point` searches as the paper does: ten starts (0, ŷ_i) spaced by
+powers of 1.3 between the kinetic-energy lower bound and k̂ − 1.05, each followed by
+a two-dimensional Newton–Raphson on P(s) − s until both components are below
+``newton_tolerance`` (1e-9). The first converged candidate that is pure grounded
+running is accepted; every other candidate is recorded with the reason it was
+rejected. :func:`fixed_point_at_gr` solves for the energy that gives a prescribed
 grounded-running speed GR.
 """
 
@@ -70,12 +56,9 @@ class FixedPointResult:
     closure : float
         max |P(s*) − s*|.
     newton_iterations, seed_index : int
-        Iterations that converged the accepted candidate (secant steps on the symmetric
-        residual plus 2-D Newton iterations after them, or the 2-D Newton iterations of
-        the fallback from the seed; see the module docstring) and its seed (1-based).
+        Iterations of the accepted Newton run and its seed (1-based).
     rejected : tuple of (float, str)
-        (seed ŷ, reason) of every candidate tried and rejected before acceptance (a seed
-        whose secant and 2-D Newton both failed carries the 2-D Newton's reason).
+        (seed ŷ, reason) of every candidate tried and rejected before acceptance.
     path, jacobian_scheme : str
     jacobian_step : float
     """
@@ -242,73 +225,6 @@ def _newton_reference(x_rel, y, *, energy_hat, k_hat, policy_code, angle, tol, m
     return 0, -1, closure, (sx, sy)
 
 
-def _symmetric_newton_reference(y, *, energy_hat, k_hat, policy_code, angle, tol, max_iter, fd_step, map_options):  # fmt: skip
-    """Same algorithm as fast.symmetric_newton_nb on the reference path (scipy).
-
-    Secant on the symmetric residual r(ŷ) from the seed (0, ŷ), then the 2-D Newton
-    from (0, ŷ_r) (it returns at once where the map closes there), else plain 2-D
-    Newton from the seed.
-    """
-    from pipeline.bslip import reference
-
-    rtol = solver_option("reference_rtol", map_options["rtol"])
-    atol = solver_option("reference_atol", map_options["atol"])
-    t_max = solver_option("max_step_time", map_options["max_step_time"])
-    h_max = float(solver_option("max_step_size", map_options["max_step_size"]))
-    max_events = solver_option("max_events", map_options["max_events"])
-    newton = dict(
-        energy_hat=energy_hat, k_hat=k_hat, policy_code=policy_code, angle=angle, tol=tol,
-        fd_step=fd_step, map_options=map_options,
-    )  # fmt: skip
-
-    def r(yy):
-        speed = ltp_speed(0.0, yy, energy_hat, k_hat)
-        if not math.isfinite(speed):
-            return False, math.nan, False
-        res = reference.step(
-            [0.0, yy, speed, 0.0], 0.0, 0.0, 0.0, policy_code=policy_code, angle=angle,
-            l0=k_hat, allow_flight=False, mode=1, rtol=rtol, atol=atol, t_max=t_max,
-            max_events=max_events, h_max=h_max,
-        )  # fmt: skip
-        if res.status != 0:
-            return False, math.nan, False
-        rising = res.events[0][0] == C.EV_TOUCHDOWN and res.events[0][2][3] > 0.0
-        return True, float(res.state[3]), bool(rising)
-
-    y_cur = y
-    ok, r_cur, rising = r(y_cur)
-    converged = False
-    steps = 0
-    if ok:
-        y_prev = y_cur + fd_step
-        ok, r_prev, _ = r(y_prev)
-        if ok:
-            for _ in range(max_iter):
-                if r_cur == 0.0:
-                    converged = rising
-                    break
-                slope = (r_cur - r_prev) / (y_cur - y_prev)
-                if not (math.isfinite(slope) and slope != 0.0):
-                    break
-                dy = -r_cur / slope
-                y_prev, r_prev = y_cur, r_cur
-                y_cur = y_cur + dy
-                steps += 1
-                if not math.isfinite(y_cur):
-                    break
-                if abs(dy) <= max(1e-11, 10.0 * rtol) * max(1.0, abs(y_cur)):
-                    converged = rising
-                    break
-                ok, r_cur, rising = r(y_cur)
-                if not ok:
-                    break
-    if converged and steps < max_iter:
-        st, it, closure, s = _newton_reference(0.0, y_cur, max_iter=max_iter - steps, **newton)
-        if st == 0 and it >= 0:
-            return st, steps + it, closure, s
-    return _newton_reference(0.0, y, max_iter=max_iter, **newton)
-
-
 def fixed_point(
     k_hat,
     *,
@@ -469,12 +385,6 @@ def fixed_point(
 
 def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options, path):
     if path == "reference":
-        if x_rel == 0.0:
-            return _symmetric_newton_reference(
-                y, energy_hat=energy_hat, k_hat=k_hat, policy_code=policy_code, angle=angle,
-                tol=opt["newton_tolerance"], max_iter=opt["newton_max_iterations"],
-                fd_step=opt["newton_fd_step"], map_options=map_options,
-            )  # fmt: skip
         return _newton_reference(
             x_rel, y, energy_hat=energy_hat, k_hat=k_hat, policy_code=policy_code, angle=angle,
             tol=opt["newton_tolerance"], max_iter=opt["newton_max_iterations"],
@@ -484,8 +394,8 @@ def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options
 
     n = solver_option("max_events", map_options["max_events"])
     out = np.empty(2)
-    args = (
-        float(energy_hat), int(policy_code), float(angle), float(k_hat),
+    status, iterations, closure = fast.newton_nb(
+        float(x_rel), float(y), float(energy_hat), int(policy_code), float(angle), float(k_hat),
         float(opt["newton_tolerance"]), int(opt["newton_max_iterations"]),
         float(opt["newton_fd_step"]), float(solver_option("fast_rtol", map_options["rtol"])),
         float(solver_option("fast_atol", map_options["atol"])),
@@ -494,12 +404,6 @@ def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options
         int(solver_option("max_integrator_steps", map_options["max_steps"])), out,
         np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)),
     )  # fmt: skip
-    if x_rel == 0.0:
-        # the paper's seeds lie on x_rel = 0: secant on the symmetric residual first, then
-        # 2-D Newton from there (or, if that fails, from the seed): see fast.symmetric_newton_nb
-        status, iterations, closure = fast.symmetric_newton_nb(float(y), *args)
-    else:
-        status, iterations, closure = fast.newton_nb(float(x_rel), float(y), *args)
     return int(status), int(iterations), float(closure), (float(out[0]), float(out[1]))
 
 

@@ -144,7 +144,7 @@ def render_frames(
         done = int(np.searchsorted(steps_at, t, side="right"))
         angle_name = "φ0" if result.policy == "aperture" else "α0"
         ax.set_title(
-            f"{result.order}, h = {result.height_fraction:g}·l̂0   k̂ {result.k_hat:g}  {angle_name} {result.angle_deg:.1f}°  "
+            f"{result.order}, h = {height_label(result.height_fraction, result.rules.get('height_reference', 'leg_rest_length'))}   k̂ {result.k_hat:g}  {angle_name} {result.angle_deg:.1f}°  "
             f"Ê {result.energy_hat:g}   step {done}   t̂ {t:5.1f}",
             fontsize=8,
         )

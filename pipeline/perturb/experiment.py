@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 
 from pipeline.perturb import kernel as K
-from pipeline.perturb.rules import FALL_REASONS, ORDERS, Rules, foothold_heights
+from pipeline.perturb.rules import (
+    FALL_REASONS,
+    ORDERS,
+    Rules,
+    foothold_heights,
+    perturbation_height,
+)
 from pipeline.validation import check_option, check_range
 
 POLICIES = ("aperture", "attack")
@@ -291,7 +297,8 @@ def run_from_state(
         φ0 or α0 (radians).
     order : {"down-up", "up-down"}
     height_fraction : float
-        h / l̂0 (paper: 0.1); 0 runs the unperturbed orbit.
+        h / l̂0 (paper: 0.1), or h in length units if ``rules.height_reference`` is
+        ``"length_unit"``; 0 runs the unperturbed orbit.
     rules : Rules
     options : RunOptions
     record : bool
@@ -306,7 +313,7 @@ def run_from_state(
     check_option(policy, POLICIES, name="policy")
     check_option(order, ORDERS, name="order")
     check_range(height_fraction, name="height_fraction", low=0.0, high=1.0)
-    heights = foothold_heights(height_fraction * k_hat, order, rules)
+    heights = foothold_heights(perturbation_height(height_fraction, k_hat, rules), order, rules)
     speed = ltp_speed(x_rel_hat, y_hat, energy_hat, k_hat)
     state = np.array([x_rel_hat, y_hat, speed, 0.0])
     out = np.zeros(K.N_OUT, dtype=np.int64)

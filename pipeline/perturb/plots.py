@@ -112,7 +112,7 @@ def plot_figure5(ds: Any, out_dir: str | os.PathLike, *, max_steps: int) -> list
                 ax.legend(loc="upper left", fontsize=8)
             ax.set_title(
                 f"Fig. 5{letter}: {what} after a {order} perturbation of "
-                f"{options['height_fraction']:g}·l̂0\n{policy} policy, {int(periodic.sum())} periodic points",
+                f"{height_label(options['height_fraction'], options.get('rules', {}).get('height_reference', 'leg_rest_length'))}\n{policy} policy, {int(periodic.sum())} periodic points",
                 fontsize=10,
             )
             written += _save(fig, out_dir / f"{stem}_{s}")

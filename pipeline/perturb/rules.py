@@ -37,6 +37,12 @@ are not in the paper; each is a key of ``[perturb]`` in
     single-support LTP): ``"fall"`` ends the run (reason ``touchdown_impossible``);
     ``"wait"`` carries on, touching down only if the foot comes back to the near
     side and crosses the ground again.
+``height_reference``
+    What the level change ``height_fraction`` is a fraction of: ``"leg_rest_length"``
+    — h = fraction · l̂0 = fraction · k̂ (the paper's words, "10 % leg rest length");
+    ``"length_unit"`` — h = fraction in the model's dimensionless length unit
+    L = g/ω0² (h = 0.1 is 0.1/k̂ of the leg, 1–5 % over 2 ≤ k̂ ≤ 10), the reading of a
+    code that wrote "10 % of the leg" with the leg's length taken as 1.
 """
 
 from __future__ import annotations
@@ -56,6 +62,7 @@ STEP_RULES = ("ltp", "support_transfer")
 UNLOADING_TOUCHDOWN = ("fall", "ignore")
 LEADING_LEG_UNLOADS = ("fall", "swing")
 SWING_FOOT_BELOW_GROUND = ("fall", "wait")
+HEIGHT_REFERENCES = ("leg_rest_length", "length_unit")
 
 # Fall reasons: index = the kernel's integer code. "" = reached the step cap.
 FALL_REASONS = (
@@ -105,6 +112,8 @@ class Rules:
     unloading_touchdown : {"fall", "ignore"}
     leading_leg_unloads : {"fall", "swing"}
     swing_foot_below_ground : {"fall", "wait"}
+    height_reference : {"leg_rest_length", "length_unit"}
+        The level change is ``height_fraction`` · l̂0, or ``height_fraction`` length units.
     """
 
     max_steps: int = 50
@@ -115,6 +124,7 @@ class Rules:
     unloading_touchdown: str = "fall"
     leading_leg_unloads: str = "fall"
     swing_foot_below_ground: str = "fall"
+    height_reference: str = "leg_rest_length"
 
     def __post_init__(self):
         source = "perturbation rules"
@@ -140,6 +150,9 @@ class Rules:
             SWING_FOOT_BELOW_GROUND,
             name="swing_foot_below_ground",
             source=source,
+        )
+        check_option(
+            self.height_reference, HEIGHT_REFERENCES, name="height_reference", source=source
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -183,6 +196,46 @@ def rules_from_settings(section: Mapping[str, Any], **overrides: Any) -> Rules:
     values = {key: section[key] for key in RULE_KEYS if key in section}
     values.update(overrides)
     return Rules(**values)
+
+
+def perturbation_height(height_fraction: float, k_hat: float, rules: Rules) -> float:
+    """Size h of the level change (dimensionless length) under ``rules.height_reference``.
+
+    Parameters
+    ----------
+    height_fraction : float
+        ``[perturb] height_fraction`` (paper: 0.1).
+    k_hat : float
+        Dimensionless stiffness = leg rest length l̂0 (sec. 2.2).
+    rules : Rules
+
+    Returns
+    -------
+    float
+        h = height_fraction · k̂ (``"leg_rest_length"``) or height_fraction (``"length_unit"``).
+
+    Examples
+    --------
+    >>> perturbation_height(0.1, 5.0, Rules()), perturbation_height(0.1, 5.0, Rules(height_reference="length_unit"))
+    (0.5, 0.1)
+    """
+    check_range(height_fraction, name="height_fraction", low=0.0)
+    if rules.height_reference == "leg_rest_length":
+        return float(height_fraction) * float(k_hat)
+    return float(height_fraction)
+
+
+def height_label(height_fraction: float, height_reference: str = "leg_rest_length") -> str:
+    """The level change as text for titles and reports: ``"0.1·l̂0"`` or ``"0.1 L"``.
+
+    Examples
+    --------
+    >>> height_label(0.1), height_label(0.1, "length_unit")
+    ('0.1·l̂0', '0.1 L')
+    """
+    if height_reference == "length_unit":
+        return f"{height_fraction:g} L"
+    return f"{height_fraction:g}·l̂0"
 
 
 def foothold_heights(height: float, order: str, rules: Rules) -> np.ndarray:

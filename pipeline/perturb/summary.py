@@ -173,7 +173,7 @@ def summarize_dataset(ds: Any, *, bins: Sequence[tuple[int, int]]) -> dict[str, 
 def format_summary(summary: Mapping[str, Any]) -> str:
     """Readable text of :func:`summarize_dataset` (shares in %, the paper beside fixed aperture)."""
     lines = [
-        f"policy {summary['policy']} (map: {summary['map_policy']}), h = {summary['height_fraction']:g} l0, "
+        f"policy {summary['policy']} (map: {summary['map_policy']}), h = {height_label(summary['height_fraction'], summary['rules'].get('height_reference', 'leg_rest_length'))}, "
         f"{summary['n_periodic']} periodic of {summary['n_points']} points"
     ]
     paper = summary["paper"]

@@ -11,7 +11,7 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "trials"
 
 
 def test_bundled_examples_regenerate_byte_identically(tmp_path):
-    folders = generate_trials(3, 2013, tmp_path, options=SynthOptions(), settings=load_settings())
+    folders = generate_trials(6, 2013, tmp_path, options=SynthOptions(), settings=load_settings())
     generated = {p.relative_to(tmp_path) for f in folders for p in f.rglob("*") if p.is_file()}
     bundled = {p.relative_to(EXAMPLES) for p in EXAMPLES.rglob("*") if p.is_file()} - {
         Path("README.md")
