@@ -321,8 +321,15 @@ def toe_ground_contacts(
     toe_contact_height_m: float,
     min_contact_s: float = 0.0,
     leg: int = 0,
+    ground_height_m: float | None = None,
 ) -> list[Contact]:
-    """Kinematic contacts of one toe: height within ``toe_contact_height_m`` of its minimum.
+    """Kinematic contacts of one toe: height within ``toe_contact_height_m`` of the ground.
+
+    The ground is ``ground_height_m`` when given — the process uses the toe's median
+    height while its plate is loaded, where it certainly stands — else the toe's lowest
+    height in the trial. A single noise outlier sets the lowest height, so with that
+    fallback a band of ~1 mm can miss most of a stance (the landmark sits above it half
+    the time) and split contacts into pieces shorter than ``min_contact_s``.
 
     Parameters
     ----------
@@ -336,6 +343,8 @@ def toe_ground_contacts(
         Shorter contacts are ignored (s).
     leg : int
         Label stored as ``Contact.plate``.
+    ground_height_m : float, optional
+        The toe's height when standing (m, lab y); default its lowest height.
 
     Returns
     -------
@@ -344,7 +353,12 @@ def toe_ground_contacts(
     height = np.asarray(toe_height_m, dtype=float)
     if not np.any(np.isfinite(height)):
         return []
-    level = np.nanmin(height) + toe_contact_height_m
+    ground = (
+        np.nanmin(height)
+        if ground_height_m is None or not math.isfinite(ground_height_m)
+        else ground_height_m
+    )
+    level = ground + toe_contact_height_m
     # A contact is where the (negated) height rises above -level.
     return threshold_contacts(
         time, -height, on_level=-level, off_level=-level, min_duration_s=min_contact_s, plate=leg
@@ -392,6 +406,7 @@ def check_touchdown(
     *,
     toe_contact_height_m: float,
     td_tolerance_s: float,
+    ground_height_m: float | None = None,
 ) -> TouchdownCheck:
     """Compare a plate's force TD with the kinematic TD of the toe standing on it.
 
@@ -399,7 +414,10 @@ def check_touchdown(
     :func:`toe_ground_contacts`) closest to the force TD.
     """
     toe_contacts = toe_ground_contacts(
-        time, toe_height_m, toe_contact_height_m=toe_contact_height_m
+        time,
+        toe_height_m,
+        toe_contact_height_m=toe_contact_height_m,
+        ground_height_m=ground_height_m,
     )
     starts = np.array([c.touchdown_s for c in toe_contacts if math.isfinite(c.touchdown_s)])
     if starts.size == 0 or not math.isfinite(contact.touchdown_s):

@@ -471,6 +471,13 @@ def process_signals(
         )
 
     # -- kinematic TD cross-check and the off-plate contacts of the same legs
+    # The ground under each toe: its median height while its plate is loaded (robust
+    # to the noise outlier that would set its lowest height; events.toe_ground_contacts).
+    ground = {}
+    for i in order:
+        standing = toes[legs[i]][contacts[i].covers(time), 1]
+        if np.isfinite(standing).any():
+            ground.setdefault(legs[i], float(np.nanmedian(standing)))
     checks = {}
     for i in order:
         check = events_stage.check_touchdown(
@@ -479,6 +486,7 @@ def process_signals(
             toes[legs[i]][:, 1],
             toe_contact_height_m=e_set["toe_contact_height_m"],
             td_tolerance_s=e_set["td_tolerance_s"],
+            ground_height_m=ground.get(legs[i]),
         )
         checks[i] = check
         if check.warning():
@@ -490,6 +498,7 @@ def process_signals(
             toes[leg][:, 1],
             toe_contact_height_m=e_set["toe_contact_height_m"],
             min_contact_s=e_set["min_contact_s"],
+            ground_height_m=ground.get(leg),
         )
         for leg in LEG_SUFFIX
     }

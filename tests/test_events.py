@@ -146,3 +146,29 @@ def test_linear_ramp_keeps_the_threshold_time_when_the_ramp_is_too_short():
     contact = plate_contacts(time, force, force_threshold_n=0.03, hysteresis_n=0.01)[0]
     refined = refine_edges(time, force, contact, ramp_upper_n=0.3)
     assert (refined.touchdown_s, refined.takeoff_s) == (contact.touchdown_s, contact.takeoff_s)
+
+
+def test_toe_contact_against_the_standing_height_survives_a_noise_outlier():
+    # The synthetic trial S2013_T004: one low noise sample set the "lowest height",
+    # the standing toe sat above lowest + 1 mm half the time, its contact broke into
+    # pieces shorter than min_contact_s and the next off-plate touch-down was lost (the
+    # CoM integration window then ran 40 ms into an unmeasured contact).
+    from pipeline.events import toe_ground_contacts
+
+    rng = np.random.default_rng(4)
+    time = np.arange(400) / 1000.0
+    on_ground = (time >= 0.10) & (time < 0.25)
+    height = np.where(on_ground, 0.0, 0.01) + rng.normal(0.0, 0.0003, time.size)
+    height[150] = -0.0012  # the outlier
+    kwargs = {"toe_contact_height_m": 0.001, "min_contact_s": 0.01}
+    robust = toe_ground_contacts(
+        time, height, ground_height_m=float(np.median(height[on_ground])), **kwargs
+    )
+    assert len(robust) == 1
+    assert robust[0].touchdown_s == pytest.approx(0.10, abs=0.002)
+    assert robust[0].takeoff_s == pytest.approx(0.25, abs=0.002)
+    fragile = toe_ground_contacts(time, height, **kwargs)  # the lowest-height fallback
+    assert not (
+        len(fragile) == 1 and abs(fragile[0].touchdown_s - 0.10) < 0.002
+        and abs(fragile[0].takeoff_s - 0.25) < 0.002
+    )  # fmt: skip

@@ -558,6 +558,30 @@ def test_a_reused_output_folder_keeps_no_series_of_trials_not_in_this_batch(tmp_
     assert sorted(p.name for p in (out / "provenance" / "undistortion").iterdir()) == ["A.json"]
 
 
+def test_off_plate_contacts_of_a_noisy_toe_bound_the_integration_window(tmp_path):
+    # S2013_T004 (seed 2013, default noise): the left toe's next (off-plate) touch-down
+    # at 0.2503 s was lost (toe band set by a noise outlier), so the CoM integration
+    # window ran to plate 2's take-off at 0.29 s through an unmeasured contact, plate 2's
+    # midstance fell on its take-off and psi came out -98 %.
+    from pipeline.synth.trials import SynthOptions, build_trial, trial_rngs
+    from pipeline.synth.writers import write_files
+
+    trial = build_trial(
+        trial_rngs(2013, 18)[3], trial_id="S2013_T004", animal_id="SQ1",
+        options=SynthOptions(), settings=TEST_SETTINGS,
+    )  # fmt: skip
+    write_files(tmp_path / "S2013_T004", trial.files)
+    result = process_trials([tmp_path / "S2013_T004"], settings=TEST_SETTINGS, progress=False)
+    assert result.failed.empty, result.failed.to_dict("records")
+    row = result.trials.iloc[0]
+    next_left_touchdown = trial.truth["generating"]["touchdown_s"][4]
+    assert row["window_end_s"] == pytest.approx(next_left_touchdown, abs=0.002)
+    assert "kinematic toe touch-down" not in str(row["warnings"])
+    for step, stance in zip(result.steps.itertuples(), trial.truth["stances"]):
+        assert step.status == "ok"
+        assert step.psi == pytest.approx(stance["psi"], rel=0.01)
+
+
 def test_the_progress_bar_advances_as_each_trial_finishes(tmp_path, monkeypatch):
     # With the serial backend every trial ran inside submit(), before the bar existed:
     # it jumped from 0 to n at the end (a technician saw nothing move for minutes).

@@ -281,3 +281,56 @@ def test_a_mass_in_grams_is_listed_even_beside_schema_errors(tmp_path):
     problems = _problems(tmp_path, spec)
     assert any("key 'date'" in p for p in problems)
     assert any("key 'body_mass_kg'" in p and "grams" in p for p in problems)
+
+
+def _corners(centre, size):
+    (cx, cy, cz), (length, width) = centre, size
+    return [
+        [cx + length / 2, cy, cz + width / 2],
+        [cx - length / 2, cy, cz + width / 2],
+        [cx - length / 2, cy, cz - width / 2],
+        [cx + length / 2, cy, cz - width / 2],
+    ]
+
+
+def test_plate_corners_instead_of_origin_give_the_same_plate_and_forces(tmp_path):
+    # issue 7: "each plate's geometry (size, corners or origin in the lab frame ...)"
+    from pipeline.ingest.forces import load_trial_forces
+
+    spec = fx.trial_spec()
+    by_corners = json.loads(json.dumps(spec))
+    for plate in by_corners["plates"]:
+        plate["corners_m"] = _corners(plate.pop("origin_m"), plate.pop("size_m"))
+    a = load_trial(fx.write_trial(tmp_path / "origin", spec=spec))
+    b = load_trial(fx.write_trial(tmp_path / "corners", spec=by_corners))
+    settings = load_settings()
+    for pa, pb in zip(a.plates, b.plates):
+        np.testing.assert_allclose(pb.origin_m, pa.origin_m, atol=1e-12)
+        np.testing.assert_allclose(pb.size_m, pa.size_m, atol=1e-12)
+    for fa, fb in zip(load_trial_forces(a, settings), load_trial_forces(b, settings)):
+        np.testing.assert_allclose(fb["cop"], fa["cop"], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (
+            lambda p: p.update(origin_m=[p["origin_m"][0] + 0.01, 0.0, 0.0]),
+            "not the corners' centre",
+        ),
+        (lambda p: p.update(size_m=[0.08, 0.09]), "not the corners' extent"),
+        (lambda p: p["corners_m"][0].__setitem__(1, 0.01), "not at one height"),
+        (
+            lambda p: p["corners_m"][0].__setitem__(0, p["corners_m"][0][0] + 0.02),
+            "not form a rectangle",
+        ),
+    ],
+)
+def test_corners_that_disagree_or_are_not_a_level_rectangle_are_refused(tmp_path, edit, message):
+    spec = fx.trial_spec()
+    plate = spec["plates"][0]
+    plate["corners_m"] = _corners(plate["origin_m"], plate["size_m"])
+    assert _problems(tmp_path / "ok", spec) == []
+    edit(plate)
+    problems = _problems(tmp_path / "bad", spec)
+    assert any("key 'plates[0].corners_m'" in p and message in p for p in problems), problems

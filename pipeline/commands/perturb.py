@@ -56,7 +56,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="FRACTION_OF_L0",
-        help="level change h / l0_hat (default: settings perturb.height_fraction = 0.1)",
+        help="level change h / l0_hat, or h in length units with --height-reference "
+        "length_unit (default: settings perturb.height_fraction = 0.1)",
+    )
+    parser.add_argument(
+        "--height-reference",
+        choices=("leg_rest_length", "length_unit"),
+        default=None,
+        help="what --height is a fraction of: the leg rest length l0_hat = k_hat, or the "
+        "dimensionless length unit g/omega0^2 (default: settings perturb.height_reference)",
     )
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object (point) or the summary (map)"
@@ -92,6 +100,10 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     from pipeline.errors import UsageError
     from pipeline.validation import check_range
 
+    if args.height_reference is not None:
+        settings = settings.with_overrides(
+            {"perturb": {"height_reference": args.height_reference}}, source="--height-reference"
+        )
     height = settings["perturb"]["height_fraction"] if args.height is None else args.height
     check_range(height, name="--height", low=0.0, high=1.0)
     if args.animation is not None and Path(args.animation).suffix.lower() != ".gif":
@@ -155,7 +167,7 @@ def _animate(result, destination, settings) -> dict:
 def _run_point(args, settings: Settings, height: float) -> int:
     from pipeline.errors import UsageError
     from pipeline.perturb.experiment import RunOptions, steps_to_fall
-    from pipeline.perturb.rules import rules_from_settings
+    from pipeline.perturb.rules import height_label, rules_from_settings
 
     policy = _point_policy(args)
     order = args.order or "down-up"
@@ -184,7 +196,7 @@ def _run_point(args, settings: Settings, height: float) -> int:
         ("status", record["status"]),
         ("policy", record["policy"]),
         ("order", record["order"]),
-        ("height (l0)", record["height_fraction"]),
+        ("height", height_label(record["height_fraction"], record["rules"]["height_reference"])),
         ("steps", record["steps"]),
         ("fall_reason", record["fall_reason"] or "none (reached the cap)"),
         ("first_flight_step", record["first_flight_step"]),

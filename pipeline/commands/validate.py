@@ -23,6 +23,7 @@ def run(args: argparse.Namespace, settings) -> int:
     from pipeline.trial import find_trials, validation_report
 
     failed = False
+    seen: dict[str, object] = {}  # trial_id -> first folder: ids must be unique in a batch
     for root in args.trial_dirs:
         try:
             trials = find_trials(root)
@@ -32,6 +33,7 @@ def run(args: argparse.Namespace, settings) -> int:
             continue
         for trial_dir in trials:
             problems, notes = validation_report(trial_dir, settings)
+            problems += _duplicate_id_problems(trial_dir, seen)
             for problem in problems:
                 print(f"error: {problem}")
             for note in notes:
@@ -42,3 +44,28 @@ def run(args: argparse.Namespace, settings) -> int:
             else:
                 print(f"OK {trial_dir}")
     return 1 if failed else 0
+
+
+def _duplicate_id_problems(trial_dir, seen: dict) -> list:
+    """A problem when this folder's trial_id was already used by an earlier folder."""
+    from pipeline.errors import DataError, GroundrunError
+    from pipeline.trial import read_trial_json
+
+    try:
+        folder, spec = read_trial_json(trial_dir)
+    except GroundrunError:
+        return []  # reported by validation_report
+    trial_id = spec.get("trial_id")
+    if not isinstance(trial_id, str):
+        return []
+    if trial_id in seen and seen[trial_id] != folder:
+        return [
+            DataError(
+                folder / "trial.json",
+                f"trial id {trial_id!r} is already used by {seen[trial_id]}; trial ids must be unique "
+                "(groundrun process keys its series and rows by them)",
+                where="key 'trial_id'",
+            )
+        ]
+    seen.setdefault(trial_id, folder)
+    return []

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.perturb import kernel as K
+from pipeline.perturb.rules import height_label
 
 
 def ground_profile(record, k_hat: float) -> tuple[np.ndarray, np.ndarray]:

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.perturb.rules import height_label
 from pipeline.perturb.scan_eval import order_suffix
 
 _AXIS_LABELS = {

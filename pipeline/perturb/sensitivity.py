@@ -25,6 +25,7 @@ DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
     "displaced_footholds=5": {"displaced_footholds": 5},
     "displaced_footholds=50": {"displaced_footholds": 50},
     "first_displaced_foothold=3": {"first_displaced_foothold": 3},
+    "height_reference=length_unit": {"height_reference": "length_unit"},
     "permissive (ignore, swing, wait)": {
         "unloading_touchdown": "ignore",
         "leading_leg_unloads": "swing",

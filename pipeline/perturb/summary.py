@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.perturb.rules import height_label
 from pipeline.perturb.scan_eval import order_suffix
 
 #: The paper's figures (Andrada et al. 2013, sec. 3.2 and Fig. 5 caption).

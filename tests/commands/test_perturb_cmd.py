@@ -37,6 +37,27 @@ def test_single_point_json_has_the_required_keys(capsys):
     assert record["policy"] == "aperture" and record["phi0_deg"] == 65.0
 
 
+def test_height_reference_option_runs_the_length_unit_reading(capsys):
+    from pipeline.perturb.rules import Rules
+
+    args = ["perturb", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--json"]
+    assert cli.main([*args, "--height-reference", "length_unit"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    expected = steps_to_fall(
+        5.3,
+        energy_hat=10.0,
+        phi0_deg=65.0,
+        height_fraction=0.1,
+        rules=Rules(height_reference="length_unit"),
+    )
+    assert record["rules"]["height_reference"] == "length_unit"
+    assert (record["steps"], record["fall_reason"]) == (expected.steps, expected.fall_reason)
+    assert cli.main(args) == 0
+    default = json.loads(capsys.readouterr().out)
+    assert default["rules"]["height_reference"] == "leg_rest_length"
+    assert default["steps"] != record["steps"]  # 40 (0.53 step) vs 50 (0.1 step) at this point
+
+
 def test_unperturbed_point_prints_null_fall_reason_and_flight(capsys):
     args = [
         "perturb",

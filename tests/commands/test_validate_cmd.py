@@ -121,3 +121,15 @@ def test_nothing_is_written_into_the_trial_folder(tmp_path, capsys, kinematics_1
     before = sorted(p.relative_to(folder) for p in folder.rglob("*"))
     _run(capsys, folder)
     assert sorted(p.relative_to(folder) for p in folder.rglob("*")) == before
+
+
+def test_two_folders_with_one_trial_id_are_reported(tmp_path, capsys, kinematics_1500_frames):
+    # groundrun process would keep only the first; validate says so beforehand
+    first = fx.write_trial(tmp_path / "trials" / "a")
+    second = fx.write_trial(tmp_path / "trials" / "b")  # the same trial.json, copied
+    status, lines, _ = _run(capsys, tmp_path / "trials")
+    assert status == 1
+    errors = [line for line in lines if line.startswith("error: ")]
+    assert len(errors) == 1 and "key 'trial_id'" in errors[0] and str(second.resolve()) in errors[0]
+    assert str(first.resolve()) in errors[0].split("already used by ")[1]
+    assert any(line.startswith("OK ") and line.endswith("a") for line in lines)

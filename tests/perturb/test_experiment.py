@@ -230,6 +230,27 @@ def test_touchdowns_land_on_the_displaced_footholds_at_rest_length_and_aperture(
         assert stance - new == pytest.approx(math.radians(65.0), abs=1e-9)
 
 
+@pytest.mark.parametrize("order", ["down-up", "up-down"])
+def test_length_unit_height_displaces_the_foothold_by_the_fraction_not_by_the_leg(order):
+    # h = 0.1 length units at k̂ 5.3 is 0.1 / 5.3 of the leg: the same footholds, so the
+    # same run, as the leg-relative reading at that fraction
+    _, r = _recorded(order=order, height_fraction=0.1, rules={"height_reference": "length_unit"})
+    _, same = _recorded(order=order, height_fraction=0.1 / 5.3)
+    _, leg = _recorded(order=order, height_fraction=0.1)
+    rec = r.record
+    td = np.flatnonzero(np.isin(rec.event_kind, (K.EV_TOUCHDOWN, K.EV_FLIGHT_TOUCHDOWN)))
+    sign = -1.0 if order == "down-up" else 1.0
+    assert rec.event_aux[td[0], 1] == pytest.approx(sign * 0.1, abs=1e-15)
+    np.testing.assert_allclose(rec.event_aux[td[1:], 1], 0.0)
+    assert (r.steps, r.fall_reason, r.first_flight_step) == (
+        same.steps,
+        same.fall_reason,
+        same.first_flight_step,
+    )
+    leg_td = np.flatnonzero(np.isin(leg.record.event_kind, (K.EV_TOUCHDOWN, K.EV_FLIGHT_TOUCHDOWN)))
+    assert leg.record.event_aux[leg_td[0], 1] == pytest.approx(sign * 0.53, abs=1e-12)
+
+
 def test_unperturbed_ltps_follow_the_solvers_poincare_map():
     fp, r = _recorded(
         order="down-up", height_fraction=0.0, rules={"step_rule": "ltp", "max_steps": 6}

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from pipeline.errors import DataError
-from pipeline.perturb.rules import RULE_KEYS, Rules, foothold_heights, rules_from_settings
+from pipeline.perturb.rules import (
+    RULE_KEYS,
+    Rules,
+    foothold_heights,
+    height_label,
+    perturbation_height,
+    rules_from_settings,
+)
 from pipeline.settings import default_settings
 
 
@@ -27,6 +34,7 @@ def test_settings_schema_rejects_an_unknown_rule_value():
         ("unloading_touchdown", "bounce"),
         ("leading_leg_unloads", "stay"),
         ("swing_foot_below_ground", "lift"),
+        ("height_reference", "body_height"),
         ("allow_flight", "yes"),
         ("displaced_footholds", -1),
         ("first_displaced_foothold", 0),
@@ -52,3 +60,10 @@ def test_codes_follow_the_option_order():
     assert Rules().codes() == (1, 1, 0, 0, 0)
     assert Rules(step_rule="ltp", allow_flight=False, unloading_touchdown="ignore",
                  leading_leg_unloads="swing", swing_foot_below_ground="wait").codes() == (0, 0, 1, 1, 1)  # fmt: skip
+
+
+@pytest.mark.parametrize("k_hat", [2.0, 5.3, 10.0])
+def test_height_reference_scales_the_level_change_by_the_leg_or_not(k_hat):
+    assert perturbation_height(0.1, k_hat, Rules()) == pytest.approx(0.1 * k_hat)
+    assert perturbation_height(0.1, k_hat, Rules(height_reference="length_unit")) == 0.1
+    assert height_label(0.1, "length_unit") == "0.1 L" and height_label(0.05) == "0.05·l̂0"
