@@ -25,6 +25,7 @@ settings (``[filter]``) and are written into every output.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -91,6 +92,7 @@ def winter_correction(order: int, *, n_passes: int = N_PASSES) -> float:
     return (2.0 ** (1.0 / n_passes) - 1.0) ** (1.0 / (2.0 * order))
 
 
+@functools.lru_cache(maxsize=512)
 def design_lowpass(cutoff_hz: float, sample_rate_hz: float, *, order: int) -> FilterDesign:
     """Design a Butterworth low-pass whose double pass has its -3 dB point at ``cutoff_hz``.
 

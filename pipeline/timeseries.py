@@ -107,13 +107,22 @@ class TimeSeries:
         return copy.deepcopy(self)
 
     def with_data(self, data: dict[str, np.ndarray], **info: Any) -> TimeSeries:
-        """A copy with ``data`` replacing the channels it names, and ``info`` merged in."""
-        new = self.copy()
-        for name, values in data.items():
-            new.data[name] = np.asarray(values)
-        new.info.update(info)
-        new.__post_init__()
-        return new
+        """A copy with ``data`` replacing the channels it names, and ``info`` merged in.
+
+        Unchanged channels are copied; the values of ``info`` are shared with the
+        original (provenance records such as a fitted undistortion model are large
+        and never modified, so they are not deep-copied on every stage).
+        """
+        channels = {name: values.copy() for name, values in self.data.items() if name not in data}
+        channels.update({name: np.asarray(values) for name, values in data.items()})
+        return TimeSeries(
+            self.time.copy(),
+            channels,
+            units=dict(self.units),
+            events=list(self.events),
+            info={**self.info, **info},
+            time_unit=self.time_unit,
+        )
 
     def slice_time(self, start: float, stop: float) -> TimeSeries:
         """Samples with ``start <= t <= stop`` (events outside are dropped)."""

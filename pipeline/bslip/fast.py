@@ -110,11 +110,6 @@ _S_REVERSE = 5
 _S_MID = 6
 _N_SLOTS = 7
 
-# newton_chord_nb: reuse the last Jacobian below this closure when the last step cut the
-# closure at least 1/CHORD_MIN_RATE-fold
-CHORD_CLOSURE = 1e-3
-CHORD_MIN_RATE = 0.1
-
 _PHASE_TIME_EXHAUSTED = -1
 _PHASE_FAILED = -2
 
@@ -1518,63 +1513,3 @@ def symmetric_newton_nb(y, energy, policy, angle, l0, tol, max_iter, fd_step, rt
         if st == OK and it >= 0:
             return OK, steps + it, closure
     return newton_nb(0.0, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-
-
-@njit(cache=True)
-def newton_chord_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
-    """:func:`newton_nb` that keeps its last Jacobian while Newton is converging fast.
-
-    Same arguments, convergence criterion (max|P(s) − s| < ``tol``), results and meaning
-    of the returned ``iterations`` (map evaluations of iterates after the start) as
-    :func:`newton_nb`. The forward-difference Jacobian (two extra maps) is recomputed at
-    every iterate, as in the paper, except when the closure is already below
-    :data:`CHORD_CLOSURE` and the last step reduced it at least
-    1/:data:`CHORD_MIN_RATE`-fold: then the last Jacobian is reused (a chord step; its
-    error is of the order of the distance the iterates moved since, ~1e-2 relative there,
-    so the closure still falls ~100-fold per step). Far from a fixed point, where the
-    basins are decided, the iterates are exactly Newton's.
-    """
-    p = np.empty(2)
-    px = np.empty(2)
-    py = np.empty(2)
-    sx = x_rel
-    sy = y
-    closure = math.inf
-    previous = math.inf
-    have_jacobian = False
-    a = b = c = d = 0.0
-    for it in range(max_iter + 1):
-        out[0] = sx
-        out[1] = sy
-        st, _ = poincare_map_nb(sx, sy, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-        if st != OK:
-            return st, it, closure
-        f0 = p[0] - sx
-        f1 = p[1] - sy
-        closure = max(abs(f0), abs(f1))
-        if closure < tol:
-            return OK, it, closure
-        if it == max_iter:
-            break
-        chord = have_jacobian and closure < CHORD_CLOSURE and closure <= CHORD_MIN_RATE * previous
-        previous = closure
-        if not chord:
-            st, _ = poincare_map_nb(sx + fd_step, sy, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, px, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-            if st != OK:
-                return st, it, closure
-            st, _ = poincare_map_nb(sx, sy + fd_step, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, py, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-            if st != OK:
-                return st, it, closure
-            a = (px[0] - p[0]) / fd_step - 1.0
-            c = (px[1] - p[1]) / fd_step
-            b = (py[0] - p[0]) / fd_step
-            d = (py[1] - p[1]) / fd_step - 1.0
-            have_jacobian = True
-        if a * d - b * c == 0.0:
-            break
-        ddx, ddy = _solve2(a, b, c, d, -f0, -f1)
-        sx += ddx
-        sy += ddy
-        if not math.isfinite(sx + sy):
-            break
-    return OK, -1, closure
