@@ -12,7 +12,6 @@ Run: ``.venv/bin/python benchmarks/bench_forces.py [--repeats N]``
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 import tempfile
@@ -22,6 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
+from _machine import processor_name as _processor
 
 from pipeline.ingest.forces import load_trial_forces
 from pipeline.settings import load_settings
@@ -31,16 +31,6 @@ from pipeline.trial import load_trial
 from tests.ingest.plate_fixtures import write_trial
 
 TARGET_S = 0.050
-
-
-def _processor() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def main(argv=None) -> int:

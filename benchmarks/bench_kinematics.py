@@ -27,20 +27,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _machine import processor_name
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 N_FRAMES, N_MARKERS, RATE = 2000, 16, 1000.0
-
-
-def processor_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def write_trial(folder: Path) -> tuple[dict, dict, dict]:

@@ -21,25 +21,15 @@ import argparse
 import concurrent.futures as cf
 import multiprocessing
 import os
-import platform
 import statistics
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _machine import processor_name
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-
-def processor_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def grid_points(n: int) -> np.ndarray:

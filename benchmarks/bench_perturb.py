@@ -25,7 +25,6 @@ The kernels are compiled (numba, cached on disk) before any timing.
 from __future__ import annotations
 
 import argparse
-import platform
 import shutil
 import statistics
 import sys
@@ -36,20 +35,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from _machine import processor_name  # noqa: E402
+
 from pipeline.perturb.map_scan import perturbation_options, perturbation_scan  # noqa: E402
 from pipeline.perturb.scan_eval import evaluate_chunk  # noqa: E402
 from pipeline.scan import load_scan, make_grid, resolve_evaluator, run_scan, scan_metadata  # noqa: E402
 from pipeline.settings import load_settings  # noqa: E402
-
-
-def processor_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main() -> int:

@@ -20,15 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-
-def processor_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+from _machine import processor_name
 
 
 def timed(command: list[str]) -> float:

@@ -48,18 +48,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from _machine import processor_name  # noqa: E402
+
 from pipeline.scan import chunks, make_grid, resolve_evaluator, run_scan  # noqa: E402
 from pipeline.settings import load_settings  # noqa: E402
-
-
-def processor_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def paper_grid(n: int):

@@ -23,18 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from _machine import processor_name as _processor
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-
-
-def _processor() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _command_run(n: int, seed: int) -> tuple[float, float]:

@@ -19,7 +19,10 @@ def readme_command(marker: str) -> str:
 
 def test_ci_runs_the_readme_test_command_exactly():
     result = subprocess.run(
-        ["bash", str(ROOT / ".ci" / "run")], env={**os.environ, "CI_PRINT_COMMAND": "1"}, capture_output=True, text=True
+        ["bash", str(ROOT / ".ci" / "run")],
+        env={**os.environ, "CI_PRINT_COMMAND": "1"},
+        capture_output=True,
+        text=True,
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == readme_command("test-command")
@@ -28,6 +31,8 @@ def test_ci_runs_the_readme_test_command_exactly():
 def test_both_commands_install_into_a_local_venv_from_pyproject():
     for marker in ("main-command", "test-command"):
         command = readme_command(marker)
-        assert command.startswith("python3 -m venv .venv && .venv/bin/pip install -q -e '.[test]' && ")
+        assert command.startswith(
+            "python3 -m venv .venv && .venv/bin/pip install -q -e '.[test]' && "
+        )
     assert "groundrun run examples/trials --out results" in readme_command("main-command")
     assert "pytest" in readme_command("test-command")

@@ -27,11 +27,11 @@ ANGLE_KEYS = ("alpha0_deg", "phi0_deg")
 #: docs/synthetic_trials.md: the paper's definitions applied to the exact signals with the
 #: drifted CoM (truth.json "com_bias_effect"); relative (%) for k̂, ψ, GR, degrees for α0, φ0.
 COM_BIAS_3MM_SENSITIVITY = {
-    "k_hat": -1.317,
+    "k_hat": -1.280,
     "psi": 0.0,
-    "gr": 0.368,
-    "alpha0_deg": 0.741,
-    "phi0_deg": 0.339,
+    "gr": 0.500,
+    "alpha0_deg": 0.872,
+    "phi0_deg": 0.187,
 }
 #: How closely the pipeline's shift must follow the exact-signal shift, per stance / trial.
 SHIFT_TOLERANCE = {"k_hat": 0.3, "psi": 0.1, "gr": 0.3, "alpha0_deg": 0.15, "phi0_deg": 0.15}

@@ -118,8 +118,12 @@ def test_trials_on_a_process_pool_give_the_same_tables_as_in_process(batch):
 
     root, _, serial, _ = batch
     trial_dirs = sorted(p.parent for p in root.glob("*/trial.json"))
-    pooled = process_trials(trial_dirs, settings=load_settings(), backend="pool", workers=2, progress=False)
-    reference = process_trials(trial_dirs, settings=load_settings(), backend="serial", progress=False)
+    pooled = process_trials(
+        trial_dirs, settings=load_settings(), backend="pool", workers=2, progress=False
+    )
+    reference = process_trials(
+        trial_dirs, settings=load_settings(), backend="serial", progress=False
+    )
     pd.testing.assert_frame_equal(pooled.steps, reference.steps)
     pd.testing.assert_frame_equal(pooled.trials, reference.trials)
     assert list(pooled.failed.trial_dir) == list(reference.failed.trial_dir)

@@ -141,7 +141,13 @@ def test_missing_column_is_a_data_error_naming_it():
 
 
 def test_mixed_model_is_not_identifiable_with_one_observation_per_animal():
-    data = pd.DataFrame({"animal_id": ["A", "B", "C", "D"], "gr": [1.0, 1.4, 1.7, 2.0], "k_hat": [4.4, 4.9, 5.3, 5.6]})
+    data = pd.DataFrame(
+        {
+            "animal_id": ["A", "B", "C", "D"],
+            "gr": [1.0, 1.4, 1.7, 2.0],
+            "k_hat": [4.4, 4.9, 5.3, 5.6],
+        }
+    )
     fit = stats.fit_regression(data, "k_hat", "gr", level="trial")
     assert fit.mixed_status == "not_identifiable"
     assert np.isnan(fit.mixed_slope) and np.isfinite(fit.slope)

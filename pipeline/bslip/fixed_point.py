@@ -462,7 +462,10 @@ def fixed_point_at_gr(
 
     GR(Ê) of the fixed points is evaluated on a grid of ``gr_energy_grid`` energies from
     just above the admissibility limit Ê > k̂ − 1/2 up to ``gr_energy_max``; the first
-    bracket of GR(Ê) − gr is refined with Brent's method to ``gr_tolerance`` in Ê.
+    bracket of GR(Ê) − gr is refined with Brent's method to ``gr_tolerance`` in Ê. Where
+    the periodic domain begins between two grid energies and its first grid point is
+    already faster than ``gr``, the domain's edge is found by bisection (to
+    ``gr_tolerance``) so that slower orbits near the edge are bracketed too.
     (GR(Ê) increases with Ê wherever fixed points exist in the paper's domain, so
     the bracket is unique there; tested in tests/bslip.) Status ``gr_not_reached``
     when no bracket exists.
@@ -487,15 +490,38 @@ def fixed_point_at_gr(
     def solve(e):
         return fixed_point(k_hat, energy_hat=e, **kwargs)
 
+    def lowest_solvable(e_without, e_with, res_with):
+        # Bisect the edge of the periodic domain between an energy without and one
+        # with a fixed point; the fixed point there is the slowest at this (k̂, angle).
+        for _ in range(60):
+            if e_with - e_without <= tol:
+                break
+            middle = 0.5 * (e_without + e_with)
+            res_middle = solve(middle)
+            if res_middle.ok:
+                e_with, res_with = middle, res_middle
+            else:
+                e_without = middle
+        return e_with, res_with
+
     last = None
+    previous_energy = None
     if e_max > e_min:
         for e in np.linspace(e_min, e_max, int(n_grid)):
             res = solve(float(e))
             if not res.ok:
                 last = None
+                previous_energy = float(e)
                 continue
             if abs(res.gr - gr) == 0.0:
                 return res
+            if last is None and previous_energy is not None and res.gr > gr:
+                # The domain starts between two grid energies and its first grid
+                # point is already too fast: the bracket may lie below it.
+                edge = lowest_solvable(previous_energy, float(e), res)
+                if edge[1].gr < gr:
+                    last = edge
+            previous_energy = float(e)
             if last is not None and (last[1].gr - gr) * (res.gr - gr) < 0.0:
                 cache = {}
 

@@ -215,3 +215,14 @@ def test_gr_grows_with_energy_and_fixed_point_at_gr_inverts_it():
     back = fixed_point(5.3, energy_hat=r.energy_hat, phi0_deg=65.0)
     assert abs(back.gr - 3.5) < 1e-9
     assert fixed_point_at_gr(5.3, gr=50.0, phi0_deg=65.0).status == C.GR_NOT_REACHED
+
+
+def test_fixed_point_at_gr_finds_a_slow_orbit_at_the_low_energy_edge_of_the_domain():
+    # At k̂ 8, φ0 65° the periodic domain begins between two energies of the search
+    # grid and its first grid orbit is already faster than GR 2.5; the orbit with
+    # GR 2.5 lies below it (found by the maps' exhaustive fixed-GR search).
+    result = fixed_point_at_gr(8.0, gr=2.5, phi0_deg=65.0)
+    assert result.ok, result.message
+    assert result.gr == pytest.approx(2.5, abs=1e-7)
+    same = fixed_point(8.0, energy_hat=result.energy_hat, phi0_deg=65.0)
+    assert same.ok and same.y_hat == pytest.approx(result.y_hat, abs=1e-8)

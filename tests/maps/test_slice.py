@@ -30,13 +30,6 @@ def test_slice_orbits_have_the_requested_speed_and_are_the_solver_fixed_points()
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bslip bug: fixed_point_at_gr brackets GR(E) - gr only between energy-grid points that both "
-    "have a paper-seeded fixed point; at k 8, phi0 65, GR 2.5 the lowest such grid energy (10.83) already "
-    "gives GR 2.503 and the one below (10.0) has none, so it reports gr_not_reached although "
-    "fixed_point(8, E=10.8263, phi0=65) converges with GR 2.5",
-)
 def test_bslip_fixed_point_at_gr_finds_the_orbit_at_the_low_energy_edge():
     ours = periodic_at_points([8.0], [65.0], [2.5])
     assert ours["exists"][0]
