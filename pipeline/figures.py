@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-GRAVITY_M_S2 = 9.81
+from pipeline.constants import GRAVITY_M_S2
 
 
 def _pyplot():

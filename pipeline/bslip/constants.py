@@ -9,7 +9,7 @@ constructed case in ``tests/bslip``.
 from __future__ import annotations
 
 #: Standard gravity used for every SI conversion (m/s²).
-GRAVITY_M_S2 = 9.81
+from pipeline.constants import GRAVITY_M_S2  # noqa: F401 (re-exported)
 
 # --- swing-leg policies -------------------------------------------------------------
 #: Fixed aperture angle φ0 between the stance leg and the swing leg (the quails' policy).

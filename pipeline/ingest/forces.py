@@ -16,13 +16,13 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.constants import GRAVITY_M_S2
 from pipeline.errors import DataError
 from pipeline.ingest.forceplate import bias_signal, calibrate, plate_loads_to_lab
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import PlateSpec, Trial
 from pipeline.validation import uniform_sample_rate
 
-GRAVITY_M_S2 = 9.80665
 _LOAD_KEYS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
 
