@@ -128,3 +128,40 @@ def test_trials_on_a_process_pool_give_the_same_tables_as_in_process(batch):
     pd.testing.assert_frame_equal(pooled.trials, reference.trials)
     assert list(pooled.failed.trial_dir) == list(reference.failed.trial_dir)
     assert len(serial.process.trials) == len(pooled.trials)
+
+
+def _records(frame: pd.DataFrame) -> list[dict]:
+    rows = json.loads(frame.to_json(orient="records"))
+    return [
+        {k: ("" if v is None and k in ("stability_model", "mark") else v) for k, v in row.items()}
+        for row in rows
+    ]
+
+
+@pytest.mark.parametrize(
+    ("relative", "schema"),
+    [
+        ("overlay.csv", "overlay.schema.json"),
+        ("stats/correlations.csv", "correlations.schema.json"),
+        ("stats/regressions.csv", "regressions.schema.json"),
+        ("steps.csv", "steps.schema.json"),
+        ("failed.csv", "failed.schema.json"),
+    ],
+)
+def test_every_written_table_matches_its_schema(batch, relative, schema):
+    from pipeline.schemas import schema_problems
+
+    _, out, _, _ = batch
+    frame = pd.read_csv(out / relative, keep_default_na=False, na_values=[""])
+    problems = [p for row in _records(frame) for p in schema_problems(row, schema)]
+    assert problems == []
+
+
+def test_manifest_matches_its_schema(batch):
+    from pipeline.schemas import schema_problems
+
+    _, out, _, _ = batch
+    assert (
+        schema_problems(json.loads((out / "manifest.json").read_text()), "manifest.schema.json")
+        == []
+    )
