@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.scan.fixed_point_eval import ORBIT_VARIABLES
 from pipeline.validation import check_option
 
 SEARCHES = ("paper", "exhaustive", "both")
@@ -95,34 +96,14 @@ VARIABLES: dict[str, dict[str, str]] = {
     "status": {"units": "1", "long_name": "ok, or why no fixed point was found"},
     "exhaustive_status": {"units": "1", "long_name": "status of the exhaustive symmetric search"},
     "paper_status": {"units": "1", "long_name": "status of the paper's ten-start seeding"},
-    "y_hat": {"units": "1", "long_name": "fixed point: LTP height y_hat*"},
-    "x_rel_hat": {
-        "units": "1",
-        "long_name": "fixed point: LTP x_rel_hat* (0 for a symmetric orbit)",
-    },
-    "psi": {
-        "units": "1",
-        "long_name": "leg compression at the LTP psi = l0_hat - l_hat (body weights)",
-    },
-    "gr": {"units": "1", "long_name": "grounded-running speed GR at the LTP"},
+    **ORBIT_VARIABLES,
     "orbit_energy_hat": {
         "units": "1",
         "long_name": "energy E_hat of the orbit (the grid's, or from GR in a fixed-GR slice)",
     },
-    "td_angle_deg": {
-        "units": "deg",
-        "long_name": "acute angle of the new leg with the ground at touch-down",
-    },
     "period": {"units": "1/omega0", "long_name": "step period LTP to LTP"},
     "double_support_time": {"units": "1/omega0", "long_name": "double-support time"},
     "contact_time": {"units": "1/omega0", "long_name": "contact time of one leg"},
-    "lambda1_re": {"units": "1", "long_name": "eigenvalue 1 of DP, real part"},
-    "lambda1_im": {"units": "1", "long_name": "eigenvalue 1 of DP, imaginary part"},
-    "lambda2_re": {"units": "1", "long_name": "eigenvalue 2 of DP, real part"},
-    "lambda2_im": {"units": "1", "long_name": "eigenvalue 2 of DP, imaginary part"},
-    "abs_lambda": {"units": "1", "long_name": "max |lambda_i| of DP"},
-    "stability": {"units": "1", "long_name": "stability type ('' where no fixed point)"},
-    "closure": {"units": "1", "long_name": "max |P(s*) - s*|"},
     "n_fixed_points": {
         "units": "1",
         "long_name": "symmetric fixed points found by the exhaustive search",

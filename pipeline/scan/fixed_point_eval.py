@@ -69,14 +69,18 @@ _FLOATS = (
     "closure",
 )
 
-VARIABLES: dict[str, dict[str, str]] = {
-    "status": {"units": "1", "long_name": "fixed-point search status (ok or the failure)"},
+#: NetCDF attributes of the quantities every fixed-point evaluator reports (shared with
+#: :mod:`pipeline.maps.periodic`).
+ORBIT_VARIABLES: dict[str, dict[str, str]] = {
     "y_hat": {"units": "1", "long_name": "fixed point: LTP height y_hat*"},
     "x_rel_hat": {
         "units": "1",
         "long_name": "fixed point: LTP x_rel_hat* (0 for a symmetric orbit)",
     },
-    "psi": {"units": "1", "long_name": "leg compression at the LTP psi = l0_hat - l_hat"},
+    "psi": {
+        "units": "1",
+        "long_name": "leg compression at the LTP psi = l0_hat - l_hat (body weights)",
+    },
     "gr": {"units": "1", "long_name": "grounded-running speed GR at the LTP"},
     "td_angle_deg": {
         "units": "deg",
@@ -86,9 +90,14 @@ VARIABLES: dict[str, dict[str, str]] = {
     "lambda1_im": {"units": "1", "long_name": "eigenvalue 1 of DP, imaginary part"},
     "lambda2_re": {"units": "1", "long_name": "eigenvalue 2 of DP, real part"},
     "lambda2_im": {"units": "1", "long_name": "eigenvalue 2 of DP, imaginary part"},
-    "abs_lambda": {"units": "1", "long_name": "max |lambda_i|"},
+    "abs_lambda": {"units": "1", "long_name": "max |lambda_i| of DP"},
     "closure": {"units": "1", "long_name": "max |P(s*) - s*|"},
-    "stability": {"units": "1", "long_name": "stability type of the fixed point ('' where none)"},
+    "stability": {"units": "1", "long_name": "stability type ('' where no fixed point)"},
+}
+
+VARIABLES: dict[str, dict[str, str]] = {
+    "status": {"units": "1", "long_name": "fixed-point search status (ok or the failure)"},
+    **ORBIT_VARIABLES,
     "newton_iterations": {
         "units": "1",
         "long_name": "iterations of the accepted Newton run (-1 where none)",
