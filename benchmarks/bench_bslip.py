@@ -4,13 +4,13 @@ Run: ``.venv/bin/python benchmarks/bench_bslip.py [--repeats N] [--quick]``
 
 Prints the processor, then per parameter point and as medians over points:
 - one Poincaré-map evaluation at the fixed point (fast path; scipy's solve_ivp DOP853
-  rtol 1e-10 atol 1e-12 with terminal events, "plain scipy" = no step-size cap, as in
-  issue 3; and the reference path with the project's default max_step_size);
+  rtol 1e-10 atol 1e-12 with terminal events, "plain scipy" = no step-size cap,
+  and the reference path with the project's default max_step_size);
 - one converged fixed point from the paper's seeding (ten starts, Newton to 1e-9 with
-  forward-difference Jacobians; the search only, as in issue 3's 100 ms baseline), and
+  forward-difference Jacobians; the search only, as in the original 100 ms baseline), and
   the full :func:`fixed_point` (search + acceptance + central-difference DP);
 - a new process ready: ``import`` + cached compile + one fixed point (subprocess).
-Ratios are plain-scipy time / fast time. Targets (issue 3): map <= 25 µs, fixed point
+Ratios are plain-scipy time / fast time. Targets: map <= 25 µs, fixed point
 <= 0.5 ms, ratios >= 200, new process < 2 s.
 """
 

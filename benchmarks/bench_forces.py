@@ -1,4 +1,4 @@
-"""Benchmark: read + calibrate + synchronize one trial's force data (issue 7).
+"""Benchmark: read + calibrate + synchronize one trial's force data.
 
 One synthetic trial in the lab's format: an LVM file in volts with decimal
 commas, 2 plates x 6 channels + a trigger channel, 2 s at 1 kHz; calibration by

@@ -1,4 +1,4 @@
-"""Benchmark of the kinematics ingest (issue 8): read and reconstruct 16 landmarks × 2 cameras × 2 s at 1 kHz.
+"""Benchmark of the kinematics ingest: read and reconstruct 16 landmarks × 2 cameras × 2 s at 1 kHz.
 
 Target: <= 100 ms median for ``load_trial_kinematics`` on an XMALab 2-D export (2000 frames,
 16 markers, 2 cameras, 2-D points with a few gaps) with a DLT coefficient file, imports and the grid

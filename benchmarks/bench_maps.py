@@ -1,4 +1,4 @@
-"""Benchmark of the periodic-solution maps (issue 5): 24³ and 100³ fixed-aperture scans.
+"""Benchmark of the periodic-solution maps: 24³ and 100³ fixed-aperture scans.
 
 Measures the ``periodic`` evaluator (existence, fixed point, DP, eigenvalues and stability at
 every point, plus the fixed-attack linearisation on every orbit) on the paper's domain

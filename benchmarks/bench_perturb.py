@@ -1,4 +1,4 @@
-"""Benchmark of the steps-to-fall experiment (issue 6): every periodic point of a 24³ map, both orders.
+"""Benchmark of the steps-to-fall experiment: every periodic point of a 24³ map, both orders.
 
 Run from the repository root::
 

@@ -1,6 +1,6 @@
 """Benchmark of the main job: 125 synthetic trials through ``groundrun run``.
 
-Target (issue 11): <= 60 s wall on a 2-core machine without the per-trial check
+Target: <= 60 s wall on a 2-core machine without the per-trial check
 figures (``--no-check-figures``); the time with them is reported too. The trials
 are written by ``groundrun synth`` into a temporary folder first (not timed).
 

@@ -1,4 +1,4 @@
-"""Benchmark of the scan engine (issue 4): per-point overhead, 1 -> 2 worker speed-up, 100³ memory.
+"""Benchmark of the scan engine: per-point overhead, 1 -> 2 worker speed-up, 100³ memory.
 
 Run from the repository root::
 

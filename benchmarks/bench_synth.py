@@ -1,4 +1,4 @@
-"""Benchmark: ``groundrun synth`` writing 125 trials (issue 10 target: <= 30 s on a 2-core machine).
+"""Benchmark: ``groundrun synth`` writing 125 trials (target: <= 30 s on a 2-core machine).
 
 Run: ``.venv/bin/python benchmarks/bench_synth.py [--repeats N] [--n 125] [--quick]``
 

@@ -838,15 +838,15 @@ def trial_provenance(trial: Any, synced: Any, settings: Any) -> dict[str, Any]:
     """How one trial was read: the record ``write_outputs`` puts in ``provenance/<trial_id>.json``.
 
     Holds the synchronization actually used (method, ``force_offset_s`` found, trigger
-    time, resampling; issue 7 "record the offset found"), each plate's ingest record
+    time, resampling), each plate's ingest record
     (calibration source, bias, drift), the kinematics record (files, pixel convention,
-    reconstruction residuals, gaps filled and left, issue 8 "longer gaps ... are
+    reconstruction residuals, gaps filled and left "longer gaps ... are
     reported") and the image-intensifier undistortion models, fitted once per grid
     image: ``undistortion_models`` maps a file name to the model's ``to_dict()``,
     which ``write_outputs`` writes as ``provenance/undistortion/<name>`` — the JSON
     that ``kinematics.undistortion.model_file`` reads, so a fit can be reused for
-    other trials (issue 8: "saved in the output's provenance, never beside the raw
-    data"). All values are JSON-ready (numpy converted on writing).
+    other trials (saved in the output's provenance, never beside the raw
+    data). All values are JSON-ready (numpy converted on writing).
     """
     import hashlib
     import json

@@ -1,6 +1,6 @@
 """End-to-end processing of a simulated two-step BSLIP grounded run with known truth.
 
-The gait is built here (not read from the synthetic trials of issue 10): a
+The gait is built here (not read from the synthetic trials): a
 bipedal spring-mass model (paper eqs. 1-2) started at a symmetric lower turning
 point of leg A on plate 1; the swing leg B touches down on plate 2 at a fixed
 aperture ``phi0`` (paper section 2.3.1); the motion before t = 0 is the
@@ -473,7 +473,7 @@ def test_a_second_trial_with_the_same_id_fails_instead_of_overwriting_the_first(
 
 
 def test_provenance_records_the_sync_offset_and_a_reusable_undistortion_model(tmp_path):
-    # Issue 7 "record the offset found", issue 8 "the fitted model is saved in the
+    # Issue 7 "record the offset found" "the fitted model is saved in the
     # output's provenance (never beside the raw data) and can be reused".
     from types import SimpleNamespace
 
@@ -788,9 +788,7 @@ def _readers_available():
     )
 
 
-@pytest.mark.skipif(
-    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
-)
+@pytest.mark.skipif(not _readers_available(), reason="trial/force/kinematics readers not present")
 def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path):
     folder = write_trial_folder(tmp_path / "trials" / "SIM_T01", GAIT)
     broken = tmp_path / "trials" / "BROKEN"
@@ -815,7 +813,7 @@ def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path)
     assert {"com_fused_x_m", "force_p1_y_n", "cop_p2_x_m", "leg_length_p1_m", "phi_deg"} <= set(
         series.columns
     )
-    # the series are described in data_schemas/ like the tables (issue 9 "Output")
+    # the series are described in data_schemas/ like the tables
     for row in (series.iloc[0].to_dict(), series.iloc[len(series) // 2].to_dict()):
         row = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
         assert schema_problems(row, "series.schema.json") == []
@@ -837,9 +835,7 @@ def test_trial_folder_through_the_real_readers_matches_the_signal_path(tmp_path)
         assert schema_problems(row, "trials.schema.json") == []
 
 
-@pytest.mark.skipif(
-    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
-)
+@pytest.mark.skipif(not _readers_available(), reason="trial/force/kinematics readers not present")
 def test_trial_run_towards_minus_x_gives_the_same_parameters_as_towards_plus_x(tmp_path):
     forward = write_trial_folder(tmp_path / "trials" / "FWD", GAIT, trial_id="FWD")
     backward = write_trial_folder(tmp_path / "trials" / "BWD", GAIT, trial_id="BWD", travel="-x")
@@ -861,9 +857,7 @@ def test_trial_run_towards_minus_x_gives_the_same_parameters_as_towards_plus_x(t
     assert bool(trials.loc["BWD", "mirrored"]) and not bool(trials.loc["FWD", "mirrored"])
 
 
-@pytest.mark.skipif(
-    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
-)
+@pytest.mark.skipif(not _readers_available(), reason="trial/force/kinematics readers not present")
 def test_a_plus_x_run_labelled_minus_x_fails_naming_the_key_instead_of_mirrored_angles(tmp_path):
     # Before the check this trial was processed and accepted with alpha0 ~ 130 deg and
     # negative apertures (the mirror of a run that needed none).
@@ -1015,7 +1009,7 @@ def test_ostrich_virtual_leg_shortens_and_relengthens_so_k_is_positive(external_
         assert stances[0][0].status == "ok"  # the run's LTP is inside single support
 
 
-# ---------------------------------------------------------------- synthetic quail trials (issue 10)
+# ---------------------------------------------------------------- synthetic quail trials
 
 
 def _synth_available():
@@ -1025,11 +1019,9 @@ def _synth_available():
 
 
 @pytest.mark.slow  # the generator's first gait compiles its solver (~30 s on 2 busy cores)
-@pytest.mark.skipif(
-    not _synth_available(), reason="synthetic trial generator (issue 10) not present"
-)
+@pytest.mark.skipif(not _synth_available(), reason="synthetic trial generator not present")
 # (the generator's "speed_change" variant found no valid draw for seed 3 in 500 attempts at the
-# time of writing, reported to issue 10)
+# time of writing)
 @pytest.mark.parametrize("fail", [None, "aerial", "cop_off_plate", "phase_shift"])
 def test_synthetic_quail_trials_return_their_truth(tmp_path, fail):
     import json

@@ -1,4 +1,4 @@
-"""End-to-end regression: the real pipeline (process_trials) recovers synthetic trials' truth (issue 10).
+"""End-to-end regression: the real pipeline (process_trials) recovers synthetic trials' truth.
 
 Trials are written by ``pipeline.synth`` in the lab's formats (XMALab 2-D points + DLT, LabVIEW
 .lvm volts) and read back through every stage. Tolerances are the issue's: at the default noise

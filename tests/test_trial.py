@@ -294,7 +294,7 @@ def _corners(centre, size):
 
 
 def test_plate_corners_instead_of_origin_give_the_same_plate_and_forces(tmp_path):
-    # issue 7: "each plate's geometry (size, corners or origin in the lab frame ...)"
+    # "each plate's geometry (size, corners or origin in the lab frame ...)"
     from pipeline.ingest.forces import load_trial_forces
 
     spec = fx.trial_spec()

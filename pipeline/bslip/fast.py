@@ -1,7 +1,7 @@
 """Compiled fast path of the BSLIP solver: numba kernels callable from other numba code.
 
 Everything here is ``@njit(cache=True)`` and nopython-callable, so that the map
-scans (issue 5) and the perturbation runs (issue 6) can call the kernels from
+scans and the perturbation runs can call the kernels from
 their own jitted loops. The Python API in :mod:`pipeline.bslip.poincare`,
 :mod:`pipeline.bslip.fixed_point` and :mod:`pipeline.bslip.simulate` wraps them.
 

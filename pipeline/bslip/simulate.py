@@ -3,7 +3,7 @@
 :func:`simulate` chains steps (LTP to LTP) of either integration path and samples the
 dense output on a time grid (or at given times); :meth:`Trajectory.to_si` converts to
 a bird in SI units (:class:`pipeline.bslip.units.BirdScale`). The synthetic trials
-(issue 10) drive a bird model with it.
+drive a bird model with it.
 """
 
 from __future__ import annotations

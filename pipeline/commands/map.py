@@ -1,7 +1,7 @@
 """``groundrun map``: scan a (k̂, φ0 | α0, Ê) grid with an evaluator and save the dataset.
 
 The command is a thin layer over :func:`pipeline.scan.run_scan`. Its default
-evaluator is the periodic-solution evaluator of issue 5
+evaluator is the periodic-solution evaluator
 (``pipeline.maps.periodic:evaluate_chunk``, alias ``periodic``); any other
 evaluator honouring the contract of :mod:`pipeline.scan.evaluator` runs with
 ``--evaluator module:function`` (``--evaluator admissible``: the cheap,
@@ -36,13 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--evaluator",
         metavar="NAME",
         default=DEFAULT_EVALUATOR,
-        help="'periodic' (default, issue 5), 'admissible', or any importable 'module:function'",
+        help="'periodic' (default), 'admissible', or any importable 'module:function'",
     )
-    # --- issue 5 (maps engineer): map-specific options, see pipeline/maps/command.py ---
     from pipeline.maps.command import add_map_arguments
 
     add_map_arguments(parser)
-    # --- end issue 5 ---
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -54,18 +52,16 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
     grid = grid_from_args(args)
     backend = backend_from_args(args)
-    # --- issue 5 (maps engineer): --search overrides [maps] search ---
     from pipeline.maps.command import after_scan, settings_for_map
 
     settings = settings_for_map(args, settings)
-    # --- end issue 5 ---
     try:
         evaluator = resolve_evaluator(args.evaluator, settings=settings)
     except EvaluatorError as exc:
         if args.evaluator != DEFAULT_EVALUATOR:
             raise
         raise EvaluatorError(
-            f"{exc}; the periodic-solution evaluator (issue 5) is not installed, "
+            f"{exc}; the periodic-solution evaluator is not installed, "
             "use --evaluator admissible or module:function"
         ) from None
     with _sigterm_as_interrupt():
@@ -76,9 +72,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"({report.n_computed} computed, {report.n_reused} reused) -> {report.out}",
             file=sys.stderr,
         )
-    # --- issue 5 (maps engineer): fixed-attack map, summary, plots ---
     after_scan(args, settings, grid, evaluator, backend)
-    # --- end issue 5 ---
     return 0
 
 

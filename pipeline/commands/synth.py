@@ -1,4 +1,4 @@
-"""``groundrun synth``: write synthetic quail trials with known truth (issue 10)."""
+"""``groundrun synth``: write synthetic quail trials with known truth."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Periodic-solution maps of grounded running (Andrada et al. 2013, sec. 3.2, Fig. 4), issue 5.
+"""Periodic-solution maps of grounded running (Andrada et al. 2013, sec. 3.2, Fig. 4).
 
 - :mod:`pipeline.maps.search`: the paper's ten-start seeding and the exhaustive symmetric
   search (numba, a whole chunk in one compiled loop).

@@ -1,4 +1,4 @@
-"""The map-specific options of ``groundrun map`` (issue 5), kept out of the scan engine's command.
+"""The map-specific options of ``groundrun map``, kept out of the scan engine's command.
 
 ``pipeline/commands/map.py`` calls three functions from here:
 :func:`add_map_arguments` (the options), :func:`settings_for_map` (``--search``
@@ -22,7 +22,7 @@ _MAP_OPTIONS = ("search", "summary_json", "plots", "attack_out", "attack_map")
 
 def add_map_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--search``, ``--summary-json``, ``--plots``, ``--attack-out`` and ``--attack-map``."""
-    group = parser.add_argument_group("periodic-solution map (evaluator 'periodic', issue 5)")
+    group = parser.add_argument_group("periodic-solution map (evaluator 'periodic')")
     group.add_argument(
         "--search",
         choices=("paper", "exhaustive", "both"),

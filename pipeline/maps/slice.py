@@ -97,7 +97,7 @@ def periodic_at_gr(k_hat: Any, phi0_deg: Any, gr: float, *, policy: str = "apert
 
 
 def periodic_at_points(k_hat: Any, phi0_deg: Any, gr: Any, *, policy: str = "aperture", options: dict | None = None) -> dict[str, np.ndarray]:  # fmt: skip
-    """Periodic solutions at scattered (k̂, φ0, GR) triples, e.g. the birds' steps (issue 11).
+    """Periodic solutions at scattered (k̂, φ0, GR) triples, e.g. the birds' steps.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Steps to fall over every periodic point of a saved map, on the scan engine (issue 4).
+"""Steps to fall over every periodic point of a saved map, on the scan engine.
 
 :func:`perturbation_scan` reuses :func:`pipeline.scan.run_scan` — its backends
 (local pool, Dask), deterministic chunks and resume — with the evaluator

@@ -1,4 +1,4 @@
-"""Parameter scans: chunked, resumable, identical on every backend (issue 4).
+"""Parameter scans: chunked, resumable, identical on every backend.
 
 A scan evaluates an *evaluator* (see :mod:`pipeline.scan.evaluator` for the
 contract) at every point of a regular (k̂, φ0 | α0, Ê) grid

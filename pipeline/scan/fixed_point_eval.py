@@ -5,7 +5,7 @@ the paper's ten starts (0, ŷ_i) and two-dimensional Newton-Raphson to
 |P(s) − s| < 1e-9, then the linearized map DP and its eigenvalues
 (Andrada et al. 2013, section 2.3.2). It is the engine's real-cost evaluator
 (tests, ``benchmarks/bench_scan.py``) and a plain per-point record of that
-search; the periodic-solution maps of issue 5 (exhaustive search, counts of
+search; the periodic-solution maps (exhaustive search, counts of
 fixed points, the paper's comparison) are :mod:`pipeline.maps`.
 
 Points are evaluated independently (no warm start), so a point's result does

@@ -1,4 +1,4 @@
-"""Synthetic quail trials with known truth: the project's oracle (issue 10, docs/synthetic_trials.md).
+"""Synthetic quail trials with known truth: the project's oracle (docs/synthetic_trials.md).
 
 Modules, in the order a trial is made: :mod:`~pipeline.synth.draw` (a quail as the paper's,
 Table 2), :mod:`~pipeline.synth.gait` (its dimensional BSLIP gait from the solver's fixed point),

@@ -116,7 +116,7 @@ def test_touchdown_on_raised_ground_lands_on_that_height_and_conserves_energy():
 
 @njit(cache=True)
 def _jitted_caller(y):
-    # issue 5 writes loops like this one: the kernels must be nopython-callable
+    # the maps write loops like this one: the kernels must be nopython-callable
     kind = np.zeros(8, dtype=np.int64)
     t = np.zeros(8)
     st = np.zeros((8, 4))

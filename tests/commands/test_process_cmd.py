@@ -10,7 +10,7 @@ from pipeline.process import FAILED_COLUMNS, STEP_COLUMNS, TRIAL_COLUMNS
 from tests.test_process import GAIT, _readers_available, write_trial_folder
 
 needs_readers = pytest.mark.skipif(
-    not _readers_available(), reason="trial/force/kinematics readers (issues 7, 8) not present"
+    not _readers_available(), reason="trial/force/kinematics readers not present"
 )
 
 
