@@ -3,24 +3,29 @@
 Every file the pipeline reads (``trial.json``, the settings file, the segment
 table) or writes (its tables) has a schema there. Validation errors name the
 file and the key, and list every problem, not only the first.
+
+The schemas live in the repository's top-level ``data_schemas/`` folder, which is
+installed as the package ``pipeline.data_schemas`` (see ``setup.py``), so they are
+found the same way from a checkout, an editable install and a wheel.
 """
 
 from __future__ import annotations
 
 import functools
+import importlib.resources
 import json
-from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError
 
-SCHEMA_DIR = Path(__file__).resolve().parent.parent / "data_schemas"
+#: Where the schemas are, as installed (a :class:`importlib.resources.abc.Traversable`).
+SCHEMA_DIR = importlib.resources.files("pipeline.data_schemas")
 
 
 @functools.cache
 def load_schema(name: str) -> dict[str, Any]:
-    """Load ``data_schemas/<name>`` (``name`` may include a sub-folder)."""
-    path = SCHEMA_DIR / name
+    """Load ``data_schemas/<name>`` (``name`` may include a sub-folder, e.g. ``settings/com.schema.json``)."""
+    path = SCHEMA_DIR.joinpath(*name.split("/"))
     if not path.is_file():
         raise FileNotFoundError(f"schema {name!r} not found in {SCHEMA_DIR}")
     return json.loads(path.read_text(encoding="utf-8"))
