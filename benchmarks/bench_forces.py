@@ -23,9 +23,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 from _machine import processor_name as _processor
 
-from pipeline.ingest.forces import load_trial_forces
+from pipeline.workflow.forces import load_trial_forces
 from pipeline.settings import load_settings
-from pipeline.sync import synchronize_trial
+from pipeline.workflow.load import synchronize_trial
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import load_trial
 from tests.ingest.plate_fixtures import write_trial

@@ -36,16 +36,20 @@ N_FRAMES, N_MARKERS, RATE = 2000, 16, 1000.0
 
 def write_trial(folder: Path) -> tuple[dict, dict, dict]:
     """Two 640 x 512 cameras 90° apart; 16 moving markers; grid fitted once (not timed)."""
-    from pipeline.ingest.mayacam import MayaCamCalibration
-    from pipeline.kinematics.dlt import (
+    from pipeline.io.mayacam import MayaCamCalibration
+    from pipeline.physics.xray.dlt import (
         CANONICAL,
         DLT_CONVENTION,
         convert_pixels,
         dlt_from_mayacam,
         project,
     )
-    from pipeline.kinematics.grid_image import ideal_grid_points, radial_distort, render_grid_image
-    from pipeline.kinematics.undistort import fit_undistortion, save_undistortion_model
+    from pipeline.physics.xray.grid_image import (
+        ideal_grid_points,
+        radial_distort,
+        render_grid_image,
+    )
+    from pipeline.physics.xray.undistort import fit_undistortion, save_undistortion_model
 
     rng = np.random.default_rng(0)
     cameras = []
@@ -128,7 +132,7 @@ def main() -> None:
     )
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
-    from pipeline.kinematics import load_trial_kinematics
+    from pipeline.workflow.kinematics import load_trial_kinematics
     from pipeline.settings import load_settings
 
     settings = load_settings()

@@ -21,6 +21,7 @@ from collections.abc import Sequence
 
 from pipeline import __version__
 from pipeline.errors import GroundrunError
+from pipeline.settings import load_settings
 
 # Subcommand name -> module, in the order of the data flow. Only those whose
 # module exists are offered.
@@ -82,8 +83,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     debug = getattr(args, "debug", False)
     try:
-        from pipeline.settings import load_settings
-
         settings = load_settings(args.settings)
         return int(args._module.run(args, settings) or 0)
     except GroundrunError as exc:

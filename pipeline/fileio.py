@@ -73,7 +73,7 @@ def write_text_atomic(destination: str | os.PathLike, text: str) -> Path:
 def write_json_atomic(destination: str | os.PathLike, obj: Any) -> Path:
     """Write ``obj`` as indented JSON atomically and return the path."""
     return write_text_atomic(
-        destination, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n"
+        destination, json.dumps(obj, indent=2, sort_keys=False, default=json_default) + "\n"
     )
 
 
@@ -101,7 +101,7 @@ def sha256_of_file(path: str | os.PathLike, *, chunk_size: int = 1 << 20) -> str
     return digest.hexdigest()
 
 
-def _json_default(obj: Any) -> Any:
+def json_default(obj: Any) -> Any:
     # numpy scalars and arrays, paths: the usual suspects in provenance dicts.
     import numpy as np
 

@@ -22,6 +22,7 @@ from types import MappingProxyType
 from typing import Any
 
 from pipeline.errors import DataError
+from pipeline.schemas import SCHEMA_DIR, schema_problems
 
 DEFAULTS_PATH = Path(__file__).resolve().parent / "default_settings.toml"
 
@@ -105,8 +106,6 @@ def _merge(base: dict[str, dict[str, Any]], overrides: Mapping[str, Any], *, sou
 
 
 def _validate_sections(values: dict[str, Any], *, source: str) -> None:
-    from pipeline.schemas import SCHEMA_DIR, schema_problems
-
     for section, section_values in values.items():
         schema_file = SCHEMA_DIR / "settings" / f"{section}.schema.json"
         if not schema_file.is_file():

@@ -38,7 +38,7 @@ SHIFT_TOLERANCE = {"k_hat": 0.3, "psi": 0.1, "gr": 0.3, "alpha0_deg": 0.15, "phi
 
 
 def _run(tmp_path_factory, name, n, **options):
-    from pipeline.process import process_trials
+    from pipeline.workflow.batch import process_trials
 
     out = tmp_path_factory.mktemp(name)
     folders = generate_trials(n, SEED, out, options=SynthOptions(**options), settings=SETTINGS)

@@ -24,7 +24,7 @@ def add_execution_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
-    """``backend``, ``workers`` and ``scheduler`` keyword arguments for :func:`pipeline.process.process_trials`."""
+    """``backend``, ``workers`` and ``scheduler`` keyword arguments for :func:`pipeline.workflow.batch.process_trials`."""
     from pipeline.errors import UsageError
 
     for name in ("processes", "workers"):

@@ -26,8 +26,8 @@ def run(args: argparse.Namespace, settings) -> int:
     """Process every trial; exit 1 if any trial failed (listed in DIR/failed.csv), else 0."""
     from pipeline.commands._execution import execution_from_args
     from pipeline.errors import DataError
-    from pipeline.process import process_trials
     from pipeline.trial import find_trials
+    from pipeline.workflow.batch import process_trials
 
     trial_dirs = []
     unreadable = []

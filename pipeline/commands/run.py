@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
     from pipeline.commands._execution import execution_from_args
-    from pipeline.run import run_batch
+    from pipeline.workflow.run import run_batch
 
     execution = execution_from_args(args)
     result = run_batch(

@@ -39,7 +39,7 @@ def read_results_table(path: Path):
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
-    from pipeline import stats
+    from pipeline.workflow import stats
 
     results = Path(args.results)
     steps = read_results_table(results / "steps.csv")

@@ -20,7 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace, settings) -> int:
     """Print every problem, one line each; an OK line per clean trial. Exit 1 if any problem."""
     from pipeline.errors import DataError
-    from pipeline.trial import find_trials, validation_report
+    from pipeline.trial import find_trials
+    from pipeline.workflow.load import validation_report
 
     failed = False
     seen: dict[str, object] = {}  # trial_id -> first folder: ids must be unique in a batch

@@ -428,7 +428,7 @@ def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: s
     """An executor on one of the engine's backends, closed on exit.
 
     For work other than grid scans that wants the same backends (the batch of
-    trials in :func:`pipeline.process.process_trials`): ``"serial"`` (this
+    trials in :func:`pipeline.workflow.batch.process_trials`): ``"serial"`` (this
     process), ``"pool"`` (local processes, ``workers`` or all cores) or ``"dask"``
     (a LocalCluster of ``workers`` processes, or the scheduler at ``scheduler``).
 

@@ -131,6 +131,7 @@ def draw_template_parameters(rng: np.random.Generator, *, settings) -> TemplateP
     RuntimeError
         If ``max_draws`` draws in a row were rejected (the settings exclude every quail).
     """
+    # numba: the compiled solver loads only when parameters are drawn, not when synth is imported
     from pipeline.bslip.fixed_point import fixed_point_at_gr
 
     lo_l0, hi_l0 = settings["rest_length_range_m"]

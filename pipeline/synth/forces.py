@@ -5,7 +5,7 @@ Two 8 × 9 cm plates on ATI Nano17 sensors sampled at 1 kHz through LabVIEW (pap
 the ground reaction on the bird) about the sensor origin, a height h below the surface
 centre, in the sensor frame (x forward, y to the bird's left, z up: the default rotation of
 ``data_schemas/trial.schema.json``), torques in N·mm as ATI calibrations give them. The
-sign convention is :mod:`pipeline.ingest.forceplate`'s, which reads these files back.
+sign convention is :mod:`pipeline.physics.forceplate`'s, which reads these files back.
 
 Volts: V = C⁻¹ (F/T + noise + drift) + V_bias, so that the pipeline's F/T = C (V − V_bias)
 recovers the loads; C is a dense, fixed 6 × 6 calibration per plate (ATI-like cross-talk).
@@ -132,7 +132,7 @@ def measurement_errors(
 def trigger_signal(n_samples: int, rise_index: int, *, high_v: float = 5.0) -> np.ndarray:
     """TTL post-trigger: 0 V, then a one-sample rise that crosses half its height at ``rise_index``.
 
-    The edge's 50 % crossing (what :func:`pipeline.sync.first_rising_edge` interpolates at a
+    The edge's 50 % crossing (what :func:`pipeline.physics.sync.first_rising_edge` interpolates at a
     2.5 V level) falls exactly on sample ``rise_index``, the force sample of kinematic frame 1,
     so the recovered stream offset is a whole number of samples.
 

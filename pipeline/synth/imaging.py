@@ -4,17 +4,17 @@ The paper's kinematics come from a latero-lateral and a dorso-ventral x-ray view
 (section 2.1.2) with a 38 × 38 cm field (section 3.1). The synthetic cameras are pinhole
 cameras 1 m from the track centre, 1024 × 1024 px, 0.62 mm per pixel at the object plane,
 so that the circular field (radius 0.48 × 1024 px, as
-:func:`pipeline.kinematics.grid_image.render_grid_image` draws it) spans about 61 cm:
+:func:`pipeline.physics.xray.grid_image.render_grid_image` draws it) spans about 61 cm:
 widened from the paper's 38 cm so that every landmark stays in view over the whole
 recording. The image intensifier adds a radial pincushion distortion about the image
 centre (8 px at the field's edge); a calibration-grid image of that distortion is drawn
 with the kinematics engineer's renderer (bright holes every 40 px, the grid origin on the
-image centre), which :func:`pipeline.kinematics.undistort.fit_undistortion` reads.
+image centre), which :func:`pipeline.physics.xray.undistort.fit_undistortion` reads.
 
 Object space (the DLT's) is the lab frame in millimetres: x travel, y up, z to the bird's
 right. Points are written as an XMALab export would hold them: canonical pixels (0-based,
 y down), distorted; the DLT coefficients are for 1-based, y-up, undistorted pixels
-(docs/contracts.md, :mod:`pipeline.kinematics.dlt`).
+(docs/contracts.md, :mod:`pipeline.physics.xray.dlt`).
 """
 
 from __future__ import annotations
@@ -22,6 +22,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from pipeline.physics.xray.dlt import DLT_CONVENTION, convention_matrix, dlt_from_projection
+from pipeline.physics.xray.grid_image import ideal_grid_points, radial_distort, render_grid_image
 
 IMAGE_SIZE_PX = (1024, 1024)
 #: Distance of each camera's centre from the track centre (mm) and focal length (px).
@@ -66,8 +69,6 @@ class XrayCamera:
 
     def dlt_coefficients(self) -> np.ndarray:
         """The 11 DLT coefficients for 1-based, y-up, undistorted pixels (XMALab / DLTdv convention)."""
-        from pipeline.kinematics.dlt import DLT_CONVENTION, convention_matrix, dlt_from_projection
-
         to_dlt = convention_matrix(DLT_CONVENTION, image_height=IMAGE_SIZE_PX[1])
         return dlt_from_projection(to_dlt @ self.projection)
 
@@ -109,8 +110,6 @@ def _image_centre() -> tuple[float, float]:
 
 def distort(points_px: np.ndarray, *, camera: int) -> np.ndarray:
     """Image-intensifier pincushion distortion of canonical pixels (..., 2) of camera ``camera`` (0-based)."""
-    from pipeline.kinematics.grid_image import radial_distort
-
     return radial_distort(points_px, centre_px=_image_centre(), k1=DISTORTION_K1[camera])
 
 
@@ -127,8 +126,6 @@ def grid_image(camera: int) -> np.ndarray:
     drawn at their distorted positions inside the circular field, without noise (so that the
     PNG compresses to a few tens of kB and is reproducible byte for byte).
     """
-    from pipeline.kinematics.grid_image import ideal_grid_points, render_grid_image
-
     ideal = ideal_grid_points(image_size_px=IMAGE_SIZE_PX, spacing_px=GRID_SPACING_PX)
     return render_grid_image(
         distort(ideal, camera=camera),

@@ -17,7 +17,7 @@ and intertarsal joints follow from a pantograph leg (thigh parallel to the
 tarsometatarsus) by two-link inverse kinematics.
 
 The body's position is solved (fixed-point iteration to 1e-12 m) so that the segment
-CoM of the segment table — computed with :func:`pipeline.com.kinematic_com`, the
+CoM of the segment table — computed with :func:`pipeline.method.com.kinematic_com`, the
 pipeline's own definition — equals the gait's CoM, optionally plus a slow drift
 (``com_bias_m``, a linear ramp along +x over the recording) that mimics the viscera
 a real kinematic CoM misses.
@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.method.com import kinematic_com
 from pipeline.synth.gait import BirdGait
 
 #: Landmark role -> marker name written to the kinematics files.
@@ -221,7 +222,7 @@ def build_skeleton(
         Leg of foot 0 (feet alternate).
     hold_s : dict of int to float
         Hold time at fixed aperture before each touch-down (s), by foot index.
-    segment_table : pipeline.com.SegmentTable
+    segment_table : pipeline.method.com.SegmentTable
         Masses and CoM fractions (the pipeline's table for the synthetic quail).
     com_bias_m : float
         Drift of the kinematic CoM along +x reached at the end of the recording (m), 0 for none.
@@ -230,8 +231,6 @@ def build_skeleton(
     -------
     Skeleton
     """
-    from pipeline.com import kinematic_com
-
     time_s = np.asarray(time_s, dtype=float)
     n = time_s.size
     scale = (gait.mass_kg / 0.2) ** (1.0 / 3.0)

@@ -26,18 +26,22 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.method.com import load_segment_table
 from pipeline.synth import forces as F
 from pipeline.synth import imaging
+from pipeline.synth import writers as W
 from pipeline.synth.draw import TemplateParameters, draw_template_parameters
+from pipeline.synth.failures import margin_ok, variant_model
 from pipeline.synth.gait import BirdGait, GaitModel, simulate_gait
 from pipeline.synth.skeleton import MARKER_NAMES, NON_CRITICAL_MARKERS, build_skeleton
 from pipeline.synth.truth import criteria_truth, stance_truth, touchdown_angles
+from pipeline.synth.writers import write_files
 
 #: Indices of the feet on plate 1 and plate 2.
 PLATE_FEET = (2, 3)
 NOISE_LEVELS = ("default", "off")
 FAIL_KINDS = ("cop_off_plate", "speed_change", "aerial", "phase_shift")
-#: Which criterion each --fail variant violates (pipeline.criteria names).
+#: Which criterion each --fail variant violates (pipeline.method.criteria names).
 FAIL_CRITERION = {
     "cop_off_plate": "cop_outside_plate",
     "speed_change": "speed_difference",
@@ -116,8 +120,6 @@ def _plate_layout(feet_x: np.ndarray, settings) -> float:
 
 def _gait_for(params: TemplateParameters, fail: str | None, settings):
     """The gait model and (for the walking variant, changed) bird parameters of a trial."""
-    from pipeline.synth.failures import variant_model
-
     base = GaitModel(
         k_hat=params.k_hat,
         policy="aperture",
@@ -168,8 +170,6 @@ def build_trial(rng: np.random.Generator, *, trial_id: str, animal_id: str, opti
 def _render(
     rng, params: TemplateParameters, *, trial_id, animal_id, options: SynthOptions, settings
 ) -> SyntheticTrial:
-    from pipeline.com import load_segment_table
-
     s = settings["synth"]
     noisy = options.noise == "default"
     model, params = _gait_for(params, options.fail, s)
@@ -303,8 +303,6 @@ def _render(
     force_time = np.arange(n_force) / force_rate
 
     # files ------------------------------------------------------------------------------
-    from pipeline.synth import writers as W
-
     files: dict = {}
     kin_fmt = options.kinematics_format
     if kin_fmt == "xmalab":
@@ -407,8 +405,6 @@ def _render(
     expected = [FAIL_CRITERION[options.fail]] if options.fail else []
     if failed != expected:
         raise _Redraw(f"criteria {failed} instead of {expected}")
-    from pipeline.synth.failures import margin_ok
-
     if not margin_ok(criteria, options.fail):
         raise _Redraw("criterion too close to its threshold")
     order = ("step", "plate", "leg", "k_hat", "psi", "gr")
@@ -549,8 +545,6 @@ def generate_trials(
         The trial folders, in order.
     """
     out_dir = Path(out_dir)
-    from pipeline.synth.writers import write_files
-
     folders = []
     for i, rng in enumerate(trial_rngs(seed, n)):
         trial_id = trial_name(seed, i, options)

@@ -13,8 +13,8 @@ noisy data:
   CoM–foot line of the new leg; φ0 the angle at the CoM between the two feet; φ_leg0 the
   angle toe tip 1 – hip – toe tip 2 and α_leg0 the acute angle between the ground and the
   new leg's hip–toe line (sagittal projection; both hips project onto one point);
-- the four acceptance criteria with the definitions of :mod:`pipeline.criteria` and
-  :mod:`pipeline.energy` (step period, plate 1's TD to plate 2's TD).
+- the four acceptance criteria with the definitions of :mod:`pipeline.method.criteria` and
+  :mod:`pipeline.method.energy` (step period, plate 1's TD to plate 2's TD).
 
 For a steady BSLIP gait these equal the model's parameters (k̂ = l̂0, ψ at the LTP, GR):
 the touch-down and take-off lengths are both l0, the lowest point of single support is the
@@ -159,7 +159,7 @@ def touchdown_angles(
 
 
 def criteria_truth(gait: BirdGait, plates, stance_feet: tuple[int, int], *, stances: list) -> dict:
-    """The four acceptance criteria's values from the exact signals (definitions of pipeline.criteria).
+    """The four acceptance criteria's values from the exact signals (definitions of pipeline.method.criteria).
 
     Returns
     -------

@@ -3,7 +3,7 @@
 Kinematics: XMALab 2-D points CSV (``<marker>_cam<j>_X/_Y``, ``NaN`` where not digitized)
 or DLTdv ``xypts.csv`` (same header style), with the headerless 11 × n_cameras DLT
 coefficient CSV and the calibration-grid PNGs. Forces: LabVIEW ``.lvm`` (tab separated,
-decimal commas, one time column; written with :func:`pipeline.ingest.lvm.format_lvm`),
+decimal commas, one time column; written with :func:`pipeline.io.lvm.format_lvm`),
 plain CSV, TDMS (npTDMS) or C3D analogs (ezc3d). Every writer returns the bytes or text so that the same
 trial always gives the same files; files are written atomically.
 """
@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.fileio import atomic_path, write_text_atomic
+from pipeline.io.lvm import format_lvm
 
 KINEMATICS_FORMATS = ("xmalab", "dltdv")
 FORCE_FORMATS = ("lvm", "csv", "tdms", "c3d")
@@ -75,12 +76,10 @@ def dlt_csv(coefficients: np.ndarray) -> str:
 def lvm_text(time_s: np.ndarray, channels: dict[str, np.ndarray]) -> str:
     """LabVIEW ``.lvm`` text in volts: tab separated, decimal commas, one time column.
 
-    The layout is exactly :func:`pipeline.ingest.lvm.format_lvm`'s (``x_columns="One"``,
+    The layout is exactly :func:`pipeline.io.lvm.format_lvm`'s (``x_columns="One"``,
     decimal commas, 6 decimals; tested byte for byte), with the data block formatted a row at a
     time, which is what makes writing 125 trials fast.
     """
-    from pipeline.ingest.lvm import format_lvm
-
     names = list(channels)
     header = format_lvm(time_s[:2], {n: np.asarray(channels[n][:2]) for n in names}, decimal_separator=",", x_columns="One", date="2012/05/03", clock="10:00:00,000")  # fmt: skip
     header_lines = header.split("\n")[:-3]  # drop the two data rows and the final newline

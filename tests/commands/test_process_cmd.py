@@ -6,8 +6,8 @@ import pandas as pd
 import pytest
 
 from pipeline.cli import main
-from pipeline.process import FAILED_COLUMNS, STEP_COLUMNS, TRIAL_COLUMNS
-from tests.test_process import GAIT, _readers_available, write_trial_folder
+from pipeline.workflow.outputs import FAILED_COLUMNS, STEP_COLUMNS, TRIAL_COLUMNS
+from tests.workflow.test_process import GAIT, _readers_available, write_trial_folder
 
 needs_readers = pytest.mark.skipif(
     not _readers_available(), reason="trial/force/kinematics readers not present"

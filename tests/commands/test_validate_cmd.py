@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import pipeline.kinematics
+import pipeline.workflow.kinematics
 from pipeline import cli
 from pipeline.errors import DataError
 from pipeline.timeseries import TimeSeries
-from tests.ingest import plate_fixtures as fx
+from tests.physics import plate_fixtures as fx
 
 
 def _fake_kinematics(n_frames):
@@ -26,7 +26,7 @@ def _fake_kinematics(n_frames):
 @pytest.fixture
 def kinematics_1500_frames(monkeypatch):
     monkeypatch.setattr(
-        pipeline.kinematics, "load_trial_kinematics", _fake_kinematics(1500), raising=False
+        pipeline.workflow.kinematics, "load_trial_kinematics", _fake_kinematics(1500), raising=False
     )
 
 
@@ -86,7 +86,7 @@ def test_a_trigger_that_never_fires(tmp_path, capsys, kinematics_1500_frames):
 
 def test_kinematics_longer_than_the_force_record(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(
-        pipeline.kinematics, "load_trial_kinematics", _fake_kinematics(2100), raising=False
+        pipeline.workflow.kinematics, "load_trial_kinematics", _fake_kinematics(2100), raising=False
     )
     status, lines, _ = _run(capsys, fx.write_trial(tmp_path / "t"))
     assert status == 1
@@ -97,7 +97,9 @@ def test_kinematics_problems_are_listed(tmp_path, capsys, monkeypatch):
     def broken(trial_dir, kinematics_spec, landmarks, *, settings):
         raise DataError("xray/points2d.csv", "marker 'hipL' not found", where="line 1")
 
-    monkeypatch.setattr(pipeline.kinematics, "load_trial_kinematics", broken, raising=False)
+    monkeypatch.setattr(
+        pipeline.workflow.kinematics, "load_trial_kinematics", broken, raising=False
+    )
     status, lines, _ = _run(capsys, fx.write_trial(tmp_path / "t"))
     assert status == 1
     assert "error: xray/points2d.csv: line 1: marker 'hipL' not found" in lines

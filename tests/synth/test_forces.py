@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.ingest.forceplate import calibrate, plate_loads_to_lab
+from pipeline.physics.forceplate import calibrate, plate_loads_to_lab
 from pipeline.synth.forces import (
     PlateGeometry,
     calibration_matrix,
@@ -66,7 +66,7 @@ def test_measurement_errors_have_the_documented_noise_and_drift():
 
 
 def test_trigger_half_level_crossing_is_on_the_rise_sample():
-    from pipeline.sync import first_rising_edge
+    from pipeline.physics.sync import first_rising_edge
 
     values = trigger_signal(400, 123)
     time = np.arange(400) / 1000.0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.kinematics.dlt import (
+from pipeline.physics.xray.dlt import (
     CANONICAL,
     DLT_CONVENTION,
     convert_pixels,
@@ -82,7 +82,7 @@ def test_distortion_is_pincushion_about_the_centre():
 
 @pytest.mark.parametrize("camera", [0, 1])
 def test_grid_image_fits_back_to_the_known_distortion(camera):
-    from pipeline.kinematics.undistort import fit_undistortion
+    from pipeline.physics.xray.undistort import fit_undistortion
 
     model = fit_undistortion(imaging.grid_image(camera), spacing_px=imaging.GRID_SPACING_PX)
     rng = np.random.default_rng(camera)

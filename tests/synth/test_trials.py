@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.com import kinematic_com, load_segment_table
+from pipeline.method.com import kinematic_com, load_segment_table
 from pipeline.settings import load_settings
 from pipeline.synth.trials import FAIL_CRITERION, SynthOptions, build_trial, trial_rngs
 from pipeline.synth.writers import write_files
@@ -73,7 +73,7 @@ def test_files_hold_no_timestamps_or_absolute_paths(noisy_trial):
 
 
 def test_lvm_writer_matches_the_readers_formatter(noisy_trial):
-    from pipeline.ingest.lvm import format_lvm, read_lvm  # noqa: F401
+    from pipeline.io.lvm import format_lvm, read_lvm  # noqa: F401
     from pipeline.synth.writers import lvm_text
 
     time = np.arange(5) / 1000.0
@@ -191,8 +191,8 @@ def test_toe_tip_stands_on_the_foot_in_stance_and_the_aperture_is_held_before_to
 
 
 def test_forces_read_back_as_the_exact_ground_reaction_and_cop(quiet_trial, quiet_folder):
-    from pipeline.ingest.forces import load_trial_forces
     from pipeline.trial import load_trial
+    from pipeline.workflow.forces import load_trial_forces
 
     trial = load_trial(quiet_folder)
     plates = load_trial_forces(trial, SETTINGS)
@@ -209,9 +209,9 @@ def test_forces_read_back_as_the_exact_ground_reaction_and_cop(quiet_trial, quie
 
 
 def test_trigger_recovers_the_stream_offset(quiet_trial, quiet_folder):
-    from pipeline.ingest.forces import load_trial_forces
-    from pipeline.sync import force_offset_from_spec
+    from pipeline.physics.sync import force_offset_from_spec
     from pipeline.trial import load_trial
+    from pipeline.workflow.forces import load_trial_forces
 
     trial = load_trial(quiet_folder)
     first = load_trial_forces(trial, SETTINGS)[0]
@@ -232,7 +232,7 @@ def test_trigger_recovers_the_stream_offset(quiet_trial, quiet_folder):
 
 @pytest.mark.slow
 def test_kinematics_reconstruct_the_exact_landmarks(quiet_trial, quiet_folder):
-    from pipeline.kinematics import load_trial_kinematics
+    from pipeline.workflow.kinematics import load_trial_kinematics
 
     spec = json.loads(quiet_trial.files["trial.json"])
     kin = load_trial_kinematics(
@@ -281,8 +281,8 @@ def test_fail_variants_break_exactly_their_criterion(kind):
     ("kinematics_format", "force_format"), [("dltdv", "csv"), ("xmalab", "tdms"), ("xmalab", "c3d")]
 )
 def test_other_formats_read_back(tmp_path, kinematics_format, force_format):
-    from pipeline.ingest.forces import load_trial_forces
     from pipeline.trial import load_trial
+    from pipeline.workflow.forces import load_trial_forces
 
     trial = _build(noise="off", kinematics_format=kinematics_format, force_format=force_format)
     write_files(tmp_path, trial.files)
@@ -299,7 +299,7 @@ def test_other_formats_read_back(tmp_path, kinematics_format, force_format):
             rel=2e-3,
         )
     if kinematics_format == "dltdv":
-        from pipeline.ingest.dltdv import read_dltdv_xypts
+        from pipeline.io.dltdv import read_dltdv_xypts
 
         points = read_dltdv_xypts(tmp_path / "xray/xypts.csv")
         assert points.xy.shape[2] == 2 and "tomtL" in points.markers

@@ -1,0 +1,1 @@
+"""Biplanar x-ray: DLT camera models and reconstruction, image-intensifier undistortion, gaps."""

@@ -1,0 +1,178 @@
+"""A batch of trial folders: each processed on its own, the tables assembled, the outputs written.
+
+A trial that cannot be processed gets one line in ``failed`` and the batch goes
+on; trials run in this process, on a local process pool or on Dask (the scan
+engine's backends), with the same results.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from tqdm import tqdm
+
+from pipeline.errors import DataError, GroundrunError, UsageError
+from pipeline.scan.engine import open_backend
+from pipeline.trial import read_trial_json
+from pipeline.workflow.outputs import (
+    FAILED_COLUMNS,
+    STEP_COLUMNS,
+    TRIAL_COLUMNS,
+    ProcessResult,
+    write_outputs,
+)
+from pipeline.workflow.process import TrialResult, process_trial
+
+
+def process_one(
+    trial_dir: str | os.PathLike, settings: Mapping[str, Mapping[str, Any]]
+) -> tuple[str, TrialResult | str]:
+    """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
+
+    This is the unit of work a batch sends to its workers.
+    """
+    try:
+        return "ok", process_trial(trial_dir, settings=settings)
+    except GroundrunError as exc:
+        return "failed", str(exc)
+    except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
+        return "failed", f"internal error: {type(exc).__name__}: {exc}".replace("\n", " ")
+
+
+def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]]) -> ProcessResult:
+    """Assemble the batch tables from :func:`process_one`'s outcomes, in trial order."""
+    step_rows: list[dict[str, Any]] = []
+    trial_rows: list[dict[str, Any]] = []
+    failed_rows: list[dict[str, Any]] = []
+    series: dict[str, pd.DataFrame] = {}
+    provenance: dict[str, dict[str, Any]] = {}
+    first_dir: dict[str, Path] = {}
+    for trial_dir, (status, value) in zip(trial_dirs, outcomes):
+        if status == "failed":
+            failed_rows.append(
+                {"trial_dir": str(trial_dir), "trial_id": _trial_id_of(trial_dir), "error": value}
+            )
+            continue
+        trial_id = value.trial["trial_id"]
+        if trial_id in first_dir:
+            # series/<trial_id>.parquet and users' joins are keyed by the id: a second
+            # trial with it would overwrite the first's series and double its rows.
+            error = DataError(
+                Path(trial_dir) / "trial.json",
+                f"trial id {trial_id!r} is already used by {first_dir[trial_id]}; "
+                "trial ids must be unique within a batch",
+                where="key 'trial_id'",
+            )
+            failed_rows.append(
+                {"trial_dir": str(trial_dir), "trial_id": trial_id, "error": str(error)}
+            )
+            continue
+        first_dir[trial_id] = Path(trial_dir)
+        step_rows.extend(value.steps)
+        trial_rows.append(value.trial)
+        series[value.trial["trial_id"]] = value.series
+        if value.provenance:
+            provenance[trial_id] = value.provenance
+    return ProcessResult(
+        steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS),
+        trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS),
+        failed=pd.DataFrame(failed_rows, columns=FAILED_COLUMNS),
+        series=series,
+        provenance=provenance,
+    )
+
+
+def process_trials(
+    trial_dirs: Iterable[str | os.PathLike],
+    *,
+    settings: Mapping[str, Mapping[str, Any]],
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+    backend: str = "serial",
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> ProcessResult:
+    """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
+
+    Parameters
+    ----------
+    trial_dirs : iterable of path-like
+        Trial folders (each holding ``trial.json``).
+    settings : Settings
+        From :func:`pipeline.settings.load_settings`.
+    out_dir : path-like, optional
+        Where to write the tables and series (atomically); nothing is written if None.
+    progress : bool
+        Show a tqdm progress bar on stderr.
+    backend : {"serial", "pool", "dask"}
+        Where trials run: in this process, on a local process pool (``workers``
+        processes, default all cores), or on Dask (a LocalCluster of ``workers``
+        processes, or the running scheduler at ``scheduler``) — the scan engine's
+        backends (:mod:`pipeline.scan.engine`). Results do not depend on it.
+
+    Returns
+    -------
+    ProcessResult
+        ``steps`` (one row per stance), ``trials`` (one row per processed trial,
+        accepted or rejected), ``failed`` (trial folder, trial id if known, the
+        one-line error) and ``series`` (per-trial time-series frames), in the
+        order of ``trial_dirs``.
+    """
+    trial_dirs = [Path(p) for p in trial_dirs]
+    if out_dir is not None:
+        check_output_folder(out_dir, trial_dirs)
+    if backend == "pool" and len(trial_dirs) <= 1:
+        backend = "serial"  # no pool start-up for a single trial
+    outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
+    with open_backend(backend, workers=workers, scheduler=scheduler) as executor:
+        with tqdm(total=len(trial_dirs), desc="trials", unit="trial", disable=not progress) as bar:
+            futures = {}
+            for i, d in enumerate(trial_dirs):
+                future = executor.submit(process_one, str(d), settings)
+                futures[future] = i
+                if future.done():  # the serial backend runs each trial as it is submitted
+                    outcomes[i] = future.result()
+                    bar.update(1)
+            running = [f for f, i in futures.items() if outcomes[i] is None]
+            for future in cf.as_completed(running):
+                outcomes[futures[future]] = future.result()
+                bar.update(1)
+    result = collect(trial_dirs, outcomes)
+    if out_dir is not None:
+        write_outputs(result, out_dir)
+    return result
+
+
+def check_output_folder(
+    out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]
+) -> None:
+    """Refuse an output folder that is, or lies inside, one of the trial folders.
+
+    Nothing is ever written beside raw data (docs/CONTRIBUTING.md).
+
+    Raises
+    ------
+    UsageError
+        Naming the output folder and the trial folder it lies in.
+    """
+    out = Path(out_dir).resolve()
+    for trial_dir in trial_dirs:
+        folder = Path(trial_dir).resolve()
+        if out == folder or folder in out.parents:
+            raise UsageError(
+                f"--out {out_dir}: lies inside the trial folder {trial_dir}; outputs are never "
+                "written beside raw data, choose a folder outside the trials"
+            )
+
+
+def _trial_id_of(trial_dir: Path) -> str:
+    try:
+        _, spec = read_trial_json(trial_dir)
+        return str(spec.get("trial_id", ""))
+    except (GroundrunError, OSError):
+        return ""

@@ -1,0 +1,267 @@
+"""Figures a technician checks by eye (PNG, readable without the paper).
+
+- per trial (:func:`trial_check_figure`): both plates' forces with the detected
+  touch-downs and take-offs; kinematic and fused CoM; virtual-leg length and the
+  force–length loop of each stance (the paper's Fig. 2C); leg and aperture angles
+  over the last 80 ms before the second touch-down with the detected plateau onset
+  (Fig. 2B, 2D);
+- per batch (:func:`grf_summary_figure`): vertical and fore–aft GRF normalized to
+  stance duration, mean ± s.d. over every stance (Fig. 2A).
+
+Figures are drawn from the tables and per-trial series of :mod:`pipeline.workflow.process`
+only, so they show exactly what the numbers were computed from.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from pipeline.constants import GRAVITY_M_S2
+from pipeline.fileio import atomic_path
+from pipeline.workflow.outputs import safe_name
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, destination: Path) -> Path:
+    with atomic_path(destination) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    _pyplot().close(fig)
+    return Path(destination)
+
+
+def _plates(series: pd.DataFrame) -> list[int]:
+    return sorted(
+        {
+            int(c.split("_")[1][1:])
+            for c in series.columns
+            if c.startswith("force_p") and c.endswith("_y_n")
+        }
+    )
+
+
+def trial_check_figure(
+    trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame, destination
+) -> Path:
+    """One trial's check figure (four panels), written atomically as PNG.
+
+    Parameters
+    ----------
+    trial : Series
+        The trial's row of ``trials.csv``.
+    steps : DataFrame
+        The trial's rows of ``steps.csv``.
+    series : DataFrame
+        The trial's per-sample series (``series/<trial_id>.parquet``).
+    destination : path-like
+        The PNG to write.
+    """
+    plt = _pyplot()
+    t = series["time_s"].to_numpy()
+    weight = float(trial["body_mass_kg"]) * GRAVITY_M_S2
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    status = "accepted" if bool(trial["accepted"]) else f"REJECTED: {trial['reject_reasons']}"
+    fig.suptitle(f"trial {trial['trial_id']} (animal {trial['animal_id']}) — {status}", fontsize=11)
+
+    ax = axes[0, 0]
+    for plate in _plates(series):
+        line = ax.plot(t, series[f"force_p{plate}_y_n"] / weight, label=f"plate {plate} vertical")[
+            0
+        ]
+        ax.plot(
+            t,
+            series[f"force_p{plate}_x_n"] / weight,
+            "--",
+            color=line.get_color(),
+            label=f"plate {plate} fore–aft",
+        )
+    for row in steps.itertuples():
+        ax.axvline(row.touchdown_s, color="green", lw=0.8)
+        ax.axvline(row.takeoff_s, color="red", lw=0.8)
+    ax.axhline(0, color="grey", lw=0.5)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("GRF (body weights)")
+    ax.set_title("Ground reaction forces; touch-down (green) and take-off (red)")
+    ax.legend(fontsize=7)
+
+    ax = axes[0, 1]
+    ax.plot(t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")
+    ax.plot(t, series["com_fused_y_m"] * 1e3, label="fused CoM height (GRF + kinematics)")
+    window = series["in_com_window"].to_numpy(dtype=bool)
+    if window.any():
+        ax.axvspan(
+            t[window][0], t[window][-1], color="grey", alpha=0.15, label="integration window"
+        )
+    twin = ax.twinx()
+    twin.plot(
+        t, (series["com_fused_x_m"] - series["com_kinematic_x_m"]) * 1e3, color="black", lw=0.8
+    )
+    twin.set_ylabel("fused − kinematic, fore–aft (mm)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("CoM height (mm)")
+    ax.set_title(
+        f"Centre of mass (RMS fused–kinematic {1e3 * float(trial['com_fused_kinematic_rms_m']):.2f} mm)"
+    )
+    ax.legend(fontsize=7, loc="lower left")
+
+    ax = axes[1, 0]
+    for row in steps.itertuples():
+        inside = (t >= row.touchdown_s) & (t <= row.takeoff_s)
+        length = series[f"leg_length_p{row.plate}_m"].to_numpy()[inside] * 1e3
+        force = np.hypot(
+            series[f"force_p{row.plate}_x_n"].to_numpy()[inside],
+            series[f"force_p{row.plate}_y_n"].to_numpy()[inside],
+        )
+        ax.plot(
+            length,
+            force / weight,
+            label=f"step {row.step} (plate {row.plate}): k̂ = {row.k_hat:.2f}, ψ = {row.psi:.2f}",
+        )
+        ax.plot([row.l0_m * 1e3], [0], "k|", ms=12)
+    ax.set_xlabel("virtual leg length CoM–CoP (mm)")
+    ax.set_ylabel("|GRF| (body weights)")
+    ax.set_title("Force–length loops (rest length l0 marked on the axis)")
+    ax.legend(fontsize=7)
+
+    ax = axes[1, 1]
+    second = steps.sort_values("touchdown_s").iloc[-1] if len(steps) else None
+    if second is not None:
+        before = (t >= second.touchdown_s - 0.080) & (t <= second.touchdown_s)
+        time_to_td = (t[before] - second.touchdown_s) * 1e3
+        ax.plot(
+            time_to_td,
+            series["phi_deg"].to_numpy()[before],
+            label="aperture between virtual legs φ",
+        )
+        ax.plot(
+            time_to_td, series["phi_leg_deg"].to_numpy()[before], label="aperture between legs φleg"
+        )
+        suffix = "l" if second.leg == "left" else "r"
+        if f"alpha_leg_{suffix}_deg" in series:
+            ax.plot(
+                time_to_td,
+                series[f"alpha_leg_{suffix}_deg"].to_numpy()[before],
+                label="swing-leg orientation αleg",
+            )
+        onset = float(trial["aperture_plateau_onset_s"])
+        if np.isfinite(onset):
+            ax.axvline(
+                -onset * 1e3,
+                color="black",
+                ls=":",
+                label=f"aperture plateau from {onset * 1e3:.0f} ms before TD",
+            )
+    ax.set_xlabel("time before touch-down on the second plate (ms)")
+    ax.set_ylabel("angle (°)")
+    ax.set_title(
+        f"Angles before TD: φ0 = {float(trial['phi0_deg']):.1f}°, α0 = {float(trial['alpha0_deg']):.1f}°"
+    )
+    ax.legend(fontsize=7)
+    return _save(fig, Path(destination))
+
+
+def normalized_stance_forces(
+    steps: pd.DataFrame,
+    series_by_trial: dict[str, pd.DataFrame],
+    trials: pd.DataFrame,
+    *,
+    n_points: int = 101,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every stance's vertical and fore–aft GRF (body weights) resampled to 0–100 % of stance.
+
+    Returns
+    -------
+    stance_percent : ndarray, shape (n_points,)
+    vertical, fore_aft : ndarray, shape (n_stances, n_points)
+    """
+    percent = np.linspace(0.0, 100.0, n_points)
+    masses = trials.set_index("trial_id")["body_mass_kg"]
+    vertical, fore_aft = [], []
+    for row in steps.itertuples():
+        series = series_by_trial.get(row.trial_id)
+        if series is None or not np.isfinite(row.touchdown_s) or not np.isfinite(row.takeoff_s):
+            continue
+        t = series["time_s"].to_numpy()
+        inside = (t >= row.touchdown_s) & (t <= row.takeoff_s)
+        if inside.sum() < 3:
+            continue
+        weight = float(masses.loc[row.trial_id]) * GRAVITY_M_S2
+        stance = (t[inside] - row.touchdown_s) / (row.takeoff_s - row.touchdown_s) * 100.0
+        vertical.append(
+            np.interp(
+                percent, stance, series[f"force_p{row.plate}_y_n"].to_numpy()[inside] / weight
+            )
+        )
+        fore_aft.append(
+            np.interp(
+                percent, stance, series[f"force_p{row.plate}_x_n"].to_numpy()[inside] / weight
+            )
+        )
+    return (
+        percent,
+        np.array(vertical).reshape(-1, n_points),
+        np.array(fore_aft).reshape(-1, n_points),
+    )
+
+
+def grf_summary_figure(
+    steps: pd.DataFrame, series_by_trial: dict[str, pd.DataFrame], trials: pd.DataFrame, destination
+) -> Path:
+    """Fig. 2A: GRF normalized to stance, mean ± s.d. over all stances (PNG)."""
+    plt = _pyplot()
+    percent, vertical, fore_aft = normalized_stance_forces(steps, series_by_trial, trials)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for ax, values, name in ((axes[0], vertical, "vertical"), (axes[1], fore_aft, "fore–aft")):
+        if len(values):
+            mean, sd = values.mean(axis=0), values.std(axis=0)
+            ax.plot(
+                percent, mean, color="firebrick", lw=2, label=f"mean (n = {len(values)} stances)"
+            )
+            ax.plot(percent, mean + sd, color="grey", lw=1, label="± 1 s.d.")
+            ax.plot(percent, mean - sd, color="grey", lw=1)
+        ax.axhline(0, color="black", lw=0.5)
+        ax.set_xlabel("stance (%)")
+        ax.set_ylabel(f"{name} GRF (body weights)")
+        ax.set_title(f"{name.capitalize()} ground reaction force")
+        ax.legend(fontsize=8)
+    return _save(fig, Path(destination))
+
+
+def write_figures(processed, fig_dir, *, check_figures: bool = True) -> list[Path]:
+    """The batch figure, and one check figure per processed trial when asked.
+
+    Parameters
+    ----------
+    processed : pipeline.workflow.outputs.ProcessResult
+    fig_dir : path-like
+        Folder of the figures (``trials/<trial_id>.png`` for the per-trial ones).
+    """
+    fig_dir = Path(fig_dir)
+    written = []
+    if len(processed.steps):
+        written.append(
+            grf_summary_figure(
+                processed.steps, processed.series, processed.trials, fig_dir / "grf_normalized.png"
+            )
+        )
+    if check_figures:
+        for trial in processed.trials.itertuples(index=False):
+            row = pd.Series(trial._asdict())
+            steps = processed.steps[processed.steps["trial_id"] == row["trial_id"]]
+            series = processed.series[row["trial_id"]]
+            written.append(
+                trial_check_figure(
+                    row, steps, series, fig_dir / "trials" / f"{safe_name(row['trial_id'])}.png"
+                )
+            )
+    return written

@@ -1,0 +1,724 @@
+"""One trial to template parameters: the paper's method stages in order (section 2.1).
+
+``process_trial(trial_dir, settings=...)`` runs::
+
+    load_trial -> load_synchronized (forces + kinematics on one time base, workflow.load)
+      -> filter -> events -> stances and legs -> CoM (kinematic, fused) -> parameters
+      -> touch-down angles -> energies -> the four criteria
+
+The processing after synchronization is :func:`process_signals`, a function of the
+synchronized signals, a :class:`TrialMeta` and the settings, which tests and
+analysts can call directly; each of its steps below is a short call of a
+:mod:`pipeline.method` stage with keyword options taken from the settings. A trial
+that fails a criterion is processed and kept (``accepted = False``,
+``reject_reasons``). The definitions are in ``docs/method.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline.errors import DataError
+from pipeline.method import com as com_stage
+from pipeline.method import criteria as criteria_stage
+from pipeline.method import energy as energy_stage
+from pipeline.method import events as events_stage
+from pipeline.method import legs as legs_stage
+from pipeline.method import params as params_stage
+from pipeline.method import stances as stances_stage
+from pipeline.method.stances import LEG_SUFFIX
+from pipeline.physics.filter import filter_timeseries, propose_cutoff
+from pipeline.timeseries import TimeSeries
+from pipeline.trial import Trial, load_trial
+from pipeline.workflow.load import load_synchronized
+from pipeline.workflow.outputs import settings_digest, trial_provenance
+
+Settings = Mapping[str, Mapping[str, Any]]
+
+
+@dataclass(frozen=True)
+class PlateGeometry:
+    """What the stages need to know about a plate.
+
+    Attributes
+    ----------
+    id : int
+        Plate id, as in ``trial.json``.
+    leg : str
+        ``"left"``, ``"right"`` or ``"infer"`` (nearest toe tip to the CoP at midstance).
+    origin_m : ndarray, shape (3,) or None
+        Lab position of the surface centre (m), travel frame.
+    size_m : (float, float) or None
+        Length along lab x and width along lab z (m); None skips criterion 1.
+    """
+
+    id: int
+    leg: str = "infer"
+    origin_m: np.ndarray | None = None
+    size_m: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class TrialMeta:
+    """Trial-level inputs of :func:`process_signals`."""
+
+    trial_id: str
+    animal_id: str
+    body_mass_kg: float
+    plates: tuple[PlateGeometry, ...]
+    segment_table: com_stage.SegmentTable
+    mirrored: bool = False
+    source: str = "trial"
+
+
+@dataclass
+class TrialResult:
+    """Everything computed for one trial.
+
+    Attributes
+    ----------
+    steps : list of dict
+        One row per stance (``STEP_COLUMNS``).
+    trial : dict
+        The trial row (``TRIAL_COLUMNS``).
+    series : pandas.DataFrame
+        Per-sample time series (filtered forces, CoPs, kinematic and fused CoM,
+        velocity, leg lengths and angles, energies).
+    criteria : list of Criterion
+    warnings : list of str
+    provenance : dict
+        JSON-ready record of how the trial was read: ``filter`` (the designs used,
+        from :func:`process_signals`) and, from :func:`process_trial`, the rest of
+        :func:`trial_provenance`.
+    """
+
+    steps: list[dict[str, Any]]
+    trial: dict[str, Any]
+    series: pd.DataFrame
+    criteria: list[criteria_stage.Criterion]
+    warnings: list[str] = field(default_factory=list)
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class _Filtered:
+    """The filtered signals and what the tables report of the filters."""
+
+    forces: list[TimeSeries]
+    kinematics: TimeSeries
+    landmark_channels: list[str]
+    columns: dict[str, Any]
+    proposals: dict[str, float]
+
+
+@dataclass
+class _Stances:
+    """The two plate stances in time order, their legs and the on-plate window."""
+
+    contacts: list[events_stage.Contact]
+    legs: list[str]
+    order: list[int]
+    checks: dict[int, events_stage.TouchdownCheck]
+    all_contacts: list[events_stage.Contact]
+    window: tuple[int, int]
+
+    @property
+    def first(self) -> int:
+        return self.order[0]
+
+    @property
+    def second(self) -> int:
+        return self.order[1]
+
+
+def _degrees(value: float) -> float:
+    return float(math.degrees(value)) if math.isfinite(value) else math.nan
+
+
+def _role(landmarks: Mapping[str, np.ndarray], role: str, source: str) -> np.ndarray:
+    try:
+        return com_stage.landmark_position(dict(landmarks), role)
+    except KeyError:
+        raise DataError(
+            source, f"landmark role {role!r} is needed but not in the kinematics"
+        ) from None
+
+
+def _check_signals(forces: list[TimeSeries], kinematics: TimeSeries, meta: TrialMeta) -> None:
+    source = meta.source
+    if len(forces) != len(meta.plates):
+        raise DataError(source, f"{len(forces)} force series for {len(meta.plates)} plates")
+    if len(forces) < 2:
+        raise DataError(
+            source, "the method needs two plates (two consecutive stances)", where="key 'plates'"
+        )
+    time = kinematics.time
+    for plate, series in zip(meta.plates, forces):
+        if series.time.shape != time.shape or not np.allclose(series.time, time, rtol=0, atol=1e-9):
+            raise DataError(
+                source,
+                "force series is not on the kinematic time base (synchronize first)",
+                where=f"plate {plate.id}",
+            )
+
+
+def _filter_signals(
+    forces: list[TimeSeries], kinematics: TimeSeries, meta: TrialMeta, f_set: Mapping[str, Any]
+) -> _Filtered:
+    """Zero-lag filters (corrected cutoff; NaN segments separately) and Winter's proposals."""
+    force_f = [
+        filter_timeseries(
+            s,
+            cutoff_hz=f_set["force_cutoff_hz"],
+            order=f_set["order"],
+            channels=["force", "cop"],
+            label="force",
+        )
+        for s in forces
+    ]
+    landmark_channels = [
+        n
+        for n, v in kinematics.data.items()
+        if v.ndim >= 2 and not n.startswith(("residual_", "gap_filled_"))
+    ]
+    kin_f = filter_timeseries(
+        kinematics,
+        cutoff_hz=f_set["kinematics_cutoff_hz"],
+        order=f_set["order"],
+        channels=landmark_channels,
+        label="kinematics",
+    )
+    force_info = force_f[0].info["filter"]["force"]
+    columns = {
+        "force_cutoff_hz": float(f_set["force_cutoff_hz"]),
+        "kinematics_cutoff_hz": float(f_set["kinematics_cutoff_hz"]),
+        "filter_order": int(f_set["order"]),
+        "filter_effective_order": int(force_info["effective_order"]),
+    }
+    # Winter's residual analysis on the raw signals: a proposal, reported, not applied
+    raw_vertical = np.sum([s["force"][:, 1] for s in forces], axis=0)
+    raw_com_height = com_stage.kinematic_com(
+        {n: kinematics[n] for n in landmark_channels}, meta.segment_table
+    )[:, 1]
+    residual_kwargs = {
+        "order": int(f_set["order"]),
+        "tail_fraction": float(f_set["residual_tail_fraction"]),
+    }
+    proposals = {
+        "residual_force_cutoff_hz": propose_cutoff(
+            raw_vertical, kinematics.sample_rate_hz, **residual_kwargs
+        ),
+        "residual_kinematics_cutoff_hz": propose_cutoff(
+            raw_com_height, kinematics.sample_rate_hz, **residual_kwargs
+        ),
+    }
+    return _Filtered(force_f, kin_f, landmark_channels, columns, proposals)
+
+
+def _plate_stances(
+    time: np.ndarray,
+    event_forces: list[np.ndarray],
+    cops: list[np.ndarray],
+    toes: dict[str, np.ndarray],
+    hips: dict[str, np.ndarray],
+    meta: TrialMeta,
+    settings: Settings,
+    warnings: list[str],
+) -> _Stances:
+    """Events per plate, leg assignment, step order, kinematic TD check, on-plate window."""
+    source = meta.source
+    e_set, l_set = settings["events"], settings["legs"]
+    contacts = []
+    for plate, force in zip(meta.plates, event_forces):
+        found = events_stage.plate_contacts(
+            time,
+            force[:, 1],
+            force_threshold_n=e_set["force_threshold_n"],
+            hysteresis_n=e_set["hysteresis_n"],
+            min_contact_s=e_set["min_contact_s"],
+            plate=plate.id,
+        )
+        contact = stances_stage.complete_contact(found, plate=plate.id, source=source)
+        if e_set["edge_model"] == "linear_ramp":
+            contact = events_stage.refine_edges(
+                time,
+                force[:, 1],
+                contact,
+                ramp_upper_n=e_set["ramp_upper_n"],
+                max_shift_s=e_set["ramp_max_shift_s"],
+            )
+        contacts.append(contact)
+    legs = [
+        stances_stage.infer_leg(c, time, cop, toes, declared_leg=p.leg, plate=p.id, source=source)
+        for p, c, cop in zip(meta.plates, contacts, cops)
+    ]
+    order = sorted(range(len(contacts)), key=lambda i: contacts[i].touchdown_s)
+    first, second = order[0], order[1]
+    # The CoP lies under the stance foot: a plate geometry in the wrong unit (origin_m
+    # or sensor_offset_h_m in mm) or a wrong rotation puts it far away, and every leg
+    # length, angle and k would be silently wrong (docs/method.md, "Foot point").
+    limit = float(l_set["max_cop_toe_distance_leg_lengths"])
+    for i in order[:2]:
+        ratio = legs_stage.cop_toe_distance_leg_lengths(
+            cops[i], toes[legs[i]], hips[legs[i]], contacts[i].covers(time)
+        )
+        if ratio > limit:
+            raise DataError(
+                source,
+                f"the CoP lies {ratio:.3g} leg lengths from the {legs[i]} toe tip in stance "
+                f"(at most {limit:g} expected): are the plate's origin_m, sensor_offset_h_m or "
+                "rotation wrong, or not in metres?",
+                where=f"plate {meta.plates[i].id}",
+            )
+    if legs[first] == legs[second]:
+        warnings.append(
+            f"plates {meta.plates[first].id} and {meta.plates[second].id} carry the same leg ({legs[first]})"
+        )
+
+    # The ground under each toe: its median height while its plate is loaded (robust
+    # to the noise outlier that would set its lowest height; events.toe_ground_contacts).
+    ground = {}
+    for i in order:
+        standing = toes[legs[i]][contacts[i].covers(time), 1]
+        if np.isfinite(standing).any():
+            ground.setdefault(legs[i], float(np.nanmedian(standing)))
+    checks = {}
+    for i in order:
+        check = events_stage.check_touchdown(
+            contacts[i],
+            time,
+            toes[legs[i]][:, 1],
+            toe_contact_height_m=e_set["toe_contact_height_m"],
+            td_tolerance_s=e_set["td_tolerance_s"],
+            ground_height_m=ground.get(legs[i]),
+        )
+        checks[i] = check
+        if check.warning():
+            warnings.append(check.warning())
+    toe_contacts = {
+        leg: events_stage.toe_ground_contacts(
+            time,
+            toes[leg][:, 1],
+            toe_contact_height_m=e_set["toe_contact_height_m"],
+            min_contact_s=e_set["min_contact_s"],
+            ground_height_m=ground.get(leg),
+        )
+        for leg in LEG_SUFFIX
+    }
+    window_start, window_end, off_plate = stances_stage.on_plate_window(
+        contacts[first],
+        contacts[second],
+        second_leg_contacts=toe_contacts[legs[second]],
+        first_leg_contacts=toe_contacts[legs[first]],
+        td_tolerance_s=e_set["td_tolerance_s"],
+    )
+    window = stances_stage.index_window(time, window_start, window_end)
+    if window[1] - window[0] < 3:
+        raise DataError(
+            source,
+            f"no interval with every contact on a plate ({window_start:.4f}-{window_end:.4f} s)",
+        )
+    all_contacts = [contacts[i] for i in order] + off_plate
+    return _Stances(contacts, legs, order, checks, all_contacts, window)
+
+
+def _fuse_com(
+    time: np.ndarray,
+    force_arrays: list[np.ndarray],
+    landmarks: dict[str, np.ndarray],
+    stances: _Stances,
+    meta: TrialMeta,
+    c_set: Mapping[str, Any],
+) -> tuple[np.ndarray, com_stage.ComFusion, dict[str, float]]:
+    """Kinematic CoM, the fused CoM over the on-plate window and the fusion's quality columns."""
+    kinematic = com_stage.kinematic_com(landmarks, meta.segment_table)
+    # NaN (outside a partially overlapping force record) stays NaN, so the fusion refuses it
+    total_force = np.sum(force_arrays, axis=0)
+    try:
+        fusion = com_stage.fuse_com(
+            time,
+            total_force,
+            kinematic,
+            mass_kg=float(meta.body_mass_kg),
+            window=stances.window,
+            gravity_m_s2=float(c_set["gravity_m_s2"]),
+            fit_initial_position=bool(c_set["fit_initial_position"]),
+        )
+    except ValueError as exc:
+        raise DataError(meta.source, f"CoM fusion failed: {exc}") from None
+    loaded = events_stage.contact_count(time, [stances.contacts[i] for i in stances.order]) > 0
+    quality = {
+        "com_fit_residual_rms_m": float(np.sqrt(np.sum(fusion.fit.residual_rms_m**2))),
+        "com_fused_kinematic_rms_m": fusion.rms_distance_m,
+        "mean_vertical_force_bw": fusion.mean_vertical_force_bw,
+        "unloaded_force_rms_n": com_stage.unloaded_force_rms(total_force, ~loaded),
+    }
+    return kinematic, fusion, quality
+
+
+def _step_rows(
+    time: np.ndarray,
+    stances: _Stances,
+    fusion: com_stage.ComFusion,
+    feet: list[np.ndarray],
+    force_arrays: list[np.ndarray],
+    cops: list[np.ndarray],
+    count: np.ndarray,
+    meta: TrialMeta,
+    settings: Settings,
+    extra_columns: dict[str, Any],
+    warnings: list[str],
+) -> tuple[list[dict[str, Any]], list[params_stage.StanceParameters], list[float]]:
+    """Per-stance parameters (section 2.1.4) and the rows of ``steps.csv``."""
+    steps = []
+    stance_params = []
+    cop_outside = []
+    for step_number, i in enumerate(stances.order[:2], start=1):
+        plate, contact = meta.plates[i], stances.contacts[i]
+        single = (count == 1) & contact.covers(time)
+        p = params_stage.stance_parameters(
+            time,
+            plate=plate.id,
+            leg=stances.legs[i],
+            touchdown_s=contact.touchdown_s,
+            takeoff_s=contact.takeoff_s,
+            com=fusion.fused,
+            com_velocity=fusion.velocity,
+            foot=feet[i],
+            grf=force_arrays[i],
+            single_support=single,
+            mass_kg=float(meta.body_mass_kg),
+            gravity_m_s2=float(settings["com"]["gravity_m_s2"]),
+            plane=settings["legs"]["plane"],
+        )
+        stance_params.append(p)
+        if plate.size_m is not None and plate.origin_m is not None:
+            outside = criteria_stage.cop_outside_distance(
+                cops[i], origin_m=plate.origin_m, size_m=plate.size_m
+            )
+        else:
+            outside = math.nan
+        cop_outside.append(outside)
+        check = stances.checks[i]
+        steps.append(
+            {
+                "trial_id": meta.trial_id,
+                "animal_id": meta.animal_id,
+                "step": step_number,
+                **p.as_row(),
+                "kinematic_touchdown_s": check.kinematic_touchdown_s,
+                "touchdown_difference_s": check.difference_s,
+                "touchdown_check_ok": check.within_tolerance,
+                "cop_outside_m": outside,
+                **extra_columns,
+            }
+        )
+        if p.status != params_stage.STATUS_OK:
+            warnings.append(f"plate {plate.id}: {p.status}")
+    return steps, stance_params, cop_outside
+
+
+def _criteria(
+    stance_params: list[params_stage.StanceParameters],
+    phases: list[events_stage.SupportPhase],
+    cop_outside: list[float],
+    shift: float,
+    k_set: Mapping[str, Any],
+) -> tuple[list[criteria_stage.Criterion], dict[str, Any]]:
+    """The paper's four acceptance criteria and their columns of ``trials.csv``."""
+    speed_diff = criteria_stage.speed_difference(
+        stance_params[0].speed_m_s, stance_params[1].speed_m_s
+    )
+    aerial = criteria_stage.aerial_duration(phases)
+    worst_cop = max(cop_outside) if not any(math.isnan(v) for v in cop_outside) else math.nan
+    criteria = criteria_stage.evaluate_criteria(
+        cop_outside_m=worst_cop,
+        speed_difference_value=speed_diff,
+        aerial_s=aerial,
+        phase_shift_value_deg=shift,
+        cop_margin_m=k_set["cop_margin_m"],
+        max_speed_difference=k_set["max_speed_difference"],
+        max_aerial_s=k_set["max_aerial_s"],
+        max_phase_shift_deg=k_set["max_phase_shift_deg"],
+    )
+    columns = {
+        "aerial_s": aerial,
+        "cop_outside_m": worst_cop,
+        "cop_margin_m": float(k_set["cop_margin_m"]),
+        "speed_difference": speed_diff,
+        "max_speed_difference": float(k_set["max_speed_difference"]),
+        "max_aerial_s": float(k_set["max_aerial_s"]),
+        "max_phase_shift_deg": float(k_set["max_phase_shift_deg"]),
+    }
+    return criteria, columns
+
+
+def _series_frame(
+    time: np.ndarray,
+    count: np.ndarray,
+    meta: TrialMeta,
+    force_arrays: list[np.ndarray],
+    cops: list[np.ndarray],
+    feet: list[np.ndarray],
+    kinematic: np.ndarray,
+    fusion: com_stage.ComFusion,
+    toes: dict[str, np.ndarray],
+    hips: dict[str, np.ndarray],
+    stances: _Stances,
+    energies: tuple[np.ndarray, np.ndarray],
+    plane: str,
+) -> pd.DataFrame:
+    """The per-sample series of ``series/<trial_id>.parquet``."""
+    old_leg, new_leg = stances.legs[stances.first], stances.legs[stances.second]
+    hip_centre = 0.5 * (hips["left"] + hips["right"])
+    columns: dict[str, np.ndarray] = {"time_s": time, "contact_count": count}
+    for plate, force, cop, foot in zip(meta.plates, force_arrays, cops, feet):
+        for axis, suffix in enumerate("xyz"):
+            columns[f"force_p{plate.id}_{suffix}_n"] = force[:, axis]
+        for axis, suffix in enumerate("xyz"):
+            columns[f"cop_p{plate.id}_{suffix}_m"] = cop[:, axis]
+        columns[f"leg_length_p{plate.id}_m"] = legs_stage.leg_length(
+            fusion.fused, foot, plane=plane
+        )
+        columns[f"alpha_p{plate.id}_deg"] = np.degrees(legs_stage.orientation(fusion.fused, foot))
+    for name, values in (("com_kinematic", kinematic), ("com_fused", fusion.fused)):
+        for axis, suffix in enumerate("xyz"):
+            columns[f"{name}_{suffix}_m"] = values[:, axis]
+    for axis, suffix in enumerate("xyz"):
+        columns[f"com_velocity_{suffix}_m_s"] = fusion.velocity[:, axis]
+    for leg, s in LEG_SUFFIX.items():
+        columns[f"alpha_leg_{s}_deg"] = np.degrees(legs_stage.orientation(hips[leg], toes[leg]))
+    columns["phi_deg"] = np.degrees(
+        legs_stage.aperture(fusion.fused, feet[stances.first], toes[new_leg])
+    )
+    columns["phi_leg_deg"] = np.degrees(
+        legs_stage.aperture(hip_centre, toes[old_leg], toes[new_leg])
+    )
+    columns["ep_j"], columns["ek_j"] = energies
+    window = stances.window
+    columns["in_com_window"] = (np.arange(time.size) >= window[0]) & (
+        np.arange(time.size) <= window[1]
+    )
+    return pd.DataFrame(columns)
+
+
+def process_signals(
+    forces: list[TimeSeries],
+    kinematics: TimeSeries,
+    meta: TrialMeta,
+    *,
+    settings: Settings,
+) -> TrialResult:
+    """Run filter -> events -> stances -> CoM -> parameters -> angles -> criteria on synchronized signals.
+
+    Parameters
+    ----------
+    forces : list of TimeSeries
+        One per plate, in ``meta.plates`` order, on ``kinematics.time``: ``force``
+        (n, 3) N and ``cop`` (n, 3) m (NaN where invalid), travel frame (x forward, y up).
+    kinematics : TimeSeries
+        One (n, 3) channel per landmark role (m); needs ``toe_tip_l``, ``toe_tip_r``,
+        ``hip_l``, ``hip_r`` and the roles of the segment table.
+    meta : TrialMeta
+        Ids, body mass, plate geometry, segment table.
+    settings : Settings or mapping
+        Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``.
+
+    Returns
+    -------
+    TrialResult
+        Steps are the first two plates touched (in time order); the trial's angles
+        are taken at the second one's touch-down.
+
+    Raises
+    ------
+    DataError
+        When a plate has no complete stance, fewer than two plates are loaded, a
+        needed landmark is missing or the CoM cannot be fused.
+    """
+    source = meta.source
+    l_set, p_set = settings["legs"], settings["params"]
+    g = float(settings["com"]["gravity_m_s2"])
+    mass = float(meta.body_mass_kg)
+    warnings: list[str] = []
+    _check_signals(forces, kinematics, meta)
+    time = kinematics.time
+    filtered = _filter_signals(forces, kinematics, meta, settings["filter"])
+    landmarks = {n: filtered.kinematics[n] for n in filtered.landmark_channels}
+    toes = {leg: _role(landmarks, f"toe_tip_{s}", source) for leg, s in LEG_SUFFIX.items()}
+    hips = {leg: _role(landmarks, f"hip_{s}", source) for leg, s in LEG_SUFFIX.items()}
+    force_arrays = [s["force"] for s in filtered.forces]
+    cops = [s["cop"] for s in filtered.forces]
+    # Events on the unfiltered vertical force by default: the zero-lag low-pass
+    # rounds the kink where the spring force returns to zero, so the filtered Fz
+    # crosses threshold - hysteresis 1-2 ms late at take-off (measured on the
+    # synthetic trials), which lengthens l_TO and biases k_hat.
+    unfiltered = settings["events"]["detect_on_unfiltered_force"]
+    event_forces = [s["force"] for s in forces] if unfiltered else force_arrays
+    stances = _plate_stances(time, event_forces, cops, toes, hips, meta, settings, warnings)
+    kinematic, fusion, quality = _fuse_com(
+        time, force_arrays, landmarks, stances, meta, settings["com"]
+    )
+    a, b = stances.contacts[stances.first], stances.contacts[stances.second]
+
+    # -- support phases between the first TD and the last TO
+    phases = events_stage.support_phases(
+        stances.all_contacts, start_s=a.touchdown_s, end_s=b.takeoff_s
+    )
+    count = events_stage.contact_count(time, stances.all_contacts)
+    # the double support of the step: the overlap of the two plates' stances
+    double_support = float(max(0.0, a.takeoff_s - b.touchdown_s))
+
+    # -- per-stance parameters
+    feet = [
+        legs_stage.foot_point(
+            cop,
+            toes[leg],
+            stance=stances_stage.stance_samples(contact, time),
+            invalid_cop=l_set["invalid_cop_foot"],
+        )
+        for cop, leg, contact in zip(cops, stances.legs, stances.contacts)
+    ]
+    steps, stance_params, cop_outside = _step_rows(
+        time,
+        stances,
+        fusion,
+        feet,
+        force_arrays,
+        cops,
+        count,
+        meta,
+        settings,
+        {**quality, **filtered.columns},
+        warnings,
+    )
+
+    # -- angles at the second plate's TD and their courses before it
+    old_leg, new_leg = stances.legs[stances.first], stances.legs[stances.second]
+    angles = stances_stage.touchdown_angles(
+        time,
+        b.touchdown_s,
+        com=fusion.fused,
+        foot_stance=feet[stances.first],
+        foot_swing=feet[stances.second],
+        hip_centre=0.5 * (hips["left"] + hips["right"]),
+        hip_swing=hips[new_leg],
+        toe_stance=toes[old_leg],
+        toe_swing=toes[new_leg],
+        pre_td_window_s=l_set["pre_td_window_s"],
+        plateau_tolerance_rad=math.radians(l_set["plateau_tolerance_deg"]),
+    )
+
+    # -- energies and the phase shift over the first step
+    ep = energy_stage.potential_energy(fusion.fused, mass, gravity_m_s2=g)
+    ek = energy_stage.kinetic_energy(fusion.velocity, mass)
+    step_time = b.touchdown_s - a.touchdown_s
+    shift = energy_stage.phase_shift_deg(
+        time, ep, ek, start_s=a.touchdown_s, step_s=step_time, period=p_set["phase_period"]
+    )
+
+    # -- criteria
+    criteria, criteria_columns = _criteria(
+        stance_params, phases, cop_outside, shift, settings["criteria"]
+    )
+    reasons = criteria_stage.reject_reasons(criteria)
+
+    def mean_of(name: str) -> float:
+        values = [getattr(p, name) for p in stance_params]
+        return float(np.mean(values)) if all(math.isfinite(v) for v in values) else math.nan
+
+    trial_row = {
+        "trial_id": meta.trial_id,
+        "animal_id": meta.animal_id,
+        "body_mass_kg": mass,
+        "n_steps": len(stance_params),
+        "step_time_s": step_time,
+        "alpha0_deg": _degrees(angles.alpha0),
+        "phi0_deg": _degrees(angles.phi0),
+        "phi_leg0_deg": _degrees(angles.phi_leg0),
+        "alpha_leg0_deg": _degrees(angles.alpha_leg0),
+        "aperture_plateau_onset_s": angles.aperture_plateau_onset_s,
+        "aperture_leg_plateau_onset_s": angles.aperture_leg_plateau_onset_s,
+        "max_protraction_before_td_s": angles.max_protraction_before_td_s,
+        "alpha_leg_mp_deg": _degrees(angles.alpha_leg_mp),
+        "phase_shift_deg": shift,
+        "k_hat_mean": mean_of("k_hat"),
+        "gr_mean": mean_of("gr"),
+        "psi_mean": mean_of("psi"),
+        "speed_m_s": mean_of("speed_m_s"),
+        "double_support_s": double_support,
+        **criteria_columns,
+        "accepted": not reasons,
+        "reject_reasons": "; ".join(reasons),
+        "warnings": "; ".join(warnings),
+        "window_start_s": float(time[stances.window[0]]),
+        "window_end_s": float(time[stances.window[1]]),
+        **quality,
+        **filtered.columns,
+        **filtered.proposals,
+        "mirrored": bool(meta.mirrored),
+        "settings_digest": settings_digest(settings),
+    }
+    series = _series_frame(
+        time,
+        count,
+        meta,
+        force_arrays,
+        cops,
+        feet,
+        kinematic,
+        fusion,
+        toes,
+        hips,
+        stances,
+        (ep, ek),
+        l_set["plane"],
+    )
+    # the filter designs (requested and Winter-corrected design cutoff, orders, samples
+    # left unfiltered) for provenance/<trial_id>.json; the tables carry the cutoffs
+    filters = {"force": [s.info["filter"]["force"] for s in filtered.forces]}
+    filters["kinematics"] = filtered.kinematics.info["filter"]["kinematics"]
+    return TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
+
+
+def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> TrialMeta:
+    """:class:`TrialMeta` from a :class:`pipeline.trial.Trial` (plate origins into the travel frame)."""
+    plates = []
+    for spec in trial.plates:
+        origin = (
+            None
+            if spec.origin_m is None
+            else trial.to_travel_frame(np.asarray(spec.origin_m, dtype=float))
+        )
+        size = None if spec.size_m is None else (float(spec.size_m[0]), float(spec.size_m[1]))
+        plates.append(PlateGeometry(int(spec.id), str(spec.leg), origin, size))
+    table_name = trial.segment_table or settings["com"]["default_segment_table"]
+    if not str(table_name).startswith("builtin:"):
+        table_name = trial.path(table_name, key="segment_table")  # refuses paths leaving the folder
+    table = com_stage.load_segment_table(table_name)
+    return TrialMeta(
+        trial_id=trial.trial_id,
+        animal_id=trial.animal_id,
+        body_mass_kg=float(trial.body_mass_kg),
+        plates=tuple(plates),
+        segment_table=table,
+        mirrored=bool(trial.mirrored),
+        source=trial.source,
+    )
+
+
+def process_trial(trial_dir: str | os.PathLike, *, settings: Settings) -> TrialResult:
+    """Process one trial folder (load, synchronize, :func:`process_signals`)."""
+    trial = load_trial(trial_dir)
+    synced = load_synchronized(trial, settings)
+    meta = trial_meta(trial, settings)
+    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
+    return result

@@ -1,0 +1,205 @@
+"""The main job: trials → parameters → statistics → overlay, with figures and a manifest.
+
+:func:`run_batch` is what ``groundrun run TRIALS/ --out RESULTS/`` calls:
+
+1. every trial folder below ``TRIALS/`` is processed (:func:`pipeline.workflow.batch.process_trials`),
+   in parallel on a local process pool by default or on Dask (the same backends as the
+   parameter scans); a trial that cannot be processed is listed in ``failed.csv`` and
+   never stops the batch;
+2. the steps, trials and failed tables and the per-trial series are written
+   (:func:`pipeline.workflow.outputs.write_outputs`);
+3. the paper's Table 1 and Table 2 (with mixed models) go to ``RESULTS/stats/``;
+4. the accepted trials' (k̂, φ0, GR) are overlaid on the periodic-solution map
+   (``RESULTS/overlay.csv`` and ``RESULTS/figures/overlay.png``);
+5. batch and per-trial check figures go to ``RESULTS/figures/``;
+6. ``RESULTS/manifest.json`` records the input files' SHA-256, the settings, the
+   package version and the time.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline import __version__
+from pipeline.errors import DataError
+from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
+from pipeline.scan import load_scan
+from pipeline.trial import find_trials
+from pipeline.workflow import figures, overlay, stats
+from pipeline.workflow.batch import process_trials
+from pipeline.workflow.outputs import write_outputs
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_batch` produced."""
+
+    process: Any
+    statistics: Any
+    overlay: pd.DataFrame | None
+    written: list[Path] = field(default_factory=list)
+    manifest: dict[str, Any] = field(default_factory=dict)
+
+
+def input_files(trial_dirs: list[Path]) -> list[Path]:
+    """Every file of the trial folders (what the run read), sorted."""
+    files = []
+    for trial_dir in trial_dirs:
+        files += [p for p in sorted(Path(trial_dir).rglob("*")) if p.is_file()]
+    return files
+
+
+def build_manifest(
+    trials_root: Path, trial_dirs: list[Path], settings, *, started: str, options: dict
+) -> dict:
+    """The run manifest: inputs with SHA-256, settings, versions, time, options."""
+    return {
+        "groundrun_version": __version__,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "started_utc": started,
+        "finished_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "trials_root": str(trials_root),
+        "options": options,
+        "inputs": [
+            {
+                "path": os.path.relpath(p, trials_root),
+                "sha256": sha256_of_file(p),
+                "bytes": p.stat().st_size,
+            }
+            for p in input_files(trial_dirs)
+        ],
+        "settings_source": settings.source,
+        "settings_digest": settings.digest(),
+        "settings": settings.as_dict(),
+    }
+
+
+def run_batch(
+    trials_root: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    *,
+    settings,
+    map_path: str | os.PathLike | None = None,
+    check_figures: bool = True,
+    backend: str = "pool",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+) -> RunResult:
+    """Run the whole job on a folder of trial folders (see the module docstring).
+
+    Parameters
+    ----------
+    trials_root : path-like
+        A trial folder or a folder of trial folders.
+    out_dir : path-like
+        The results folder (created; must not be inside a trial folder).
+    settings : Settings
+    map_path : path-like, optional
+        A saved fixed-aperture map (``groundrun map --out``) for the overlay's
+        background; without one the slice at the birds' median GR is computed.
+    check_figures : bool
+        Also draw one check figure per trial.
+    backend, workers, scheduler
+        ``"pool"`` (local processes, default), ``"dask"`` (``workers`` for a
+        LocalCluster or ``scheduler`` an address) or ``"serial"``.
+    progress : bool
+        Progress bars on stderr.
+    """
+    started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    root = Path(trials_root)
+    out = Path(out_dir)
+    trial_dirs = find_trials(root)
+    if not trial_dirs:
+        raise DataError(root, "no trial folders (folders with a trial.json) found")
+    for trial_dir in trial_dirs:
+        if out.resolve().is_relative_to(trial_dir.resolve()):
+            raise DataError(
+                out,
+                f"the results folder must not be inside the trial folder {trial_dir} (raw data stay untouched)",
+            )
+    processed = process_trials(
+        trial_dirs,
+        settings=settings,
+        backend=backend,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+    )
+    written = write_outputs(processed, out)
+
+    statistics = None
+    overlay_table = None
+    if len(processed.trials):
+        pairs = tuple(tuple(p) for p in settings["stats"]["regressions"])
+        statistics = stats.compute_statistics(
+            processed.steps,
+            processed.trials,
+            pairs=pairs,
+            accepted_only=bool(settings["stats"]["accepted_only"]),
+        )
+        written += stats.write_statistics(statistics, out / "stats")
+        overlay_table, overlay_files = _overlay(statistics.trial_table, out, map_path=map_path)
+        written += overlay_files
+    written += _figures(processed, out, check_figures=check_figures)
+
+    options = {
+        "map": str(map_path) if map_path else None,
+        "check_figures": check_figures,
+        "backend": backend,
+        "workers": workers,
+        "scheduler": scheduler,
+    }
+    manifest = build_manifest(root, trial_dirs, settings, started=started, options=options)
+    manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
+    manifest["n_trials"] = len(trial_dirs)
+    manifest["n_processed"] = len(processed.trials)
+    manifest["n_failed"] = len(processed.failed)
+    written.append(write_json_atomic(out / "manifest.json", manifest))
+    return RunResult(
+        process=processed,
+        statistics=statistics,
+        overlay=overlay_table,
+        written=written,
+        manifest=manifest,
+    )
+
+
+def _overlay(
+    trial_table: pd.DataFrame, out: Path, *, map_path
+) -> tuple[pd.DataFrame | None, list[Path]]:
+    if trial_table.empty:
+        return None, []
+    points = overlay.overlay_points(trial_table)
+    median_gr = float(np.nanmedian(trial_table["gr"]))
+    if map_path is not None:
+        dataset = load_scan(map_path)
+        dataset.attrs["source_path"] = str(map_path)
+        background = overlay.map_slice_from_saved(dataset, median_gr)
+    else:
+        k_lo, k_hi = np.nanmin(trial_table["k_hat"]), np.nanmax(trial_table["k_hat"])
+        p_lo, p_hi = np.nanmin(trial_table["phi0_deg"]), np.nanmax(trial_table["phi0_deg"])
+        background = overlay.map_slice_at_gr(
+            median_gr,
+            k_hat=np.linspace(max(2.0, k_lo - 1.5), min(10.0, k_hi + 1.5), 13),
+            phi0_deg=np.linspace(max(45.0, p_lo - 8.0), min(80.0, p_hi + 8.0), 13),
+        )
+    files = [write_csv_atomic(out / "overlay.csv", points)]
+    figure = out / "figures" / "overlay.png"
+    overlay.overlay_figure(points, background, figure)
+    files.append(figure)
+    return points, files
+
+
+def _figures(processed, out: Path, *, check_figures: bool) -> list[Path]:
+    return figures.write_figures(processed, out / "figures", check_figures=check_figures)
