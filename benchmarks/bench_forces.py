@@ -22,13 +22,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
 from _machine import processor_name as _processor
+from tests.ingest.plate_fixtures import write_trial
 
-from pipeline.workflow.forces import load_trial_forces
 from pipeline.settings import load_settings
-from pipeline.workflow.load import synchronize_trial
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import load_trial
-from tests.ingest.plate_fixtures import write_trial
+from pipeline.workflow.forces import load_trial_forces
+from pipeline.workflow.load import synchronize_trial
 
 TARGET_S = 0.050
 

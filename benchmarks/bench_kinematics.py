@@ -132,8 +132,8 @@ def main() -> None:
     )
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
-    from pipeline.workflow.kinematics import load_trial_kinematics
     from pipeline.settings import load_settings
+    from pipeline.workflow.kinematics import load_trial_kinematics
 
     settings = load_settings()
     print(
