@@ -16,7 +16,7 @@ from typing import Any
 import pandas as pd
 from tqdm import tqdm
 
-from pipeline.errors import DataError, GroundrunError, UsageError
+from pipeline.errors import DataError, GroundrunError
 from pipeline.scan.engine import open_backend
 from pipeline.trial import read_trial_json
 from pipeline.workflow.outputs import (
@@ -24,6 +24,7 @@ from pipeline.workflow.outputs import (
     STEP_COLUMNS,
     TRIAL_COLUMNS,
     ProcessResult,
+    check_output_folder,
     write_outputs,
 )
 from pipeline.workflow.process import TrialResult, process_trial
@@ -146,28 +147,6 @@ def process_trials(
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result
-
-
-def check_output_folder(
-    out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]
-) -> None:
-    """Refuse an output folder that is, or lies inside, one of the trial folders.
-
-    Nothing is ever written beside raw data (docs/CONTRIBUTING.md).
-
-    Raises
-    ------
-    UsageError
-        Naming the output folder and the trial folder it lies in.
-    """
-    out = Path(out_dir).resolve()
-    for trial_dir in trial_dirs:
-        folder = Path(trial_dir).resolve()
-        if out == folder or folder in out.parents:
-            raise UsageError(
-                f"--out {out_dir}: lies inside the trial folder {trial_dir}; outputs are never "
-                "written beside raw data, choose a folder outside the trials"
-            )
 
 
 def _trial_id_of(trial_dir: Path) -> str:

@@ -11,13 +11,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from pipeline.errors import UsageError
 from pipeline.fileio import json_default, write_csv_atomic, write_json_atomic, write_parquet_atomic
 from pipeline.physics.sync import SynchronizedTrial
 from pipeline.trial import Trial
@@ -227,3 +228,27 @@ def _remove_stale_outputs(out: Path, written: list[Path]) -> None:
 def safe_name(trial_id: str) -> str:
     """``trial_id`` as a file name: characters other than letters, digits and ``-_.`` become ``_``."""
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(trial_id))
+
+
+def check_output_folder(
+    out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]
+) -> None:
+    """Refuse an output folder that is, or lies inside, one of the trial folders.
+
+    Nothing is ever written beside raw data (docs/CONTRIBUTING.md). ``groundrun
+    process`` and ``groundrun run`` both call this before reading any trial: a usage
+    error, exit status 2.
+
+    Raises
+    ------
+    UsageError
+        Naming the output folder and the trial folder it lies in.
+    """
+    out = Path(out_dir).resolve()
+    for trial_dir in trial_dirs:
+        folder = Path(trial_dir).resolve()
+        if out == folder or folder in out.parents:
+            raise UsageError(
+                f"--out {out_dir}: lies inside the trial folder {trial_dir}; outputs are never "
+                "written beside raw data, choose a folder outside the trials"
+            )

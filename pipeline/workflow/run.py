@@ -36,7 +36,7 @@ from pipeline.scan import load_scan
 from pipeline.trial import find_trials
 from pipeline.workflow import figures, overlay, stats
 from pipeline.workflow.batch import process_trials
-from pipeline.workflow.outputs import write_outputs
+from pipeline.workflow.outputs import check_output_folder, write_outputs
 
 
 @dataclass
@@ -122,12 +122,7 @@ def run_batch(
     trial_dirs = find_trials(root)
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
-    for trial_dir in trial_dirs:
-        if out.resolve().is_relative_to(trial_dir.resolve()):
-            raise DataError(
-                out,
-                f"the results folder must not be inside the trial folder {trial_dir} (raw data stay untouched)",
-            )
+    check_output_folder(out, trial_dirs)
     processed = process_trials(
         trial_dirs,
         settings=settings,

@@ -106,9 +106,9 @@ def test_results_folder_inside_a_trial_folder_is_refused(tmp_path, capsys):
     trial = tmp_path / "T"
     shutil.copytree(_example_trials()[0], trial)
     status = cli.main(["run", str(trial), "--out", str(trial / "results"), "--quiet"])
-    assert status == 1
+    assert status == 2  # a usage error, as for groundrun process
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "must not be inside" in err
+    assert len(err.splitlines()) == 1 and "inside the trial folder" in err
     assert not (trial / "results").exists()
 
 
