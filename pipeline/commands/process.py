@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+from pipeline.commands._execution import add_execution_arguments, execution_from_args
+from pipeline.settings import Settings
+
 HELP = "process trial folders into steps.csv, trials.csv, failed.csv and per-trial Parquet series"
 
 
@@ -17,42 +20,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", required=True, metavar="DIR", help="output folder (created if needed)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
-    from pipeline.commands._execution import add_execution_arguments
-
     add_execution_arguments(parser)
 
 
-def run(args: argparse.Namespace, settings) -> int:
+def run(args: argparse.Namespace, settings: Settings) -> int:
     """Process every trial; exit 1 if any trial failed (listed in DIR/failed.csv), else 0."""
-    from pipeline.commands._execution import execution_from_args
-    from pipeline.errors import DataError
-    from pipeline.trial import find_trials
-    from pipeline.workflow.batch import process_trials
+    # deferred: `groundrun --help` does not load the readers, pandas and SciPy
+    from pipeline.workflow.batch import process_roots
 
-    trial_dirs = []
-    unreadable = []
-    for root in args.trials:
-        try:
-            trial_dirs.extend(find_trials(root))
-        except DataError as exc:
-            unreadable.append((root, str(exc)))
-    result = process_trials(
-        trial_dirs,
+    result = process_roots(
+        args.trials,
         settings=settings,
         out_dir=args.out,
         progress=not args.quiet,
         **execution_from_args(args),
     )
-    if unreadable:
-        import pandas as pd
-
-        from pipeline.fileio import write_csv_atomic
-
-        extra = pd.DataFrame(
-            [{"trial_dir": str(r), "trial_id": "", "error": e} for r, e in unreadable]
-        )
-        result.failed = pd.concat([result.failed, extra], ignore_index=True)
-        write_csv_atomic(f"{args.out}/failed.csv", result.failed)
     if not args.quiet:
         accepted = int(result.trials["accepted"].sum()) if not result.trials.empty else 0
         print(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pipeline.commands._execution import add_execution_arguments, execution_from_args
 from pipeline.settings import Settings
 
 HELP = (
@@ -13,8 +14,6 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from pipeline.commands._execution import add_execution_arguments
-
     parser.add_argument(
         "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -34,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
-    from pipeline.commands._execution import execution_from_args
+    # deferred: `groundrun --help` does not load the readers, pandas, SciPy and matplotlib
     from pipeline.workflow.run import run_batch
 
     execution = execution_from_args(args)

@@ -24,26 +24,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def read_results_table(path: Path):
-    """Read one of the pipeline's CSV tables, with a one-line error if it is missing or malformed."""
-    import pandas as pd
-
-    from pipeline.errors import DataError
-
-    if not path.is_file():
-        raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
-    try:
-        return pd.read_csv(path)
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-        raise DataError(path, f"not a readable CSV table ({str(exc).splitlines()[0]})") from None
-
-
 def run(args: argparse.Namespace, settings: Settings) -> int:
+    # deferred: `groundrun --help` does not load pandas and statsmodels
     from pipeline.workflow import stats
 
     results = Path(args.results)
-    steps = read_results_table(results / "steps.csv")
-    trials = read_results_table(results / "trials.csv")
+    steps = stats.read_results_table(results / "steps.csv")
+    trials = stats.read_results_table(results / "trials.csv")
     pairs = tuple(tuple(pair) for pair in settings["stats"]["regressions"])
     accepted_only = bool(settings["stats"]["accepted_only"]) and not args.all_trials
     result = stats.compute_statistics(steps, trials, pairs=pairs, accepted_only=accepted_only)

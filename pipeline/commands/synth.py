@@ -62,6 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Generate the trials; print one line per trial folder."""
+    # deferred: `groundrun --help` does not load the generator (SciPy, OpenCV, the solver)
     from pipeline.synth.trials import SynthOptions, generate_trials
 
     if args.n < 1:

@@ -17,8 +17,9 @@ import pandas as pd
 from tqdm import tqdm
 
 from pipeline.errors import DataError, GroundrunError
+from pipeline.fileio import write_csv_atomic
 from pipeline.scan.engine import open_backend
-from pipeline.trial import read_trial_json
+from pipeline.trial import find_trials, read_trial_json
 from pipeline.workflow.outputs import (
     FAILED_COLUMNS,
     STEP_COLUMNS,
@@ -155,3 +156,53 @@ def _trial_id_of(trial_dir: Path) -> str:
         return str(spec.get("trial_id", ""))
     except (GroundrunError, OSError):
         return ""
+
+
+def process_roots(
+    roots: Iterable[str | os.PathLike],
+    *,
+    settings: Mapping[str, Mapping[str, Any]],
+    out_dir: str | os.PathLike,
+    progress: bool = True,
+    backend: str = "serial",
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> ProcessResult:
+    """:func:`process_trials` on every trial folder under ``roots``; a root without any goes to ``failed``.
+
+    Parameters
+    ----------
+    roots : iterable of path-like
+        Trial folders, or folders of trial folders (``groundrun process TRIALS...``).
+    settings, out_dir, progress, backend, workers, scheduler
+        As for :func:`process_trials`.
+
+    Returns
+    -------
+    ProcessResult
+        With one more ``failed`` row (empty ``trial_id``) per root that is not a
+        folder or holds no trial folder, also in ``out_dir/failed.csv``.
+    """
+    trial_dirs = []
+    unreadable = []
+    for root in roots:
+        try:
+            trial_dirs.extend(find_trials(root))
+        except DataError as exc:
+            unreadable.append((root, str(exc)))
+    result = process_trials(
+        trial_dirs,
+        settings=settings,
+        out_dir=out_dir,
+        progress=progress,
+        backend=backend,
+        workers=workers,
+        scheduler=scheduler,
+    )
+    if unreadable:
+        extra = pd.DataFrame(
+            [{"trial_dir": str(r), "trial_id": "", "error": e} for r, e in unreadable]
+        )
+        result.failed = pd.concat([result.failed, extra], ignore_index=True)
+        write_csv_atomic(Path(out_dir) / "failed.csv", result.failed)
+    return result
