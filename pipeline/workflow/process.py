@@ -31,7 +31,6 @@ from pipeline.method import criteria as criteria_stage
 from pipeline.method import energy as energy_stage
 from pipeline.method import events as events_stage
 from pipeline.method import legs as legs_stage
-from pipeline.method import params as params_stage
 from pipeline.method import stances as stances_stage
 from pipeline.method.stances import LEG_SUFFIX
 from pipeline.physics.filter import filter_timeseries, propose_cutoff
@@ -39,43 +38,18 @@ from pipeline.timeseries import TimeSeries
 from pipeline.trial import Trial, load_trial
 from pipeline.workflow.load import load_synchronized
 from pipeline.workflow.outputs import settings_digest, trial_provenance
+from pipeline.workflow.tables import (
+    FilteredSignals,
+    PlateGeometry,
+    Stances,
+    TrialMeta,
+    series_frame,
+    step_rows,
+    trial_criteria,
+    trial_table_row,
+)
 
 Settings = Mapping[str, Mapping[str, Any]]
-
-
-@dataclass(frozen=True)
-class PlateGeometry:
-    """What the stages need to know about a plate.
-
-    Attributes
-    ----------
-    id : int
-        Plate id, as in ``trial.json``.
-    leg : str
-        ``"left"``, ``"right"`` or ``"infer"`` (nearest toe tip to the CoP at midstance).
-    origin_m : ndarray, shape (3,) or None
-        Lab position of the surface centre (m), travel frame.
-    size_m : (float, float) or None
-        Length along lab x and width along lab z (m); None skips criterion 1.
-    """
-
-    id: int
-    leg: str = "infer"
-    origin_m: np.ndarray | None = None
-    size_m: tuple[float, float] | None = None
-
-
-@dataclass(frozen=True)
-class TrialMeta:
-    """Trial-level inputs of :func:`process_signals`."""
-
-    trial_id: str
-    animal_id: str
-    body_mass_kg: float
-    plates: tuple[PlateGeometry, ...]
-    segment_table: com_stage.SegmentTable
-    mirrored: bool = False
-    source: str = "trial"
 
 
 @dataclass
@@ -107,41 +81,6 @@ class TrialResult:
     provenance: dict[str, Any] = field(default_factory=dict)
 
 
-@dataclass
-class _Filtered:
-    """The filtered signals and what the tables report of the filters."""
-
-    forces: list[TimeSeries]
-    kinematics: TimeSeries
-    landmark_channels: list[str]
-    columns: dict[str, Any]
-    proposals: dict[str, float]
-
-
-@dataclass
-class _Stances:
-    """The two plate stances in time order, their legs and the on-plate window."""
-
-    contacts: list[events_stage.Contact]
-    legs: list[str]
-    order: list[int]
-    checks: dict[int, events_stage.TouchdownCheck]
-    all_contacts: list[events_stage.Contact]
-    window: tuple[int, int]
-
-    @property
-    def first(self) -> int:
-        return self.order[0]
-
-    @property
-    def second(self) -> int:
-        return self.order[1]
-
-
-def _degrees(value: float) -> float:
-    return float(math.degrees(value)) if math.isfinite(value) else math.nan
-
-
 def _role(landmarks: Mapping[str, np.ndarray], role: str, source: str) -> np.ndarray:
     try:
         return com_stage.landmark_position(dict(landmarks), role)
@@ -171,7 +110,7 @@ def _check_signals(forces: list[TimeSeries], kinematics: TimeSeries, meta: Trial
 
 def _filter_signals(
     forces: list[TimeSeries], kinematics: TimeSeries, meta: TrialMeta, f_set: Mapping[str, Any]
-) -> _Filtered:
+) -> FilteredSignals:
     """Zero-lag filters (corrected cutoff; NaN segments separately) and Winter's proposals."""
     force_f = [
         filter_timeseries(
@@ -219,7 +158,7 @@ def _filter_signals(
             raw_com_height, kinematics.sample_rate_hz, **residual_kwargs
         ),
     }
-    return _Filtered(force_f, kin_f, landmark_channels, columns, proposals)
+    return FilteredSignals(force_f, kin_f, landmark_channels, columns, proposals)
 
 
 def _plate_stances(
@@ -231,7 +170,7 @@ def _plate_stances(
     meta: TrialMeta,
     settings: Settings,
     warnings: list[str],
-) -> _Stances:
+) -> Stances:
     """Events per plate, leg assignment, step order, kinematic TD check, on-plate window."""
     source = meta.source
     e_set, l_set = settings["events"], settings["legs"]
@@ -326,14 +265,14 @@ def _plate_stances(
             f"no interval with every contact on a plate ({window_start:.4f}-{window_end:.4f} s)",
         )
     all_contacts = [contacts[i] for i in order] + off_plate
-    return _Stances(contacts, legs, order, checks, all_contacts, window)
+    return Stances(contacts, legs, order, checks, all_contacts, window)
 
 
 def _fuse_com(
     time: np.ndarray,
     force_arrays: list[np.ndarray],
     landmarks: dict[str, np.ndarray],
-    stances: _Stances,
+    stances: Stances,
     meta: TrialMeta,
     c_set: Mapping[str, Any],
 ) -> tuple[np.ndarray, com_stage.ComFusion, dict[str, float]]:
@@ -363,150 +302,30 @@ def _fuse_com(
     return kinematic, fusion, quality
 
 
-def _step_rows(
+def _touchdown_angles(
     time: np.ndarray,
-    stances: _Stances,
+    stances: Stances,
     fusion: com_stage.ComFusion,
     feet: list[np.ndarray],
-    force_arrays: list[np.ndarray],
-    cops: list[np.ndarray],
-    count: np.ndarray,
-    meta: TrialMeta,
-    settings: Settings,
-    extra_columns: dict[str, Any],
-    warnings: list[str],
-) -> tuple[list[dict[str, Any]], list[params_stage.StanceParameters], list[float]]:
-    """Per-stance parameters (section 2.1.4) and the rows of ``steps.csv``."""
-    steps = []
-    stance_params = []
-    cop_outside = []
-    for step_number, i in enumerate(stances.order[:2], start=1):
-        plate, contact = meta.plates[i], stances.contacts[i]
-        single = (count == 1) & contact.covers(time)
-        p = params_stage.stance_parameters(
-            time,
-            plate=plate.id,
-            leg=stances.legs[i],
-            touchdown_s=contact.touchdown_s,
-            takeoff_s=contact.takeoff_s,
-            com=fusion.fused,
-            com_velocity=fusion.velocity,
-            foot=feet[i],
-            grf=force_arrays[i],
-            single_support=single,
-            mass_kg=float(meta.body_mass_kg),
-            gravity_m_s2=float(settings["com"]["gravity_m_s2"]),
-            plane=settings["legs"]["plane"],
-        )
-        stance_params.append(p)
-        if plate.size_m is not None and plate.origin_m is not None:
-            outside = criteria_stage.cop_outside_distance(
-                cops[i], origin_m=plate.origin_m, size_m=plate.size_m
-            )
-        else:
-            outside = math.nan
-        cop_outside.append(outside)
-        check = stances.checks[i]
-        steps.append(
-            {
-                "trial_id": meta.trial_id,
-                "animal_id": meta.animal_id,
-                "step": step_number,
-                **p.as_row(),
-                "kinematic_touchdown_s": check.kinematic_touchdown_s,
-                "touchdown_difference_s": check.difference_s,
-                "touchdown_check_ok": check.within_tolerance,
-                "cop_outside_m": outside,
-                **extra_columns,
-            }
-        )
-        if p.status != params_stage.STATUS_OK:
-            warnings.append(f"plate {plate.id}: {p.status}")
-    return steps, stance_params, cop_outside
-
-
-def _criteria(
-    stance_params: list[params_stage.StanceParameters],
-    phases: list[events_stage.SupportPhase],
-    cop_outside: list[float],
-    shift: float,
-    k_set: Mapping[str, Any],
-) -> tuple[list[criteria_stage.Criterion], dict[str, Any]]:
-    """The paper's four acceptance criteria and their columns of ``trials.csv``."""
-    speed_diff = criteria_stage.speed_difference(
-        stance_params[0].speed_m_s, stance_params[1].speed_m_s
-    )
-    aerial = criteria_stage.aerial_duration(phases)
-    worst_cop = max(cop_outside) if not any(math.isnan(v) for v in cop_outside) else math.nan
-    criteria = criteria_stage.evaluate_criteria(
-        cop_outside_m=worst_cop,
-        speed_difference_value=speed_diff,
-        aerial_s=aerial,
-        phase_shift_value_deg=shift,
-        cop_margin_m=k_set["cop_margin_m"],
-        max_speed_difference=k_set["max_speed_difference"],
-        max_aerial_s=k_set["max_aerial_s"],
-        max_phase_shift_deg=k_set["max_phase_shift_deg"],
-    )
-    columns = {
-        "aerial_s": aerial,
-        "cop_outside_m": worst_cop,
-        "cop_margin_m": float(k_set["cop_margin_m"]),
-        "speed_difference": speed_diff,
-        "max_speed_difference": float(k_set["max_speed_difference"]),
-        "max_aerial_s": float(k_set["max_aerial_s"]),
-        "max_phase_shift_deg": float(k_set["max_phase_shift_deg"]),
-    }
-    return criteria, columns
-
-
-def _series_frame(
-    time: np.ndarray,
-    count: np.ndarray,
-    meta: TrialMeta,
-    force_arrays: list[np.ndarray],
-    cops: list[np.ndarray],
-    feet: list[np.ndarray],
-    kinematic: np.ndarray,
-    fusion: com_stage.ComFusion,
-    toes: dict[str, np.ndarray],
     hips: dict[str, np.ndarray],
-    stances: _Stances,
-    energies: tuple[np.ndarray, np.ndarray],
-    plane: str,
-) -> pd.DataFrame:
-    """The per-sample series of ``series/<trial_id>.parquet``."""
+    toes: dict[str, np.ndarray],
+    l_set: Mapping[str, Any],
+) -> stances_stage.TouchdownAngles:
+    """The angles at the second stance's touch-down, the old leg standing, the new one landing."""
     old_leg, new_leg = stances.legs[stances.first], stances.legs[stances.second]
-    hip_centre = 0.5 * (hips["left"] + hips["right"])
-    columns: dict[str, np.ndarray] = {"time_s": time, "contact_count": count}
-    for plate, force, cop, foot in zip(meta.plates, force_arrays, cops, feet):
-        for axis, suffix in enumerate("xyz"):
-            columns[f"force_p{plate.id}_{suffix}_n"] = force[:, axis]
-        for axis, suffix in enumerate("xyz"):
-            columns[f"cop_p{plate.id}_{suffix}_m"] = cop[:, axis]
-        columns[f"leg_length_p{plate.id}_m"] = legs_stage.leg_length(
-            fusion.fused, foot, plane=plane
-        )
-        columns[f"alpha_p{plate.id}_deg"] = np.degrees(legs_stage.orientation(fusion.fused, foot))
-    for name, values in (("com_kinematic", kinematic), ("com_fused", fusion.fused)):
-        for axis, suffix in enumerate("xyz"):
-            columns[f"{name}_{suffix}_m"] = values[:, axis]
-    for axis, suffix in enumerate("xyz"):
-        columns[f"com_velocity_{suffix}_m_s"] = fusion.velocity[:, axis]
-    for leg, s in LEG_SUFFIX.items():
-        columns[f"alpha_leg_{s}_deg"] = np.degrees(legs_stage.orientation(hips[leg], toes[leg]))
-    columns["phi_deg"] = np.degrees(
-        legs_stage.aperture(fusion.fused, feet[stances.first], toes[new_leg])
+    return stances_stage.touchdown_angles(
+        time,
+        stances.contacts[stances.second].touchdown_s,
+        com=fusion.fused,
+        foot_stance=feet[stances.first],
+        foot_swing=feet[stances.second],
+        hip_centre=0.5 * (hips["left"] + hips["right"]),
+        hip_swing=hips[new_leg],
+        toe_stance=toes[old_leg],
+        toe_swing=toes[new_leg],
+        pre_td_window_s=l_set["pre_td_window_s"],
+        plateau_tolerance_rad=math.radians(l_set["plateau_tolerance_deg"]),
     )
-    columns["phi_leg_deg"] = np.degrees(
-        legs_stage.aperture(hip_centre, toes[old_leg], toes[new_leg])
-    )
-    columns["ep_j"], columns["ek_j"] = energies
-    window = stances.window
-    columns["in_com_window"] = (np.arange(time.size) >= window[0]) & (
-        np.arange(time.size) <= window[1]
-    )
-    return pd.DataFrame(columns)
 
 
 def process_signals(
@@ -586,7 +405,7 @@ def process_signals(
         )
         for cop, leg, contact in zip(cops, stances.legs, stances.contacts)
     ]
-    steps, stance_params, cop_outside = _step_rows(
+    steps, stance_params, cop_outside = step_rows(
         time,
         stances,
         fusion,
@@ -601,20 +420,7 @@ def process_signals(
     )
 
     # -- angles at the second plate's TD and their courses before it
-    old_leg, new_leg = stances.legs[stances.first], stances.legs[stances.second]
-    angles = stances_stage.touchdown_angles(
-        time,
-        b.touchdown_s,
-        com=fusion.fused,
-        foot_stance=feet[stances.first],
-        foot_swing=feet[stances.second],
-        hip_centre=0.5 * (hips["left"] + hips["right"]),
-        hip_swing=hips[new_leg],
-        toe_stance=toes[old_leg],
-        toe_swing=toes[new_leg],
-        pre_td_window_s=l_set["pre_td_window_s"],
-        plateau_tolerance_rad=math.radians(l_set["plateau_tolerance_deg"]),
-    )
+    angles = _touchdown_angles(time, stances, fusion, feet, hips, toes, l_set)
 
     # -- energies and the phase shift over the first step
     ep = energy_stage.potential_energy(fusion.fused, mass, gravity_m_s2=g)
@@ -625,48 +431,27 @@ def process_signals(
     )
 
     # -- criteria
-    criteria, criteria_columns = _criteria(
+    criteria, criteria_columns = trial_criteria(
         stance_params, phases, cop_outside, shift, settings["criteria"]
     )
     reasons = criteria_stage.reject_reasons(criteria)
 
-    def mean_of(name: str) -> float:
-        values = [getattr(p, name) for p in stance_params]
-        return float(np.mean(values)) if all(math.isfinite(v) for v in values) else math.nan
-
-    trial_row = {
-        "trial_id": meta.trial_id,
-        "animal_id": meta.animal_id,
-        "body_mass_kg": mass,
-        "n_steps": len(stance_params),
-        "step_time_s": step_time,
-        "alpha0_deg": _degrees(angles.alpha0),
-        "phi0_deg": _degrees(angles.phi0),
-        "phi_leg0_deg": _degrees(angles.phi_leg0),
-        "alpha_leg0_deg": _degrees(angles.alpha_leg0),
-        "aperture_plateau_onset_s": angles.aperture_plateau_onset_s,
-        "aperture_leg_plateau_onset_s": angles.aperture_leg_plateau_onset_s,
-        "max_protraction_before_td_s": angles.max_protraction_before_td_s,
-        "alpha_leg_mp_deg": _degrees(angles.alpha_leg_mp),
-        "phase_shift_deg": shift,
-        "k_hat_mean": mean_of("k_hat"),
-        "gr_mean": mean_of("gr"),
-        "psi_mean": mean_of("psi"),
-        "speed_m_s": mean_of("speed_m_s"),
-        "double_support_s": double_support,
-        **criteria_columns,
-        "accepted": not reasons,
-        "reject_reasons": "; ".join(reasons),
-        "warnings": "; ".join(warnings),
-        "window_start_s": float(time[stances.window[0]]),
-        "window_end_s": float(time[stances.window[1]]),
-        **quality,
-        **filtered.columns,
-        **filtered.proposals,
-        "mirrored": bool(meta.mirrored),
-        "settings_digest": settings_digest(settings),
-    }
-    series = _series_frame(
+    trial_row = trial_table_row(
+        meta,
+        stance_params=stance_params,
+        angles=angles,
+        step_time_s=step_time,
+        phase_shift_deg=shift,
+        double_support_s=double_support,
+        criteria_columns=criteria_columns,
+        reasons=reasons,
+        warnings=warnings,
+        window_s=(float(time[stances.window[0]]), float(time[stances.window[1]])),
+        quality=quality,
+        filtered=filtered,
+        settings_digest=settings_digest(settings),
+    )
+    series = series_frame(
         time,
         count,
         meta,
