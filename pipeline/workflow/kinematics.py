@@ -23,23 +23,17 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import sha256_of_file
-from pipeline.io import POINTS_2D_READERS, POINTS_3D_READERS
-from pipeline.io.grid_image import read_grid_image
-from pipeline.io.mayacam import read_mayacam
-from pipeline.io.xmalab import read_dlt_coefficients
-from pipeline.physics.xray import dlt
-from pipeline.physics.xray.dlt import PixelConvention, to_lab_frame
+from pipeline.io import POINTS_3D_READERS
+from pipeline.physics.xray.dlt import to_lab_frame
 from pipeline.physics.xray.gaps import fill_gaps
-from pipeline.physics.xray.undistort import fit_undistortion, load_undistortion_model
 from pipeline.timeseries import TimeSeries
-from pipeline.validation import check_option, check_range
+from pipeline.validation import check_option
+from pipeline.workflow.kinematics_2d import reconstruct_from_2d
+from pipeline.workflow.kinematics_files import kinematics_path, main_file, nan_stat, record_file
 
 __all__ = ["FORMATS", "load_trial_kinematics", "resolve_landmarks"]
 
 FORMATS = ("xmalab", "xmalab3d", "dltdv", "simi", "trc")
-# Undistortion models by the SHA-256 of their JSON file, or of their grid image and fit options.
-_MODELS: dict[str, Any] = {}
 _UNIT_TO_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 
 
@@ -120,27 +114,13 @@ def load_trial_kinematics(
     """
     trial_dir = Path(trial_dir)
     spec_source = os.fspath(trial_dir / "trial.json")
-    if not isinstance(kinematics_spec, Mapping):
-        raise DataError(spec_source, "must be an object", where="key 'kinematics'")
+    # trial.json's schema has checked the section's types and ranges (format, frame rate,
+    # first frame, pixel convention, lab frame); what it cannot say is checked here.
     spec = dict(kinematics_spec)
     config = settings["kinematics"]
     channels_of = resolve_landmarks(landmarks, source=spec_source)
-    fmt = check_option(spec.get("format"), FORMATS, name="kinematics.format", source=spec_source)
-    rate = check_range(
-        spec.get("frame_rate_hz"),
-        name="kinematics.frame_rate_hz",
-        low=0,
-        low_inclusive=False,
-        unit="Hz",
-        source=spec_source,
-    )
-    first_frame = spec.get("first_frame", 1)
-    if isinstance(first_frame, bool) or not isinstance(first_frame, int):
-        raise DataError(
-            spec_source,
-            f"must be an integer frame number, got {first_frame!r}",
-            where="key 'kinematics.first_frame'",
-        )
+    fmt = spec["format"]
+    rate = float(spec["frame_rate_hz"])
     unit = check_option(
         spec.get("length_unit", "mm"),
         tuple(_UNIT_TO_M),
@@ -155,9 +135,8 @@ def load_trial_kinematics(
         "undistortion": None,
     }
     wanted_markers = [marker for pairs in channels_of.values() for _, marker in pairs]
-
     if fmt in ("xmalab", "dltdv") and spec.get("points_2d"):
-        markers, xyz, residual, reconstruction_info = _from_2d(
+        markers, xyz, residual, reconstruction_info = reconstruct_from_2d(
             trial_dir,
             spec,
             fmt,
@@ -172,58 +151,24 @@ def load_trial_kinematics(
         points = _read_3d(
             trial_dir, spec, fmt, rate=rate, unit=unit, spec_source=spec_source, files=files
         )
-        if points.unit is not None:
-            unit = points.unit
+        unit = points.unit if points.unit is not None else unit
         markers, xyz, frames_in_file = points.markers, points.xyz, points.frames
         residual = np.full(xyz.shape[:2], np.nan)
-        reconstruction_info = {"reconstructed_here": False}
-        if points.residuals is not None:
-            reconstruction_info["file_residual_median"] = {
-                m: _nan_stat(np.nanmedian, points.residuals[:, i]) for i, m in enumerate(markers)
-            }
-            reconstruction_info["file_residual_note"] = (
-                "DLTdv xyzres: RMS of the DLT equations (about pixels), not metres"
-            )
-        for key in ("filter_hz",):
-            if key in points.info:
-                reconstruction_info[key] = points.info[key]
-
+        reconstruction_info = _file_residual_info(points)
     frames, xyz, residual = _frame_axis(
-        frames_in_file, xyz, residual, first_frame=first_frame, source=_main_file(files)
+        frames_in_file,
+        xyz,
+        residual,
+        first_frame=int(spec.get("first_frame", 1)),
+        source=main_file(files),
     )
-    column_of = {m: i for i, m in enumerate(markers)}
-    channel_column: dict[str, int] = {}
-    for role, pairs in channels_of.items():
-        for channel, marker in pairs:
-            if marker in column_of:
-                channel_column[channel] = column_of[marker]
-            elif (
-                len(pairs) == 1 and role in column_of
-            ):  # a simi column map keyed by the role itself
-                channel_column[channel] = column_of[role]
-            else:
-                available = ", ".join(markers[:12]) + (" ..." if len(markers) > 12 else "")
-                raise DataError(
-                    spec_source,
-                    f"marker {marker!r} is not in {_main_file(files)} (it has: {available})",
-                    where=f"key 'landmarks.{role}'",
-                )
+    channel_column = _channel_columns(
+        channels_of, markers, source=main_file(files), spec_source=spec_source
+    )
     unit_to_m = _UNIT_TO_M[unit]
     lab = spec.get("lab_frame") or {}
-    if not isinstance(lab, Mapping):
-        raise DataError(
-            spec_source,
-            "must be an object with rotation and origin_m",
-            where="key 'kinematics.lab_frame'",
-        )
-
-    try:
-        rotation = None if lab.get("rotation") is None else np.asarray(lab["rotation"], dtype=float)
-        origin = None if lab.get("origin_m") is None else np.asarray(lab["origin_m"], dtype=float)
-    except (TypeError, ValueError):
-        raise DataError(
-            spec_source, "rotation and origin_m must be numbers", where="key 'kinematics.lab_frame'"
-        ) from None
+    rotation = None if lab.get("rotation") is None else np.asarray(lab["rotation"], dtype=float)
+    origin = None if lab.get("origin_m") is None else np.asarray(lab["origin_m"], dtype=float)
     lab_xyz = to_lab_frame(
         xyz,
         unit_to_m=unit_to_m,
@@ -232,37 +177,9 @@ def load_trial_kinematics(
         source=spec_source,
         tolerance=float(config["rotation_orthonormal_tolerance"]),
     )
-    max_gap = int(config["max_gap_frames"])
-    data: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    gaps: dict[str, Any] = {}
-    marker_of_channel: dict[str, str] = {}
-    summaries: dict[str, Any] = {}
-    for channel, column in channel_column.items():
-        filled, was_filled, report = fill_gaps(
-            lab_xyz[:, column],
-            max_gap_frames=max_gap,
-            window_frames=int(config["gap_spline_window_frames"]),
-            frames=frames,
-        )
-        channel_residual = residual[:, column] * unit_to_m
-        channel_residual[was_filled] = np.nan
-        data[channel] = filled
-        data[f"residual_{channel}"] = channel_residual
-        data[f"gap_filled_{channel}"] = was_filled
-        units.update({channel: "m", f"residual_{channel}": "m", f"gap_filled_{channel}": "1"})
-        gaps[channel] = report.as_dict()
-        marker_of_channel[channel] = markers[column]
-        summaries[channel] = {
-            "frames_present": int(np.isfinite(lab_xyz[:, column]).all(axis=1).sum()),
-            "median_residual_m": _nan_stat(np.nanmedian, channel_residual),
-            "max_residual_m": _nan_stat(np.nanmax, channel_residual),
-        }
-    reconstruction_info["channels"] = summaries
-    for channel, extra in reconstruction_info.pop("rms_px_by_marker", {}).items():
-        for ch, marker in marker_of_channel.items():
-            if marker == channel:
-                summaries[ch]["median_rms_px"] = extra
+    data, units, gaps, marker_of_channel = _filled_channels(
+        lab_xyz, residual * unit_to_m, channel_column, markers, frames, config, reconstruction_info
+    )
     info.update(
         {
             "frames": frames.tolist(),
@@ -286,76 +203,105 @@ def load_trial_kinematics(
     return TimeSeries(time, data, units=units, info=info)
 
 
-def _nan_stat(function, values: np.ndarray) -> float | None:
-    """``function`` (np.nanmedian, np.nanmax) of the finite values, or None if there are none."""
-    values = np.asarray(values, dtype=float)
-    finite = values[np.isfinite(values)]
-    if finite.size == 0:
-        return None
-    plain = {np.nanmedian: np.median, np.nanmax: np.max}.get(function, function)
-    return float(plain(finite))
+def _file_residual_info(points: Any) -> dict[str, Any]:
+    """The reconstruction record of a 3-D export: the file's own residuals, if it has them."""
+    info: dict[str, Any] = {"reconstructed_here": False}
+    if points.residuals is not None:
+        info["file_residual_median"] = {
+            m: nan_stat(np.nanmedian, points.residuals[:, i]) for i, m in enumerate(points.markers)
+        }
+        info["file_residual_note"] = (
+            "DLTdv xyzres: RMS of the DLT equations (about pixels), not metres"
+        )
+    for key in ("filter_hz",):
+        if key in points.info:
+            info[key] = points.info[key]
+    return info
 
 
-def _main_file(files: Mapping[str, Any]) -> str:
-    for key in ("points_2d", "points_3d"):
-        if key in files:
-            return files[key]["path"]
-    return "the landmark file"
+def _channel_columns(
+    channels_of: Mapping[str, list[tuple[str, str]]],
+    markers: list[str],
+    *,
+    source: str,
+    spec_source: str,
+) -> dict[str, int]:
+    """The file column of each landmark channel; a marker not in the file names its role."""
+    column_of = {m: i for i, m in enumerate(markers)}
+    channel_column: dict[str, int] = {}
+    for role, pairs in channels_of.items():
+        for channel, marker in pairs:
+            if marker in column_of:
+                channel_column[channel] = column_of[marker]
+            elif len(pairs) == 1 and role in column_of:  # a simi column map keyed by the role
+                channel_column[channel] = column_of[role]
+            else:
+                available = ", ".join(markers[:12]) + (" ..." if len(markers) > 12 else "")
+                raise DataError(
+                    spec_source,
+                    f"marker {marker!r} is not in {source} (it has: {available})",
+                    where=f"key 'landmarks.{role}'",
+                )
+    return channel_column
 
 
-def _trial_path(
+def _filled_channels(
+    lab_xyz: np.ndarray,
+    residual_m: np.ndarray,
+    channel_column: dict[str, int],
+    markers: list[str],
+    frames: np.ndarray,
+    config: Mapping[str, Any],
+    reconstruction_info: dict[str, Any],
+) -> tuple[dict[str, np.ndarray], dict[str, str], dict[str, Any], dict[str, str]]:
+    """Each channel gap-filled (``kinematics.max_gap_frames``), with its residual and fill flags.
+
+    Adds the per-channel residual summaries to ``reconstruction_info["channels"]``.
+    """
+    data: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    gaps: dict[str, Any] = {}
+    marker_of_channel: dict[str, str] = {}
+    summaries: dict[str, Any] = {}
+    for channel, column in channel_column.items():
+        filled, was_filled, report = fill_gaps(
+            lab_xyz[:, column],
+            max_gap_frames=int(config["max_gap_frames"]),
+            window_frames=int(config["gap_spline_window_frames"]),
+            frames=frames,
+        )
+        channel_residual = residual_m[:, column].copy()
+        channel_residual[was_filled] = np.nan
+        data[channel] = filled
+        data[f"residual_{channel}"] = channel_residual
+        data[f"gap_filled_{channel}"] = was_filled
+        units.update({channel: "m", f"residual_{channel}": "m", f"gap_filled_{channel}": "1"})
+        gaps[channel] = report.as_dict()
+        marker_of_channel[channel] = markers[column]
+        summaries[channel] = {
+            "frames_present": int(np.isfinite(lab_xyz[:, column]).all(axis=1).sum()),
+            "median_residual_m": nan_stat(np.nanmedian, channel_residual),
+            "max_residual_m": nan_stat(np.nanmax, channel_residual),
+        }
+    reconstruction_info["channels"] = summaries
+    for channel, extra in reconstruction_info.pop("rms_px_by_marker", {}).items():
+        for ch, marker in marker_of_channel.items():
+            if marker == channel:
+                summaries[ch]["median_rms_px"] = extra
+    return data, units, gaps, marker_of_channel
+
+
+def _read_3d(
     trial_dir: Path,
     spec: Mapping[str, Any],
-    key: str,
+    fmt: str,
     *,
+    rate: float,
+    unit: str,
     spec_source: str,
-    required: bool = True,
-    inside: bool = True,
-):
-    value = spec.get(key)
-    if value is None or value == "":
-        if required:
-            raise DataError(
-                spec_source, "required for this format", where=f"key 'kinematics.{key}'"
-            )
-        return None
-    if not isinstance(value, str):
-        raise DataError(
-            spec_source, f"must be a path (string), got {value!r}", where=f"key 'kinematics.{key}'"
-        )
-    return _resolve(
-        trial_dir, value, where=f"key 'kinematics.{key}'", spec_source=spec_source, inside=inside
-    )
-
-
-def _resolve(
-    trial_dir: Path, value: str, *, where: str, spec_source: str, inside: bool = True
-) -> Path:
-    path = Path(value)
-    if not path.is_absolute():
-        path = trial_dir / path
-    if inside:
-        try:
-            path.resolve().relative_to(trial_dir.resolve())
-        except ValueError:
-            raise DataError(
-                spec_source, f"{value!r} is outside the trial folder", where=where
-            ) from None
-    return path
-
-
-def _record(files: dict, key: str, path: Path) -> None:
-
-    try:
-        digest = sha256_of_file(path)
-    except FileNotFoundError:
-        raise DataError(path, "file not found") from None
-    except IsADirectoryError:
-        raise DataError(path, "is a folder, not a file") from None
-    files[key] = {"path": os.fspath(path), "sha256": digest}
-
-
-def _read_3d(trial_dir, spec, fmt, *, rate, unit, spec_source, files):
+    files: dict[str, Any],
+) -> Any:
+    """The points of a 3-D export (``points_3d``), by the reader of ``fmt``."""
     if fmt == "xmalab":
         raise DataError(
             spec_source,
@@ -368,16 +314,22 @@ def _read_3d(trial_dir, spec, fmt, *, rate, unit, spec_source, files):
             "dltdv needs points_2d (xypts, reconstructed here) or points_3d (xyzpts)",
             where="key 'kinematics.points_2d'",
         )
-    path = _trial_path(trial_dir, spec, "points_3d", spec_source=spec_source)
-    _record(files, "points_3d", path)
+    if fmt not in POINTS_3D_READERS:
+        raise DataError(
+            spec_source,
+            f"unknown format {fmt!r} (known: {', '.join(FORMATS)})",
+            where="key 'kinematics.format'",
+        )
+    path = kinematics_path(trial_dir, spec, "points_3d", spec_source=spec_source)
+    record_file(files, "points_3d", path)
     if fmt == "xmalab3d":
         return POINTS_3D_READERS["xmalab3d"](path)
     if fmt == "dltdv":
-        residuals = _trial_path(
+        residuals = kinematics_path(
             trial_dir, spec, "residuals_3d", spec_source=spec_source, required=False
         )
         if residuals is not None:
-            _record(files, "residuals_3d", residuals)
+            record_file(files, "residuals_3d", residuals)
         return POINTS_3D_READERS["dltdv"](path, residuals=residuals)
     if fmt == "trc":
         points = POINTS_3D_READERS["trc"](path)
@@ -421,7 +373,14 @@ def _read_3d(trial_dir, spec, fmt, *, rate, unit, spec_source, files):
     )
 
 
-def _frame_axis(frames_in_file, xyz, residual, *, first_frame: int, source: str):
+def _frame_axis(
+    frames_in_file: np.ndarray | None,
+    xyz: np.ndarray,
+    residual: np.ndarray,
+    *,
+    first_frame: int,
+    source: str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Contiguous frame numbers; rows missing from a frame column become NaN rows (gaps)."""
     n = xyz.shape[0]
     if n == 0:
@@ -437,332 +396,3 @@ def _frame_axis(frames_in_file, xyz, residual, *, first_frame: int, source: str)
     full[rows] = xyz
     full_residual[rows] = residual
     return frames, full, full_residual
-
-
-def _pixel_convention(spec, *, spec_source):
-
-    value = spec.get("pixel_convention")
-    where = "key 'kinematics.pixel_convention'"
-    if not isinstance(value, Mapping):
-        raise DataError(
-            spec_source,
-            "required for 2-D exports (the file does not record its pixel origin, y axis or distortion)",
-            where=where,
-        )
-    origin = value.get("origin")
-    if isinstance(origin, bool) or origin not in (0, 1):
-        raise DataError(
-            spec_source,
-            f"must be 0 or 1, got {origin!r}",
-            where="key 'kinematics.pixel_convention.origin'",
-        )
-    y_axis = check_option(
-        value.get("y_axis"),
-        ("down", "up"),
-        name="kinematics.pixel_convention.y_axis",
-        source=spec_source,
-    )
-    distorted = value.get("distorted")
-    if not isinstance(distorted, bool):
-        raise DataError(
-            spec_source,
-            f"must be true or false, got {distorted!r}",
-            where="key 'kinematics.pixel_convention.distorted'",
-        )
-    return PixelConvention(int(origin), y_axis), distorted
-
-
-def _per_camera(value, n_cameras, *, key, spec_source):
-    if not isinstance(value, list) or len(value) != n_cameras:
-        raise DataError(
-            spec_source,
-            f"must be a list with one entry per camera ({n_cameras})",
-            where=f"key '{key}'",
-        )
-    return value
-
-
-def _from_2d(trial_dir, spec, fmt, wanted_markers, *, config, spec_source, files, info):
-
-    path = _trial_path(trial_dir, spec, "points_2d", spec_source=spec_source)
-    _record(files, "points_2d", path)
-    if fmt == "xmalab":
-        points = POINTS_2D_READERS["xmalab"](path)
-    else:
-        offsets = _trial_path(trial_dir, spec, "offsets", spec_source=spec_source, required=False)
-        if offsets is not None:
-            _record(files, "offsets", offsets)
-        points = POINTS_2D_READERS["dltdv"](path, offsets=offsets)
-    n_cameras = points.n_cameras
-    if n_cameras < 2:
-        raise DataError(path, f"has {n_cameras} camera; 3-D reconstruction needs at least 2")
-    if points.offsets is not None:
-        info["camera_offsets_frames"] = sorted({tuple(row) for row in points.offsets.tolist()})[:10]
-    convention, distorted = _pixel_convention(spec, spec_source=spec_source)
-    info["pixel_convention"] = {
-        "origin": convention.origin,
-        "y_axis": convention.y_axis,
-        "distorted": distorted,
-    }
-
-    image_sizes: list[tuple[int, int] | None] = [None] * n_cameras
-    if spec.get("image_size_px") is not None:
-        sizes = _per_camera(
-            spec["image_size_px"],
-            n_cameras,
-            key="kinematics.image_size_px",
-            spec_source=spec_source,
-        )
-        for c, size in enumerate(sizes):
-            if not (
-                isinstance(size, list)
-                and len(size) == 2
-                and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)
-            ):
-                raise DataError(
-                    spec_source,
-                    f"must be [width, height] in pixels, got {size!r}",
-                    where=f"key 'kinematics.image_size_px[{c}]'",
-                )
-            image_sizes[c] = (size[0], size[1])
-
-    if spec.get("dlt_coefficients"):
-        dlt_path = _trial_path(trial_dir, spec, "dlt_coefficients", spec_source=spec_source)
-        _record(files, "dlt_coefficients", dlt_path)
-        coefficients = read_dlt_coefficients(dlt_path, n_cameras=n_cameras)
-    elif spec.get("camera_calibrations"):
-        entries = _per_camera(
-            spec["camera_calibrations"],
-            n_cameras,
-            key="kinematics.camera_calibrations",
-            spec_source=spec_source,
-        )
-        coefficients = np.empty((n_cameras, 11))
-        for c, entry in enumerate(entries):
-            if not isinstance(entry, str):
-                raise DataError(
-                    spec_source,
-                    f"must be a path, got {entry!r}",
-                    where=f"key 'kinematics.camera_calibrations[{c}]'",
-                )
-            cam_path = _resolve(
-                trial_dir,
-                entry,
-                where=f"key 'kinematics.camera_calibrations[{c}]'",
-                spec_source=spec_source,
-            )
-            _record(files, f"camera_calibrations[{c}]", cam_path)
-            calibration = read_mayacam(
-                cam_path, rotation_tolerance=float(config["rotation_orthonormal_tolerance"])
-            )
-            coefficients[c] = dlt.dlt_from_mayacam(calibration)
-            _agree(image_sizes, c, calibration.image_size_px, cam_path, spec_source)
-    else:
-        raise DataError(
-            spec_source,
-            "2-D points need dlt_coefficients or camera_calibrations",
-            where="key 'kinematics.dlt_coefficients'",
-        )
-
-    models = _undistortion_models(
-        trial_dir,
-        spec,
-        n_cameras,
-        distorted,
-        image_sizes,
-        config=config,
-        spec_source=spec_source,
-        files=files,
-    )
-    needs_height = distorted or convention != dlt.DLT_CONVENTION
-    for c in range(n_cameras):
-        if needs_height and image_sizes[c] is None:
-            raise DataError(
-                spec_source,
-                f"camera {c + 1}: the image height is needed to convert {convention.origin}-based, y-{convention.y_axis} pixels",
-                where="key 'kinematics.image_size_px'",
-            )
-    column_of = {m: i for i, m in enumerate(points.markers)}
-    selected = sorted({column_of[m] for m in wanted_markers if m in column_of})
-    xy = points.xy[:, selected]  # (n_frames, n_selected, n_cameras, 2)
-    n_frames = xy.shape[0]
-    pixels = np.empty((n_cameras, n_frames * len(selected), 2))
-    lost = {}
-    for c in range(n_cameras):
-        height = None if image_sizes[c] is None else image_sizes[c][1]
-        camera_xy = xy[:, :, c].reshape(-1, 2)
-        canonical = dlt.convert_pixels(
-            camera_xy, source=convention, target=dlt.CANONICAL, image_height=height
-        )
-        if distorted:
-            before = np.isfinite(canonical).all(axis=1)
-            canonical = models[c].undistort(canonical)
-            lost[f"camera {c + 1}"] = int((before & ~np.isfinite(canonical).all(axis=1)).sum())
-        pixels[c] = dlt.convert_pixels(
-            canonical, source=dlt.CANONICAL, target=dlt.DLT_CONVENTION, image_height=height
-        )
-    result = dlt.reconstruct_points(pixels, coefficients)
-    xyz = np.full((n_frames, len(points.markers), 3), np.nan)
-    residual = np.full((n_frames, len(points.markers)), np.nan)
-    xyz[:, selected] = result.xyz.reshape(n_frames, len(selected), 3)
-    residual[:, selected] = result.residual.reshape(n_frames, len(selected))
-    rms = result.rms_px.reshape(n_frames, len(selected))
-    if distorted:
-        info["undistortion"] = {}
-        for c in range(n_cameras):
-            model_dict = models[c].to_dict()
-            image = files.get(f"undistortion.grid_images[{c}]")
-            if image is not None:  # this trial's copy of the (possibly shared, cached) grid image
-                model_dict["info"] = dict(model_dict["info"], image=image["path"])
-            info["undistortion"][f"camera {c + 1}"] = model_dict
-        info["undistortion_points_outside_grid"] = lost
-    reconstruction = {
-        "reconstructed_here": True,
-        "n_cameras": n_cameras,
-        "dlt_pixel_convention": "1-based, y up, undistorted",
-        "image_size_px": [list(s) if s else None for s in image_sizes],
-        "dlt_coefficients": coefficients.tolist(),
-        "residual_definition": "sqrt(2 sum_c d_c^2 / (2 n_cameras - 3)), d_c = distance from camera c's ray (m)",
-        "rms_px_by_marker": {
-            points.markers[s]: _nan_stat(np.nanmedian, rms[:, i]) for i, s in enumerate(selected)
-        },
-    }
-    return points.markers, xyz, residual, reconstruction
-
-
-def _agree(image_sizes, c, size, path, spec_source):
-    if image_sizes[c] is None:
-        image_sizes[c] = tuple(size)
-    elif tuple(image_sizes[c]) != tuple(size):
-        raise DataError(
-            spec_source,
-            f"camera {c + 1} is {list(image_sizes[c])} px but {path} says {list(size)}",
-            where="key 'kinematics.image_size_px'",
-        )
-
-
-def _undistortion_models(
-    trial_dir, spec, n_cameras, distorted, image_sizes, *, config, spec_source, files
-):
-    if not distorted:
-        return [None] * n_cameras
-
-    value = spec.get("undistortion")
-    where = "key 'kinematics.undistortion'"
-    if not isinstance(value, Mapping):
-        raise DataError(
-            spec_source,
-            "distorted points need an undistortion (grid_images or model_file)",
-            where=where,
-        )
-    models = []
-    if value.get("model_file"):
-        entries = value["model_file"]
-        entries = [entries] * n_cameras if isinstance(entries, str) and n_cameras == 1 else entries
-        entries = _per_camera(
-            entries, n_cameras, key="kinematics.undistortion.model_file", spec_source=spec_source
-        )
-        for c, entry in enumerate(entries):
-            key = f"kinematics.undistortion.model_file[{c}]"
-            if not isinstance(entry, str):
-                raise DataError(spec_source, f"must be a path, got {entry!r}", where=f"key '{key}'")
-            model_path = _resolve(
-                trial_dir, entry, where=f"key '{key}'", spec_source=spec_source, inside=False
-            )
-            _record(files, f"undistortion.model_file[{c}]", model_path)
-            digest = files[f"undistortion.model_file[{c}]"]["sha256"]
-            model = _MODELS.get(digest)
-            if model is None:  # a model reused trial after trial is parsed once per process
-                model = load_undistortion_model(model_path)
-                _remember(digest, model)
-            _agree(image_sizes, c, model.image_size_px, model_path, spec_source)
-            models.append(model)
-        return models
-    entries = _per_camera(
-        value.get("grid_images"),
-        n_cameras,
-        key="kinematics.undistortion.grid_images",
-        spec_source=spec_source,
-    )
-    spacing = value.get("grid_spacing_px")
-    if spacing is not None:
-        spacing = check_range(
-            spacing,
-            name="kinematics.undistortion.grid_spacing_px",
-            low=0,
-            low_inclusive=False,
-            unit="px",
-            source=spec_source,
-        )
-    polarity = check_option(
-        value.get("blob_polarity", "bright"),
-        ("bright", "dark"),
-        name="kinematics.undistortion.blob_polarity",
-        source=spec_source,
-    )
-    model_kind = check_option(
-        value.get("model", "local_weighted_mean"),
-        ("local_weighted_mean", "radial"),
-        name="kinematics.undistortion.model",
-        source=spec_source,
-    )
-    centres = value.get("centre_px")
-    if centres is not None:
-        centres = _per_camera(
-            centres, n_cameras, key="kinematics.undistortion.centre_px", spec_source=spec_source
-        )
-    for c, entry in enumerate(entries):
-        key = f"kinematics.undistortion.grid_images[{c}]"
-        if not isinstance(entry, str):
-            raise DataError(spec_source, f"must be a path, got {entry!r}", where=f"key '{key}'")
-        image_path = _resolve(trial_dir, entry, where=f"key '{key}'", spec_source=spec_source)
-        _record(files, f"undistortion.grid_images[{c}]", image_path)
-        centre = None
-        if centres is not None and centres[c] is not None:
-            centre = centres[c]
-            if not (
-                isinstance(centre, list)
-                and len(centre) == 2
-                and all(isinstance(v, (int, float)) for v in centre)
-            ):
-                raise DataError(
-                    spec_source,
-                    f"must be [x, y] in pixels, got {centre!r}",
-                    where=f"key 'kinematics.undistortion.centre_px[{c}]'",
-                )
-        options = {
-            "spacing_px": spacing,
-            "centre_px": None if centre is None else tuple(float(v) for v in centre),
-            "polarity": polarity,
-            "n_neighbours": int(config["lwm_neighbours"]),
-            "min_area_px": float(config["grid_min_blob_area_px"]),
-            "max_area_px": float(config["grid_max_blob_area_px"]),
-            "min_circularity": float(config["grid_min_circularity"]),
-            "area_tolerance": float(config["grid_blob_area_tolerance"]),
-            "match_tolerance": float(config["grid_match_tolerance"]),
-            "refine_iterations": int(config["undistort_refine_iterations"]),
-            "lookup_step_px": float(config["undistort_lookup_step_px"]),
-            "model": model_kind,
-        }
-        digest = files[f"undistortion.grid_images[{c}]"]["sha256"]
-        cache_key = repr((digest, sorted(options.items())))
-        model = _MODELS.get(cache_key)
-        if (
-            model is None
-        ):  # a session's grid image, shared by its trials, is fitted once per process
-            model = fit_undistortion(
-                read_grid_image(image_path), source=os.fspath(image_path), **options
-            )
-            model.info.update(
-                {"image": os.fspath(image_path), "image_sha256": digest, "model": model_kind}
-            )
-            _remember(cache_key, model)
-        _agree(image_sizes, c, model.image_size_px, image_path, spec_source)
-        models.append(model)
-    return models
-
-
-def _remember(key: str, model) -> None:
-    if len(_MODELS) >= 8:
-        _MODELS.pop(next(iter(_MODELS)))
-    _MODELS[key] = model

@@ -83,6 +83,29 @@ def test_body_mass_in_grams_is_refused_with_a_message_saying_so(tmp_path):
         (lambda s: s["sync"].pop("kinematics_trigger_frame"), "sync"),
         (lambda s: s.update(unknown_key=1), "(top level)"),
         (lambda s: s["kinematics"].update(format="vicon"), "kinematics.format"),
+        # the x-ray reader relies on these (it does not check them again)
+        (lambda s: s["kinematics"].update(frame_rate_hz=0), "kinematics.frame_rate_hz"),
+        (lambda s: s["kinematics"].update(first_frame=1.5), "kinematics.first_frame"),
+        (
+            lambda s: s["kinematics"]["pixel_convention"].update(origin=2),
+            "kinematics.pixel_convention.origin",
+        ),
+        (
+            lambda s: s["kinematics"]["pixel_convention"].update(distorted="no"),
+            "kinematics.pixel_convention.distorted",
+        ),
+        (
+            lambda s: s["kinematics"]["pixel_convention"].update(y_axis="left"),
+            "kinematics.pixel_convention.y_axis",
+        ),
+        (
+            lambda s: s["kinematics"].update(undistortion={"grid_spacing_px": 0}),
+            "kinematics.undistortion.grid_spacing_px",
+        ),
+        (
+            lambda s: s["kinematics"].update(lab_frame={"rotation": [[1, 0], [0, 1]]}),
+            "kinematics.lab_frame.rotation",
+        ),
     ],
 )
 def test_schema_errors_name_the_key(tmp_path, mutate, key):

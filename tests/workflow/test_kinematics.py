@@ -363,8 +363,7 @@ def bad(spec_changes=None, landmarks=None, folder=DATA):
 @pytest.mark.parametrize(
     ("changes", "landmarks", "message", "where"),
     [
-        ({"format": "c3d"}, None, "must be one of", "key 'kinematics.format'"),
-        ({"frame_rate_hz": 0}, None, "must be in (0, inf] Hz", "key 'kinematics.frame_rate_hz'"),
+        ({"format": "c3d", "points_2d": None}, None, "unknown format", "key 'kinematics.format'"),
         (
             {"pixel_convention": None},
             None,
@@ -372,15 +371,9 @@ def bad(spec_changes=None, landmarks=None, folder=DATA):
             "key 'kinematics.pixel_convention'",
         ),
         (
-            {"pixel_convention": {"origin": 2, "y_axis": "down", "distorted": False}},
+            {"pixel_convention": {"origin": 0, "y_axis": "down"}},
             None,
-            "must be 0 or 1",
-            "key 'kinematics.pixel_convention.origin'",
-        ),
-        (
-            {"pixel_convention": {"origin": 0, "y_axis": "down", "distorted": "no"}},
-            None,
-            "true or false",
+            "required for 2-D exports",
             "key 'kinematics.pixel_convention.distorted'",
         ),
         ({"image_size_px": None}, None, "image height is needed", "key 'kinematics.image_size_px'"),
@@ -414,7 +407,6 @@ def bad(spec_changes=None, landmarks=None, folder=DATA):
             "proper rotation",
             "key 'kinematics.lab_frame'",
         ),
-        ({"first_frame": 1.5}, None, "integer frame number", "key 'kinematics.first_frame'"),
         ({"points_2d": None}, None, "needs its 2-D points", "key 'kinematics.points_2d'"),
         ({"format": "dltdv", "points_2d": None}, None, "xypts", "key 'kinematics.points_2d'"),
         ({}, {"hip_l": "hipR"}, "marker 'hipR' is not in", "key 'landmarks.hip_l'"),
