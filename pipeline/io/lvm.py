@@ -191,25 +191,8 @@ def _number(field: str, decimal: str) -> float:
 
 
 def _parse_segment(lines, index, sep, decimal, x_columns, source):
-    seg_header: dict[str, list[str]] = {}
-    notes = []
-    header_lines: dict[str, int] = {}
-    while True:
-        if index >= len(lines):
-            raise DataError(
-                source,
-                f"segment header never ends (no {END_OF_HEADER} line): truncated?",
-                where=f"line {index}",
-            )
-        fields = lines[index].split(sep)
-        index += 1
-        if fields[0] == END_OF_HEADER:
-            break
-        if fields[0] == "Notes":
-            notes.append(sep.join(fields[1:]).strip(sep))
-        elif fields[0]:
-            seg_header[fields[0]] = fields[1:]
-            header_lines[fields[0]] = index
+    """One segment: its header, column names and data block; ``(segment, next line index)``."""
+    seg_header, notes, header_lines, index = _segment_header(lines, index, sep, source)
     if "Channels" not in seg_header:
         raise DataError(source, "segment header has no 'Channels' line", where=f"line {index - 1}")
     try:
@@ -218,44 +201,9 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
         raise DataError(
             source, "Channels must be an integer", where=f"line {header_lines['Channels']}"
         ) from None
-    stride = 2 if x_columns == "Multi" else 1
-
-    def per_channel(key: str, default: str) -> list[str]:
-        fields = seg_header.get(key)
-        if fields is None:
-            return [default] * n_channels
-        return [fields[stride * k] if stride * k < len(fields) else "" for k in range(n_channels)]
-
-    delta_fields = per_channel("Delta_X", "")
-    delta_x = []
-    for k, field in enumerate(delta_fields):
-        try:
-            delta_x.append(_number(field, decimal) if field else float("nan"))
-        except ValueError:
-            raise DataError(
-                source,
-                f"Delta_X of channel {k + 1} is not a number: {field!r}",
-                where=f"line {header_lines['Delta_X']}",
-            ) from None
-    x0 = []
-    for field in per_channel("X0", "0"):
-        try:
-            x0.append(_number(field, decimal) if field else 0.0)
-        except ValueError:
-            raise DataError(
-                source, f"X0 is not a number: {field!r}", where=f"line {header_lines['X0']}"
-            ) from None
-    samples = []
-    for field in per_channel("Samples", ""):
-        try:
-            samples.append(int(field) if field else None)
-        except ValueError:
-            raise DataError(
-                source,
-                f"Samples is not an integer: {field!r}",
-                where=f"line {header_lines['Samples']}",
-            ) from None
-    units = per_channel("Y_Unit_Label", "")
+    delta_x, x0, samples, units = _per_channel_header(
+        seg_header, header_lines, n_channels, x_columns, decimal, source
+    )
 
     if index >= len(lines):
         raise DataError(
@@ -321,6 +269,116 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
             has_comment,
             source,
         )
+    time = _segment_time(
+        x_columns,
+        values,
+        x_values,
+        delta_x,
+        x0,
+        samples,
+        header_lines,
+        names_line,
+        first_data_line,
+        source,
+    )
+    return (
+        {
+            "names": names,
+            "names_line": names_line,
+            "units": units,
+            "delta_x": delta_x,
+            "samples": samples,
+            "notes": notes,
+            "time": time,
+            "values": values,
+            "comments": comments,
+            "first_data_line": first_data_line,
+        },
+        index,
+    )
+
+
+def _segment_header(lines, index, sep, source):
+    """The segment header's ``key -> fields``, its notes and each key's line, up to ``***End_of_Header***``."""
+    seg_header: dict[str, list[str]] = {}
+    notes = []
+    header_lines: dict[str, int] = {}
+    while True:
+        if index >= len(lines):
+            raise DataError(
+                source,
+                f"segment header never ends (no {END_OF_HEADER} line): truncated?",
+                where=f"line {index}",
+            )
+        fields = lines[index].split(sep)
+        index += 1
+        if fields[0] == END_OF_HEADER:
+            break
+        if fields[0] == "Notes":
+            notes.append(sep.join(fields[1:]).strip(sep))
+        elif fields[0]:
+            seg_header[fields[0]] = fields[1:]
+            header_lines[fields[0]] = index
+    return seg_header, notes, header_lines, index
+
+
+def _per_channel_header(seg_header, header_lines, n_channels, x_columns, decimal, source):
+    """Delta_X, X0, Samples and Y_Unit_Label of each channel (NaN, 0, None, "" where absent)."""
+    stride = 2 if x_columns == "Multi" else 1
+
+    def per_channel(key: str, default: str) -> list[str]:
+        fields = seg_header.get(key)
+        if fields is None:
+            return [default] * n_channels
+        return [fields[stride * k] if stride * k < len(fields) else "" for k in range(n_channels)]
+
+    delta_fields = per_channel("Delta_X", "")
+    delta_x = []
+    for k, field in enumerate(delta_fields):
+        try:
+            delta_x.append(_number(field, decimal) if field else float("nan"))
+        except ValueError:
+            raise DataError(
+                source,
+                f"Delta_X of channel {k + 1} is not a number: {field!r}",
+                where=f"line {header_lines['Delta_X']}",
+            ) from None
+    x0 = []
+    for field in per_channel("X0", "0"):
+        try:
+            x0.append(_number(field, decimal) if field else 0.0)
+        except ValueError:
+            raise DataError(
+                source, f"X0 is not a number: {field!r}", where=f"line {header_lines['X0']}"
+            ) from None
+    samples = []
+    for field in per_channel("Samples", ""):
+        try:
+            samples.append(int(field) if field else None)
+        except ValueError:
+            raise DataError(
+                source,
+                f"Samples is not an integer: {field!r}",
+                where=f"line {header_lines['Samples']}",
+            ) from None
+    units = per_channel("Y_Unit_Label", "")
+    return delta_x, x0, samples, units
+
+
+def _segment_time(
+    x_columns,
+    values,
+    x_values,
+    delta_x,
+    x0,
+    samples,
+    header_lines,
+    names_line,
+    first_data_line,
+    source,
+):
+    """The segment's time base (s): from Delta_X and X0 (``X_Columns No``), or its time column(s)."""
+    n_channels = len(delta_x)
     if x_columns == "No":
         valid = [
             k
@@ -356,21 +414,7 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
                     f"time column {col + 1} ({xs[row, col]:g} s) differs from the first ({time[row]:g} s); channels with their own time bases are not supported",
                     where=f"line {first_data_line + row}",
                 )
-    return (
-        {
-            "names": names,
-            "names_line": names_line,
-            "units": units,
-            "delta_x": delta_x,
-            "samples": samples,
-            "notes": notes,
-            "time": time,
-            "values": values,
-            "comments": comments,
-            "first_data_line": first_data_line,
-        },
-        index,
-    )
+    return time
 
 
 def _fast_block(block, sep, decimal, n_fields, max_fields, value_cols, x_cols):
