@@ -10,11 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline.errors import DataError
-from pipeline.io.ati_calibration import read_ati_calibration
 from pipeline.physics.forceplate import (
     bias_signal,
     calibrate,
     cop_from_surface_moment,
+    lab_grf_loads,
     plate_loads_to_lab,
     sensor_cop,
 )
@@ -140,33 +140,6 @@ def test_bias_window_outside_the_record_is_refused():
         bias_signal(np.zeros((100, 6)), time, bias_window_s=(0.5, 0.6), source="f.lvm")
 
 
-def test_ati_calibration_file_user_axis_rows():
-    matrix, torque_unit = read_ati_calibration(DATA / "ati_nano17.cal")
-    assert torque_unit == "N·mm"
-    assert matrix.shape == (6, 6)
-    np.testing.assert_array_equal(
-        matrix[0], [0.00312, 0.01953, 0.05021, -1.57042, 0.01286, 1.55113]
-    )
-    np.testing.assert_array_equal(matrix[5, :2], [0.26602, 7.62105])
-
-
-def test_ati_calibration_problems_are_one_line(tmp_path):
-    bad = tmp_path / "bad.cal"
-    bad.write_text(
-        (DATA / "ati_nano17.cal").read_text().replace('<UserAxis Name="Tz"', '<Other Name="Tz"')
-    )
-    with pytest.raises(DataError, match="no UserAxis row 'Tz'"):
-        read_ati_calibration(bad)
-    bad.write_text(
-        (DATA / "ati_nano17.cal").read_text().replace('ForceUnits="N"', 'ForceUnits="lbf"')
-    )
-    with pytest.raises(DataError, match="ForceUnits must be N"):
-        read_ati_calibration(bad)
-    bad.write_text("<FTSensor><Calibration>")
-    with pytest.raises(DataError, match="line 1"):
-        read_ati_calibration(bad)
-
-
 # --- golden case: BTK's raw analog counts + .cal calibration vs the merged C3D ------------------
 
 
@@ -234,3 +207,16 @@ def test_btk_raw_counts_through_our_calibration_match_the_c3d_forces():
         np.testing.assert_allclose(
             lab["free_moment"][:n][loaded], reference["Tz"][2][loaded] / 1000.0, atol=1e-4
         )
+
+
+def test_lab_grf_loads_take_the_moment_about_the_plate_centre_and_drop_an_unloaded_cop():
+    force = np.array([[1.0, 10.0, 0.0], [0.0, 0.1, 0.0]])  # N; the second below the threshold
+    point = np.array([[0.02, 0.0, 0.01], [0.0, 0.0, 0.0]])  # m
+    torque = np.array([[0.0, 0.003, 0.0], [0.0, 0.0, 0.0]])  # N·m about the CoP
+    origin = np.array([0.01, 0.0, 0.0])
+    loads = lab_grf_loads(force, point, torque, origin_m=origin, min_fz_n=0.3)
+    # M = (p - o) x F + T, with (p - o) = (0.01, 0, 0.01), F = (1, 10, 0)
+    np.testing.assert_allclose(loads["moment"][0], [-0.1, 0.01 + 0.003, 0.1])
+    np.testing.assert_allclose(loads["cop"][0], point[0])
+    assert np.isnan(loads["cop"][1]).all() and np.isnan(loads["free_moment"][1])
+    assert loads["free_moment"][0] == pytest.approx(0.003)

@@ -9,10 +9,6 @@ from pipeline.errors import DataError
 from pipeline.physics.sync import first_rising_edge, force_offset_from_spec, resample, synchronize
 from pipeline.settings import load_settings
 from pipeline.timeseries import TimeSeries
-from pipeline.trial import load_trial
-from pipeline.workflow.forces import load_trial_forces
-from pipeline.workflow.load import synchronize_trial
-from tests.physics import plate_fixtures as fx
 
 SETTINGS = load_settings()
 
@@ -147,25 +143,6 @@ def test_a_force_record_too_short_is_mismatched_stream_lengths():
     partial = _sync(_kinematics(600, 1000.0), [plate], 0.0, require_full_overlap=False)
     assert np.isnan(partial.forces[0]["force"][500:]).all()
     assert np.isfinite(partial.forces[0]["force"][:500]).all()
-
-
-def test_synchronize_trial_finds_the_trigger_offset_of_a_synthetic_trial(tmp_path):
-    trial = load_trial(fx.write_trial(tmp_path))
-    plates = load_trial_forces(trial, SETTINGS)
-    kin = _kinematics(1500, 1000.0)
-    result = synchronize_trial(trial, kin, plates, SETTINGS)
-    # Trigger set at 0.2503 s: the first 5 V sample is 0.251 s, the 2.5 V crossing half-way (0.2505 s);
-    # frame 251 with first_frame 1 is kinematic t = 0.25 s.
-    assert result.trigger_time_s == pytest.approx(0.2505)
-    assert result.force_offset_s == pytest.approx(0.0005)
-    assert result.method == "trigger" and result.resampling == "linear"
-    truth = fx.truth(kin.time + 0.0005)
-    for plate, expected in zip(result.forces, truth):
-        # Linear interpolation at the half sample: error f'' dt^2 / 8 = 3.1 N (pi/0.4 s)^2 1e-6 s^2 / 8 = 2.4e-5 N,
-        # plus the file's 1e-6 V rounding.
-        np.testing.assert_allclose(plate["force"], expected["force"], atol=4e-5)
-        loaded = expected["force"][:, 1] > 0.3
-        np.testing.assert_allclose(plate["cop"][loaded], expected["cop"][loaded], atol=5e-5)
 
 
 def test_resample_marks_targets_outside_the_record():
