@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from pipeline.constants import GRAVITY_M_S2
 from pipeline.errors import DataError
 from pipeline.settings import load_settings
 
@@ -38,3 +39,8 @@ def test_bad_settings_file_names_the_key(tmp_path, text, named):
         load_settings(path)
     assert named in str(info.value)
     assert str(path) in str(info.value)
+
+
+def test_the_default_gravity_setting_is_the_solver_constant():
+    # the pipeline reads g from [com] only; the solver's SI conversion from the constant
+    assert load_settings()["com"]["gravity_m_s2"] == GRAVITY_M_S2

@@ -26,13 +26,15 @@ from pipeline.errors import DataError
 from pipeline.io.landmark_data import (
     Points2D,
     Points3D,
+    data_lines,
+    looks_numeric,
     parse_camera_columns,
     parse_numeric_lines,
     parse_xyz_columns,
     read_text_lines,
     split_fields,
 )
-from pipeline.io.xmalab import _data_lines, _looks_numeric, read_dlt_coefficients
+from pipeline.io.xmalab import read_dlt_coefficients
 
 __all__ = [
     "read_dlt_coefficients",
@@ -47,13 +49,13 @@ def _header_and_rows(path: str | os.PathLike, what: str) -> tuple[str, list[str]
     source = os.fspath(path)
     lines = read_text_lines(path)
     header = split_fields(lines[0], ",")
-    if header and all(_looks_numeric(cell) for cell in header if cell):
+    if header and all(looks_numeric(cell) for cell in header if cell):
         raise DataError(
             source,
             f"no header row (a DLTdv {what} file starts with its column names)",
             where="line 1",
         )
-    return source, header, _data_lines(lines)
+    return source, header, data_lines(lines)
 
 
 def _parse(rows: list[str], *, source: str, header: list[str]):

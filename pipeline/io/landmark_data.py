@@ -445,3 +445,20 @@ def frame_numbers(column: np.ndarray, *, source: str, first_line_number: int) ->
             where=f"line {first_line_number + row}, column 1",
         )
     return frames
+
+
+def data_lines(lines: list[str]) -> list[str]:
+    """Lines after the header, without trailing blank lines (an interior blank line stays: it is an error)."""
+    body = lines[1:]
+    while body and not body[-1].strip():
+        body.pop()
+    return body
+
+
+def looks_numeric(cell: str) -> bool:
+    """True for a number or a NaN cell (a header row of numbers is no header)."""
+    try:
+        float(cell)
+    except ValueError:
+        return cell in ("NaN", "nan")
+    return True

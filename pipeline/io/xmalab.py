@@ -30,7 +30,9 @@ from pipeline.errors import DataError
 from pipeline.io.landmark_data import (
     Points2D,
     Points3D,
+    data_lines,
     frame_numbers,
+    looks_numeric,
     parse_camera_columns,
     parse_numeric_lines,
     parse_numeric_rows,
@@ -41,22 +43,6 @@ from pipeline.io.landmark_data import (
 
 _OFFSET_PREFIX = re.compile(r"^((?:cam\d+_offset,?)+)")
 _OFFSET_CELL = re.compile(r"cam(\d+)_offset")
-
-
-def _data_lines(lines: list[str]) -> list[str]:
-    """Lines after the header, without trailing blank lines (an interior blank line stays: it is an error)."""
-    body = lines[1:]
-    while body and not body[-1].strip():
-        body.pop()
-    return body
-
-
-def _looks_numeric(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return cell in ("NaN", "nan")
-    return True
 
 
 def read_xmalab_2d(path: str | os.PathLike) -> Points2D:
@@ -88,7 +74,7 @@ def read_xmalab_2d(path: str | os.PathLike) -> Points2D:
         n_offsets = len(_OFFSET_CELL.findall(match.group(1)))
         header_line = header_line[match.end() :]
     header = split_fields(header_line, ",")
-    if header and all(_looks_numeric(cell) for cell in header if cell):
+    if header and all(looks_numeric(cell) for cell in header if cell):
         raise DataError(
             source, "no header row (export the 2-D points with the header option)", where="line 1"
         )
@@ -101,7 +87,7 @@ def read_xmalab_2d(path: str | os.PathLike) -> Points2D:
         )
     full_header = [f"cam{j}_offset" for j in range(n_offsets)] + header
     values = parse_numeric_lines(
-        _data_lines(lines), delimiter=",", source=source, first_line_number=2, header=full_header
+        data_lines(lines), delimiter=",", source=source, first_line_number=2, header=full_header
     )
     offsets = values[:, :n_offsets] if n_offsets else None
     xy = values[:, n_offsets:][:, columns]
@@ -131,7 +117,7 @@ def read_xmalab_3d(path: str | os.PathLike) -> Points3D:
     source = os.fspath(path)
     lines = read_text_lines(path)
     header = split_fields(lines[0], ",")
-    if header and all(_looks_numeric(cell) for cell in header if cell):
+    if header and all(looks_numeric(cell) for cell in header if cell):
         raise DataError(
             source, "no header row (export the 3-D points with the header option)", where="line 1"
         )
@@ -147,7 +133,7 @@ def read_xmalab_3d(path: str | os.PathLike) -> Points3D:
             where="line 1",
         )
     values = parse_numeric_lines(
-        _data_lines(lines), delimiter=",", source=source, first_line_number=2, header=header
+        data_lines(lines), delimiter=",", source=source, first_line_number=2, header=header
     )
     frames = None
     if has_frame:

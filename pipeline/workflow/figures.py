@@ -14,14 +14,14 @@ only, so they show exactly what the numbers were computed from.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from pipeline.constants import GRAVITY_M_S2
 from pipeline.fileio import atomic_path
-from pipeline.workflow.outputs import safe_name
+from pipeline.workflow.outputs import ProcessResult, safe_name
 
 
 def _pyplot():
@@ -51,7 +51,12 @@ def _plates(series: pd.DataFrame) -> list[int]:
 
 
 def trial_check_figure(
-    trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame, destination
+    trial: pd.Series,
+    steps: pd.DataFrame,
+    series: pd.DataFrame,
+    destination: str | os.PathLike,
+    *,
+    gravity_m_s2: float,
 ) -> Path:
     """One trial's check figure (four panels), written atomically as PNG.
 
@@ -65,10 +70,12 @@ def trial_check_figure(
         The trial's per-sample series (``series/<trial_id>.parquet``).
     destination : path-like
         The PNG to write.
+    gravity_m_s2 : float
+        For the body weight (the settings' ``[com] gravity_m_s2``).
     """
     plt = _pyplot()
     t = series["time_s"].to_numpy()
-    weight = float(trial["body_mass_kg"]) * GRAVITY_M_S2
+    weight = float(trial["body_mass_kg"]) * gravity_m_s2
     fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
     status = "accepted" if bool(trial["accepted"]) else f"REJECTED: {trial['reject_reasons']}"
     fig.suptitle(f"trial {trial['trial_id']} (animal {trial['animal_id']}) — {status}", fontsize=11)
@@ -175,6 +182,7 @@ def normalized_stance_forces(
     series_by_trial: dict[str, pd.DataFrame],
     trials: pd.DataFrame,
     *,
+    gravity_m_s2: float,
     n_points: int = 101,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every stance's vertical and fore–aft GRF (body weights) resampled to 0–100 % of stance.
@@ -195,7 +203,7 @@ def normalized_stance_forces(
         inside = (t >= row.touchdown_s) & (t <= row.takeoff_s)
         if inside.sum() < 3:
             continue
-        weight = float(masses.loc[row.trial_id]) * GRAVITY_M_S2
+        weight = float(masses.loc[row.trial_id]) * gravity_m_s2
         stance = (t[inside] - row.touchdown_s) / (row.takeoff_s - row.touchdown_s) * 100.0
         vertical.append(
             np.interp(
@@ -215,11 +223,18 @@ def normalized_stance_forces(
 
 
 def grf_summary_figure(
-    steps: pd.DataFrame, series_by_trial: dict[str, pd.DataFrame], trials: pd.DataFrame, destination
+    steps: pd.DataFrame,
+    series_by_trial: dict[str, pd.DataFrame],
+    trials: pd.DataFrame,
+    destination: str | os.PathLike,
+    *,
+    gravity_m_s2: float,
 ) -> Path:
     """Fig. 2A: GRF normalized to stance, mean ± s.d. over all stances (PNG)."""
     plt = _pyplot()
-    percent, vertical, fore_aft = normalized_stance_forces(steps, series_by_trial, trials)
+    percent, vertical, fore_aft = normalized_stance_forces(
+        steps, series_by_trial, trials, gravity_m_s2=gravity_m_s2
+    )
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     for ax, values, name in ((axes[0], vertical, "vertical"), (axes[1], fore_aft, "fore–aft")):
         if len(values):
@@ -237,7 +252,13 @@ def grf_summary_figure(
     return _save(fig, Path(destination))
 
 
-def write_figures(processed, fig_dir, *, check_figures: bool = True) -> list[Path]:
+def write_figures(
+    processed: ProcessResult,
+    fig_dir: str | os.PathLike,
+    *,
+    gravity_m_s2: float,
+    check_figures: bool = True,
+) -> list[Path]:
     """The batch figure, and one check figure per processed trial when asked.
 
     Parameters
@@ -245,13 +266,21 @@ def write_figures(processed, fig_dir, *, check_figures: bool = True) -> list[Pat
     processed : pipeline.workflow.outputs.ProcessResult
     fig_dir : path-like
         Folder of the figures (``trials/<trial_id>.png`` for the per-trial ones).
+    gravity_m_s2 : float
+        For the body weights (the settings' ``[com] gravity_m_s2``, as in the tables).
+    check_figures : bool
+        Also one check figure per trial.
     """
     fig_dir = Path(fig_dir)
     written = []
     if len(processed.steps):
         written.append(
             grf_summary_figure(
-                processed.steps, processed.series, processed.trials, fig_dir / "grf_normalized.png"
+                processed.steps,
+                processed.series,
+                processed.trials,
+                fig_dir / "grf_normalized.png",
+                gravity_m_s2=gravity_m_s2,
             )
         )
     if check_figures:
@@ -261,7 +290,11 @@ def write_figures(processed, fig_dir, *, check_figures: bool = True) -> list[Pat
             series = processed.series[row["trial_id"]]
             written.append(
                 trial_check_figure(
-                    row, steps, series, fig_dir / "trials" / f"{safe_name(row['trial_id'])}.png"
+                    row,
+                    steps,
+                    series,
+                    fig_dir / "trials" / f"{safe_name(row['trial_id'])}.png",
+                    gravity_m_s2=gravity_m_s2,
                 )
             )
     return written

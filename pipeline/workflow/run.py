@@ -36,15 +36,15 @@ from pipeline.scan import load_scan
 from pipeline.trial import find_trials
 from pipeline.workflow import figures, overlay, stats
 from pipeline.workflow.batch import process_trials
-from pipeline.workflow.outputs import check_output_folder, write_outputs
+from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
 
 
 @dataclass
 class RunResult:
     """What :func:`run_batch` produced."""
 
-    process: Any
-    statistics: Any
+    process: ProcessResult
+    statistics: stats.StatisticsResult
     overlay: pd.DataFrame | None
     written: list[Path] = field(default_factory=list)
     manifest: dict[str, Any] = field(default_factory=dict)
@@ -146,7 +146,9 @@ def run_batch(
         written += stats.write_statistics(statistics, out / "stats")
         overlay_table, overlay_files = _overlay(statistics.trial_table, out, map_path=map_path)
         written += overlay_files
-    written += _figures(processed, out, check_figures=check_figures)
+    written += _figures(
+        processed, out, gravity_m_s2=settings["com"]["gravity_m_s2"], check_figures=check_figures
+    )
 
     options = {
         "map": str(map_path) if map_path else None,
@@ -196,5 +198,12 @@ def _overlay(
     return points, files
 
 
-def _figures(processed, out: Path, *, check_figures: bool) -> list[Path]:
-    return figures.write_figures(processed, out / "figures", check_figures=check_figures)
+def _figures(
+    processed: ProcessResult, out: Path, *, gravity_m_s2: float, check_figures: bool
+) -> list[Path]:
+    return figures.write_figures(
+        processed,
+        out / "figures",
+        gravity_m_s2=float(gravity_m_s2),
+        check_figures=check_figures,
+    )
