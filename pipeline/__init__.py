@@ -2,8 +2,10 @@
 
 The package is organized by the data flow (see ARCHITECTURE.md)::
 
-    ingest/ -> sync -> filter -> events -> com -> legs -> params -> criteria -> stats
-    bslip/  (the dimensionless BSLIP solver)  -> scan/ (parameter maps)  -> overlay
+    io/ (readers) -> trial/ (trial.json) -> physics/ (plates, x-ray, sync, filter)
+      -> method/ (events, stances, com, legs, params, energy, criteria)
+      -> workflow/ (load, process, batch, run, stats, overlay, figures) -> commands/, cli
+    bslip/  (the dimensionless BSLIP solver)  -> scan/ (parameter maps)  -> maps/, perturb/
 
 Importing :mod:`pipeline` has no side effects; subpackages are imported on use.
 """
