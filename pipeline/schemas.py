@@ -40,6 +40,7 @@ def _key_path(error: Any) -> str:
 
 def schema_problems(instance: Any, schema_name: str) -> list[tuple[str, str]]:
     """All schema violations of ``instance`` as ``(key path, message)`` pairs, sorted by key."""
+    # jsonschema loads only when a document is validated
     import jsonschema
 
     schema = load_schema(schema_name)

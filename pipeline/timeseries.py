@@ -141,6 +141,7 @@ class TimeSeries:
 
         Vector channels of shape (n, 3) become ``<name>_x``, ``<name>_y``, ``<name>_z``.
         """
+        # pandas (heavy) loads only when this is called
         import pandas as pd
 
         columns: dict[str, np.ndarray] = {f"time_{self.time_unit}": self.time}

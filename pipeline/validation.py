@@ -9,6 +9,8 @@ import math
 from collections.abc import Collection
 from typing import Any
 
+import numpy as np
+
 from pipeline.errors import DataError
 
 
@@ -95,8 +97,6 @@ def check_increasing_time(
     ...
     pipeline.errors.DataError: f.csv: column 'time', line 4: duplicated time 0.001 s (same as the previous sample)
     """
-    import numpy as np
-
     values = np.asarray(time, dtype=float)
 
     def _where(index: int) -> str:
@@ -144,8 +144,6 @@ def uniform_sample_rate(
     >>> uniform_sample_rate([0.0, 0.001, 0.002, 0.003], source="f.csv", jitter_fraction=0.01)
     1000.0
     """
-    import numpy as np
-
     values = np.asarray(time, dtype=float)
     if values.size < 2:
         raise DataError(source, f"needs at least two samples, got {values.size}", where=where)

@@ -13,6 +13,7 @@ rotated into the C3D's global frame.
 from __future__ import annotations
 
 import os
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,8 +90,6 @@ def _truncation_problem(path: str | os.PathLike) -> str | None:
     parameter section (Intel or MIPS; DEC files and files with more frames than the
     header's 16-bit word holds are not checked).
     """
-    import struct
-
     with open_raw(path, "rb") as handle:
         header = handle.read(512)
         if len(header) < 512:
@@ -142,6 +141,7 @@ def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
         Unreadable file, duplicated analog labels, or inconsistent
         FORCE_PLATFORM parameters (naming the parameter).
     """
+    # ezc3d (compiled C3D library) loads only when a C3D file is read or written
     import ezc3d
 
     source = str(path)
@@ -292,6 +292,7 @@ def write_type4_c3d(
     :func:`pipeline.physics.forceplate.c3d_platform_forces` read the file back to the same ground reaction
     (tested).
     """
+    # ezc3d (compiled C3D library) loads only when a C3D file is read or written
     import ezc3d
 
     time = np.asarray(time, dtype=float)

@@ -15,7 +15,9 @@ line and column of the first cell that is not a number.
 
 from __future__ import annotations
 
+import io
 import os
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -230,8 +232,6 @@ def parse_camera_columns(
     >>> m, n, c.tolist()
     (['a'], 2, [[[0, 1], [2, 3]]])
     """
-    import re
-
     pattern = re.compile(r"^(?P<marker>.+)_cam(?P<camera>\d+)_(?P<axis>[A-Za-z])$")
     found: dict[str, dict[int, dict[str, int]]] = {}
     axes_seen: set[str] = set()
@@ -320,8 +320,6 @@ def parse_xyz_columns(
     suffixes : list of str
         The ``hz`` group of each marker ("" when absent).
     """
-    import re
-
     pattern = re.compile(rf"^(?P<marker>.+?){suffix_pattern}_(?P<axis>[XYZ])$")
     found: dict[str, dict[str, int]] = {}
     suffix_of: dict[str, str] = {}
@@ -386,8 +384,7 @@ def parse_numeric_lines(
     -------
     ndarray, shape (len(lines), len(header))
     """
-    import io
-
+    # pandas (heavy) loads only when this is called
     import pandas as pd
 
     expected = len(header) - 1

@@ -21,6 +21,7 @@ missing fields.
 
 from __future__ import annotations
 
+import io
 import os
 
 import numpy as np
@@ -429,8 +430,7 @@ def _fast_block(block, sep, decimal, n_fields, max_fields, value_cols, x_cols):
     counts = [line.count(sep) for line in block]
     if min(counts) < n_fields - 1 or max(counts) > max_fields - 1:
         return None
-    import io
-
+    # pandas (heavy) loads only when this is called
     import pandas as pd
 
     wanted = sorted(set(value_cols) | set(x_cols))

@@ -42,6 +42,7 @@ def read_tdms(path: str | os.PathLike, *, group: str | None = None) -> TimeSerie
         Unreadable file, unknown or ambiguous group, channels of different
         lengths or increments, or a missing ``wf_increment``.
     """
+    # npTDMS loads only when a TDMS file is read
     from nptdms import TdmsFile
 
     source = str(path)

@@ -25,6 +25,7 @@ from pipeline.workflow.outputs import ProcessResult, safe_name
 
 
 def _pyplot():
+    # matplotlib (heavy) loads only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")

@@ -173,6 +173,7 @@ def overlay_figure(points: pd.DataFrame, background: MapSlice, destination) -> N
     Filled markers are inside the periodic domain (a solution exists at the bird's
     own GR), open markers outside; one marker shape per animal.
     """
+    # matplotlib (heavy) loads only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")

@@ -165,6 +165,7 @@ def correlation_table(
         One row per unordered pair: ``a``, ``b``, ``level`` ("trial" or "step"),
         ``n``, ``r``, ``p_value``, ``mark``.
     """
+    # SciPy submodules load only when this is called
     from scipy import stats as scipy_stats
 
     rows = []
@@ -263,6 +264,7 @@ def fit_regression(
         The mixed p-value is a Wald z-test, optimistic with as few animals as a
         typical study has (the paper's 4).
     """
+    # statsmodels (heavy) loads only when the models are fitted
     import statsmodels.api as sm
 
     clean = data[[response, predictor, "animal_id"]].dropna()
@@ -516,8 +518,6 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
     list of pathlib.Path
         The files written.
     """
-    from pathlib import Path
-
     out = Path(out_dir)
     written = [
         write_csv_atomic(out / "correlations.csv", result.correlations),

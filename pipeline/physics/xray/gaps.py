@@ -98,6 +98,7 @@ def fill_gaps(
     >>> bool(np.allclose(out, t**3 - 2 * t)), flag.nonzero()[0].tolist(), report.filled
     (True, [4, 5], [[5, 6]])
     """
+    # SciPy submodules load only when this is called
     from scipy.interpolate import CubicSpline
 
     values = np.asarray(values, dtype=float)

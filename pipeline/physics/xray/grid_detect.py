@@ -10,6 +10,7 @@ spacing) fitted to the inner dots, where the distortion is smallest. Pixels are 
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,6 +81,7 @@ def detect_grid_dots(
     ndarray, shape (n, 2)
         Dot centres (canonical px), in detection order.
     """
+    # OpenCV (heavy) loads only when a grid image is read, detected or drawn
     import cv2
 
     if polarity not in ("bright", "dark"):
@@ -179,8 +181,7 @@ def match_grid(
     ValueError
         Fewer than 9 dots, or no two perpendicular neighbours of the origin dot.
     """
-    from collections import deque
-
+    # SciPy submodules load only when this is called
     from scipy.spatial import cKDTree
 
     dots = np.asarray(dots, dtype=float)

@@ -115,6 +115,7 @@ def render_grid_image(
     -------
     ndarray of uint8, shape (height, width)
     """
+    # OpenCV (heavy) loads only when a grid image is read, detected or drawn
     import cv2
 
     width, height = image_size_px

@@ -54,6 +54,7 @@ class LocalWeightedMeanMap:
         The pairs are found from the control points' side (one ball query per control point, of its
         own radius, in a tree of the query points), so the result is exact for any spread of radii.
         """
+        # SciPy submodules load only when this is called
         from scipy.spatial import cKDTree
 
         balls = cKDTree(query).query_ball_point(self.control_points, self.radii)
@@ -169,6 +170,7 @@ def fit_local_weighted_mean(
     >>> bool(np.allclose(lwm([[50.0, 40.0]]), np.array([[50.0, 40.0]]) @ A.T + 5.0))
     True
     """
+    # SciPy submodules load only when this is called
     from scipy.spatial import cKDTree
 
     source_points = np.asarray(source_points, dtype=float)

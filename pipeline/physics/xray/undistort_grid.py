@@ -27,6 +27,7 @@ Pixel coordinates here are canonical (0-based, y down; :data:`pipeline.physics.x
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -83,6 +84,7 @@ class UndistortionModel:
         points = np.asarray(points, dtype=float)
         if exact or self.lookup_step_px <= 0:
             return self._undistort_exact(points)
+        # SciPy submodules load only when this is called
         from scipy.ndimage import map_coordinates
 
         origin, step, table_x, table_y = self._lookup_table()
@@ -102,8 +104,6 @@ class UndistortionModel:
 
     def content_digest(self) -> str:
         """SHA-256 of the mapping coefficients and settings (identifies a model across save/load)."""
-        import hashlib
-
         digest = hashlib.sha256()
         for mapping in (self.undistort_map, self.distort_map):
             for array in (mapping.control_points, mapping.coef_x, mapping.coef_y, mapping.radii):

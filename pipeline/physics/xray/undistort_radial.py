@@ -174,6 +174,7 @@ def fit_radial_model(
     -------
     RadialUndistortionModel
     """
+    # SciPy submodules load only when this is called
     from scipy.optimize import least_squares
 
     indices = lattice_positions(match.indices, match.lattice_deg)
