@@ -108,10 +108,6 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 def test_no_module_of_the_package_is_in_an_import_cycle():
+    # Every import counts, function-local ones and a package's __init__ importing its submodules.
     graph = grimp.build_graph("pipeline", include_external_packages=False)
-    # A package's __init__ importing its own submodules is not a cycle of the design.
-    for module in sorted(graph.modules):
-        for child in graph.find_children(module):
-            if graph.direct_import_exists(importer=module, imported=child):
-                graph.remove_import(importer=module, imported=child)
     assert _cycles(graph) == []

@@ -1,4 +1,4 @@
-"""The trial folder model: ``trial.json`` loaded, schema-checked and resolved.
+"""The trial model: :class:`Trial` and :class:`PlateSpec`, built from a checked ``trial.json``.
 
 A trial folder holds ``trial.json`` (validated by ``data_schemas/trial.schema.json``)
 and the lab's exports (x-ray landmarks under ``xray/``, force-plate files under
