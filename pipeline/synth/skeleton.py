@@ -222,7 +222,7 @@ def build_skeleton(
         Leg of foot 0 (feet alternate).
     hold_s : dict of int to float
         Hold time at fixed aperture before each touch-down (s), by foot index.
-    segment_table : pipeline.method.com.SegmentTable
+    segment_table : pipeline.io.segment_table.SegmentTable
         Masses and CoM fractions (the pipeline's table for the synthetic quail).
     com_bias_m : float
         Drift of the kinematic CoM along +x reached at the end of the recording (m), 0 for none.

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.method.com import load_segment_table
+from pipeline.io.segment_table import load_segment_table
 from pipeline.synth import forces as F
 from pipeline.synth import imaging
 from pipeline.synth import writers as W

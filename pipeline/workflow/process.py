@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.errors import DataError
+from pipeline.io.segment_table import load_segment_table
 from pipeline.method import com as com_stage
 from pipeline.method import criteria as criteria_stage
 from pipeline.method import energy as energy_stage
@@ -487,7 +488,7 @@ def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> Trial
     table_name = trial.segment_table or settings["com"]["default_segment_table"]
     if not str(table_name).startswith("builtin:"):
         table_name = trial.path(table_name, key="segment_table")  # refuses paths leaving the folder
-    table = com_stage.load_segment_table(table_name)
+    table = load_segment_table(table_name)
     return TrialMeta(
         trial_id=trial.trial_id,
         animal_id=trial.animal_id,

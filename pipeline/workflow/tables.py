@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pipeline.io.segment_table import SegmentTable
 from pipeline.method import com as com_stage
 from pipeline.method import criteria as criteria_stage
 from pipeline.method import events as events_stage
@@ -57,7 +58,7 @@ class TrialMeta:
     animal_id: str
     body_mass_kg: float
     plates: tuple[PlateGeometry, ...]
-    segment_table: com_stage.SegmentTable
+    segment_table: SegmentTable
     mirrored: bool = False
     source: str = "trial"
 

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.method.com import kinematic_com, load_segment_table
+from pipeline.io.segment_table import load_segment_table
+from pipeline.method.com import kinematic_com
 from pipeline.settings import load_settings
 from pipeline.synth.trials import FAIL_CRITERION, SynthOptions, build_trial, trial_rngs
 from pipeline.synth.writers import write_files

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from pipeline.errors import DataError
-from pipeline.method.com import Segment, SegmentTable
+from pipeline.io.segment_table import Segment, SegmentTable
 from pipeline.schemas import schema_problems
 from pipeline.settings import load_settings
 from pipeline.timeseries import TimeSeries
