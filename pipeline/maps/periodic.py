@@ -1,8 +1,8 @@
 """Scan evaluator of the periodic-solution maps (Andrada et al. 2013, sec. 2.3.2, 3.2, Fig. 4).
 
 At every grid point (k̂, φ0 | α0, Ê) the fixed-point searches of
-:mod:`pipeline.maps.search` run inside one compiled loop per chunk
-(:func:`pipeline.maps.search.search_chunk_nb`): the exhaustive symmetric search
+:mod:`pipeline.bslip.symmetric_search` and :mod:`pipeline.bslip.paper_search` run inside
+one compiled loop per chunk (:func:`pipeline.maps.search.search_chunk_nb`): the exhaustive symmetric search
 (bracketing every root of the symmetric residual over the admissible LTP heights),
 the paper's ten-start Newton seeding, or both (``options["search"]``). Returned
 per point (contract of :mod:`pipeline.scan.evaluator`): existence, the fixed
@@ -199,15 +199,15 @@ VARIABLES: dict[str, dict[str, str]] = {
 
 
 def status_name(code: int) -> str:
-    """The status string of a search status code (see :mod:`pipeline.maps.search`).
+    """The status string of a search status code (see :mod:`pipeline.bslip.search_common`).
 
     Examples
     --------
     >>> status_name(0), status_name(1), status_name(102)
     ('ok', 'no_admissible_ltp', 'flight_not_allowed')
     """
+    from pipeline.bslip import search_common as S
     from pipeline.bslip.constants import STATUS_NAMES
-    from pipeline.maps import search as S
 
     names = {
         S.ST_OK: "ok",
@@ -258,7 +258,7 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
 def _option_vectors(
     options: dict[str, Any], *, energy_mode: int = 0, policy: str = "aperture"
 ) -> tuple[np.ndarray, np.ndarray]:
-    from pipeline.maps import search as S
+    from pipeline.bslip import search_common as S
 
     defaults = default_options()
     maps = {**defaults["maps"], **options.get("maps", {})}
@@ -325,6 +325,7 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     dict of str to ndarray, each of shape (n,)
         See :data:`VARIABLES`.
     """
+    from pipeline.bslip.search_common import ST_OK
     from pipeline.maps import search as S
 
     check_option(policy, ("aperture", "attack"), name="policy")
@@ -338,7 +339,7 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     S.search_chunk_nb(points, 0 if policy == "aperture" else 1, iopt, fopt, floats, ints)
     col = {name: floats[:, j] for j, name in enumerate(S.FLOAT_NAMES)}
     icol = {name: ints[:, j] for j, name in enumerate(S.INT_NAMES)}
-    exists = icol["status_code"] == S.ST_OK
+    exists = icol["status_code"] == ST_OK
     out: dict[str, np.ndarray] = {
         "exists": exists,
         "status": np.array([status_name(c) for c in icol["status_code"]], dtype=str),

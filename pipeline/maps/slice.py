@@ -6,7 +6,7 @@ slice at fixed GR is computed exactly: at the LTP (x̂_rel = 0, ŷ) with speed G
 the energy is Ê(ŷ) = ŷ + GR²/2 + (k̂ − ŷ)²/2 (sec. 2.3.2), so the symmetric
 fixed points of speed GR are the roots in ŷ of the symmetric residual at the
 energy Ê(ŷ) -- the same exhaustive search as the energy maps
-(:mod:`pipeline.maps.search`, ``energy_mode = 1``), over ψ = k̂ − ŷ > 1, ŷ > 0
+(:mod:`pipeline.bslip.symmetric_search`, ``energy_mode = 1``), over ψ = k̂ − ŷ > 1, ŷ > 0
 and the touch-down-reachable heights. The paper's Newton seeding needs a fixed
 energy and is not run here.
 """

@@ -1,4 +1,4 @@
-"""The fixed-point searches of pipeline/maps/search.py against the solver's own paths and analytic bounds."""
+"""The fixed-point searches of the periodic-solution maps (pipeline/maps/search.py) against the solver's own paths and analytic bounds."""
 
 from __future__ import annotations
 
@@ -6,14 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
-from pipeline.bslip.fixed_point import classify_stability, eigenvalues_2x2, fixed_point
-from pipeline.bslip.model import ltp_height_bounds
+from pipeline.bslip.fixed_point import fixed_point
 from pipeline.bslip.poincare import poincare_map, symmetric_residual
-from pipeline.maps import search as S
-from pipeline.maps.periodic import STABILITY_NAMES, fixed_points_at, search_points
+from pipeline.maps.periodic import fixed_points_at, search_points
 
 KNOWN = dict(k_hat=5.3, phi0_deg=65.0, energy_hat=10.0)
 
@@ -24,25 +20,6 @@ def grid_points(n_k, n_phi, n_e, *, seed=None):
     e = np.linspace(1.5, 15, n_e)
     kk, pp, ee = np.meshgrid(k, phi, e, indexing="ij")
     return np.column_stack([kk.ravel(), pp.ravel(), ee.ravel()])
-
-
-def test_admissible_interval_is_conditions_one_and_two_and_the_touchdown_bound():
-    for k_hat, phi0_deg, energy in [(5.3, 65.0, 10.0), (2.0, 70.0, 3.0), (9.0, 45.0, 9.0)]:
-        status, low, high = S.admissible_interval(k_hat, math.radians(phi0_deg), energy, 0, 0)
-        bounds = ltp_height_bounds(k_hat, energy)
-        lo = max(bounds[0], k_hat * math.cos(math.radians(phi0_deg)))
-        if lo >= bounds[1]:
-            assert status == S.ST_TOUCHDOWN_IMPOSSIBLE
-        else:
-            assert status == S.ST_OK
-            assert low == pytest.approx(lo, abs=1e-15) and high == pytest.approx(
-                bounds[1], abs=1e-15
-            )
-    # 2E - 2k + 1 <= 0: nothing admissible
-    assert S.admissible_interval(10.0, 1.0, 8.0, 0, 0)[0] == S.ST_NO_ADMISSIBLE_LTP
-    # fixed attack: the CoM must start below the touch-down height k sin(alpha0)
-    status, low, high = S.admissible_interval(5.3, math.radians(40.0), 10.0, 1, 0)
-    assert high == pytest.approx(5.3 * math.sin(math.radians(40.0)))
 
 
 def test_known_point_matches_the_solver_fixed_point():
@@ -152,19 +129,6 @@ def test_fixed_gr_mode_gives_the_orbit_of_the_energy_map():
     assert at_gr["orbit_energy_hat"][0] == pytest.approx(KNOWN["energy_hat"], abs=1e-8)
     assert at_gr["y_hat"][0] == pytest.approx(ours["y_hat"], abs=1e-8)
     assert at_gr["gr"][0] == pytest.approx(ours["gr"], abs=1e-12)
-
-
-matrices = st.lists(st.floats(-3, 3, allow_nan=False), min_size=4, max_size=4)
-
-
-@settings(max_examples=200, deadline=None, derandomize=True)
-@given(matrices)
-def test_stability_code_and_eigenvalues_match_the_solver(values):
-    J = np.array(values).reshape(2, 2)
-    l1r, l1i, l2r, l2i = S.eigen2(J)
-    ref = eigenvalues_2x2(J.tolist())
-    assert complex(l1r, l1i) == ref[0] and complex(l2r, l2i) == ref[1]
-    assert STABILITY_NAMES[S.classify_code(l1r, l1i, l2r, l2i)] == classify_stability(ref)
 
 
 def test_newton_flags_a_real_asymmetric_fixed_point_beside_the_symmetric_one():
