@@ -5,6 +5,7 @@ Public API (see ``docs/bslip.md`` for conventions, tolerances and a sketch):
 - :func:`fixed_point`, :func:`fixed_point_at_gr` -> :class:`FixedPointResult`
 - :func:`poincare_map` -> :class:`MapResult`; :func:`symmetric_residual` -> :class:`ResidualResult`
 - :func:`simulate`, :func:`simulate_fixed_point` -> :class:`Trajectory`; :class:`BirdScale` (SI)
+- :class:`SolverOptions`: the ``[solver]`` settings as one object (``options=`` of :func:`fixed_point`)
 - :mod:`pipeline.bslip.fast`: the numba kernels (nopython-callable), :mod:`pipeline.bslip.reference`:
   the scipy path.
 
@@ -21,6 +22,7 @@ from pipeline.bslip.fixed_point import (
     linearized_map,
 )
 from pipeline.bslip.model import ltp_height_bounds, ltp_speed, paper_seeds, total_energy
+from pipeline.bslip.options import SolverOptions
 from pipeline.bslip.poincare import MapResult, ResidualResult, poincare_map, symmetric_residual
 from pipeline.bslip.simulate import Trajectory, simulate, simulate_fixed_point
 from pipeline.bslip.units import BirdScale
@@ -31,6 +33,7 @@ __all__ = [
     "FixedPointResult",
     "MapResult",
     "ResidualResult",
+    "SolverOptions",
     "Trajectory",
     "classify_stability",
     "fixed_point",

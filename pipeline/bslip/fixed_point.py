@@ -17,7 +17,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from pipeline.bslip import constants as C
+from pipeline.bslip import fast
 from pipeline.bslip.model import acute_angle_deg, leg_angle, ltp_speed, paper_seeds
+from pipeline.bslip.options import SolverOptions
 from pipeline.bslip.poincare import PATHS, map_raw, resolve_policy, solver_option
 from pipeline.validation import check_option, check_range
 
@@ -250,6 +252,7 @@ def fixed_point(
     max_events=None,
     max_step_size=None,
     seeds=None,
+    options=None,
 ) -> FixedPointResult:
     """Symmetric grounded-running fixed point of P at (k̂, φ0 | α0, Ê), found as the paper does.
 
@@ -275,6 +278,10 @@ def fixed_point(
         Integrator options for the chosen path.
     seeds : sequence of float, optional
         Explicit ŷ starts (x̂_rel = 0) instead of the paper's.
+    options : SolverOptions, optional
+        The ``[solver]`` settings to start from (default: the packaged ones); every
+        keyword above that is given overrides its field (``rtol``, ``atol`` and
+        ``max_steps`` those of the chosen path).
 
     Returns
     -------
@@ -291,29 +298,25 @@ def fixed_point(
     k_hat = check_range(k_hat, name="k_hat", low=0.0, low_inclusive=False)
     energy_hat = check_range(energy_hat, name="energy_hat", low=0.0, low_inclusive=False)
     code, angle, angle_deg = resolve_policy(policy, phi0_deg, alpha0_deg)
-    opt = {
-        name: solver_option(name, value)
-        for name, value in (
-            ("newton_tolerance", newton_tolerance),
-            ("newton_max_iterations", newton_max_iterations),
-            ("newton_fd_step", newton_fd_step),
-            ("jacobian_scheme", jacobian_scheme),
-            ("jacobian_step", jacobian_step),
-            ("seed_count", seed_count),
-            ("seed_base", seed_base),
-            ("seed_upper_margin", seed_upper_margin),
-            ("closure_tolerance", closure_tolerance),
-            ("min_psi", min_psi),
-        )
-    }
+    solver = (options or SolverOptions.default()).with_overrides(
+        newton_tolerance=newton_tolerance, newton_max_iterations=newton_max_iterations,
+        newton_fd_step=newton_fd_step, jacobian_scheme=jacobian_scheme, jacobian_step=jacobian_step,
+        seed_count=seed_count, seed_base=seed_base, seed_upper_margin=seed_upper_margin,
+        closure_tolerance=closure_tolerance, min_psi=min_psi, max_step_time=max_step_time,
+        max_events=max_events, max_step_size=max_step_size,
+        **({"fast_rtol": rtol, "fast_atol": atol, "max_integrator_steps": max_steps}
+           if path == "fast" else {"reference_rtol": rtol, "reference_atol": atol}),
+    )  # fmt: skip
+    opt = solver.subset("newton", "jacobian", "seeds", "acceptance")
     check_option(opt["jacobian_scheme"], ("central", "forward"), name="jacobian_scheme")
+    path_rtol, path_atol = solver.integrator_tolerances(path)
     map_options = {
-        "rtol": rtol,
-        "atol": atol,
-        "max_step_time": max_step_time,
-        "max_steps": max_steps,
-        "max_events": max_events,
-        "max_step_size": max_step_size,
+        "rtol": path_rtol,
+        "atol": path_atol,
+        "max_step_time": solver.max_step_time,
+        "max_steps": solver.max_integrator_steps,
+        "max_events": solver.max_events,
+        "max_step_size": solver.max_step_size,
     }
     base = {
         "k_hat": k_hat,
@@ -390,8 +393,6 @@ def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options
             tol=opt["newton_tolerance"], max_iter=opt["newton_max_iterations"],
             fd_step=opt["newton_fd_step"], map_options=map_options,
         )  # fmt: skip
-    from pipeline.bslip import fast
-
     n = solver_option("max_events", map_options["max_events"])
     out = np.empty(2)
     status, iterations, closure = fast.newton_nb(
@@ -479,9 +480,10 @@ def fixed_point_at_gr(
     from scipy.optimize import brentq
 
     gr = check_range(gr, name="gr", low=0.0, low_inclusive=False)
-    e_max = solver_option("gr_energy_max", gr_energy_max)
-    n_grid = solver_option("gr_energy_grid", gr_energy_grid)
-    tol = solver_option("gr_tolerance", gr_tolerance)
+    solver = (fixed_point_options.get("options") or SolverOptions.default()).with_overrides(
+        gr_energy_max=gr_energy_max, gr_energy_grid=gr_energy_grid, gr_tolerance=gr_tolerance
+    )
+    e_max, n_grid, tol = solver.gr_energy_max, solver.gr_energy_grid, solver.gr_tolerance
     # GR <= sqrt(2E): energies below gr^2/2 cannot reach it
     e_min = max(k_hat - 0.5, gr * gr / 2.0) + 1e-9
     kwargs = dict(policy=policy, phi0_deg=phi0_deg, alpha0_deg=alpha0_deg, path=path)

@@ -8,29 +8,24 @@ P maps the LTP state (x̂_rel, ŷ) of step i to that of step i+1 at constant ene
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from pipeline.bslip import constants as C
+from pipeline.bslip import fast, reference
 from pipeline.bslip.model import ltp_speed
+from pipeline.bslip.options import SolverOptions
+from pipeline.errors import DataError
 from pipeline.validation import check_option
 
 PATHS = ("fast", "reference")
 
 
-@functools.cache
-def _default_solver_settings() -> dict:
-    from pipeline.settings import default_settings
-
-    return dict(default_settings()["solver"])
-
-
 def solver_option(name, value):
-    """``value`` if given, else the packaged default ``[solver].name``."""
-    return _default_solver_settings()[name] if value is None else value
+    """``value`` if given, else the packaged default ``[solver].name`` (:class:`SolverOptions`)."""
+    return getattr(SolverOptions.default(), name) if value is None else value
 
 
 def resolve_policy(policy, phi0_deg=None, alpha0_deg=None):
@@ -39,8 +34,6 @@ def resolve_policy(policy, phi0_deg=None, alpha0_deg=None):
     Fixed aperture needs ``phi0_deg`` (aperture between the legs), fixed attack needs
     ``alpha0_deg`` (acute angle of the new leg with the ground at touch-down).
     """
-    from pipeline.errors import DataError
-
     check_option(policy, C.POLICIES, name="policy")
     if policy == C.POLICY_APERTURE:
         if phi0_deg is None:
@@ -117,8 +110,6 @@ def map_raw(x_rel, y, *, energy_hat, k_hat, policy_code, angle, allow_flight=Tru
     h_max = float(solver_option("max_step_size", max_step_size))
     max_events = solver_option("max_events", max_events)
     if path == "fast":
-        from pipeline.bslip import fast
-
         rtol = solver_option("fast_rtol", rtol)
         atol = solver_option("fast_atol", atol)
         max_steps = solver_option("max_integrator_steps", max_steps)
@@ -136,8 +127,6 @@ def map_raw(x_rel, y, *, energy_hat, k_hat, policy_code, angle, allow_flight=Tru
         n = min(n_ev, max_events)
         return int(status), (out[0], out[1]), ev_kind[:n], ev_t[:n], ev_state[:n]
     check_option(path, PATHS, name="path")
-    from pipeline.bslip import reference
-
     rtol = solver_option("reference_rtol", rtol)
     atol = solver_option("reference_atol", atol)
     speed = ltp_speed(x_rel, y, energy_hat, k_hat)
@@ -273,8 +262,6 @@ def symmetric_residual(
     code, angle, _ = resolve_policy(policy, phi0_deg, alpha0_deg)
     max_step_time = solver_option("max_step_time", max_step_time)
     if path == "fast":
-        from pipeline.bslip import fast
-
         rtol = solver_option("fast_rtol", rtol)
         atol = solver_option("fast_atol", atol)
         max_steps = solver_option("max_integrator_steps", max_steps)
@@ -287,8 +274,6 @@ def symmetric_residual(
         )  # fmt: skip
     else:
         check_option(path, PATHS, name="path")
-        from pipeline.bslip import reference
-
         rtol = solver_option("reference_rtol", rtol)
         atol = solver_option("reference_atol", atol)
         speed = ltp_speed(0.0, y_hat, energy_hat, k_hat)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.bslip import constants as C
+from pipeline.bslip import fast, reference
 from pipeline.bslip.model import ltp_speed
 from pipeline.bslip.poincare import PATHS, resolve_policy, solver_option
 from pipeline.validation import check_option
@@ -258,8 +259,6 @@ def simulate(
 
 
 def _fast_step(rel, foot_h, h_next, code, angle, k_hat, allow_flight, rtol, atol, t_max, max_steps, max_events, cap):  # fmt: skip
-    from pipeline.bslip import fast
-
     rtol = float(solver_option("fast_rtol", rtol))
     atol = float(solver_option("fast_atol", atol))
     max_steps = int(solver_option("max_integrator_steps", max_steps))
@@ -305,8 +304,6 @@ def _fast_step(rel, foot_h, h_next, code, angle, k_hat, allow_flight, rtol, atol
 
 
 def _reference_step(rel, foot_h, h_next, code, angle, k_hat, allow_flight, rtol, atol, t_max, max_events):  # fmt: skip
-    from pipeline.bslip import reference
-
     res = reference.step(
         rel, 0.0, foot_h, h_next, policy_code=code, angle=angle, l0=k_hat,
         allow_flight=allow_flight, mode=0, rtol=float(solver_option("reference_rtol", rtol)),

@@ -5,25 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 
+from pipeline.errors import UsageError
 from pipeline.settings import Settings
 
 HELP = "find the symmetric grounded-running fixed point of the BSLIP at (k_hat, phi0|alpha0, energy or GR)"
-
-_SOLVER_KEYS = (
-    "newton_tolerance",
-    "newton_max_iterations",
-    "newton_fd_step",
-    "jacobian_scheme",
-    "jacobian_step",
-    "seed_count",
-    "seed_base",
-    "seed_upper_margin",
-    "closure_tolerance",
-    "min_psi",
-    "max_step_time",
-    "max_events",
-    "max_step_size",
-)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,8 +51,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Compute the fixed point and print it; exit 0 also when no fixed point exists (see status)."""
-    from pipeline.bslip.fixed_point import fixed_point, fixed_point_at_gr
-    from pipeline.errors import UsageError
+    # deferred: pipeline.bslip loads numba, which the CLI's other subcommands and --help do not need
+    from pipeline.bslip import SolverOptions, fixed_point, fixed_point_at_gr
 
     policy = args.policy or (
         "attack" if args.alpha0 is not None and args.phi0 is None else "aperture"
@@ -76,32 +61,20 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         raise UsageError("the aperture policy needs --phi0 DEG")
     if policy == "attack" and args.alpha0 is None:
         raise UsageError("the attack policy needs --alpha0 DEG")
-    solver = settings["solver"]
-    options = {key: solver[key] for key in _SOLVER_KEYS}
-    if args.path == "fast":
-        options.update(
-            rtol=solver["fast_rtol"],
-            atol=solver["fast_atol"],
-            max_steps=solver["max_integrator_steps"],
-        )
-    else:
-        options.update(rtol=solver["reference_rtol"], atol=solver["reference_atol"])
+    options = SolverOptions.from_settings(settings)
     angle = {"phi0_deg": args.phi0} if policy == "aperture" else {"alpha0_deg": args.alpha0}
     if args.gr is not None:
         result = fixed_point_at_gr(
-            args.k_hat,
-            gr=args.gr,
-            policy=policy,
-            path=args.path,
-            gr_energy_max=solver["gr_energy_max"],
-            gr_energy_grid=solver["gr_energy_grid"],
-            gr_tolerance=solver["gr_tolerance"],
-            **angle,
-            **options,
+            args.k_hat, gr=args.gr, policy=policy, path=args.path, options=options, **angle
         )
     else:
         result = fixed_point(
-            args.k_hat, energy_hat=args.energy, policy=policy, path=args.path, **angle, **options
+            args.k_hat,
+            energy_hat=args.energy,
+            policy=policy,
+            path=args.path,
+            options=options,
+            **angle,
         )
     record = result.to_dict()
     if args.json:

@@ -137,20 +137,6 @@ def _point_policy(args) -> str:
     return policy
 
 
-def _fixed_point_options(settings: Settings) -> dict:
-    solver = settings["solver"]
-    keys = (
-        "newton_tolerance", "newton_max_iterations", "newton_fd_step", "jacobian_scheme",
-        "jacobian_step", "seed_count", "seed_base", "seed_upper_margin", "closure_tolerance",
-        "min_psi", "max_step_time", "max_events",
-    )  # fmt: skip
-    options = {key: solver[key] for key in keys}
-    options.update(
-        rtol=solver["fast_rtol"], atol=solver["fast_atol"], max_steps=solver["max_integrator_steps"]
-    )
-    return options
-
-
 def _animate(result, destination, settings) -> dict:
     from pipeline.perturb.animation import animate
 
@@ -165,6 +151,7 @@ def _animate(result, destination, settings) -> dict:
 
 
 def _run_point(args, settings: Settings, height: float) -> int:
+    from pipeline.bslip import SolverOptions
     from pipeline.errors import UsageError
     from pipeline.perturb.experiment import RunOptions, steps_to_fall
     from pipeline.perturb.rules import height_label, rules_from_settings
@@ -183,7 +170,7 @@ def _run_point(args, settings: Settings, height: float) -> int:
         height_fraction=height,
         rules=rules_from_settings(settings["perturb"]),
         options=RunOptions.from_settings(settings),
-        fixed_point_options=_fixed_point_options(settings),
+        fixed_point_options={"options": SolverOptions.from_settings(settings)},
         record=args.animation is not None,
     )
     record = result.to_dict()

@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.scan.fixed_point_eval import ORBIT_VARIABLES
+from pipeline.bslip.options import SolverOptions
+from pipeline.scan.fixed_point_eval import ORBIT_VARIABLES, SOLVER_GROUPS
 from pipeline.validation import check_option
 
 SEARCHES = ("paper", "exhaustive", "both")
@@ -47,25 +48,6 @@ MAPS_KEYS = (
     "match_tolerance",
     "symmetry_tolerance",
     "newton_all_seeds",
-)
-#: ``[solver]`` settings used by the evaluator.
-SOLVER_KEYS = (
-    "newton_tolerance",
-    "newton_max_iterations",
-    "newton_fd_step",
-    "jacobian_scheme",
-    "jacobian_step",
-    "seed_count",
-    "seed_base",
-    "seed_upper_margin",
-    "closure_tolerance",
-    "min_psi",
-    "fast_rtol",
-    "fast_atol",
-    "max_step_time",
-    "max_step_size",
-    "max_integrator_steps",
-    "max_events",
 )
 
 
@@ -247,11 +229,12 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"maps": {key: value}, "solver": {key: value}}`` (keys :data:`MAPS_KEYS`, :data:`SOLVER_KEYS`).
+        ``{"maps": {key: value}, "solver": {key: value}}`` (keys :data:`MAPS_KEYS` and
+        the ``[solver]`` keys of :data:`pipeline.scan.fixed_point_eval.SOLVER_GROUPS`).
     """
     return {
         "maps": {key: settings["maps"][key] for key in MAPS_KEYS},
-        "solver": {key: settings["solver"][key] for key in SOLVER_KEYS},
+        "solver": SolverOptions.from_settings(settings).subset(*SOLVER_GROUPS),
     }
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.bslip.options import SolverOptions
 from pipeline.perturb import kernel as K
 from pipeline.perturb.rules import (
     FALL_REASONS,
@@ -29,11 +30,6 @@ from pipeline.perturb.rules import (
 from pipeline.validation import check_option, check_range
 
 POLICIES = ("aperture", "attack")
-
-#: ``[perturb]`` keys that are integration options of a run (not rules).
-INTEGRATION_KEYS = ("integrator_rtol", "integrator_atol")
-#: ``[solver]`` keys a run also uses.
-SOLVER_KEYS = ("max_step_time", "max_step_size", "max_integrator_steps", "max_events")
 
 
 @dataclass(frozen=True)
@@ -65,14 +61,14 @@ class RunOptions:
     def from_settings(cls, settings: Mapping[str, Any]) -> RunOptions:
         """From a settings object (``settings["perturb"]`` and ``settings["solver"]``)."""
         perturb = settings["perturb"]
-        solver = settings["solver"]
+        solver = SolverOptions.from_settings(settings)
         return cls(
             rtol=float(perturb["integrator_rtol"]),
             atol=float(perturb["integrator_atol"]),
-            max_step_time=float(solver["max_step_time"]),
-            max_step_size=float(solver["max_step_size"]),
-            max_integrator_steps=int(solver["max_integrator_steps"]),
-            max_events=int(solver["max_events"]),
+            max_step_time=float(solver.max_step_time),
+            max_step_size=float(solver.max_step_size),
+            max_integrator_steps=int(solver.max_integrator_steps),
+            max_events=int(solver.max_events),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -397,7 +393,8 @@ def steps_to_fall(
     options : RunOptions, optional
         Integration options (default: from the packaged settings).
     fixed_point_options : mapping, optional
-        Keywords for :func:`pipeline.bslip.fixed_point.fixed_point`.
+        Keywords for :func:`pipeline.bslip.fixed_point.fixed_point` (``options``: a
+        :class:`pipeline.bslip.options.SolverOptions`).
     record : bool
         Keep the trajectory (for the animation).
 

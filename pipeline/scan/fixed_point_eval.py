@@ -23,24 +23,11 @@ from typing import Any
 
 import numpy as np
 
-#: Settings ``[solver]`` keys -> keyword of :func:`pipeline.bslip.fixed_point.fixed_point`.
-SOLVER_KEYWORDS: dict[str, str] = {
-    "newton_tolerance": "newton_tolerance",
-    "newton_max_iterations": "newton_max_iterations",
-    "newton_fd_step": "newton_fd_step",
-    "jacobian_scheme": "jacobian_scheme",
-    "jacobian_step": "jacobian_step",
-    "seed_count": "seed_count",
-    "seed_base": "seed_base",
-    "seed_upper_margin": "seed_upper_margin",
-    "closure_tolerance": "closure_tolerance",
-    "min_psi": "min_psi",
-    "fast_rtol": "rtol",
-    "fast_atol": "atol",
-    "max_step_time": "max_step_time",
-    "max_integrator_steps": "max_steps",
-    "max_events": "max_events",
-}
+from pipeline.bslip.fixed_point import fixed_point
+from pipeline.bslip.options import SolverOptions
+
+#: Option groups of :class:`pipeline.bslip.options.SolverOptions` the search uses.
+SOLVER_GROUPS = ("newton", "jacobian", "seeds", "acceptance", "fast", "step")
 
 
 def _solver_digest() -> str:
@@ -116,13 +103,9 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"path": "fast", "solver": {settings key: value}}``.
+        ``{"path": "fast", "solver": {settings key: value}}`` (the keys of :data:`SOLVER_GROUPS`).
     """
-    solver = settings["solver"]
-    return {
-        "path": "fast",
-        "solver": {key: solver[key] for key in SOLVER_KEYWORDS if key in solver},
-    }
+    return {"path": "fast", "solver": SolverOptions.from_settings(settings).subset(*SOLVER_GROUPS)}
 
 
 def evaluate_chunk(
@@ -137,7 +120,8 @@ def evaluate_chunk(
     policy : {"aperture", "attack"}
     options : dict
         ``path`` ("fast" or "reference") and ``solver`` (``[solver]`` settings, see
-        :data:`SOLVER_KEYWORDS`); empty means the packaged defaults.
+        :class:`pipeline.bslip.options.SolverOptions`); missing keys take the packaged
+        defaults.
 
     Returns
     -------
@@ -145,9 +129,7 @@ def evaluate_chunk(
         See :data:`VARIABLES`; eigenvalues as real and imaginary parts, NaN where
         no fixed point was found.
     """
-    from pipeline.bslip.fixed_point import fixed_point
-
-    keywords = {SOLVER_KEYWORDS[key]: value for key, value in options.get("solver", {}).items()}
+    solver = SolverOptions.default().with_overrides(**options.get("solver", {}))
     path = options.get("path", "fast")
     angle_keyword = "phi0_deg" if policy == "aperture" else "alpha0_deg"
     n = len(points)
@@ -162,8 +144,8 @@ def evaluate_chunk(
             energy_hat=float(energy_hat),
             policy=policy,
             path=path,
+            options=solver,
             **{angle_keyword: math.degrees(angle)},
-            **keywords,
         )
         status[i] = result.status
         stability[i] = result.stability
