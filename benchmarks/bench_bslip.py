@@ -126,9 +126,10 @@ def main() -> int:
 
     from pipeline.bslip import fast
     from pipeline.bslip.fixed_point import fixed_point
-    from pipeline.bslip.poincare import _default_solver_settings, map_raw
+    from pipeline.bslip.options import SolverOptions
+    from pipeline.bslip.poincare import map_raw
 
-    opt = _default_solver_settings()
+    opt = SolverOptions.default().to_dict()
     print(
         f"processor: {processor_name()}  (python {platform.python_version()}, {platform.machine()})"
     )

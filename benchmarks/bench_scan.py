@@ -59,9 +59,9 @@ def paper_grid(n: int):
 
 
 def time_direct(grid, spec, chunk_points: int) -> float:
-    from pipeline.scan.evaluator import _load
+    from pipeline.scan.evaluator import load_evaluator
 
-    _, function = _load(spec.path)
+    _, function = load_evaluator(spec.path)
     began = time.perf_counter()
     for chunk in chunks(grid, chunk_points):
         function(grid.points(chunk.start, chunk.stop), policy=grid.policy, options=spec.options)

@@ -100,18 +100,19 @@ PHASE_DOUBLE = 2
 MODE_MAP = 0  # stop at the next single-support LTP
 MODE_RESIDUAL = 1  # stop where the CoM passes the midpoint between the feet in double support
 
-# event slots
-_S_TD = 0
-_S_REST_A = 1
-_S_REST_B = 2
-_S_LTP = 3
-_S_GROUND = 4
-_S_REVERSE = 5
-_S_MID = 6
-_N_SLOTS = 7
+# event slots of integrate_phase (one event function each)
+SLOT_TD = 0
+SLOT_REST_A = 1
+SLOT_REST_B = 2
+SLOT_LTP = 3
+SLOT_GROUND = 4
+SLOT_REVERSE = 5
+SLOT_MID = 6
+N_SLOTS = 7
 
-_PHASE_TIME_EXHAUSTED = -1
-_PHASE_FAILED = -2
+# integrate_phase's return when no event happened
+PHASE_TIME_EXHAUSTED = -1
+PHASE_FAILED = -2
 
 
 @njit(cache=True)
@@ -772,7 +773,7 @@ def dense_eval(F, y_old, theta, out):
 
 
 @njit(cache=True)
-def _integrate_phase(
+def integrate_phase(
     t0,
     s,
     h_start,
@@ -830,29 +831,29 @@ def _integrate_phase(
     )
     # a phase that starts at an LTP found on the dense output may carry ŷ' = -1e-16:
     # that LTP is the start, not an event
-    if -1e-9 < g_old[_S_LTP] < 0.0:
-        g_old[_S_LTP] = 0.0
+    if -1e-9 < g_old[SLOT_LTP] < 0.0:
+        g_old[SLOT_LTP] = 0.0
     # a leg that starts the phase at rest length (just touched down) may dip and return
     # to rest length inside the first step: arm its event from zero (as scipy's g <= 0)
-    zero_start_a = phase != PHASE_FLIGHT and abs(g_old[_S_REST_A]) <= 1e-12
-    zero_start_b = phase == PHASE_DOUBLE and abs(g_old[_S_REST_B]) <= 1e-12
+    zero_start_a = phase != PHASE_FLIGHT and abs(g_old[SLOT_REST_A]) <= 1e-12
+    zero_start_b = phase == PHASE_DOUBLE and abs(g_old[SLOT_REST_B]) <= 1e-12
     if zero_start_a:
-        g_old[_S_REST_A] = -0.0
+        g_old[SLOT_REST_A] = -0.0
     if zero_start_b:
-        g_old[_S_REST_B] = -0.0
+        g_old[SLOT_REST_B] = -0.0
     first = True
     steps = 0
     rec_cap = rec_t0.shape[0]
     while True:
         if t >= t_end:
-            return _PHASE_TIME_EXHAUSTED, t, h, steps, n_rec
+            return PHASE_TIME_EXHAUSTED, t, h, steps, n_rec
         if steps >= budget:
-            return _PHASE_FAILED, t, h, steps, n_rec
+            return PHASE_FAILED, t, h, steps, n_rec
         min_step = 10.0 * 2.220446049250313e-16 * max(abs(t), 1e-300)
         rejected = False
         while True:
             if h < min_step:
-                return _PHASE_FAILED, t, h, steps, n_rec
+                return PHASE_FAILED, t, h, steps, n_rec
             h_try = min(h, h_max)
             if t + h_try > t_end:
                 h_try = t_end - t
@@ -864,7 +865,7 @@ def _integrate_phase(
                 h = 0.2 * h_try
                 rejected = True
                 if steps >= budget:
-                    return _PHASE_FAILED, t, h, steps, n_rec
+                    return PHASE_FAILED, t, h, steps, n_rec
                 continue
             if err < 1.0:
                 if not rejected and 10.0 * h_try >= h_max and err <= (0.9 * h_try / h_max) ** 8:
@@ -886,7 +887,7 @@ def _integrate_phase(
             h = h_try * max(0.2, 0.9 / math.sqrt(math.sqrt(math.sqrt(err))))
             rejected = True
             if steps >= budget:
-                return _PHASE_FAILED, t, h, steps, n_rec
+                return PHASE_FAILED, t, h, steps, n_rec
         t_new = t + h_used
         _event_values(
             t_new, y_new, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to,
@@ -895,13 +896,13 @@ def _integrate_phase(
         best = -1
         best_theta = 2.0
         have_dense = False
-        for slot in range(_N_SLOTS):
+        for slot in range(N_SLOTS):
             from_zero = first and (
-                (slot == _S_REST_A and zero_start_a) or (slot == _S_REST_B and zero_start_b)
+                (slot == SLOT_REST_A and zero_start_a) or (slot == SLOT_REST_B and zero_start_b)
             )
             grazing = False
             if (
-                slot == _S_LTP
+                slot == SLOT_LTP
                 and phase == PHASE_SINGLE
                 and g_old[slot] < 0.0
                 and g_new[slot] < 0.0
@@ -1016,12 +1017,12 @@ def _integrate_phase(
         for j in range(4):
             s[j] = y_new[j]
             f[j] = K[12, j]
-        for j in range(_N_SLOTS):
+        for j in range(N_SLOTS):
             g_old[j] = g_new[j]
 
 
 @njit(cache=True)
-def _log(ev_kind, ev_t, ev_state, ev_aux, n, kind, t, s, a0, a1):
+def log_event(ev_kind, ev_t, ev_state, ev_aux, n, kind, t, s, a0, a1):
     if n < ev_kind.shape[0]:
         ev_kind[n] = kind
         ev_t[n] = t
@@ -1098,15 +1099,15 @@ def step(
     """
     max_events = ev_kind.shape[0]
     # one allocation for all scratch arrays (views into it): step() is called per map
-    buf = np.empty(64 + 28 + 32 + 3 * _N_SLOTS + 7 + 4)
+    buf = np.empty(64 + 28 + 32 + 3 * N_SLOTS + 7 + 4)
     K = buf[0:64].reshape((16, 4))
     F = buf[64:92].reshape((7, 4))
     work = buf[92:124].reshape((8, 4))
     o = 124
-    g_old = buf[o : o + _N_SLOTS]
-    g_new = buf[o + _N_SLOTS : o + 2 * _N_SLOTS]
-    g_tmp = buf[o + 2 * _N_SLOTS : o + 3 * _N_SLOTS]
-    o += 3 * _N_SLOTS
+    g_old = buf[o : o + N_SLOTS]
+    g_new = buf[o + N_SLOTS : o + 2 * N_SLOTS]
+    g_tmp = buf[o + 2 * N_SLOTS : o + 3 * N_SLOTS]
+    o += 3 * N_SLOTS
     cfg = buf[o : o + 7]
     cfg[:] = 0.0
     s = buf[o + 7 : o + 11]
@@ -1148,7 +1149,7 @@ def step(
     touched = False
     steps_left = max_steps
     while True:
-        slot, t_new, h, used, n_rec = _integrate_phase(
+        slot, t_new, h, used, n_rec = integrate_phase(
             t,
             s,
             h,
@@ -1185,29 +1186,33 @@ def step(
         t = t_new
         for j in range(4):
             out_state[j] = s[j]
-        if slot == _PHASE_FAILED:
+        if slot == PHASE_FAILED:
             return INTEGRATION_FAILURE, n_ev, t, n_rec
-        if slot == _PHASE_TIME_EXHAUSTED:
+        if slot == PHASE_TIME_EXHAUSTED:
             if phase == PHASE_FLIGHT or (phase == PHASE_SINGLE and not touched):
                 return NO_TOUCHDOWN, n_ev, t, n_rec
             return NO_LTP, n_ev, t, n_rec
-        if slot == _S_GROUND or slot == _S_REVERSE:
+        if slot == SLOT_GROUND or slot == SLOT_REVERSE:
             return FALL, n_ev, t, n_rec
         if n_ev >= max_events:
             return NO_LTP, n_ev, t, n_rec
         if phase == PHASE_SINGLE:
-            if slot == _S_LTP:
-                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LTP, t, s, cfg[1], cfg[2])
+            if slot == SLOT_LTP:
+                n_ev = log_event(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LTP, t, s, cfg[1], cfg[2]
+                )
                 if mode == MODE_RESIDUAL:
                     return NO_MIDPOINT, n_ev, t, n_rec
                 return OK, n_ev, t, n_rec
-            if slot == _S_TD:
+            if slot == SLOT_TD:
                 if policy == 0:
                     theta = leg_angle(s[0], s[1], cfg[1], cfg[2]) - angle
                 else:
                     theta = angle
                 xf = s[0] + l0 * math.cos(theta)
-                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next)
+                n_ev = log_event(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next
+                )
                 if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
                     return TENSION_AT_TOUCHDOWN, n_ev, t, n_rec
                 cfg[3] = 1.0
@@ -1216,10 +1221,10 @@ def step(
                 phase = PHASE_DOUBLE
                 touched = True
                 continue
-            if slot == _S_REST_A:
+            if slot == SLOT_REST_A:
                 alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
                 omega = leg_angle_rate(s, cfg[1], cfg[2])
-                n_ev = _log(
+                n_ev = log_event(
                     ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LIFTOFF, t, s, alpha_to, omega
                 )
                 if not allow_flight:
@@ -1230,14 +1235,16 @@ def step(
                 phase = PHASE_FLIGHT
                 continue
         elif phase == PHASE_DOUBLE:
-            if slot == _S_MID:
-                n_ev = _log(
+            if slot == SLOT_MID:
+                n_ev = log_event(
                     ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_MIDPOINT, t, s,
                     0.5 * (cfg[1] + cfg[4]), 0.0,
                 )  # fmt: skip
                 return OK, n_ev, t, n_rec
-            if slot == _S_REST_A:
-                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TAKEOFF, t, s, cfg[4], cfg[5])
+            if slot == SLOT_REST_A:
+                n_ev = log_event(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TAKEOFF, t, s, cfg[4], cfg[5]
+                )
                 if mode == MODE_RESIDUAL:
                     return NO_MIDPOINT, n_ev, t, n_rec
                 cfg[0] = 1.0
@@ -1246,16 +1253,16 @@ def step(
                 cfg[3] = 0.0
                 phase = PHASE_SINGLE
                 continue
-            if slot == _S_REST_B:
+            if slot == SLOT_REST_B:
                 return LEADING_LEG_UNLOADED, n_ev, t, n_rec
         else:
-            if slot == _S_TD:
+            if slot == SLOT_TD:
                 if policy == 0:
                     theta = alpha_to + omega * (t - t_to) - angle
                 else:
                     theta = angle
                 xf = s[0] + l0 * math.cos(theta)
-                n_ev = _log(
+                n_ev = log_event(
                     ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_FLIGHT_TOUCHDOWN, t, s, xf, h_next
                 )
                 if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:

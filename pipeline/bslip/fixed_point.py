@@ -304,20 +304,10 @@ def fixed_point(
         seed_count=seed_count, seed_base=seed_base, seed_upper_margin=seed_upper_margin,
         closure_tolerance=closure_tolerance, min_psi=min_psi, max_step_time=max_step_time,
         max_events=max_events, max_step_size=max_step_size,
-        **({"fast_rtol": rtol, "fast_atol": atol, "max_integrator_steps": max_steps}
-           if path == "fast" else {"reference_rtol": rtol, "reference_atol": atol}),
-    )  # fmt: skip
+    ).with_integrator(path, rtol=rtol, atol=atol, max_steps=max_steps)  # fmt: skip
     opt = solver.subset("newton", "jacobian", "seeds", "acceptance")
     check_option(opt["jacobian_scheme"], ("central", "forward"), name="jacobian_scheme")
-    path_rtol, path_atol = solver.integrator_tolerances(path)
-    map_options = {
-        "rtol": path_rtol,
-        "atol": path_atol,
-        "max_step_time": solver.max_step_time,
-        "max_steps": solver.max_integrator_steps,
-        "max_events": solver.max_events,
-        "max_step_size": solver.max_step_size,
-    }
+    map_options = solver.map_keywords(path)
     base = {
         "k_hat": k_hat,
         "energy_hat": energy_hat,

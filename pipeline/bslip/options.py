@@ -106,6 +106,34 @@ class SolverOptions:
         changes = {key: value for key, value in values.items() if value is not None}
         return dataclasses.replace(self, **changes) if changes else self
 
+    def with_integrator(self, path: str, *, rtol=None, atol=None, max_steps=None) -> SolverOptions:
+        """A copy with the given tolerances (and, on the fast path, step budget) of ``path``.
+
+        The solver's functions take ``rtol``, ``atol`` and ``max_steps`` for whichever path
+        they run; these are ``fast_rtol`` ... or ``reference_rtol`` ... here. The scipy
+        reference path has no step budget.
+        """
+        if check_option(path, ("fast", "reference"), name="path") == "fast":
+            return self.with_overrides(
+                fast_rtol=rtol, fast_atol=atol, max_integrator_steps=max_steps
+            )
+        return self.with_overrides(reference_rtol=rtol, reference_atol=atol)
+
+    def map_keywords(self, path: str) -> dict[str, Any]:
+        """The integration keywords of :func:`pipeline.bslip.poincare.map_raw` on ``path``.
+
+        ``rtol``, ``atol``, ``max_step_time``, ``max_steps``, ``max_events``, ``max_step_size``.
+        """
+        rtol, atol = self.integrator_tolerances(path)
+        return {
+            "rtol": rtol,
+            "atol": atol,
+            "max_step_time": self.max_step_time,
+            "max_steps": self.max_integrator_steps,
+            "max_events": self.max_events,
+            "max_step_size": self.max_step_size,
+        }
+
     def integrator_tolerances(self, path: str) -> tuple[float, float]:
         """(rtol, atol) of the integration path "fast" or "reference"."""
         if check_option(path, ("fast", "reference"), name="path") == "fast":

@@ -88,17 +88,9 @@ def step(
 
     s = np.array(state, dtype=float)
     out = ReferenceStep(status=C.STATUS_CODES[C.OK], state=s.copy())
-    dx, dy = s[0] - x_foot, s[1] - h_foot
-    if not (np.all(np.isfinite(s)) and dy > 0.0 and s[2] > 0.0 and math.hypot(dx, dy) <= l0):
-        out.status = C.STATUS_CODES[C.INADMISSIBLE_STATE]
-        return out
-    if policy_code == 0:
-        alpha = math.pi - math.atan2(dy, dx)
-        g0 = l0 * math.sin(alpha - angle) - (s[1] - h_next)
-    else:
-        g0 = (s[1] - h_next) - l0 * math.sin(angle)
-    if g0 >= 0.0:
-        out.status = C.STATUS_CODES[C.TOUCHDOWN_IMPOSSIBLE]
+    refused = _start_refused(s, x_foot, h_foot, h_next, policy_code, angle, l0)
+    if refused is not None:
+        out.status = C.STATUS_CODES[refused]
         return out
 
     code = C.STATUS_CODES
@@ -114,12 +106,7 @@ def step(
         out.events.append((kind, t_ev, s_ev.copy(), np.array([a0, a1])))
 
     while True:
-        if phase == C.PHASE_SINGLE:
-            cfg = (True, stance[0], stance[1], False, 0.0, 0.0, l0)
-        elif phase == C.PHASE_DOUBLE:
-            cfg = (True, stance[0], stance[1], True, front[0], front[1], l0)
-        else:
-            cfg = (False, 0.0, 0.0, False, 0.0, 0.0, l0)
+        cfg = _contacts(phase, stance, front, l0)
         events = _phase_events(phase, cfg, policy_code, angle, h_next, flight, mode, t)
         sol = solve_ivp(
             _rhs_factory(cfg, counter),
@@ -137,11 +124,7 @@ def step(
             out.status = code[C.INTEGRATION_FAILURE]
             out.state = sol.y[:, -1].copy()
             return out
-        hit = None
-        t_hit = math.inf
-        for ev, times, states in zip(events, sol.t_events, sol.y_events):
-            if len(times) and times[0] < t_hit:
-                hit, t_hit, s_hit = ev.tag, times[0], states[0]
+        hit, t_hit, s_hit = _first_event(events, sol)
         t_phase_end = t_hit if hit is not None else sol.t[-1]
         if dense:
             out.segments.append((t, t_phase_end, sol.sol, np.array(cfg, dtype=float)))
@@ -223,6 +206,43 @@ def step(
                 continue
         out.status = code[C.INTEGRATION_FAILURE]
         return out
+
+
+def _contacts(phase, stance, front, l0):
+    """Contact configuration (A on, x_A, h_A, B on, x_B, h_B, l̂0) of a phase, as the fast path's."""
+    if phase == C.PHASE_SINGLE:
+        return (True, stance[0], stance[1], False, 0.0, 0.0, l0)
+    if phase == C.PHASE_DOUBLE:
+        return (True, stance[0], stance[1], True, front[0], front[1], l0)
+    return (False, 0.0, 0.0, False, 0.0, 0.0, l0)
+
+
+def _start_refused(s, x_foot, h_foot, h_next, policy_code, angle, l0):
+    """Why a step cannot start from single-support state ``s`` (a status name), or None.
+
+    The state must be finite, above the stance foot, moving forward with the leg not
+    longer than its rest length, and the swing foot must still be above the ground.
+    """
+    dx, dy = s[0] - x_foot, s[1] - h_foot
+    if not (np.all(np.isfinite(s)) and dy > 0.0 and s[2] > 0.0 and math.hypot(dx, dy) <= l0):
+        return C.INADMISSIBLE_STATE
+    if policy_code == 0:
+        alpha = math.pi - math.atan2(dy, dx)
+        g0 = l0 * math.sin(alpha - angle) - (s[1] - h_next)
+    else:
+        g0 = (s[1] - h_next) - l0 * math.sin(angle)
+    if g0 >= 0.0:
+        return C.TOUCHDOWN_IMPOSSIBLE
+    return None
+
+
+def _first_event(events, sol):
+    """(tag, time, state) of the earliest terminal event of a ``solve_ivp`` run, or (None, inf, None)."""
+    hit, t_hit, s_hit = None, math.inf, None
+    for ev, times, states in zip(events, sol.t_events, sol.y_events):
+        if len(times) and times[0] < t_hit:
+            hit, t_hit, s_hit = ev.tag, times[0], states[0]
+    return hit, t_hit, s_hit
 
 
 def _rest_event(x_foot, h_foot, l0, t_start):

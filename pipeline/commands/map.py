@@ -12,10 +12,18 @@ through the evaluator module's ``options_from_settings(settings)``.
 from __future__ import annotations
 
 import argparse
-import contextlib
-from collections.abc import Iterator
+import sys
 from pathlib import Path
 
+from pipeline.maps.command import add_map_arguments, after_scan, settings_for_map
+from pipeline.scan import EvaluatorError, resolve_evaluator, run_scan
+from pipeline.scan.cli_args import (
+    add_backend_arguments,
+    add_grid_arguments,
+    backend_from_args,
+    grid_from_args,
+    sigterm_as_interrupt,
+)
 from pipeline.settings import Settings
 
 HELP = "scan a (k_hat, phi0|alpha0, E_hat) grid (resumable; local pool or dask) and save a NetCDF dataset"
@@ -25,8 +33,6 @@ DEFAULT_EVALUATOR = "periodic"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Grid, execution and output options (the first two shared with ``groundrun perturb --map``)."""
-    from pipeline.scan.cli_args import add_backend_arguments, add_grid_arguments
-
     add_grid_arguments(parser)
     add_backend_arguments(parser)
     parser.add_argument(
@@ -38,22 +44,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_EVALUATOR,
         help="'periodic' (default), 'admissible', or any importable 'module:function'",
     )
-    from pipeline.maps.command import add_map_arguments
-
     add_map_arguments(parser)
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Resolve the grid, backend and evaluator; run the scan; print where the dataset went."""
-    import sys
-
-    from pipeline.scan import EvaluatorError, resolve_evaluator, run_scan
-    from pipeline.scan.cli_args import backend_from_args, grid_from_args
-
     grid = grid_from_args(args)
     backend = backend_from_args(args)
-    from pipeline.maps.command import after_scan, settings_for_map
-
     settings = settings_for_map(args, settings)
     try:
         evaluator = resolve_evaluator(args.evaluator, settings=settings)
@@ -64,7 +61,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"{exc}; the periodic-solution evaluator is not installed, "
             "use --evaluator admissible or module:function"
         ) from None
-    with _sigterm_as_interrupt():
+    with sigterm_as_interrupt():
         report = run_scan(grid, evaluator, out=Path(args.out), settings=settings, **backend)
     if not args.quiet:
         print(
@@ -74,24 +71,3 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         )
     after_scan(args, settings, grid, evaluator, backend)
     return 0
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    # SIGTERM (e.g. a batch system's time limit) stops like Ctrl-C: pending chunks
-    # are cancelled, workers shut down, finished chunks stay for a resume.
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)

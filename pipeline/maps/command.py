@@ -16,6 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import UsageError
+from pipeline.fileio import write_json_atomic
+from pipeline.maps.plots import write_plots
+from pipeline.maps.summary import format_summary, summarize
+from pipeline.scan import load_scan, make_grid, run_scan
+from pipeline.scan.evaluator import EVALUATOR_ALIASES
 
 _MAP_OPTIONS = ("search", "summary_json", "plots", "attack_out", "attack_map")
 
@@ -59,7 +64,6 @@ def settings_for_map(args: argparse.Namespace, settings: Any) -> Any:
     """The settings with ``--search`` applied; refuses map options with another evaluator."""
     if not _wants_maps(args):
         return settings
-    from pipeline.scan.evaluator import EVALUATOR_ALIASES
 
     if EVALUATOR_ALIASES.get(args.evaluator, args.evaluator) != EVALUATOR_ALIASES["periodic"]:
         raise UsageError(
@@ -110,9 +114,6 @@ def after_scan(
     """
     if not _wants_maps(args):
         return
-    from pipeline.fileio import write_json_atomic
-    from pipeline.maps.summary import format_summary, summarize
-    from pipeline.scan import load_scan, make_grid, run_scan
 
     ds = load_scan(args.out)
     attack_ds = None
@@ -152,8 +153,6 @@ def after_scan(
     if args.summary_json is not None:
         write_json_atomic(args.summary_json, summary)
     if args.plots is not None:
-        from pipeline.maps.plots import write_plots
-
         written = write_plots(
             ds, args.plots, attack_ds=attack_ds, dpi=int(settings["maps"]["plot_dpi"])
         )

@@ -27,8 +27,12 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.bslip import search_common
+from pipeline.bslip.constants import STATUS_NAMES
 from pipeline.bslip.options import SolverOptions
+from pipeline.maps import search as S
 from pipeline.scan.fixed_point_eval import ORBIT_VARIABLES, SOLVER_GROUPS
+from pipeline.settings import default_settings
 from pipeline.validation import check_option
 
 SEARCHES = ("paper", "exhaustive", "both")
@@ -188,23 +192,21 @@ def status_name(code: int) -> str:
     >>> status_name(0), status_name(1), status_name(102)
     ('ok', 'no_admissible_ltp', 'flight_not_allowed')
     """
-    from pipeline.bslip import search_common as S
-    from pipeline.bslip.constants import STATUS_NAMES
 
     names = {
-        S.ST_OK: "ok",
-        S.ST_NO_ADMISSIBLE_LTP: "no_admissible_ltp",
-        S.ST_TOUCHDOWN_IMPOSSIBLE: "touchdown_impossible",
-        S.ST_NO_SIGN_CHANGE: "no_sign_change",
-        S.ST_TOUCHDOWN_NOT_RISING: "touchdown_not_rising",
-        S.ST_NOT_GROUNDED_RUNNING: "not_grounded_running",
-        S.ST_NEWTON_DIVERGED: "newton_diverged",
-        S.ST_NOT_SEARCHED: "not_searched",
-        S.ST_CLOSURE_ABOVE_TOLERANCE: "closure_above_tolerance",
+        search_common.ST_OK: "ok",
+        search_common.ST_NO_ADMISSIBLE_LTP: "no_admissible_ltp",
+        search_common.ST_TOUCHDOWN_IMPOSSIBLE: "touchdown_impossible",
+        search_common.ST_NO_SIGN_CHANGE: "no_sign_change",
+        search_common.ST_TOUCHDOWN_NOT_RISING: "touchdown_not_rising",
+        search_common.ST_NOT_GROUNDED_RUNNING: "not_grounded_running",
+        search_common.ST_NEWTON_DIVERGED: "newton_diverged",
+        search_common.ST_NOT_SEARCHED: "not_searched",
+        search_common.ST_CLOSURE_ABOVE_TOLERANCE: "closure_above_tolerance",
     }
     code = int(code)
-    if code >= S.ST_SAMPLE_FAILURE:
-        return STATUS_NAMES[code - S.ST_SAMPLE_FAILURE]
+    if code >= search_common.ST_SAMPLE_FAILURE:
+        return STATUS_NAMES[code - search_common.ST_SAMPLE_FAILURE]
     return names[code]
 
 
@@ -214,7 +216,6 @@ def _stability_name(code: int) -> str:
 
 def default_options() -> dict[str, Any]:
     """The evaluator options of the packaged default settings."""
-    from pipeline.settings import default_settings
 
     return options_from_settings(default_settings())
 
@@ -241,7 +242,6 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
 def _option_vectors(
     options: dict[str, Any], *, energy_mode: int = 0, policy: str = "aperture"
 ) -> tuple[np.ndarray, np.ndarray]:
-    from pipeline.bslip import search_common as S
 
     defaults = default_options()
     maps = {**defaults["maps"], **options.get("maps", {})}
@@ -285,8 +285,8 @@ def _option_vectors(
         "edge_fraction": maps["edge_fraction"],
         "max_step_size": solver["max_step_size"],
     }
-    iopt = np.array([ivals[name] for name in S.IOPT_NAMES], dtype=np.int64)
-    fopt = np.array([float(fvals[name]) for name in S.FOPT_NAMES], dtype=np.float64)
+    iopt = np.array([ivals[name] for name in search_common.IOPT_NAMES], dtype=np.int64)
+    fopt = np.array([float(fvals[name]) for name in search_common.FOPT_NAMES], dtype=np.float64)
     return iopt, fopt
 
 
@@ -308,8 +308,6 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     dict of str to ndarray, each of shape (n,)
         See :data:`VARIABLES`.
     """
-    from pipeline.bslip.search_common import ST_OK
-    from pipeline.maps import search as S
 
     check_option(policy, ("aperture", "attack"), name="policy")
     points = np.ascontiguousarray(points, dtype=np.float64)
@@ -322,7 +320,7 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     S.search_chunk_nb(points, 0 if policy == "aperture" else 1, iopt, fopt, floats, ints)
     col = {name: floats[:, j] for j, name in enumerate(S.FLOAT_NAMES)}
     icol = {name: ints[:, j] for j, name in enumerate(S.INT_NAMES)}
-    exists = icol["status_code"] == ST_OK
+    exists = icol["status_code"] == search_common.ST_OK
     out: dict[str, np.ndarray] = {
         "exists": exists,
         "status": np.array([status_name(c) for c in icol["status_code"]], dtype=str),

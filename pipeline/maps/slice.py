@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.maps.periodic import VARIABLES, search_points
 from pipeline.validation import check_option, check_range
 
 
@@ -50,8 +51,6 @@ def periodic_at_gr(k_hat: Any, phi0_deg: Any, gr: float, *, policy: str = "apert
     (True, 10.0)
     """
     import xarray as xr
-
-    from pipeline.maps.periodic import VARIABLES, search_points
 
     check_option(policy, ("aperture", "attack"), name="policy")
     gr = check_range(gr, name="gr", low=0.0, low_inclusive=False)
@@ -118,7 +117,6 @@ def periodic_at_points(k_hat: Any, phi0_deg: Any, gr: Any, *, policy: str = "ape
     >>> out["exists"].tolist()
     [True, False]
     """
-    from pipeline.maps.periodic import search_points
 
     k_hat = np.atleast_1d(np.asarray(k_hat, dtype=float))
     angle = np.atleast_1d(np.asarray(phi0_deg, dtype=float))

@@ -4,6 +4,8 @@ Frames are drawn with matplotlib (Agg) from the run's dense-output records
 (:meth:`pipeline.perturb.experiment.RunRecord.sample`, no re-integration) and written
 as a GIF with Pillow and, where the OpenCV build can encode it, as an MP4 with
 ``cv2.VideoWriter`` (codec ``mp4v``). Both are written atomically.
+:func:`animate_map_point` reruns, records and animates the run from the central
+periodic point of a perturbation scan.
 """
 
 from __future__ import annotations
@@ -11,11 +13,15 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from pipeline.fileio import atomic_path
 from pipeline.perturb import kernel as K
-from pipeline.perturb.rules import height_label
+from pipeline.perturb.experiment import RunOptions, run_from_state
+from pipeline.perturb.rules import Rules, height_label
+from pipeline.scan import scan_metadata
 
 
 def ground_profile(record, k_hat: float) -> tuple[np.ndarray, np.ndarray]:
@@ -159,8 +165,6 @@ def write_gif(frames: list[np.ndarray], destination: str | os.PathLike, *, fps: 
     """Write frames as an animated GIF (Pillow), atomically."""
     from PIL import Image
 
-    from pipeline.fileio import atomic_path
-
     images = [Image.fromarray(f) for f in frames]
     with atomic_path(destination) as tmp:
         images[0].save(
@@ -220,3 +224,99 @@ def animate(
     gif = write_gif(frames, destination, fps=fps)
     mp4 = write_mp4(frames, Path(destination).with_suffix(".mp4"), fps=fps)
     return {"gif": str(gif), "mp4": None if mp4 is None else str(mp4), "frames": len(frames)}
+
+
+def central_periodic_index(periodic: np.ndarray) -> tuple[int, ...] | None:
+    """Grid index of the periodic point nearest the centre of the periodic domain.
+
+    Distances are measured in fractions of each axis (so that the three axes weigh the
+    same whatever their point counts); ties go to the first point in C order.
+
+    Parameters
+    ----------
+    periodic : ndarray of bool, shape (n_k, n_angle, n_energy)
+
+    Returns
+    -------
+    tuple of int, or None
+        The index, or None where no point is periodic.
+
+    Examples
+    --------
+    >>> mask = np.zeros((3, 3, 3), dtype=bool)
+    >>> mask[0, 0, 0] = mask[2, 2, 2] = mask[1, 1, 2] = True
+    >>> central_periodic_index(mask)
+    (1, 1, 2)
+    """
+    if not periodic.any():
+        return None
+    index = np.argwhere(periodic)
+    shape = np.array(periodic.shape, dtype=float)
+    centre = index.mean(axis=0)
+    distance = (((index - centre) / np.maximum(shape - 1, 1)) ** 2).sum(axis=1)
+    return tuple(int(i) for i in index[np.argmin(distance)])
+
+
+def animate_map_point(
+    ds: Any,
+    destination: str | os.PathLike,
+    *,
+    height_fraction: float,
+    order: str,
+    rules: Rules,
+    options: RunOptions,
+    fps: int,
+    time_per_second: float,
+    max_steps: int,
+) -> dict:
+    """Rerun and animate the perturbation from the central periodic point of a perturbation scan.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        From :func:`pipeline.perturb.map_scan.perturbation_scan` (via ``load_scan``).
+    destination : path
+        ``FILE.gif`` (the MP4 beside it).
+    height_fraction, order, rules, options
+        The run, as :func:`pipeline.perturb.experiment.run_from_state`.
+    fps, time_per_second, max_steps
+        See :func:`render_frames`.
+
+    Returns
+    -------
+    dict
+        As :func:`animate`, plus ``point`` (k̂, the policy angle in deg, Ê and the order);
+        ``{"gif": None, ...}`` with a ``note`` where the scan has no periodic point.
+    """
+    meta = scan_metadata(ds)
+    grid = meta["grid"]
+    dims = grid.dims
+    pick = central_periodic_index(ds["periodic"].transpose(*dims).values.astype(bool))
+    if pick is None:
+        return {"gif": None, "mp4": None, "frames": 0, "note": "no periodic point"}
+    k_hat, angle_deg, energy_hat = (float(ds[d].values[i]) for d, i in zip(dims, pick, strict=True))
+    policy = meta["options"].get("policy") or grid.policy
+    run_angle = float(ds["angle_run_deg"].transpose(*dims).values[pick])
+    result = run_from_state(
+        float(ds["x_rel_hat"].transpose(*dims).values[pick]),
+        float(ds["y_hat"].transpose(*dims).values[pick]),
+        k_hat=k_hat,
+        energy_hat=energy_hat,
+        policy=policy,
+        angle_rad=math.radians(run_angle),
+        order=order,
+        height_fraction=height_fraction,
+        rules=rules,
+        options=options,
+        record=True,
+    )
+    info = animate(
+        result, destination, fps=fps, time_per_second=time_per_second, max_steps=max_steps
+    )
+    info["point"] = {
+        "k_hat": k_hat,
+        grid.angle_name: angle_deg,
+        "energy_hat": energy_hat,
+        "order": order,
+    }
+    return info

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.bslip.fast import ltp_speed
+from pipeline.bslip.fixed_point import fixed_point
 from pipeline.bslip.options import SolverOptions
 from pipeline.perturb import kernel as K
 from pipeline.perturb.rules import (
@@ -26,7 +28,9 @@ from pipeline.perturb.rules import (
     Rules,
     foothold_heights,
     perturbation_height,
+    rules_from_settings,
 )
+from pipeline.settings import default_settings
 from pipeline.validation import check_option, check_range
 
 POLICIES = ("aperture", "attack")
@@ -304,7 +308,6 @@ def run_from_state(
     -------
     PerturbationResult
     """
-    from pipeline.bslip.fast import ltp_speed
 
     check_option(policy, POLICIES, name="policy")
     check_option(order, ORDERS, name="order")
@@ -409,13 +412,9 @@ def steps_to_fall(
     >>> r.status, r.steps, r.fall_reason
     ('ok', 50, None)
     """
-    from pipeline.bslip.fixed_point import fixed_point
 
     check_option(policy, POLICIES, name="policy")
     if rules is None or options is None:
-        from pipeline.perturb.rules import rules_from_settings
-        from pipeline.settings import default_settings
-
         defaults = default_settings()
         rules = rules or rules_from_settings(defaults["perturb"])
         options = options or RunOptions.from_settings(defaults)

@@ -1,7 +1,7 @@
 """Compiled steps-to-fall run: the BSLIP over uneven ground, one foothold height per touch-down.
 
 A thin numba layer over the solver's compiled integrator
-(:func:`pipeline.bslip.fast._integrate_phase`: DOP853 with dense output and event
+(:func:`pipeline.bslip.fast.integrate_phase`: DOP853 with dense output and event
 location, the same equations and event functions as :func:`pipeline.bslip.fast.step`).
 :func:`pipeline.bslip.fast.step` integrates one LTP-to-LTP step with a single ground
 height for every touch-down of the call and fixed failure rules; a perturbation run
@@ -31,24 +31,25 @@ import math
 import numpy as np
 from numba import njit
 
-from pipeline.bslip.fast import _integrate_phase, leg_angle, leg_angle_rate
-
-# phases (as pipeline.bslip.fast)
-_FLIGHT = 0
-_SINGLE = 1
-_DOUBLE = 2
-_MODE_MAP = 0
-
-# event slots of pipeline.bslip.fast._integrate_phase
-_S_TD = 0
-_S_REST_A = 1
-_S_REST_B = 2
-_S_LTP = 3
-_S_GROUND = 4
-_S_REVERSE = 5
-_TIME_EXHAUSTED = -1
-_FAILED = -2
-_N_SLOTS = 7
+from pipeline.bslip.fast import (
+    MODE_MAP,
+    N_SLOTS,
+    PHASE_DOUBLE,
+    PHASE_FAILED,
+    PHASE_FLIGHT,
+    PHASE_SINGLE,
+    PHASE_TIME_EXHAUSTED,
+    SLOT_GROUND,
+    SLOT_LTP,
+    SLOT_REST_A,
+    SLOT_REST_B,
+    SLOT_REVERSE,
+    SLOT_TD,
+    integrate_phase,
+    leg_angle,
+    leg_angle_rate,
+    log_event,
+)
 
 # fall reasons (index into pipeline.perturb.rules.FALL_REASONS)
 R_NONE = 0
@@ -91,18 +92,6 @@ def _height(footholds, n):
     if 1 <= n <= footholds.shape[0]:
         return footholds[n - 1]
     return 0.0
-
-
-@njit(cache=True)
-def _log(ev_kind, ev_t, ev_state, ev_aux, n, kind, t, s, a0, a1):
-    if n < ev_kind.shape[0]:
-        ev_kind[n] = kind
-        ev_t[n] = t
-        for j in range(4):
-            ev_state[n, j] = s[j]
-        ev_aux[n, 0] = a0
-        ev_aux[n, 1] = a1
-    return n + 1
 
 
 @njit(cache=True)
@@ -186,9 +175,9 @@ def run_perturbation_nb(
     K = np.empty((16, 4))
     F = np.empty((7, 4))
     work = np.empty((8, 4))
-    g_old = np.empty(_N_SLOTS)
-    g_new = np.empty(_N_SLOTS)
-    g_tmp = np.empty(_N_SLOTS)
+    g_old = np.empty(N_SLOTS)
+    g_new = np.empty(N_SLOTS)
+    g_tmp = np.empty(N_SLOTS)
     cfg = np.zeros(7)
     s = np.empty(4)
     for j in range(4):
@@ -213,7 +202,7 @@ def run_perturbation_nb(
     cfg[1] = 0.0
     cfg[2] = 0.0
     cfg[6] = l0
-    phase = _SINGLE
+    phase = PHASE_SINGLE
     steps = 0
     foothold = 0  # touch-downs made so far
     touched = False  # a new foothold since the last counted step
@@ -227,7 +216,7 @@ def run_perturbation_nb(
     reason = R_NONE
     while True:
         h_next = _height(footholds, foothold + 1)
-        if phase == _SINGLE and check_start:
+        if phase == PHASE_SINGLE and check_start:
             check_start = False
             # aperture: checked when single support begins; attack: at the LTP (start of
             # the run, then at every single-support LTP before touch-down), where the CoM
@@ -239,37 +228,39 @@ def run_perturbation_nb(
             reason = R_NO_LTP
             break
         # keywords, so that a reordering of the solver's private signature cannot shift them
-        slot, t_new, h, _, n_rec = _integrate_phase(
+        slot, t_new, h, _, n_rec = integrate_phase(
             t0=t, s=s, h_start=h, t_end=t_count + max_step_time, h_max=h_max, phase=phase,
             cfg=cfg, policy=policy, angle=angle, h_next=h_next, alpha_to=alpha_to,
-            omega=omega, t_to=t_to, mode=_MODE_MAP, rtol=rtol, atol=atol,
+            omega=omega, t_to=t_to, mode=MODE_MAP, rtol=rtol, atol=atol,
             budget=max_integrator_steps, K=K, F=F, work=work, g_old=g_old, g_new=g_new,
             g_tmp=g_tmp, rec_t0=rec_t0, rec_h=rec_h, rec_y0=rec_y0, rec_F=rec_F,
             rec_cfg=rec_cfg, n_rec=n_rec,
         )  # fmt: skip
         t = t_new
         events_this_step += 1
-        if slot == _FAILED:
+        if slot == PHASE_FAILED:
             reason = R_INTEGRATION_FAILURE
             break
-        if slot == _TIME_EXHAUSTED:
+        if slot == PHASE_TIME_EXHAUSTED:
             reason = R_NO_LTP if touched else R_NO_TOUCHDOWN
             break
-        if slot == _S_GROUND:
+        if slot == SLOT_GROUND:
             reason = R_GROUND
             break
-        if slot == _S_REVERSE:
+        if slot == SLOT_REVERSE:
             reason = R_BACKWARD
             break
         counted = False
-        if phase == _SINGLE:
-            if slot == _S_LTP:
-                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LTP, t, s, cfg[1], cfg[2])
+        if phase == PHASE_SINGLE:
+            if slot == SLOT_LTP:
+                n_ev = log_event(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LTP, t, s, cfg[1], cfg[2]
+                )
                 if touched and step_rule == 0:
                     counted = True
                 if policy == 1:
                     check_start = True
-            elif slot == _S_TD:
+            elif slot == SLOT_TD:
                 if policy == 0:
                     theta = leg_angle(s[0], s[1], cfg[1], cfg[2]) - angle
                 else:
@@ -277,23 +268,25 @@ def run_perturbation_nb(
                 xf = s[0] + l0 * math.cos(theta)
                 if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
                     if unloading_rule == 0:
-                        n_ev = _log(
+                        n_ev = log_event(
                             ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next
                         )
                         reason = R_TENSION
                         break
                     continue  # the foot passes; it touches down when it next reaches the ground
                 foothold += 1
-                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next)
+                n_ev = log_event(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next
+                )
                 cfg[3] = 1.0
                 cfg[4] = xf
                 cfg[5] = h_next
-                phase = _DOUBLE
+                phase = PHASE_DOUBLE
                 touched = True
-            elif slot == _S_REST_A:
+            elif slot == SLOT_REST_A:
                 alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
                 omega = leg_angle_rate(s, cfg[1], cfg[2])
-                n_ev = _log(
+                n_ev = log_event(
                     ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LIFTOFF, t, s, alpha_to, omega
                 )
                 if out[OUT_FIRST_FLIGHT_STEP] < 0:
@@ -306,36 +299,38 @@ def run_perturbation_nb(
                 t_to = t
                 cfg[0] = 0.0
                 cfg[3] = 0.0
-                phase = _FLIGHT
+                phase = PHASE_FLIGHT
             else:
                 reason = R_INTEGRATION_FAILURE
                 break
-        elif phase == _DOUBLE:
-            if slot == _S_REST_A:
-                n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TAKEOFF, t, s, cfg[4], cfg[5])
+        elif phase == PHASE_DOUBLE:
+            if slot == SLOT_REST_A:
+                n_ev = log_event(
+                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TAKEOFF, t, s, cfg[4], cfg[5]
+                )
                 cfg[0] = 1.0
                 cfg[1] = cfg[4]
                 cfg[2] = cfg[5]
                 cfg[3] = 0.0
-                phase = _SINGLE
+                phase = PHASE_SINGLE
                 check_start = policy == 0
                 if step_rule == 1:
                     counted = True
-            elif slot == _S_REST_B:
-                n_ev = _log(
+            elif slot == SLOT_REST_B:
+                n_ev = log_event(
                     ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LEADING_LIFTOFF, t, s, cfg[4], cfg[5]
                 )
                 if leading_rule == 0:
                     reason = R_LEADING_UNLOADED
                     break
                 cfg[3] = 0.0
-                phase = _SINGLE
+                phase = PHASE_SINGLE
                 check_start = policy == 0
             else:
                 reason = R_INTEGRATION_FAILURE
                 break
         else:
-            if slot == _S_TD:
+            if slot == SLOT_TD:
                 if policy == 0:
                     theta = alpha_to + omega * (t - t_to) - angle
                 else:
@@ -343,7 +338,7 @@ def run_perturbation_nb(
                 xf = s[0] + l0 * math.cos(theta)
                 if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
                     if unloading_rule == 0:
-                        n_ev = _log(
+                        n_ev = log_event(
                             ev_kind,
                             ev_t,
                             ev_state,
@@ -359,14 +354,14 @@ def run_perturbation_nb(
                         break
                     continue
                 foothold += 1
-                n_ev = _log(
+                n_ev = log_event(
                     ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_FLIGHT_TOUCHDOWN, t, s, xf, h_next
                 )
                 cfg[0] = 1.0
                 cfg[1] = xf
                 cfg[2] = h_next
                 cfg[3] = 0.0
-                phase = _SINGLE
+                phase = PHASE_SINGLE
                 touched = True
                 check_start = policy == 0
                 if step_rule == 1:
@@ -379,10 +374,10 @@ def run_perturbation_nb(
             touched = False
             t_count = t
             events_this_step = 0
-            n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_STEP, t, s, steps, foothold)
+            n_ev = log_event(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_STEP, t, s, steps, foothold)
             if steps >= max_steps:
                 break
-    n_ev = _log(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_END, t, s, reason, steps)
+    n_ev = log_event(ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_END, t, s, reason, steps)
     out[OUT_STEPS] = steps
     out[OUT_REASON] = reason
     out[OUT_FOOTHOLDS] = foothold

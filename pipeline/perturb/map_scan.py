@@ -12,7 +12,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from pipeline.fileio import sha256_of_file
+from pipeline.perturb.experiment import RunOptions
 from pipeline.perturb.rules import ORDERS, RULE_KEYS
+from pipeline.perturb.scan_eval import MAP_VARIABLES, load_map, variables_for
+from pipeline.scan import load_scan, resolve_evaluator, run_scan, scan_metadata
+from pipeline.settings import default_settings
 from pipeline.validation import check_option, check_range
 
 EVALUATOR_PATH = "pipeline.perturb.scan_eval:evaluate_chunk"
@@ -46,8 +51,6 @@ def perturbation_options(
         JSON-serializable options (they enter the scan's manifest, so a changed rule
         or map never mixes with old chunks).
     """
-    from pipeline.fileio import sha256_of_file
-    from pipeline.perturb.experiment import RunOptions
 
     map_file = Path(map_file).resolve()
     orders = [check_option(order, ORDERS, name="order") for order in orders]
@@ -75,10 +78,9 @@ def check_map(options: dict[str, Any]) -> int:
     DataError
         If the map lacks the fixed-point variables or changed since the options were made.
     """
-    from pipeline.perturb.scan_eval import MAP_VARIABLES, _load_map
 
     names = {**MAP_VARIABLES, **options.get("map_variables", {})}
-    data = _load_map(
+    data = load_map(
         options["map_file"], options.get("map_sha256", ""), tuple(sorted(names.items()))
     )
     return int(data["periodic"].sum())
@@ -116,9 +118,6 @@ def perturbation_scan(
     pipeline.scan.engine.ScanReport
         Where the dataset went, chunks computed and reused.
     """
-    from pipeline.perturb.scan_eval import variables_for
-    from pipeline.scan import load_scan, resolve_evaluator, run_scan, scan_metadata
-    from pipeline.settings import default_settings
 
     settings = settings if settings is not None else default_settings()
     map_ds = load_scan(map_file, lazy=True)

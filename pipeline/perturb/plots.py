@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.perturb.rules import height_label
-from pipeline.perturb.scan_eval import order_suffix
+from pipeline.fileio import atomic_path
+from pipeline.perturb.rules import height_label, order_suffix
+from pipeline.scan import scan_metadata
 
 _AXIS_LABELS = {
     "k_hat": "dimensionless stiffness k̂",
@@ -24,7 +25,6 @@ _AXIS_LABELS = {
 
 
 def _save(fig, destination: Path) -> list[str]:
-    from pipeline.fileio import atomic_path
 
     written = []
     for suffix in (".png", ".svg"):
@@ -55,8 +55,6 @@ def plot_figure5(ds: Any, out_dir: str | os.PathLike, *, max_steps: int) -> list
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-
-    from pipeline.scan import scan_metadata
 
     meta = scan_metadata(ds)
     grid = meta["grid"]

@@ -268,3 +268,8 @@ def foothold_heights(height: float, order: str, rules: Rules) -> np.ndarray:
     heights = np.zeros(first - 1 + rules.displaced_footholds)
     heights[first - 1 :] = sign * height
     return heights
+
+
+def order_suffix(order: str) -> str:
+    """Variable-name suffix of an order: ``"down-up"`` → ``"down_up"``."""
+    return order.replace("-", "_")

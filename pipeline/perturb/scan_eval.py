@@ -24,6 +24,10 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import DataError
+from pipeline.fileio import sha256_of_file
+from pipeline.perturb.experiment import RunOptions, run_from_state
+from pipeline.perturb.rules import Rules, order_suffix
+from pipeline.scan import load_scan
 
 
 def _digest() -> str:
@@ -49,11 +53,6 @@ MAP_VARIABLES = {
     "td_angle_deg": "td_angle_deg",
     "psi": "psi",
 }
-
-
-def order_suffix(order: str) -> str:
-    """Variable-name suffix of an order: ``"down-up"`` → ``"down_up"``."""
-    return order.replace("-", "_")
 
 
 def variables_for(orders) -> dict[str, dict[str, str]]:
@@ -97,9 +96,7 @@ VARIABLES = variables_for(("down-up", "up-down"))
 
 
 @functools.lru_cache(maxsize=4)
-def _load_map(path: str, sha256: str, names: tuple[tuple[str, str], ...]) -> dict[str, Any]:
-    from pipeline.fileio import sha256_of_file
-    from pipeline.scan import load_scan
+def load_map(path: str, sha256: str, names: tuple[tuple[str, str], ...]) -> dict[str, Any]:
 
     if sha256 and sha256_of_file(path) != sha256:
         raise DataError(path, "map file changed since the scan started (sha256 differs)")
@@ -187,11 +184,9 @@ def evaluate_chunk(
     dict of str to ndarray, each (n,)
         See :func:`variables_for`.
     """
-    from pipeline.perturb.experiment import RunOptions, run_from_state
-    from pipeline.perturb.rules import Rules
 
     names = {**MAP_VARIABLES, **options.get("map_variables", {})}
-    data = _load_map(
+    data = load_map(
         options["map_file"], options.get("map_sha256", ""), tuple(sorted(names.items()))
     )
     run_policy = options.get("policy") or policy

@@ -11,7 +11,11 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from pipeline.perturb.map_scan import perturbation_options
 from pipeline.perturb.rules import ORDERS, Rules
+from pipeline.perturb.scan_eval import evaluate_chunk
+from pipeline.perturb.summary import summarize_arrays
+from pipeline.scan import load_scan, scan_metadata
 
 #: One-rule-at-a-time variants from the defaults (name -> Rules overrides).
 DEFAULT_VARIANTS: dict[str, dict[str, Any]] = {
@@ -64,10 +68,6 @@ def rule_sensitivity(
     dict
         Variant name -> :func:`pipeline.perturb.summary.summarize_arrays` per order.
     """
-    from pipeline.perturb.map_scan import perturbation_options
-    from pipeline.perturb.scan_eval import evaluate_chunk
-    from pipeline.perturb.summary import summarize_arrays
-    from pipeline.scan import load_scan, scan_metadata
 
     grid = scan_metadata(load_scan(map_file))["grid"]
     points = grid.points()

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.perturb.rules import height_label
-from pipeline.perturb.scan_eval import order_suffix
+from pipeline.perturb.rules import height_label, order_suffix
+from pipeline.scan import scan_metadata
 
 #: The paper's figures (Andrada et al. 2013, sec. 3.2 and Fig. 5 caption).
 PAPER = {
@@ -145,7 +145,6 @@ def summarize_dataset(ds: Any, *, bins: Sequence[tuple[int, int]]) -> dict[str, 
         ``n_points``, ``n_periodic``, ``policy``, ``height_fraction``, ``rules``, one
         summary per order (``orders``), and ``paper`` (the paper's figures).
     """
-    from pipeline.scan import scan_metadata
 
     meta = scan_metadata(ds)
     options = meta["options"]

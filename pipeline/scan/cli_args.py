@@ -2,12 +2,19 @@
 
 :func:`add_grid_arguments` and :func:`add_backend_arguments` add the options;
 :func:`grid_from_args` and :func:`backend_from_args` turn the parsed namespace
-into :func:`pipeline.scan.run_scan` arguments. Nothing heavy is imported here.
+into :func:`pipeline.scan.run_scan` arguments. The execution options are also those
+of the trial batches (``groundrun run``, ``process``: :func:`execution_from_args`),
+and :func:`sigterm_as_interrupt` makes a time limit stop a scan like Ctrl-C.
+Nothing heavy is imported here.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -81,15 +88,37 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     )
 
 
-def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--scan-dir``, ``--workers``, ``--scheduler`` and ``--quiet``."""
+def add_backend_arguments(
+    parser: argparse.ArgumentParser,
+    *,
+    scan_dir: bool = True,
+    pool_size: bool = False,
+    quiet: bool = True,
+) -> None:
+    """Add the execution options: ``--workers`` | ``--scheduler``, and optionally the others.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    scan_dir : bool
+        Add ``--scan-dir`` (scans: ``groundrun map``, ``groundrun perturb --map``).
+    pool_size : bool
+        Add ``--processes`` (the local pool's size; trial batches: ``run``, ``process``).
+    quiet : bool
+        Add ``--quiet`` (no progress bar).
+    """
     group = parser.add_argument_group("execution (default: a local process pool on all cores)")
-    group.add_argument(
-        "--scan-dir",
-        metavar="DIR",
-        default=None,
-        help="manifest and finished chunks; rerunning resumes from it (default: OUT.chunks/ beside --out)",
-    )
+    if pool_size:
+        group.add_argument(
+            "--processes", type=int, metavar="N", help="size of the local process pool"
+        )
+    if scan_dir:
+        group.add_argument(
+            "--scan-dir",
+            metavar="DIR",
+            default=None,
+            help="manifest and finished chunks; rerunning resumes from it (default: OUT.chunks/ beside --out)",
+        )
     backend = group.add_mutually_exclusive_group()
     backend.add_argument(
         "--workers",
@@ -104,7 +133,8 @@ def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="use a running dask scheduler, e.g. tcp://HOST:8786",
     )
-    group.add_argument("--quiet", action="store_true", help="no progress bar")
+    if quiet:
+        group.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def grid_from_args(args: argparse.Namespace) -> Grid:
@@ -146,26 +176,59 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
     )
 
 
+def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """``backend``, ``workers`` and ``scheduler`` of the parsed execution options.
+
+    Dask with ``--workers`` or ``--scheduler``, else the local pool (of ``--processes``
+    workers where that option exists).
+
+    Raises
+    ------
+    UsageError
+        For ``--processes`` or ``--workers`` below 1.
+    """
+    for name in ("processes", "workers"):
+        value = getattr(args, name, None)
+        if value is not None and value < 1:
+            raise UsageError(f"--{name} must be at least 1; got {value}")
+    if args.workers is not None or args.scheduler is not None:
+        return {"backend": "dask", "workers": args.workers, "scheduler": args.scheduler}
+    return {"backend": "pool", "workers": getattr(args, "processes", None), "scheduler": None}
+
+
 def backend_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """``run_scan`` keyword arguments for the parsed execution options.
 
     Returns
     -------
     dict
-        ``backend``, ``workers``, ``scheduler``, ``scan_dir``, ``progress``.
+        ``backend``, ``workers``, ``scheduler`` (:func:`execution_from_args`), ``scan_dir``,
+        ``progress``.
     """
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be at least 1; got {args.workers}")
-    if args.scheduler is not None:
-        backend = "dask"
-    elif args.workers is not None:
-        backend = "dask"
-    else:
-        backend = "pool"
     return {
-        "backend": backend,
-        "workers": args.workers,
-        "scheduler": args.scheduler,
+        **execution_from_args(args),
         "scan_dir": Path(args.scan_dir) if args.scan_dir else None,
         "progress": not args.quiet,
     }
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM stops like Ctrl-C (raises KeyboardInterrupt).
+
+    A batch system's time limit then cancels pending chunks and shuts the workers down
+    while the finished chunks stay in the scan directory for a resume. Outside the main
+    thread (where signal handlers cannot be set) the block runs unchanged.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -36,6 +36,8 @@ from pipeline.scan.store import (
     open_scan_dir,
     write_chunk,
 )
+from pipeline.settings import load_settings
+from pipeline.validation import check_option
 
 BACKENDS = ("pool", "dask", "serial")
 
@@ -236,8 +238,6 @@ def run_scan(
     EvaluatorError
         If the evaluator breaks its contract (never retried).
     """
-    from pipeline.settings import load_settings
-    from pipeline.validation import check_option
 
     began = time.perf_counter()
     settings = load_settings() if settings is None else settings

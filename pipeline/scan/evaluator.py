@@ -101,7 +101,14 @@ def _split(path: str) -> tuple[str, str]:
 
 
 @functools.cache
-def _load(path: str) -> tuple[ModuleType, Any]:
+def load_evaluator(path: str) -> tuple[ModuleType, Any]:
+    """Import ``"module:function"`` once per process: (module, function), checked for ``VERSION``.
+
+    Raises
+    ------
+    EvaluatorError
+        If the module cannot be imported, lacks the function or a ``VERSION`` string.
+    """
     module_name, function_name = _split(path)
     try:
         module = importlib.import_module(module_name)
@@ -153,7 +160,7 @@ def resolve_evaluator(
     ('pipeline.scan.admissible:evaluate_chunk', {})
     """
     path = EVALUATOR_ALIASES.get(path, path)
-    module, _ = _load(path)
+    module, _ = load_evaluator(path)
     if options is None:
         from_settings = getattr(module, "options_from_settings", None)
         options = (
@@ -251,7 +258,7 @@ def evaluate_chunk_task(
     seconds : float
         Wall time spent inside the evaluator (s).
     """
-    module, function = _load(path)
+    module, function = load_evaluator(path)
     if module.VERSION != version:
         raise EvaluatorError(
             f"evaluator {path!r}: this worker has VERSION {module.VERSION!r}, the scan needs {version!r}"

@@ -42,20 +42,6 @@ def _solver_digest() -> str:
 #: Evaluator version: this module's revision plus a digest of pipeline/bslip/*.py.
 VERSION = f"1+bslip.{_solver_digest()}"
 
-_FLOATS = (
-    "y_hat",
-    "x_rel_hat",
-    "psi",
-    "gr",
-    "td_angle_deg",
-    "lambda1_re",
-    "lambda1_im",
-    "lambda2_re",
-    "lambda2_im",
-    "abs_lambda",
-    "closure",
-)
-
 #: NetCDF attributes of the quantities every fixed-point evaluator reports (shared with
 #: :mod:`pipeline.maps.periodic`).
 ORBIT_VARIABLES: dict[str, dict[str, str]] = {
@@ -81,6 +67,9 @@ ORBIT_VARIABLES: dict[str, dict[str, str]] = {
     "closure": {"units": "1", "long_name": "max |P(s*) - s*|"},
     "stability": {"units": "1", "long_name": "stability type ('' where no fixed point)"},
 }
+
+#: The float variables among them.
+_FLOATS = tuple(name for name in ORBIT_VARIABLES if name != "stability")
 
 VARIABLES: dict[str, dict[str, str]] = {
     "status": {"units": "1", "long_name": "fixed-point search status (ok or the failure)"},

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import DataError
+from pipeline.validation import check_option, check_range
 
 #: The two leg-placement policies of section 2.3.1 and the name of the angle axis of each.
 POLICIES: dict[str, str] = {"aperture": "phi0_deg", "attack": "alpha0_deg"}
@@ -199,7 +200,6 @@ def make_grid(
     ...
     pipeline.errors.DataError: argument: key 'k_hat': range must run from low to high; got 10 .. 2
     """
-    from pipeline.validation import check_option, check_range
 
     check_option(policy, tuple(POLICIES), name="policy", source=source)
     if isinstance(counts, int | np.integer):

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline import __version__
 from pipeline.errors import DataError
 from pipeline.fileio import atomic_path, write_json_atomic
 from pipeline.scan.grid import Chunk, Grid, grid_from_dict
@@ -92,7 +93,6 @@ def build_manifest(
     dict
         JSON-serializable; its ``fingerprint`` is the SHA-256 of the other keys.
     """
-    from pipeline import __version__
 
     manifest = {
         "format": FORMAT,

@@ -69,3 +69,20 @@ def test_fixed_point_with_an_options_object_equals_the_keywords():
         jacobian_step=1e-5,
     )  # fmt: skip
     assert again == default
+
+
+def test_path_keywords_set_and_read_the_chosen_paths_fields():
+    base = SolverOptions.default()
+    fast = base.with_integrator("fast", rtol=1e-9, max_steps=500)
+    assert (fast.fast_rtol, fast.fast_atol, fast.max_integrator_steps) == (
+        1e-9,
+        base.fast_atol,
+        500,
+    )
+    assert fast.reference_rtol == base.reference_rtol
+    reference = base.with_integrator("reference", rtol=1e-8, max_steps=500)
+    assert reference.reference_rtol == 1e-8
+    assert reference.max_integrator_steps == base.max_integrator_steps  # scipy has no step budget
+    keywords = fast.map_keywords("fast")
+    assert (keywords["rtol"], keywords["max_steps"]) == (1e-9, 500)
+    assert reference.map_keywords("reference")["rtol"] == 1e-8

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipeline.perturb.animation import animate, ground_profile, render_frames
+from pipeline.perturb.animation import (
+    animate,
+    central_periodic_index,
+    ground_profile,
+    render_frames,
+)
 from pipeline.perturb.experiment import RunOptions, steps_to_fall
 from pipeline.perturb.rules import Rules
 
@@ -56,3 +61,13 @@ def test_an_unrecorded_run_cannot_be_animated():
     )
     with pytest.raises(ValueError, match="record"):
         render_frames(r, fps=4, time_per_second=4.0, max_steps=1)
+
+
+def test_central_periodic_point_is_measured_in_axis_fractions():
+    # along a long axis two steps off the centre (2/20) is nearer than one step along a short one (1/2)
+    mask = np.zeros((21, 3, 2), dtype=bool)
+    mask[8, 1, 0] = mask[12, 1, 0] = True  # their centre: (10, 1, 0)
+    mask[10, 0, 0] = mask[10, 2, 0] = True
+    assert np.argwhere(mask).mean(axis=0).tolist() == [10.0, 1.0, 0.0]
+    assert central_periodic_index(mask) == (8, 1, 0)  # the first of the two nearest, in C order
+    assert central_periodic_index(np.zeros((2, 2, 2), dtype=bool)) is None

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import os
+import signal
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -12,7 +16,9 @@ from pipeline.scan.cli_args import (
     add_backend_arguments,
     add_grid_arguments,
     backend_from_args,
+    execution_from_args,
     grid_from_args,
+    sigterm_as_interrupt,
 )
 
 
@@ -97,3 +103,59 @@ def test_angle_range_must_belong_to_the_policy(argv):
 def test_bad_ranges_name_the_command_line():
     with pytest.raises(DataError, match="command line: key 'energy_hat'"):
         grid_from_args(parse("--energy-range", "15", "1.5"))
+
+
+def parse_batch(*argv):
+    parser = argparse.ArgumentParser()
+    add_backend_arguments(parser, scan_dir=False, pool_size=True, quiet=False)
+    return parser.parse_args(list(argv))
+
+
+def test_batch_execution_options_share_the_scan_backends():
+    assert execution_from_args(parse_batch()) == {
+        "backend": "pool",
+        "workers": None,
+        "scheduler": None,
+    }
+    assert execution_from_args(parse_batch("--processes", "3"))["workers"] == 3
+    assert execution_from_args(parse_batch("--workers", "2")) == {
+        "backend": "dask",
+        "workers": 2,
+        "scheduler": None,
+    }
+    with pytest.raises(UsageError, match="--processes must be at least 1"):
+        execution_from_args(parse_batch("--processes", "0"))
+    # the batch commands have no scan directory or progress switch, the scans no pool size
+    with pytest.raises(SystemExit):
+        parse_batch("--scan-dir", "x")
+    with pytest.raises(SystemExit):
+        parse("--processes", "2")
+
+
+def test_workers_and_scheduler_exclude_each_other_everywhere():
+    for parser_of in (parse, parse_batch):
+        with pytest.raises(SystemExit):
+            parser_of("--workers", "2", "--scheduler", "tcp://h:8786")
+
+
+def test_sigterm_inside_the_block_stops_like_ctrl_c_and_the_handler_is_restored():
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        with sigterm_as_interrupt():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the signal arrives long before this ends
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_sigterm_handler_is_left_alone_outside_the_main_thread():
+    seen = []
+
+    def body():
+        with sigterm_as_interrupt():
+            seen.append(signal.getsignal(signal.SIGTERM))
+
+    before = signal.getsignal(signal.SIGTERM)
+    worker = threading.Thread(target=body)
+    worker.start()
+    worker.join()
+    assert seen == [before]
