@@ -34,8 +34,8 @@ def _digest() -> str:
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256()
     for path in [*sorted(here.glob("*.py")), here.parent / "bslip" / "fast.py"]:
-        if path.name in ("plots.py", "animation.py", "summary.py"):
-            continue  # presentation only: results do not depend on them
+        if path.name in ("plots.py", "animation.py", "summary.py", "command.py"):
+            continue  # presentation and CLI only: results do not depend on them
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
