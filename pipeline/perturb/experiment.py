@@ -11,6 +11,7 @@ and count the steps until the model falls, stopping at 50. The open rules are
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -52,14 +53,18 @@ class RunOptions:
         Integrator step budget of one contact phase (``[solver] max_integrator_steps``).
     max_events : int
         Phase changes allowed within one step (``[solver] max_events``).
+
+    A field not given takes the packaged settings' value.
     """
 
-    rtol: float = 1e-11
-    atol: float = 1e-12
-    max_step_time: float = 30.0
-    max_step_size: float = 0.1
-    max_integrator_steps: int = 100000
-    max_events: int = 16
+    rtol: float = field(default_factory=lambda: _packaged_run_options()["rtol"])
+    atol: float = field(default_factory=lambda: _packaged_run_options()["atol"])
+    max_step_time: float = field(default_factory=lambda: _packaged_run_options()["max_step_time"])
+    max_step_size: float = field(default_factory=lambda: _packaged_run_options()["max_step_size"])
+    max_integrator_steps: int = field(
+        default_factory=lambda: _packaged_run_options()["max_integrator_steps"]
+    )
+    max_events: int = field(default_factory=lambda: _packaged_run_options()["max_events"])
 
     @classmethod
     def from_settings(cls, settings: Mapping[str, Any]) -> RunOptions:
@@ -84,6 +89,12 @@ class RunOptions:
             "max_integrator_steps": self.max_integrator_steps,
             "max_events": self.max_events,
         }
+
+
+@functools.cache
+def _packaged_run_options() -> dict[str, Any]:
+    # every field passed, so no default is needed to build this one
+    return RunOptions.from_settings(default_settings()).to_dict()
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from pipeline.errors import DataError
 from pipeline.perturb import kernel as K
 from pipeline.perturb.experiment import RunOptions, run_from_state, steps_to_fall
 from pipeline.perturb.rules import FALL_REASONS, Rules
+from pipeline.settings import default_settings
 
 # Grid values of the paper's domain sampled 8 per axis: k̂ = 2 + 8 i/7, Ê = 1.5 + 13.5 j/7.
 K_HAT = [2.0 + 8.0 * i / 7.0 for i in range(8)]
@@ -328,3 +329,10 @@ def test_energy_is_conserved_for_any_level_change(height, order, n_displaced):
             on > 0.5, 0.5 * (c[:, 6] - np.hypot(s[:, 0] - xf, s[:, 1] - hf)) ** 2, 0.0
         )
     assert np.max(np.abs(energy - 10.0)) < 1e-8
+
+
+def test_run_options_default_to_the_packaged_settings():
+    from_settings = RunOptions.from_settings(default_settings())
+    assert RunOptions() == from_settings
+    changed = default_settings().with_overrides({"solver": {"max_events": 9}}, source="test")
+    assert RunOptions.from_settings(changed) == RunOptions(max_events=9)
