@@ -8,7 +8,8 @@ Each subcommand lives in ``pipeline/commands/<name>.py`` and provides
 
 Every subcommand also takes ``--settings FILE`` and ``--debug``. Exit status:
 0 on success, 1 on a data error (one line naming the file and the problem), 2 on
-bad usage. A traceback is printed only with ``--debug``.
+bad usage (among it an ``--out`` folder inside a trial folder, refused by ``run`` and
+``process`` alike before anything is read). A traceback is printed only with ``--debug``.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from collections.abc import Sequence
 
 from pipeline import __version__
 from pipeline.errors import GroundrunError
+from pipeline.settings import load_settings
 
 # Subcommand name -> module, in the order of the data flow. Only those whose
 # module exists are offered.
@@ -82,8 +84,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     debug = getattr(args, "debug", False)
     try:
-        from pipeline.settings import load_settings
-
         settings = load_settings(args.settings)
         return int(args._module.run(args, settings) or 0)
     except GroundrunError as exc:

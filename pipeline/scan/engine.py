@@ -36,6 +36,8 @@ from pipeline.scan.store import (
     open_scan_dir,
     write_chunk,
 )
+from pipeline.settings import load_settings
+from pipeline.validation import check_option
 
 BACKENDS = ("pool", "dask", "serial")
 
@@ -236,8 +238,6 @@ def run_scan(
     EvaluatorError
         If the evaluator breaks its contract (never retried).
     """
-    from pipeline.settings import load_settings
-    from pipeline.validation import check_option
 
     began = time.perf_counter()
     settings = load_settings() if settings is None else settings
@@ -428,7 +428,7 @@ def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: s
     """An executor on one of the engine's backends, closed on exit.
 
     For work other than grid scans that wants the same backends (the batch of
-    trials in :func:`pipeline.process.process_trials`): ``"serial"`` (this
+    trials in :func:`pipeline.workflow.batch.process_trials`): ``"serial"`` (this
     process), ``"pool"`` (local processes, ``workers`` or all cores) or ``"dask"``
     (a LocalCluster of ``workers`` processes, or the scheduler at ``scheduler``).
 
