@@ -6,6 +6,7 @@ cross-reference or a public function without a docstring fails the build."""
 from __future__ import annotations
 
 import importlib.metadata
+import re
 
 project = "groundrun"
 author = "groundrun developers"
@@ -50,3 +51,30 @@ myst_enable_extensions = ["dollarmath"]
 html_theme = "alabaster"
 html_title = f"groundrun {release}"
 html_static_path: list[str] = []
+
+
+# The docstrings write absolute values and norms as |λ| and |P(s) − s|, which reStructuredText
+# would read as substitution references. Escape a bar outside inline literals and roles.
+_LITERAL_OR_ROLE = re.compile(r"(``.*?``|:[\w:.-]+:`[^`]*`)")
+
+
+def _escape_bars(line: str) -> str:
+    parts = _LITERAL_OR_ROLE.split(line)
+    return "".join(part if i % 2 else part.replace("|", r"\|") for i, part in enumerate(parts))
+
+
+def _escape_bars_in_docstring(app, what, name, obj, options, lines):
+    lines[:] = [_escape_bars(line) for line in lines]
+
+
+def _skip_foreign_members(app, what, name, obj, skip, options):
+    """Leave out what a module imported (``Iterator``, ``Callable``, …): it is not groundrun's."""
+    module = getattr(obj, "__module__", None)
+    if isinstance(module, str) and not module.startswith("pipeline") and what == "module":
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-process-docstring", _escape_bars_in_docstring)
+    app.connect("autodoc-skip-member", _skip_foreign_members)

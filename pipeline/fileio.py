@@ -102,6 +102,7 @@ def sha256_of_file(path: str | os.PathLike, *, chunk_size: int = 1 << 20) -> str
 
 
 def json_default(obj: Any) -> Any:
+    """``json.dump`` fallback: numpy scalars and arrays as Python values, paths as strings."""
     # numpy scalars and arrays, paths: the usual suspects in provenance dicts.
     import numpy as np
 

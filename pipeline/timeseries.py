@@ -75,6 +75,7 @@ class TimeSeries:
 
     @property
     def n_samples(self) -> int:
+        """Number of samples."""
         return int(self.time.size)
 
     @property
@@ -85,6 +86,7 @@ class TimeSeries:
         return float(1.0 / np.median(np.diff(self.time)))
 
     def unit(self, name: str) -> str:
+        """Unit of channel ``name`` (``""`` if none was given)."""
         return self.units.get(name, "")
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -95,15 +97,19 @@ class TimeSeries:
 
     @property
     def channels(self) -> list[str]:
+        """Channel names, in the order they were added."""
         return list(self.data)
 
     def add_event(self, time: float, name: str, **kwargs: Any) -> None:
+        """Append an event at ``time`` (s) named ``name``; extra keywords go to :class:`Event`."""
         self.events.append(Event(float(time), name, **kwargs))
 
     def events_named(self, name: str) -> list[Event]:
+        """The events called ``name``, in time order."""
         return sorted((e for e in self.events if e.name == name), key=lambda e: e.time)
 
     def copy(self) -> TimeSeries:
+        """A deep copy (data, units, events and info)."""
         return copy.deepcopy(self)
 
     def with_data(self, data: dict[str, np.ndarray], **info: Any) -> TimeSeries:

@@ -1023,6 +1023,7 @@ def integrate_phase(
 
 @njit(cache=True)
 def log_event(ev_kind, ev_t, ev_state, ev_aux, n, kind, t, s, a0, a1):
+    """Record event ``n`` (kind, time, state, two auxiliary values) if the log has room."""
     if n < ev_kind.shape[0]:
         ev_kind[n] = kind
         ev_t[n] = t

@@ -53,10 +53,12 @@ class Points2D:
 
     @property
     def n_frames(self) -> int:
+        """Number of frames."""
         return int(self.xy.shape[0])
 
     @property
     def n_cameras(self) -> int:
+        """Number of cameras."""
         return int(self.xy.shape[2])
 
 
@@ -95,6 +97,7 @@ class Points3D:
 
     @property
     def n_frames(self) -> int:
+        """Number of frames."""
         return int(self.xyz.shape[0])
 
 

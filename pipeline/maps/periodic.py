@@ -68,7 +68,7 @@ def _source_digest() -> str:
     return digest.hexdigest()[:16]
 
 
-#: Evaluator version: revision + digest of pipeline/maps/{periodic,search}.py and pipeline/bslip/*.py,
+#: Evaluator version: revision + digest of ``pipeline/maps/{periodic,search}.py`` and ``pipeline/bslip/*.py``,
 #: so that a changed solver or search never mixes with old chunks.
 VERSION = f"1+src.{_source_digest()}"
 

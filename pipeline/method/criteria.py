@@ -40,9 +40,11 @@ class Criterion:
 
     @property
     def passed(self) -> bool:
+        """True when the value is finite and at most the threshold."""
         return bool(math.isfinite(self.value) and self.value <= self.threshold)
 
     def reason(self) -> str:
+        """One line saying why the criterion failed: value, unit and threshold."""
         if math.isnan(self.value):
             return f"{self.name}: not computable"
         return (

@@ -55,6 +55,7 @@ class Contact:
 
     @property
     def duration_s(self) -> float:
+        """Contact time TO − TD (s)."""
         return self.takeoff_s - self.touchdown_s
 
     def covers(self, time: np.ndarray) -> np.ndarray:
@@ -272,6 +273,7 @@ class SupportPhase:
 
     @property
     def duration_s(self) -> float:
+        """Length of the support phase (s)."""
         return self.end_s - self.start_s
 
 

@@ -129,6 +129,7 @@ class StanceParameters:
     status: str
 
     def as_row(self) -> dict:
+        """The parameters as a dict, one ``steps.csv`` row."""
         return asdict(self)
 
 

@@ -81,6 +81,7 @@ class RunOptions:
         )
 
     def to_dict(self) -> dict[str, Any]:
+        """The integration options as a JSON-ready dict (stored with every perturbation dataset)."""
         return {
             "rtol": self.rtol,
             "atol": self.atol,

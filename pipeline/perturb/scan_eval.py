@@ -97,6 +97,7 @@ VARIABLES = variables_for(("down-up", "up-down"))
 
 @functools.lru_cache(maxsize=4)
 def load_map(path: str, sha256: str, names: tuple[tuple[str, str], ...]) -> dict[str, Any]:
+    """The map variables a perturbation scan needs, read once per worker and checked against the scan's SHA-256."""
 
     if sha256 and sha256_of_file(path) != sha256:
         raise DataError(path, "map file changed since the scan started (sha256 differs)")

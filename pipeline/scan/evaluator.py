@@ -90,6 +90,7 @@ class EvaluatorSpec:
     variables: dict[str, dict[str, str]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
+        """Path, version and options as a JSON-ready dict (kept in the scan manifest)."""
         return {"path": self.path, "version": self.version, "options": self.options}
 
 

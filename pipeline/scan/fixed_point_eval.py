@@ -39,7 +39,7 @@ def _solver_digest() -> str:
     return digest.hexdigest()[:16]
 
 
-#: Evaluator version: this module's revision plus a digest of pipeline/bslip/*.py.
+#: Evaluator version: this module's revision plus a digest of ``pipeline/bslip/*.py``.
 VERSION = f"1+bslip.{_solver_digest()}"
 
 #: NetCDF attributes of the quantities every fixed-point evaluator reports (shared with

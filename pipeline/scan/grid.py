@@ -300,6 +300,7 @@ class Chunk:
 
     @property
     def n_points(self) -> int:
+        """Number of grid points in the chunk."""
         return self.stop - self.start
 
 

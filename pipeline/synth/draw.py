@@ -75,6 +75,7 @@ class TemplateParameters:
     draws: int
 
     def to_dict(self) -> dict:
+        """The drawn parameters as a dict (written into ``truth.json``)."""
         return asdict(self)
 
 

@@ -1,4 +1,4 @@
-"""Reading a trial folder: ``trial.json`` parsed, checked (:mod:`.checks`) and built (:mod:`.model`)."""
+"""Reading a trial folder: ``trial.json`` parsed, checked (:mod:`pipeline.trial.checks`) and built (:mod:`pipeline.trial.model`)."""
 
 from __future__ import annotations
 

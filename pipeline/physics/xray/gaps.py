@@ -37,6 +37,7 @@ class GapReport:
     too_few_samples: bool = False
 
     def as_dict(self) -> dict:
+        """The report as a JSON-ready dict (for the trial's provenance)."""
         return {
             "filled": self.filled,
             "unfilled": self.unfilled,

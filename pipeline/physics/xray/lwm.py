@@ -97,6 +97,7 @@ class LocalWeightedMeanMap:
         return result
 
     def to_dict(self) -> dict[str, Any]:
+        """The fitted map as a JSON-ready dict (:meth:`from_dict` reads it back)."""
         return {
             "control_points": self.control_points.tolist(),
             "coef_x": self.coef_x.tolist(),
@@ -106,6 +107,7 @@ class LocalWeightedMeanMap:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any], *, source: str, key: str) -> LocalWeightedMeanMap:
+        """The map saved by :meth:`to_dict`; a missing or malformed entry is a :class:`~pipeline.errors.DataError` naming ``source`` and ``key``."""
         try:
             control = np.asarray(values["control_points"], dtype=float)
             coef_x = np.asarray(values["coef_x"], dtype=float)

@@ -87,6 +87,7 @@ class RadialUndistortionModel:
         return out
 
     def to_dict(self) -> dict[str, Any]:
+        """The model as a JSON-ready dict in the undistortion-model file format (:meth:`from_dict` reads it back)."""
         return {
             "schema": MODEL_SCHEMA,
             "model": "radial",
@@ -106,6 +107,7 @@ class RadialUndistortionModel:
     def from_dict(
         cls, values: dict[str, Any], *, source: str = "undistortion model"
     ) -> RadialUndistortionModel:
+        """The model saved by :meth:`to_dict`; a wrong schema or a missing key is a :class:`~pipeline.errors.DataError` naming ``source``."""
         if values.get("schema") != MODEL_SCHEMA:
             raise DataError(
                 source,
