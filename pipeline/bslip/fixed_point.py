@@ -1,12 +1,30 @@
-"""Symmetric grounded-running fixed points, their linearized map DP and stability (paper sec. 2.3.2).
+"""Grounded-running fixed points, their linearized map DP and stability (paper sec. 2.3.2).
 
-:func:`fixed_point` searches as the paper does: ten starts (0, ŷ_i) spaced by
-powers of 1.3 between the kinetic-energy lower bound and k̂ − 1.05, each followed by
-a two-dimensional Newton–Raphson on P(s) − s until both components are below
-``newton_tolerance`` (1e-9). The first converged candidate that is pure grounded
-running is accepted; every other candidate is recorded with the reason it was
-rejected. :func:`fixed_point_at_gr` solves for the energy that gives a prescribed
-grounded-running speed GR.
+:func:`fixed_point` answers "is there a periodic solution here?" with two searches
+(``search``):
+
+``"paper"``
+    The paper's seeding: ten starts (0, ŷ_i) spaced by powers of 1.3 between the
+    kinetic-energy lower bound and k̂ − 1.05, each followed by a two-dimensional
+    Newton–Raphson on P(s) − s until both components are below ``newton_tolerance``
+    (1e-9). The first converged candidate that is pure grounded running is accepted;
+    every other candidate is recorded with the reason it was rejected.
+``"exhaustive"``
+    Every symmetric fixed point over the admissible LTP heights, as roots of the
+    symmetric residual (:mod:`pipeline.bslip.symmetric_search`, docs/maps.md); the
+    highest root (smallest ψ) is reported, as on the maps.
+``"both"`` (default)
+    The paper's seeding first; where it finds nothing, the exhaustive search. The
+    result's ``found_by`` says which one produced it.
+
+:func:`fixed_points` returns every fixed point at a parameter point (both searches,
+all ten seeds). ``derivatives="exact"`` (default on the fast path) uses the variational
+equations (:mod:`pipeline.bslip.variational`) for Newton's Jacobian and the reported DP;
+``"finite_difference"`` the forward differences inside Newton and the central (or the
+paper's forward) differences for DP, as before. ``search="paper",
+derivatives="finite_difference"`` is the paper's algorithm exactly.
+:func:`fixed_point_at_gr` solves for the energy that gives a prescribed grounded-running
+speed GR.
 """
 
 from __future__ import annotations
@@ -61,6 +79,15 @@ class FixedPointResult:
         (seed ŷ, reason) of every candidate tried and rejected before acceptance.
     path, jacobian_scheme : str
     jacobian_step : float
+    found_by : str
+        Which search produced this fixed point: "paper", "exhaustive" or (for
+        :func:`fixed_points`) "both"; "" when none was found.
+    derivatives : str
+        "exact" (variational equations) or "finite_difference": how Newton's Jacobian
+        and ``jacobian`` were computed.
+    exhaustive_status : str
+        The exhaustive search's outcome where it ran ("ok", or why no symmetric fixed
+        point: no_sign_change, touchdown_not_rising, ...), else "".
     """
 
     status: str
@@ -89,6 +116,9 @@ class FixedPointResult:
     path: str = "fast"
     jacobian_scheme: str = "central"
     jacobian_step: float = math.nan
+    found_by: str = ""
+    derivatives: str = "finite_difference"
+    exhaustive_status: str = ""
 
     @property
     def ok(self) -> bool:
@@ -225,6 +255,32 @@ def _newton_reference(x_rel, y, *, energy_hat, k_hat, policy_code, angle, tol, m
     return 0, -1, closure, (sx, sy)
 
 
+SEARCHES = ("paper", "exhaustive", "both")
+DERIVATIVES = ("exact", "finite_difference")
+
+#: ``[maps]`` settings that tune the exhaustive symmetric search (docs/maps.md).
+_SEARCH_SETTING_KEYS = (
+    "residual_samples",
+    "residual_samples_attack",
+    "sample_spacing",
+    "edge_fraction",
+    "edge_bisections",
+    "fold_iterations",
+    "root_tolerance",
+    "root_max_iterations",
+    "match_tolerance",
+)
+
+
+def _search_settings(overrides):
+    from pipeline.settings import default_settings
+
+    maps = default_settings()["maps"]
+    out = {key: maps[key] for key in _SEARCH_SETTING_KEYS}
+    out.update(overrides or {})
+    return out
+
+
 def fixed_point(
     k_hat,
     *,
@@ -233,6 +289,8 @@ def fixed_point(
     phi0_deg=None,
     alpha0_deg=None,
     path="fast",
+    search="both",
+    derivatives=None,
     newton_tolerance=None,
     newton_max_iterations=None,
     newton_fd_step=None,
@@ -250,8 +308,9 @@ def fixed_point(
     max_events=None,
     max_step_size=None,
     seeds=None,
+    search_options=None,
 ) -> FixedPointResult:
-    """Symmetric grounded-running fixed point of P at (k̂, φ0 | α0, Ê), found as the paper does.
+    """Grounded-running fixed point of P at (k̂, φ0 | α0, Ê): the paper's seeding, then the exhaustive search.
 
     Parameters
     ----------
@@ -262,9 +321,18 @@ def fixed_point(
     policy : {"aperture", "attack"}
         Swing-leg policy; ``phi0_deg`` (paper: 45–80°) or ``alpha0_deg`` (acute TD angle).
     path : {"fast", "reference"}
-        Compiled path or the scipy reference.
+        Compiled path or the scipy reference (the exhaustive search's residual is always
+        compiled; on the reference path its roots are polished by the reference Newton).
+    search : {"both", "paper", "exhaustive"}
+        "both" (default): the paper's ten seeds, and where they give nothing the exhaustive
+        symmetric search; "paper": the seeds only; "exhaustive": the symmetric search only.
+    derivatives : {"exact", "finite_difference"}, optional
+        Newton's Jacobian and the reported DP from the variational equations ("exact",
+        default on the fast path) or by finite differences (default and only choice on
+        the reference path).
     newton_tolerance, newton_max_iterations, newton_fd_step : optional
-        Newton convergence (max |P(s) − s|), iteration cap, Jacobian step inside Newton.
+        Newton convergence (max |P(s) − s|), iteration cap, finite-difference Jacobian
+        step inside Newton.
     jacobian_scheme, jacobian_step : optional
         Finite differences for the reported DP ("central" default, "forward" = paper).
     seed_count, seed_base, seed_upper_margin : optional
@@ -275,45 +343,184 @@ def fixed_point(
         Integrator options for the chosen path.
     seeds : sequence of float, optional
         Explicit ŷ starts (x̂_rel = 0) instead of the paper's.
+    search_options : dict, optional
+        Overrides of the exhaustive search's ``[maps]`` settings (``residual_samples``, ...).
 
     Returns
     -------
     FixedPointResult
-        ``status`` "ok", or no_admissible_ltp, newton_diverged, not_grounded_running.
+        ``status`` "ok" (``found_by`` "paper" or "exhaustive"), or no_admissible_ltp,
+        newton_diverged, not_grounded_running (the paper seeding's outcome; with
+        ``search="exhaustive"`` the exhaustive search's status, also in
+        ``exhaustive_status``).
 
     Examples
     --------
     >>> r = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)
-    >>> r.status, r.stability, round(r.y_hat, 4), round(r.psi, 3)
-    ('ok', 'unstable_spiral', 4.0209, 1.279)
+    >>> r.status, r.stability, round(r.y_hat, 4), round(r.psi, 3), r.found_by
+    ('ok', 'unstable_spiral', 4.0209, 1.279, 'paper')
+    >>> r = fixed_point(5.556, energy_hat=6.0, policy="attack", alpha0_deg=55.0)
+    >>> r.status, r.found_by, r.stability
+    ('ok', 'exhaustive', 'saddle')
     """
+    ctx = _context(
+        k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, derivatives,
+        dict(
+            newton_tolerance=newton_tolerance, newton_max_iterations=newton_max_iterations,
+            newton_fd_step=newton_fd_step, jacobian_scheme=jacobian_scheme,
+            jacobian_step=jacobian_step, seed_count=seed_count, seed_base=seed_base,
+            seed_upper_margin=seed_upper_margin, closure_tolerance=closure_tolerance,
+            min_psi=min_psi,
+        ),
+        dict(
+            rtol=rtol, atol=atol, max_step_time=max_step_time, max_steps=max_steps,
+            max_events=max_events, max_step_size=max_step_size,
+        ),
+        search_options,
+    )  # fmt: skip
+    rejected = []
+    paper_status = ""
+    if ctx["search"] in ("paper", "both"):
+        found, paper_status = _paper_candidates(ctx, seeds, rejected, stop_at_first=True)
+        if found:
+            return found[0]
+    exhaustive_status = ""
+    if ctx["search"] in ("exhaustive", "both"):
+        found, exhaustive_status = _exhaustive_candidates(ctx, rejected)
+        if found:
+            # the highest symmetric fixed point (smallest psi), as on the maps
+            best = max(found, key=lambda r: r.y_hat)
+            return _replace(best, rejected=tuple(rejected), exhaustive_status=exhaustive_status)
+    status = paper_status or exhaustive_status
+    message = C.STATUS_MESSAGES.get(status, status.replace("_", " "))
+    if ctx["search"] == "both":
+        message += f"; exhaustive symmetric search: {exhaustive_status}"
+    return FixedPointResult(
+        status=status, message=message, rejected=tuple(rejected),
+        exhaustive_status=exhaustive_status, **ctx["base"],
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FixedPointSet:
+    """Every fixed point found at one parameter point (:func:`fixed_points`).
+
+    Attributes
+    ----------
+    status : str
+        "ok" if any was found, else the reason (as :func:`fixed_point`).
+    points : tuple of FixedPointResult
+        Distinct accepted fixed points, highest ŷ* first; ``found_by`` "paper",
+        "exhaustive" or "both".
+    rejected : tuple of (float, str)
+        Every rejected candidate (seed or root ŷ, reason).
+    exhaustive_status : str
+        The exhaustive search's outcome.
+    """
+
+    status: str
+    points: tuple
+    rejected: tuple
+    exhaustive_status: str
+
+    @property
+    def ok(self) -> bool:
+        return self.status == C.OK
+
+    def to_dict(self) -> dict:
+        return {
+            "status": self.status,
+            "exhaustive_status": self.exhaustive_status,
+            "n_fixed_points": len(self.points),
+            "points": [p.to_dict() for p in self.points],
+            "rejected": [{"seed_y_hat": y, "reason": why} for y, why in self.rejected],
+        }
+
+
+def fixed_points(
+    k_hat, *, energy_hat, policy="aperture", phi0_deg=None, alpha0_deg=None, path="fast",
+    search="both", derivatives=None, search_options=None, **options,
+) -> FixedPointSet:  # fmt: skip
+    """Every grounded-running fixed point at (k̂, φ0 | α0, Ê): all ten seeds and every symmetric root.
+
+    Same parameters as :func:`fixed_point` (``options`` its solver keywords). Newton runs from
+    all seeds (it may reach an asymmetric fixed point or a second one); the exhaustive
+    search gives every symmetric root. Two solutions closer than ``match_tolerance``
+    (1e-6) in x̂_rel and ŷ are one (``found_by`` "both").
+
+    Examples
+    --------
+    >>> s = fixed_points(5.3, energy_hat=10.0, phi0_deg=65.0)
+    >>> s.status, len(s.points), s.points[0].found_by
+    ('ok', 1, 'both')
+    """
+    seeds = options.pop("seeds", None)
+    solver = {key: options.pop(key, None) for key in list(_FP_OPTION_NAMES)}
+    ctx = _context(
+        k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, derivatives,
+        solver, options, search_options,
+    )  # fmt: skip
+    rejected = []
+    found = []
+    paper_status = ""
+    if ctx["search"] in ("paper", "both"):
+        found, paper_status = _paper_candidates(ctx, seeds, rejected, stop_at_first=False)
+    exhaustive_status = ""
+    if ctx["search"] in ("exhaustive", "both"):
+        extra, exhaustive_status = _exhaustive_candidates(ctx, rejected)
+        tol = float(ctx["search_settings"]["match_tolerance"])
+        for r in extra:
+            same = [
+                i for i, p in enumerate(found)
+                if abs(p.y_hat - r.y_hat) <= tol and abs(p.x_rel_hat - r.x_rel_hat) <= tol
+            ]  # fmt: skip
+            if same:
+                found[same[0]] = _replace(found[same[0]], found_by="both")
+            else:
+                found.append(r)
+    found.sort(key=lambda r: -r.y_hat)
+    status = C.OK if found else (paper_status or exhaustive_status)
+    return FixedPointSet(
+        status=status, points=tuple(found), rejected=tuple(rejected),
+        exhaustive_status=exhaustive_status,
+    )  # fmt: skip
+
+
+_FP_OPTION_NAMES = (
+    "newton_tolerance", "newton_max_iterations", "newton_fd_step", "jacobian_scheme",
+    "jacobian_step", "seed_count", "seed_base", "seed_upper_margin", "closure_tolerance",
+    "min_psi",
+)  # fmt: skip
+
+
+def _replace(result, **changes):
+    from dataclasses import replace
+
+    return replace(result, **changes)
+
+
+def _context(k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, derivatives, solver, map_options, search_options):  # fmt: skip
+    """Validated parameters and options shared by the searches."""
     check_option(path, PATHS, name="path")
+    check_option(search, SEARCHES, name="search")
+    if derivatives is None:
+        derivatives = "exact" if path == "fast" else "finite_difference"
+    check_option(derivatives, DERIVATIVES, name="derivatives")
+    if derivatives == "exact" and path != "fast":
+        from pipeline.errors import DataError
+
+        raise DataError(
+            "argument", "exact derivatives need the fast path (the reference path uses finite differences)",
+            where="key 'derivatives'",
+        )  # fmt: skip
     k_hat = check_range(k_hat, name="k_hat", low=0.0, low_inclusive=False)
     energy_hat = check_range(energy_hat, name="energy_hat", low=0.0, low_inclusive=False)
     code, angle, angle_deg = resolve_policy(policy, phi0_deg, alpha0_deg)
-    opt = {
-        name: solver_option(name, value)
-        for name, value in (
-            ("newton_tolerance", newton_tolerance),
-            ("newton_max_iterations", newton_max_iterations),
-            ("newton_fd_step", newton_fd_step),
-            ("jacobian_scheme", jacobian_scheme),
-            ("jacobian_step", jacobian_step),
-            ("seed_count", seed_count),
-            ("seed_base", seed_base),
-            ("seed_upper_margin", seed_upper_margin),
-            ("closure_tolerance", closure_tolerance),
-            ("min_psi", min_psi),
-        )
-    }
+    opt = {name: solver_option(name, solver.get(name)) for name in _FP_OPTION_NAMES}
     check_option(opt["jacobian_scheme"], ("central", "forward"), name="jacobian_scheme")
     map_options = {
-        "rtol": rtol,
-        "atol": atol,
-        "max_step_time": max_step_time,
-        "max_steps": max_steps,
-        "max_events": max_events,
-        "max_step_size": max_step_size,
+        key: map_options.get(key)
+        for key in ("rtol", "atol", "max_step_time", "max_steps", "max_events", "max_step_size")
     }
     base = {
         "k_hat": k_hat,
@@ -322,25 +529,81 @@ def fixed_point(
         "phi0_deg": angle_deg if code == 0 else None,
         "alpha0_deg": angle_deg if code == 1 else None,
         "path": path,
-        "jacobian_scheme": opt["jacobian_scheme"],
-        "jacobian_step": float(opt["jacobian_step"]),
+        "jacobian_scheme": "exact" if derivatives == "exact" else opt["jacobian_scheme"],
+        "jacobian_step": float(opt["jacobian_step"]) if derivatives != "exact" else math.nan,
+        "derivatives": derivatives,
     }
+    return {
+        "k_hat": k_hat, "energy_hat": energy_hat, "code": code, "angle": angle,
+        "path": path, "search": search, "derivatives": derivatives, "opt": opt,
+        "map_options": map_options, "base": base,
+        "search_settings": _search_settings(search_options),
+    }  # fmt: skip
+
+
+def _candidate(ctx, xs, ys, closure, iterations, seed_index, found_by, rejected, seed):
+    """A converged Newton iterate (or a verified root) as an accepted result, or None (reason logged)."""
+    k_hat, energy_hat, code, angle = ctx["k_hat"], ctx["energy_hat"], ctx["code"], ctx["angle"]
+    reason, info = _accept(xs, ys, closure, energy_hat, k_hat, code, angle, ctx["path"], ctx["opt"], ctx["map_options"])  # fmt: skip
+    if reason:
+        rejected.append((float(seed), reason))
+        return None
+    st, J = _dp(ctx, xs, ys)
+    if st != 0:
+        name = C.STATUS_NAMES[st] if st > 0 else "grazing event (map not differentiable)"
+        rejected.append((float(seed), f"DP evaluation failed: {name}"))
+        return None
+    lam = eigenvalues_2x2(J)
+    return FixedPointResult(
+        status=C.OK,
+        message="grounded-running fixed point found",
+        y_hat=float(ys),
+        x_rel_hat=float(xs),
+        jacobian=tuple(tuple(float(v) for v in row) for row in J),
+        eigenvalues=lam,
+        abs_lambda=float(max(abs(z) for z in lam)),
+        stability=classify_stability(lam),
+        closure=float(closure),
+        newton_iterations=int(iterations),
+        seed_index=int(seed_index),
+        rejected=tuple(rejected),
+        found_by=found_by,
+        **info,
+        **ctx["base"],
+    )
+
+
+def _dp(ctx, xs, ys):
+    if ctx["derivatives"] == "exact":
+        from pipeline.bslip.variational import exact_jacobian
+
+        st, J, _ = exact_jacobian(
+            xs, ys, k_hat=ctx["k_hat"], energy_hat=ctx["energy_hat"], policy_code=ctx["code"],
+            angle=ctx["angle"], **ctx["map_options"],
+        )  # fmt: skip
+        return st, J
+    return linearized_map(
+        xs, ys, k_hat=ctx["k_hat"], energy_hat=ctx["energy_hat"], policy_code=ctx["code"],
+        angle=ctx["angle"], scheme=ctx["opt"]["jacobian_scheme"], step=ctx["opt"]["jacobian_step"],
+        path=ctx["path"], **ctx["map_options"],
+    )  # fmt: skip
+
+
+def _paper_candidates(ctx, seeds, rejected, *, stop_at_first):
+    """The paper's seeds with Newton: (accepted results, status if none)."""
+    opt = ctx["opt"]
     if seeds is None:
         seeds = paper_seeds(
-            k_hat, energy_hat, n_seeds=opt["seed_count"], base=opt["seed_base"],
+            ctx["k_hat"], ctx["energy_hat"], n_seeds=opt["seed_count"], base=opt["seed_base"],
             upper_margin=opt["seed_upper_margin"],
         )  # fmt: skip
         if len(seeds) == 0:
-            return FixedPointResult(
-                status=C.NO_ADMISSIBLE_LTP, message=C.STATUS_MESSAGES[C.NO_ADMISSIBLE_LTP], **base
-            )
-    rejected = []
+            return [], C.NO_ADMISSIBLE_LTP
+    found = []
     any_converged = False
+    tol = float(ctx["search_settings"]["match_tolerance"])
     for index, seed in enumerate(seeds, start=1):
-        status, iterations, closure, (xs, ys) = _newton(
-            0.0, float(seed), energy_hat=energy_hat, k_hat=k_hat, policy_code=code, angle=angle,
-            opt=opt, map_options=map_options, path=path,
-        )  # fmt: skip
+        status, iterations, closure, (xs, ys) = _newton(0.0, float(seed), ctx)
         if status != 0:
             rejected.append((float(seed), f"map failed during Newton: {C.STATUS_NAMES[status]}"))
             continue
@@ -348,42 +611,137 @@ def fixed_point(
             rejected.append((float(seed), f"Newton did not converge (closure {closure:.3g})"))
             continue
         any_converged = True
-        reason, info = _accept(xs, ys, closure, energy_hat, k_hat, code, angle, path, opt, map_options)  # fmt: skip
-        if reason:
-            rejected.append((float(seed), reason))
+        if any(abs(r.y_hat - ys) <= tol and abs(r.x_rel_hat - xs) <= tol for r in found):
             continue
-        st, J = linearized_map(
-            xs, ys, k_hat=k_hat, energy_hat=energy_hat, policy_code=code, angle=angle,
-            scheme=opt["jacobian_scheme"], step=opt["jacobian_step"], path=path,
-            **{k: v for k, v in map_options.items()},
-        )  # fmt: skip
-        if st != 0:
-            rejected.append((float(seed), f"DP evaluation failed: {C.STATUS_NAMES[st]}"))
+        result = _candidate(ctx, xs, ys, closure, iterations, index, "paper", rejected, seed)
+        if result is None:
             continue
-        lam = eigenvalues_2x2(J)
-        return FixedPointResult(
-            status=C.OK,
-            message="grounded-running fixed point found",
-            y_hat=float(ys),
-            x_rel_hat=float(xs),
-            jacobian=tuple(tuple(float(v) for v in row) for row in J),
-            eigenvalues=lam,
-            abs_lambda=float(max(abs(z) for z in lam)),
-            stability=classify_stability(lam),
-            closure=float(closure),
-            newton_iterations=int(iterations),
-            seed_index=index,
-            rejected=tuple(rejected),
-            **info,
-            **base,
-        )
-    status = C.NOT_GROUNDED_RUNNING if any_converged else C.NEWTON_DIVERGED
-    return FixedPointResult(
-        status=status, message=C.STATUS_MESSAGES[status], rejected=tuple(rejected), **base
+        found.append(result)
+        if stop_at_first:
+            break
+    if found:
+        return found, C.OK
+    return [], (C.NOT_GROUNDED_RUNNING if any_converged else C.NEWTON_DIVERGED)
+
+
+def _exhaustive_candidates(ctx, rejected):
+    """Every verified symmetric root as an accepted result: (results, exhaustive status name)."""
+    from pipeline.bslip import search_common as S
+    from pipeline.bslip.symmetric_search import exhaustive_roots
+
+    iopt, fopt = _search_vectors(ctx)
+    st_int, low, high = S.admissible_interval(
+        ctx["k_hat"], ctx["angle"], ctx["energy_hat"], ctx["code"], S.ENERGY_MODE_ENERGY
     )
+    if st_int != S.ST_OK:
+        return [], _search_status_name(st_int)
+    n = int(iopt[S.IO_MAXEV])
+    roots = np.full(8, np.nan)
+    n_roots, st, _, _ = exhaustive_roots(
+        ctx["k_hat"], ctx["angle"], ctx["energy_hat"], ctx["code"], iopt, fopt, low, high, roots,
+        np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)),
+    )  # fmt: skip
+    found = []
+    for y in roots[: min(n_roots, len(roots))]:
+        xs, ys = 0.0, float(y)
+        if ctx["path"] == "reference":
+            status, iterations, closure, (xs, ys) = _newton(0.0, ys, ctx)
+            if status != 0 or iterations < 0:
+                rejected.append((float(y), "symmetric root: reference Newton did not converge"))
+                continue
+        else:
+            status, closure = _closure(ctx, xs, ys)
+            iterations = 0
+            if status != 0:
+                rejected.append((float(y), f"symmetric root: map failed: {C.STATUS_NAMES[status]}"))
+                continue
+        result = _candidate(ctx, xs, ys, closure, iterations, -1, "exhaustive", rejected, y)
+        if result is not None:
+            found.append(result)
+    return found, _search_status_name(st) if not found or st != S.ST_OK else C.OK
 
 
-def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options, path):
+def _closure(ctx, xs, ys):
+    st, nxt, *_ = map_raw(
+        xs, ys, energy_hat=ctx["energy_hat"], k_hat=ctx["k_hat"], policy_code=ctx["code"],
+        angle=ctx["angle"], allow_flight=True, path=ctx["path"], **ctx["map_options"],
+    )  # fmt: skip
+    if st != 0:
+        return st, math.inf
+    return 0, float(max(abs(nxt[0] - xs), abs(nxt[1] - ys)))
+
+
+def _search_status_name(code):
+    from pipeline.bslip import search_common as S
+
+    names = {
+        S.ST_OK: C.OK,
+        S.ST_NO_ADMISSIBLE_LTP: C.NO_ADMISSIBLE_LTP,
+        S.ST_TOUCHDOWN_IMPOSSIBLE: C.TOUCHDOWN_IMPOSSIBLE,
+        S.ST_NO_SIGN_CHANGE: "no_sign_change",
+        S.ST_TOUCHDOWN_NOT_RISING: "touchdown_not_rising",
+        S.ST_NOT_GROUNDED_RUNNING: C.NOT_GROUNDED_RUNNING,
+        S.ST_CLOSURE_ABOVE_TOLERANCE: "closure_above_tolerance",
+    }
+    code = int(code)
+    if code >= S.ST_SAMPLE_FAILURE:
+        return C.STATUS_NAMES[code - S.ST_SAMPLE_FAILURE]
+    return names.get(code, "not_searched")
+
+
+def _search_vectors(ctx):
+    """The exhaustive search's option vectors from the solver options and ``[maps]`` settings."""
+    from pipeline.bslip import search_common as S
+
+    opt, mo, ss = ctx["opt"], ctx["map_options"], ctx["search_settings"]
+    ivals = {
+        "search": S.SEARCH_EXHAUSTIVE,
+        "residual_samples": int(
+            ss["residual_samples"] if ctx["code"] == 0 else ss["residual_samples_attack"]
+        ),
+        "edge_bisections": int(ss["edge_bisections"]),
+        "root_max_iterations": int(ss["root_max_iterations"]),
+        "newton_max_iterations": int(opt["newton_max_iterations"]),
+        "seed_count": int(opt["seed_count"]),
+        "newton_all_seeds": 0,
+        "central_jacobian": int(opt["jacobian_scheme"] == "central"),
+        "max_integrator_steps": int(solver_option("max_integrator_steps", mo["max_steps"])),
+        "max_events": int(solver_option("max_events", mo["max_events"])),
+        "energy_mode": S.ENERGY_MODE_ENERGY,
+        "cosine_spacing": int(ss["sample_spacing"] == "cosine"),
+        "fold_iterations": int(ss["fold_iterations"]),
+    }
+    fvals = {
+        "root_tolerance": ss["root_tolerance"],
+        "closure_tolerance": opt["closure_tolerance"],
+        "min_psi": opt["min_psi"],
+        "match_tolerance": ss["match_tolerance"],
+        "symmetry_tolerance": ss["match_tolerance"],
+        "newton_tolerance": opt["newton_tolerance"],
+        "newton_fd_step": opt["newton_fd_step"],
+        "jacobian_step": opt["jacobian_step"],
+        "seed_base": opt["seed_base"],
+        "seed_upper_margin": opt["seed_upper_margin"],
+        # the residual is always the compiled one, at the fast path's tolerances
+        "rtol": solver_option("fast_rtol", mo["rtol"] if ctx["path"] == "fast" else None),
+        "atol": solver_option("fast_atol", mo["atol"] if ctx["path"] == "fast" else None),
+        "max_step_time": solver_option("max_step_time", mo["max_step_time"]),
+        "edge_fraction": ss["edge_fraction"],
+        "max_step_size": solver_option("max_step_size", mo["max_step_size"]),
+    }
+    iopt = np.array([ivals[name] for name in S.IOPT_NAMES], dtype=np.int64)
+    fopt = np.array([float(fvals[name]) for name in S.FOPT_NAMES], dtype=np.float64)
+    return iopt, fopt
+
+
+def _newton(x_rel, y, ctx):
+    opt, map_options, path = ctx["opt"], ctx["map_options"], ctx["path"]
+    energy_hat, k_hat, policy_code, angle = (
+        ctx["energy_hat"],
+        ctx["k_hat"],
+        ctx["code"],
+        ctx["angle"],
+    )
     if path == "reference":
         return _newton_reference(
             x_rel, y, energy_hat=energy_hat, k_hat=k_hat, policy_code=policy_code, angle=angle,
@@ -394,16 +752,24 @@ def _newton(x_rel, y, *, energy_hat, k_hat, policy_code, angle, opt, map_options
 
     n = solver_option("max_events", map_options["max_events"])
     out = np.empty(2)
-    status, iterations, closure = fast.newton_nb(
-        float(x_rel), float(y), float(energy_hat), int(policy_code), float(angle), float(k_hat),
-        float(opt["newton_tolerance"]), int(opt["newton_max_iterations"]),
-        float(opt["newton_fd_step"]), float(solver_option("fast_rtol", map_options["rtol"])),
+    common = (
+        float(solver_option("fast_rtol", map_options["rtol"])),
         float(solver_option("fast_atol", map_options["atol"])),
         float(solver_option("max_step_time", map_options["max_step_time"])),
         float(solver_option("max_step_size", map_options["max_step_size"])),
-        int(solver_option("max_integrator_steps", map_options["max_steps"])), out,
-        np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)),
-    )  # fmt: skip
+        int(solver_option("max_integrator_steps", map_options["max_steps"])),
+    )
+    logs = (np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros((n, 4)), np.zeros((n, 2)))
+    head = (float(x_rel), float(y), float(energy_hat), int(policy_code), float(angle), float(k_hat),
+            float(opt["newton_tolerance"]), int(opt["newton_max_iterations"]))  # fmt: skip
+    if ctx["derivatives"] == "exact":
+        from pipeline.bslip.variational import VARIATIONAL_TOL, newton_exact_nb
+
+        status, iterations, closure = newton_exact_nb(*head, *common, VARIATIONAL_TOL, out, *logs)
+    else:
+        status, iterations, closure = fast.newton_nb(
+            *head, float(opt["newton_fd_step"]), *common, out, *logs
+        )
     return int(status), int(iterations), float(closure), (float(out[0]), float(out[1]))
 
 

@@ -7,7 +7,7 @@ import json
 
 from pipeline.settings import Settings
 
-HELP = "find the symmetric grounded-running fixed point of the BSLIP at (k_hat, phi0|alpha0, energy or GR)"
+HELP = "find the grounded-running fixed point(s) of the BSLIP at (k_hat, phi0|alpha0, energy or GR)"
 
 _SOLVER_KEYS = (
     "newton_tolerance",
@@ -60,13 +60,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="compiled solver (default) or the scipy reference",
     )
     parser.add_argument(
+        "--search",
+        choices=("paper", "exhaustive", "both"),
+        default="both",
+        help="the paper's ten Newton seeds, the exhaustive symmetric search, or both: the seeds "
+        "first, then the exhaustive search where they find nothing (default both)",
+    )
+    parser.add_argument(
+        "--all",
+        action="store_true",
+        help="report every fixed point at this parameter point (all seeds and every symmetric root)",
+    )
+    parser.add_argument(
+        "--derivatives",
+        choices=("exact", "finite-difference"),
+        default=None,
+        help="Newton's Jacobian and DP from the variational equations (default on the fast path) "
+        "or by finite differences (the reference path's only choice)",
+    )
+    parser.add_argument(
         "--json", action="store_true", help="print one JSON object instead of a table"
     )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Compute the fixed point and print it; exit 0 also when no fixed point exists (see status)."""
-    from pipeline.bslip.fixed_point import fixed_point, fixed_point_at_gr
+    from pipeline.bslip.fixed_point import fixed_point, fixed_point_at_gr, fixed_points
     from pipeline.errors import UsageError
 
     policy = args.policy or (
@@ -87,6 +106,28 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     else:
         options.update(rtol=solver["reference_rtol"], atol=solver["reference_atol"])
     angle = {"phi0_deg": args.phi0} if policy == "aperture" else {"alpha0_deg": args.alpha0}
+    derivatives = None if args.derivatives is None else args.derivatives.replace("-", "_")
+    if derivatives == "exact" and args.path != "fast":
+        raise UsageError("--derivatives exact needs --path fast")
+    options.update(search=args.search, derivatives=derivatives)
+    if args.all:
+        if args.gr is not None:
+            raise UsageError(
+                "--all needs --energy (at fixed GR each fixed point has its own energy)"
+            )
+        found = fixed_points(args.k_hat, energy_hat=args.energy, policy=policy, path=args.path, **angle, **options)  # fmt: skip
+        record = found.to_dict()
+        if args.json:
+            print(json.dumps(record, allow_nan=False))
+            return 0
+        if not found.points:
+            print(f"status  {found.status}\nexhaustive_status  {found.exhaustive_status}")
+        for number, point in enumerate(found.points, start=1):
+            if number > 1:
+                print()
+            print(f"fixed point {number} of {len(found.points)}")
+            print(_table(point.to_dict()))
+        return 0
     if args.gr is not None:
         result = fixed_point_at_gr(
             args.k_hat,
@@ -137,9 +178,13 @@ def _table(record: dict) -> str:
             ("abs_lambda", record["abs_lambda"]),
             ("stability", record["stability"]),
             ("closure", record["closure"]),
+            ("found_by", record["found_by"]),
+            ("derivatives", record["derivatives"]),
         ]
     else:
         rows.append(("message", record["message"]))
+        if record.get("exhaustive_status"):
+            rows.append(("exhaustive_status", record["exhaustive_status"]))
         for item in record["rejected"]:
             rows.append(("rejected seed", f"y_hat {item['seed_y_hat']:.6f}: {item['reason']}"))
     rows.append(("path", record["path"]))

@@ -13,9 +13,11 @@ from pipeline.bslip.fixed_point import (
     eigenvalues_2x2,
     fixed_point,
     fixed_point_at_gr,
+    fixed_points,
     linearized_map,
 )
 from pipeline.bslip.poincare import poincare_map
+from pipeline.bslip.variational import exact_jacobian
 
 # Parameter points of the paper's domain (k 2-10, phi0 45-80 deg, E 1.5-15) at which a
 # 5 x 5 x 6 grid scan found fixed-aperture fixed points (a third of the grid, as in the
@@ -226,3 +228,109 @@ def test_fixed_point_at_gr_finds_a_slow_orbit_at_the_low_energy_edge_of_the_doma
     assert result.gr == pytest.approx(2.5, abs=1e-7)
     same = fixed_point(8.0, energy_hat=result.energy_hat, phi0_deg=65.0)
     assert same.ok and same.y_hat == pytest.approx(result.y_hat, abs=1e-8)
+
+
+# --- the searches: paper seeding, exhaustive symmetric search, both --------------------
+
+# Fixed-attack saddles that an independent solver finds and the paper's seeding misses.
+PAPER_MISSES_ATTACK = [(5.556, 55.0, 6.0), (2.889, 25.0, 4.5)]
+# Fixed-aperture points of the 24^3 grid where the paper's ten seeds all diverge (four of
+# the 222 such points; the rest are checked by the maps' tests).
+PAPER_MISSES_APERTURE = [
+    (2.0, 64.78260869565217, 2.0869565217391304),
+    (2.0, 78.47826086956522, 11.478260869565219),
+    (2.6956521739130435, 64.78260869565217, 14.413043478260871),
+    (3.391304347826087, 63.26086956521739, 15.0),
+]
+
+
+def _closes_on_reference(res, **policy):
+    nxt = poincare_map(
+        res.x_rel_hat, res.y_hat, k_hat=res.k_hat, energy_hat=res.energy_hat, path="reference",
+        **policy,
+    )  # fmt: skip
+    return (
+        nxt.grounded_running
+        and max(abs(nxt.x_rel_hat - res.x_rel_hat), abs(nxt.y_hat - res.y_hat)) < 1e-8
+    )
+
+
+@pytest.mark.parametrize("k, alpha0, e", PAPER_MISSES_ATTACK)
+def test_default_search_finds_the_attack_saddles_the_paper_seeding_misses(k, alpha0, e):
+    paper = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0, search="paper")
+    assert paper.status == C.NEWTON_DIVERGED and paper.found_by == ""
+    both = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0)
+    assert both.ok and both.found_by == "exhaustive" and both.exhaustive_status == C.OK
+    assert both.stability == C.SADDLE and both.abs_lambda > 10.0  # strongly unstable
+    assert abs(both.x_rel_hat) == 0.0 and both.psi > 1.0
+    assert _closes_on_reference(both, policy="attack", alpha0_deg=alpha0)
+    # the paper's rejected seeds are kept with their reasons
+    assert len(both.rejected) >= 10
+
+
+@pytest.mark.parametrize("k, phi0, e", PAPER_MISSES_APERTURE)
+def test_default_search_finds_the_aperture_orbits_where_every_seed_diverges(k, phi0, e):
+    assert fixed_point(k, energy_hat=e, phi0_deg=phi0, search="paper").status == C.NEWTON_DIVERGED
+    both = fixed_point(k, energy_hat=e, phi0_deg=phi0)
+    assert both.ok and both.found_by == "exhaustive"
+    assert _closes_on_reference(both, phi0_deg=phi0)
+
+
+def test_paper_search_with_finite_differences_is_the_papers_algorithm():
+    # where the seeds succeed the default gives the same orbit, only DP is exact
+    old = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, search="paper", derivatives="finite_difference")  # fmt: skip
+    new = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)
+    assert old.found_by == new.found_by == "paper" and old.seed_index == new.seed_index
+    assert abs(old.y_hat - new.y_hat) < 1e-9 and abs(old.x_rel_hat - new.x_rel_hat) < 1e-9
+    st, J = linearized_map(old.x_rel_hat, old.y_hat, k_hat=5.3, energy_hat=10.0, policy_code=0, angle=math.radians(65.0))  # fmt: skip
+    assert st == 0 and np.array_equal(J, np.array(old.jacobian))
+    st, J, _ = exact_jacobian(new.x_rel_hat, new.y_hat, k_hat=5.3, energy_hat=10.0, policy_code=0, angle=math.radians(65.0))  # fmt: skip
+    assert st == 0 and np.array_equal(J, np.array(new.jacobian))
+    assert old.derivatives == "finite_difference" and new.derivatives == "exact"
+
+
+def test_exhaustive_only_search_reports_its_own_status():
+    r = fixed_point(2.0, energy_hat=3.0, phi0_deg=45.0, search="exhaustive")
+    assert not r.ok and r.status == r.exhaustive_status and r.status != C.NEWTON_DIVERGED
+    both = fixed_point(2.0, energy_hat=3.0, phi0_deg=45.0)
+    assert both.status == C.NEWTON_DIVERGED and both.exhaustive_status == r.status
+    assert r.status in both.message
+
+
+def test_fixed_points_returns_both_symmetric_orbits_where_there_are_two():
+    k, phi0, e = 2.3478260869565215, 73.91304347826087, 2.0869565217391304
+    found = fixed_points(k, energy_hat=e, phi0_deg=phi0)
+    assert found.ok and len(found.points) == 2
+    high, low = found.points
+    assert high.y_hat > low.y_hat + 0.1
+    for p in found.points:
+        assert p.ok and p.found_by in ("paper", "exhaustive", "both")
+        assert _closes_on_reference(p, phi0_deg=phi0)
+    # the single answer is the paper's or the highest one
+    single = fixed_point(k, energy_hat=e, phi0_deg=phi0)
+    assert any(abs(single.y_hat - p.y_hat) < 1e-8 for p in found.points)
+    d = found.to_dict()
+    assert d["n_fixed_points"] == 2 and len(d["points"]) == 2
+
+
+def test_fixed_points_merges_a_solution_both_searches_find():
+    found = fixed_points(5.3, energy_hat=10.0, phi0_deg=65.0)
+    assert [p.found_by for p in found.points] == ["both"]
+
+
+def test_exact_newton_converges_to_the_finite_difference_newtons_fixed_point(aperture_pairs):
+    for (k, phi0, e), _, _ in aperture_pairs[::4]:
+        fd = fixed_point(k, energy_hat=e, phi0_deg=phi0, search="paper", derivatives="finite_difference", **STRICT)  # fmt: skip
+        ex = fixed_point(k, energy_hat=e, phi0_deg=phi0, search="paper", **STRICT)
+        assert fd.ok and ex.ok
+        assert abs(fd.y_hat - ex.y_hat) < 1e-10 and abs(fd.x_rel_hat - ex.x_rel_hat) < 1e-10
+        assert ex.newton_iterations <= fd.newton_iterations + 1
+
+
+def test_exact_derivatives_need_the_fast_path():
+    from pipeline.errors import DataError
+
+    with pytest.raises(DataError):
+        fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, path="reference", derivatives="exact")
+    r = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, path="reference")
+    assert r.derivatives == "finite_difference" and r.found_by == "paper"

@@ -65,3 +65,29 @@ def test_usage_errors(capsys):
     assert "--phi0" in capsys.readouterr().err
     assert main(["fixed-point", "--k-hat", "5.3", "--phi0", "200", "--energy", "10"]) == 1
     assert "phi0_deg" in capsys.readouterr().err
+
+
+def test_search_option_and_found_by(capsys):
+    base = ["fixed-point", "--k-hat", "2.889", "--alpha0", "25", "--energy", "4.5", "--json"]
+    paper = _json(capsys, [*base, "--search", "paper"])
+    assert paper["status"] == "newton_diverged" and paper["found_by"] == ""
+    both = _json(capsys, base)
+    assert both["status"] == "ok" and both["found_by"] == "exhaustive"
+    assert both["stability"] == "saddle" and both["derivatives"] == "exact"
+
+
+def test_all_lists_every_fixed_point(capsys):
+    argv = ["fixed-point", "--k-hat", "2.3478260869565215", "--phi0", "73.91304347826087",
+            "--energy", "2.0869565217391304", "--all"]  # fmt: skip
+    d = _json(capsys, [*argv, "--json"])
+    assert d["status"] == "ok" and d["n_fixed_points"] == 2
+    assert d["points"][0]["y_hat"] > d["points"][1]["y_hat"]
+    assert main(argv) == 0
+    assert "fixed point 2 of 2" in capsys.readouterr().out
+
+
+def test_exact_derivatives_on_the_reference_path_is_a_usage_error(capsys):
+    argv = ["fixed-point", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--path",
+            "reference", "--derivatives", "exact"]  # fmt: skip
+    assert main(argv) != 0
+    assert "fast" in capsys.readouterr().err
