@@ -32,6 +32,7 @@ COMMANDS: dict[str, str] = {
     "synth": "pipeline.commands.synth",
     "fixed-point": "pipeline.commands.fixed_point",
     "map": "pipeline.commands.map",
+    "boundary": "pipeline.commands.boundary",
     "perturb": "pipeline.commands.perturb",
     "settings": "pipeline.commands.settings",
 }

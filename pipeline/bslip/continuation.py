@@ -1,0 +1,419 @@
+"""Pseudo-arclength continuation of fixed-point branches and the events that bound them.
+
+A branch is a curve u(σ) = (x̂_rel*, ŷ*, p) of fixed points G(u) = P(x̂_rel, ŷ; p) − (x̂_rel, ŷ)
+= 0 in one parameter p: k̂, the policy's angle (φ0 or α0, in radians internally) or Ê.
+Each step predicts along the unit tangent t (the null vector of the 2×3 Jacobian
+[DP − I | ∂P/∂p]) and corrects by Newton on the bordered system
+[G(u) = 0, t·(u − u_pred) = 0]. DP is exact (:mod:`pipeline.bslip.variational`); ∂P/∂p is a
+central difference (step 1e-6 of the parameter's scale). Step control: the arclength step
+halves when the corrector does not converge in ``max_corrector`` iterations or a point is
+not a grounded-running fixed point, grows by 1.3 after a corrector that needed <= 2
+iterations, within [``ds_min``, ``ds_max``].
+
+Events (test functions evaluated at every branch point; a sign change between neighbours
+is located by the secant method on the test function along the arclength, to 1e-9 in σ):
+
+========================  ===========================  ==========================================
+event                     test function                meaning
+========================  ===========================  ==========================================
+``fold``                  det(DP − I)                  λ = 1: two fixed points meet (turning point)
+``period_doubling``       det(DP + I)                  λ = −1
+``neimark_sacker``        det(DP) − 1 (complex pair)   |λ| = 1 of a spiral: stable ↔ unstable
+``spiral_node``           tr(DP)²/4 − det(DP)          complex ↔ real eigenvalues
+``flight_onset``          l̂ − l̂0 at touch-down      the stance leg reaches its rest length
+``touchdown_apex``        ŷ' at touch-down             the CoM no longer rises at touch-down
+``psi_limit``             ψ − ψ_min                    condition I (ψ > 1) fails
+========================  ===========================  ==========================================
+
+``flight_onset``, ``touchdown_apex`` and ``psi_limit`` end the grounded-running branch
+(beyond them the orbit is not grounded running); the branch also ends where the map
+stops being defined (``map_failure``: e.g. touch-down impossible), at the parameter bounds,
+or after ``max_points``. Folds are passed: the branch turns and continues on the other
+fixed point.
+
+Where a corrected point's event sequence is no longer touch-down → take-off → LTP (a lift-off
+inside single support, a second touch-down, ...), the step halves down to ``ds_min`` and the
+branch ends there with an event named after the change (``flight_onset`` if the new sequence
+has a lift-off, else ``sequence_change``): such boundaries are located to ``ds_min`` in
+arclength.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.bslip import constants as C
+from pipeline.bslip.fixed_point import classify_stability, eigenvalues_2x2
+from pipeline.bslip.poincare import map_raw, solver_option
+
+PARAMETERS = ("k_hat", "angle", "energy_hat")
+#: Events that end a grounded-running branch.
+TERMINAL_EVENTS = ("flight_onset", "touchdown_apex", "psi_limit", "sequence_change")
+TEST_NAMES = (
+    "fold",
+    "period_doubling",
+    "neimark_sacker",
+    "spiral_node",
+    "flight_onset",
+    "touchdown_apex",
+    "psi_limit",
+)
+
+
+@dataclass(frozen=True)
+class BranchPoint:
+    """One fixed point on a branch.
+
+    Attributes
+    ----------
+    x_rel_hat, y_hat : float
+        The fixed point at the LTP.
+    value : float
+        The continuation parameter (k̂, the angle in degrees, or Ê).
+    eigenvalues : tuple of complex
+    stability : str
+    tests : dict
+        Test function values (:data:`TEST_NAMES`).
+    """
+
+    x_rel_hat: float
+    y_hat: float
+    value: float
+    eigenvalues: tuple
+    stability: str
+    tests: dict
+
+
+@dataclass(frozen=True)
+class BranchEvent:
+    """A located event: its kind, the parameter value and the fixed point there."""
+
+    kind: str
+    value: float
+    x_rel_hat: float
+    y_hat: float
+    test_value: float
+
+
+@dataclass
+class Branch:
+    """A continued branch: its points (in order of arclength), located events, how it ended."""
+
+    parameter: str
+    points: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    end: str = ""
+
+    def values(self):
+        return np.array([p.value for p in self.points])
+
+    def y_hats(self):
+        return np.array([p.y_hat for p in self.points])
+
+
+class _Problem:
+    """G(u) and its derivatives at u = (x̂_rel, ŷ, p) with the other parameters fixed."""
+
+    def __init__(self, k_hat, energy_hat, policy_code, angle, parameter, map_options, min_psi):
+        self.base = {"k_hat": float(k_hat), "energy_hat": float(energy_hat), "angle": float(angle)}
+        self.code = int(policy_code)
+        self.parameter = parameter
+        self.map_options = map_options
+        self.min_psi = min_psi
+        self.p_step = 1e-6 * (1.0 if parameter == "angle" else max(1.0, self.base[parameter]))
+
+    def params(self, p):
+        d = dict(self.base)
+        d[self.parameter] = float(p)
+        return d
+
+    def residual(self, u):
+        d = self.params(u[2])
+        st, nxt, kinds, _, states = map_raw(
+            u[0], u[1], energy_hat=d["energy_hat"], k_hat=d["k_hat"], policy_code=self.code,
+            angle=d["angle"], allow_flight=True, path="fast", **self.map_options,
+        )  # fmt: skip
+        if st != 0:
+            return st, None, None, None
+        return 0, np.array([nxt[0] - u[0], nxt[1] - u[1]]), [int(k) for k in kinds], states
+
+    def jacobian(self, u):
+        """(status, DP (2, 2), [DP − I | ∂P/∂p] (2, 3))."""
+        from pipeline.bslip.variational import exact_jacobian
+
+        d = self.params(u[2])
+        st, J, _ = exact_jacobian(
+            u[0], u[1], k_hat=d["k_hat"], energy_hat=d["energy_hat"], policy_code=self.code,
+            angle=d["angle"], **self.map_options,
+        )  # fmt: skip
+        if st != 0:
+            return st, None, None
+        h = self.p_step
+        sp, gp, _, _ = self.residual(np.array([u[0], u[1], u[2] + h]))
+        sm, gm, _, _ = self.residual(np.array([u[0], u[1], u[2] - h]))
+        if sp != 0 or sm != 0:
+            return sp or sm, None, None
+        A = np.empty((2, 3))
+        A[:, :2] = J - np.eye(2)
+        A[:, 2] = (gp - gm) / (2.0 * h)
+        return 0, J, A
+
+
+def _tangent(A, previous=None):
+    """Unit null vector of A (2, 3), oriented along ``previous``."""
+    t = np.array(
+        [
+            A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1],
+            A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2],
+            A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0],
+        ]
+    )
+    n = np.linalg.norm(t)
+    if not n > 0.0:
+        return None
+    t /= n
+    if previous is not None and float(t @ previous) < 0.0:
+        t = -t
+    return t
+
+
+def _correct(problem, u_pred, t, tol, max_iter):
+    """Newton on [G(u); t·(u − u_pred)] = 0: (u, iterations) or (None, reason)."""
+    u = u_pred.copy()
+    for it in range(max_iter):
+        st, g, _, _ = problem.residual(u)
+        if st != 0:
+            return None, C.STATUS_NAMES[st]
+        if max(abs(g[0]), abs(g[1])) < tol and it > 0:
+            return u, it
+        st, _, A = problem.jacobian(u)
+        if st != 0:
+            return None, "map not differentiable" if st < 0 else C.STATUS_NAMES[st]
+        M = np.vstack([A, t])
+        rhs = -np.array([g[0], g[1], float(t @ (u - u_pred))])
+        try:
+            du = np.linalg.solve(M, rhs)
+        except np.linalg.LinAlgError:
+            return None, "singular bordered system"
+        u = u + du
+        if not np.all(np.isfinite(u)):
+            return None, "non-finite iterate"
+        if np.max(np.abs(du)) < 1e-3 * tol:
+            st, g, _, _ = problem.residual(u)
+            if st == 0 and max(abs(g[0]), abs(g[1])) < tol:
+                return u, it + 1
+    return None, "corrector did not converge"
+
+
+def _flight_margin(problem, u, kinds, states):
+    """l̂ − l̂0 of the single-support leg at touch-down (< 0 on a grounded-running orbit).
+
+    From the LTP the single-support leg lengthens until touch-down (and, by symmetry, it
+    shortens from take-off to the LTP), so its longest length in single support is at the
+    phase's end; it reaches l̂0 where touch-down and take-off coincide and a flight phase
+    begins. A lift-off inside single support (the leg's length not monotone) changes the
+    event sequence instead and ends the branch there (to ``ds_min``).
+    """
+    if not kinds or kinds[0] != C.EV_TOUCHDOWN:
+        return math.nan
+    k = problem.params(u[2])["k_hat"]
+    return float(math.hypot(states[0][0], states[0][1]) - k)
+
+
+def _point(problem, u, kinds, states, J):
+    lam = eigenvalues_2x2(J)
+    tr_ = float(J[0, 0] + J[1, 1])
+    det = float(J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
+    complex_pair = tr_ * tr_ / 4.0 - det < 0.0
+    d = problem.params(u[2])
+    tests = {
+        "fold": det - tr_ + 1.0,
+        "period_doubling": det + tr_ + 1.0,
+        "neimark_sacker": det - 1.0 if complex_pair else math.nan,
+        "spiral_node": tr_ * tr_ / 4.0 - det,
+        "flight_onset": _flight_margin(problem, u, kinds, states),
+        "touchdown_apex": float(states[0][3]) if kinds and kinds[0] == C.EV_TOUCHDOWN else math.nan,
+        "psi_limit": d["k_hat"] - math.hypot(u[0], u[1]) - problem.min_psi,
+    }
+    value = math.degrees(u[2]) if problem.parameter == "angle" else float(u[2])
+    return BranchPoint(
+        x_rel_hat=float(u[0]), y_hat=float(u[1]), value=value, eigenvalues=lam,
+        stability=classify_stability(lam), tests=tests,
+    )  # fmt: skip
+
+
+def _grounded(kinds):
+    return kinds == [C.EV_TOUCHDOWN, C.EV_TAKEOFF, C.EV_LTP]
+
+
+def continue_branch(
+    k_hat,
+    *,
+    energy_hat,
+    parameter,
+    start,
+    bounds,
+    policy="aperture",
+    phi0_deg=None,
+    alpha0_deg=None,
+    direction=1,
+    ds=0.01,
+    ds_min=1e-5,
+    ds_max=0.02,
+    max_points=400,
+    tol=1e-10,
+    max_corrector=6,
+    min_psi=None,
+    locate=True,
+    **map_options,
+) -> Branch:
+    """Continue the fixed point ``start`` = (x̂_rel*, ŷ*) in one parameter and locate its events.
+
+    Parameters
+    ----------
+    k_hat, energy_hat : float
+        The fixed parameters (the continued one starts at its value here).
+    parameter : {"k_hat", "angle", "energy_hat"}
+        The continuation parameter; "angle" is φ0 or α0 of the policy (degrees at the edge).
+    start : tuple of float
+        A fixed point at the start parameters (e.g. from :func:`fixed_point`).
+    bounds : tuple of float
+        The parameter interval (degrees for the angle); the branch ends at its edges.
+    policy, phi0_deg, alpha0_deg :
+        As :func:`pipeline.bslip.fixed_point.fixed_point`.
+    direction : {1, -1}
+        Initial direction of the parameter.
+    ds, ds_min, ds_max : float
+        Initial, smallest and largest arclength step in (x̂_rel, ŷ, p) (p in its units, the
+        angle in radians).
+    max_points, tol, max_corrector : int, float, int
+        Branch length cap, corrector tolerance on |G| and its iteration cap.
+    locate : bool
+        Locate the events (else only the test functions at the points).
+
+    Returns
+    -------
+    Branch
+        Points, events (located :class:`BranchEvent`), and ``end``: "bounds", "max_points",
+        a terminal event name, or why the corrector failed at ``ds_min`` (e.g. "map_failure:
+        touchdown_impossible").
+    """
+    from pipeline.bslip.poincare import resolve_policy
+
+    code, angle, _ = resolve_policy(policy, phi0_deg, alpha0_deg)
+    if parameter not in PARAMETERS:
+        raise ValueError(f"parameter must be one of {PARAMETERS}")
+    problem = _Problem(
+        k_hat, energy_hat, code, angle, parameter, map_options, solver_option("min_psi", min_psi)
+    )
+    lo, hi = bounds
+    if parameter == "angle":
+        lo, hi = math.radians(lo), math.radians(hi)
+    branch = Branch(parameter=parameter)
+    u = np.array([float(start[0]), float(start[1]), problem.base[parameter]])
+    t_prev = np.array([0.0, 0.0, float(np.sign(direction) or 1.0)])
+    u, it = _correct(problem, u, t_prev, tol, max_corrector)
+    if u is None:
+        branch.end = f"start not converged: {it}"
+        return branch
+    st, J, A = problem.jacobian(u)
+    _, _, kinds, states = problem.residual(u)
+    if st != 0 or not _grounded(kinds):
+        branch.end = "start is not a grounded-running fixed point"
+        return branch
+    t = _tangent(A, t_prev)
+    branch.points.append(_point(problem, u, kinds, states, J))
+    step = ds
+    while len(branch.points) < max_points:
+        if not lo <= u[2] <= hi:
+            branch.end = "bounds"
+            break
+        u_new, info = _correct(problem, u + step * t, t, tol, max_corrector)
+        kinds_new = None
+        if u_new is not None:
+            st, J_new, A_new = problem.jacobian(u_new)
+            _, _, kinds_new, states_new = problem.residual(u_new)
+            if st != 0:
+                u_new, info = None, "map not differentiable"
+        if u_new is None or (kinds_new is not None and not _grounded(kinds_new) and step > ds_min):
+            if step <= ds_min:
+                branch.end = f"map_failure: {info}"
+                break
+            step = max(ds_min, 0.5 * step)
+            continue
+        if not _grounded(kinds_new):
+            name = "flight_onset" if C.EV_LIFTOFF in kinds_new else "sequence_change"
+            last = branch.points[-1]
+            branch.events.append(
+                BranchEvent(name, last.value, last.x_rel_hat, last.y_hat, math.nan)
+            )
+            branch.end = name + ": " + "->".join(C.EVENT_NAMES[k] for k in kinds_new)
+            break
+        t_new = _tangent(A_new, t)
+        if t_new is None:
+            branch.end = "singular tangent"
+            break
+        p_new = _point(problem, u_new, kinds_new, states_new, J_new)
+        prev = branch.points[-1]
+        terminal = None
+        for name in TEST_NAMES:
+            a, b = prev.tests[name], p_new.tests[name]
+            if not (math.isfinite(a) and math.isfinite(b)) or (a > 0) == (b > 0):
+                continue
+            event = _locate(problem, u, t, step, name, a, b, tol, max_corrector) if locate else None
+            if event is None:
+                f = a / (a - b)
+                value = prev.value + f * (p_new.value - prev.value)
+                y = prev.y_hat + f * (p_new.y_hat - prev.y_hat)
+                event = BranchEvent(name, value, 0.0, y, math.nan)
+            branch.events.append(event)
+            if name in TERMINAL_EVENTS:
+                terminal = name
+        if terminal:
+            branch.end = terminal
+            break
+        branch.points.append(p_new)
+        u, t = u_new, t_new
+        step = min(ds_max, step * 1.3) if info <= 2 else step
+    else:
+        branch.end = "max_points"
+    return branch
+
+
+def _locate(problem, u0, t0, step, name, fa, fb, tol, max_corrector):
+    """Secant (Illinois) on the test function along the arclength between u0 and u0 + step·t0."""
+    a, b = 0.0, step
+    best = None
+    side = 0
+    for _ in range(40):
+        c = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+        if not (min(a, b) < c < max(a, b)):
+            c = 0.5 * (a + b)
+        u, _ = _correct(problem, u0 + c * t0, t0, tol, max_corrector)
+        if u is None:
+            return best
+        st, J, _ = problem.jacobian(u)
+        _, _, kinds, states = problem.residual(u)
+        if st != 0 or not kinds:
+            return best
+        fc = _point(problem, u, kinds, states, J).tests[name]
+        if not math.isfinite(fc):
+            return best
+        value = math.degrees(u[2]) if problem.parameter == "angle" else float(u[2])
+        best = BranchEvent(name, value, float(u[0]), float(u[1]), float(fc))
+        if fc == 0.0 or abs(b - a) < 1e-9:
+            break
+        if (fc > 0) == (fb > 0):
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    return best

@@ -1,0 +1,78 @@
+"""``groundrun boundary``: the periodic domain's boundaries on a (k̂, φ0) slice, traced by continuation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from pipeline.settings import Settings
+
+HELP = (
+    "trace the boundaries of the fixed-aperture periodic domain (folds, stability changes, "
+    "flight onset, touch-down limits) on a (k_hat, phi0) slice at fixed energy; CSV + PNG/SVG"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Slice, grid, output and execution options."""
+    parser.add_argument(
+        "--energy", type=float, required=True, help="dimensionless energy E_hat of the slice"
+    )
+    parser.add_argument("--n", type=int, default=24, help="grid lines per axis (default 24)")
+    parser.add_argument("--k-range", type=float, nargs=2, default=(2.0, 10.0), metavar=("LOW", "HIGH"),
+                        help="k_hat range (default 2 10)")  # fmt: skip
+    parser.add_argument("--phi0-range", type=float, nargs=2, default=(45.0, 80.0), metavar=("LOW", "HIGH"),
+                        help="phi0 range in degrees (default 45 80)")  # fmt: skip
+    parser.add_argument(
+        "--out", metavar="DIR", required=True, help="directory for the CSV and figures"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes for the grid lines (default 1)"
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the grid checks as one JSON object"
+    )
+
+
+def run(args: argparse.Namespace, settings: Settings) -> int:
+    """Trace the slice, write ``boundaries_E<energy>.csv/.png/.svg``, print the grid checks."""
+    from pipeline.errors import UsageError
+    from pipeline.maps.boundary import coverage, trace_slice, write_boundaries
+    from pipeline.maps.periodic import options_from_settings
+
+    if args.n < 3:
+        raise UsageError("--n must be at least 3")
+    if not args.energy > 0:
+        raise UsageError("--energy must be positive")
+    if args.workers < 1:
+        raise UsageError("--workers must be at least 1")
+    sb = trace_slice(
+        args.energy, n=args.n, k_range=tuple(args.k_range), phi0_range=tuple(args.phi0_range),
+        options=options_from_settings(settings), workers=args.workers,
+    )  # fmt: skip
+    paths = write_boundaries(sb, args.out)
+    checks = coverage(sb)
+    record = {
+        "energy_hat": args.energy,
+        "n": args.n,
+        "points_by_kind": {k: int(v) for k, v in sb.points["kind"].value_counts().items()},
+        **checks,
+        "files": [str(p) for p in paths],
+    }
+    if args.json:
+        print(json.dumps(record))
+        return 0
+    print(f"traced {checks['traced_points']} boundary points on the slice E_hat = {args.energy:g}")
+    for kind, count in record["points_by_kind"].items():
+        print(f"  {kind:<16} {count}")
+    print(
+        f"grid cells whose status or stability changes: {checks['changed_cells']}, "
+        f"within one cell of a traced point: {checks['changed_cells_near_curve']}"
+    )
+    print(
+        f"traced points between cells of different status: "
+        f"{checks['traced_points_separating']} of {checks['traced_points']}"
+    )
+    for path in paths:
+        print(f"wrote {path}")
+    return 0

@@ -1,0 +1,365 @@
+"""Boundaries of the periodic domain on a (k̂, φ0) slice at fixed Ê, traced by continuation.
+
+The grid maps (:mod:`pipeline.maps.periodic`) know the edges of the periodic domain and of
+the stability regions only to within a grid cell. Here they are located by one-parameter
+continuation (:func:`pipeline.bslip.continuation.continue_branch`, pseudo-arclength with the
+exact DP) along the lines of a (k̂, φ0) grid in both directions:
+
+1. the exhaustive symmetric search runs at every grid point of the slice (the grid method,
+   which also gives the start points);
+2. along every k̂ line each fixed point not already on a continued branch is continued in
+   φ0 both ways, and along every φ0 line in k̂; every sign change of a test function
+   (fold, stability changes, flight onset, touch-down at the apex, ψ = 1) is located on
+   the branch to 1e-9 in arclength, and where a branch ends because the map stops being
+   defined the last point is kept as a ``branch_end`` event;
+3. the located points of one kind are chained into curves (nearest neighbours, gaps above
+   1.5 grid cells start a new curve).
+
+The lines are independent tasks: ``workers`` > 1 runs them in a process pool (results
+are the same, in line order).
+
+Every boundary point is exact along its line (to the corrector's 1e-10); a curve is the set
+of its points across lines (a sweep, not a two-parameter continuation of the extended
+system: its resolution across lines is the grid's, see docs/bifurcations.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline.fileio import atomic_path
+
+#: The located boundary kinds (continuation events, plus where a branch stops being defined).
+KINDS = (
+    "fold",
+    "neimark_sacker",
+    "period_doubling",
+    "spiral_node",
+    "flight_onset",
+    "touchdown_apex",
+    "psi_limit",
+    "sequence_change",
+    "branch_end",
+)
+STYLE = {
+    "fold": ("#000000", "fold (two fixed points meet)"),
+    "neimark_sacker": ("#1a9850", "|λ| = 1 (spiral stability change)"),
+    "period_doubling": ("#984ea3", "λ = −1"),
+    "spiral_node": ("#ff7f00", "spiral ↔ node"),
+    "flight_onset": ("#e41a1c", "flight onset"),
+    "touchdown_apex": ("#377eb8", "touch-down at the CoM apex"),
+    "psi_limit": ("#a65628", "ψ = 1"),
+    "sequence_change": ("#999999", "event sequence changes"),
+    "branch_end": ("#f781bf", "map undefined (branch end)"),
+}
+
+
+@dataclass
+class SliceBoundaries:
+    """The traced boundary points of one slice and the grid search they started from."""
+
+    energy_hat: float
+    k_axis: np.ndarray
+    phi0_axis: np.ndarray
+    grid: dict
+    points: pd.DataFrame  # kind, k_hat, phi0_deg, y_hat, line ("k" or "phi0"), detail
+
+    def curves(self) -> pd.DataFrame:
+        """The points chained into curves: the points' columns plus ``curve`` (an integer id)."""
+        return chain_curves(self.points, self.k_axis, self.phi0_axis)
+
+
+def _grid_search(k_axis, phi0_axis, energy_hat, options):
+    from pipeline.maps.periodic import search_points
+
+    kk, pp = np.meshgrid(k_axis, phi0_axis, indexing="ij")
+    pts = np.column_stack([kk.ravel(), np.radians(pp.ravel()), np.full(kk.size, energy_hat)])
+    opts = {"maps": {"search": "exhaustive"}}
+    if options:
+        opts = {**options, "maps": {**options.get("maps", {}), "search": "exhaustive"}}
+    out = search_points(pts, policy="aperture", options=opts)
+    shape = kk.shape
+    return {name: np.asarray(v).reshape(shape) for name, v in out.items()}
+
+
+def _on_branches(branches, value, y, tol=1e-4):
+    for b in branches:
+        vals = b.values()
+        ys = b.y_hats()
+        for i in range(len(vals) - 1):
+            lo, hi = sorted((vals[i], vals[i + 1]))
+            if lo - 1e-12 <= value <= hi + 1e-12:
+                f = 0.0 if hi == lo else (value - vals[i]) / (vals[i + 1] - vals[i])
+                if abs(ys[i] + f * (ys[i + 1] - ys[i]) - y) < tol:
+                    return True
+        if len(vals) == 1 and abs(vals[0] - value) < 1e-9 and abs(ys[0] - y) < tol:
+            return True
+    return False
+
+
+def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max):
+    """Continue every start (value, y) along one line; return (branches, event rows)."""
+    from pipeline.bslip.continuation import continue_branch
+
+    branches = []
+    rows = []
+    for value, y in starts:
+        if _on_branches(branches, value, y):
+            continue
+        for direction in (1, -1):
+            if parameter == "angle":
+                kw = dict(k_hat=fixed, phi0_deg=value)
+            else:
+                kw = dict(k_hat=value, phi0_deg=fixed)
+            b = continue_branch(
+                energy_hat=energy_hat, parameter=parameter, start=(0.0, y), bounds=bounds,
+                direction=direction, ds_max=ds_max, **kw,
+            )  # fmt: skip
+            if not b.points:
+                continue
+            branches.append(b)
+            for e in b.events:
+                rows.append((e.kind, e.value, e.y_hat, b.end))
+            if b.end.startswith("map_failure") or b.end.startswith("start"):
+                last = b.points[-1]
+                rows.append(("branch_end", last.value, last.y_hat, b.end))
+    return branches, rows
+
+
+def trace_slice(
+    energy_hat: float,
+    *,
+    k_axis=None,
+    phi0_axis=None,
+    n: int = 24,
+    k_range=(2.0, 10.0),
+    phi0_range=(45.0, 80.0),
+    options: dict[str, Any] | None = None,
+    ds_max: float = 0.02,
+    workers: int = 1,
+) -> SliceBoundaries:
+    """Trace the boundaries of the fixed-aperture periodic domain on the (k̂, φ0) slice at Ê.
+
+    Parameters
+    ----------
+    energy_hat : float
+        Dimensionless energy of the slice.
+    k_axis, phi0_axis : array_like, optional
+        The grid lines (default ``n`` points over ``k_range`` and ``phi0_range``, degrees).
+    options : dict, optional
+        Search options as :func:`pipeline.maps.periodic.options_from_settings`.
+    ds_max : float
+        Largest continuation step (arclength in (x̂_rel, ŷ, parameter), angle in rad).
+    workers : int
+        Processes for the lines (1: in this process).
+
+    Returns
+    -------
+    SliceBoundaries
+        ``points``: one row per located boundary point (kind, k_hat, phi0_deg, y_hat, line,
+        detail = how the branch ended).
+    """
+    k_axis = np.linspace(*k_range, n) if k_axis is None else np.asarray(k_axis, dtype=float)
+    phi0_axis = (
+        np.linspace(*phi0_range, n) if phi0_axis is None else np.asarray(phi0_axis, dtype=float)
+    )
+    grid = _grid_search(k_axis, phi0_axis, energy_hat, options)
+    k_bounds = (float(k_axis[0]), float(k_axis[-1]))
+    p_bounds = (float(phi0_axis[0]), float(phi0_axis[-1]))
+    tasks = []
+    for i, k in enumerate(k_axis):
+        starts = _starts(grid, (i, slice(None)), phi0_axis)
+        tasks.append((float(k), starts, energy_hat, "angle", p_bounds, ds_max))
+    for j, p in enumerate(phi0_axis):
+        starts = _starts(grid, (slice(None), j), k_axis)
+        tasks.append((float(p), starts, energy_hat, "k_hat", k_bounds, ds_max))
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            results = list(
+                pool.map(_line_task, tasks, chunksize=max(1, len(tasks) // (4 * workers)))
+            )
+    else:
+        results = [_line_task(task) for task in tasks]
+    rows = []
+    for (fixed, _, _, parameter, _, _), r in zip(tasks, results):
+        if parameter == "angle":
+            rows += [(kind, fixed, v, y, "k", detail) for kind, v, y, detail in r]
+        else:
+            rows += [(kind, v, fixed, y, "phi0", detail) for kind, v, y, detail in r]
+    points = pd.DataFrame(rows, columns=["kind", "k_hat", "phi0_deg", "y_hat", "line", "detail"])
+    points.insert(0, "energy_hat", float(energy_hat))
+    return SliceBoundaries(energy_hat, k_axis, phi0_axis, grid, points)
+
+
+def _line_task(task):
+    fixed, starts, energy_hat, parameter, bounds, ds_max = task
+    return _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max)[1]
+
+
+def _starts(grid, index, axis):
+    ok = np.asarray(grid["status"][index]) == "ok"
+    y = np.asarray(grid["y_hat"][index])
+    y2 = np.asarray(grid["y_hat_other"][index])
+    starts = []
+    for m in np.flatnonzero(ok):
+        starts.append((float(axis[m]), float(y[m])))
+        if np.isfinite(y2[m]):
+            starts.append((float(axis[m]), float(y2[m])))
+    return starts
+
+
+def chain_curves(points: pd.DataFrame, k_axis, phi0_axis) -> pd.DataFrame:
+    """Chain boundary points of each kind into curves (greedy nearest neighbours in grid units)."""
+    dk = float(np.diff(k_axis).mean()) if len(k_axis) > 1 else 1.0
+    dp = float(np.diff(phi0_axis).mean()) if len(phi0_axis) > 1 else 1.0
+    out = []
+    curve_id = 0
+    for _, group in points.groupby("kind", sort=False):
+        xy = np.column_stack([group["k_hat"] / dk, group["phi0_deg"] / dp])
+        left = list(range(len(group)))
+        while left:
+            # start at an end: the point farthest from the group's centre
+            centre = xy[left].mean(axis=0)
+            start = max(left, key=lambda m: np.hypot(*(xy[m] - centre)))
+            order = [start]
+            left.remove(start)
+            while left:
+                last = xy[order[-1]]
+                nearest = min(left, key=lambda m: np.hypot(*(xy[m] - last)))
+                if np.hypot(*(xy[nearest] - last)) > 1.5:
+                    break
+                order.append(nearest)
+                left.remove(nearest)
+            chunk = group.iloc[order].copy()
+            chunk["curve"] = curve_id
+            curve_id += 1
+            out.append(chunk)
+    if not out:
+        return points.assign(curve=pd.Series(dtype=int))
+    return pd.concat(out, ignore_index=True)
+
+
+def grid_changes(grid: dict) -> np.ndarray:
+    """Cells whose periodic status or stability type differs from a 4-neighbour: bool (nk, nφ)."""
+    label = np.where(np.asarray(grid["status"]) == "ok", np.asarray(grid["stability"]), "none")
+    changed = np.zeros(label.shape, dtype=bool)
+    for axis in (0, 1):
+        a = [slice(None)] * 2
+        b = [slice(None)] * 2
+        a[axis] = slice(0, -1)
+        b[axis] = slice(1, None)
+        d = label[tuple(a)] != label[tuple(b)]
+        changed[tuple(a)] |= d
+        changed[tuple(b)] |= d
+    return changed
+
+
+def coverage(sb: SliceBoundaries) -> dict:
+    """The grid checks: changed cells within one cell of a traced point, traced points that separate.
+
+    Returns
+    -------
+    dict
+        ``changed_cells``, ``changed_cells_near_curve`` (a traced point within one cell, in
+        both k̂ and φ0), ``traced_points``, ``traced_points_separating`` (the 2×2 grid cells
+        around the point, widened to 4×4, hold more than one label).
+    """
+    changed = grid_changes(sb.grid)
+    label = np.where(
+        np.asarray(sb.grid["status"]) == "ok", np.asarray(sb.grid["stability"]), "none"
+    )
+    dk = float(np.diff(sb.k_axis).mean())
+    dp = float(np.diff(sb.phi0_axis).mean())
+    pk = sb.points["k_hat"].to_numpy()
+    pp = sb.points["phi0_deg"].to_numpy()
+    near = 0
+    for i, j in np.argwhere(changed):
+        d = np.maximum(np.abs(pk - sb.k_axis[i]) / dk, np.abs(pp - sb.phi0_axis[j]) / dp)
+        near += bool(np.any(d <= 1.0 + 1e-9))
+    separating = 0
+    for k, p in zip(pk, pp):
+        i = int(np.clip(np.searchsorted(sb.k_axis, k) - 1, 0, len(sb.k_axis) - 2))
+        j = int(np.clip(np.searchsorted(sb.phi0_axis, p) - 1, 0, len(sb.phi0_axis) - 2))
+        block = label[max(0, i - 1) : i + 3, max(0, j - 1) : j + 3]
+        separating += len(set(block.ravel().tolist())) > 1
+    return {
+        "changed_cells": int(changed.sum()),
+        "changed_cells_near_curve": int(near),
+        "traced_points": len(pk),
+        "traced_points_separating": int(separating),
+    }
+
+
+def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | None = None) -> list[Path]:  # fmt: skip
+    """Write the traced curves as CSV and drawn over the slice's grid map as PNG and SVG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipeline.maps.plots import STABILITY_STYLE
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = stem or f"boundaries_E{sb.energy_hat:g}"
+    curves = sb.curves()
+    written = []
+    csv_path = out_dir / f"{stem}.csv"
+    with atomic_path(csv_path) as tmp:
+        curves.to_csv(tmp, index=False)
+    written.append(csv_path)
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    status = np.asarray(sb.grid["status"])
+    stab = np.asarray(sb.grid["stability"])
+    kk, pp = np.meshgrid(sb.k_axis, sb.phi0_axis, indexing="ij")
+    for name, (colour, label) in STABILITY_STYLE.items():
+        m = (status == "ok") & (stab == name)
+        if m.any():
+            ax.scatter(kk[m], pp[m], s=14, c=colour, marker="s", alpha=0.45, label=f"grid: {label}")
+    m = status != "ok"
+    ax.scatter(kk[m], pp[m], s=6, c="#dddddd", marker="s", label="grid: no fixed point")
+    for kind in KINDS:
+        sel = curves[curves["kind"] == kind]
+        if sel.empty:
+            continue
+        colour, label = STYLE[kind]
+        first = True
+        for _, c in sel.groupby("curve"):
+            ax.plot(c["k_hat"], c["phi0_deg"], "-", color=colour, lw=1.2, marker=".", ms=3,
+                    label=label if first else None)  # fmt: skip
+            first = False
+    ax.set_xlabel("k̂ (dimensionless stiffness)")
+    ax.set_ylabel("φ0 (deg)")
+    ax.set_title(f"Periodic domain boundaries, Ê = {sb.energy_hat:.4g} (traced) over the grid")
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    for ext in ("png", "svg"):
+        path = out_dir / f"{stem}.{ext}"
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=ext, dpi=150)
+        written.append(path)
+    plt.close(fig)
+    return written
+
+
+def benchmark_slice(energy_hat: float = 9.717391304347826, n: int = 24, workers: int = 2) -> None:
+    """Print the time of one slice's complete boundary set and its grid checks."""
+    import time
+
+    t0 = time.perf_counter()
+    sb = trace_slice(energy_hat, n=n, workers=workers)
+    elapsed = time.perf_counter() - t0
+    cov = coverage(sb)
+    print(
+        f"slice Ê = {energy_hat:.4g}, {n}x{n} grid, {workers} workers: {len(sb.points)} "
+        f"boundary points in {elapsed:.2f} s wall (grid search included)"
+    )
+    print(f"  grid checks: {cov}")
+    print(f"  kinds: {sb.points['kind'].value_counts().to_dict()}")
