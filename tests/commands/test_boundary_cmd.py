@@ -1,0 +1,22 @@
+"""``groundrun boundary``: files, checks, errors."""
+
+from __future__ import annotations
+
+import json
+
+from pipeline.cli import main
+
+
+def test_boundary_command_writes_the_files_and_reports_the_grid_checks(capsys, tmp_path):
+    argv = ["boundary", "--energy", "9.717391304347826", "--n", "8", "--out", str(tmp_path)]
+    assert main([*argv, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["traced_points"] > 0 and d["changed_cells_near_curve"] == d["changed_cells"]
+    assert sorted(p.rsplit(".", 1)[1] for p in d["files"]) == ["csv", "png", "svg"]
+    assert main(argv) == 0
+    assert "within one cell of a traced point" in capsys.readouterr().out
+
+
+def test_bad_grid_size_is_a_usage_error(capsys, tmp_path):
+    assert main(["boundary", "--energy", "6", "--n", "2", "--out", str(tmp_path)]) != 0
+    assert "--n" in capsys.readouterr().err
