@@ -35,7 +35,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from pipeline.bslip import constants as C
+from pipeline.bslip import fast
 from pipeline.bslip.model import acute_angle_deg, leg_angle, ltp_speed, paper_seeds
+from pipeline.bslip.options import SolverOptions
 from pipeline.bslip.poincare import PATHS, map_raw, resolve_policy, solver_option
 from pipeline.validation import check_option, check_range
 
@@ -309,6 +311,7 @@ def fixed_point(
     max_step_size=None,
     seeds=None,
     search_options=None,
+    options=None,
 ) -> FixedPointResult:
     """Grounded-running fixed point of P at (k̂, φ0 | α0, Ê): the paper's seeding, then the exhaustive search.
 
@@ -345,6 +348,10 @@ def fixed_point(
         Explicit ŷ starts (x̂_rel = 0) instead of the paper's.
     search_options : dict, optional
         Overrides of the exhaustive search's ``[maps]`` settings (``residual_samples``, ...).
+    options : SolverOptions, optional
+        The ``[solver]`` settings to start from (default: the packaged ones); every
+        keyword above that is given overrides its field (``rtol``, ``atol`` and
+        ``max_steps`` those of the chosen path).
 
     Returns
     -------
@@ -377,6 +384,7 @@ def fixed_point(
             max_events=max_events, max_step_size=max_step_size,
         ),
         search_options,
+        options,
     )  # fmt: skip
     rejected = []
     paper_status = ""
@@ -455,10 +463,11 @@ def fixed_points(
     ('ok', 1, 'both')
     """
     seeds = options.pop("seeds", None)
+    solver_options = options.pop("options", None)
     solver = {key: options.pop(key, None) for key in list(_FP_OPTION_NAMES)}
     ctx = _context(
         k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, derivatives,
-        solver, options, search_options,
+        solver, options, search_options, solver_options,
     )  # fmt: skip
     rejected = []
     found = []
@@ -499,7 +508,7 @@ def _replace(result, **changes):
     return replace(result, **changes)
 
 
-def _context(k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, derivatives, solver, map_options, search_options):  # fmt: skip
+def _context(k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, derivatives, solver, map_options, search_options, options=None):  # fmt: skip
     """Validated parameters and options shared by the searches."""
     check_option(path, PATHS, name="path")
     check_option(search, SEARCHES, name="search")
@@ -516,12 +525,27 @@ def _context(k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, deri
     k_hat = check_range(k_hat, name="k_hat", low=0.0, low_inclusive=False)
     energy_hat = check_range(energy_hat, name="energy_hat", low=0.0, low_inclusive=False)
     code, angle, angle_deg = resolve_policy(policy, phi0_deg, alpha0_deg)
-    opt = {name: solver_option(name, solver.get(name)) for name in _FP_OPTION_NAMES}
+    rtol, atol, max_steps = (map_options.get(key) for key in ("rtol", "atol", "max_steps"))
+    resolved = (options or SolverOptions.default()).with_overrides(
+        **{name: solver.get(name) for name in _FP_OPTION_NAMES},
+        max_step_time=map_options.get("max_step_time"), max_events=map_options.get("max_events"),
+        max_step_size=map_options.get("max_step_size"),
+        **({"fast_rtol": rtol, "fast_atol": atol, "max_integrator_steps": max_steps}
+           if path == "fast" else {"reference_rtol": rtol, "reference_atol": atol}),
+    )  # fmt: skip
+    opt = resolved.subset("newton", "jacobian", "seeds", "acceptance")
     check_option(opt["jacobian_scheme"], ("central", "forward"), name="jacobian_scheme")
+    path_rtol, path_atol = resolved.integrator_tolerances(path)
     map_options = {
-        key: map_options.get(key)
-        for key in ("rtol", "atol", "max_step_time", "max_steps", "max_events", "max_step_size")
+        "rtol": path_rtol,
+        "atol": path_atol,
+        "max_step_time": resolved.max_step_time,
+        "max_steps": resolved.max_integrator_steps,
+        "max_events": resolved.max_events,
+        "max_step_size": resolved.max_step_size,
     }
+    # the exhaustive search's residual is compiled: it runs at the fast path's tolerances
+    fast_tolerances = resolved.integrator_tolerances("fast")
     base = {
         "k_hat": k_hat,
         "energy_hat": energy_hat,
@@ -538,6 +562,7 @@ def _context(k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, deri
         "path": path, "search": search, "derivatives": derivatives, "opt": opt,
         "map_options": map_options, "base": base,
         "search_settings": _search_settings(search_options),
+        "fast_tolerances": fast_tolerances, "max_integrator_steps": resolved.max_integrator_steps,
     }  # fmt: skip
 
 
@@ -705,8 +730,8 @@ def _search_vectors(ctx):
         "seed_count": int(opt["seed_count"]),
         "newton_all_seeds": 0,
         "central_jacobian": int(opt["jacobian_scheme"] == "central"),
-        "max_integrator_steps": int(solver_option("max_integrator_steps", mo["max_steps"])),
-        "max_events": int(solver_option("max_events", mo["max_events"])),
+        "max_integrator_steps": int(ctx["max_integrator_steps"]),
+        "max_events": int(mo["max_events"]),
         "energy_mode": S.ENERGY_MODE_ENERGY,
         "cosine_spacing": int(ss["sample_spacing"] == "cosine"),
         "fold_iterations": int(ss["fold_iterations"]),
@@ -723,11 +748,11 @@ def _search_vectors(ctx):
         "seed_base": opt["seed_base"],
         "seed_upper_margin": opt["seed_upper_margin"],
         # the residual is always the compiled one, at the fast path's tolerances
-        "rtol": solver_option("fast_rtol", mo["rtol"] if ctx["path"] == "fast" else None),
-        "atol": solver_option("fast_atol", mo["atol"] if ctx["path"] == "fast" else None),
-        "max_step_time": solver_option("max_step_time", mo["max_step_time"]),
+        "rtol": ctx["fast_tolerances"][0],
+        "atol": ctx["fast_tolerances"][1],
+        "max_step_time": mo["max_step_time"],
         "edge_fraction": ss["edge_fraction"],
-        "max_step_size": solver_option("max_step_size", mo["max_step_size"]),
+        "max_step_size": mo["max_step_size"],
     }
     iopt = np.array([ivals[name] for name in S.IOPT_NAMES], dtype=np.int64)
     fopt = np.array([float(fvals[name]) for name in S.FOPT_NAMES], dtype=np.float64)
@@ -748,8 +773,6 @@ def _newton(x_rel, y, ctx):
             tol=opt["newton_tolerance"], max_iter=opt["newton_max_iterations"],
             fd_step=opt["newton_fd_step"], map_options=map_options,
         )  # fmt: skip
-    from pipeline.bslip import fast
-
     n = solver_option("max_events", map_options["max_events"])
     out = np.empty(2)
     common = (
@@ -845,9 +868,10 @@ def fixed_point_at_gr(
     from scipy.optimize import brentq
 
     gr = check_range(gr, name="gr", low=0.0, low_inclusive=False)
-    e_max = solver_option("gr_energy_max", gr_energy_max)
-    n_grid = solver_option("gr_energy_grid", gr_energy_grid)
-    tol = solver_option("gr_tolerance", gr_tolerance)
+    solver = (fixed_point_options.get("options") or SolverOptions.default()).with_overrides(
+        gr_energy_max=gr_energy_max, gr_energy_grid=gr_energy_grid, gr_tolerance=gr_tolerance
+    )
+    e_max, n_grid, tol = solver.gr_energy_max, solver.gr_energy_grid, solver.gr_tolerance
     # GR <= sqrt(2E): energies below gr^2/2 cannot reach it
     e_min = max(k_hat - 0.5, gr * gr / 2.0) + 1e-9
     kwargs = dict(policy=policy, phi0_deg=phi0_deg, alpha0_deg=alpha0_deg, path=path)
