@@ -55,17 +55,19 @@ def test_integrator_tolerances_follow_the_path():
 
 def test_fixed_point_with_an_options_object_equals_the_keywords():
     # the paper's one-sided differences change DP, so the options must reach the search
+    # (finite-difference derivatives: the default exact DP has no scheme)
+    fd = {"derivatives": "finite_difference"}
     options = SolverOptions.default().with_overrides(jacobian_scheme="forward", jacobian_step=1e-4)
-    by_object = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, options=options)
+    by_object = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, options=options, **fd)
     by_keywords = fixed_point(
-        5.3, energy_hat=10.0, phi0_deg=65.0, jacobian_scheme="forward", jacobian_step=1e-4
+        5.3, energy_hat=10.0, phi0_deg=65.0, jacobian_scheme="forward", jacobian_step=1e-4, **fd
     )
-    default = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0)
+    default = fixed_point(5.3, energy_hat=10.0, phi0_deg=65.0, **fd)
     assert by_object == by_keywords
     assert by_object.jacobian_scheme == "forward" and by_object.jacobian != default.jacobian
     # a keyword overrides the object's field
     again = fixed_point(
         5.3, energy_hat=10.0, phi0_deg=65.0, options=options, jacobian_scheme="central",
-        jacobian_step=1e-5,
+        jacobian_step=1e-5, **fd,
     )  # fmt: skip
     assert again == default
