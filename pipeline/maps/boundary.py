@@ -363,3 +363,76 @@ def benchmark_slice(energy_hat: float = 9.717391304347826, n: int = 24, workers:
     )
     print(f"  grid checks: {cov}")
     print(f"  kinds: {sb.points['kind'].value_counts().to_dict()}")
+    t0 = time.perf_counter()
+    acc = accuracy_against_finer_grid(sb)
+    print(f"  against a 10x finer grid ({time.perf_counter() - t0:.1f} s for its search): {acc}")
+
+
+def accuracy_against_finer_grid(sb: SliceBoundaries, *, factor: int = 10) -> dict:
+    """Boundary positions along the slice's grid lines: traced and grid method vs a finer grid.
+
+    The finer grid has ``factor`` times the resolution and contains every line of the slice's
+    grid. Along each line, every change of label (periodic status and stability type) between
+    neighbouring fine points is a reference crossing (to 1/(2·factor) of a cell). The grid
+    method places it at the midpoint of the coarse cell pair around it (or misses it when the
+    two coarse points have the same label); the traced boundary at the nearest traced point
+    on that line. Errors in coarse cells.
+
+    Returns
+    -------
+    dict
+        ``crossings``, and for "grid" and "traced": ``median``, ``p95``, ``max`` error and
+        ``missed`` (no estimate within one cell).
+    """
+    k_axis, p_axis = sb.k_axis, sb.phi0_axis
+    fine_k = np.linspace(k_axis[0], k_axis[-1], factor * (len(k_axis) - 1) + 1)
+    fine_p = np.linspace(p_axis[0], p_axis[-1], factor * (len(p_axis) - 1) + 1)
+    fine = _grid_search(fine_k, fine_p, sb.energy_hat, None)
+    lab_f = np.where(np.asarray(fine["status"]) == "ok", np.asarray(fine["stability"]), "none")
+    lab_c = np.where(
+        np.asarray(sb.grid["status"]) == "ok", np.asarray(sb.grid["stability"]), "none"
+    )
+    errors = {"grid": [], "traced": []}
+    missed = {"grid": 0, "traced": 0}
+    crossings = 0
+    pts = sb.points
+    for axis, (coarse_axis, fine_axis, line_col, pos_col, line_name) in enumerate(
+        (
+            (k_axis, fine_p, "k_hat", "phi0_deg", "k"),
+            (p_axis, fine_k, "phi0_deg", "k_hat", "phi0"),
+        )
+    ):
+        step = float(np.diff(p_axis if axis == 0 else k_axis).mean())
+        other_axis = p_axis if axis == 0 else k_axis
+        for i, value in enumerate(coarse_axis):
+            f_line = lab_f[factor * i, :] if axis == 0 else lab_f[:, factor * i]
+            c_line = lab_c[i, :] if axis == 0 else lab_c[:, i]
+            traced = pts[(pts["line"] == line_name) & np.isclose(pts[line_col], value)][pos_col]
+            traced = traced.to_numpy()
+            for m in np.flatnonzero(f_line[:-1] != f_line[1:]):
+                crossings += 1
+                truth = 0.5 * (fine_axis[m] + fine_axis[m + 1])
+                j = min(int(m // factor), len(other_axis) - 2)
+                if c_line[j] != c_line[j + 1]:
+                    est = 0.5 * (other_axis[j] + other_axis[j + 1])
+                    errors["grid"].append(abs(est - truth) / step)
+                else:
+                    missed["grid"] += 1
+                if len(traced):
+                    err = float(np.min(np.abs(traced - truth))) / step
+                    if err <= 1.0:
+                        errors["traced"].append(err)
+                    else:
+                        missed["traced"] += 1
+                else:
+                    missed["traced"] += 1
+    out = {"crossings": crossings, "factor": factor}
+    for name, errs in errors.items():
+        e = np.asarray(errs)
+        out[name] = {
+            "median": float(np.median(e)) if e.size else float("nan"),
+            "p95": float(np.percentile(e, 95)) if e.size else float("nan"),
+            "max": float(e.max()) if e.size else float("nan"),
+            "missed": int(missed[name]),
+        }
+    return out
