@@ -25,6 +25,7 @@ system: its resolution across lines is the grid's, see docs/bifurcations.md).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -435,4 +436,104 @@ def accuracy_against_finer_grid(sb: SliceBoundaries, *, factor: int = 10) -> dic
             "max": float(e.max()) if e.size else float("nan"),
             "missed": int(missed[name]),
         }
+    return out
+
+
+#: Events beyond which a fixed-point branch is no longer a grounded-running orbit (or no
+#: longer exists: a fold), i.e. the edges of the periodic domain for that orbit.
+DOMAIN_EDGES = (
+    "fold",
+    "flight_onset",
+    "touchdown_apex",
+    "psi_limit",
+    "sequence_change",
+    "branch_end",
+)
+#: Events where the orbit's stability type changes.
+STABILITY_EDGES = ("neimark_sacker", "period_doubling", "spiral_node")
+
+
+def margin_of_safety(
+    k_hat: float,
+    phi0_deg: float,
+    gr: float,
+    *,
+    k_range=(2.0, 10.0),
+    phi0_range=(45.0, 80.0),
+    energy_range=(1.5, 15.0),
+) -> dict:
+    """Distance of a (k̂, φ0, GR) point to the nearest boundary of the periodic domain, per axis.
+
+    The fixed point with that speed (:func:`pipeline.bslip.fixed_point.fixed_point_at_gr`) is
+    continued at its energy in k̂ and in φ0, and at its (k̂, φ0) in Ê, both ways, until the first
+    domain edge (:data:`DOMAIN_EDGES`) and the first stability change (:data:`STABILITY_EDGES`)
+    on each side. Along Ê the distance is reported in GR (the speed of the located fixed point),
+    so that the three distances are in the bird's own coordinates (k̂, φ0 in degrees, GR). A
+    direction without an edge inside the ranges reports the distance to the range's end with
+    ``kind`` "range".
+
+    Returns
+    -------
+    dict
+        ``status`` ("ok", or why no fixed point: then no distances), ``energy_hat``, and for
+        each of ``k_hat``, ``phi0_deg``, ``gr``: ``{"minus": d, "plus": d, "kind_minus": ...,
+        "kind_plus": ..., "stability_minus": d, "stability_plus": d}``; ``nearest``: the axis,
+        side, kind and the distance as a fraction of that axis's range (k̂ 2–10, φ0 45–80°,
+        GR over the energy range at this point).
+    """
+    from pipeline.bslip import fixed_point_at_gr, ltp_speed
+    from pipeline.bslip.continuation import continue_branch
+
+    fp = fixed_point_at_gr(float(k_hat), gr=float(gr), phi0_deg=float(phi0_deg))
+    if not fp.ok:
+        return {"status": fp.status}
+    out = {"status": "ok", "energy_hat": fp.energy_hat, "y_hat": fp.y_hat}
+    base = {"k_hat": float(k_hat), "angle": float(phi0_deg), "energy_hat": fp.energy_hat}
+    ranges = {"k_hat": k_range, "angle": phi0_range, "energy_hat": energy_range}
+    names = {"k_hat": "k_hat", "angle": "phi0_deg", "energy_hat": "gr"}
+    spans = {"k_hat": k_range[1] - k_range[0], "angle": phi0_range[1] - phi0_range[0]}
+    nearest = None
+    for parameter in ("k_hat", "angle", "energy_hat"):
+        entry = {}
+        for side, direction in (("minus", -1), ("plus", 1)):
+            branch = continue_branch(
+                base["k_hat"], energy_hat=base["energy_hat"], phi0_deg=base["angle"],
+                parameter=parameter, start=(fp.x_rel_hat, fp.y_hat), bounds=ranges[parameter],
+                direction=direction,
+            )  # fmt: skip
+            edge = next((e for e in branch.events if e.kind in DOMAIN_EDGES), None)
+            if edge is None and branch.end.startswith(("map_failure", "start")) and branch.points:
+                last = branch.points[-1]
+                edge = type(
+                    "Edge", (), {"kind": "branch_end", "value": last.value, "y_hat": last.y_hat}
+                )
+            stab = next((e for e in branch.events if e.kind in STABILITY_EDGES), None)
+
+            def distance(event, parameter=parameter, direction=direction):
+                if event is None:
+                    end = ranges[parameter][0 if direction < 0 else 1]
+                    value, y = end, math.nan
+                else:
+                    value, y = event.value, event.y_hat
+                if parameter != "energy_hat":
+                    return abs(value - base[parameter])
+                if not math.isfinite(y):
+                    return math.nan
+                return abs(float(ltp_speed(0.0, y, value, base["k_hat"])) - float(gr))
+
+            entry[side] = distance(edge)
+            entry[f"kind_{side}"] = edge.kind if edge is not None else "range"
+            entry[f"stability_{side}"] = distance(stab) if stab is not None else math.nan
+            span = spans.get(parameter)
+            if span is None:
+                lo = ltp_speed(0.0, fp.y_hat, energy_range[0], base["k_hat"])
+                hi = ltp_speed(0.0, fp.y_hat, energy_range[1], base["k_hat"])
+                span = abs(float(hi) - float(np.nan_to_num(lo))) or 1.0
+            frac = entry[side] / span
+            if edge is not None and math.isfinite(frac) and (nearest is None or frac < nearest[3]):
+                nearest = (names[parameter], side, edge.kind, frac)
+        out[names[parameter]] = entry
+    out["nearest"] = (
+        dict(zip(("axis", "side", "kind", "fraction_of_range"), nearest)) if nearest else None
+    )
     return out

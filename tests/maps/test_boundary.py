@@ -82,3 +82,27 @@ def test_boundaries_written_as_csv_png_svg(slice_12, tmp_path):
 def test_process_pool_gives_the_same_boundary_points(slice_12):
     pooled = trace_slice(E_SLICE, n=12, workers=2)
     pd.testing.assert_frame_equal(pooled.points, slice_12.points)
+
+
+def test_margin_of_safety_is_the_distance_to_where_the_orbit_stops_existing():
+    from pipeline.bslip import fixed_point
+    from pipeline.maps.boundary import margin_of_safety
+
+    m = margin_of_safety(5.3, 65.0, 3.0)
+    assert m["status"] == "ok"
+    e = m["energy_hat"]
+    dk = m["k_hat"]["plus"]
+    assert m["k_hat"]["kind_plus"] == "flight_onset" and 0.5 < dk < 5.0
+    assert fixed_point(5.3 + dk - 1e-3, energy_hat=e, phi0_deg=65.0).ok
+    assert not fixed_point(5.3 + dk + 1e-3, energy_hat=e, phi0_deg=65.0).ok
+    dphi = m["phi0_deg"]["minus"]
+    assert m["phi0_deg"]["kind_minus"] == "touchdown_apex"
+    assert fixed_point(5.3, energy_hat=e, phi0_deg=65.0 - dphi + 1e-3).ok
+    assert not fixed_point(5.3, energy_hat=e, phi0_deg=65.0 - dphi - 1e-3).ok
+    assert m["nearest"]["fraction_of_range"] == min(dk / 8.0, dphi / 35.0, m["nearest"]["fraction_of_range"])  # fmt: skip
+
+
+def test_margin_of_safety_outside_the_domain_is_a_status():
+    from pipeline.maps.boundary import margin_of_safety
+
+    assert margin_of_safety(9.5, 79.0, 3.0) == {"status": "gr_not_reached"}
