@@ -195,6 +195,9 @@ def trace_slice(
         else:
             rows += [(kind, v, fixed, y, "phi0", detail) for kind, v, y, detail in r]
     points = pd.DataFrame(rows, columns=["kind", "k_hat", "phi0_deg", "y_hat", "line", "detail"])
+    # an event reached from two starts on the same branch is one point
+    key = points[["k_hat", "phi0_deg", "y_hat"]].round(7).astype(str).agg("|".join, axis=1)
+    points = points[~(points["kind"] + "|" + key).duplicated()].reset_index(drop=True)
     points.insert(0, "energy_hat", float(energy_hat))
     return SliceBoundaries(energy_hat, k_axis, phi0_axis, grid, points)
 

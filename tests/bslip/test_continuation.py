@@ -129,3 +129,23 @@ def test_continuation_in_the_attack_angle_follows_a_strongly_unstable_saddle():
     check = fixed_point(5.3, energy_hat=10.0, policy="attack", alpha0_deg=p.value, seeds=[p.y_hat])
     assert check.ok and abs(check.y_hat - p.y_hat) < 1e-7
     assert math.isfinite(p.tests["fold"])
+
+
+def test_neimark_sacker_points_bound_a_pocket_of_stable_spirals():
+    # a small region of stable fixed-aperture orbits at low energy (the paper: "all locally
+    # weakly unstable"); the reference path with finite differences confirms |lambda| < 1
+    e, phi0 = 3.847826086956522, 54.130435
+    fp = fixed_point(4.135, energy_hat=e, phi0_deg=phi0)
+    assert fp.stability == "stable_spiral" and fp.abs_lambda < 0.995
+    ref = fixed_point(4.135, energy_hat=e, phi0_deg=phi0, path="reference", seeds=[fp.y_hat])
+    assert ref.stability == "stable_spiral" and abs(ref.abs_lambda - fp.abs_lambda) < 1e-6
+    sides = []
+    for direction in (-1, 1):
+        branch = continue_branch(
+            4.135, energy_hat=e, phi0_deg=phi0, parameter="k_hat", start=(0.0, fp.y_hat),
+            bounds=(2.0, 10.0), direction=direction,
+        )  # fmt: skip
+        ev = _event(branch, "neimark_sacker")
+        assert abs(ev.test_value) < 1e-6  # det DP = 1: |lambda| = 1 of the complex pair
+        sides.append(ev.value)
+    assert sides[0] < 4.135 < sides[1] and sides[1] - sides[0] < 0.2
