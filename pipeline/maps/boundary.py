@@ -12,8 +12,8 @@ exact DP) along the lines of a (k̂, φ0) grid in both directions:
    (fold, stability changes, flight onset, touch-down at the apex, ψ = 1) is located on
    the branch to 1e-9 in arclength, and where a branch ends because the map stops being
    defined the last point is kept as a ``branch_end`` event;
-3. the located points of one kind are chained into curves (nearest neighbours, gaps above
-   1.5 grid cells start a new curve).
+3. the located points of one kind are chained into curves, line by line
+   (:func:`chain_curves`).
 
 The lines are independent tasks: ``workers`` > 1 runs them in a process pool (results
 are the same, in line order).
@@ -220,31 +220,44 @@ def _starts(grid, index, axis):
 
 
 def chain_curves(points: pd.DataFrame, k_axis, phi0_axis) -> pd.DataFrame:
-    """Chain boundary points of each kind into curves (greedy nearest neighbours in grid units)."""
+    """Chain boundary points into curves, per kind and per sweep direction.
+
+    Points found along the φ0 lines (``line`` "phi0") are joined line by line: a point
+    continues the curve whose last point lies on the neighbouring line and is nearest in k̂
+    (within 1.5 cells), else it starts a new curve; the same for the k̂ lines with φ0. A
+    curve therefore never zigzags between two edges of a narrow band.
+    """
     dk = float(np.diff(k_axis).mean()) if len(k_axis) > 1 else 1.0
     dp = float(np.diff(phi0_axis).mean()) if len(phi0_axis) > 1 else 1.0
     out = []
     curve_id = 0
-    for _, group in points.groupby("kind", sort=False):
-        xy = np.column_stack([group["k_hat"] / dk, group["phi0_deg"] / dp])
-        left = list(range(len(group)))
-        while left:
-            # start at an end: the point farthest from the group's centre
-            centre = xy[left].mean(axis=0)
-            start = max(left, key=lambda m: np.hypot(*(xy[m] - centre)))
-            order = [start]
-            left.remove(start)
-            while left:
-                last = xy[order[-1]]
-                nearest = min(left, key=lambda m: np.hypot(*(xy[m] - last)))
-                if np.hypot(*(xy[nearest] - last)) > 1.5:
-                    break
-                order.append(nearest)
-                left.remove(nearest)
-            chunk = group.iloc[order].copy()
-            chunk["curve"] = curve_id
-            curve_id += 1
-            out.append(chunk)
+    for (_, line), group in points.groupby(["kind", "line"], sort=False):
+        fixed, moving, d_fixed, d_moving = (
+            ("phi0_deg", "k_hat", dp, dk) if line == "phi0" else ("k_hat", "phi0_deg", dk, dp)
+        )
+        open_curves = []  # (curve id, last fixed value, last moving value)
+        ids = np.empty(len(group), dtype=int)
+        order = np.argsort(group[fixed].to_numpy(), kind="stable")
+        fixed_v = group[fixed].to_numpy()
+        moving_v = group[moving].to_numpy()
+        for m in order:
+            best = None
+            for c, (_, f_last, m_last) in enumerate(open_curves):
+                if 0.5 < (fixed_v[m] - f_last) / d_fixed < 1.5:
+                    gap = abs(moving_v[m] - m_last) / d_moving
+                    if gap <= 1.5 and (best is None or gap < best[1]):
+                        best = (c, gap)
+            if best is None:
+                ids[m] = curve_id
+                open_curves.append((curve_id, fixed_v[m], moving_v[m]))
+                curve_id += 1
+            else:
+                cid = open_curves[best[0]][0]
+                ids[m] = cid
+                open_curves[best[0]] = (cid, fixed_v[m], moving_v[m])
+        chunk = group.iloc[order].copy()
+        chunk["curve"] = ids[order]
+        out.append(chunk)
     if not out:
         return points.assign(curve=pd.Series(dtype=int))
     return pd.concat(out, ignore_index=True)

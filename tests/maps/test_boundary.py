@@ -58,16 +58,18 @@ def test_grid_changes_marks_both_cells_of_a_differing_pair():
 def test_curves_chain_neighbouring_points_and_split_distant_ones():
     pts = pd.DataFrame(
         {
-            "kind": ["fold"] * 4,
-            "k_hat": [1.0, 2.0, 3.0, 9.0],
-            "phi0_deg": [1.0, 1.0, 1.0, 9.0],
+            "kind": ["fold"] * 5,
+            "k_hat": [1.0, 1.0, 1.0, 9.0, 5.0],
+            "phi0_deg": [1.0, 2.0, 3.0, 4.0, 5.0],
             "y_hat": 0.0,
+            "line": "phi0",
         }
     )
     curves = chain_curves(pts, np.arange(11.0), np.arange(11.0))
-    assert curves["curve"].nunique() == 2
-    first = curves[curves["k_hat"] < 5]
-    assert first["curve"].nunique() == 1
+    # k 1,1,1 on neighbouring phi0 lines: one curve; k 9 and 5 are too far from it
+    assert curves["curve"].nunique() == 3
+    first = curves[curves["k_hat"] == 1.0]
+    assert first["curve"].nunique() == 1 and len(first) == 3
 
 
 def test_boundaries_written_as_csv_png_svg(slice_12, tmp_path):
