@@ -1,9 +1,11 @@
 """Pseudo-arclength continuation of fixed-point branches and the events that bound them.
 
 A branch is a curve u(σ) = (x̂_rel*, ŷ*, p) of fixed points G(u) = P(x̂_rel, ŷ; p) − (x̂_rel, ŷ)
-= 0 in one parameter p: k̂, the policy's angle (φ0 or α0, in radians internally) or Ê.
-Each step predicts along the unit tangent t (the null vector of the 2×3 Jacobian
-[DP − I | ∂P/∂p]) and corrects by Newton on the bordered system
+= 0 in one parameter p: k̂, the policy's angle (φ0 or α0, in radians internally) or Ê. At
+fixed grounded-running speed (``gr``) the energy joins the unknowns, u = (x̂_rel*, ŷ*, Ê, p),
+and G gains the row GR(x̂_rel, ŷ, Ê) − gr (the paper's (k̂, φ0, GR) view, Fig. 4).
+Each step predicts along the unit tangent t (the null vector of the Jacobian
+[DP − I | ∂P/∂p], with the energy column and the speed row at fixed GR) and corrects by Newton on the bordered system
 [G(u) = 0, t·(u − u_pred) = 0]. DP is exact (:mod:`pipeline.bslip.variational`); ∂P/∂p is a
 central difference (step 1e-6 of the parameter's scale). Step control: the arclength step
 halves when the corrector does not converge in ``max_corrector`` iterations or a point is
@@ -77,6 +79,8 @@ class BranchPoint:
     stability : str
     tests : dict
         Test function values (:data:`TEST_NAMES`).
+    energy_hat : float
+        The orbit's energy (varies along a branch at fixed GR).
     """
 
     x_rel_hat: float
@@ -85,6 +89,7 @@ class BranchPoint:
     eigenvalues: tuple
     stability: str
     tests: dict
+    energy_hat: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -96,6 +101,7 @@ class BranchEvent:
     x_rel_hat: float
     y_hat: float
     test_value: float
+    energy_hat: float = math.nan
 
 
 @dataclass
@@ -115,66 +121,93 @@ class Branch:
 
 
 class _Problem:
-    """G(u) and its derivatives at u = (x̂_rel, ŷ, p) with the other parameters fixed."""
+    """G(u) and its derivatives, u = (x̂_rel, ŷ, p), or (x̂_rel, ŷ, Ê, p) at fixed GR.
 
-    def __init__(self, k_hat, energy_hat, policy_code, angle, parameter, map_options, min_psi):
+    At fixed GR the energy is an unknown and G has the third row GR(x̂_rel, ŷ, Ê) − gr, the
+    speed at the LTP from the energy (``fast.ltp_speed``), so that the branch keeps the speed.
+    """
+
+    def __init__(self, k_hat, energy_hat, policy_code, angle, parameter, map_options, min_psi, gr=None):  # fmt: skip
         self.base = {"k_hat": float(k_hat), "energy_hat": float(energy_hat), "angle": float(angle)}
         self.code = int(policy_code)
         self.parameter = parameter
         self.map_options = map_options
         self.min_psi = min_psi
+        self.gr = None if gr is None else float(gr)
         self.p_step = 1e-6 * (1.0 if parameter == "angle" else max(1.0, self.base[parameter]))
 
-    def params(self, p):
+    def params(self, u):
         d = dict(self.base)
-        d[self.parameter] = float(p)
+        d[self.parameter] = float(u[-1])
+        if self.gr is not None:
+            d["energy_hat"] = float(u[2])
         return d
 
     def residual(self, u):
-        d = self.params(u[2])
+        d = self.params(u)
         st, nxt, kinds, _, states = map_raw(
             u[0], u[1], energy_hat=d["energy_hat"], k_hat=d["k_hat"], policy_code=self.code,
             angle=d["angle"], allow_flight=True, path="fast", **self.map_options,
         )  # fmt: skip
         if st != 0:
             return st, None, None, None
-        return 0, np.array([nxt[0] - u[0], nxt[1] - u[1]]), [int(k) for k in kinds], states
+        g = [nxt[0] - u[0], nxt[1] - u[1]]
+        if self.gr is not None:
+            g.append(_speed(u[0], u[1], d["energy_hat"], d["k_hat"]) - self.gr)
+        return 0, np.array(g), [int(k) for k in kinds], states
 
     def jacobian(self, u):
-        """(status, DP (2, 2), [DP − I | ∂P/∂p] (2, 3))."""
+        """(status, DP (2, 2), the Jacobian of G (n − 1, n) with DP − I in its first block)."""
         from pipeline.bslip.variational import exact_jacobian
 
-        d = self.params(u[2])
+        d = self.params(u)
         st, J, _ = exact_jacobian(
             u[0], u[1], k_hat=d["k_hat"], energy_hat=d["energy_hat"], policy_code=self.code,
             angle=d["angle"], **self.map_options,
         )  # fmt: skip
         if st != 0:
             return st, None, None
-        h = self.p_step
-        sp, gp, _, _ = self.residual(np.array([u[0], u[1], u[2] + h]))
-        sm, gm, _, _ = self.residual(np.array([u[0], u[1], u[2] - h]))
-        if sp != 0 or sm != 0:
-            return sp or sm, None, None
-        A = np.empty((2, 3))
-        A[:, :2] = J - np.eye(2)
-        A[:, 2] = (gp - gm) / (2.0 * h)
+        n = len(u)
+        A = np.zeros((n - 1, n))
+        A[:2, :2] = J - np.eye(2)
+        # the other columns (energy at fixed GR, the parameter) by central differences
+        for col in range(2, n):
+            h = self.p_step if col == n - 1 else 1e-6 * max(1.0, abs(u[col]))
+            up = u.copy()
+            um = u.copy()
+            up[col] += h
+            um[col] -= h
+            sp, gp, _, _ = self.residual(up)
+            sm, gm, _, _ = self.residual(um)
+            if sp != 0 or sm != 0:
+                return sp or sm, None, None
+            A[:2, col] = (gp[:2] - gm[:2]) / (2.0 * h)
+        if self.gr is not None:
+            k, e = d["k_hat"], d["energy_hat"]
+            length = math.hypot(u[0], u[1])
+            psi = k - length
+            speed = _speed(u[0], u[1], e, k)
+            A[2, 0] = psi * u[0] / length / speed
+            A[2, 1] = (-1.0 + psi * u[1] / length) / speed
+            A[2, 2] = 1.0 / speed
+            A[2, 3] = -psi / speed if self.parameter == "k_hat" else 0.0
         return 0, J, A
 
 
+def _speed(x_rel, y, energy, k_hat):
+    """GR at the LTP from the energy (NaN where the kinetic energy is negative)."""
+    kinetic = energy - y - 0.5 * (k_hat - math.hypot(x_rel, y)) ** 2
+    return math.sqrt(2.0 * kinetic) if kinetic > 0.0 else math.nan
+
+
 def _tangent(A, previous=None):
-    """Unit null vector of A (2, 3), oriented along ``previous``."""
-    t = np.array(
-        [
-            A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1],
-            A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2],
-            A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0],
-        ]
-    )
-    n = np.linalg.norm(t)
-    if not n > 0.0:
+    """Unit null vector of A (n − 1, n), oriented along ``previous``."""
+    _, sv, vt = np.linalg.svd(A)
+    t = vt[-1]
+    if not np.all(np.isfinite(t)) or (len(sv) and sv[-1] < 1e-14 * max(1.0, sv[0])):
+        # a rank-deficient Jacobian (a branch point) has no unique tangent
         return None
-    t /= n
+    t = t / np.linalg.norm(t)
     if previous is not None and float(t @ previous) < 0.0:
         t = -t
     return t
@@ -187,13 +220,15 @@ def _correct(problem, u_pred, t, tol, max_iter):
         st, g, _, _ = problem.residual(u)
         if st != 0:
             return None, C.STATUS_NAMES[st]
-        if max(abs(g[0]), abs(g[1])) < tol and it > 0:
+        if not np.all(np.isfinite(g)):
+            return None, "speed not defined (negative kinetic energy)"
+        if np.max(np.abs(g)) < tol and it > 0:
             return u, it
         st, _, A = problem.jacobian(u)
         if st != 0:
             return None, "map not differentiable" if st < 0 else C.STATUS_NAMES[st]
         M = np.vstack([A, t])
-        rhs = -np.array([g[0], g[1], float(t @ (u - u_pred))])
+        rhs = -np.append(g, float(t @ (u - u_pred)))
         try:
             du = np.linalg.solve(M, rhs)
         except np.linalg.LinAlgError:
@@ -203,7 +238,7 @@ def _correct(problem, u_pred, t, tol, max_iter):
             return None, "non-finite iterate"
         if np.max(np.abs(du)) < 1e-3 * tol:
             st, g, _, _ = problem.residual(u)
-            if st == 0 and max(abs(g[0]), abs(g[1])) < tol:
+            if st == 0 and np.max(np.abs(g)) < tol:
                 return u, it + 1
     return None, "corrector did not converge"
 
@@ -219,7 +254,7 @@ def _flight_margin(problem, u, kinds, states):
     """
     if not kinds or kinds[0] != C.EV_TOUCHDOWN:
         return math.nan
-    k = problem.params(u[2])["k_hat"]
+    k = problem.params(u)["k_hat"]
     return float(math.hypot(states[0][0], states[0][1]) - k)
 
 
@@ -228,7 +263,7 @@ def _point(problem, u, kinds, states, J):
     tr_ = float(J[0, 0] + J[1, 1])
     det = float(J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
     complex_pair = tr_ * tr_ / 4.0 - det < 0.0
-    d = problem.params(u[2])
+    d = problem.params(u)
     tests = {
         "fold": det - tr_ + 1.0,
         "period_doubling": det + tr_ + 1.0,
@@ -238,10 +273,10 @@ def _point(problem, u, kinds, states, J):
         "touchdown_apex": float(states[0][3]) if kinds and kinds[0] == C.EV_TOUCHDOWN else math.nan,
         "psi_limit": d["k_hat"] - math.hypot(u[0], u[1]) - problem.min_psi,
     }
-    value = math.degrees(u[2]) if problem.parameter == "angle" else float(u[2])
+    value = math.degrees(u[-1]) if problem.parameter == "angle" else float(u[-1])
     return BranchPoint(
         x_rel_hat=float(u[0]), y_hat=float(u[1]), value=value, eigenvalues=lam,
-        stability=classify_stability(lam), tests=tests,
+        stability=classify_stability(lam), tests=tests, energy_hat=d["energy_hat"],
     )  # fmt: skip
 
 
@@ -268,6 +303,7 @@ def continue_branch(
     max_corrector=6,
     min_psi=None,
     locate=True,
+    gr=None,
     **map_options,
 ) -> Branch:
     """Continue the fixed point ``start`` = (x̂_rel*, ŷ*) in one parameter and locate its events.
@@ -293,6 +329,10 @@ def continue_branch(
         Branch length cap, corrector tolerance on |G| and its iteration cap.
     locate : bool
         Locate the events (else only the test functions at the points).
+    gr : float, optional
+        Continue at this fixed grounded-running speed: the energy becomes an unknown
+        (``energy_hat`` is its start value, e.g. the start fixed point's), and ``parameter``
+        is "k_hat" or "angle".
 
     Returns
     -------
@@ -306,15 +346,20 @@ def continue_branch(
     code, angle, _ = resolve_policy(policy, phi0_deg, alpha0_deg)
     if parameter not in PARAMETERS:
         raise ValueError(f"parameter must be one of {PARAMETERS}")
+    if gr is not None and parameter == "energy_hat":
+        raise ValueError("at fixed GR the energy is not a free parameter")
     problem = _Problem(
-        k_hat, energy_hat, code, angle, parameter, map_options, solver_option("min_psi", min_psi)
-    )
+        k_hat, energy_hat, code, angle, parameter, map_options, solver_option("min_psi", min_psi),
+        gr=gr,
+    )  # fmt: skip
     lo, hi = bounds
     if parameter == "angle":
         lo, hi = math.radians(lo), math.radians(hi)
     branch = Branch(parameter=parameter)
-    u = np.array([float(start[0]), float(start[1]), problem.base[parameter]])
-    t_prev = np.array([0.0, 0.0, float(np.sign(direction) or 1.0)])
+    middle = [] if gr is None else [float(energy_hat)]
+    u = np.array([float(start[0]), float(start[1]), *middle, problem.base[parameter]])
+    t_prev = np.zeros(len(u))
+    t_prev[-1] = float(np.sign(direction) or 1.0)
     u, it = _correct(problem, u, t_prev, tol, max_corrector)
     if u is None:
         branch.end = f"start not converged: {it}"
@@ -328,7 +373,7 @@ def continue_branch(
     branch.points.append(_point(problem, u, kinds, states, J))
     step = ds
     while len(branch.points) < max_points:
-        if not lo <= u[2] <= hi:
+        if not lo <= u[-1] <= hi:
             branch.end = "bounds"
             break
         u_new, info = _correct(problem, u + step * t, t, tol, max_corrector)
@@ -348,7 +393,7 @@ def continue_branch(
             name = "flight_onset" if C.EV_LIFTOFF in kinds_new else "sequence_change"
             last = branch.points[-1]
             branch.events.append(
-                BranchEvent(name, last.value, last.x_rel_hat, last.y_hat, math.nan)
+                BranchEvent(name, last.value, last.x_rel_hat, last.y_hat, math.nan, last.energy_hat)
             )
             branch.end = name + ": " + "->".join(C.EVENT_NAMES[k] for k in kinds_new)
             break
@@ -368,7 +413,7 @@ def continue_branch(
                 f = a / (a - b)
                 value = prev.value + f * (p_new.value - prev.value)
                 y = prev.y_hat + f * (p_new.y_hat - prev.y_hat)
-                event = BranchEvent(name, value, 0.0, y, math.nan)
+                event = BranchEvent(name, value, 0.0, y, math.nan, p_new.energy_hat)
             branch.events.append(event)
             if name in TERMINAL_EVENTS:
                 terminal = name
@@ -402,8 +447,10 @@ def _locate(problem, u0, t0, step, name, fa, fb, tol, max_corrector):
         fc = _point(problem, u, kinds, states, J).tests[name]
         if not math.isfinite(fc):
             return best
-        value = math.degrees(u[2]) if problem.parameter == "angle" else float(u[2])
-        best = BranchEvent(name, value, float(u[0]), float(u[1]), float(fc))
+        value = math.degrees(u[-1]) if problem.parameter == "angle" else float(u[-1])
+        best = BranchEvent(
+            name, value, float(u[0]), float(u[1]), float(fc), problem.params(u)["energy_hat"]
+        )
         if fc == 0.0 or abs(b - a) < 1e-9:
             break
         if (fc > 0) == (fb > 0):

@@ -9,14 +9,16 @@ from pipeline.settings import Settings
 
 HELP = (
     "trace the boundaries of the fixed-aperture periodic domain (folds, stability changes, "
-    "flight onset, touch-down limits) on a (k_hat, phi0) slice at fixed energy; CSV + PNG/SVG"
+    "flight onset, touch-down limits) on a (k_hat, phi0) slice at fixed energy or GR; CSV + PNG/SVG"
 )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Slice, grid, output and execution options."""
-    parser.add_argument(
-        "--energy", type=float, required=True, help="dimensionless energy E_hat of the slice"
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--energy", type=float, help="dimensionless energy E_hat of the slice")
+    group.add_argument(
+        "--gr", type=float, help="grounded-running speed GR of the slice (instead of --energy)"
     )
     parser.add_argument("--n", type=int, default=24, help="grid lines per axis (default 24)")
     parser.add_argument("--k-range", type=float, nargs=2, default=(2.0, 10.0), metavar=("LOW", "HIGH"),
@@ -42,18 +44,20 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
     if args.n < 3:
         raise UsageError("--n must be at least 3")
-    if not args.energy > 0:
-        raise UsageError("--energy must be positive")
+    value = args.energy if args.gr is None else args.gr
+    if not value > 0:
+        raise UsageError(f"--{'energy' if args.gr is None else 'gr'} must be positive")
     if args.workers < 1:
         raise UsageError("--workers must be at least 1")
     sb = trace_slice(
-        args.energy, n=args.n, k_range=tuple(args.k_range), phi0_range=tuple(args.phi0_range),
+        args.energy, gr=args.gr, n=args.n, k_range=tuple(args.k_range), phi0_range=tuple(args.phi0_range),
         options=options_from_settings(settings), workers=args.workers,
     )  # fmt: skip
     paths = write_boundaries(sb, args.out)
     checks = coverage(sb)
     record = {
         "energy_hat": args.energy,
+        "gr": args.gr,
         "n": args.n,
         "points_by_kind": {k: int(v) for k, v in sb.points["kind"].value_counts().items()},
         **checks,
@@ -62,7 +66,8 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     if args.json:
         print(json.dumps(record))
         return 0
-    print(f"traced {checks['traced_points']} boundary points on the slice E_hat = {args.energy:g}")
+    where = f"E_hat = {args.energy:g}" if args.gr is None else f"GR = {args.gr:g}"
+    print(f"traced {checks['traced_points']} boundary points on the slice {where}")
     for kind, count in record["points_by_kind"].items():
         print(f"  {kind:<16} {count}")
     print(

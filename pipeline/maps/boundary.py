@@ -69,21 +69,23 @@ class SliceBoundaries:
     phi0_axis: np.ndarray
     grid: dict
     points: pd.DataFrame  # kind, k_hat, phi0_deg, y_hat, line ("k" or "phi0"), detail
+    gr: float | None = None  # a slice at fixed GR (energy_hat is then NaN)
 
     def curves(self) -> pd.DataFrame:
         """The points chained into curves: the points' columns plus ``curve`` (an integer id)."""
         return chain_curves(self.points, self.k_axis, self.phi0_axis)
 
 
-def _grid_search(k_axis, phi0_axis, energy_hat, options):
+def _grid_search(k_axis, phi0_axis, energy_hat, options, gr=None):
     from pipeline.maps.periodic import search_points
 
     kk, pp = np.meshgrid(k_axis, phi0_axis, indexing="ij")
-    pts = np.column_stack([kk.ravel(), np.radians(pp.ravel()), np.full(kk.size, energy_hat)])
+    third = energy_hat if gr is None else gr
+    pts = np.column_stack([kk.ravel(), np.radians(pp.ravel()), np.full(kk.size, third)])
     opts = {"maps": {"search": "exhaustive"}}
     if options:
         opts = {**options, "maps": {**options.get("maps", {}), "search": "exhaustive"}}
-    out = search_points(pts, policy="aperture", options=opts)
+    out = search_points(pts, policy="aperture", options=opts, energy_mode=0 if gr is None else 1)
     shape = kk.shape
     return {name: np.asarray(v).reshape(shape) for name, v in out.items()}
 
@@ -103,8 +105,11 @@ def _on_branches(branches, value, y, tol=1e-4):
     return False
 
 
-def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max):
-    """Continue every start (value, y) along one line; return (branches, event rows)."""
+def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr=None):
+    """Continue every start (value, y) along one line; return (branches, event rows).
+
+    At fixed ``gr`` each start's energy is that of its LTP (0, ŷ) at speed GR.
+    """
     from pipeline.bslip.continuation import continue_branch
 
     branches = []
@@ -117,18 +122,20 @@ def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max):
                 kw = dict(k_hat=fixed, phi0_deg=value)
             else:
                 kw = dict(k_hat=value, phi0_deg=fixed)
+            k_start = kw["k_hat"]
+            e_start = energy_hat if gr is None else y + 0.5 * gr * gr + 0.5 * (k_start - y) ** 2
             b = continue_branch(
-                energy_hat=energy_hat, parameter=parameter, start=(0.0, y), bounds=bounds,
-                direction=direction, ds_max=ds_max, **kw,
+                energy_hat=e_start, parameter=parameter, start=(0.0, y), bounds=bounds,
+                direction=direction, ds_max=ds_max, gr=gr, **kw,
             )  # fmt: skip
             if not b.points:
                 continue
             branches.append(b)
             for e in b.events:
-                rows.append((e.kind, e.value, e.y_hat, b.end))
+                rows.append((e.kind, e.value, e.y_hat, b.end, e.energy_hat))
             if b.end.startswith("map_failure") or b.end.startswith("start"):
                 last = b.points[-1]
-                rows.append(("branch_end", last.value, last.y_hat, b.end))
+                rows.append(("branch_end", last.value, last.y_hat, b.end, last.energy_hat))
     return branches, rows
 
 
@@ -143,6 +150,7 @@ def trace_slice(
     options: dict[str, Any] | None = None,
     ds_max: float = 0.02,
     workers: int = 1,
+    gr: float | None = None,
 ) -> SliceBoundaries:
     """Trace the boundaries of the fixed-aperture periodic domain on the (k̂, φ0) slice at Ê.
 
@@ -158,6 +166,10 @@ def trace_slice(
         Largest continuation step (arclength in (x̂_rel, ŷ, parameter), angle in rad).
     workers : int
         Processes for the lines (1: in this process).
+    gr : float, optional
+        Trace the slice at this fixed grounded-running speed instead (``energy_hat`` is
+        then ignored; pass NaN): the grid search runs at fixed GR (:mod:`pipeline.maps.slice`)
+        and the continuation keeps the speed, each point at its own energy.
 
     Returns
     -------
@@ -169,16 +181,18 @@ def trace_slice(
     phi0_axis = (
         np.linspace(*phi0_range, n) if phi0_axis is None else np.asarray(phi0_axis, dtype=float)
     )
-    grid = _grid_search(k_axis, phi0_axis, energy_hat, options)
+    if gr is not None:
+        energy_hat = math.nan
+    grid = _grid_search(k_axis, phi0_axis, energy_hat, options, gr=gr)
     k_bounds = (float(k_axis[0]), float(k_axis[-1]))
     p_bounds = (float(phi0_axis[0]), float(phi0_axis[-1]))
     tasks = []
     for i, k in enumerate(k_axis):
         starts = _starts(grid, (i, slice(None)), phi0_axis)
-        tasks.append((float(k), starts, energy_hat, "angle", p_bounds, ds_max))
+        tasks.append((float(k), starts, energy_hat, "angle", p_bounds, ds_max, gr))
     for j, p in enumerate(phi0_axis):
         starts = _starts(grid, (slice(None), j), k_axis)
-        tasks.append((float(p), starts, energy_hat, "k_hat", k_bounds, ds_max))
+        tasks.append((float(p), starts, energy_hat, "k_hat", k_bounds, ds_max, gr))
     if workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
@@ -189,22 +203,24 @@ def trace_slice(
     else:
         results = [_line_task(task) for task in tasks]
     rows = []
-    for (fixed, _, _, parameter, _, _), r in zip(tasks, results):
+    for (fixed, _, _, parameter, _, _, _), r in zip(tasks, results):
         if parameter == "angle":
-            rows += [(kind, fixed, v, y, "k", detail) for kind, v, y, detail in r]
+            rows += [(kind, fixed, v, y, "k", detail, e) for kind, v, y, detail, e in r]
         else:
-            rows += [(kind, v, fixed, y, "phi0", detail) for kind, v, y, detail in r]
-    points = pd.DataFrame(rows, columns=["kind", "k_hat", "phi0_deg", "y_hat", "line", "detail"])
+            rows += [(kind, v, fixed, y, "phi0", detail, e) for kind, v, y, detail, e in r]
+    columns = ["kind", "k_hat", "phi0_deg", "y_hat", "line", "detail", "energy_hat"]
+    points = pd.DataFrame(rows, columns=columns)
     # an event reached from two starts on the same branch is one point
     key = points[["k_hat", "phi0_deg", "y_hat"]].round(7).astype(str).agg("|".join, axis=1)
     points = points[~(points["kind"] + "|" + key).duplicated()].reset_index(drop=True)
-    points.insert(0, "energy_hat", float(energy_hat))
-    return SliceBoundaries(energy_hat, k_axis, phi0_axis, grid, points)
+    if gr is not None:
+        points["gr"] = float(gr)
+    return SliceBoundaries(energy_hat, k_axis, phi0_axis, grid, points, gr=gr)
 
 
 def _line_task(task):
-    fixed, starts, energy_hat, parameter, bounds, ds_max = task
-    return _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max)[1]
+    fixed, starts, energy_hat, parameter, bounds, ds_max, gr = task
+    return _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr)[1]
 
 
 def _starts(grid, index, axis):
@@ -325,7 +341,9 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stem = stem or f"boundaries_E{sb.energy_hat:g}"
+    stem = stem or (
+        f"boundaries_GR{sb.gr:g}" if sb.gr is not None else f"boundaries_E{sb.energy_hat:g}"
+    )
     curves = sb.curves()
     written = []
     csv_path = out_dir / f"{stem}.csv"
@@ -354,7 +372,8 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
             first = False
     ax.set_xlabel("k̂ (dimensionless stiffness)")
     ax.set_ylabel("φ0 (deg)")
-    ax.set_title(f"Periodic domain boundaries, Ê = {sb.energy_hat:.4g} (traced) over the grid")
+    where = f"GR = {sb.gr:.4g}" if sb.gr is not None else f"Ê = {sb.energy_hat:.4g}"
+    ax.set_title(f"Periodic domain boundaries, {where} (traced) over the grid")
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     for ext in ("png", "svg"):
@@ -404,7 +423,7 @@ def accuracy_against_finer_grid(sb: SliceBoundaries, *, factor: int = 10) -> dic
     k_axis, p_axis = sb.k_axis, sb.phi0_axis
     fine_k = np.linspace(k_axis[0], k_axis[-1], factor * (len(k_axis) - 1) + 1)
     fine_p = np.linspace(p_axis[0], p_axis[-1], factor * (len(p_axis) - 1) + 1)
-    fine = _grid_search(fine_k, fine_p, sb.energy_hat, None)
+    fine = _grid_search(fine_k, fine_p, sb.energy_hat, None, gr=sb.gr)
     lab_f = np.where(np.asarray(fine["status"]) == "ok", np.asarray(fine["stability"]), "none")
     lab_c = np.where(
         np.asarray(sb.grid["status"]) == "ok", np.asarray(sb.grid["stability"]), "none"
@@ -481,12 +500,12 @@ def margin_of_safety(
     """Distance of a (k̂, φ0, GR) point to the nearest boundary of the periodic domain, per axis.
 
     The fixed point with that speed (:func:`pipeline.bslip.fixed_point.fixed_point_at_gr`) is
-    continued at its energy in k̂ and in φ0, and at its (k̂, φ0) in Ê, both ways, until the first
+    continued at fixed GR in k̂ and in φ0, and at its (k̂, φ0) in Ê, both ways, until the first
     domain edge (:data:`DOMAIN_EDGES`) and the first stability change (:data:`STABILITY_EDGES`)
     on each side. Along Ê the distance is reported in GR (the speed of the located fixed point),
-    so that the three distances are in the bird's own coordinates (k̂, φ0 in degrees, GR). A
-    direction without an edge inside the ranges reports the distance to the range's end with
-    ``kind`` "range".
+    so that the three distances are in the bird's own coordinates (k̂, φ0 in degrees, GR), each
+    with the other two held. A direction without an edge inside the ranges reports the distance
+    to the range's end (k̂, φ0) or NaN (GR) with ``kind`` "range".
 
     Returns
     -------
@@ -515,7 +534,7 @@ def margin_of_safety(
             branch = continue_branch(
                 base["k_hat"], energy_hat=base["energy_hat"], phi0_deg=base["angle"],
                 parameter=parameter, start=(fp.x_rel_hat, fp.y_hat), bounds=ranges[parameter],
-                direction=direction,
+                direction=direction, gr=None if parameter == "energy_hat" else float(gr),
             )  # fmt: skip
             edge = next((e for e in branch.events if e.kind in DOMAIN_EDGES), None)
             if edge is None and branch.end.startswith(("map_failure", "start")) and branch.points:

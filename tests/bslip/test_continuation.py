@@ -149,3 +149,21 @@ def test_neimark_sacker_points_bound_a_pocket_of_stable_spirals():
         assert abs(ev.test_value) < 1e-6  # det DP = 1: |lambda| = 1 of the complex pair
         sides.append(ev.value)
     assert sides[0] < 4.135 < sides[1] and sides[1] - sides[0] < 0.2
+
+
+def test_fixed_gr_continuation_keeps_the_speed_and_the_orbits_close():
+    from pipeline.bslip import fixed_point_at_gr
+
+    fp = fixed_point_at_gr(5.3, gr=3.0, phi0_deg=65.0)
+    branch = continue_branch(
+        5.3, energy_hat=fp.energy_hat, phi0_deg=65.0, parameter="angle",
+        start=(fp.x_rel_hat, fp.y_hat), bounds=(45.0, 80.0), direction=-1, gr=3.0,
+    )  # fmt: skip
+    assert branch.end == "touchdown_apex" and len(branch.points) > 5
+    energies = [p.energy_hat for p in branch.points]
+    assert max(energies) - min(energies) > 0.01  # the energy moves to keep GR
+    for p in branch.points[::5]:
+        check = fixed_point(5.3, energy_hat=p.energy_hat, phi0_deg=p.value, seeds=[p.y_hat])
+        assert check.ok and abs(check.gr - 3.0) < 1e-8 and abs(check.y_hat - p.y_hat) < 1e-8
+    with pytest.raises(ValueError):
+        continue_branch(5.3, energy_hat=9.3, phi0_deg=65.0, parameter="energy_hat", start=(0, 4.0), bounds=(5, 10), gr=3.0)  # fmt: skip

@@ -20,3 +20,11 @@ def test_boundary_command_writes_the_files_and_reports_the_grid_checks(capsys, t
 def test_bad_grid_size_is_a_usage_error(capsys, tmp_path):
     assert main(["boundary", "--energy", "6", "--n", "2", "--out", str(tmp_path)]) != 0
     assert "--n" in capsys.readouterr().err
+
+
+def test_boundary_at_fixed_gr(capsys, tmp_path):
+    argv = ["boundary", "--gr", "2", "--n", "8", "--out", str(tmp_path), "--json"]
+    assert main(argv) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["gr"] == 2.0 and d["traced_points"] > 0
+    assert any(p.endswith("boundaries_GR2.csv") for p in d["files"])

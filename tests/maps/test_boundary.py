@@ -87,24 +87,37 @@ def test_process_pool_gives_the_same_boundary_points(slice_12):
 
 
 def test_margin_of_safety_is_the_distance_to_where_the_orbit_stops_existing():
-    from pipeline.bslip import fixed_point
+    from pipeline.bslip import fixed_point_at_gr
     from pipeline.maps.boundary import margin_of_safety
 
     m = margin_of_safety(5.3, 65.0, 3.0)
     assert m["status"] == "ok"
-    e = m["energy_hat"]
+    # along k_hat and phi0 at the bird's GR: the fixed-GR searches either side of the edge
     dk = m["k_hat"]["plus"]
     assert m["k_hat"]["kind_plus"] == "flight_onset" and 0.5 < dk < 5.0
-    assert fixed_point(5.3 + dk - 1e-3, energy_hat=e, phi0_deg=65.0).ok
-    assert not fixed_point(5.3 + dk + 1e-3, energy_hat=e, phi0_deg=65.0).ok
+    assert fixed_point_at_gr(5.3 + dk - 1e-3, gr=3.0, phi0_deg=65.0).ok
+    assert not fixed_point_at_gr(5.3 + dk + 1e-3, gr=3.0, phi0_deg=65.0).ok
     dphi = m["phi0_deg"]["minus"]
     assert m["phi0_deg"]["kind_minus"] == "touchdown_apex"
-    assert fixed_point(5.3, energy_hat=e, phi0_deg=65.0 - dphi + 1e-3).ok
-    assert not fixed_point(5.3, energy_hat=e, phi0_deg=65.0 - dphi - 1e-3).ok
-    assert m["nearest"]["fraction_of_range"] == min(dk / 8.0, dphi / 35.0, m["nearest"]["fraction_of_range"])  # fmt: skip
+    assert fixed_point_at_gr(5.3, gr=3.0, phi0_deg=65.0 - dphi + 1e-3).ok
+    assert not fixed_point_at_gr(5.3, gr=3.0, phi0_deg=65.0 - dphi - 1e-3).ok
+    assert m["gr"]["kind_minus"] in ("fold", "touchdown_apex", "flight_onset", "branch_end")
+    fractions = [dk / 8.0, dphi / 35.0, m["nearest"]["fraction_of_range"]]
+    assert m["nearest"]["fraction_of_range"] == min(fractions)
 
 
 def test_margin_of_safety_outside_the_domain_is_a_status():
     from pipeline.maps.boundary import margin_of_safety
 
     assert margin_of_safety(9.5, 79.0, 3.0) == {"status": "gr_not_reached"}
+
+
+def test_fixed_gr_slice_keeps_the_speed_at_every_boundary_point():
+    from pipeline.bslip import ltp_speed
+
+    sb = trace_slice(None, gr=2.0, n=8)
+    assert sb.gr == 2.0 and len(sb.points) > 5
+    for row in sb.points.itertuples():
+        assert abs(ltp_speed(0.0, row.y_hat, row.energy_hat, row.k_hat) - 2.0) < 1e-8
+    cov = coverage(sb)
+    assert cov["changed_cells_near_curve"] == cov["changed_cells"]
