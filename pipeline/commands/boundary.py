@@ -49,6 +49,10 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         raise UsageError(f"--{'energy' if args.gr is None else 'gr'} must be positive")
     if args.workers < 1:
         raise UsageError("--workers must be at least 1")
+    from pathlib import Path
+
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise UsageError(f"--out {args.out}: exists and is not a directory")
     sb = trace_slice(
         args.energy, gr=args.gr, n=args.n, k_range=tuple(args.k_range), phi0_range=tuple(args.phi0_range),
         options=options_from_settings(settings), workers=args.workers,

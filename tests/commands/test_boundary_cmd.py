@@ -28,3 +28,10 @@ def test_boundary_at_fixed_gr(capsys, tmp_path):
     d = json.loads(capsys.readouterr().out)
     assert d["gr"] == 2.0 and d["traced_points"] > 0
     assert any(p.endswith("boundaries_GR2.csv") for p in d["files"])
+
+
+def test_out_that_is_a_file_is_a_usage_error(capsys, tmp_path):
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    assert main(["boundary", "--energy", "6", "--n", "4", "--out", str(target)]) != 0
+    assert "not a directory" in capsys.readouterr().err
