@@ -21,10 +21,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--gr", type=float, help="grounded-running speed GR of the slice (instead of --energy)"
     )
     parser.add_argument("--n", type=int, default=24, help="grid lines per axis (default 24)")
+    parser.add_argument(
+        "--policy",
+        choices=("aperture", "attack"),
+        default="aperture",
+        help="swing-leg policy; with attack the angle axis is alpha0 (--phi0-range then gives "
+        "the alpha0 range, default 24 66)",
+    )
     parser.add_argument("--k-range", type=float, nargs=2, default=(2.0, 10.0), metavar=("LOW", "HIGH"),
                         help="k_hat range (default 2 10)")  # fmt: skip
-    parser.add_argument("--phi0-range", type=float, nargs=2, default=(45.0, 80.0), metavar=("LOW", "HIGH"),
-                        help="phi0 range in degrees (default 45 80)")  # fmt: skip
+    parser.add_argument("--phi0-range", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help="phi0 (or alpha0) range in degrees (default 45 80; attack 24 66)")  # fmt: skip
     parser.add_argument(
         "--out", metavar="DIR", required=True, help="directory for the CSV and figures"
     )
@@ -53,8 +60,10 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
     if Path(args.out).exists() and not Path(args.out).is_dir():
         raise UsageError(f"--out {args.out}: exists and is not a directory")
+    angle_range = args.phi0_range or ((45.0, 80.0) if args.policy == "aperture" else (24.0, 66.0))
     sb = trace_slice(
-        args.energy, gr=args.gr, n=args.n, k_range=tuple(args.k_range), phi0_range=tuple(args.phi0_range),
+        args.energy, gr=args.gr, n=args.n, k_range=tuple(args.k_range), phi0_range=tuple(angle_range),
+        policy=args.policy,
         options=options_from_settings(settings), workers=args.workers,
     )  # fmt: skip
     paths = write_boundaries(sb, args.out)
@@ -62,6 +71,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     record = {
         "energy_hat": args.energy,
         "gr": args.gr,
+        "policy": args.policy,
         "n": args.n,
         "points_by_kind": {k: int(v) for k, v in sb.points["kind"].value_counts().items()},
         **checks,

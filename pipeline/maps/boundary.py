@@ -70,13 +70,18 @@ class SliceBoundaries:
     grid: dict
     points: pd.DataFrame  # kind, k_hat, phi0_deg, y_hat, line ("k" or "phi0"), detail
     gr: float | None = None  # a slice at fixed GR (energy_hat is then NaN)
+    policy: str = "aperture"  # "attack": the angle axis and column are alpha0_deg
+
+    @property
+    def angle_column(self) -> str:
+        return "phi0_deg" if self.policy == "aperture" else "alpha0_deg"
 
     def curves(self) -> pd.DataFrame:
         """The points chained into curves: the points' columns plus ``curve`` (an integer id)."""
         return chain_curves(self.points, self.k_axis, self.phi0_axis)
 
 
-def _grid_search(k_axis, phi0_axis, energy_hat, options, gr=None):
+def _grid_search(k_axis, phi0_axis, energy_hat, options, gr=None, policy="aperture"):
     from pipeline.maps.periodic import search_points
 
     kk, pp = np.meshgrid(k_axis, phi0_axis, indexing="ij")
@@ -85,7 +90,7 @@ def _grid_search(k_axis, phi0_axis, energy_hat, options, gr=None):
     opts = {"maps": {"search": "exhaustive"}}
     if options:
         opts = {**options, "maps": {**options.get("maps", {}), "search": "exhaustive"}}
-    out = search_points(pts, policy="aperture", options=opts, energy_mode=0 if gr is None else 1)
+    out = search_points(pts, policy=policy, options=opts, energy_mode=0 if gr is None else 1)
     shape = kk.shape
     return {name: np.asarray(v).reshape(shape) for name, v in out.items()}
 
@@ -105,7 +110,7 @@ def _on_branches(branches, value, y, tol=1e-4):
     return False
 
 
-def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr=None):
+def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr=None, policy="aperture"):
     """Continue every start (value, y) along one line; return (branches, event rows).
 
     At fixed ``gr`` each start's energy is that of its LTP (0, ŷ) at speed GR.
@@ -118,15 +123,16 @@ def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr=None):
         if _on_branches(branches, value, y):
             continue
         for direction in (1, -1):
+            angle_kw = "phi0_deg" if policy == "aperture" else "alpha0_deg"
             if parameter == "angle":
-                kw = dict(k_hat=fixed, phi0_deg=value)
+                kw = {"k_hat": fixed, angle_kw: value}
             else:
-                kw = dict(k_hat=value, phi0_deg=fixed)
+                kw = {"k_hat": value, angle_kw: fixed}
             k_start = kw["k_hat"]
             e_start = energy_hat if gr is None else y + 0.5 * gr * gr + 0.5 * (k_start - y) ** 2
             b = continue_branch(
                 energy_hat=e_start, parameter=parameter, start=(0.0, y), bounds=bounds,
-                direction=direction, ds_max=ds_max, gr=gr, **kw,
+                direction=direction, ds_max=ds_max, gr=gr, policy=policy, **kw,
             )  # fmt: skip
             if not b.points:
                 continue
@@ -151,6 +157,7 @@ def trace_slice(
     ds_max: float = 0.02,
     workers: int = 1,
     gr: float | None = None,
+    policy: str = "aperture",
 ) -> SliceBoundaries:
     """Trace the boundaries of the fixed-aperture periodic domain on the (k̂, φ0) slice at Ê.
 
@@ -166,6 +173,9 @@ def trace_slice(
         Largest continuation step (arclength in (x̂_rel, ŷ, parameter), angle in rad).
     workers : int
         Processes for the lines (1: in this process).
+    policy : {"aperture", "attack"}
+        Swing-leg policy; for "attack" the angle axis is α0 (``phi0_axis``/``phi0_range``
+        then hold α0 in degrees, the points' column is ``alpha0_deg``).
     gr : float, optional
         Trace the slice at this fixed grounded-running speed instead (``energy_hat`` is
         then ignored; pass NaN): the grid search runs at fixed GR (:mod:`pipeline.maps.slice`)
@@ -183,16 +193,16 @@ def trace_slice(
     )
     if gr is not None:
         energy_hat = math.nan
-    grid = _grid_search(k_axis, phi0_axis, energy_hat, options, gr=gr)
+    grid = _grid_search(k_axis, phi0_axis, energy_hat, options, gr=gr, policy=policy)
     k_bounds = (float(k_axis[0]), float(k_axis[-1]))
     p_bounds = (float(phi0_axis[0]), float(phi0_axis[-1]))
     tasks = []
     for i, k in enumerate(k_axis):
         starts = _starts(grid, (i, slice(None)), phi0_axis)
-        tasks.append((float(k), starts, energy_hat, "angle", p_bounds, ds_max, gr))
+        tasks.append((float(k), starts, energy_hat, "angle", p_bounds, ds_max, gr, policy))
     for j, p in enumerate(phi0_axis):
         starts = _starts(grid, (slice(None), j), k_axis)
-        tasks.append((float(p), starts, energy_hat, "k_hat", k_bounds, ds_max, gr))
+        tasks.append((float(p), starts, energy_hat, "k_hat", k_bounds, ds_max, gr, policy))
     if workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
@@ -203,7 +213,7 @@ def trace_slice(
     else:
         results = [_line_task(task) for task in tasks]
     rows = []
-    for (fixed, _, _, parameter, _, _, _), r in zip(tasks, results):
+    for (fixed, _, _, parameter, _, _, _, _), r in zip(tasks, results):
         if parameter == "angle":
             rows += [(kind, fixed, v, y, "k", detail, e) for kind, v, y, detail, e in r]
         else:
@@ -215,12 +225,14 @@ def trace_slice(
     points = points[~(points["kind"] + "|" + key).duplicated()].reset_index(drop=True)
     if gr is not None:
         points["gr"] = float(gr)
-    return SliceBoundaries(energy_hat, k_axis, phi0_axis, grid, points, gr=gr)
+    sb = SliceBoundaries(energy_hat, k_axis, phi0_axis, grid, points, gr=gr, policy=policy)
+    sb.points = points.rename(columns={"phi0_deg": sb.angle_column})
+    return sb
 
 
 def _line_task(task):
-    fixed, starts, energy_hat, parameter, bounds, ds_max, gr = task
-    return _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr)[1]
+    fixed, starts, energy_hat, parameter, bounds, ds_max, gr, policy = task
+    return _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr, policy)[1]
 
 
 def _starts(grid, index, axis):
@@ -245,11 +257,12 @@ def chain_curves(points: pd.DataFrame, k_axis, phi0_axis) -> pd.DataFrame:
     """
     dk = float(np.diff(k_axis).mean()) if len(k_axis) > 1 else 1.0
     dp = float(np.diff(phi0_axis).mean()) if len(phi0_axis) > 1 else 1.0
+    angle = "alpha0_deg" if "alpha0_deg" in points.columns else "phi0_deg"
     out = []
     curve_id = 0
     for (_, line), group in points.groupby(["kind", "line"], sort=False):
         fixed, moving, d_fixed, d_moving = (
-            ("phi0_deg", "k_hat", dp, dk) if line == "phi0" else ("k_hat", "phi0_deg", dk, dp)
+            (angle, "k_hat", dp, dk) if line == "phi0" else ("k_hat", angle, dk, dp)
         )
         open_curves = []  # (curve id, last fixed value, last moving value)
         ids = np.empty(len(group), dtype=int)
@@ -311,7 +324,7 @@ def coverage(sb: SliceBoundaries) -> dict:
     dk = float(np.diff(sb.k_axis).mean())
     dp = float(np.diff(sb.phi0_axis).mean())
     pk = sb.points["k_hat"].to_numpy()
-    pp = sb.points["phi0_deg"].to_numpy()
+    pp = sb.points[sb.angle_column].to_numpy()
     near = 0
     for i, j in np.argwhere(changed):
         d = np.maximum(np.abs(pk - sb.k_axis[i]) / dk, np.abs(pp - sb.phi0_axis[j]) / dp)
@@ -341,9 +354,10 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stem = stem or (
-        f"boundaries_GR{sb.gr:g}" if sb.gr is not None else f"boundaries_E{sb.energy_hat:g}"
-    )
+    if stem is None:
+        stem = f"boundaries_GR{sb.gr:g}" if sb.gr is not None else f"boundaries_E{sb.energy_hat:g}"
+        if sb.policy != "aperture":
+            stem += "_attack"
     curves = sb.curves()
     written = []
     csv_path = out_dir / f"{stem}.csv"
@@ -367,13 +381,14 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
         colour, label = STYLE[kind]
         first = True
         for _, c in sel.groupby("curve"):
-            ax.plot(c["k_hat"], c["phi0_deg"], "-", color=colour, lw=1.2, marker=".", ms=3,
+            ax.plot(c["k_hat"], c[sb.angle_column], "-", color=colour, lw=1.2, marker=".", ms=3,
                     label=label if first else None)  # fmt: skip
             first = False
     ax.set_xlabel("k̂ (dimensionless stiffness)")
-    ax.set_ylabel("φ0 (deg)")
+    ax.set_ylabel("φ0 (deg)" if sb.policy == "aperture" else "α0 (deg)")
     where = f"GR = {sb.gr:.4g}" if sb.gr is not None else f"Ê = {sb.energy_hat:.4g}"
-    ax.set_title(f"Periodic domain boundaries, {where} (traced) over the grid")
+    policy = "fixed aperture" if sb.policy == "aperture" else "fixed attack"
+    ax.set_title(f"Periodic domain boundaries ({policy}), {where} (traced) over the grid")
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     for ext in ("png", "svg"):
@@ -423,7 +438,7 @@ def accuracy_against_finer_grid(sb: SliceBoundaries, *, factor: int = 10) -> dic
     k_axis, p_axis = sb.k_axis, sb.phi0_axis
     fine_k = np.linspace(k_axis[0], k_axis[-1], factor * (len(k_axis) - 1) + 1)
     fine_p = np.linspace(p_axis[0], p_axis[-1], factor * (len(p_axis) - 1) + 1)
-    fine = _grid_search(fine_k, fine_p, sb.energy_hat, None, gr=sb.gr)
+    fine = _grid_search(fine_k, fine_p, sb.energy_hat, None, gr=sb.gr, policy=sb.policy)
     lab_f = np.where(np.asarray(fine["status"]) == "ok", np.asarray(fine["stability"]), "none")
     lab_c = np.where(
         np.asarray(sb.grid["status"]) == "ok", np.asarray(sb.grid["stability"]), "none"
@@ -434,8 +449,8 @@ def accuracy_against_finer_grid(sb: SliceBoundaries, *, factor: int = 10) -> dic
     pts = sb.points
     for axis, (coarse_axis, fine_axis, line_col, pos_col, line_name) in enumerate(
         (
-            (k_axis, fine_p, "k_hat", "phi0_deg", "k"),
-            (p_axis, fine_k, "phi0_deg", "k_hat", "phi0"),
+            (k_axis, fine_p, "k_hat", sb.angle_column, "k"),
+            (p_axis, fine_k, sb.angle_column, "k_hat", "phi0"),
         )
     ):
         step = float(np.diff(p_axis if axis == 0 else k_axis).mean())

@@ -35,3 +35,11 @@ def test_out_that_is_a_file_is_a_usage_error(capsys, tmp_path):
     target.write_text("x")
     assert main(["boundary", "--energy", "6", "--n", "4", "--out", str(target)]) != 0
     assert "not a directory" in capsys.readouterr().err
+
+
+def test_boundary_for_the_attack_policy(capsys, tmp_path):
+    argv = ["boundary", "--energy", "9.717391304347826", "--n", "6", "--policy", "attack",
+            "--out", str(tmp_path), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["policy"] == "attack" and d["changed_cells_near_curve"] == d["changed_cells"]

@@ -121,3 +121,12 @@ def test_fixed_gr_slice_keeps_the_speed_at_every_boundary_point():
         assert abs(ltp_speed(0.0, row.y_hat, row.energy_hat, row.k_hat) - 2.0) < 1e-8
     cov = coverage(sb)
     assert cov["changed_cells_near_curve"] == cov["changed_cells"]
+
+
+def test_attack_slice_is_traced_with_its_own_angle_column(tmp_path):
+    sb = trace_slice(9.717391304347826, n=8, phi0_range=(24.0, 66.0), policy="attack")
+    assert "alpha0_deg" in sb.points.columns and "phi0_deg" not in sb.points.columns
+    cov = coverage(sb)
+    assert cov["changed_cells"] > 0 and cov["changed_cells_near_curve"] == cov["changed_cells"]
+    paths = write_boundaries(sb, tmp_path)
+    assert paths[0].name.endswith("_attack.csv")
