@@ -145,3 +145,24 @@ def test_map_failure_is_a_status_not_an_exception():
     st, J, _ = exact_jacobian(0.0, 6.0, k_hat=5.0, energy_hat=10.0, policy_code=0, angle=math.radians(65))  # fmt: skip
     assert st == 10 and np.isnan(J).all()
     assert NOT_DIFFERENTIABLE < 0
+
+
+def test_exact_dp_resolves_a_node_that_finite_differences_at_1e5_misclassify():
+    # a strongly unstable fixed-attack orbit (|lambda| ~ 88): the default 1e-5 central
+    # differences are off by ~10 % and push the small eigenvalue (~ -0.55) below -1
+    from pipeline.bslip.fixed_point import classify_stability, eigenvalues_2x2
+
+    k, e, alpha0 = 2.3478260869565215, 12.06521739130435, 32.81848774614303
+    fp = fixed_point(k, energy_hat=e, policy="attack", alpha0_deg=alpha0)
+    assert fp.ok and fp.stability == "saddle"
+    args = dict(k_hat=k, energy_hat=e, policy_code=1, angle=math.radians(alpha0), **TIGHT)
+    _, J, _ = exact_jacobian(fp.x_rel_hat, fp.y_hat, **args)
+    errors = []
+    for h in (1e-5, 1e-6, 1e-7):
+        st, J_fd = linearized_map(fp.x_rel_hat, fp.y_hat, step=h, **args)
+        assert st == 0
+        errors.append(np.abs(J_fd - J).max() / np.abs(J).max())
+        if h == 1e-5:
+            assert classify_stability(eigenvalues_2x2(J_fd)) == "unstable_node"
+    assert errors[0] > 30 * errors[1] > 900 * errors[2]  # second order towards the exact DP
+    assert classify_stability(eigenvalues_2x2(J)) == "saddle"
