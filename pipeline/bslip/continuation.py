@@ -49,7 +49,8 @@ import numpy as np
 
 from pipeline.bslip import constants as C
 from pipeline.bslip.fixed_point import classify_stability, eigenvalues_2x2
-from pipeline.bslip.poincare import map_raw, solver_option
+from pipeline.bslip.poincare import map_raw, resolve_policy, solver_option
+from pipeline.bslip.variational import exact_jacobian
 
 PARAMETERS = ("k_hat", "angle", "energy_hat")
 #: Events that end a grounded-running branch.
@@ -158,8 +159,6 @@ class _Problem:
 
     def jacobian(self, u):
         """(status, DP (2, 2), the Jacobian of G (n − 1, n) with DP − I in its first block)."""
-        from pipeline.bslip.variational import exact_jacobian
-
         d = self.params(u)
         st, J, _ = exact_jacobian(
             u[0], u[1], k_hat=d["k_hat"], energy_hat=d["energy_hat"], policy_code=self.code,
@@ -341,8 +340,6 @@ def continue_branch(
         a terminal event name, or why the corrector failed at ``ds_min`` (e.g. "map_failure:
         touchdown_impossible").
     """
-    from pipeline.bslip.poincare import resolve_policy
-
     code, angle, _ = resolve_policy(policy, phi0_deg, alpha0_deg)
     if parameter not in PARAMETERS:
         raise ValueError(f"parameter must be one of {PARAMETERS}")

@@ -36,9 +36,14 @@ import numpy as np
 
 from pipeline.bslip import constants as C
 from pipeline.bslip import fast
+from pipeline.bslip import search_common as S
 from pipeline.bslip.model import acute_angle_deg, leg_angle, ltp_speed, paper_seeds
 from pipeline.bslip.options import SolverOptions
 from pipeline.bslip.poincare import PATHS, map_raw, resolve_policy, solver_option
+from pipeline.bslip.symmetric_search import exhaustive_roots
+from pipeline.bslip.variational import VARIATIONAL_TOL, exact_jacobian, newton_exact_nb
+from pipeline.errors import DataError
+from pipeline.settings import default_settings
 from pipeline.validation import check_option, check_range
 
 
@@ -275,8 +280,6 @@ _SEARCH_SETTING_KEYS = (
 
 
 def _search_settings(overrides):
-    from pipeline.settings import default_settings
-
     maps = default_settings()["maps"]
     out = {key: maps[key] for key in _SEARCH_SETTING_KEYS}
     out.update(overrides or {})
@@ -516,8 +519,6 @@ def _context(k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, deri
         derivatives = "exact" if path == "fast" else "finite_difference"
     check_option(derivatives, DERIVATIVES, name="derivatives")
     if derivatives == "exact" and path != "fast":
-        from pipeline.errors import DataError
-
         raise DataError(
             "argument", "exact derivatives need the fast path (the reference path uses finite differences)",
             where="key 'derivatives'",
@@ -526,24 +527,19 @@ def _context(k_hat, energy_hat, policy, phi0_deg, alpha0_deg, path, search, deri
     energy_hat = check_range(energy_hat, name="energy_hat", low=0.0, low_inclusive=False)
     code, angle, angle_deg = resolve_policy(policy, phi0_deg, alpha0_deg)
     rtol, atol, max_steps = (map_options.get(key) for key in ("rtol", "atol", "max_steps"))
-    resolved = (options or SolverOptions.default()).with_overrides(
-        **{name: solver.get(name) for name in _FP_OPTION_NAMES},
-        max_step_time=map_options.get("max_step_time"), max_events=map_options.get("max_events"),
-        max_step_size=map_options.get("max_step_size"),
-        **({"fast_rtol": rtol, "fast_atol": atol, "max_integrator_steps": max_steps}
-           if path == "fast" else {"reference_rtol": rtol, "reference_atol": atol}),
-    )  # fmt: skip
+    resolved = (
+        (options or SolverOptions.default())
+        .with_overrides(
+            **{name: solver.get(name) for name in _FP_OPTION_NAMES},
+            max_step_time=map_options.get("max_step_time"),
+            max_events=map_options.get("max_events"),
+            max_step_size=map_options.get("max_step_size"),
+        )
+        .with_integrator(path, rtol=rtol, atol=atol, max_steps=max_steps)
+    )
     opt = resolved.subset("newton", "jacobian", "seeds", "acceptance")
     check_option(opt["jacobian_scheme"], ("central", "forward"), name="jacobian_scheme")
-    path_rtol, path_atol = resolved.integrator_tolerances(path)
-    map_options = {
-        "rtol": path_rtol,
-        "atol": path_atol,
-        "max_step_time": resolved.max_step_time,
-        "max_steps": resolved.max_integrator_steps,
-        "max_events": resolved.max_events,
-        "max_step_size": resolved.max_step_size,
-    }
+    map_options = resolved.map_keywords(path)
     # the exhaustive search's residual is compiled: it runs at the fast path's tolerances
     fast_tolerances = resolved.integrator_tolerances("fast")
     base = {
@@ -600,8 +596,6 @@ def _candidate(ctx, xs, ys, closure, iterations, seed_index, found_by, rejected,
 
 def _dp(ctx, xs, ys):
     if ctx["derivatives"] == "exact":
-        from pipeline.bslip.variational import exact_jacobian
-
         st, J, _ = exact_jacobian(
             xs, ys, k_hat=ctx["k_hat"], energy_hat=ctx["energy_hat"], policy_code=ctx["code"],
             angle=ctx["angle"], **ctx["map_options"],
@@ -651,9 +645,6 @@ def _paper_candidates(ctx, seeds, rejected, *, stop_at_first):
 
 def _exhaustive_candidates(ctx, rejected):
     """Every verified symmetric root as an accepted result: (results, exhaustive status name)."""
-    from pipeline.bslip import search_common as S
-    from pipeline.bslip.symmetric_search import exhaustive_roots
-
     iopt, fopt = _search_vectors(ctx)
     st_int, low, high = S.admissible_interval(
         ctx["k_hat"], ctx["angle"], ctx["energy_hat"], ctx["code"], S.ENERGY_MODE_ENERGY
@@ -697,8 +688,6 @@ def _closure(ctx, xs, ys):
 
 
 def _search_status_name(code):
-    from pipeline.bslip import search_common as S
-
     names = {
         S.ST_OK: C.OK,
         S.ST_NO_ADMISSIBLE_LTP: C.NO_ADMISSIBLE_LTP,
@@ -716,8 +705,6 @@ def _search_status_name(code):
 
 def _search_vectors(ctx):
     """The exhaustive search's option vectors from the solver options and ``[maps]`` settings."""
-    from pipeline.bslip import search_common as S
-
     opt, mo, ss = ctx["opt"], ctx["map_options"], ctx["search_settings"]
     ivals = {
         "search": S.SEARCH_EXHAUSTIVE,
@@ -786,8 +773,6 @@ def _newton(x_rel, y, ctx):
     head = (float(x_rel), float(y), float(energy_hat), int(policy_code), float(angle), float(k_hat),
             float(opt["newton_tolerance"]), int(opt["newton_max_iterations"]))  # fmt: skip
     if ctx["derivatives"] == "exact":
-        from pipeline.bslip.variational import VARIATIONAL_TOL, newton_exact_nb
-
         status, iterations, closure = newton_exact_nb(*head, *common, VARIATIONAL_TOL, out, *logs)
     else:
         status, iterations, closure = fast.newton_nb(

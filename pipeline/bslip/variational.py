@@ -46,6 +46,7 @@ from numba import njit
 
 from pipeline.bslip import _dop853_tableau as _tab
 from pipeline.bslip import fast
+from pipeline.bslip.poincare import solver_option
 
 #: Integrator tolerance (relative and absolute) of the variational equations.
 VARIATIONAL_TOL = 1e-12
@@ -565,8 +566,6 @@ def exact_jacobian(x_rel_hat, y_hat, *, k_hat, energy_hat, policy_code, angle, t
     S_end : ndarray, shape (8, 2)
         Sensitivity of (x̂, ŷ, x̂', ŷ', x̂_A, x̂_B, α, ω) at the next LTP.
     """
-    from pipeline.bslip.poincare import solver_option
-
     n = solver_option("max_events", max_events)
     J = np.full((2, 2), np.nan)
     S_end = np.full((8, 2), np.nan)
@@ -588,8 +587,6 @@ def section_map_3d_jacobian(x_rel_hat, y_hat, *, k_hat, energy_hat, policy_code,
     points in Ê) beside the two eigenvalues of the 2-D map (an invariant of the exact DP).
     Returns (status, J3).
     """
-    from pipeline.bslip.poincare import solver_option
-
     n = solver_option("max_events", map_options.get("max_events"))
     args = (
         float(x_rel_hat), float(y_hat), float(energy_hat), int(policy_code), float(angle),

@@ -33,7 +33,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from pipeline.bslip import fixed_point_at_gr, ltp_speed
+from pipeline.bslip.continuation import continue_branch
 from pipeline.fileio import atomic_path
+from pipeline.maps.periodic import search_points
+from pipeline.maps.plots import STABILITY_STYLE
 
 #: The located boundary kinds (continuation events, plus where a branch stops being defined).
 KINDS = (
@@ -82,8 +86,6 @@ class SliceBoundaries:
 
 
 def _grid_search(k_axis, phi0_axis, energy_hat, options, gr=None, policy="aperture"):
-    from pipeline.maps.periodic import search_points
-
     kk, pp = np.meshgrid(k_axis, phi0_axis, indexing="ij")
     third = energy_hat if gr is None else gr
     pts = np.column_stack([kk.ravel(), np.radians(pp.ravel()), np.full(kk.size, third)])
@@ -115,8 +117,6 @@ def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr=None, p
 
     At fixed ``gr`` each start's energy is that of its LTP (0, ŷ) at speed GR.
     """
-    from pipeline.bslip.continuation import continue_branch
-
     branches = []
     rows = []
     for value, y in starts:
@@ -350,8 +350,6 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pipeline.maps.plots import STABILITY_STYLE
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if stem is None:
@@ -531,9 +529,6 @@ def margin_of_safety(
         side, kind and the distance as a fraction of that axis's range (k̂ 2–10, φ0 45–80°,
         GR over the energy range at this point).
     """
-    from pipeline.bslip import fixed_point_at_gr, ltp_speed
-    from pipeline.bslip.continuation import continue_branch
-
     fp = fixed_point_at_gr(float(k_hat), gr=float(gr), phi0_deg=float(phi0_deg))
     if not fp.ok:
         return {"status": fp.status}
