@@ -33,11 +33,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.bslip import fixed_point_at_gr, ltp_speed
+from pipeline.bslip import ltp_speed
 from pipeline.bslip.continuation import continue_branch
 from pipeline.fileio import atomic_path
 from pipeline.maps.periodic import search_points
 from pipeline.maps.plots import STABILITY_STYLE
+from pipeline.maps.slice import periodic_at_points
 
 #: The located boundary kinds (continuation events, plus where a branch stops being defined).
 KINDS = (
@@ -512,7 +513,8 @@ def margin_of_safety(
 ) -> dict:
     """Distance of a (k̂, φ0, GR) point to the nearest boundary of the periodic domain, per axis.
 
-    The fixed point with that speed (:func:`pipeline.bslip.fixed_point.fixed_point_at_gr`) is
+    The fixed point with that speed -- the one the overlay reports, the highest symmetric root
+    of the exhaustive fixed-GR search (:func:`pipeline.maps.slice.periodic_at_points`) -- is
     continued at fixed GR in k̂ and in φ0, and at its (k̂, φ0) in Ê, both ways, until the first
     domain edge (:data:`DOMAIN_EDGES`) and the first stability change (:data:`STABILITY_EDGES`)
     on each side. Along Ê the distance is reported in GR (the speed of the located fixed point),
@@ -529,11 +531,14 @@ def margin_of_safety(
         side, kind and the distance as a fraction of that axis's range (k̂ 2–10, φ0 45–80°,
         GR over the energy range at this point).
     """
-    fp = fixed_point_at_gr(float(k_hat), gr=float(gr), phi0_deg=float(phi0_deg))
-    if not fp.ok:
-        return {"status": fp.status}
-    out = {"status": "ok", "energy_hat": fp.energy_hat, "y_hat": fp.y_hat}
-    base = {"k_hat": float(k_hat), "angle": float(phi0_deg), "energy_hat": fp.energy_hat}
+    found = periodic_at_points([float(k_hat)], [float(phi0_deg)], [float(gr)])
+    if not bool(found["exists"][0]):
+        return {"status": str(found["status"][0])}
+    y_star = float(found["y_hat"][0])
+    x_star = float(found["x_rel_hat"][0])
+    e_star = float(found["orbit_energy_hat"][0])
+    out = {"status": "ok", "energy_hat": e_star, "y_hat": y_star}
+    base = {"k_hat": float(k_hat), "angle": float(phi0_deg), "energy_hat": e_star}
     ranges = {"k_hat": k_range, "angle": phi0_range, "energy_hat": energy_range}
     names = {"k_hat": "k_hat", "angle": "phi0_deg", "energy_hat": "gr"}
     spans = {"k_hat": k_range[1] - k_range[0], "angle": phi0_range[1] - phi0_range[0]}
@@ -543,7 +548,7 @@ def margin_of_safety(
         for side, direction in (("minus", -1), ("plus", 1)):
             branch = continue_branch(
                 base["k_hat"], energy_hat=base["energy_hat"], phi0_deg=base["angle"],
-                parameter=parameter, start=(fp.x_rel_hat, fp.y_hat), bounds=ranges[parameter],
+                parameter=parameter, start=(x_star, y_star), bounds=ranges[parameter],
                 direction=direction, gr=None if parameter == "energy_hat" else float(gr),
             )  # fmt: skip
             edge = next((e for e in branch.events if e.kind in DOMAIN_EDGES), None)
@@ -571,8 +576,8 @@ def margin_of_safety(
             entry[f"stability_{side}"] = distance(stab) if stab is not None else math.nan
             span = spans.get(parameter)
             if span is None:
-                lo = ltp_speed(0.0, fp.y_hat, energy_range[0], base["k_hat"])
-                hi = ltp_speed(0.0, fp.y_hat, energy_range[1], base["k_hat"])
+                lo = ltp_speed(0.0, y_star, energy_range[0], base["k_hat"])
+                hi = ltp_speed(0.0, y_star, energy_range[1], base["k_hat"])
                 span = abs(float(hi) - float(np.nan_to_num(lo))) or 1.0
             frac = entry[side] / span
             if edge is not None and math.isfinite(frac) and (nearest is None or frac < nearest[3]):
