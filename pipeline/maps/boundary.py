@@ -587,3 +587,44 @@ def margin_of_safety(
         dict(zip(("axis", "side", "kind", "fraction_of_range"), nearest)) if nearest else None
     )
     return out
+
+
+#: Columns of :func:`margins_table` (distances in k̂, degrees and GR; NaN where no domain edge
+#: lies inside the paper's domain in that direction, or the point has no fixed point).
+MARGIN_COLUMNS = (
+    "margin_k_hat_minus",
+    "margin_k_hat_plus",
+    "margin_phi0_deg_minus",
+    "margin_phi0_deg_plus",
+    "margin_gr_minus",
+    "margin_gr_plus",
+    "margin_nearest_fraction",
+    "margin_nearest_edge",
+)
+
+
+def margins_table(k_hat, phi0_deg, gr) -> pd.DataFrame:
+    """:func:`margin_of_safety` at each (k̂, φ0, GR) point, as the columns :data:`MARGIN_COLUMNS`.
+
+    ``margin_nearest_edge`` names the nearest edge as "<axis><side> <kind>", e.g.
+    "k_hat+ flight_onset" (the onset of flight at a stiffer leg); ``margin_nearest_fraction`` is
+    its distance as a fraction of that axis's range. Points without a fixed point get NaN / "".
+    """
+    rows = []
+    for k, p, g in zip(np.atleast_1d(k_hat), np.atleast_1d(phi0_deg), np.atleast_1d(gr)):
+        row = dict.fromkeys(MARGIN_COLUMNS[:-1], math.nan)
+        row["margin_nearest_edge"] = ""
+        if np.isfinite(k) and np.isfinite(p) and np.isfinite(g) and g > 0 and k > 1:
+            m = margin_of_safety(float(k), float(p), float(g))
+            if m["status"] == "ok":
+                for axis in ("k_hat", "phi0_deg", "gr"):
+                    for side in ("minus", "plus"):
+                        edge = m[axis][f"kind_{side}"] != "range"
+                        row[f"margin_{axis}_{side}"] = m[axis][side] if edge else math.nan
+                if m["nearest"]:
+                    n = m["nearest"]
+                    row["margin_nearest_fraction"] = n["fraction_of_range"]
+                    sign = "+" if n["side"] == "plus" else "-"
+                    row["margin_nearest_edge"] = f"{n['axis']}{sign} {n['kind']}"
+        rows.append(row)
+    return pd.DataFrame(rows, columns=list(MARGIN_COLUMNS))

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.fileio import atomic_path
+from pipeline.maps.boundary import margins_table
 from pipeline.maps.slice import periodic_at_gr, periodic_at_points
 
 
@@ -42,7 +43,11 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
         ``trial_id``, ``animal_id``, ``k_hat``, ``phi0_deg``, ``gr``, ``psi_measured``,
         ``inside`` (bool), ``psi_model``, ``psi_difference`` (model − measured),
         ``energy_hat_model``, ``stability_model``, ``model_status`` (``"ok"`` or why
-        there is no solution).
+        there is no solution), and the margin of safety of an inside point
+        (:func:`pipeline.maps.boundary.margins_table`): the distance to the nearest edge of
+        the periodic domain along k̂ and φ0 (at the bird's GR) and along GR, both ways
+        (``margin_k_hat_minus`` ... ``margin_gr_plus``), and the nearest edge
+        (``margin_nearest_edge``, ``margin_nearest_fraction`` of that axis's range).
     """
     table = trial_table.reset_index(drop=True)
     k_hat = table["k_hat"].to_numpy(dtype=float)
@@ -64,7 +69,12 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
         stability[usable] = np.where(exists, found["stability"], "")
         status[usable] = np.where(exists, "ok", found["status"])
     psi_measured = table["psi"].to_numpy(dtype=float) if "psi" in table else np.full(n, np.nan)
-    return pd.DataFrame(
+    margins = margins_table(
+        np.where(inside, k_hat, np.nan),
+        np.where(inside, phi0, np.nan),
+        np.where(inside, gr, np.nan),
+    )
+    out = pd.DataFrame(
         {
             "trial_id": table["trial_id"],
             "animal_id": table["animal_id"],
@@ -80,6 +90,7 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
             "model_status": status,
         }
     )
+    return pd.concat([out, margins], axis=1)
 
 
 @dataclass(frozen=True)

@@ -63,3 +63,30 @@ def test_slice_marks_the_known_orbit_as_periodic(tmp_path):
         out,
     )
     assert out.stat().st_size > 10_000
+
+
+def test_overlay_rows_carry_the_margin_of_safety_of_inside_points():
+    from pipeline.maps.boundary import MARGIN_COLUMNS
+
+    table = pd.DataFrame(
+        {
+            "trial_id": ["inside", "outside"],
+            "animal_id": ["A", "A"],
+            "k_hat": [5.3, 2.0],
+            "phi0_deg": [65.0, 45.0],
+            "gr": [3.0, 1.0],
+            "psi": [1.3, 1.3],
+        }
+    )
+    points = overlay.overlay_points(table).set_index("trial_id")
+    assert set(MARGIN_COLUMNS) <= set(points.columns)
+    row = points.loc["inside"]
+    assert row["margin_nearest_edge"] == "k_hat+ flight_onset"
+    # the edge is where the fixed-GR search stops finding the orbit
+    dk = row["margin_k_hat_plus"]
+    assert fixed_point_at_gr(5.3 + dk - 1e-3, gr=3.0, phi0_deg=65.0).ok
+    assert not fixed_point_at_gr(5.3 + dk + 1e-3, gr=3.0, phi0_deg=65.0).ok
+    assert row["margin_nearest_fraction"] == pytest.approx(dk / 8.0)
+    assert np.isnan(row["margin_k_hat_minus"])  # no edge down to k_hat = 2 at this phi0, GR
+    out = points.loc["outside"]
+    assert out["margin_nearest_edge"] == "" and np.isnan(out["margin_k_hat_plus"])
