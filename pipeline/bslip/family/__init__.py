@@ -1,0 +1,7 @@
+"""The BSLIP family: lengthening legs, changing stiffness and leg dampers (docs/bslip_family.md).
+
+Beside the conservative BSLIP of :mod:`pipeline.bslip`, which stays the default: the
+model (:mod:`.model`), its compiled and SciPy paths (:mod:`.fast`, :mod:`.reference`),
+the Poincaré map on (x̂_rel, ŷ, x̂', m) (:mod:`.poincare`), fixed points and their
+stability (:mod:`.fixed_point`), the scan evaluator (:mod:`.scan_eval`).
+"""
