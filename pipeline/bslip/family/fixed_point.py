@@ -373,4 +373,29 @@ def seed_from_conservative(params, policy, angle_deg, x_rel, y, gr):
     status, _ = fm.raw(np.array([x_rel, y, gr, math.radians(angle_deg)]))
     if status != F.OK:
         return None
-    return np.array([x_rel, y, fm.out[3], 0.0])
+    z = np.array([x_rel, y, gr, fm.out[3]])
+    c_hat = 0.0
+    if params.epsilon != 0.0 or params.eta != 0.0:
+        # first guess of the balancing damping on the conservative orbit: the actuator's
+        # work per unit of lengthening over the damper's work per unit ĉ, both taken at
+        # 1 % of the member's values so that the probe steps stay on the conservative orbit
+        scale = 0.01
+        drive = FastMap(
+            params.replace(epsilon=scale * params.epsilon, eta=scale * params.eta, c_hat=0.0),
+            policy,
+            angle_deg,
+        )
+        probe = FastMap(base.replace(c_hat=scale), policy, angle_deg)
+        if drive.raw(z)[0] == F.OK and probe.raw(z)[0] == F.OK and probe.account[1] < 0.0:
+            c_hat = max(0.0, drive.account[0] / -probe.account[1])
+        # the lengthened leg carries the body higher by about the rest-length change at the
+        # LTP, at about the same compression
+        from pipeline.bslip.family.model import PROFILES, progress
+
+        prof = PROFILES[params.profile]
+        sigma, _ = progress(
+            0.0, x_rel, y, gr, 0.0, 0.0, -z[3] if prof == 1 else 0.0,
+            z[3] if prof == 0 else 0.0, prof, params.tau_hat,
+        )  # fmt: skip
+        y = y + params.k_hat * params.epsilon * sigma
+    return np.array([x_rel, y, z[3], c_hat])
