@@ -292,7 +292,7 @@ def _balanced_newton(params, policy, angle_deg, energy_hat, w0, path, tol, max_i
 
 def balanced_fixed_point(
     params: FamilyParams, *, policy: str = "aperture", angle_deg: float, energy_hat: float,
-    seed=None, path: str = "fast", tol: float = NEWTON_TOLERANCE,
+    seed=None, conservative=None, path: str = "fast", tol: float = NEWTON_TOLERANCE,
     max_iter: int = NEWTON_MAX_ITERATIONS, continuation_steps: int = CONTINUATION_STEPS,
 ) -> FamilyFixedPoint:  # fmt: skip
     """The periodic orbit of energy Ê with the damping ĉ that balances the lengthening.
@@ -306,8 +306,12 @@ def balanced_fixed_point(
     energy_hat : float
         Ê = ŷ + x̂'²/2 + κ (λ − l̂)²/2 at the LTP of the orbit.
     seed : array_like, shape (4,), optional
-        Start (x̂_rel, ŷ, m, ĉ). Default: the conservative fixed point at (k̂, angle, Ê)
-        (``pipeline.bslip.fixed_point``) with ĉ = 0, continued in ε if needed.
+        Start (x̂_rel, ŷ, m, ĉ) of a single Newton run (no continuation).
+    conservative : tuple of float, optional
+        (x̂_rel, ŷ, GR) of the conservative orbit at (k̂, angle, Ê) to start from; default:
+        the conservative solver's fixed point (``pipeline.bslip.fixed_point``). Newton runs
+        from :func:`seed_from_conservative`; where it fails, it is continued in ε (and η)
+        over ``continuation_steps`` equal steps.
     path : str
         ``"fast"`` or ``"reference"``.
 
@@ -317,34 +321,29 @@ def balanced_fixed_point(
         With ``params.c_hat`` the balancing damping; ``status`` ``no_conservative_seed``
         where the conservative model has no fixed point to start from.
     """
-    if seed is None:
-        seed = conservative_seed(params, policy=policy, angle_deg=angle_deg, energy_hat=energy_hat)
-        if seed is None:
+    if seed is not None:
+        status, w, it = _balanced_newton(
+            params, policy, angle_deg, energy_hat, np.asarray(seed, float), path, tol, max_iter
+        )
+    else:
+        if conservative is None:
+            conservative = conservative_orbit(params, policy=policy, angle_deg=angle_deg,
+                                              energy_hat=energy_hat)  # fmt: skip
+        start = None
+        if conservative is not None:
+            start = seed_from_conservative(params, policy, angle_deg, *conservative)
+        if start is None:
             return FamilyFixedPoint(
                 status="no_conservative_seed", params=params, policy=policy, angle_deg=angle_deg
             )
-        eps_path = [
-            params.epsilon * (i + 1) / continuation_steps for i in range(continuation_steps)
-        ]
-        eta_path = [params.eta * (i + 1) / continuation_steps for i in range(continuation_steps)]
-        attempts = [([params.epsilon], [params.eta]), (eps_path, eta_path)]
-    else:
-        attempts = [([params.epsilon], [params.eta])]
-    status, w, it = C.NEWTON_DIVERGED, np.asarray(seed, dtype=float), 0
-    for eps_list, eta_list in attempts:
-        w = np.asarray(seed, dtype=float)
-        total = 0
-        for eps, eta in zip(eps_list, eta_list):
-            member = params.replace(epsilon=eps, eta=eta)
-            status, w, it = _balanced_newton(
-                member, policy, angle_deg, energy_hat, w, path, tol, max_iter
-            )
-            total += it
-            if status != C.OK:
-                break
-        if status == C.OK:
-            it = total
-            break
+        status, w, it = _balanced_newton(
+            params, policy, angle_deg, energy_hat, start, path, tol, max_iter
+        )
+        if status != C.OK and continuation_steps > 1:
+            status, w, it = _continue(
+                params, policy, angle_deg, energy_hat, conservative, path, tol, max_iter,
+                continuation_steps, it,
+            )  # fmt: skip
     member = params.replace(c_hat=float(w[3]))
     fp = FamilyFixedPoint(status=status, params=member, policy=policy, angle_deg=angle_deg)
     fp.iterations = it
@@ -355,15 +354,45 @@ def balanced_fixed_point(
     return _describe(fp, _Map(member, policy, angle_deg, path))
 
 
-def conservative_seed(params: FamilyParams, *, policy: str, angle_deg: float, energy_hat: float):
-    """(x̂_rel, ŷ, m, 0) of the conservative fixed point at (k̂, angle, Ê), or None."""
+def _continue(params, policy, angle_deg, energy_hat, conservative, path, tol, max_iter, steps, it):
+    """Continuation in (ε, η) from 0 to the member's: steps of 1/``steps``, halved on failure
+    down to 1/(16 ``steps``), each Newton run from the previous orbit."""
+    total = it
+    done = 0.0
+    step = 1.0 / steps
+    w = None
+    status = C.NEWTON_DIVERGED
+    while done < 1.0 - 1e-12:
+        frac = min(1.0, done + step)
+        member = params.replace(epsilon=frac * params.epsilon, eta=frac * params.eta)
+        start = (
+            w if w is not None else seed_from_conservative(member, policy, angle_deg, *conservative)
+        )
+        if start is None:
+            return C.NEWTON_DIVERGED, np.full(4, np.nan), total
+        status, w_new, it = _balanced_newton(
+            member, policy, angle_deg, energy_hat, start, path, tol, max_iter
+        )
+        total += it
+        if status == C.OK:
+            w = w_new
+            done = frac
+        else:
+            step *= 0.5
+            if step < 1.0 / (16 * steps):
+                return status, (w if w is not None else w_new), total
+    return status, w, total
+
+
+def conservative_orbit(params: FamilyParams, *, policy: str, angle_deg: float, energy_hat: float):
+    """(x̂_rel, ŷ, GR) of the conservative solver's fixed point at (k̂, angle, Ê), or None."""
     from pipeline.bslip import fixed_point as conservative_fixed_point
 
     kw = {"phi0_deg": angle_deg} if policy == "aperture" else {"alpha0_deg": angle_deg}
     fp = conservative_fixed_point(params.k_hat, energy_hat=energy_hat, policy=policy, **kw)
     if fp.status != C.OK:
         return None
-    return seed_from_conservative(params, policy, angle_deg, fp.x_rel_hat, fp.y_hat, fp.gr)
+    return fp.x_rel_hat, fp.y_hat, fp.gr
 
 
 def seed_from_conservative(params, policy, angle_deg, x_rel, y, gr):
