@@ -50,12 +50,16 @@ CLOSURE_TOLERANCE = 1e-8
 NULL_EIGENVALUE = 1e-6
 CONTINUATION_STEPS = 4
 
+#: A periodic orbit whose touch-down happens while the CoM falls (walking-like).
+TOUCHDOWN_NOT_RISING = "touchdown_not_rising"
+
 
 @dataclass
 class FamilyFixedPoint:
     """A fixed point of the family's map (or why there is none).
 
-    ``status`` ok | newton_diverged | not_grounded_running | a map status;
+    ``status`` ok | newton_diverged | not_grounded_running | touchdown_not_rising | a map
+    status;
     ``z`` (x̂_rel, ŷ, x̂', m); ``params`` the member (with the balancing ĉ for
     :func:`balanced_fixed_point`); ``energy_hat`` Ê at the LTP; ``jacobian`` (4, 4);
     ``eigenvalues`` (4,) complex sorted by decreasing modulus; ``abs_lambda`` their largest
@@ -189,8 +193,9 @@ def _describe(fp: FamilyFixedPoint, pmap: _Map) -> FamilyFixedPoint:
     length = math.hypot(fp.z[0], fp.z[1])
     sigma, _ = _stance_progress(fp)
     fp.psi = fp.params.k_hat * (1.0 + fp.params.epsilon * sigma) - length
-    if not res.event_states[0][3] > 0.0:  # touch-down while the CoM rises
-        fp.status = C.NOT_GROUNDED_RUNNING
+    if not res.event_states[0][3] > 0.0:
+        # grounded running touches down while the CoM rises (paper sec. 2.3.1)
+        fp.status = TOUCHDOWN_NOT_RISING
         return fp
     if fp.closure > CLOSURE_TOLERANCE or fp.params.c_hat < 0.0:
         fp.status = C.NOT_GROUNDED_RUNNING
