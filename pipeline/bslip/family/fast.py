@@ -22,7 +22,9 @@ State (6,)
     Ê(t) − Ê(0) = W_act + W_damp − (spring energy released at take-offs) is checkable.
 
 Contacts ``c`` (8,)
-    (contact A, x̂_A, t̂_TD,A, α_TD,A, contact B, x̂_B, t̂_TD,B, α_TD,B): flat ground.
+    (contact A, x̂_A, t̂_TD,A, α_TD,A, contact B, x̂_B, t̂_TD,B, α_TD,B): flat ground; a
+    contact flag is 0 (no contact), 1 (contact, profile running) or 2 (contact, profile ended
+    at σ = 1, see :func:`pipeline.bslip.family.model.progress`).
 
 Section and map
     A step runs from a single-support lower turning point (LTP, ŷ' rising through 0) over
@@ -82,7 +84,9 @@ S_FORCE_B = 2
 S_LTP = 3
 S_GROUND = 4
 S_REVERSE = 5
-N_SLOTS = 6
+S_PROFILE_A = 6  # a leg's rest-length/stiffness profile ends (σ = 1): restart, same phase
+S_PROFILE_B = 7
+N_SLOTS = 8
 
 _TIME_EXHAUSTED = -1
 _FAILED = -2
@@ -104,7 +108,7 @@ def rhs(t, s, p, c, out):
         o = 4 * leg
         if c[o] > 0.5:
             f, ex, ey, p_act, p_damp, _ = leg_terms(
-                t, s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3],
+                t, s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3], c[o] > 1.5,
                 p[0], p[1], p[2], p[3], int(p[4]), p[5],
             )  # fmt: skip
             ax += f * ex
@@ -124,7 +128,7 @@ def leg_force(t, s, p, c, leg):
     """(F̂, spring energy) of leg 0 (A) or 1 (B) of contacts ``c``."""
     o = 4 * leg
     f, _, _, _, _, spring = leg_terms(
-        t, s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3],
+        t, s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3], c[o] > 1.5,
         p[0], p[1], p[2], p[3], int(p[4]), p[5],
     )  # fmt: skip
     return f, spring
@@ -141,6 +145,36 @@ def energy(t, s, p, c):
 
 
 @njit(cache=True)
+def set_stance(s, p, c, m):
+    """Contacts ``c`` of a section state: stance foot at 0 with memory m, no other leg."""
+    for j in range(8):
+        c[j] = 0.0
+    if int(p[4]) == _model.PROFILE_TIME:
+        c[2] = -m
+    else:
+        c[3] = m
+    profiled = p[1] != 0.0 or p[2] != 0.0
+    ended = (
+        profiled and _model.progress_end(0.0, s[0], s[1], 0.0, c[2], c[3], int(p[4]), p[5]) >= 0.0
+    )
+    c[0] = 2.0 if ended else 1.0
+
+
+@njit(cache=True)
+def section_progress(x_rel, y, m, p):
+    """Stance progress σ (clipped to [0, 1]) of the stance leg at the section state."""
+    s = np.zeros(N_STATE)
+    c = np.zeros(8)
+    s[0] = x_rel
+    s[1] = y
+    set_stance(s, p, c, m)
+    sigma, _ = _model.progress(
+        0.0, x_rel, y, 0.0, 0.0, 0.0, c[2], c[3], c[0] > 1.5, int(p[4]), p[5]
+    )
+    return min(sigma, 1.0)
+
+
+@njit(cache=True)
 def events(t, s, p, c, phase, policy, angle, g):
     """Event functions of a phase into ``g`` (slots ``S_*``), each rising through 0 at its event."""
     for j in range(N_SLOTS):
@@ -151,6 +185,9 @@ def events(t, s, p, c, phase, policy, angle, g):
     g[S_GROUND] = -y
     g[S_REVERSE] = -s[2]
     g[S_FORCE_A] = -leg_force(t, s, p, c, 0)[0]
+    profiled = p[1] != 0.0 or p[2] != 0.0
+    if profiled and c[0] < 1.5:
+        g[S_PROFILE_A] = _model.progress_end(t, x, y, c[1], c[2], c[3], int(p[4]), p[5])
     if phase == PHASE_SINGLE:
         dx = x - c[1]
         length = math.sqrt(dx * dx + y * y)
@@ -162,6 +199,8 @@ def events(t, s, p, c, phase, policy, angle, g):
         g[S_LTP] = s[3]
     else:
         g[S_FORCE_B] = -leg_force(t, s, p, c, 1)[0]
+        if profiled and c[4] < 1.5:
+            g[S_PROFILE_B] = _model.progress_end(t, x, y, c[5], c[6], c[7], int(p[4]), p[5])
 
 
 @njit(cache=True)
@@ -245,19 +284,20 @@ def dense_eval(F, y_old, theta, out):
 def integrate_phase(t0, s, h, t_end, h_max, p, c, phase, policy, angle, rtol, atol, budget, work):
     """Integrate one contact phase from (t0, s) until its first event, ``t_end`` or failure.
 
-    ``s`` is overwritten with the state at the end; ``work`` is scratch (>= 40 rows of n).
+    ``s`` is overwritten with the state at the end; ``work`` is scratch, shape
+    (>= 30, >= max(n, N_SLOTS)).
     Returns (slot or ``_TIME_EXHAUSTED``/``_FAILED``, time, next step size, steps used).
     """
     n = s.shape[0]
-    K = work[0:16]
-    F = work[16:23]
-    f = work[23]
-    y_new = work[24]
-    tmp = work[25]
-    probe = work[26]
-    g_old = work[27]
-    g_new = work[28]
-    g_tmp = work[29]
+    K = work[0:16, :n]
+    F = work[16:23, :n]
+    f = work[23, :n]
+    y_new = work[24, :n]
+    tmp = work[25, :n]
+    probe = work[26, :n]
+    g_old = work[27, :N_SLOTS]
+    g_new = work[28, :N_SLOTS]
+    g_tmp = work[29, :N_SLOTS]
     rhs(t0, s, p, c, f)
     if h <= 0.0:
         h = 0.5 * h_max
@@ -397,7 +437,7 @@ def step(z, p, policy, angle, rtol, atol, t_max, h_max, max_steps, out, account,
         out[j] = math.nan
     for j in range(N_ACCOUNT):
         account[j] = math.nan
-    work = np.zeros((40, N_STATE))
+    work = np.zeros((30, max(N_STATE, N_SLOTS)))
     s = np.zeros(N_STATE)
     c = np.zeros(8)
     s[0] = z[0]
@@ -407,14 +447,7 @@ def step(z, p, policy, angle, rtol, atol, t_max, h_max, max_steps, out, account,
     k_hat = p[0]
     if not (math.isfinite(z[0] + z[1] + z[2] + z[3]) and z[1] > 0.0 and z[2] > 0.0):
         return INADMISSIBLE_STATE, 0
-    c[0] = 1.0
-    c[1] = 0.0
-    if int(p[4]) == _model.PROFILE_TIME:
-        c[2] = -z[3]
-        c[3] = 0.0
-    else:
-        c[2] = 0.0
-        c[3] = z[3]
+    set_stance(s, p, c, z[3])
     f0, _ = leg_force(0.0, s, p, c, 0)
     if not f0 > 0.0:
         return INADMISSIBLE_STATE, 0
@@ -446,6 +479,11 @@ def step(z, p, policy, angle, rtol, atol, t_max, h_max, max_steps, out, account,
             return NO_LTP if touched else NO_TOUCHDOWN, n_ev
         if slot == S_GROUND or slot == S_REVERSE:
             return FALL, n_ev
+        if slot == S_PROFILE_A or slot == S_PROFILE_B:
+            # the leg's profile ends here (σ = 1): from now on it is held at 1; the
+            # integration restarts at the kink, same phase
+            c[0 if slot == S_PROFILE_A else 4] = 2.0
+            continue
         if n_ev >= max_events:
             return NO_LTP, n_ev
         if phase == PHASE_SINGLE:
@@ -485,7 +523,7 @@ def step(z, p, policy, angle, rtol, atol, t_max, h_max, max_steps, out, account,
             if slot == S_FORCE_A:
                 n_ev = _log(ev_kind, ev_t, ev_state, n_ev, EV_TAKEOFF, t, s)
                 released += leg_force(t, s, p, c, 0)[1]
-                c[0] = 1.0
+                c[0] = c[4]
                 c[1] = c[5]
                 c[2] = c[6]
                 c[3] = c[7]
@@ -505,11 +543,7 @@ def ltp_speed(x_rel, y, m, energy_hat, p):
     c = np.zeros(8)
     s[0] = x_rel
     s[1] = y
-    c[0] = 1.0
-    if int(p[4]) == _model.PROFILE_TIME:
-        c[2] = -m
-    else:
-        c[3] = m
+    set_stance(s, p, c, m)
     kinetic = energy_hat - energy(0.0, s, p, c)
     if not kinetic > 0.0:
         return math.nan

@@ -191,7 +191,7 @@ def _describe(fp: FamilyFixedPoint, pmap: _Map) -> FamilyFixedPoint:
     fp.released = res.released
     fp.energy_hat = ltp_energy(fp.z, fp.params)
     length = math.hypot(fp.z[0], fp.z[1])
-    sigma, _ = _stance_progress(fp)
+    sigma = F.section_progress(fp.z[0], fp.z[1], fp.z[3], fp.params.vector())
     fp.psi = fp.params.k_hat * (1.0 + fp.params.epsilon * sigma) - length
     if not res.event_states[0][3] > 0.0:
         # grounded running touches down while the CoM rises (paper sec. 2.3.1)
@@ -222,16 +222,6 @@ def _describe(fp: FamilyFixedPoint, pmap: _Map) -> FamilyFixedPoint:
     fp.stability = classify(lam)
     fp.status = C.OK
     return fp
-
-
-def _stance_progress(fp):
-    from pipeline.bslip.family.model import PROFILES, progress
-
-    z = fp.z
-    prof = PROFILES[fp.params.profile]
-    t_td = -z[3] if prof == 1 else 0.0
-    a_td = z[3] if prof == 0 else 0.0
-    return progress(0.0, z[0], z[1], z[2], 0.0, 0.0, t_td, a_td, prof, fp.params.tau_hat)
 
 
 def fixed_point(
@@ -424,12 +414,6 @@ def seed_from_conservative(params, policy, angle_deg, x_rel, y, gr):
             c_hat = max(0.0, drive.account[0] / -probe.account[1])
         # the lengthened leg carries the body higher by about the rest-length change at the
         # LTP, at about the same compression
-        from pipeline.bslip.family.model import PROFILES, progress
-
-        prof = PROFILES[params.profile]
-        sigma, _ = progress(
-            0.0, x_rel, y, gr, 0.0, 0.0, -z[3] if prof == 1 else 0.0,
-            z[3] if prof == 0 else 0.0, prof, params.tau_hat,
-        )  # fmt: skip
+        sigma = F.section_progress(x_rel, y, z[3], params.vector())
         y = y + params.k_hat * params.epsilon * sigma
     return np.array([x_rel, y, z[3], c_hat])

@@ -115,7 +115,7 @@ def leg_angle(x, y, x_foot):
 
 
 @njit(cache=True)
-def progress(t, x, y, u, v, x_foot, t_td, alpha_td, profile, tau):
+def progress(t, x, y, u, v, x_foot, t_td, alpha_td, ended, profile, tau):
     """Stance progress σ and its rate dσ/dt̂ of a leg (flat ground, foot at height 0).
 
     Parameters
@@ -124,6 +124,10 @@ def progress(t, x, y, u, v, x_foot, t_td, alpha_td, profile, tau):
         Time and CoM state (x̂, ŷ, x̂', ŷ').
     x_foot, t_td, alpha_td : float
         The leg's foot, touch-down time and touch-down angle (rad).
+    ended : bool
+        The profile has ended (σ reached 1 at an event): σ = 1. Until then σ is not clipped
+        at 1, so that the right-hand side stays smooth up to the event where it ends (an
+        integrator step across the kink would be rejected down to rounding size).
     profile : int
         :data:`PROFILE_ANGLE` or :data:`PROFILE_TIME`.
     tau : float
@@ -133,6 +137,8 @@ def progress(t, x, y, u, v, x_foot, t_td, alpha_td, profile, tau):
     -------
     sigma, sigma_rate : float
     """
+    if ended:
+        return 1.0, 0.0
     if profile == PROFILE_TIME:
         s = (t - t_td) / tau
         rate = 1.0 / tau
@@ -144,13 +150,24 @@ def progress(t, x, y, u, v, x_foot, t_td, alpha_td, profile, tau):
         rate = (y * u - dx * v) / (dx * dx + y * y) / span
     if s <= 0.0:
         return 0.0, 0.0
-    if s >= 1.0:
-        return 1.0, 0.0
     return s, rate
 
 
 @njit(cache=True)
-def leg_terms(t, x, y, u, v, x_foot, t_td, alpha_td, k_hat, eps, eta, c_hat, profile, tau):
+def progress_end(t, x, y, x_foot, t_td, alpha_td, profile, tau):
+    """Unclipped progress minus 1: rises through 0 where the leg's profile ends (σ = 1).
+
+    The rest length and stiffness have a kink there; the integrators stop and restart at it
+    so that no step straddles the kink (which costs DOP853 rejected steps and accuracy).
+    """
+    if profile == PROFILE_TIME:
+        return (t - t_td) / tau - 1.0
+    alpha = math.pi - math.atan2(y, x - x_foot)
+    return (alpha - alpha_td) / (math.pi - 2.0 * alpha_td) - 1.0
+
+
+@njit(cache=True)
+def leg_terms(t, x, y, u, v, x_foot, t_td, alpha_td, ended, k_hat, eps, eta, c_hat, profile, tau):
     """Force and power of one stance leg.
 
     Returns
@@ -171,7 +188,7 @@ def leg_terms(t, x, y, u, v, x_foot, t_td, alpha_td, k_hat, eps, eta, c_hat, pro
     ex = dx / length
     ey = y / length
     rate = ex * u + ey * v
-    s, s_rate = progress(t, x, y, u, v, x_foot, t_td, alpha_td, profile, tau)
+    s, s_rate = progress(t, x, y, u, v, x_foot, t_td, alpha_td, ended, profile, tau)
     kappa = 1.0 + eta * s
     rest = k_hat * (1.0 + eps * s)
     comp = rest - length

@@ -123,11 +123,7 @@ def _ltp_energy(z, p) -> float:
     """Ê at a section state z (single support, ŷ' = 0, stance foot at 0)."""
     s = np.array([z[0], z[1], z[2], 0.0, 0.0, 0.0])
     c = np.zeros(8)
-    c[0] = 1.0
-    if int(p[4]) == 1:
-        c[2] = -z[3]
-    else:
-        c[3] = z[3]
+    F.set_stance(s, p, c, z[3])
     return float(F.energy(0.0, s, p, c))
 
 

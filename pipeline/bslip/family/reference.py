@@ -41,7 +41,7 @@ def _legs(t, s, p, c):
         if c[o] > 0.5:
             out.append(
                 M.leg_terms(
-                    t, s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3],
+                    t, s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3], c[o] > 1.5,
                     p[0], p[1], p[2], p[3], int(p[4]), p[5],
                 )
             )  # fmt: skip
@@ -94,11 +94,25 @@ def _phase_events(phase, p, c, policy, angle, t_start, s_start):
 
         return g
 
+    def profile_end(leg):
+        o = 4 * leg
+
+        def g(t, s):
+            return M.progress_end(t, s[0], s[1], c[o + 1], c[o + 2], c[o + 3], int(p[4]), p[5])
+
+        return g
+
     evs = [
         _terminal(starting_at_zero(force(0)), "force_a"),
         _terminal(lambda t, s: -s[1], "ground"),
         _terminal(lambda t, s: -s[2], "reverse"),
     ]
+    if p[1] != 0.0 or p[2] != 0.0:
+        # restart at the kink of the rest-length/stiffness profile (σ = 1), as the fast path
+        if c[0] < 1.5:
+            evs.append(_terminal(profile_end(0), "profile_a"))
+        if phase == F.PHASE_DOUBLE and c[4] < 1.5:
+            evs.append(_terminal(profile_end(1), "profile_b"))
     if phase == F.PHASE_SINGLE:
         xa = c[1]
         if policy == 0:
@@ -137,11 +151,7 @@ def step(
         return out
     s = np.array([z[0], z[1], z[2], 0.0, 0.0, 0.0])
     c = np.zeros(8)
-    c[0] = 1.0
-    if params.profile == "time":
-        c[2] = -z[3]
-    else:
-        c[3] = z[3]
+    F.set_stance(s, p, c, z[3])
     legs = _legs(0.0, s, p, c)
     if not legs[0][0] > 0.0:
         out.status = F.INADMISSIBLE_STATE
@@ -178,6 +188,9 @@ def step(
             return out
         t = t_hit
         s = np.array(s_hit, dtype=float)
+        if hit in ("profile_a", "profile_b"):
+            c[0 if hit == "profile_a" else 4] = 2.0  # held at σ = 1 from here on
+            continue
         if hit in ("ground", "reverse"):
             out.status = F.FALL
             return out
@@ -213,7 +226,7 @@ def step(
             if hit == "force_a":
                 out.events.append((F.EV_TAKEOFF, t, s.copy()))
                 released += _legs(t, s, p, c)[0][5]
-                c[0:4] = c[4:8]
+                c[0:4] = c[4:8]  # the flag keeps whether its profile has ended
                 c[4] = 0.0
                 phase = F.PHASE_SINGLE
                 continue

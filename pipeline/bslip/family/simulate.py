@@ -38,31 +38,33 @@ class Stance:
     contact_time: float
 
 
-def _leg_samples(segments, t_grid, leg_slot, foot_x, p):
-    """Force components, length, rest length, CoM rel. foot of one leg at times ``t_grid``."""
+def _leg_samples(segments, t_grid, foot_x, p):
+    """Force components, length, rest length, CoM rel. foot of the leg on foot ``foot_x``."""
     out = np.full((t_grid.size, 6), np.nan)
     for t0, t1, sol, c in segments:
-        mask = (t_grid >= t0 - 1e-9) & (t_grid <= t1 + 1e-9) & np.isnan(out[:, 0])
-        if not mask.any() or c[4 * leg_slot] < 0.5 or abs(c[4 * leg_slot + 1] - foot_x) > 1e-9:
-            continue
-        o = 4 * leg_slot
-        for i in np.nonzero(mask)[0]:
-            s = sol(min(max(t_grid[i], t0), t1))
-            f, ex, ey, _, _, _ = M.leg_terms(
-                t_grid[i], s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3],
-                p[0], p[1], p[2], p[3], int(p[4]), p[5],
-            )  # fmt: skip
-            sig, _ = M.progress(
-                t_grid[i], s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3], int(p[4]), p[5]
-            )
-            out[i] = (
-                f * ex,
-                f * ey,
-                np.hypot(s[0] - c[o + 1], s[1]),
-                p[0] * (1.0 + p[1] * sig),
-                s[0] - c[o + 1],
-                s[1],
-            )
+        for slot in (0, 1):
+            o = 4 * slot
+            if c[o] < 0.5 or abs(c[o + 1] - foot_x) > 1e-9:
+                continue
+            mask = (t_grid >= t0 - 1e-9) & (t_grid <= t1 + 1e-9) & np.isnan(out[:, 0])
+            for i in np.nonzero(mask)[0]:
+                s = sol(min(max(t_grid[i], t0), t1))
+                f, ex, ey, _, _, _ = M.leg_terms(
+                    t_grid[i], s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3], c[o] > 1.5,
+                    p[0], p[1], p[2], p[3], int(p[4]), p[5],
+                )  # fmt: skip
+                sig, _ = M.progress(
+                    t_grid[i], s[0], s[1], s[2], s[3], c[o + 1], c[o + 2], c[o + 3], c[o] > 1.5,
+                    int(p[4]), p[5],
+                )  # fmt: skip
+                out[i] = (
+                    f * ex,
+                    f * ey,
+                    np.hypot(s[0] - c[o + 1], s[1]),
+                    p[0] * (1.0 + p[1] * min(sig, 1.0)),
+                    s[0] - c[o + 1],
+                    s[1],
+                )
     return out
 
 
@@ -94,18 +96,13 @@ def orbit_stance(
                       np.empty((0, 2)), np.nan)  # fmt: skip
     t_td, t_to, period = (e[1] for e in st.events)
     p = params.vector()
-    # the new leg: its foot and slot in the double-support segment
-    seg_double = st.segments[1]
-    foot_new = seg_double[3][5]
-    foot_old = seg_double[3][1]
+    # the new leg: the foot of the touch-down; the old one stands at x = 0
+    foot_new = next(c[5] for _, _, _, c in st.segments if c[4] > 0.5)
     contact = (period - t_td) + t_to
     tau = np.linspace(0.0, contact, n)
     first = tau <= period - t_td
-    a = _leg_samples(st.segments[1:], t_td + tau[first], 1, foot_new, p)
-    # after the take-off the new leg is in slot A of the last single-support segment
-    a2 = _leg_samples(st.segments[2:], t_td + tau[first], 0, foot_new, p)
-    a = np.where(np.isnan(a), a2, a)
-    b = _leg_samples(st.segments[:2], tau[~first] - (period - t_td), 0, foot_old, p)
+    a = _leg_samples(st.segments, t_td + tau[first], foot_new, p)
+    b = _leg_samples(st.segments, tau[~first] - (period - t_td), 0.0, p)
     data = np.vstack([a, b])
     return Stance("ok", tau, tau / contact, data[:, 0], data[:, 1], data[:, 2], data[:, 3],
                   data[:, 4:6], float(contact))  # fmt: skip
