@@ -1,0 +1,376 @@
+"""A template fitted to one measured stance: each model of the family by least squares.
+
+Pure: arrays in, a :class:`StanceFit` out. The window is one leg's stance, from its touch-down
+(TD) to its take-off (TO). The fitted leg is simulated from the measured TD state (CoM position
+and velocity at the first sample) with the family's force law
+F = k κ(σ) (l0 (1 + ε σ) − l) − c l' (docs/bslip_family.md, angle law, its TD angle from the
+measured TD geometry); the other leg's measured GRF acts as a known input (its stance is only
+partly inside the window and its TD state outside it; it is fitted in its own window). The
+modelled leg leaves the ground where its force falls to zero.
+
+Residuals (all samples of the window): the fitted leg's fore–aft and vertical GRF in body
+weights, and the CoM (x, y) in units of the leg length l0 times ``com_weight`` (default 10:
+1 mm of a 0.1 m leg weighs like 0.01 BW). Models:
+
+======================  ===========================  ==========================
+model                   free parameters              fixed
+======================  ===========================  ==========================
+``conservative``        k, l0                        ε = η = c = 0
+``lengthening``         k, l0, ε, c                  η = 0
+``stiffness``           k, l0, η, c                  ε = 0
+======================  ===========================  ==========================
+
+The preferred model is the one with the smallest **BIC** = n ln(RSS/n) + p ln n (n residuals, p
+parameters): BIC rather than AIC, because with ~10³ residuals AIC's 2 per parameter would let the
+extra damping parameter of a variant win on noise. Parameter intervals: ±1.96 standard errors
+from the Jacobian at the optimum, cov = (JᵀJ)⁻¹ RSS/(n − p).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from pipeline.bslip.family import model as M
+from pipeline.constants import GRAVITY_M_S2
+
+MODELS = {
+    "conservative": ("k_n_m", "l0_m"),
+    "lengthening": ("k_n_m", "l0_m", "epsilon", "c_n_s_m"),
+    "stiffness": ("k_n_m", "l0_m", "eta", "c_n_s_m"),
+}
+#: Offsets of the measured TD position fitted with every model (the first CoM sample carries
+#: the CoM's measurement noise; the velocity comes from the fused CoM's optimised start).
+NUISANCE = ("dx0_m", "dy0_m")
+
+
+@dataclass
+class StanceData:
+    """One measured stance (SI, flat ground, x forward).
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Time (s), the fitted leg's TD at t[0] and its TO at t[-1].
+    grf : ndarray, shape (n, 2, 2)
+        GRF (N) of [fitted leg, other leg] × [fore–aft, vertical].
+    com : ndarray, shape (n, 2)
+        Fused CoM (m).
+    com_velocity0 : ndarray, shape (2,)
+        CoM velocity at t[0] (m/s).
+    foot_x : float
+        Fore–aft position of the fitted leg's foot (CoP) (m).
+    mass_kg : float
+    """
+
+    t: np.ndarray
+    grf: np.ndarray
+    com: np.ndarray
+    com_velocity0: np.ndarray
+    foot_x: float
+    mass_kg: float
+
+
+@dataclass
+class StanceFit:
+    """The fit of one model: parameters (SI), intervals, k̂, RMS in BW, BIC, status."""
+
+    model: str
+    status: str
+    params: dict = field(default_factory=dict)
+    intervals: dict = field(default_factory=dict)
+    k_hat: float = math.nan
+    k_hat_interval: float = math.nan
+    rms_grf_bw: float = math.nan
+    rms_com_m: float = math.nan
+    bic: float = math.nan
+    n_residuals: int = 0
+    n_evaluations: int = 0
+
+
+@njit(cache=True)
+def _leg_force(t, x, y, u, v, alpha_td, on, k_hat, eps, eta, c_hat):
+    if not on:
+        return 0.0, 0.0, 0.0
+    # σ is held at 1 once the profile has ended (the family's rule)
+    ended = M.progress_end(t, x, y, 0.0, 0.0, alpha_td, 0, 1.0) >= 0.0
+    f, ex, ey, _, _, _ = M.leg_terms(t, x, y, u, v, 0.0, 0.0, alpha_td, ended, k_hat, eps, eta,
+                                     c_hat, 0, 1.0)  # fmt: skip
+    f = max(f, 0.0)
+    return f, f * ex, f * ey
+
+
+@njit(cache=True)
+def _raw_force(t, x, y, u, v, alpha_td, on, k_hat, eps, eta, c_hat):
+    if not on:
+        return 0.0
+    ended = M.progress_end(t, x, y, 0.0, 0.0, alpha_td, 0, 1.0) >= 0.0
+    return M.leg_terms(t, x, y, u, v, 0.0, 0.0, alpha_td, ended, k_hat, eps, eta, c_hat, 0, 1.0)[0]
+
+
+@njit(cache=True)
+def simulate_window_nb(
+    t_hat, other, s0, alpha_td, k_hat, eps, eta, c_hat, substeps, forces, states
+):
+    """Classical RK4 over the sample grid (``substeps`` per sample interval), the other leg's
+    force (body weights) linearly interpolated; the fitted leg leaves the ground for good at the
+    first (sub)step whose force is <= 0 after the start. Dimensionless (family units)."""
+    n = t_hat.shape[0]
+    x, y, u, v = s0[0], s0[1], s0[2], s0[3]
+    on = True
+    armed = False
+    for i in range(n):
+        _, fx, fy = _leg_force(t_hat[i], x, y, u, v, alpha_td, on, k_hat, eps, eta, c_hat)
+        forces[i, 0] = fx
+        forces[i, 1] = fy
+        states[i, 0] = x
+        states[i, 1] = y
+        states[i, 2] = u
+        states[i, 3] = v
+        if i == n - 1:
+            break
+        dt = (t_hat[i + 1] - t_hat[i]) / substeps
+        for j in range(substeps):
+            t = t_hat[i] + j * dt
+            w0 = j / substeps
+            w1 = (j + 0.5) / substeps
+            w2 = (j + 1.0) / substeps
+            ox0 = other[i, 0] + w0 * (other[i + 1, 0] - other[i, 0])
+            oy0 = other[i, 1] + w0 * (other[i + 1, 1] - other[i, 1])
+            ox1 = other[i, 0] + w1 * (other[i + 1, 0] - other[i, 0])
+            oy1 = other[i, 1] + w1 * (other[i + 1, 1] - other[i, 1])
+            ox2 = other[i, 0] + w2 * (other[i + 1, 0] - other[i, 0])
+            oy2 = other[i, 1] + w2 * (other[i + 1, 1] - other[i, 1])
+            _, ax1, ay1 = _leg_force(t, x, y, u, v, alpha_td, on, k_hat, eps, eta, c_hat)
+            k1 = (u, v, ax1 + ox0, ay1 - 1.0 + oy0)
+            xa, ya, ua, va = (
+                x + 0.5 * dt * k1[0],
+                y + 0.5 * dt * k1[1],
+                u + 0.5 * dt * k1[2],
+                v + 0.5 * dt * k1[3],
+            )
+            _, ax2, ay2 = _leg_force(
+                t + 0.5 * dt, xa, ya, ua, va, alpha_td, on, k_hat, eps, eta, c_hat
+            )
+            k2 = (ua, va, ax2 + ox1, ay2 - 1.0 + oy1)
+            xb, yb, ub, vb = (
+                x + 0.5 * dt * k2[0],
+                y + 0.5 * dt * k2[1],
+                u + 0.5 * dt * k2[2],
+                v + 0.5 * dt * k2[3],
+            )
+            _, ax3, ay3 = _leg_force(
+                t + 0.5 * dt, xb, yb, ub, vb, alpha_td, on, k_hat, eps, eta, c_hat
+            )
+            k3 = (ub, vb, ax3 + ox1, ay3 - 1.0 + oy1)
+            xc, yc, uc, vc = x + dt * k3[0], y + dt * k3[1], u + dt * k3[2], v + dt * k3[3]
+            _, ax4, ay4 = _leg_force(t + dt, xc, yc, uc, vc, alpha_td, on, k_hat, eps, eta, c_hat)
+            k4 = (uc, vc, ax4 + ox2, ay4 - 1.0 + oy2)
+            x += dt / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            y += dt / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            u += dt / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+            v += dt / 6.0 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
+            # the ground only pushes: a measured TD state a little beyond the rest length
+            # (noise) gives no force until the leg is compressed; it leaves once it has pushed
+            f_now = _raw_force(t + dt, x, y, u, v, alpha_td, on, k_hat, eps, eta, c_hat)
+            if f_now > 0.0:
+                armed = True
+            elif on and armed:
+                on = False
+
+
+def _simulate(data: StanceData, theta: dict, substeps: int = 4):
+    """Fitted-leg GRF (n, 2) in N and CoM (n, 2) in m of a parameter set; None if invalid."""
+    m, g = data.mass_kg, GRAVITY_M_S2
+    k, l0 = theta["k_n_m"], theta["l0_m"]
+    if not (k > 0 and l0 > 0):
+        return None
+    eps, eta, c = theta.get("epsilon", 0.0), theta.get("eta", 0.0), theta.get("c_n_s_m", 0.0)
+    omega = math.sqrt(k / m)
+    unit = g / omega**2  # L
+    t_hat = (data.t - data.t[0]) * omega
+    other = np.ascontiguousarray(data.grf[:, 1, :] / (m * g))
+    dx0, dy0 = theta.get("dx0_m", 0.0), theta.get("dy0_m", 0.0)
+    s0 = np.array([(data.com[0, 0] + dx0 - data.foot_x) / unit, (data.com[0, 1] + dy0) / unit,
+                   data.com_velocity0[0] * omega / g, data.com_velocity0[1] * omega / g])  # fmt: skip
+    alpha_td = math.pi - math.atan2(s0[1], s0[0])
+    forces = np.empty((t_hat.size, 2))
+    states = np.empty((t_hat.size, 4))
+    simulate_window_nb(t_hat, other, s0, alpha_td, l0 / unit, eps, eta, c / (m * omega), substeps,
+                       forces, states)  # fmt: skip
+    if not np.all(np.isfinite(states)):
+        return None
+    com = np.column_stack([states[:, 0] * unit + data.foot_x, states[:, 1] * unit])
+    return forces * m * g, com
+
+
+def _residuals(data, theta, com_weight):
+    sim = _simulate(data, theta)
+    n = data.t.size
+    if sim is None:
+        return np.full(4 * n, 1e3)
+    f, com = sim
+    bw = data.mass_kg * GRAVITY_M_S2
+    l0 = theta["l0_m"]
+    return np.concatenate(
+        [
+            (f[:, 0] - data.grf[:, 0, 0]) / bw,
+            (f[:, 1] - data.grf[:, 0, 1]) / bw,
+            com_weight * (com[:, 0] - data.com[:, 0]) / l0,
+            com_weight * (com[:, 1] - data.com[:, 1]) / l0,
+        ]
+    )
+
+
+def initial_guess(data: StanceData) -> dict:
+    """k and l0 from the measured stance as the paper does (sec. 2.1.4): l0 the mean of the TD and
+    TO leg lengths, k = GRF at midstance / (l0 − l at midstance)."""
+    length = np.hypot(data.com[:, 0] - data.foot_x, data.com[:, 1])
+    l0 = 0.5 * (length[0] + length[-1])
+    mid = len(length) // 2
+    force = np.hypot(*data.grf[mid, 0])
+    k = force / max(l0 - length[mid], 1e-4)
+    return {"k_n_m": k, "l0_m": length[0], "epsilon": 0.0, "eta": 0.0, "c_n_s_m": 0.0}
+
+
+def fit_stance(data: StanceData, model: str, *, com_weight: float = 10.0) -> StanceFit:
+    """Least-squares fit of one family model to one stance (see the module docstring)."""
+    from scipy.optimize import least_squares
+
+    names = MODELS[model] + NUISANCE
+    guess = {**initial_guess(data), "dx0_m": 0.0, "dy0_m": 0.0}
+    m = data.mass_kg
+    # scales so that a unit step of every parameter matters about equally
+    scale = {"k_n_m": guess["k_n_m"], "l0_m": guess["l0_m"], "epsilon": 0.05, "eta": 0.2,
+             "c_n_s_m": 0.1 * m * math.sqrt(guess["k_n_m"] / m), "dx0_m": 1e-3, "dy0_m": 1e-3}  # fmt: skip
+    x0 = np.array([guess[n] / scale[n] for n in names])
+    lower = np.array(
+        [1e-3 if n in ("k_n_m", "l0_m") else (0.0 if n == "c_n_s_m" else -np.inf) for n in names]
+    )
+    counter = [0]
+
+    def fun(x):
+        counter[0] += 1
+        theta = {n: v * scale[n] for n, v in zip(names, x)}
+        return _residuals(data, theta, com_weight)
+
+    # the variants' objectives have local minima near ε = η = 0 (a little damping mimics a
+    # little lengthening): a few starts over the extra parameters, the best kept
+    starts = [x0]
+    if len(MODELS[model]) > 2:
+        extra = names[2]
+        starts = []
+        for e0 in (0.0, 0.05, 0.1) if extra == "epsilon" else (0.0, -0.2, 0.2):
+            for c0 in (0.0, 2.0):
+                start = {**guess, extra: e0, "c_n_s_m": c0 * scale["c_n_s_m"]}
+                starts.append(np.array([start[n] / scale[n] for n in names]))
+    res = None
+    for start in starts:
+        # finite-difference steps well above the simulation's rounding; the take-off switch
+        # makes the objective piecewise smooth
+        trial = least_squares(fun, start, bounds=(lower, np.inf), x_scale=1.0, diff_step=1e-5,
+                              xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=300)  # fmt: skip
+        if res is None or trial.cost < res.cost:
+            res = trial
+    out = StanceFit(model=model, status="ok" if res.success else "not_converged")
+    theta = {n: float(v * scale[n]) for n, v in zip(names, res.x)}
+    r = res.fun
+    n_res = r.size
+    rss = float(r @ r)
+    p = len(names)
+    try:
+        cov = np.linalg.inv(res.jac.T @ res.jac) * rss / max(n_res - p, 1)
+        se = np.sqrt(np.diag(cov))
+    except np.linalg.LinAlgError:
+        se = np.full(p, np.nan)
+    out.params = theta
+    out.intervals = {n: float(1.96 * s * scale[n]) for n, s in zip(names, se)}
+    g = GRAVITY_M_S2
+    out.k_hat = theta["k_n_m"] * theta["l0_m"] / (m * g)
+    rel = np.hypot(se[0] * scale["k_n_m"] / theta["k_n_m"], se[1] * scale["l0_m"] / theta["l0_m"])
+    out.k_hat_interval = float(1.96 * rel * out.k_hat) if np.isfinite(rel) else math.nan
+    n = data.t.size
+    out.rms_grf_bw = float(np.sqrt(np.mean(r[: 2 * n] ** 2)))
+    out.rms_com_m = float(np.sqrt(np.mean((r[2 * n :] * theta["l0_m"] / com_weight) ** 2)))
+    out.bic = n_res * math.log(rss / n_res) + p * math.log(n_res)
+    out.n_residuals = n_res
+    out.n_evaluations = counter[0]
+    return out
+
+
+def fit_trial_models(stances, *, models=tuple(MODELS)) -> list[list[StanceFit]]:
+    """Every model fitted to every stance: ``[[fit per model] per stance]``."""
+    if isinstance(stances, StanceData):
+        stances = [stances]
+    return [[fit_stance(s, name) for name in models] for s in stances]
+
+
+def preferred(fits: list[StanceFit]) -> str:
+    """The model with the smallest BIC among converged fits."""
+    ok = [f for f in fits if f.status == "ok" and math.isfinite(f.bic)]
+    return min(ok, key=lambda f: f.bic).model if ok else ""
+
+
+def synthetic_stances(*, epsilon: float = 0.0, eta: float = 0.0, k_hat: float = 5.05,
+                      phi0_deg: float = 64.4, gr: float = 1.5, mass_kg: float = 0.2,
+                      l0_m: float = 0.1, dt_s: float = 0.001, grf_noise_bw: float = 0.01,
+                      com_noise_m: float = 2e-4, seed: int = 0) -> StanceData:  # fmt: skip
+    """One stance of a balanced family orbit, in SI with seeded Gaussian noise (the fit's oracle).
+
+    The orbit: conservative fixed point at (k̂, φ0, GR) continued to the member (ε, η) with its
+    balancing damping (:func:`pipeline.bslip.family.fixed_point.balanced_fixed_point`).
+    """
+    from pipeline.bslip import fixed_point_at_gr
+    from pipeline.bslip.family import reference as R
+    from pipeline.bslip.family.fixed_point import balanced_fixed_point
+    from pipeline.bslip.family.model import FamilyParams
+    from pipeline.bslip.family.simulate import _leg_samples
+
+    base = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0_deg)
+    energy = base.y_hat + base.gr**2 / 2 + base.psi**2 / 2
+    fp = balanced_fixed_point(FamilyParams(k_hat, epsilon=epsilon, eta=eta), angle_deg=phi0_deg,
+                              energy_hat=energy, conservative=(base.x_rel_hat, base.y_hat, base.gr))  # fmt: skip
+    if fp.status != "ok":
+        raise ValueError(f"no balanced orbit for epsilon {epsilon}, eta {eta}: {fp.status}")
+    st = R.step(fp.z, fp.params, policy_code=0, angle=math.radians(phi0_deg), rtol=1e-11,
+                atol=1e-12, dense=True)  # fmt: skip
+    t_td, t_to, period = (e[1] for e in st.events)
+    p = fp.params.vector()
+    foot_new = next(c[5] for _, _, _, c in st.segments if c[4] > 0.5)
+    g = GRAVITY_M_S2
+    omega = math.sqrt(k_hat * g / l0_m)
+    unit = g / omega**2
+    contact = period - t_td + t_to
+    t_si = np.arange(0.0, contact / omega, dt_s)
+    tau = t_si * omega
+    n = tau.size
+    grf = np.zeros((n, 2, 2))
+    com = np.zeros((n, 2))
+    first = tau <= period - t_td
+    a = _leg_samples(st.segments, t_td + tau[first], foot_new, p)
+    grf[first, 0] = a[:, :2]
+    com[first] = np.column_stack([a[:, 4] + foot_new, a[:, 5]])
+    b_other = np.nan_to_num(_leg_samples(st.segments, t_td + tau[first], 0.0, p)[:, :2])
+    grf[first, 1] = b_other
+    s = tau[~first] - (period - t_td)
+    b = _leg_samples(st.segments, s, 0.0, p)
+    grf[~first, 0] = b[:, :2]
+    com[~first] = np.column_stack([b[:, 4] + foot_new, b[:, 5]])
+    grf[~first, 1] = np.nan_to_num(_leg_samples(st.segments, s, foot_new, p)[:, :2])
+    # the CoM velocity at TD from the event state
+    s_td = st.events[0][2]
+    rng = np.random.default_rng(seed)
+    bw = mass_kg * g
+    noisy_grf = grf * bw + rng.normal(0.0, grf_noise_bw * bw, grf.shape)
+    noisy_com = com * unit + rng.normal(0.0, com_noise_m, com.shape)
+    return StanceData(
+        t=t_si,
+        grf=noisy_grf,
+        com=noisy_com,
+        com_velocity0=np.array([s_td[2], s_td[3]]) * g / omega,
+        foot_x=foot_new * unit,
+        mass_kg=mass_kg,
+    )
