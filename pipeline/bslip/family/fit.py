@@ -9,8 +9,11 @@ partly inside the window and its TD state outside it; it is fitted in its own wi
 modelled leg leaves the ground where its force falls to zero.
 
 Residuals (all samples of the window): the fitted leg's fore–aft and vertical GRF in body
-weights, and the CoM (x, y) in units of the leg length l0 times ``com_weight`` (default 10:
-1 mm of a 0.1 m leg weighs like 0.01 BW). Models:
+weights, and the CoM (x, y) in units of the leg length l0 times ``com_weight`` (default 1:
+1 mm of a 0.1 m leg weighs like 0.01 BW). A heavier CoM weight biases the lengthening low: the
+modelled CoM integrates the other leg's *measured* (noisy) force, so its residuals are a
+correlated random walk that ε and c then fit (on the synthetic stances, weight 10 gave
+ε ≈ 0.040 for a true 0.05; weight 1 gives 0.042–0.052). Models:
 
 ======================  ===========================  ==========================
 model                   free parameters              fixed
@@ -236,7 +239,7 @@ def initial_guess(data: StanceData) -> dict:
     return {"k_n_m": k, "l0_m": length[0], "epsilon": 0.0, "eta": 0.0, "c_n_s_m": 0.0}
 
 
-def fit_stance(data: StanceData, model: str, *, com_weight: float = 10.0) -> StanceFit:
+def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> StanceFit:
     """Least-squares fit of one family model to one stance (see the module docstring)."""
     from scipy.optimize import least_squares
 

@@ -21,13 +21,14 @@ def test_conservative_stance_recovers_k_hat_and_prefers_the_conservative_model(s
     assert by["conservative"].intervals["k_n_m"] > 0
 
 
-def test_lengthened_stance_prefers_the_lengthening_model():
-    fits = fit_trial_models(synthetic_stances(epsilon=0.05, seed=1))[0]
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_lengthened_stance_recovers_epsilon_and_prefers_the_lengthening_model(seed):
+    fits = fit_trial_models(synthetic_stances(epsilon=0.05, seed=seed))[0]
     by = {f.model: f for f in fits}
     assert preferred(fits) == "lengthening"
     assert by["lengthening"].rms_grf_bw < by["conservative"].rms_grf_bw
-    # ε is recovered to 0.012 here, short of the 0.01 asked for (docs/bslip_family.md)
-    assert by["lengthening"].params["epsilon"] == pytest.approx(0.05, abs=0.02)
+    assert by["lengthening"].params["epsilon"] == pytest.approx(0.05, abs=0.01)
+    assert by["lengthening"].k_hat == pytest.approx(K_HAT, rel=0.01)
 
 
 def test_noise_free_simulation_reproduces_its_own_data():
