@@ -34,6 +34,7 @@ import numpy as np
 
 from pipeline.bslip import constants as C
 from pipeline.bslip.family import fast as F
+from pipeline.bslip.family import model as M
 from pipeline.bslip.family.model import FamilyParams
 from pipeline.bslip.family.poincare import (
     GROUNDED_SEQUENCE,
@@ -49,6 +50,9 @@ JACOBIAN_STEP = 1e-5
 CLOSURE_TOLERANCE = 1e-8
 NULL_EIGENVALUE = 1e-6
 CONTINUATION_STEPS = 4
+#: Largest damping a balanced-orbit Newton iterate may try (ĉ = c/(m ω0); the balances found on
+#: the paper's domain at ε 0.07 are 0.015–0.32).
+MAX_C_HAT = 3.0
 
 #: A periodic orbit whose touch-down happens while the CoM falls (walking-like).
 TOUCHDOWN_NOT_RISING = "touchdown_not_rising"
@@ -148,12 +152,18 @@ def _newton(residual, w0, *, tol, max_iter, fd_step):
     w = np.array(w0, dtype=float)
     n = w.size
     last = C.NEWTON_DIVERGED
+    best = math.inf
     for it in range(1, max_iter + 1):
         status, r = residual(w)
         if status != C.OK:
             return status, w, it
-        if np.max(np.abs(r)) < tol:
+        norm = float(np.max(np.abs(r)))
+        if norm < tol:
             return C.OK, w, it
+        # a Newton run whose residual grows far beyond its best does not come back
+        if norm > 100.0 * best:
+            return C.NEWTON_DIVERGED, w, it
+        best = min(best, norm)
         J = np.empty((n, n))
         for j in range(n):
             wj = w.copy()
@@ -261,25 +271,29 @@ def fixed_point(
 
 
 def _balanced_newton(params, policy, angle_deg, energy_hat, w0, path, tol, max_iter):
-    maps = {}
-
-    def pmap_for(c_hat):
-        key = float(c_hat)
-        if key not in maps:
-            if len(maps) > 8:
-                maps.clear()
-            maps[key] = _Map(params.replace(c_hat=key), policy, angle_deg, path)
-        return maps[key]
-
     p_vec = params.vector()
+    if path == "fast":
+        # one compiled map whose damping entry is set per evaluation
+        pmap = _Map(params, policy, angle_deg, path)
+
+        def map_at(c_hat, z):
+            pmap.fast.p[M.P_C_HAT] = c_hat
+            return pmap(z)
+    else:
+
+        def map_at(c_hat, z):
+            return _Map(params.replace(c_hat=float(c_hat)), policy, angle_deg, path)(z)
 
     def residual(w):
         x_rel, y, m, c_hat = w
+        if not -0.5 <= c_hat <= MAX_C_HAT:
+            # a heavily damped iterate makes the ODE stiff (tiny steps) and is no balance
+            return C.INADMISSIBLE_STATE, None
         speed = F.ltp_speed(x_rel, y, m, energy_hat, p_vec)
         if not speed == speed:
             return C.INADMISSIBLE_STATE, None
         z = np.array([x_rel, y, speed, m])
-        st, z1, _ = pmap_for(c_hat)(z)
+        st, z1, _ = map_at(c_hat, z)
         return st, (None if z1 is None else z1 - z)
 
     return _newton(residual, w0, tol=tol, max_iter=max_iter, fd_step=NEWTON_FD_STEP)

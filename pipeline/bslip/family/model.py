@@ -35,6 +35,7 @@ The force law is written once, here, on scalars and compiled (numba); the compil
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass
 
@@ -101,9 +102,7 @@ class FamilyParams:
 
     def replace(self, **changes) -> FamilyParams:
         """A copy with some fields changed."""
-        d = asdict(self)
-        d.update(changes)
-        return FamilyParams(**d)
+        return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -26,7 +26,7 @@ REFERENCE_RTOL = 1e-10
 ATOL = 1e-12
 T_MAX = 30.0
 H_MAX = 0.1
-MAX_STEPS = 200_000
+MAX_STEPS = 20_000  # a grounded step takes ~20–60 accepted steps
 MAX_EVENTS = 16
 
 #: The grounded-running sequence of one step.
