@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from pipeline.bslip import _dop853_tableau as _tab
+from pipeline.bslip import constants as _C_
 from pipeline.bslip.family import model as _model
 
 _C = _tab.C
@@ -56,26 +57,24 @@ _D = _tab.D
 
 N_STATE = 6
 
-# status codes: the conservative solver's (pipeline.bslip.constants.STATUS_NAMES order)
-OK = 0
-FALL = 1
-FLIGHT_NOT_ALLOWED = 2
-NO_TOUCHDOWN = 3
-TOUCHDOWN_IMPOSSIBLE = 4
-TENSION_AT_TOUCHDOWN = 5
-INTEGRATION_FAILURE = 6
-NO_LTP = 7
-LEADING_LEG_UNLOADED = 8
-INADMISSIBLE_STATE = 10
+# status codes and event kinds: the conservative solver's (integers, frozen into the kernels)
+OK = _C_.STATUS_CODES[_C_.OK]
+FALL = _C_.STATUS_CODES[_C_.FALL]
+FLIGHT_NOT_ALLOWED = _C_.STATUS_CODES[_C_.FLIGHT_NOT_ALLOWED]
+NO_TOUCHDOWN = _C_.STATUS_CODES[_C_.NO_TOUCHDOWN]
+TOUCHDOWN_IMPOSSIBLE = _C_.STATUS_CODES[_C_.TOUCHDOWN_IMPOSSIBLE]
+TENSION_AT_TOUCHDOWN = _C_.STATUS_CODES[_C_.TENSION_AT_TOUCHDOWN]
+INTEGRATION_FAILURE = _C_.STATUS_CODES[_C_.INTEGRATION_FAILURE]
+NO_LTP = _C_.STATUS_CODES[_C_.NO_LTP]
+LEADING_LEG_UNLOADED = _C_.STATUS_CODES[_C_.LEADING_LEG_UNLOADED]
+INADMISSIBLE_STATE = _C_.STATUS_CODES[_C_.INADMISSIBLE_STATE]
+EV_TOUCHDOWN = _C_.EV_TOUCHDOWN
+EV_TAKEOFF = _C_.EV_TAKEOFF
+EV_LIFTOFF = _C_.EV_LIFTOFF
+EV_LTP = _C_.EV_LTP
 
-# event kinds: the conservative solver's (pipeline.bslip.constants.EV_*)
-EV_TOUCHDOWN = 1
-EV_TAKEOFF = 2
-EV_LIFTOFF = 3
-EV_LTP = 5
-
-PHASE_SINGLE = 1
-PHASE_DOUBLE = 2
+PHASE_SINGLE = _C_.PHASE_SINGLE
+PHASE_DOUBLE = _C_.PHASE_DOUBLE
 
 # event slots
 S_TD = 0
