@@ -8,7 +8,7 @@ Run: ``.venv/bin/python benchmarks/bench_bslip_family.py [--map] [--fit] [--repe
 - fixed point: ``balanced_fixed_point`` from the conservative orbit (fast path, CPU time);
 - ``--map``: the 24³ map of the variant (``pipeline.bslip.family.scan_eval``) on the local
   process pool with 2 workers, wall time including pool start-up (target <= 60 s);
-- ``--fit``: fitting every model of the family to the stances of one synthetic trial
+- ``--fit``: fitting every model of the family to the two stances of one synthetic trial
   (``pipeline.bslip.family.fit``), wall time (target <= 2 s).
 
 Prints the processor and the load average: the machine is shared, so give the load with
@@ -111,7 +111,8 @@ def bench_scan() -> None:
 def bench_fit(repeats: int) -> None:
     from pipeline.bslip.family.fit import fit_trial_models, synthetic_stances
 
-    data = synthetic_stances(epsilon=0.05, seed=3)
+    # a trial of the paper's kind has two stances (two consecutive steps)
+    data = [synthetic_stances(epsilon=0.05, seed=3), synthetic_stances(epsilon=0.05, seed=4)]
     fit_trial_models(data)
     times = []
     for _ in range(repeats):
