@@ -58,6 +58,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="KIND",
         help=f"every trial violates one acceptance criterion: {', '.join(_FAIL)}",
     )
+    parser.add_argument(
+        "--leg-lengthening",
+        type=float,
+        default=0.0,
+        metavar="EPS",
+        help="leg rest length grows by this fraction over each stance, balanced by leg damping "
+        "(the BSLIP family, docs/bslip_family.md); default 0 = the conservative BSLIP",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -68,12 +76,17 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         raise UsageError(f"--n must be at least 1, got {args.n}")
     if args.seed < 0:
         raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
+    if not 0.0 <= args.leg_lengthening <= 0.2:
+        raise UsageError(f"--leg-lengthening must be between 0 and 0.2, got {args.leg_lengthening}")
+    if args.leg_lengthening and args.fail:
+        raise UsageError("--leg-lengthening cannot be combined with --fail")
     options = SynthOptions(
         kinematics_format=args.kinematics_format,
         force_format=args.force_format,
         noise=args.noise,
         com_bias_mm=float(args.com_bias),
         fail=args.fail,
+        leg_lengthening=float(args.leg_lengthening),
     )
     folders = generate_trials(
         args.n, args.seed, args.out, options=options, settings=settings, progress=lambda f: print(f)

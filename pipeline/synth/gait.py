@@ -72,6 +72,13 @@ class GaitModel:
         The feet whose legs push so (empty: every foot).
     start_in_flight : bool
         The running variant starts at a flight apex.
+    lengthening, damping_hat : float
+        The BSLIP family's leg (docs/bslip_family.md, angle law): every leg's rest length grows
+        from l̂0 at its touch-down to (1 + ``lengthening``) l̂0 at the mirror angle, with a damper
+        ĉ = ``damping_hat`` in parallel; a leg leaves the ground where its force falls to zero.
+        0, 0: the conservative BSLIP.
+    start_td_angle_deg : float
+        Touch-down angle of the start foot's leg (for the lengthening law).
     """
 
     k_hat: float
@@ -84,6 +91,13 @@ class GaitModel:
     propulsion: float = 0.0
     propulsion_feet: tuple = ()
     start_in_flight: bool = False
+    lengthening: float = 0.0
+    damping_hat: float = 0.0
+    start_td_angle_deg: float = 90.0
+
+    @property
+    def family_leg(self) -> bool:
+        return self.lengthening != 0.0 or self.damping_hat != 0.0
 
 
 @dataclass
@@ -121,6 +135,20 @@ class GaitSimulation:
     takeoff_hat: list = field(default_factory=list)
     phases: list = field(default_factory=list)
     status: str = "ok"
+    touchdown_angle_rad: list = field(default_factory=list)
+
+    def family_force_hat(self, foot: int, t_hat: float, y) -> tuple[float, float, float]:
+        """(F̂, f̂x, f̂y) of ``foot``'s leg with the family's force law (contact assumed)."""
+        from pipeline.bslip.family import model as M
+
+        xf = self.feet_x_hat[foot]
+        a_td = self.touchdown_angle_rad[foot]
+        ended = M.progress_end(t_hat, y[0], y[1], xf, 0.0, a_td, M.PROFILE_ANGLE, 1.0) >= 0.0
+        f, ex, ey, _, _, _ = M.leg_terms(
+            t_hat, y[0], y[1], y[2], y[3], xf, 0.0, a_td, ended, self.model.k_hat,
+            self.model.lengthening, 0.0, self.model.damping_hat, M.PROFILE_ANGLE, 1.0,
+        )  # fmt: skip
+        return f, f * ex, f * ey
 
     @property
     def t_end_hat(self) -> float:
@@ -171,6 +199,12 @@ class GaitSimulation:
         """
         t_hat = np.atleast_1d(np.asarray(t_hat, dtype=float))
         s = self.state(t_hat) if state is None else state
+        if self.model.family_leg:
+            on = self.in_contact(foot, t_hat)
+            force = np.zeros((t_hat.size, 2))
+            for i in np.nonzero(on)[0]:
+                force[i] = self.family_force_hat(foot, t_hat[i], s[i])[1:]
+            return force
         rel = np.stack([s[:, 0] - self.feet_x_hat[foot], s[:, 1]], axis=1)
         length = np.hypot(rel[:, 0], rel[:, 1])
         l0 = self.rest_length_hat(foot, t_hat)
@@ -220,7 +254,9 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
         sim.feet_x_hat.append(0.0)
         sim.touchdown_hat.append(-np.inf)
         sim.takeoff_hat.append(np.nan)
+        sim.touchdown_angle_rad.append(math.radians(model.start_td_angle_deg))
     t_stop = np.inf
+    family = model.family_leg
 
     def rest(foot, tt):
         if model.push_foot is None or foot != model.push_foot:
@@ -232,6 +268,12 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
 
         def rhs(tt, y, feet=feet):
             ax, ay = 0.0, -1.0
+            if family:
+                for f in feet:
+                    _, fx, fy = sim.family_force_hat(f, tt, y)
+                    ax += fx
+                    ay += fy
+                return [y[2], y[3], ax, ay]
             for f in feet:
                 rx, ry = y[0] - sim.feet_x_hat[f], y[1]
                 length = math.hypot(rx, ry)
@@ -254,7 +296,9 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
         if kind == SINGLE:
             f0 = feet[0]
 
-            def liftoff(tt, y, f0=f0):
+            def liftoff(tt, y, f0=f0, t_phase=t):
+                if family:  # the ground cannot pull: off where the force falls to zero
+                    return -sim.family_force_hat(f0, tt, y)[0] if tt > t_phase + 1e-9 else -1.0
                 return math.hypot(y[0] - sim.feet_x_hat[f0], y[1]) - rest(f0, tt)
 
             liftoff.terminal, liftoff.direction = True, 1.0
@@ -280,11 +324,15 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
             hind, lead = feet
 
             def takeoff(tt, y, hind=hind):
+                if family:
+                    return -sim.family_force_hat(hind, tt, y)[0]
                 return math.hypot(y[0] - sim.feet_x_hat[hind], y[1]) - rest(hind, tt)
 
             takeoff.terminal, takeoff.direction = True, 1.0
 
-            def lead_unload(tt, y, lead=lead):
+            def lead_unload(tt, y, lead=lead, t_phase=t):
+                if family:
+                    return -sim.family_force_hat(lead, tt, y)[0] if tt > t_phase + 1e-9 else -1.0
                 return math.hypot(y[0] - sim.feet_x_hat[lead], y[1]) - rest(lead, tt)
 
             lead_unload.terminal, lead_unload.direction = True, 1.0
@@ -336,6 +384,7 @@ def simulate_gait(model: GaitModel, *, n_touchdowns: int, extra_time_hat: float 
             else:
                 theta = angle
             sim.feet_x_hat.append(float(s[0] + l0 * math.cos(theta)))
+            sim.touchdown_angle_rad.append(float(theta))
             sim.touchdown_hat.append(t)
             sim.takeoff_hat.append(np.nan)
             new = len(sim.feet_x_hat) - 1

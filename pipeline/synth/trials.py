@@ -62,6 +62,10 @@ class SynthOptions:
         Drift of the kinematic CoM along +x over the recording (mm), 0 = none.
     fail : str or None
         One of :data:`FAIL_KINDS`: every trial of the batch violates that criterion.
+    leg_lengthening : float
+        ε of the BSLIP family (docs/bslip_family.md): every leg's rest length grows by this
+        fraction over its stance, with the leg damping that balances it on a periodic orbit;
+        0 = the conservative BSLIP.
     """
 
     kinematics_format: str = "xmalab"
@@ -69,6 +73,7 @@ class SynthOptions:
     noise: str = "default"
     com_bias_mm: float = 0.0
     fail: str | None = None
+    leg_lengthening: float = 0.0
 
 
 @dataclass
@@ -114,10 +119,12 @@ def _plate_layout(feet_x: np.ndarray, settings) -> float:
     return c1 + 0.5 * (lo + hi) - f2
 
 
-def _gait_for(params: TemplateParameters, fail: str | None, settings):
+def _gait_for(params: TemplateParameters, fail: str | None, settings, lengthening: float = 0.0):
     """The gait model and (for the walking variant, changed) bird parameters of a trial."""
     from pipeline.synth.failures import variant_model
 
+    if lengthening:
+        return _lengthening_gait(params, lengthening), params
     base = GaitModel(
         k_hat=params.k_hat,
         policy="aperture",
@@ -130,6 +137,31 @@ def _gait_for(params: TemplateParameters, fail: str | None, settings):
     if out is None:
         raise _Redraw(f"no {fail} gait for this bird")
     return out
+
+
+def _lengthening_gait(params: TemplateParameters, lengthening: float) -> GaitModel:
+    """The balanced orbit of the lengthening BSLIP at the drawn (k̂, φ0) and the drawn orbit's Ê."""
+    from pipeline.bslip.family.fixed_point import balanced_fixed_point
+    from pipeline.bslip.family.model import FamilyParams
+
+    psi = params.k_hat - math.hypot(params.x_rel_hat, params.y_hat)
+    energy = params.y_hat + 0.5 * params.gr**2 + 0.5 * psi**2
+    fp = balanced_fixed_point(
+        FamilyParams(params.k_hat, epsilon=lengthening), angle_deg=params.phi0_deg,
+        energy_hat=energy, conservative=(params.x_rel_hat, params.y_hat, params.gr),
+    )  # fmt: skip
+    if fp.status != "ok":
+        raise _Redraw(f"no balanced lengthening orbit: {fp.status}")
+    x_rel, y, speed, td_angle = fp.z
+    return GaitModel(
+        k_hat=params.k_hat,
+        policy="aperture",
+        angle_deg=params.phi0_deg,
+        start_state=(x_rel, y, speed, 0.0),
+        lengthening=lengthening,
+        damping_hat=fp.params.c_hat,
+        start_td_angle_deg=math.degrees(td_angle),
+    )
 
 
 def build_trial(rng: np.random.Generator, *, trial_id: str, animal_id: str, options: SynthOptions, settings) -> SyntheticTrial:  # fmt: skip
@@ -172,7 +204,7 @@ def _render(
 
     s = settings["synth"]
     noisy = options.noise == "default"
-    model, params = _gait_for(params, options.fail, s)
+    model, params = _gait_for(params, options.fail, s, options.leg_lengthening)
     sim = simulate_gait(model, n_touchdowns=6, extra_time_hat=0.5)
     if sim.status != "ok" or len(sim.feet_x_hat) < 7:
         raise _Redraw(f"gait: {sim.status}")
@@ -437,6 +469,8 @@ def _render(
             "policy": model.policy,
             "policy_angle_deg": model.angle_deg,
             "propulsion": model.propulsion,
+            "lengthening": model.lengthening,
+            "damping_hat": model.damping_hat,
         },
         "generating": {
             "first_leg": {"l": "left", "r": "right"}[first_leg],

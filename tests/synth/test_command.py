@@ -66,3 +66,41 @@ def test_bad_usage_exits_2(tmp_path, argv, capsys):
         status = exit_info.code
     assert status == 2
     assert not any(tmp_path.iterdir())
+
+
+def test_leg_lengthening_trials_record_the_family_and_lengthen_their_legs(tmp_path):
+    import json
+
+    assert (
+        cli.main(
+            [
+                "synth",
+                "--n",
+                "1",
+                "--seed",
+                "3",
+                "--out",
+                str(tmp_path),
+                "--leg-lengthening",
+                "0.07",
+            ]
+        )
+        == 0
+    )
+    truth = json.loads(next(tmp_path.glob("*/truth.json")).read_text())
+    assert truth["options"]["leg_lengthening"] == 0.07
+    assert truth["model"]["lengthening"] == 0.07
+    assert truth["model"]["damping_hat"] > 0.0
+    for stance in truth["stances"]:
+        # the measured leg is longer at take-off than at touch-down, and the paper's midstance
+        # stiffness reads higher than the template's (docs/bslip_family.md)
+        assert stance["l_to_m"] > 1.02 * stance["l_td_m"]
+        assert stance["k_hat"] > truth["model"]["k_hat"]
+
+
+@pytest.mark.parametrize(
+    "args", [["--leg-lengthening", "-0.1"], ["--leg-lengthening", "0.05", "--fail", "aerial"]]
+)
+def test_leg_lengthening_usage_errors(tmp_path, capsys, args):
+    assert cli.main(["synth", "--n", "1", "--seed", "1", "--out", str(tmp_path), *args]) != 0
+    assert "--leg-lengthening" in capsys.readouterr().err

@@ -123,3 +123,34 @@ def test_shortening_the_hind_leg_during_push_off_removes_energy():
     s = sim.state(t)[0]
     e = total_energy(s, [[sim.feet_x_hat[1], 0.0]], 5.0)
     assert e < fp.energy_hat - 1e-4
+
+
+def test_lengthening_gait_closes_the_balanced_family_orbit():
+    # the synth gait (scipy) and the BSLIP family's compiled map are independent integrations
+    # of the same lengthening, damped legs: one period after the start the gait is back at the
+    # balanced fixed point, relative to the new foot
+    import math
+
+    from pipeline.bslip import fixed_point_at_gr
+    from pipeline.bslip.family.fixed_point import balanced_fixed_point
+    from pipeline.bslip.family.model import FamilyParams
+    from pipeline.synth.gait import GaitModel, simulate_gait
+
+    base = fixed_point_at_gr(5.05, gr=1.5, phi0_deg=64.4)
+    energy = base.y_hat + base.gr**2 / 2 + base.psi**2 / 2
+    fp = balanced_fixed_point(
+        FamilyParams(5.05, epsilon=0.07), angle_deg=64.4, energy_hat=energy,
+        conservative=(base.x_rel_hat, base.y_hat, base.gr),
+    )  # fmt: skip
+    assert fp.status == "ok"
+    z = fp.z
+    model = GaitModel(
+        k_hat=5.05, policy="aperture", angle_deg=64.4, start_state=(z[0], z[1], z[2], 0.0),
+        lengthening=0.07, damping_hat=fp.params.c_hat, start_td_angle_deg=math.degrees(z[3]),
+    )  # fmt: skip
+    sim = simulate_gait(model, n_touchdowns=3, extra_time_hat=0.5)
+    assert sim.status == "ok"
+    s1 = sim.state([fp.period])[0]
+    assert abs(s1[0] - sim.feet_x_hat[1] - z[0]) < 1e-8
+    assert abs(s1[1] - z[1]) < 1e-8 and abs(s1[2] - z[2]) < 1e-8 and abs(s1[3]) < 1e-8
+    assert sim.touchdown_angle_rad[1] == pytest.approx(z[3], abs=1e-8)
