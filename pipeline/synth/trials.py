@@ -451,7 +451,7 @@ def _render(
     truth = {
         "schema": SCHEMA,
         "trial_id": trial_id,
-        "options": asdict(options),
+        "options": {k: v for k, v in asdict(options).items() if k != "leg_lengthening" or v},
         "stances": stance_out,
         "trial": {
             "alpha0_deg": angles["alpha0_deg"],
@@ -469,8 +469,12 @@ def _render(
             "policy": model.policy,
             "policy_angle_deg": model.angle_deg,
             "propulsion": model.propulsion,
-            "lengthening": model.lengthening,
-            "damping_hat": model.damping_hat,
+            # only with --leg-lengthening, so that conservative trials stay byte-identical
+            **(
+                {"lengthening": model.lengthening, "damping_hat": model.damping_hat}
+                if model.family_leg
+                else {}
+            ),
         },
         "generating": {
             "first_leg": {"l": "left", "r": "right"}[first_leg],
