@@ -11,6 +11,7 @@ and count the steps until the model falls, stopping at 50. The open rules are
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -18,6 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.bslip.fast import ltp_speed
+from pipeline.bslip.fixed_point import fixed_point
+from pipeline.bslip.options import SolverOptions
 from pipeline.perturb import kernel as K
 from pipeline.perturb.rules import (
     FALL_REASONS,
@@ -25,15 +29,12 @@ from pipeline.perturb.rules import (
     Rules,
     foothold_heights,
     perturbation_height,
+    rules_from_settings,
 )
+from pipeline.settings import default_settings
 from pipeline.validation import check_option, check_range
 
 POLICIES = ("aperture", "attack")
-
-#: ``[perturb]`` keys that are integration options of a run (not rules).
-INTEGRATION_KEYS = ("integrator_rtol", "integrator_atol")
-#: ``[solver]`` keys a run also uses.
-SOLVER_KEYS = ("max_step_time", "max_step_size", "max_integrator_steps", "max_events")
 
 
 @dataclass(frozen=True)
@@ -52,27 +53,31 @@ class RunOptions:
         Integrator step budget of one contact phase (``[solver] max_integrator_steps``).
     max_events : int
         Phase changes allowed within one step (``[solver] max_events``).
+
+    A field not given takes the packaged settings' value.
     """
 
-    rtol: float = 1e-11
-    atol: float = 1e-12
-    max_step_time: float = 30.0
-    max_step_size: float = 0.1
-    max_integrator_steps: int = 100000
-    max_events: int = 16
+    rtol: float = field(default_factory=lambda: _packaged_run_options()["rtol"])
+    atol: float = field(default_factory=lambda: _packaged_run_options()["atol"])
+    max_step_time: float = field(default_factory=lambda: _packaged_run_options()["max_step_time"])
+    max_step_size: float = field(default_factory=lambda: _packaged_run_options()["max_step_size"])
+    max_integrator_steps: int = field(
+        default_factory=lambda: _packaged_run_options()["max_integrator_steps"]
+    )
+    max_events: int = field(default_factory=lambda: _packaged_run_options()["max_events"])
 
     @classmethod
     def from_settings(cls, settings: Mapping[str, Any]) -> RunOptions:
         """From a settings object (``settings["perturb"]`` and ``settings["solver"]``)."""
         perturb = settings["perturb"]
-        solver = settings["solver"]
+        solver = SolverOptions.from_settings(settings)
         return cls(
             rtol=float(perturb["integrator_rtol"]),
             atol=float(perturb["integrator_atol"]),
-            max_step_time=float(solver["max_step_time"]),
-            max_step_size=float(solver["max_step_size"]),
-            max_integrator_steps=int(solver["max_integrator_steps"]),
-            max_events=int(solver["max_events"]),
+            max_step_time=float(solver.max_step_time),
+            max_step_size=float(solver.max_step_size),
+            max_integrator_steps=int(solver.max_integrator_steps),
+            max_events=int(solver.max_events),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -84,6 +89,12 @@ class RunOptions:
             "max_integrator_steps": self.max_integrator_steps,
             "max_events": self.max_events,
         }
+
+
+@functools.cache
+def _packaged_run_options() -> dict[str, Any]:
+    # every field passed, so no default is needed to build this one
+    return RunOptions.from_settings(default_settings()).to_dict()
 
 
 @dataclass(frozen=True)
@@ -308,7 +319,6 @@ def run_from_state(
     -------
     PerturbationResult
     """
-    from pipeline.bslip.fast import ltp_speed
 
     check_option(policy, POLICIES, name="policy")
     check_option(order, ORDERS, name="order")
@@ -397,7 +407,8 @@ def steps_to_fall(
     options : RunOptions, optional
         Integration options (default: from the packaged settings).
     fixed_point_options : mapping, optional
-        Keywords for :func:`pipeline.bslip.fixed_point.fixed_point`.
+        Keywords for :func:`pipeline.bslip.fixed_point.fixed_point` (``options``: a
+        :class:`pipeline.bslip.options.SolverOptions`).
     record : bool
         Keep the trajectory (for the animation).
 
@@ -412,13 +423,9 @@ def steps_to_fall(
     >>> r.status, r.steps, r.fall_reason
     ('ok', 50, None)
     """
-    from pipeline.bslip.fixed_point import fixed_point
 
     check_option(policy, POLICIES, name="policy")
     if rules is None or options is None:
-        from pipeline.perturb.rules import rules_from_settings
-        from pipeline.settings import default_settings
-
         defaults = default_settings()
         rules = rules or rules_from_settings(defaults["perturb"])
         options = options or RunOptions.from_settings(defaults)

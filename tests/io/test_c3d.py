@@ -1,0 +1,100 @@
+"""C3D reader: analog scaling, platform parameters, truncated and foreign files, the TYPE-4 writer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.errors import DataError
+from pipeline.io.c3d import read_c3d
+from tests.conftest import external_file
+
+BTK = "btkdata-forceplates/"
+
+
+@pytest.mark.external
+def test_analog_channels_are_the_raw_counts_times_scale():
+    analogs, _ = read_c3d(external_file(BTK + "others_Gait.c3d"))
+    lines = external_file(BTK + "others_Gait.anc").read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("Range")) + 1
+    counts = np.array(
+        [[float(v) for v in line.split("\t")[1:13]] for line in lines[start:] if line.strip()]
+    )
+    # OFFSET 0, GEN_SCALE 1, SCALE = -(25 * 20 / 4095) for the plate channels.
+    scale = -25.0 * 20.0 / 4095.0
+    n = analogs.n_samples
+    for j, label in enumerate(
+        ["F1X", "F1Y", "F1Z", "M1X", "M1Y", "M1Z", "F2X", "F2Y", "F2Z", "M2X", "M2Y", "M2Z"]
+    ):
+        np.testing.assert_allclose(analogs[label], counts[:n, j] * scale, rtol=1e-6, atol=1e-6)
+    assert analogs.info["sample_rate_hz"] == 1000.0
+    assert analogs.unit("M1X") == "Nmm"
+
+
+@pytest.mark.external
+def test_vicon_positive_origin_is_flipped():
+    _, platforms = read_c3d(external_file(BTK + "sample10_TYPE-4.C3D"))
+    assert platforms[0].origin_m[2] == pytest.approx(-0.0375)
+
+
+@pytest.mark.external
+def test_kistler_file_without_markers_takes_the_analog_rate_parameter():
+    analogs, _ = read_c3d(external_file("ezc3d-testfiles/Kistler.c3d"))
+    assert analogs.sample_rate_hz == pytest.approx(600.0)
+    assert analogs.n_samples == 39690
+
+
+def test_not_a_c3d_file_is_one_line(tmp_path):
+    path = tmp_path / "x.c3d"
+    path.write_bytes(b"not a c3d file at all")
+    with pytest.raises(DataError) as info:
+        read_c3d(path)
+    assert str(info.value).startswith(str(path)) and "\n" not in str(info.value)
+
+
+def test_a_truncated_file_is_refused_naming_the_frames(tmp_path):
+    # ezc3d reads a cut-off file up to its end and reports fewer frames; the reader
+    # must call it truncated, not hand on a shorter record.
+    from pipeline.io.c3d import write_type4_c3d
+    from pipeline.trial import load_trial
+    from tests.physics.plate_fixtures import write_trial
+
+    trial = load_trial(write_trial(tmp_path / "t"))
+    time = np.arange(400) / 1000.0
+    plates = [(plate, np.zeros((time.size, 6))) for plate in trial.plates]
+    whole = tmp_path / "whole.c3d"
+    write_type4_c3d(whole, time, plates)
+    assert read_c3d(whole)[0].n_samples == 400
+    cut = tmp_path / "cut.c3d"
+    data = whole.read_bytes()
+    cut.write_bytes(data[: len(data) - 10_000])
+    with pytest.raises(DataError, match=r"truncated file: the header declares 400 frames") as info:
+        read_c3d(cut)
+    assert str(info.value).startswith(str(cut)) and "\n" not in str(info.value)
+
+
+def test_a_c3d_trial_goes_through_the_dispatcher_like_the_lvm(tmp_path):
+    from pipeline.io.c3d import write_type4_c3d
+    from pipeline.settings import load_settings
+    from pipeline.trial import load_trial
+    from pipeline.workflow.forces import load_trial_forces, read_force_file
+    from tests.physics.plate_fixtures import force_channels, trial_spec, write_trial
+
+    settings = load_settings()
+    time, channels = force_channels()
+    lvm_trial = load_trial(write_trial(tmp_path / "lvm", channels=channels, time=time))
+    reference = load_trial_forces(lvm_trial, settings)
+    raw = read_force_file(lvm_trial)
+    spec = trial_spec("force/plates.c3d")
+    spec["forces"]["format"] = "c3d"
+    spec["sync"] = {"method": "offset", "force_offset_s": 0.0}
+    folder = write_trial(tmp_path / "c3d", spec=spec, channels=channels, time=time)
+    plates = [
+        (p, np.column_stack([raw[p.channels[c]] for c in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")]))
+        for p in lvm_trial.plates
+    ]
+    write_type4_c3d(folder / "force" / "plates.c3d", raw.time, plates)
+    via_c3d = load_trial_forces(load_trial(folder), settings)
+    for a, b in zip(reference, via_c3d):
+        np.testing.assert_allclose(b["force"], a["force"], atol=1e-5)  # float32 volts in the C3D
+        np.testing.assert_allclose(b.time, a.time, atol=1e-12)
