@@ -6,7 +6,7 @@ Run: ``.venv/bin/python benchmarks/bench_bslip_family.py [--map] [--fit] [--repe
   time), the conservative member on the same path and the conservative solver's compiled
   map side by side, medians over four points of the domain;
 - fixed point: ``balanced_fixed_point`` from the conservative orbit (fast path, CPU time);
-- ``--map``: the 24³ map of the variant (``pipeline.bslip.family.scan_eval``) on the local
+- ``--map``: the 24³ map of the variant (``pipeline.maps.family_eval``) on the local
   process pool with 2 workers, wall time including pool start-up (target <= 60 s);
 - ``--fit``: fitting every model of the family to the two stances of one synthetic trial
   (``pipeline.bslip.family.fit``), wall time (target <= 2 s).
@@ -96,7 +96,7 @@ def bench_scan() -> None:
     from pipeline.scan import make_grid, resolve_evaluator, run_scan
 
     grid = make_grid(k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=24)
-    spec = resolve_evaluator("pipeline.bslip.family.scan_eval:evaluate_chunk", options={})
+    spec = resolve_evaluator("pipeline.maps.family_eval:evaluate_chunk", options={})
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         report = run_scan(

@@ -37,7 +37,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from pipeline.bslip import fixed_point_at_gr
 from pipeline.bslip.family import model as M
+from pipeline.bslip.family import reference as R
+from pipeline.bslip.family.fixed_point import balanced_fixed_point
+from pipeline.bslip.family.model import FamilyParams
+from pipeline.bslip.family.simulate import _leg_samples
 from pipeline.constants import GRAVITY_M_S2
 
 MODELS = {
@@ -326,11 +331,6 @@ def synthetic_stances(*, epsilon: float = 0.0, eta: float = 0.0, k_hat: float = 
     The orbit: conservative fixed point at (k̂, φ0, GR) continued to the member (ε, η) with its
     balancing damping (:func:`pipeline.bslip.family.fixed_point.balanced_fixed_point`).
     """
-    from pipeline.bslip import fixed_point_at_gr
-    from pipeline.bslip.family import reference as R
-    from pipeline.bslip.family.fixed_point import balanced_fixed_point
-    from pipeline.bslip.family.model import FamilyParams
-    from pipeline.bslip.family.simulate import _leg_samples
 
     base = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0_deg)
     energy = base.y_hat + base.gr**2 / 2 + base.psi**2 / 2

@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from pipeline.bslip import constants as C
+from pipeline.bslip import fixed_point as conservative_fixed_point
 from pipeline.bslip.family import fast as F
 from pipeline.bslip.family import model as M
 from pipeline.bslip.family.model import FamilyParams
@@ -42,6 +43,7 @@ from pipeline.bslip.family.poincare import (
     ltp_energy,
     reference_map,
 )
+from pipeline.bslip.fixed_point import classify_stability
 
 NEWTON_TOLERANCE = 1e-9
 NEWTON_MAX_ITERATIONS = 30
@@ -107,7 +109,6 @@ class FamilyFixedPoint:
 
 def classify(eigenvalues) -> str:
     """Stability type from the eigenvalues of DP, ignoring those below ``NULL_EIGENVALUE``."""
-    from pipeline.bslip.fixed_point import classify_stability
 
     lam = np.asarray(eigenvalues, dtype=complex)
     lam = lam[np.abs(lam) >= NULL_EIGENVALUE]
@@ -395,7 +396,6 @@ def _continue(params, policy, angle_deg, energy_hat, conservative, path, tol, ma
 
 def conservative_orbit(params: FamilyParams, *, policy: str, angle_deg: float, energy_hat: float):
     """(x̂_rel, ŷ, GR) of the conservative solver's fixed point at (k̂, angle, Ê), or None."""
-    from pipeline.bslip import fixed_point as conservative_fixed_point
 
     kw = {"phi0_deg": angle_deg} if policy == "aperture" else {"alpha0_deg": angle_deg}
     fp = conservative_fixed_point(params.k_hat, energy_hat=energy_hat, policy=policy, **kw)

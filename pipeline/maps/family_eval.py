@@ -15,7 +15,7 @@ orbit at the same (k̂, angle, Ê) is not looked for).
 
 Usage::
 
-    groundrun map --evaluator pipeline.bslip.family.scan_eval:evaluate_chunk --n 24 --out fam24.nc
+    groundrun map --evaluator pipeline.maps.family_eval:evaluate_chunk --n 24 --out fam24.nc
 
 Options (``options`` dict, JSON): ``epsilon`` (0.07), ``eta`` (0), ``profile`` ("angle"),
 ``tau_hat`` (2.0); none come from the settings file, so ``options_from_settings`` returns
@@ -32,12 +32,15 @@ from typing import Any
 import numpy as np
 
 from pipeline.bslip import constants as C
+from pipeline.bslip.family.fixed_point import balanced_fixed_point
+from pipeline.bslip.family.model import FamilyParams
+from pipeline.maps.periodic import search_points
 
 
 def _source_digest() -> str:
-    here = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256()
-    for folder in (here, here.parent, here.parent.parent / "maps"):
+    for folder in (package / "bslip" / "family", package / "bslip", package / "maps"):
         for path in sorted(folder.glob("*.py")):
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
@@ -90,7 +93,6 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
 
 
 def _member(k_hat: float, options: dict[str, Any]):
-    from pipeline.bslip.family.model import FamilyParams
 
     opts = {**DEFAULT_OPTIONS, **(options or {})}
     return FamilyParams(
@@ -110,8 +112,6 @@ def evaluate_chunk(points: np.ndarray, *, policy: str, options: dict[str, Any]) 
     dict of str to ndarray, each of shape (n,)
         :data:`VARIABLES`. Points are independent (no warm start).
     """
-    from pipeline.bslip.family.fixed_point import balanced_fixed_point
-    from pipeline.maps.periodic import search_points
 
     points = np.ascontiguousarray(points, dtype=np.float64)
     n = points.shape[0]

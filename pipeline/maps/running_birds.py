@@ -32,7 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.bslip import BirdScale, simulate
 from pipeline.constants import GRAVITY_M_S2
+from pipeline.errors import DataError
+from pipeline.scan import load_scan
 
 FIT_COLUMNS = (
     "name",
@@ -64,7 +67,6 @@ def read_slip_fits(path) -> list[SlipFit]:
     pipeline.errors.DataError
         Missing column or a non-numeric value, naming the file and line.
     """
-    from pipeline.errors import DataError
 
     path = Path(path)
     rows = []
@@ -165,8 +167,6 @@ def _residual(k, fit):
 def bird_on_scale(fit: SlipFit, *, k_range=(200.0, 20000.0), n_bracket=60) -> RunningBird:
     """Recover the stiffness of a SLIP fit, convert it, and check it on the project's solver."""
     from scipy.optimize import brentq
-
-    from pipeline.bslip import BirdScale, simulate
 
     out = RunningBird(
         name=fit.name,
@@ -350,7 +350,7 @@ def plot_birds(birds, out_dir, *, quails=None, attack_map=None, n_grid: int = 14
 
 
 def main(argv=None) -> int:
-    """``python -m pipeline.bslip.family.running --fits CSV --out DIR [--quail-trials trials.csv]
+    """``python -m pipeline.maps.running_birds --fits CSV --out DIR [--quail-trials trials.csv]
     [--attack-map attack24.nc]``: the table (running_birds.csv) and the figure."""
     import argparse
     import os
@@ -358,7 +358,7 @@ def main(argv=None) -> int:
 
     import pandas as pd
 
-    parser = argparse.ArgumentParser(prog="python -m pipeline.bslip.family.running")
+    parser = argparse.ArgumentParser(prog="python -m pipeline.maps.running_birds")
     parser.add_argument("--fits", type=Path, required=True, help="guineafowl_fit.csv")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument(
@@ -380,8 +380,6 @@ def main(argv=None) -> int:
         quails = {"alpha0_deg": t["alpha0_deg"].to_numpy(), "k_hat": t["k_hat_mean"].to_numpy()}
     attack = None
     if args.attack_map:
-        from pipeline.scan import load_scan
-
         attack = load_scan(args.attack_map)
     plot_birds(birds, args.out, quails=quails, attack_map=attack)
     print(

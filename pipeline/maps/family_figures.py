@@ -1,6 +1,6 @@
 """Figures of the BSLIP family against the conservative model (docs/bslip_family.md).
 
-``python -m pipeline.bslip.family.figures --out docs/figures`` writes
+``python -m pipeline.maps.family_figures --out docs/figures`` writes
 
 - ``family_grf.png/.svg`` and ``family_grf.json``: one leg's vertical and fore–aft GRF over
   the stance on balanced orbits (conservative; 7 % lengthening by the angle and the time law;
@@ -14,8 +14,8 @@
 
 The variant maps come from the scan engine::
 
-    groundrun map --evaluator pipeline.bslip.family.scan_eval:evaluate_chunk --n 24 --out fam24.nc
-    groundrun map --evaluator pipeline.bslip.family.scan_eval:evaluate_chunk --policy attack \\
+    groundrun map --evaluator pipeline.maps.family_eval:evaluate_chunk --n 24 --out fam24.nc
+    groundrun map --evaluator pipeline.maps.family_eval:evaluate_chunk --policy attack \\
         --alpha0-range 24 66 --n 24 --out fam_attack24.nc
 """
 
@@ -30,7 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.bslip import fixed_point_at_gr
+from pipeline.bslip.family.fixed_point import balanced_fixed_point
 from pipeline.bslip.family.model import FamilyParams
+from pipeline.bslip.family.simulate import orbit_stance, shape_measures
+from pipeline.scan import load_scan
 
 #: The quail-like point: the paper's Table 2 regressions at GR 1.5.
 QUAIL_GR = 1.5
@@ -57,9 +61,6 @@ def grf_variants(k_hat: float, contact_time: float) -> list[tuple[str, FamilyPar
 
 def grf_curves(gr: float = QUAIL_GR) -> dict:
     """Balanced orbits and their stance GRF at the quail-like point; a JSON-ready dict."""
-    from pipeline.bslip import fixed_point_at_gr
-    from pipeline.bslip.family.fixed_point import balanced_fixed_point
-    from pipeline.bslip.family.simulate import orbit_stance, shape_measures
 
     k_hat, phi0 = quail_point(gr)
     base = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0)
@@ -220,7 +221,7 @@ def plot_domain(maps: dict, out_dir: Path) -> list[Path]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m pipeline.bslip.family.figures", description=__doc__.split("\n")[0]
+        prog="python -m pipeline.maps.family_figures", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--conservative", type=Path, help="conservative fixed-aperture map (.nc)")
@@ -235,8 +236,6 @@ def main(argv=None) -> int:
     plot_grf(data, args.out)
     _write_json(args.out / "family_grf.json", data)
     if args.conservative and args.variant:
-        from pipeline.scan import load_scan
-
         maps = {
             "conservative, fixed aperture": load_scan(args.conservative),
             "variant, fixed aperture": load_scan(args.variant),

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from pipeline.bslip.family.running import apex_return, bird_on_scale, read_slip_fits
+from pipeline.maps.running_birds import apex_return, bird_on_scale, read_slip_fits
 from tests.conftest import external_file
 
 FITS = "heim2020-guineafowl-slipfits/guineafowl_fit.csv"
