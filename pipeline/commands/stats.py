@@ -33,7 +33,13 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     trials = stats.read_results_table(results / "trials.csv")
     pairs = tuple(tuple(pair) for pair in settings["stats"]["regressions"])
     accepted_only = bool(settings["stats"]["accepted_only"]) and not args.all_trials
-    result = stats.compute_statistics(steps, trials, pairs=pairs, accepted_only=accepted_only)
+    result = stats.compute_statistics(
+        steps,
+        trials,
+        pairs=pairs,
+        accepted_only=accepted_only,
+        options=stats.statistics_options(settings),
+    )
     out = Path(args.out) if args.out else results / "stats"
     written = stats.write_statistics(result, out)
     print(

@@ -142,6 +142,7 @@ def run_batch(
             processed.trials,
             pairs=pairs,
             accepted_only=bool(settings["stats"]["accepted_only"]),
+            options=stats.statistics_options(settings),
         )
         written += stats.write_statistics(statistics, out / "stats")
         overlay_table, overlay_files = _overlay(statistics.trial_table, out, map_path=map_path)

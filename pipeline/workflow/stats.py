@@ -19,6 +19,7 @@ reports both fits side by side.
 from __future__ import annotations
 
 import warnings
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +28,7 @@ import pandas as pd
 
 from pipeline.errors import DataError
 from pipeline.fileio import write_csv_atomic, write_text_atomic
+from pipeline.workflow import random_intercept as ri
 
 #: Symbols of the parameters, in the order of Table 1.
 PARAMETER_LABELS: dict[str, str] = {
@@ -149,8 +151,9 @@ def correlation_table(
     step_table: pd.DataFrame,
     *,
     parameters: tuple[str, ...] = tuple(PARAMETER_LABELS),
+    options: StatisticsOptions | None = None,
 ) -> pd.DataFrame:
-    """Pearson correlations for every pair of ``parameters`` (long format).
+    """Pearson correlations for every pair of ``parameters`` (long format), with cluster intervals.
 
     Parameters
     ----------
@@ -158,38 +161,73 @@ def correlation_table(
         From :func:`trial_level_table` and :func:`step_level_table`.
     parameters : tuple of str
         Column names, in the order of Table 1.
+    options : StatisticsOptions, optional
+        Bootstrap size, seed and level (defaults: the default settings').
 
     Returns
     -------
     DataFrame
         One row per unordered pair: ``a``, ``b``, ``level`` ("trial" or "step"),
-        ``n``, ``r``, ``p_value``, ``mark``.
+        ``n``, ``n_animals``, ``r``, ``p_value`` (Pearson's t-test, which treats every
+        row as independent), ``mark``, and ``r_ci_low``, ``r_ci_high``: the percentile
+        interval of r over cluster-bootstrap resamples of the animals (all of an
+        animal's rows together), ``bootstrap_resamples`` of them in which r was defined.
     """
     # SciPy submodules load only when this is called
     from scipy import stats as scipy_stats
 
+    options = options or StatisticsOptions()
     rows = []
     for i, a in enumerate(parameters):
         for b in parameters[i + 1 :]:
             data = _data_for_pair(a, b, trial_table, step_table)
             n = len(data)
+            n_animals = int(data["animal_id"].nunique())
+            r = p = low = high = float("nan")
+            resamples = 0
             if n >= 3 and data[a].std() > 0 and data[b].std() > 0:
                 result = scipy_stats.pearsonr(data[a], data[b])
                 r, p = float(result.statistic), float(result.pvalue)
-            else:
-                r, p = float("nan"), float("nan")
+                sums, labels = _cluster_design(data, a, b)
+                rng = _pair_rng(options, "r", a, b)
+                index = ri.cluster_resample(
+                    len(labels), n_resamples=options.bootstrap_resamples, rng=rng
+                )
+                _, boot_r = ri.pooled_slope_and_r(sums.take(index))
+                low, high, resamples = ri.percentile_interval(
+                    boot_r, level=options.confidence_level
+                )
             rows.append(
                 {
                     "a": a,
                     "b": b,
                     "level": _level_of_pair(a, b),
                     "n": n,
+                    "n_animals": n_animals,
                     "r": r,
                     "p_value": p,
                     "mark": significance_mark(p),
+                    "r_ci_low": low,
+                    "r_ci_high": high,
+                    "bootstrap_resamples": resamples,
                 }
             )
-    return pd.DataFrame(rows, columns=["a", "b", "level", "n", "r", "p_value", "mark"])
+    return pd.DataFrame(rows, columns=CORRELATION_COLUMNS)
+
+
+CORRELATION_COLUMNS = (
+    "a",
+    "b",
+    "level",
+    "n",
+    "n_animals",
+    "r",
+    "p_value",
+    "mark",
+    "r_ci_low",
+    "r_ci_high",
+    "bootstrap_resamples",
+)
 
 
 def correlation_matrix(
@@ -213,8 +251,92 @@ def correlation_matrix(
 
 
 @dataclass(frozen=True)
+class StatisticsOptions:
+    """The statistics' options (the settings' ``[stats]`` table, see :func:`statistics_options`).
+
+    Attributes
+    ----------
+    bootstrap_resamples : int
+        Cluster-bootstrap resamples (animals drawn with replacement) per interval.
+    parametric_bootstrap_resamples : int
+        Data sets drawn from the null model for each mixed slope's p-value.
+    seed : int
+        Seeds every bootstrap (each pair gets its own stream, derived from its names).
+    confidence_level : float
+        Of the percentile intervals.
+    significance_level : float
+        Where OLS and mixed model "disagree in significance".
+    min_animals_with_repeats : int
+        A mixed fit needs at least this many animals with two or more observations.
+    variance_boundary_share : float
+        A variance component below this share of the total variance is on its boundary.
+    max_hessian_condition : float
+        Largest condition number of the log-likelihood's Hessian (on standardized data)
+        of a fit called regular.
+    """
+
+    bootstrap_resamples: int = 1999
+    parametric_bootstrap_resamples: int = 999
+    seed: int = 20130
+    confidence_level: float = 0.95
+    significance_level: float = 0.05
+    min_animals_with_repeats: int = 3
+    variance_boundary_share: float = 1e-4
+    max_hessian_condition: float = 1e8
+
+
+def statistics_options(settings) -> StatisticsOptions:
+    """:class:`StatisticsOptions` from the settings' ``[stats]`` table."""
+    table = settings["stats"]
+    names = StatisticsOptions.__dataclass_fields__
+    return StatisticsOptions(**{k: table[k] for k in names if k in table})
+
+
+def _pair_rng(options: StatisticsOptions, *names: str) -> np.random.Generator:
+    # one stream per pair, independent of the order in which the pairs are computed
+    key = [zlib.crc32(name.encode()) for name in names]
+    return np.random.default_rng(np.random.SeedSequence([options.seed, *key]))
+
+
+def _cluster_design(data: pd.DataFrame, x: str, y: str):
+    return ri.group_sums(data[x].to_numpy(float), data[y].to_numpy(float), data["animal_id"])
+
+
+#: Mixed-model statuses, from the first check that fails: not enough data, then diagnostics.
+MIXED_STATUSES = (
+    "ok",
+    "too_few_points",
+    "too_few_animals",
+    "not_identifiable",
+    "failed",
+    "not_converged",
+    "singular_hessian",
+    "boundary",
+    "few_repeated_animals",
+)
+
+
+@dataclass(frozen=True)
+class MixedDiagnostics:
+    """The checks of one mixed fit (each NaN/None where the fit was not attempted)."""
+
+    converged: bool | None
+    group_variance_on_boundary: bool | None
+    residual_variance_on_boundary: bool | None
+    hessian_condition: float
+    n_animals_repeated: int
+
+
+@dataclass(frozen=True)
 class RegressionFit:
-    """One regression ``response = slope·predictor + intercept``, by OLS and by mixed model."""
+    """One regression ``response = slope·predictor + intercept``, by OLS and by mixed model.
+
+    The OLS p is the usual t-test; ``slope_ci_low/high`` a cluster-bootstrap interval
+    of the OLS slope. The mixed model is statsmodels' REML fit with the animal as
+    random intercept; its p-value (``mixed_p_value``) is a parametric bootstrap of the
+    likelihood-ratio statistic of ML fits, ``mixed_p_lrt`` the same statistic against
+    χ²(1); ``mixed_slope_ci_low/high`` a cluster-bootstrap interval of the REML slope.
+    """
 
     response: str
     predictor: str
@@ -225,11 +347,19 @@ class RegressionFit:
     intercept: float
     r_squared: float
     p_value: float
+    slope_ci_low: float
+    slope_ci_high: float
     mixed_slope: float
     mixed_intercept: float
     mixed_p_value: float
+    mixed_p_lrt: float
+    mixed_slope_ci_low: float
+    mixed_slope_ci_high: float
     mixed_animal_sd: float
+    mixed_residual_sd: float
     mixed_status: str
+    diagnostics: MixedDiagnostics
+    bootstrap_resamples: int
 
     def equation(self) -> str:
         unit = " [°]" if self.response.endswith("_deg") else ""
@@ -239,10 +369,54 @@ class RegressionFit:
         return f"{y} = {self.slope:.3g}{x} {sign} {abs(self.intercept):.3g}{unit}"
 
 
+def _statsmodels_mixed_fit(x: np.ndarray, y: np.ndarray, groups: np.ndarray, options):
+    """statsmodels' REML fit on standardized data, its diagnostics, and the estimates back in units."""
+    # statsmodels (heavy) loads only when the models are fitted
+    import statsmodels.api as sm
+
+    mx, sx = float(np.mean(x)), float(np.std(x))
+    my, sy = float(np.mean(y)), float(np.std(y))
+    design = sm.add_constant((x - mx) / sx)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = sm.MixedLM((y - my) / sy, design, groups=groups)
+        fit = model.fit(reml=True, method=["lbfgs", "powell"])
+        hessian = model.hessian(fit.params_object)[0]
+    del caught  # statsmodels' chatter (retries, boundary hints) is summarized by the checks
+    converged = bool(fit.converged)
+    group_var = float(np.asarray(fit.cov_re)[0, 0])
+    residual_var = float(fit.scale)
+    total = max(group_var + residual_var, 1e-300)
+    eigen = np.linalg.eigvalsh(-0.5 * (hessian + hessian.T))
+    if np.all(np.isfinite(eigen)) and eigen.min() > 0:
+        condition = float(eigen.max() / eigen.min())
+    else:
+        condition = float("inf")
+    slope = float(fit.fe_params[1]) * sy / sx
+    estimates = {
+        "slope": slope,
+        "intercept": my + sy * float(fit.fe_params[0]) - slope * mx,
+        "animal_sd": float(np.sqrt(max(group_var, 0.0))) * sy,
+        "residual_sd": float(np.sqrt(max(residual_var, 0.0))) * sy,
+    }
+    checks = {
+        "converged": converged,
+        "group": group_var / total < options.variance_boundary_share,
+        "residual": residual_var / total < options.variance_boundary_share,
+        "condition": condition,
+    }
+    return estimates, checks
+
+
 def fit_regression(
-    data: pd.DataFrame, response: str, predictor: str, *, level: str
+    data: pd.DataFrame,
+    response: str,
+    predictor: str,
+    *,
+    level: str,
+    options: StatisticsOptions | None = None,
 ) -> RegressionFit:
-    """Ordinary least squares and a random-intercept mixed model of one pair.
+    """Ordinary least squares and a random-intercept mixed model of one pair, with diagnostics.
 
     Parameters
     ----------
@@ -252,84 +426,145 @@ def fit_regression(
         Column names.
     level : str
         ``"trial"`` or ``"step"``, recorded with the result.
+    options : StatisticsOptions, optional
+        Bootstrap sizes, seed and diagnostic thresholds (defaults: the default settings').
 
     Returns
     -------
     RegressionFit
-        The OLS slope, intercept, r² and p (of the slope), and the MixedLM slope,
-        intercept, p and the animal random-intercept s.d.; ``mixed_status`` is
-        ``"ok"``, ``"not_converged"``, ``"singular"`` (no between-animal variance
-        estimable), ``"not_identifiable"`` (one observation per animal, so the
-        random intercept cannot be told from the residual) or ``"too_few_animals"``.
-        The mixed p-value is a Wald z-test, optimistic with as few animals as a
-        typical study has (the paper's 4).
+        ``mixed_status`` is ``"ok"`` only if the mixed fit is estimable and passes every
+        diagnostic; otherwise the first reason, in the order of :data:`MIXED_STATUSES`:
+        ``too_few_points`` (n < 3), ``too_few_animals`` (< 2), ``not_identifiable``
+        (one observation per animal: the random intercept is the residual itself; no
+        mixed fit), ``failed`` (a linear-algebra error), ``not_converged``,
+        ``singular_hessian`` (the log-likelihood's Hessian not negative definite or worse
+        conditioned than ``max_hessian_condition``), ``boundary`` (the between-animal or
+        the residual variance below ``variance_boundary_share`` of the total) and
+        ``few_repeated_animals`` (fewer than ``min_animals_with_repeats`` animals with
+        ≥ 2 observations). Each check is also a column of :func:`regression_table`. The numbers of a fit that is not ``ok`` are still
+        reported, with their status.
     """
     # statsmodels (heavy) loads only when the models are fitted
     import statsmodels.api as sm
 
+    options = options or StatisticsOptions()
     clean = data[[response, predictor, "animal_id"]].dropna()
     n = len(clean)
     n_animals = int(clean["animal_id"].nunique())
+    counts = clean.groupby("animal_id").size()
+    n_repeated = int((counts >= 2).sum())
     nan = float("nan")
-    if n < 3:
-        return RegressionFit(
-            response,
-            predictor,
-            level,
-            n,
-            n_animals,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            nan,
-            "too_few_points",
-        )
-    x = sm.add_constant(clean[predictor].to_numpy(dtype=float))
-    y = clean[response].to_numpy(dtype=float)
-    ols = sm.OLS(y, x).fit()
-    slope, intercept = float(ols.params[1]), float(ols.params[0])
-    mixed = (nan, nan, nan, nan)
-    status = "too_few_animals"
-    if n_animals >= 2 and n <= n_animals:
-        # one observation per animal: the random intercept is the residual itself
-        status = "not_identifiable"
-    elif n_animals >= 2:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                model = sm.MixedLM(y, x, groups=clean["animal_id"].astype(str).to_numpy())
-                fit = model.fit(reml=True, method=["lbfgs", "powell"])
-                animal_var = float(np.asarray(fit.cov_re)[0, 0])
-                mixed = (
-                    float(fit.fe_params[1]),
-                    float(fit.fe_params[0]),
-                    float(fit.pvalues[1]),
-                    float(np.sqrt(max(animal_var, 0.0))),
-                )
-                converged = bool(getattr(fit, "converged", True))
-                status = "ok" if converged else "not_converged"
-                if animal_var <= 1e-12 * max(float(np.var(y)), 1e-300):
-                    status = "singular"
-            except (np.linalg.LinAlgError, ValueError):
-                status = "singular"
-        del caught  # statsmodels' convergence chatter is summarized by mixed_status
-    return RegressionFit(
-        response,
-        predictor,
-        level,
-        n,
-        n_animals,
-        slope,
-        intercept,
-        float(ols.rsquared),
-        float(ols.pvalues[1]),
-        *mixed,
-        status,
+    values = dict.fromkeys(
+        (
+            "slope",
+            "intercept",
+            "r_squared",
+            "p_value",
+            "slope_ci_low",
+            "slope_ci_high",
+            "mixed_slope",
+            "mixed_intercept",
+            "mixed_p_value",
+            "mixed_p_lrt",
+            "mixed_slope_ci_low",
+            "mixed_slope_ci_high",
+            "mixed_animal_sd",
+            "mixed_residual_sd",
+        ),
+        nan,
     )
+    diagnostics = MixedDiagnostics(None, None, None, nan, n_repeated)
+    resamples = 0
+    x = clean[predictor].to_numpy(dtype=float)
+    y = clean[response].to_numpy(dtype=float)
+    if n < 3 or np.std(x) == 0:
+        status = "too_few_points"
+    else:
+        ols = sm.OLS(y, sm.add_constant(x)).fit()
+        values.update(
+            slope=float(ols.params[1]),
+            intercept=float(ols.params[0]),
+            r_squared=float(ols.rsquared),
+            p_value=float(ols.pvalues[1]),
+        )
+        sums, labels = _cluster_design(clean, predictor, response)
+        rng = _pair_rng(options, response, predictor)
+        index = ri.cluster_resample(len(labels), n_resamples=options.bootstrap_resamples, rng=rng)
+        resampled = sums.take(index)
+        boot_slope, _ = ri.pooled_slope_and_r(resampled)
+        low, high, resamples = ri.percentile_interval(boot_slope, level=options.confidence_level)
+        values.update(slope_ci_low=low, slope_ci_high=high)
+        if n_animals < 2:
+            status = "too_few_animals"
+        elif n <= n_animals:
+            status = "not_identifiable"
+        else:
+            status = "ok"
+            try:
+                estimates, checks = _statsmodels_mixed_fit(
+                    x, y, clean["animal_id"].astype(str).to_numpy(), options
+                )
+            except (np.linalg.LinAlgError, ValueError):
+                status = "failed"
+            else:
+                values.update(
+                    mixed_slope=estimates["slope"],
+                    mixed_intercept=estimates["intercept"],
+                    mixed_animal_sd=estimates["animal_sd"],
+                    mixed_residual_sd=estimates["residual_sd"],
+                )
+                diagnostics = MixedDiagnostics(
+                    checks["converged"],
+                    checks["group"],
+                    checks["residual"],
+                    checks["condition"],
+                    n_repeated,
+                )
+                if not checks["converged"]:
+                    status = "not_converged"
+                elif not checks["condition"] <= options.max_hessian_condition:
+                    status = "singular_hessian"
+                elif checks["group"] or checks["residual"]:
+                    status = "boundary"
+                elif n_repeated < options.min_animals_with_repeats:
+                    status = "few_repeated_animals"
+                values.update(_mixed_inference(sums, clean, predictor, index, rng, options))
+    return RegressionFit(
+        response=response,
+        predictor=predictor,
+        level=level,
+        n=n,
+        n_animals=n_animals,
+        mixed_status=status,
+        diagnostics=diagnostics,
+        bootstrap_resamples=resamples,
+        **values,
+    )
+
+
+def _mixed_inference(sums, clean, predictor, index, rng, options) -> dict:
+    """The slope's likelihood-ratio p-values (χ² and parametric bootstrap) and its cluster interval."""
+    # SciPy submodules load only when this is called
+    from scipy import stats as scipy_stats
+
+    observed = sums.take(np.arange(sums.n.shape[0])[None, :])
+    lr = float(ri.likelihood_ratio(observed)[0])
+    _, codes = np.unique(clean["animal_id"].astype(str).to_numpy(), return_inverse=True)
+    x = clean[predictor].to_numpy(dtype=float)
+    simulated = ri.simulate_null(
+        observed, x, codes, n_draws=options.parametric_bootstrap_resamples, rng=rng
+    )
+    lr_null = ri.likelihood_ratio(simulated)
+    # a draw's statistic within rounding of the observed one counts as reaching it
+    reached = np.sum(lr_null >= lr - 1e-9 * max(lr, 1.0))
+    boot = ri.fit_random_intercept(sums.take(index), with_slope=True, reml=True)
+    low, high, _ = ri.percentile_interval(boot.slope, level=options.confidence_level)
+    return {
+        "mixed_p_lrt": float(scipy_stats.chi2.sf(lr, df=1)),
+        "mixed_p_value": float((1 + reached) / (1 + len(lr_null))),
+        "mixed_slope_ci_low": low,
+        "mixed_slope_ci_high": high,
+    }
 
 
 def regression_table(
@@ -337,6 +572,7 @@ def regression_table(
     step_table: pd.DataFrame,
     *,
     pairs: tuple[tuple[str, str], ...] = PAPER_REGRESSIONS,
+    options: StatisticsOptions | None = None,
 ) -> pd.DataFrame:
     """Table 2: one linear regression per (response, predictor) pair, OLS beside MixedLM.
 
@@ -344,14 +580,21 @@ def regression_table(
     -------
     DataFrame
         ``model`` ("k̂–GR"), ``equation``, ``r_squared``, ``p_value``, ``n``, the
-        coefficients, and the mixed model's ``mixed_slope``, ``mixed_intercept``,
-        ``mixed_p_value``, ``mixed_animal_sd``, ``mixed_status``, ``n_animals``.
+        coefficients and the OLS slope's cluster-bootstrap interval, the mixed model's
+        ``mixed_slope``, ``mixed_intercept``, ``mixed_p_value`` (parametric bootstrap),
+        ``mixed_p_lrt``, its interval, ``mixed_animal_sd``, ``mixed_residual_sd``,
+        ``mixed_status`` and its diagnostics (``mixed_converged``,
+        ``mixed_group_var_boundary``, ``mixed_residual_var_boundary``,
+        ``mixed_hessian_condition``, ``n_animals_repeated``), ``n_animals`` and
+        ``bootstrap_resamples`` (the resamples in which the slope was defined); see
+        ``data_schemas/regressions.schema.json``.
     """
     rows = []
     for response, predictor in pairs:
         level = _level_of_pair(response, predictor)
         data = _data_for_pair(response, predictor, trial_table, step_table)
-        fit = fit_regression(data, response, predictor, level=level)
+        fit = fit_regression(data, response, predictor, level=level, options=options)
+        d = fit.diagnostics
         rows.append(
             {
                 "model": f"{PARAMETER_SYMBOLS.get(response, response)}–{PARAMETER_SYMBOLS.get(predictor, predictor)}",
@@ -363,16 +606,60 @@ def regression_table(
                 "intercept": fit.intercept,
                 "r_squared": fit.r_squared,
                 "p_value": fit.p_value,
+                "slope_ci_low": fit.slope_ci_low,
+                "slope_ci_high": fit.slope_ci_high,
                 "n": fit.n,
                 "n_animals": fit.n_animals,
+                "n_animals_repeated": d.n_animals_repeated,
                 "mixed_slope": fit.mixed_slope,
                 "mixed_intercept": fit.mixed_intercept,
                 "mixed_p_value": fit.mixed_p_value,
+                "mixed_p_lrt": fit.mixed_p_lrt,
+                "mixed_slope_ci_low": fit.mixed_slope_ci_low,
+                "mixed_slope_ci_high": fit.mixed_slope_ci_high,
                 "mixed_animal_sd": fit.mixed_animal_sd,
+                "mixed_residual_sd": fit.mixed_residual_sd,
                 "mixed_status": fit.mixed_status,
+                "mixed_converged": d.converged,
+                "mixed_group_var_boundary": d.group_variance_on_boundary,
+                "mixed_residual_var_boundary": d.residual_variance_on_boundary,
+                "mixed_hessian_condition": d.hessian_condition,
+                "bootstrap_resamples": fit.bootstrap_resamples,
             }
         )
     return pd.DataFrame(rows)
+
+
+def disagreement_notes(regressions: pd.DataFrame, *, significance_level: float = 0.05) -> list[str]:
+    """One sentence per regression whose OLS and mixed-model slopes differ in sign or significance."""
+    notes = []
+    for row in regressions.itertuples():
+        if not (np.isfinite(row.slope) and np.isfinite(row.mixed_slope)):
+            continue
+        sign_differs = np.sign(row.slope) != np.sign(row.mixed_slope)
+        ols_significant = row.p_value < significance_level
+        mixed_significant = row.mixed_p_value < significance_level
+        if not (sign_differs or ols_significant != mixed_significant):
+            continue
+        what = []
+        if sign_differs:
+            what.append("sign")
+        if ols_significant != mixed_significant:
+            what.append(f"significance at {significance_level:g}")
+        sentence = (
+            f"{row.model}: the OLS slope ({row.slope:+.3g}, p = {format_p(row.p_value)}) and the "
+            f"mixed-model slope ({row.mixed_slope:+.3g}, p = {format_p(row.mixed_p_value)}) "
+            f"disagree in {' and '.join(what)}"
+        )
+        if row.mixed_status != "ok":
+            sentence += f"; the mixed fit is not trustworthy either (status {row.mixed_status})"
+        else:
+            sentence += (
+                "; the within-animal relation differs from the pooled one, so the OLS "
+                "line mixes between-animal differences into the slope"
+            )
+        notes.append(sentence + ".")
+    return notes
 
 
 def format_p(p_value: float) -> str:
@@ -388,8 +675,16 @@ def format_p(p_value: float) -> str:
     return "< 0.001" if p_value < 0.001 else f"{p_value:.3f}"
 
 
+def _number(value: float) -> str:
+    return f"{value:.3g}" if np.isfinite(value) else "n/a"
+
+
+def _interval(low: float, high: float) -> str:
+    return f"[{low:.3g}, {high:.3g}]" if np.isfinite(low) and np.isfinite(high) else "n/a"
+
+
 def regression_display(regressions: pd.DataFrame) -> pd.DataFrame:
-    """Table 2's layout (model, equation, r², p, n) with the mixed-model columns beside it."""
+    """Table 2's layout (model, equation, r², p, n) with intervals and the mixed-model columns."""
     return pd.DataFrame(
         {
             "Linear model": regressions["model"],
@@ -397,15 +692,47 @@ def regression_display(regressions: pd.DataFrame) -> pd.DataFrame:
             "r²": regressions["r_squared"].map(lambda v: f"{v:.3f}" if np.isfinite(v) else "n/a"),
             "p-value": regressions["p_value"].map(format_p),
             "n": regressions["n"],
-            "mixed slope": regressions["mixed_slope"].map(
-                lambda v: f"{v:.3g}" if np.isfinite(v) else "n/a"
-            ),
+            "slope 95 % CI": [
+                _interval(lo, hi)
+                for lo, hi in zip(regressions["slope_ci_low"], regressions["slope_ci_high"])
+            ],
+            "mixed slope": regressions["mixed_slope"].map(_number),
+            "mixed 95 % CI": [
+                _interval(lo, hi)
+                for lo, hi in zip(
+                    regressions["mixed_slope_ci_low"], regressions["mixed_slope_ci_high"]
+                )
+            ],
             "mixed p": regressions["mixed_p_value"].map(format_p),
-            "animal s.d.": regressions["mixed_animal_sd"].map(
-                lambda v: f"{v:.3g}" if np.isfinite(v) else "n/a"
-            ),
-            "animals": regressions["n_animals"],
+            "animal s.d.": regressions["mixed_animal_sd"].map(_number),
+            "animals (≥ 2 obs.)": [
+                f"{a} ({r})"
+                for a, r in zip(regressions["n_animals"], regressions["n_animals_repeated"])
+            ],
             "mixed status": regressions["mixed_status"],
+        }
+    )
+
+
+def correlation_display(correlations: pd.DataFrame) -> pd.DataFrame:
+    """Table 1's pairs in long format with their cluster-bootstrap intervals."""
+    return pd.DataFrame(
+        {
+            "pair": [
+                f"{PARAMETER_SYMBOLS.get(a, a)}–{PARAMETER_SYMBOLS.get(b, b)}"
+                for a, b in zip(correlations["a"], correlations["b"])
+            ],
+            "r": [
+                "n/a" if not np.isfinite(r) else f"{r:.3f}{m}"
+                for r, m in zip(correlations["r"], correlations["mark"])
+            ],
+            "p-value": correlations["p_value"].map(format_p),
+            "95 % CI (animals resampled)": [
+                _interval(lo, hi)
+                for lo, hi in zip(correlations["r_ci_low"], correlations["r_ci_high"])
+            ],
+            "n": correlations["n"],
+            "animals": correlations["n_animals"],
         }
     )
 
@@ -463,6 +790,7 @@ class StatisticsResult:
     correlations: pd.DataFrame
     correlation_matrix: pd.DataFrame
     regressions: pd.DataFrame
+    options: StatisticsOptions = StatisticsOptions()
 
 
 def compute_statistics(
@@ -471,8 +799,9 @@ def compute_statistics(
     *,
     pairs: tuple[tuple[str, str], ...] = PAPER_REGRESSIONS,
     accepted_only: bool = True,
+    options: StatisticsOptions | None = None,
 ) -> StatisticsResult:
-    """Table 1 and Table 2 (with mixed models) from the steps and trials tables.
+    """Table 1 and Table 2 (with mixed models and bootstrap intervals) from the steps and trials tables.
 
     Examples
     --------
@@ -485,29 +814,44 @@ def compute_statistics(
     ...     "psi": 0.27 * gr + 0.88, "gr": gr})
     >>> result = compute_statistics(steps, trials)
     >>> row = result.regressions.set_index("model").loc["k̂–GR"]
-    >>> round(float(row.slope), 6), int(row.n)
-    (1.2, 12)
+    >>> round(float(row.slope), 6), int(row.n), row.mixed_status != "ok"
+    (1.2, 12, True)
     """
+    options = options or StatisticsOptions()
     trial_table = trial_level_table(steps, trials, accepted_only=accepted_only)
     step_table = step_level_table(steps, trials, accepted_only=accepted_only)
-    correlations = correlation_table(trial_table, step_table)
+    correlations = correlation_table(trial_table, step_table, options=options)
     return StatisticsResult(
         trial_table=trial_table,
         step_table=step_table,
         correlations=correlations,
         correlation_matrix=correlation_matrix(correlations),
-        regressions=regression_table(trial_table, step_table, pairs=pairs),
+        regressions=regression_table(trial_table, step_table, pairs=pairs, options=options),
+        options=options,
     )
 
 
-MIXED_MODEL_NOTE = (
-    "Mixed models: each regression refitted with the animal as a random intercept "
-    "(statsmodels MixedLM, REML). Trials of one bird are not independent; where birds differ "
-    "in their mean, the OLS slope mixes within-bird and between-bird variation and its p-value "
-    "overstates the evidence. A 'singular' status means no between-animal variance was "
-    "estimable (the mixed slope then equals the OLS slope); 'not_identifiable' means one observation "
-    "per animal. The mixed p-value is a Wald z-test and is optimistic with few animals."
-)
+def mixed_model_note(options: StatisticsOptions) -> str:
+    """What Table 2's mixed-model columns, statuses and intervals mean."""
+    return (
+        "Mixed models: each regression refitted with the animal as a random intercept "
+        "(statsmodels MixedLM, REML). Trials of one bird are not independent; where birds differ "
+        "in their mean, the OLS slope mixes within-bird and between-bird variation and its "
+        "p-value overstates the evidence. The mixed p is a parametric bootstrap "
+        f"({options.parametric_bootstrap_resamples} data sets from the fit without the slope) of "
+        "the likelihood-ratio statistic of ML fits, not a Wald z-test. The intervals are "
+        f"{100 * options.confidence_level:g} % percentile intervals over "
+        f"{options.bootstrap_resamples} cluster-bootstrap resamples of the animals (seed "
+        f"{options.seed}); they include the scatter between trials and between animals, not the "
+        "measurement uncertainty of each trial's parameters, and with few animals they are "
+        "coarse (there are few distinct resamples). Status other than 'ok': "
+        "'few_repeated_animals' — fewer than "
+        f"{options.min_animals_with_repeats} animals with two or more observations; "
+        "'boundary' — the between-animal or the residual variance estimated at zero; "
+        "'singular_hessian' — the likelihood is flat in some direction (a standard error "
+        "would be meaningless); 'not_converged'; 'not_identifiable' — one observation per "
+        "animal. The numbers of such a fit are shown but are not evidence."
+    )
 
 
 def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) -> list:
@@ -536,10 +880,25 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
         "Table 2. Linear regressions (OLS) beside mixed models with animal as random intercept."
     )
     display = regression_display(result.regressions)
+    notes = disagreement_notes(
+        result.regressions, significance_level=result.options.significance_level
+    )
+    table1_intervals = (
+        f"{100 * result.options.confidence_level:g} % intervals: percentiles of r over "
+        f"{result.options.bootstrap_resamples} cluster-bootstrap resamples of the animals "
+        "(seed "
+        f"{result.options.seed}). The p-values treat every row as independent; the intervals do not."
+    )
     written.append(
         write_text_atomic(
             out / "table1_correlations.md",
-            caption1 + "\n\n" + to_markdown(result.correlation_matrix, index=True),
+            caption1
+            + "\n\n"
+            + to_markdown(result.correlation_matrix, index=True)
+            + "\n"
+            + table1_intervals
+            + "\n\n"
+            + to_markdown(correlation_display(result.correlations)),
         )
     )
     written.append(
@@ -551,7 +910,13 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
     written.append(
         write_text_atomic(
             out / "table2_regressions.md",
-            caption2 + "\n\n" + to_markdown(display) + "\n" + MIXED_MODEL_NOTE + "\n",
+            caption2
+            + "\n\n"
+            + to_markdown(display)
+            + "".join(f"\n{note}\n" for note in notes)
+            + "\n"
+            + mixed_model_note(result.options)
+            + "\n",
         )
     )
     written.append(
