@@ -271,8 +271,13 @@ class StatisticsOptions:
     variance_boundary_share : float
         A variance component below this share of the total variance is on its boundary.
     max_hessian_condition : float
-        Largest condition number of the log-likelihood's Hessian (on standardized data)
-        of a fit called regular.
+        Largest condition number of the log-likelihood's Hessian, each parameter scaled
+        by its own curvature, of a fit called regular (larger: two parameters are not
+        separable).
+    max_group_variance_relative_se : float
+        Largest standard error of the variance ratio between-animal / residual (the
+        Hessian's variance parameter) relative to the ratio itself (larger: the
+        likelihood is flat along it).
     """
 
     bootstrap_resamples: int = 1999
@@ -281,8 +286,9 @@ class StatisticsOptions:
     confidence_level: float = 0.95
     significance_level: float = 0.05
     min_animals_with_repeats: int = 3
-    variance_boundary_share: float = 1e-4
+    variance_boundary_share: float = 1e-6
     max_hessian_condition: float = 1e8
+    max_group_variance_relative_se: float = 10.0
 
 
 def statistics_options(settings) -> StatisticsOptions:
@@ -324,6 +330,7 @@ class MixedDiagnostics:
     group_variance_on_boundary: bool | None
     residual_variance_on_boundary: bool | None
     hessian_condition: float
+    group_variance_relative_se: float
     n_animals_repeated: int
 
 
@@ -387,11 +394,21 @@ def _statsmodels_mixed_fit(x: np.ndarray, y: np.ndarray, groups: np.ndarray, opt
     group_var = float(np.asarray(fit.cov_re)[0, 0])
     residual_var = float(fit.scale)
     total = max(group_var + residual_var, 1e-300)
-    eigen = np.linalg.eigvalsh(-0.5 * (hessian + hessian.T))
-    if np.all(np.isfinite(eigen)) and eigen.min() > 0:
-        condition = float(eigen.max() / eigen.min())
-    else:
-        condition = float("inf")
+    information = -0.5 * (hessian + hessian.T)
+    diagonal = np.diag(information)
+    condition = float("inf")
+    relative_se = float("inf")
+    if np.all(np.isfinite(information)) and np.all(diagonal > 0):
+        # scale-free: the information matrix in units of each parameter's curvature
+        scaled = information / np.sqrt(np.outer(diagonal, diagonal))
+        eigen = np.linalg.eigvalsh(scaled)
+        if eigen.min() > 0:
+            condition = float(eigen.max() / eigen.min())
+            # the Hessian's variance parameter is the ratio between-animal / residual
+            # variance (statsmodels profiles the residual variance out); its relative s.e.
+            ratio = float(np.asarray(fit.params_object.cov_re)[0, 0])
+            ratio_se = float(np.sqrt(np.linalg.inv(information)[-1, -1]))
+            relative_se = ratio_se / max(ratio, 1e-300)
     slope = float(fit.fe_params[1]) * sy / sx
     estimates = {
         "slope": slope,
@@ -404,6 +421,7 @@ def _statsmodels_mixed_fit(x: np.ndarray, y: np.ndarray, groups: np.ndarray, opt
         "group": group_var / total < options.variance_boundary_share,
         "residual": residual_var / total < options.variance_boundary_share,
         "condition": condition,
+        "relative_se": relative_se,
     }
     return estimates, checks
 
@@ -437,8 +455,9 @@ def fit_regression(
         ``too_few_points`` (n < 3), ``too_few_animals`` (< 2), ``not_identifiable``
         (one observation per animal: the random intercept is the residual itself; no
         mixed fit), ``failed`` (a linear-algebra error), ``not_converged``,
-        ``singular_hessian`` (the log-likelihood's Hessian not negative definite or worse
-        conditioned than ``max_hessian_condition``), ``boundary`` (the between-animal or
+        ``singular_hessian`` (the log-likelihood's Hessian not negative definite, worse
+        conditioned than ``max_hessian_condition``, or flat along the between-animal
+        variance: its s.e. above ``max_group_variance_relative_se`` times the estimate), ``boundary`` (the between-animal or
         the residual variance below ``variance_boundary_share`` of the total) and
         ``few_repeated_animals`` (fewer than ``min_animals_with_repeats`` animals with
         ≥ 2 observations). Each check is also a column of :func:`regression_table`. The numbers of a fit that is not ``ok`` are still
@@ -473,7 +492,7 @@ def fit_regression(
         ),
         nan,
     )
-    diagnostics = MixedDiagnostics(None, None, None, nan, n_repeated)
+    diagnostics = MixedDiagnostics(None, None, None, nan, nan, n_repeated)
     resamples = 0
     x = clean[predictor].to_numpy(dtype=float)
     y = clean[response].to_numpy(dtype=float)
@@ -518,11 +537,15 @@ def fit_regression(
                     checks["group"],
                     checks["residual"],
                     checks["condition"],
+                    checks["relative_se"],
                     n_repeated,
                 )
                 if not checks["converged"]:
                     status = "not_converged"
-                elif not checks["condition"] <= options.max_hessian_condition:
+                elif not (
+                    checks["condition"] <= options.max_hessian_condition
+                    and checks["relative_se"] <= options.max_group_variance_relative_se
+                ):
                     status = "singular_hessian"
                 elif checks["group"] or checks["residual"]:
                     status = "boundary"
@@ -624,6 +647,7 @@ def regression_table(
                 "mixed_group_var_boundary": d.group_variance_on_boundary,
                 "mixed_residual_var_boundary": d.residual_variance_on_boundary,
                 "mixed_hessian_condition": d.hessian_condition,
+                "mixed_group_var_relative_se": d.group_variance_relative_se,
                 "bootstrap_resamples": fit.bootstrap_resamples,
             }
         )

@@ -151,3 +151,80 @@ def test_mixed_model_is_not_identifiable_with_one_observation_per_animal():
     fit = stats.fit_regression(data, "k_hat", "gr", level="trial")
     assert fit.mixed_status == "not_identifiable"
     assert np.isnan(fit.mixed_slope) and np.isfinite(fit.slope)
+
+
+def test_mixed_fit_with_two_repeated_animals_is_not_ok_and_says_why():
+    # the bundled examples' shape: 6 trials, 4 animals, two of them with one trial only
+    data = pd.DataFrame(
+        {
+            "animal_id": ["A", "B", "C", "D", "A", "B"],
+            "gr": [1.66, 1.77, 2.15, 1.22, 1.74, 1.69],
+            "psi": [1.605, 1.311, 1.597, 1.250, 1.585, 1.333],
+        }
+    )
+    fit = stats.fit_regression(data, "psi", "gr", level="trial")
+    assert fit.mixed_status != "ok"
+    assert fit.diagnostics.n_animals_repeated == 2
+    assert 0 < fit.mixed_p_value <= 1 and fit.mixed_p_value >= 1 / 1000
+
+
+def test_mixed_fit_of_well_posed_data_is_ok_with_its_checks_recorded():
+    rng = np.random.default_rng(11)
+    groups = np.repeat(np.arange(10), 6)
+    x = rng.normal(size=60) + rng.normal(size=10)[groups]
+    y = 2.0 + 0.8 * x + rng.normal(0, 1.0, 10)[groups] + rng.normal(0, 0.5, 60)
+    data = pd.DataFrame({"animal_id": groups.astype(str), "gr": x, "k_hat": y})
+    fit = stats.fit_regression(data, "k_hat", "gr", level="step")
+    assert fit.mixed_status == "ok"
+    assert fit.diagnostics.converged and not fit.diagnostics.group_variance_on_boundary
+    assert fit.mixed_slope_ci_low < 0.8 < fit.mixed_slope_ci_high
+    assert fit.slope_ci_low < fit.slope < fit.slope_ci_high
+    assert fit.mixed_p_value < 0.01 and fit.mixed_p_lrt < 0.01
+
+
+def test_mixed_fit_with_no_between_animal_variance_is_on_its_boundary():
+    rng = np.random.default_rng(12)
+    groups = np.repeat(np.arange(8), 6)
+    x = rng.normal(size=48)
+    y = 0.5 * x + rng.normal(0, 1.0, 48)
+    y -= np.bincount(groups, y - 0.5 * x)[groups] / 6  # every animal's mean residual is 0
+    data = pd.DataFrame({"animal_id": groups.astype(str), "gr": x, "k_hat": y})
+    fit = stats.fit_regression(data, "k_hat", "gr", level="step")
+    # at the boundary the likelihood is also flat: either check may fail first
+    assert fit.mixed_status in {"boundary", "singular_hessian"}
+    assert fit.diagnostics.group_variance_on_boundary
+
+
+def test_bootstraps_are_reproducible_with_the_seed_and_change_with_it():
+    rng = np.random.default_rng(13)
+    groups = np.repeat(np.arange(6), 4)
+    x = rng.normal(size=24)
+    data = pd.DataFrame(
+        {
+            "animal_id": groups.astype(str),
+            "gr": x,
+            "k_hat": x + rng.normal(size=6)[groups] + rng.normal(size=24),
+        }
+    )
+    first = stats.fit_regression(data, "k_hat", "gr", level="step")
+    again = stats.fit_regression(data, "k_hat", "gr", level="step")
+    other = stats.fit_regression(
+        data, "k_hat", "gr", level="step", options=stats.StatisticsOptions(seed=1)
+    )
+    assert (first.slope_ci_low, first.mixed_p_value) == (again.slope_ci_low, again.mixed_p_value)
+    assert first.slope_ci_low != other.slope_ci_low
+
+
+def test_disagreement_between_ols_and_mixed_slopes_is_written_as_a_sentence(tmp_path):
+    # confounded data as above: OLS slope negative, within-animal slope positive
+    rng = np.random.default_rng(7)
+    animals = np.repeat(np.arange(8), 12)
+    gr = animals + rng.uniform(-0.5, 0.5, animals.size)
+    k_hat = gr - 3.0 * animals + rng.normal(0, 0.3, animals.size)
+    regressions = stats.regression_table(
+        pd.DataFrame(),
+        pd.DataFrame({"animal_id": animals.astype(str), "gr": gr, "k_hat": k_hat}),
+        pairs=(("k_hat", "gr"),),
+    )
+    notes = stats.disagreement_notes(regressions)
+    assert len(notes) == 1 and "disagree in sign" in notes[0]
