@@ -1,0 +1,264 @@
+"""Self-consistency diagnostics: how far a stance departs from the template's assumptions.
+
+The spring-mass template (Andrada et al. 2013, sections 2.1.4 and 2.2) assumes that the
+ground reaction force acts along the virtual leg (foot point → CoM), that the leg is a
+linear spring (the force–length curve is one straight line, loaded and unloaded alike,
+so it closes), and that the kinematic CoM and the force-integrated CoM are one point.
+A wrong trial description shows as a departure from these: a misplaced segment CoM
+tilts the virtual leg away from the force and moves the point the lines of action
+meet; a wrong mass or bias bends the fused CoM away from the kinematic one. Each
+function here measures one departure over a stance's samples; :func:`exceeded` compares
+the measures with thresholds (the settings' ``[diagnostics]``). A real bird departs
+from the template too (its GRF lines may meet above the CoM, a virtual pivot), so a
+measure beyond its threshold is a warning, not a rejection.
+
+Every function takes plain arrays in the lab frame (x forward, y up; m, N) and works in
+the sagittal (x, y) plane, the template's plane.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _sagittal(values: np.ndarray) -> np.ndarray:
+    return np.asarray(values, dtype=float)[..., :2]
+
+
+def grf_leg_angle_deg(grf: np.ndarray, com: np.ndarray, foot: np.ndarray) -> np.ndarray:
+    """Signed angle from the virtual leg (foot → CoM) to the GRF, per sample, in degrees.
+
+    Parameters
+    ----------
+    grf : ndarray, shape (n, 2) or (n, 3)
+        Ground reaction force of the stance leg (N), lab frame.
+    com, foot : ndarray, shape (n, 2) or (n, 3)
+        CoM and the leg's foot point (m).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Positive when the force is rotated counter-clockwise (in the x–y plane) from the
+        leg, in (−180°, 180°]; 0 for a force along the leg as the template assumes.
+
+    Examples
+    --------
+    >>> grf = np.array([[0.0, 1.0], [1.0, 1.0]])
+    >>> com = np.array([[0.0, 0.1], [0.0, 0.1]])
+    >>> foot = np.zeros((2, 2))
+    >>> grf_leg_angle_deg(grf, com, foot).round(6)
+    array([  0., -45.])
+    """
+    force = _sagittal(grf)
+    leg = _sagittal(com) - _sagittal(foot)
+    cross = leg[:, 0] * force[:, 1] - leg[:, 1] * force[:, 0]
+    dot = np.sum(leg * force, axis=1)
+    return np.degrees(np.arctan2(cross, dot))
+
+
+@dataclass(frozen=True)
+class GrfLegAngle:
+    """The GRF–virtual-leg angle over single support: its RMS and its value at midstance (°)."""
+
+    rms_deg: float
+    midstance_deg: float
+
+
+def grf_leg_angle_summary(
+    time: np.ndarray,
+    angle_deg: np.ndarray,
+    single_support: np.ndarray,
+    *,
+    midstance_s: float,
+) -> GrfLegAngle:
+    """RMS of the angle over the single-support samples and its value at ``midstance_s``.
+
+    The value at midstance is interpolated linearly in time; NaN when midstance lies
+    outside the samples or single support is empty.
+    """
+    mask = np.asarray(single_support, dtype=bool) & np.isfinite(angle_deg)
+    if not mask.any():
+        return GrfLegAngle(float("nan"), float("nan"))
+    rms = float(np.sqrt(np.mean(angle_deg[mask] ** 2)))
+    t = np.asarray(time, dtype=float)[mask]
+    if not np.isfinite(midstance_s) or midstance_s < t[0] or midstance_s > t[-1]:
+        return GrfLegAngle(rms, float("nan"))
+    return GrfLegAngle(rms, float(np.interp(midstance_s, t, angle_deg[mask])))
+
+
+@dataclass(frozen=True)
+class ForcePointOffset:
+    """Where the GRF lines of action meet, relative to the kinematic CoM, in the trunk's frame (m).
+
+    ``along_m`` is positive towards the head along the trunk axis, ``across_m``
+    positive above it (the axis rotated by +90° in the x–y plane, upwards for a bird
+    running towards +x). ``rms_distance_m`` is the lines' weighted RMS distance from
+    the point: small when they really meet in one point.
+    """
+
+    along_m: float
+    across_m: float
+    rms_distance_m: float
+
+
+def grf_meeting_point(
+    grf: np.ndarray,
+    cop: np.ndarray,
+    com: np.ndarray,
+    trunk_axis: np.ndarray,
+    mask: np.ndarray,
+) -> ForcePointOffset:
+    """The point the GRF lines of action point to, in a CoM-centred, trunk-aligned frame.
+
+    Each sample's line passes through the CoP along the GRF. In the frame that moves
+    with the kinematic CoM and turns with the trunk, the point minimizing the
+    force-weighted sum of squared distances to all lines has the closed form
+    ``q = (Σ wᵢ Pᵢ)⁻¹ Σ wᵢ Pᵢ cᵢ`` with ``Pᵢ = I − uᵢuᵢᵀ`` (uᵢ the unit force, cᵢ the CoP,
+    wᵢ = |Fᵢ|, so the low, noisy forces near TD and TO count little). In the template
+    it is the CoM (q = 0); a virtual pivot point above the CoM gives ``across_m > 0``
+    (Maus et al. 2010).
+
+    Parameters
+    ----------
+    grf, cop, com : ndarray, shape (n, 2) or (n, 3)
+        Force (N), its point of application and the kinematic CoM (m), lab frame.
+    trunk_axis : ndarray, shape (n, 2) or (n, 3)
+        Direction of the trunk (tail → head), any length.
+    mask : ndarray of bool, shape (n,)
+        The samples to use (single support of one leg; finite CoP).
+
+    Returns
+    -------
+    ForcePointOffset
+        NaN when fewer than two usable samples or the lines are parallel.
+    """
+    force = _sagittal(grf)
+    axis = _sagittal(trunk_axis)
+    axis_norm = np.linalg.norm(axis, axis=1)
+    weight = np.linalg.norm(force, axis=1)
+    rel = _sagittal(cop) - _sagittal(com)
+    use = (
+        np.asarray(mask, dtype=bool)
+        & np.all(np.isfinite(rel), axis=1)
+        & np.all(np.isfinite(force), axis=1)
+        & (axis_norm > 0)
+        & (weight > 0)
+    )
+    nan = float("nan")
+    if use.sum() < 2:
+        return ForcePointOffset(nan, nan, nan)
+    e_along = axis[use] / axis_norm[use, None]
+    e_across = np.column_stack([-e_along[:, 1], e_along[:, 0]])
+    w = weight[use]
+
+    def to_trunk(v: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.sum(v * e_along, 1), np.sum(v * e_across, 1)])
+
+    c = to_trunk(rel[use])
+    u = to_trunk(force[use]) / w[:, None]
+    projector = np.eye(2)[None, :, :] - u[:, :, None] * u[:, None, :]
+    a = np.einsum("i,ijk->jk", w, projector)
+    b = np.einsum("i,ijk,ik->j", w, projector, c)
+    if np.linalg.cond(a) > 1e12:
+        return ForcePointOffset(nan, nan, nan)
+    q = np.linalg.solve(a, b)
+    distances = np.einsum("ijk,ik->ij", projector, q[None, :] - c)
+    rms = float(np.sqrt(np.sum(w * np.sum(distances**2, 1)) / np.sum(w)))
+    return ForcePointOffset(float(q[0]), float(q[1]), rms)
+
+
+@dataclass(frozen=True)
+class ForceLengthLoop:
+    """The force–length curve of one stance against a linear spring.
+
+    Attributes
+    ----------
+    length_change : float
+        |l_TD − l_TO| / l0: an open loop (the template's leg returns to its length).
+    spring_k_n_m, spring_rest_length_m : float
+        Least-squares line ``F = k (l_rest − l)`` through the stance's samples.
+    spring_residual : float
+        RMS residual of that line relative to the peak force (0 for a linear spring).
+    """
+
+    length_change: float
+    spring_k_n_m: float
+    spring_rest_length_m: float
+    spring_residual: float
+
+
+def force_length_loop(length_m: np.ndarray, force_n: np.ndarray) -> ForceLengthLoop:
+    """Loop closure and the linear-spring fit of a stance's leg force against leg length.
+
+    Parameters
+    ----------
+    length_m : ndarray, shape (n,)
+        Virtual-leg length over the stance, TD first and TO last (m).
+    force_n : ndarray, shape (n,)
+        Leg force over the same samples (N): the GRF's magnitude or its component along
+        the leg.
+
+    Returns
+    -------
+    ForceLengthLoop
+        NaN where fewer than three finite samples or the length does not vary.
+
+    Examples
+    --------
+    >>> l = 0.1 - 0.01 * np.sin(np.linspace(0, np.pi, 50))
+    >>> loop = force_length_loop(l, 500.0 * (0.1 - l))
+    >>> round(loop.spring_k_n_m, 6), round(loop.spring_residual, 12), round(loop.length_change, 12)
+    (500.0, 0.0, 0.0)
+    """
+    length = np.asarray(length_m, dtype=float)
+    force = np.asarray(force_n, dtype=float)
+    ok = np.isfinite(length) & np.isfinite(force)
+    nan = float("nan")
+    if ok.sum() < 3 or np.ptp(length[ok]) == 0:
+        return ForceLengthLoop(nan, nan, nan, nan)
+    l_ok, f_ok = length[ok], force[ok]
+    l0 = 0.5 * (l_ok[0] + l_ok[-1])
+    change = abs(l_ok[0] - l_ok[-1]) / l0
+    slope, intercept = np.polyfit(l_ok, f_ok, 1)
+    residual = f_ok - (slope * l_ok + intercept)
+    peak = np.max(np.abs(f_ok))
+    k = -slope
+    rest = intercept / k if k != 0 else nan
+    return ForceLengthLoop(
+        float(change), float(k), float(rest), float(np.sqrt(np.mean(residual**2)) / peak)
+    )
+
+
+def com_residual(fused: np.ndarray, kinematic: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
+    """RMS and largest 3-D distance between the fused and the kinematic CoM over ``mask`` (m)."""
+    diff = np.asarray(fused, dtype=float) - np.asarray(kinematic, dtype=float)
+    distance = np.linalg.norm(diff, axis=1)
+    use = np.asarray(mask, dtype=bool) & np.isfinite(distance)
+    if not use.any():
+        return float("nan"), float("nan")
+    return float(np.sqrt(np.mean(distance[use] ** 2))), float(np.max(distance[use]))
+
+
+def exceeded(values: Mapping[str, float], thresholds: Mapping[str, float]) -> list[str]:
+    """The warnings for the measures beyond their thresholds, as ``"name = value > threshold"``.
+
+    A measure is compared by its absolute value with the threshold of the same name
+    (``values`` without a threshold, and NaN values, are not judged).
+
+    Examples
+    --------
+    >>> exceeded({"grf_leg_angle_rms_deg": 12.0, "loop_length_change": 0.01},
+    ...          {"grf_leg_angle_rms_deg": 8.0, "loop_length_change": 0.03})
+    ['grf_leg_angle_rms_deg = 12 > 8']
+    """
+    warnings = []
+    for name, value in values.items():
+        limit = thresholds.get(name)
+        if limit is None or not np.isfinite(value):
+            continue
+        if abs(value) > limit:
+            warnings.append(f"{name} = {abs(value):.3g} > {limit:g}")
+    return warnings
