@@ -262,3 +262,95 @@ def exceeded(values: Mapping[str, float], thresholds: Mapping[str, float]) -> li
         if abs(value) > limit:
             warnings.append(f"{name} = {abs(value):.3g} > {limit:g}")
     return warnings
+
+
+def trunk_axis(markers: list[np.ndarray]) -> np.ndarray:
+    """The trunk's direction per sample: its markers' principal axis in the x–y plane, forward.
+
+    Parameters
+    ----------
+    markers : list of ndarray, each shape (n, 3)
+        The trunk markers (m). With fewer than two, or where they are not all finite,
+        the lab's x axis (the direction of travel) stands in.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        Unit vectors, each with a non-negative x component (pointing forward).
+    """
+    if not markers:
+        raise ValueError("no trunk markers")
+    n = len(markers[0])
+    axis = np.tile([1.0, 0.0], (n, 1))
+    if len(markers) < 2:
+        return axis
+    points = np.stack([_sagittal(m) for m in markers], axis=1)  # (n, k, 2)
+    ok = np.all(np.isfinite(points), axis=(1, 2))
+    centred = points[ok] - points[ok].mean(axis=1, keepdims=True)
+    scatter = np.einsum("nki,nkj->nij", centred, centred)
+    _, vectors = np.linalg.eigh(scatter)
+    principal = vectors[:, :, -1]
+    principal *= np.where(principal[:, :1] < 0, -1.0, 1.0)
+    axis[ok] = principal
+    return axis
+
+
+@dataclass(frozen=True)
+class StanceDiagnostics:
+    """The self-consistency measures of one stance, named as the columns of ``steps.csv``."""
+
+    grf_leg_angle_rms_deg: float
+    grf_leg_angle_midstance_deg: float
+    grf_point_along_m: float
+    grf_point_across_m: float
+    grf_point_rms_distance_m: float
+    loop_length_change: float
+    spring_residual: float
+
+    def as_row(self) -> dict[str, float]:
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+
+def stance_diagnostics(
+    time: np.ndarray,
+    *,
+    grf: np.ndarray,
+    cop: np.ndarray,
+    foot: np.ndarray,
+    com: np.ndarray,
+    trunk_direction: np.ndarray,
+    stance: np.ndarray,
+    single_support: np.ndarray,
+    midstance_s: float,
+) -> StanceDiagnostics:
+    """Every per-stance measure of this module for one leg's stance.
+
+    Parameters
+    ----------
+    time : ndarray, shape (n,)
+        Sample times (s).
+    grf, cop, foot, com : ndarray, shape (n, 3)
+        The leg's plate force (N) and CoP (m, NaN where invalid), its foot point and the
+        (fused) CoM (m).
+    trunk_direction : ndarray, shape (n, 2) or (n, 3)
+        From :func:`trunk_axis`.
+    stance, single_support : ndarray of bool, shape (n,)
+        The leg's stance on its plate, and the samples where it is the only contact.
+    midstance_s : float
+        The stance's midstance (s).
+    """
+    angle = grf_leg_angle_deg(grf, com, foot)
+    summary = grf_leg_angle_summary(time, angle, single_support, midstance_s=midstance_s)
+    valid_cop = np.all(np.isfinite(_sagittal(cop)), axis=1)
+    point = grf_meeting_point(grf, cop, com, trunk_direction, single_support & valid_cop)
+    length = np.linalg.norm(_sagittal(com) - _sagittal(foot), axis=1)
+    loop = force_length_loop(length[stance], np.linalg.norm(_sagittal(grf), axis=1)[stance])
+    return StanceDiagnostics(
+        grf_leg_angle_rms_deg=summary.rms_deg,
+        grf_leg_angle_midstance_deg=summary.midstance_deg,
+        grf_point_along_m=point.along_m,
+        grf_point_across_m=point.across_m,
+        grf_point_rms_distance_m=point.rms_distance_m,
+        loop_length_change=loop.length_change,
+        spring_residual=loop.spring_residual,
+    )

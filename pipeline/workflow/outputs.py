@@ -59,6 +59,13 @@ STEP_COLUMNS = [
     "kinematics_cutoff_hz",
     "filter_order",
     "filter_effective_order",
+    "grf_leg_angle_rms_deg",
+    "grf_leg_angle_midstance_deg",
+    "grf_point_along_m",
+    "grf_point_across_m",
+    "grf_point_rms_distance_m",
+    "loop_length_change",
+    "spring_residual",
 ]
 
 TRIAL_COLUMNS = [
@@ -105,6 +112,7 @@ TRIAL_COLUMNS = [
     "residual_kinematics_cutoff_hz",
     "mirrored",
     "settings_digest",
+    "diagnostic_warnings",
 ]
 
 FAILED_COLUMNS = ["trial_dir", "trial_id", "error"]

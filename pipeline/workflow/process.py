@@ -29,6 +29,7 @@ from pipeline.errors import DataError
 from pipeline.io.segment_table import load_segment_table
 from pipeline.method import com as com_stage
 from pipeline.method import criteria as criteria_stage
+from pipeline.method import diagnostics as diagnostics_stage
 from pipeline.method import energy as energy_stage
 from pipeline.method import events as events_stage
 from pipeline.method import legs as legs_stage
@@ -303,6 +304,18 @@ def _fuse_com(
     return kinematic, fusion, quality
 
 
+def _trunk_direction(landmarks: Mapping[str, np.ndarray], n_samples: int) -> np.ndarray:
+    """The trunk axis per sample from the trunk markers (the lab x axis without two of them)."""
+    if "trunk" in landmarks:
+        trunk = np.asarray(landmarks["trunk"])
+        markers = [trunk[:, j] for j in range(trunk.shape[1])] if trunk.ndim == 3 else [trunk]
+    else:
+        markers = [v for k, v in sorted(landmarks.items()) if k.startswith("trunk_")]
+    if not markers:
+        return np.tile([1.0, 0.0], (n_samples, 1))
+    return diagnostics_stage.trunk_axis(markers)
+
+
 def _touchdown_angles(
     time: np.ndarray,
     stances: Stances,
@@ -349,7 +362,8 @@ def process_signals(
     meta : TrialMeta
         Ids, body mass, plate geometry, segment table.
     settings : Settings or mapping
-        Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``.
+        Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``,
+        ``diagnostics``.
 
     Returns
     -------
@@ -368,6 +382,9 @@ def process_signals(
     g = float(settings["com"]["gravity_m_s2"])
     mass = float(meta.body_mass_kg)
     warnings: list[str] = []
+    # departures from the template's assumptions: warnings of their own column, which
+    # never reject a trial (pipeline/method/diagnostics.py)
+    diagnostic_warnings: list[str] = []
     _check_signals(forces, kinematics, meta)
     time = kinematics.time
     filtered = _filter_signals(forces, kinematics, meta, settings["filter"])
@@ -418,6 +435,11 @@ def process_signals(
         settings,
         {**quality, **filtered.columns},
         warnings,
+        trunk_direction=_trunk_direction(landmarks, time.size),
+        diagnostic_warnings=diagnostic_warnings,
+    )
+    diagnostic_warnings += diagnostics_stage.exceeded(
+        {"com_residual_rms_m": quality["com_fused_kinematic_rms_m"]}, settings["diagnostics"]
     )
 
     # -- angles at the second plate's TD and their courses before it
@@ -452,6 +474,7 @@ def process_signals(
         filtered=filtered,
         settings_digest=settings_digest(settings),
     )
+    trial_row["diagnostic_warnings"] = "; ".join(diagnostic_warnings)
     series = series_frame(
         time,
         count,

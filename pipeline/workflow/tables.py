@@ -19,6 +19,7 @@ import pandas as pd
 from pipeline.io.segment_table import SegmentTable
 from pipeline.method import com as com_stage
 from pipeline.method import criteria as criteria_stage
+from pipeline.method import diagnostics as diagnostics_stage
 from pipeline.method import events as events_stage
 from pipeline.method import legs as legs_stage
 from pipeline.method import params as params_stage
@@ -112,11 +113,17 @@ def step_rows(
     settings: Settings,
     extra_columns: dict[str, Any],
     warnings: list[str],
+    *,
+    trunk_direction: np.ndarray | None = None,
+    diagnostic_warnings: list[str] | None = None,
 ) -> tuple[list[dict[str, Any]], list[params_stage.StanceParameters], list[float]]:
     """Per-stance parameters (section 2.1.4) and the rows of ``steps.csv``.
 
     Returns the rows, the :class:`~pipeline.method.params.StanceParameters` of the
     two stances in time order, and each stance's CoP distance outside its plate (m).
+    With ``trunk_direction`` (:func:`pipeline.method.diagnostics.trunk_axis`) each row
+    also gets the stance's self-consistency measures, and the ones beyond the settings'
+    ``[diagnostics]`` thresholds are appended to ``diagnostic_warnings``.
     """
     steps = []
     stance_params = []
@@ -148,6 +155,24 @@ def step_rows(
             outside = math.nan
         cop_outside.append(outside)
         check = stances.checks[i]
+        measures = {}
+        if trunk_direction is not None:
+            measures = diagnostics_stage.stance_diagnostics(
+                time,
+                grf=force_arrays[i],
+                cop=cops[i],
+                foot=feet[i],
+                com=fusion.fused,
+                trunk_direction=trunk_direction,
+                stance=contact.covers(time),
+                single_support=single,
+                midstance_s=p.midstance_s,
+            ).as_row()
+            if diagnostic_warnings is not None:
+                diagnostic_warnings += [
+                    f"plate {plate.id}: {w}"
+                    for w in diagnostics_stage.exceeded(measures, settings["diagnostics"])
+                ]
         steps.append(
             {
                 "trial_id": meta.trial_id,
@@ -159,6 +184,7 @@ def step_rows(
                 "touchdown_check_ok": check.within_tolerance,
                 "cop_outside_m": outside,
                 **extra_columns,
+                **measures,
             }
         )
         if p.status != params_stage.STATUS_OK:

@@ -1068,3 +1068,28 @@ def test_alternative_settings_give_the_same_spring_parameters(processed, overrid
         assert other.trial["phase_shift_deg"] == pytest.approx(
             base.trial["phase_shift_deg"] / 2, abs=1e-9
         )
+
+
+def test_correct_description_passes_the_self_consistency_diagnostics(processed):
+    result, _ = processed
+    for row in result.steps:
+        assert abs(row["grf_point_along_m"]) < 0.001
+        assert row["grf_leg_angle_rms_deg"] < 2.0
+        assert row["loop_length_change"] < 0.01
+    assert result.trial["diagnostic_warnings"] == ""
+
+
+def test_trunk_com_misplaced_10_mm_forward_is_found_behind_it_and_warned_about():
+    # the segment table puts the CoM 10 mm from the trunk markers' centroid towards
+    # trunk_1 (20.6 mm away, along the trunk axis); the forces still point at the true CoM
+    forces, kinematics, meta, _ = GAIT
+    fraction = 0.010 / math.hypot(0.02, 0.005)
+    table = SegmentTable((Segment("trunk", "trunk", "trunk_1", 1.0, fraction),), "misplaced")
+    misplaced = TrialMeta(meta.trial_id, meta.animal_id, meta.body_mass_kg, meta.plates, table)
+    result = process_signals(forces, kinematics, misplaced, settings=TEST_SETTINGS)
+    for row in result.steps:
+        assert row["grf_point_along_m"] == pytest.approx(-0.010, abs=0.0015)
+        assert abs(row["grf_point_across_m"]) < 0.002
+    assert "grf_point_along_m" in result.trial["diagnostic_warnings"]
+    # a warning, not a rejection, and none of the trial's other warnings
+    assert "grf_point" not in result.trial["warnings"]
