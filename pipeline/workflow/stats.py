@@ -286,7 +286,7 @@ class StatisticsOptions:
     confidence_level: float = 0.95
     significance_level: float = 0.05
     min_animals_with_repeats: int = 3
-    variance_boundary_share: float = 1e-6
+    variance_boundary_share: float = 1e-5
     max_hessian_condition: float = 1e8
     max_group_variance_relative_se: float = 10.0
 

@@ -158,12 +158,15 @@ def test_mixed_fit_with_two_repeated_animals_is_not_ok_and_says_why():
     data = pd.DataFrame(
         {
             "animal_id": ["A", "B", "C", "D", "A", "B"],
-            "gr": [1.66, 1.77, 2.15, 1.22, 1.74, 1.69],
-            "psi": [1.605, 1.311, 1.597, 1.250, 1.585, 1.333],
+            "gr": [1.658197, 1.773059, 2.149920, 1.219272, 1.738321, 1.687732],
+            "psi": [1.604769, 1.311072, 1.596504, 1.250414, 1.585113, 1.332988],
         }
     )
     fit = stats.fit_regression(data, "psi", "gr", level="trial")
-    assert fit.mixed_status != "ok"
+    # one within-animal degree of freedom is left for the residual, which the REML fit
+    # drives to zero; that is what made the Wald p-value 0.0
+    assert fit.mixed_status == "boundary"
+    assert fit.diagnostics.residual_variance_on_boundary
     assert fit.diagnostics.n_animals_repeated == 2
     assert 0 < fit.mixed_p_value <= 1 and fit.mixed_p_value >= 1 / 1000
 
