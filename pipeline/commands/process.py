@@ -20,6 +20,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", required=True, metavar="DIR", help="output folder (created if needed)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    parser.add_argument(
+        "--lab",
+        metavar="FILE",
+        help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
+    )
     add_execution_arguments(parser)
 
 
@@ -32,6 +37,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         args.trials,
         settings=settings,
         out_dir=args.out,
+        lab=args.lab,
         progress=not args.quiet,
         **execution_from_args(args),
     )

@@ -30,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_execution_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--lab",
+        metavar="FILE",
+        help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -42,6 +47,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         Path(args.out),
         settings=settings,
         map_path=args.map,
+        lab=args.lab,
         check_figures=not args.no_check_figures,
         progress=not args.quiet,
         **execution,

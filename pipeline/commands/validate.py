@@ -17,6 +17,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TRIAL_DIR",
         help="a trial folder or a folder of trial folders",
     )
+    parser.add_argument(
+        "--lab",
+        metavar="FILE",
+        help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
+    )
+    parser.add_argument(
+        "--show",
+        action="store_true",
+        help="print each trial's resolved description, every key with the file and key it came from",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -24,8 +34,10 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: `groundrun --help` does not load the readers, pandas and SciPy
     from pipeline.workflow.validate import validate_roots
 
+    if args.show:
+        return _show(args)
     failed = False
-    for report in validate_roots(args.trial_dirs, settings):
+    for report in validate_roots(args.trial_dirs, settings, lab=args.lab):
         if report.root_error is not None:
             print(f"error: {report.root_error}")
             failed = True
@@ -39,4 +51,32 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             print(f"FAILED {report.path}: {len(report.problems)} problem(s)")
         else:
             print(f"OK {report.path}")
+    return 1 if failed else 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    """``--show``: the resolved description of each trial folder, keys with their origins."""
+    # deferred, like the workflow above
+    from pipeline.errors import DataError
+    from pipeline.trial import find_trials, resolve_trial
+    from pipeline.trial.lab import describe_origins
+
+    failed = False
+    for root in args.trial_dirs:
+        try:
+            trial_dirs = find_trials(root)
+        except DataError as exc:
+            print(f"error: {exc}")
+            failed = True
+            continue
+        for trial_dir in trial_dirs:
+            resolved, problems = resolve_trial(trial_dir, lab=args.lab)
+            print(f"# trial {trial_dir}")
+            for problem in problems:
+                print(f"error: {problem}")
+            if resolved is None:
+                failed = True
+                continue
+            for line in describe_origins(resolved):
+                print(line)
     return 1 if failed else 0

@@ -25,7 +25,9 @@ from pipeline.trial.model import (
 )
 
 
-def description_problems(folder: Path, spec: dict[str, Any], source: str) -> list[DataError]:
+def description_problems(
+    folder: Path, spec: dict[str, Any], source: str, *, extra_roots: tuple[Path, ...] = ()
+) -> list[DataError]:
     """Every problem with a parsed ``trial.json``: schema violations first, then the semantic checks.
 
     Parameters
@@ -36,6 +38,8 @@ def description_problems(folder: Path, spec: dict[str, Any], source: str) -> lis
         The parsed ``trial.json``.
     source : str
         Named in the errors.
+    extra_roots : tuple of Path
+        Folders besides ``folder`` that paths may lie in (a lab description's folder).
 
     Returns
     -------
@@ -52,7 +56,7 @@ def description_problems(folder: Path, spec: dict[str, Any], source: str) -> lis
         if isinstance(mass, int | float) and not isinstance(mass, bool) and mass > 0:
             problems.extend(_mass_problems(mass, source))
         return problems
-    return _semantic_problems(folder, spec, source)
+    return _semantic_problems(folder, spec, source, extra_roots)
 
 
 def _mass_problems(mass: float, source: str) -> list[DataError]:
@@ -78,11 +82,13 @@ def _mass_problems(mass: float, source: str) -> list[DataError]:
     return problems
 
 
-def _semantic_problems(folder: Path, spec: dict[str, Any], source: str) -> list[DataError]:
+def _semantic_problems(
+    folder: Path, spec: dict[str, Any], source: str, extra_roots: tuple[Path, ...] = ()
+) -> list[DataError]:
     problems = _mass_problems(spec["body_mass_kg"], source)
     for key, rel in trial_file_paths(spec):
         try:
-            resolve_inside(folder, rel, source=source, key=key)
+            resolve_inside(folder, rel, source=source, key=key, extra_roots=extra_roots)
         except DataError as exc:
             problems.append(exc)
     rotations = [
@@ -109,12 +115,17 @@ def _semantic_problems(folder: Path, spec: dict[str, Any], source: str) -> list[
             )
     signal = spec["forces"]["signal"]
     for i, plate in enumerate(spec["plates"]):
-        problems.extend(_plate_problems(folder, plate, i, signal, source))
+        problems.extend(_plate_problems(folder, plate, i, signal, source, extra_roots))
     return problems
 
 
 def _plate_problems(
-    folder: Path, plate: dict[str, Any], i: int, signal: str, source: str
+    folder: Path,
+    plate: dict[str, Any],
+    i: int,
+    signal: str,
+    source: str,
+    extra_roots: tuple[Path, ...] = (),
 ) -> list[DataError]:
     problems = []
     key = f"plates[{i}]"
@@ -196,7 +207,11 @@ def _plate_problems(
         elif has_file:
             try:
                 path = resolve_inside(
-                    folder, calibration["file"], source=source, key=f"{key}.calibration.file"
+                    folder,
+                    calibration["file"],
+                    source=source,
+                    key=f"{key}.calibration.file",
+                    extra_roots=extra_roots,
                 )
                 read_ati_calibration(path)
             except DataError as exc:

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw
 from pipeline.trial.checks import description_problems
+from pipeline.trial.lab import ResolvedDescription, read_json_object, resolve_description
 from pipeline.trial.model import TRIAL_FILE, Trial, build_trial
 
 
@@ -21,22 +20,59 @@ def read_trial_json(trial_dir: str | os.PathLike) -> tuple[Path, dict[str, Any]]
         raise DataError(trial_dir, "is not a folder")
     if not path.is_file():
         raise DataError(path, "not found (a trial folder holds trial.json)")
+    return folder, read_json_object(path, "a trial folder holds trial.json")
+
+
+def resolve_trial(
+    trial_dir: str | os.PathLike, *, lab: str | os.PathLike | None = None
+) -> tuple[ResolvedDescription | None, list[DataError]]:
+    """``trial.json`` read and resolved against its lab (:mod:`pipeline.trial.lab`), not yet checked.
+
+    Returns
+    -------
+    resolved : ResolvedDescription or None
+        The complete description with each key's origin; None if unusable.
+    problems : list of DataError
+        Problems reading ``trial.json`` or the lab file, or resolving them.
+    """
     try:
-        with open_raw(path, "r", encoding="utf-8") as handle:
-            spec = json.load(handle)
-    except json.JSONDecodeError as exc:
-        raise DataError(
-            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
-        ) from None
-    except UnicodeDecodeError:
-        raise DataError(path, "not UTF-8 text") from None
-    if not isinstance(spec, dict):
-        raise DataError(path, "must hold a JSON object", where="key '(top level)'")
-    return folder, spec
+        folder, spec = read_trial_json(trial_dir)
+    except DataError as exc:
+        return None, [exc]
+    return resolve_description(folder, spec, lab=lab)
 
 
-def trial_problems(trial_dir: str | os.PathLike) -> tuple[Trial | None, list[DataError]]:
+def _attributed(problem: DataError, resolved: ResolvedDescription, source: str) -> DataError:
+    """``problem`` (about a key of the resolved description) re-addressed to the file and key it came from."""
+    where = problem.where or ""
+    if problem.source != source or not where.startswith("key '") or resolved.lab_file is None:
+        return problem
+    key = where[len("key '") : -1]
+    origin = resolved.origin_of(key)
+    if origin is None or origin[0] == source:
+        return problem
+    file, file_key = origin
+    suffix = key[len(resolved_key_prefix(key, resolved)) :]
+    return DataError(file, problem.problem, where=f"key '{file_key}{suffix}'")
+
+
+def resolved_key_prefix(key: str, resolved: ResolvedDescription) -> str:
+    """The longest prefix of ``key`` that has an origin."""
+    probe = key
+    while probe and probe not in resolved.origins:
+        cut = max(probe.rfind("."), probe.rfind("["))
+        probe = probe[:cut] if cut > 0 else ""
+    return probe
+
+
+def trial_problems(
+    trial_dir: str | os.PathLike, *, lab: str | os.PathLike | None = None
+) -> tuple[Trial | None, list[DataError]]:
     """Load a trial and list every problem with ``trial.json`` itself.
+
+    A ``schema_version`` 2 ``trial.json`` is first resolved against its lab
+    description (``lab``: the file given with ``--lab``; see :mod:`pipeline.trial.lab`),
+    and a problem with a key the lab supplied names the lab file and its key.
 
     Returns
     -------
@@ -47,24 +83,31 @@ def trial_problems(trial_dir: str | os.PathLike) -> tuple[Trial | None, list[Dat
         (body mass in grams), non-rotations, bad paths and unreadable
         calibration files. Empty when ``trial`` is usable.
     """
-    try:
-        folder, spec = read_trial_json(trial_dir)
-    except DataError as exc:
-        return None, [exc]
+    resolved, problems = resolve_trial(trial_dir, lab=lab)
+    if resolved is None:
+        return None, problems
+    folder = Path(trial_dir).resolve()
     source = str(folder / TRIAL_FILE)
-    problems = description_problems(folder, spec, source)
+    extra_roots = tuple(r for r in resolved.roots if r != folder)
+    problems = [
+        _attributed(p, resolved, source)
+        for p in description_problems(folder, resolved.spec, source, extra_roots=extra_roots)
+    ]
     if problems:
         return None, problems
-    return build_trial(folder, spec, source), []
+    return build_trial(folder, resolved.spec, source, resolved=resolved), []
 
 
-def load_trial(trial_dir: str | os.PathLike) -> Trial:
+def load_trial(trial_dir: str | os.PathLike, *, lab: str | os.PathLike | None = None) -> Trial:
     """Load and validate one trial folder.
 
     Parameters
     ----------
     trial_dir : str or path-like
         Folder holding ``trial.json``.
+    lab : path-like, optional
+        The lab description given on the command line (``--lab``), used by a
+        ``schema_version`` 2 ``trial.json`` that names none itself.
 
     Returns
     -------
@@ -78,7 +121,7 @@ def load_trial(trial_dir: str | os.PathLike) -> Trial:
         The first problem found, naming the key (see :func:`trial_problems`
         for all of them).
     """
-    trial, problems = trial_problems(trial_dir)
+    trial, problems = trial_problems(trial_dir, lab=lab)
     if problems:
         first = problems[0]
         more = (

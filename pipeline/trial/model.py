@@ -121,6 +121,15 @@ class Trial:
         The corresponding ``trial.json`` sections.
     plates : tuple of PlateSpec
     segment_table : str
+    extra : dict
+        Keys of ``trial.json`` the pipeline does not read (``notes``, ``provenance``).
+    origins : dict of str to (str, str)
+        Each key of the resolved description -> (file, key in that file)
+        (:mod:`pipeline.trial.lab`).
+    lab_file, lab_sha256, session : Path, str, str or None
+        The lab description used, its SHA-256 and the calibration session.
+    extra_roots : tuple of Path
+        Folders besides the trial folder that paths may lie in (the lab file's folder).
     """
 
     trial_dir: Path
@@ -138,6 +147,11 @@ class Trial:
     landmarks: dict[str, Any]
     segment_table: str
     extra: dict[str, Any] = field(default_factory=dict)
+    origins: dict[str, tuple[str, str]] = field(default_factory=dict)
+    lab_file: Path | None = None
+    lab_sha256: str | None = None
+    session: str | None = None
+    extra_roots: tuple[Path, ...] = ()
 
     @property
     def source(self) -> str:
@@ -174,7 +188,9 @@ class Trial:
         DataError
             If the path is absolute or leaves the folder (``..``, symlinks out).
         """
-        return resolve_inside(self.trial_dir, relative, source=self.source, key=key)
+        return resolve_inside(
+            self.trial_dir, relative, source=self.source, key=key, extra_roots=self.extra_roots
+        )
 
     def to_travel_frame(self, vectors: np.ndarray) -> np.ndarray:
         """Rotate lab-frame vectors or points, shape (..., 3), into the travel frame."""
@@ -184,8 +200,18 @@ class Trial:
         return vectors @ MIRROR_ABOUT_Y.T
 
 
-def resolve_inside(folder: Path, relative: str | os.PathLike, *, source: str, key: str) -> Path:
+def resolve_inside(
+    folder: Path,
+    relative: str | os.PathLike,
+    *,
+    source: str,
+    key: str,
+    extra_roots: tuple[Path, ...] = (),
+) -> Path:
     """``folder / relative``, refusing absolute paths and paths that escape ``folder``.
+
+    A path may also lie in one of ``extra_roots`` (the folder of the lab
+    description that supplied it, :mod:`pipeline.trial.lab`).
 
     Examples
     --------
@@ -205,7 +231,8 @@ def resolve_inside(folder: Path, relative: str | os.PathLike, *, source: str, ke
         )
     root = Path(folder).resolve()
     candidate = (root / text).resolve()
-    if candidate != root and root not in candidate.parents:
+    allowed = (root, *(Path(r).resolve() for r in extra_roots))
+    if not any(candidate == r or r in candidate.parents for r in allowed):
         raise DataError(source, f"path {text!r} leaves the trial folder", where=f"key {key!r}")
     return candidate
 
@@ -230,14 +257,20 @@ def plate_geometry_from_corners(corners_m: Any) -> tuple[np.ndarray, np.ndarray]
     return corners.mean(axis=0), size
 
 
-def _build_plate(folder: Path, plate: dict[str, Any], i: int, source: str) -> PlateSpec:
+def _build_plate(
+    folder: Path, plate: dict[str, Any], i: int, source: str, extra_roots: tuple[Path, ...] = ()
+) -> PlateSpec:
     calibration = plate.get("calibration") or {}
     matrix = None
     cal_source = None
     torque_unit = calibration.get("torque_unit", "N·m")
     if calibration.get("file"):
         path = resolve_inside(
-            folder, calibration["file"], source=source, key=f"plates[{i}].calibration.file"
+            folder,
+            calibration["file"],
+            source=source,
+            key=f"plates[{i}].calibration.file",
+            extra_roots=extra_roots,
         )
         matrix, torque_unit = read_ati_calibration(path)
         cal_source = str(path)
@@ -279,8 +312,18 @@ def _build_plate(folder: Path, plate: dict[str, Any], i: int, source: str) -> Pl
     )
 
 
-def build_trial(folder: Path, spec: dict[str, Any], source: str) -> Trial:
-    plates = tuple(_build_plate(folder, plate, i, source) for i, plate in enumerate(spec["plates"]))
+def build_trial(folder: Path, spec: dict[str, Any], source: str, *, resolved: Any = None) -> Trial:
+    """A :class:`Trial` from a checked, resolved description.
+
+    ``resolved`` is the :class:`pipeline.trial.lab.ResolvedDescription` it came
+    from (origins, lab file, session, allowed roots); None for a ``trial.json``
+    read on its own.
+    """
+    extra_roots = tuple(r for r in (resolved.roots if resolved else ()) if r != folder)
+    plates = tuple(
+        _build_plate(folder, plate, i, source, extra_roots)
+        for i, plate in enumerate(spec["plates"])
+    )
     known = {
         "schema_version",
         "trial_id",
@@ -312,4 +355,9 @@ def build_trial(folder: Path, spec: dict[str, Any], source: str) -> Trial:
         landmarks=dict(spec["landmarks"]),
         segment_table=spec["segment_table"],
         extra={k: v for k, v in spec.items() if k not in known},
+        origins=dict(resolved.origins) if resolved else {},
+        lab_file=resolved.lab_file if resolved else None,
+        lab_sha256=resolved.lab_sha256 if resolved else None,
+        session=resolved.session if resolved else None,
+        extra_roots=extra_roots,
     )

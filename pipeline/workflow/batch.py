@@ -32,14 +32,16 @@ from pipeline.workflow.process import TrialResult, process_trial
 
 
 def process_one(
-    trial_dir: str | os.PathLike, settings: Mapping[str, Mapping[str, Any]]
+    trial_dir: str | os.PathLike,
+    settings: Mapping[str, Mapping[str, Any]],
+    lab: str | None = None,
 ) -> tuple[str, TrialResult | str]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
     This is the unit of work a batch sends to its workers.
     """
     try:
-        return "ok", process_trial(trial_dir, settings=settings)
+        return "ok", process_trial(trial_dir, settings=settings, lab=lab)
     except GroundrunError as exc:
         return "failed", str(exc)
     except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
@@ -98,6 +100,7 @@ def process_trials(
     backend: str = "serial",
     workers: int | None = None,
     scheduler: str | None = None,
+    lab: str | os.PathLike | None = None,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -116,6 +119,8 @@ def process_trials(
         processes, default all cores), or on Dask (a LocalCluster of ``workers``
         processes, or the running scheduler at ``scheduler``) — the scan engine's
         backends (:mod:`pipeline.scan.engine`). Results do not depend on it.
+    lab : path-like, optional
+        The lab description (``--lab``) of ``schema_version`` 2 trials that name none.
 
     Returns
     -------
@@ -135,7 +140,9 @@ def process_trials(
         with tqdm(total=len(trial_dirs), desc="trials", unit="trial", disable=not progress) as bar:
             futures = {}
             for i, d in enumerate(trial_dirs):
-                future = executor.submit(process_one, str(d), settings)
+                future = executor.submit(
+                    process_one, str(d), settings, None if lab is None else os.fspath(lab)
+                )
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
                     outcomes[i] = future.result()
@@ -167,6 +174,7 @@ def process_roots(
     backend: str = "serial",
     workers: int | None = None,
     scheduler: str | None = None,
+    lab: str | os.PathLike | None = None,
 ) -> ProcessResult:
     """:func:`process_trials` on every trial folder under ``roots``; a root without any goes to ``failed``.
 
@@ -174,7 +182,7 @@ def process_roots(
     ----------
     roots : iterable of path-like
         Trial folders, or folders of trial folders (``groundrun process TRIALS...``).
-    settings, out_dir, progress, backend, workers, scheduler
+    settings, out_dir, progress, backend, workers, scheduler, lab
         As for :func:`process_trials`.
 
     Returns
@@ -198,6 +206,7 @@ def process_roots(
         backend=backend,
         workers=workers,
         scheduler=scheduler,
+        lab=lab,
     )
     if unreadable:
         extra = pd.DataFrame(

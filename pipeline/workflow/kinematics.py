@@ -83,6 +83,7 @@ def load_trial_kinematics(
     landmarks: Mapping[str, Any],
     *,
     settings: Mapping[str, Mapping[str, Any]],
+    extra_roots: tuple[Path, ...] = (),
 ) -> TimeSeries:
     """Landmark trajectories of one trial in the lab frame (metres).
 
@@ -96,6 +97,9 @@ def load_trial_kinematics(
         ``trial.json``'s ``landmarks`` section: role → marker (or list of markers).
     settings : Settings or mapping
         Uses the ``kinematics`` table (``max_gap_frames``, grid and undistortion keys).
+    extra_roots : tuple of Path
+        Folders besides ``trial_dir`` the files may lie in (a lab description's folder,
+        :attr:`pipeline.trial.Trial.extra_roots`).
 
     Returns
     -------
@@ -143,13 +147,21 @@ def load_trial_kinematics(
             wanted_markers,
             config=config,
             spec_source=spec_source,
+            extra_roots=extra_roots,
             files=files,
             info=info,
         )
         frames_in_file = None
     else:
         points = _read_3d(
-            trial_dir, spec, fmt, rate=rate, unit=unit, spec_source=spec_source, files=files
+            trial_dir,
+            spec,
+            fmt,
+            rate=rate,
+            unit=unit,
+            spec_source=spec_source,
+            extra_roots=extra_roots,
+            files=files,
         )
         unit = points.unit if points.unit is not None else unit
         markers, xyz, frames_in_file = points.markers, points.xyz, points.frames
@@ -299,6 +311,7 @@ def _read_3d(
     rate: float,
     unit: str,
     spec_source: str,
+    extra_roots: tuple[Path, ...] = (),
     files: dict[str, Any],
 ) -> Any:
     """The points of a 3-D export (``points_3d``), by the reader of ``fmt``."""
@@ -320,13 +333,20 @@ def _read_3d(
             f"unknown format {fmt!r} (known: {', '.join(FORMATS)})",
             where="key 'kinematics.format'",
         )
-    path = kinematics_path(trial_dir, spec, "points_3d", spec_source=spec_source)
+    path = kinematics_path(
+        trial_dir, spec, "points_3d", spec_source=spec_source, extra_roots=extra_roots
+    )
     record_file(files, "points_3d", path)
     if fmt == "xmalab3d":
         return POINTS_3D_READERS["xmalab3d"](path)
     if fmt == "dltdv":
         residuals = kinematics_path(
-            trial_dir, spec, "residuals_3d", spec_source=spec_source, required=False
+            trial_dir,
+            spec,
+            "residuals_3d",
+            spec_source=spec_source,
+            extra_roots=extra_roots,
+            required=False,
         )
         if residuals is not None:
             record_file(files, "residuals_3d", residuals)

@@ -72,6 +72,7 @@ def reconstruct_from_2d(
     *,
     config: Mapping[str, Any],
     spec_source: str,
+    extra_roots: tuple[Path, ...] = (),
     files: dict[str, Any],
     info: dict[str, Any],
 ) -> tuple[list[str], np.ndarray, np.ndarray, dict[str, Any]]:
@@ -91,13 +92,20 @@ def reconstruct_from_2d(
     reconstruction : dict
         The provenance record (coefficients, conventions, RMS per marker in px).
     """
-    path = kinematics_path(trial_dir, spec, "points_2d", spec_source=spec_source)
+    path = kinematics_path(
+        trial_dir, spec, "points_2d", spec_source=spec_source, extra_roots=extra_roots
+    )
     record_file(files, "points_2d", path)
     if fmt == "xmalab":
         points = POINTS_2D_READERS["xmalab"](path)
     else:
         offsets = kinematics_path(
-            trial_dir, spec, "offsets", spec_source=spec_source, required=False
+            trial_dir,
+            spec,
+            "offsets",
+            spec_source=spec_source,
+            extra_roots=extra_roots,
+            required=False,
         )
         if offsets is not None:
             record_file(files, "offsets", offsets)
@@ -116,7 +124,14 @@ def reconstruct_from_2d(
 
     image_sizes = _image_sizes(spec, n_cameras, spec_source=spec_source)
     coefficients = _dlt_coefficients(
-        trial_dir, spec, n_cameras, image_sizes, config=config, spec_source=spec_source, files=files
+        trial_dir,
+        spec,
+        n_cameras,
+        image_sizes,
+        config=config,
+        spec_source=spec_source,
+        extra_roots=extra_roots,
+        files=files,
     )
 
     models = _undistortion_models(
@@ -127,6 +142,7 @@ def reconstruct_from_2d(
         image_sizes,
         config=config,
         spec_source=spec_source,
+        extra_roots=extra_roots,
         files=files,
     )
     needs_height = distorted or convention != dlt.DLT_CONVENTION
@@ -241,11 +257,14 @@ def _dlt_coefficients(
     *,
     config: Mapping[str, Any],
     spec_source: str,
+    extra_roots: tuple[Path, ...] = (),
     files: dict[str, Any],
 ) -> np.ndarray:
     """The 11 DLT coefficients per camera (n_cameras, 11): from a DLT file, or from MayaCam calibrations."""
     if spec.get("dlt_coefficients"):
-        dlt_path = kinematics_path(trial_dir, spec, "dlt_coefficients", spec_source=spec_source)
+        dlt_path = kinematics_path(
+            trial_dir, spec, "dlt_coefficients", spec_source=spec_source, extra_roots=extra_roots
+        )
         record_file(files, "dlt_coefficients", dlt_path)
         coefficients = read_dlt_coefficients(dlt_path, n_cameras=n_cameras)
     elif spec.get("camera_calibrations"):
@@ -268,6 +287,7 @@ def _dlt_coefficients(
                 entry,
                 where=f"key 'kinematics.camera_calibrations[{c}]'",
                 spec_source=spec_source,
+                extra_roots=extra_roots,
             )
             record_file(files, f"camera_calibrations[{c}]", cam_path)
             calibration = read_mayacam(
@@ -293,6 +313,7 @@ def _undistortion_models(
     *,
     config: Mapping[str, Any],
     spec_source: str,
+    extra_roots: tuple[Path, ...] = (),
     files: dict[str, Any],
 ) -> list[Any]:
     """One undistortion model per camera (None each when the pixels are not distorted).
@@ -312,7 +333,13 @@ def _undistortion_models(
         )
     if value.get("model_file"):
         return _saved_models(
-            trial_dir, value, n_cameras, image_sizes, spec_source=spec_source, files=files
+            trial_dir,
+            value,
+            n_cameras,
+            image_sizes,
+            spec_source=spec_source,
+            extra_roots=extra_roots,
+            files=files,
         )
     return _fitted_models(
         trial_dir,
@@ -321,6 +348,7 @@ def _undistortion_models(
         image_sizes,
         config=config,
         spec_source=spec_source,
+        extra_roots=extra_roots,
         files=files,
     )
 
@@ -332,6 +360,7 @@ def _saved_models(
     image_sizes: list[tuple[int, int] | None],
     *,
     spec_source: str,
+    extra_roots: tuple[Path, ...] = (),
     files: dict[str, Any],
 ) -> list[Any]:
     """The models of ``undistortion.model_file``, one per camera."""
@@ -346,7 +375,12 @@ def _saved_models(
         if not isinstance(entry, str):
             raise DataError(spec_source, f"must be a path, got {entry!r}", where=f"key '{key}'")
         model_path = resolve_path(
-            trial_dir, entry, where=f"key '{key}'", spec_source=spec_source, inside=False
+            trial_dir,
+            entry,
+            where=f"key '{key}'",
+            spec_source=spec_source,
+            extra_roots=extra_roots,
+            inside=False,
         )
         record_file(files, f"undistortion.model_file[{c}]", model_path)
         digest = files[f"undistortion.model_file[{c}]"]["sha256"]
@@ -367,6 +401,7 @@ def _fitted_models(
     *,
     config: Mapping[str, Any],
     spec_source: str,
+    extra_roots: tuple[Path, ...] = (),
     files: dict[str, Any],
 ) -> list[Any]:
     """A model fitted to each camera's ``undistortion.grid_images`` (options from the settings)."""
@@ -400,7 +435,9 @@ def _fitted_models(
         key = f"kinematics.undistortion.grid_images[{c}]"
         if not isinstance(entry, str):
             raise DataError(spec_source, f"must be a path, got {entry!r}", where=f"key '{key}'")
-        image_path = resolve_path(trial_dir, entry, where=f"key '{key}'", spec_source=spec_source)
+        image_path = resolve_path(
+            trial_dir, entry, where=f"key '{key}'", spec_source=spec_source, extra_roots=extra_roots
+        )
         record_file(files, f"undistortion.grid_images[{c}]", image_path)
         centre = None
         if centres is not None and centres[c] is not None:

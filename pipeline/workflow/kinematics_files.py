@@ -21,6 +21,7 @@ def kinematics_path(
     spec_source: str,
     required: bool = True,
     inside: bool = True,
+    extra_roots: tuple[Path, ...] = (),
 ) -> Path | None:
     """The path ``kinematics.<key>`` names, relative to ``trial_dir`` (None if absent and not required)."""
     value = spec.get(key)
@@ -35,21 +36,36 @@ def kinematics_path(
             spec_source, f"must be a path (string), got {value!r}", where=f"key 'kinematics.{key}'"
         )
     return resolve_path(
-        trial_dir, value, where=f"key 'kinematics.{key}'", spec_source=spec_source, inside=inside
+        trial_dir,
+        value,
+        where=f"key 'kinematics.{key}'",
+        spec_source=spec_source,
+        inside=inside,
+        extra_roots=extra_roots,
     )
 
 
 def resolve_path(
-    trial_dir: Path, value: str, *, where: str, spec_source: str, inside: bool = True
+    trial_dir: Path,
+    value: str,
+    *,
+    where: str,
+    spec_source: str,
+    inside: bool = True,
+    extra_roots: tuple[Path, ...] = (),
 ) -> Path:
-    """``value`` relative to ``trial_dir``; with ``inside``, refused if it leaves the folder."""
+    """``value`` relative to ``trial_dir``; with ``inside``, refused if it leaves the folder.
+
+    ``extra_roots`` are folders a path may lie in besides the trial folder (the
+    folder of the lab description that supplied it, :mod:`pipeline.trial.lab`).
+    """
     path = Path(value)
     if not path.is_absolute():
         path = trial_dir / path
     if inside:
-        try:
-            path.resolve().relative_to(trial_dir.resolve())
-        except ValueError:
+        resolved = path.resolve()
+        roots = [Path(r).resolve() for r in (trial_dir, *extra_roots)]
+        if not any(resolved == r or r in resolved.parents for r in roots):
             raise DataError(
                 spec_source, f"{value!r} is outside the trial folder", where=where
             ) from None

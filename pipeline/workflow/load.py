@@ -153,7 +153,11 @@ def _load_and_synchronize(
         return None
     try:
         kinematics = kinematics_reader.load_trial_kinematics(
-            trial.trial_dir, trial.kinematics, trial.landmarks, settings=settings
+            trial.trial_dir,
+            trial.kinematics,
+            trial.landmarks,
+            settings=settings,
+            extra_roots=trial.extra_roots,
         )
     except DataError as exc:
         _refuse(report, [exc])
@@ -186,7 +190,10 @@ def load_synchronized(trial: Trial, settings: Mapping[str, Any]) -> Synchronized
 
 
 def validation_report(
-    trial_dir: str | os.PathLike, settings: Mapping[str, Any]
+    trial_dir: str | os.PathLike,
+    settings: Mapping[str, Any],
+    *,
+    lab: str | os.PathLike | None = None,
 ) -> tuple[list[DataError], list[str]]:
     """Check a trial folder end to end without processing it.
 
@@ -209,7 +216,7 @@ def validation_report(
     notes : list of str
         Checks that were skipped, and why.
     """
-    trial, problems = trial_problems(trial_dir)
+    trial, problems = trial_problems(trial_dir, lab=lab)
     report = LoadReport(problems=list(problems))
     if trial is not None:
         _load_and_synchronize(trial, settings, report)

@@ -500,9 +500,14 @@ def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> Trial
     )
 
 
-def process_trial(trial_dir: str | os.PathLike, *, settings: Settings) -> TrialResult:
-    """Process one trial folder (load, synchronize, :func:`process_signals`)."""
-    trial = load_trial(trial_dir)
+def process_trial(
+    trial_dir: str | os.PathLike, *, settings: Settings, lab: str | os.PathLike | None = None
+) -> TrialResult:
+    """Process one trial folder (load, synchronize, :func:`process_signals`).
+
+    ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none.
+    """
+    trial = load_trial(trial_dir, lab=lab)
     synced = load_synchronized(trial, settings)
     meta = trial_meta(trial, settings)
     result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)

@@ -33,7 +33,7 @@ from pipeline import __version__
 from pipeline.errors import DataError
 from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
 from pipeline.scan import load_scan
-from pipeline.trial import find_trials
+from pipeline.trial import find_lab_file, find_trials, read_trial_json
 from pipeline.workflow import figures, overlay, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
@@ -58,10 +58,35 @@ def input_files(trial_dirs: list[Path]) -> list[Path]:
     return files
 
 
+def lab_files(trial_dirs: list[Path], *, lab: str | os.PathLike | None = None) -> list[dict]:
+    """The lab descriptions the trials resolve against: path, SHA-256 and the trial folders using each."""
+    users: dict[Path, list[str]] = {}
+    for trial_dir in trial_dirs:
+        try:
+            folder, spec = read_trial_json(trial_dir)
+            if spec.get("schema_version") != 2:
+                continue
+            path = find_lab_file(folder, spec, lab=lab, source=str(folder / "trial.json"))
+        except DataError:
+            continue  # the trial failed and is in failed.csv
+        if path is not None:
+            users.setdefault(path, []).append(str(trial_dir))
+    return [
+        {"path": str(path), "sha256": sha256_of_file(path), "trial_dirs": dirs}
+        for path, dirs in sorted(users.items())
+    ]
+
+
 def build_manifest(
-    trials_root: Path, trial_dirs: list[Path], settings, *, started: str, options: dict
+    trials_root: Path,
+    trial_dirs: list[Path],
+    settings,
+    *,
+    started: str,
+    options: dict,
+    lab: str | os.PathLike | None = None,
 ) -> dict:
-    """The run manifest: inputs with SHA-256, settings, versions, time, options."""
+    """The run manifest: inputs and lab descriptions with SHA-256, settings, versions, time, options."""
     return {
         "groundrun_version": __version__,
         "python": sys.version.split()[0],
@@ -78,6 +103,7 @@ def build_manifest(
             }
             for p in input_files(trial_dirs)
         ],
+        "labs": lab_files(trial_dirs, lab=lab),
         "settings_source": settings.source,
         "settings_digest": settings.digest(),
         "settings": settings.as_dict(),
@@ -95,6 +121,7 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
+    lab: str | os.PathLike | None = None,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -115,6 +142,9 @@ def run_batch(
         LocalCluster or ``scheduler`` an address) or ``"serial"``.
     progress : bool
         Progress bars on stderr.
+    lab : path-like, optional
+        The lab description (``--lab``) of ``schema_version`` 2 trials that name none;
+        every lab file used is recorded with its SHA-256 in the manifest.
     """
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     root = Path(trials_root)
@@ -130,6 +160,7 @@ def run_batch(
         workers=workers,
         scheduler=scheduler,
         progress=progress,
+        lab=lab,
     )
     written = write_outputs(processed, out)
 
@@ -156,8 +187,9 @@ def run_batch(
         "backend": backend,
         "workers": workers,
         "scheduler": scheduler,
+        "lab": None if lab is None else str(lab),
     }
-    manifest = build_manifest(root, trial_dirs, settings, started=started, options=options)
+    manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
     manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
     manifest["n_trials"] = len(trial_dirs)
     manifest["n_processed"] = len(processed.trials)

@@ -46,7 +46,10 @@ class FolderReport:
 
 
 def validate_roots(
-    roots: Iterable[str | os.PathLike], settings: Mapping[str, Any]
+    roots: Iterable[str | os.PathLike],
+    settings: Mapping[str, Any],
+    *,
+    lab: str | os.PathLike | None = None,
 ) -> Iterator[FolderReport]:
     """Check every trial folder found under ``roots`` (in order), one report per folder.
 
@@ -56,6 +59,8 @@ def validate_roots(
         Trial folders, or folders of trial folders.
     settings : Settings
         Thresholds of the readers and checks.
+    lab : path-like, optional
+        The lab description (``--lab``) of ``schema_version`` 2 trials that name none.
 
     Yields
     ------
@@ -70,7 +75,7 @@ def validate_roots(
             yield FolderReport(Path(root), root_error=exc)
             continue
         for trial_dir in trials:
-            problems, notes = validation_report(trial_dir, settings)
+            problems, notes = validation_report(trial_dir, settings, lab=lab)
             problems += duplicate_id_problems(trial_dir, seen)
             yield FolderReport(Path(trial_dir), problems, notes)
 
