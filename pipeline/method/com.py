@@ -6,7 +6,10 @@ Kinematic CoM
     proximal to the distal landmark; a segment with only a proximal landmark is a
     point mass there; the role ``trunk`` is the centroid of the trunk markers. The
     CoM is the mass-weighted mean of the segment CoMs (Nyakatura et al. 2012, as the
-    paper). The table is read by :mod:`pipeline.io.segment_table`.
+    paper). A segment model (JSON) may also place a segment's CoM in a local frame
+    of two or three landmarks (:func:`segment_frame`), give a rigid cluster's CoM in
+    its reference frame (:func:`cluster_com`), or a point mass at a landmark. Tables
+    and models are read by :mod:`pipeline.io.segment_table`.
 
 Force CoM
     ``a(t) = sum(GRF(t)) / m - g * e_y`` (lab y up) integrated twice from the
@@ -37,7 +40,17 @@ import numpy as np
 from scipy import integrate
 
 from pipeline.errors import DataError
-from pipeline.io.segment_table import SegmentTable
+from pipeline.io.segment_table import (
+    ClusterSegment,
+    FrameSegment,
+    PointMass,
+    Segment,
+    SegmentTable,
+)
+
+# Lateral lab axis (z, the bird's right in the travel frame): the normal of the
+# sagittal plane of a segment whose frame has two landmarks.
+LATERAL_AXIS = np.array([0.0, 0.0, 1.0])
 
 
 def landmark_position(landmarks: dict[str, np.ndarray], role: str) -> np.ndarray:
@@ -91,25 +104,133 @@ def kinematic_com(landmarks: dict[str, np.ndarray], table: SegmentTable) -> np.n
     total = None
     for segment in table.segments:
         try:
-            proximal = landmark_position(landmarks, segment.proximal_role)
-            distal = (
-                landmark_position(landmarks, segment.distal_role)
-                if segment.distal_role
-                else proximal
-            )
+            centre = segment_com(landmarks, segment)
         except KeyError as missing:
             raise DataError(
                 table.source,
                 f"landmark role {missing.args[0]!r} not in the kinematics",
                 where=f"segment {segment.name!r}",
             ) from None
-        centre = proximal + segment.com_fraction * (distal - proximal)
         total = (
             segment.mass_fraction * centre
             if total is None
             else total + segment.mass_fraction * centre
         )
     return total
+
+
+def segment_com(
+    landmarks: dict[str, np.ndarray],
+    segment: Segment | FrameSegment | ClusterSegment | PointMass,
+) -> np.ndarray:
+    """One segment's CoM (n, 3) from the landmarks (m); KeyError naming a missing role.
+
+    Examples
+    --------
+    A trunk whose CoM lies 2 cm ventral of the middle of its synsacrum → caudal-cervical
+    axis (the axis points forward, so the normal points up and ventral is −0.02 m):
+
+    >>> from pipeline.io.segment_table import FrameSegment
+    >>> trunk = FrameSegment("trunk", "synsacrum", "caudal_cervical", None, 1.0, 0.5, normal_m=-0.02)
+    >>> lm = {"synsacrum": np.array([[0.0, 0.10, 0.0]]), "caudal_cervical": np.array([[0.06, 0.10, 0.0]])}
+    >>> segment_com(lm, trunk).round(6).tolist()
+    [[0.03, 0.08, 0.0]]
+    """
+    if isinstance(segment, Segment):
+        proximal = landmark_position(landmarks, segment.proximal_role)
+        distal = (
+            landmark_position(landmarks, segment.distal_role) if segment.distal_role else proximal
+        )
+        return proximal + segment.com_fraction * (distal - proximal)
+    if isinstance(segment, PointMass):
+        return landmark_position(landmarks, segment.role)
+    if isinstance(segment, ClusterSegment):
+        roles = list(segment.reference_m)
+        measured = np.stack([landmark_position(landmarks, r) for r in roles], axis=1)
+        reference = np.array([segment.reference_m[r] for r in roles])
+        return cluster_com(measured, reference, segment.com_m)
+    proximal = landmark_position(landmarks, segment.proximal_role)
+    distal = landmark_position(landmarks, segment.distal_role)
+    plane = landmark_position(landmarks, segment.plane_role) if segment.plane_role else None
+    e1, e2, e3, length = segment_frame(proximal, distal, plane)
+    along = segment.along_fraction * length
+    normal = segment.normal_fraction * length + segment.normal_m
+    lateral = segment.lateral_fraction * length + segment.lateral_m
+    return proximal + along[:, None] * e1 + normal[:, None] * e2 + lateral[:, None] * e3
+
+
+def segment_frame(
+    proximal: np.ndarray, distal: np.ndarray, plane: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A segment's local frame: axis ``e1``, sagittal normal ``e2``, lateral ``e3`` and length.
+
+    Parameters
+    ----------
+    proximal, distal : ndarray, shape (n, 3)
+        The axis landmarks (m); ``e1`` points from proximal to distal.
+    plane : ndarray, shape (n, 3), optional
+        A third landmark: ``e2`` is the component of (plane − proximal) normal to
+        ``e1``, normalised. Without it ``e2 = z × e1`` (``e1`` turned +90° about the
+        lateral axis z) after removing any lateral part of ``e1``, and ``e3 = z``.
+
+    Returns
+    -------
+    e1, e2, e3 : ndarray, shape (n, 3)
+        Orthonormal, right-handed (``e3 = e1 × e2``).
+    length : ndarray, shape (n,)
+        |distal − proximal| (m).
+    """
+    axis = np.asarray(distal, dtype=float) - np.asarray(proximal, dtype=float)
+    length = np.linalg.norm(axis, axis=1)
+    e1 = axis / length[:, None]
+    if plane is None:
+        e2 = np.cross(LATERAL_AXIS, e1)
+    else:
+        towards = np.asarray(plane, dtype=float) - proximal
+        e2 = towards - np.sum(towards * e1, axis=1)[:, None] * e1
+    e2 = e2 / np.linalg.norm(e2, axis=1)[:, None]
+    e3 = np.cross(e1, e2)
+    return e1, e2, e3, length
+
+
+def cluster_com(
+    measured: np.ndarray, reference: np.ndarray, com_reference: np.ndarray
+) -> np.ndarray:
+    """A rigid cluster's CoM in the lab: the best rigid motion of the reference onto each frame.
+
+    The rotation and translation minimise the squared distances of the cluster's
+    landmarks (Kabsch / Umeyama without scaling, reflections excluded).
+
+    Parameters
+    ----------
+    measured : ndarray, shape (n, k, 3)
+        The cluster's k ≥ 3 landmarks in each frame (m).
+    reference : ndarray, shape (k, 3)
+        The same landmarks in the reference frame (m).
+    com_reference : ndarray, shape (3,)
+        The CoM in the reference frame (m).
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        NaN in frames with a missing landmark.
+    """
+    measured = np.asarray(measured, dtype=float)
+    out = np.full((measured.shape[0], 3), np.nan)
+    ok = np.all(np.isfinite(measured), axis=(1, 2))
+    if not ok.any():
+        return out
+    q = measured[ok]
+    p_bar = reference.mean(axis=0)
+    q_bar = q.mean(axis=1)
+    h = np.einsum("ki,nkj->nij", reference - p_bar, q - q_bar[:, None, :])
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("nji,nkj->nik", vt, u)))
+    correction = np.ones((len(d), 3))
+    correction[:, 2] = d
+    rotation = np.einsum("nji,nj,nkj->nik", vt, correction, u)
+    out[ok] = np.einsum("nij,j->ni", rotation, com_reference - p_bar) + q_bar
+    return out
 
 
 def com_acceleration(

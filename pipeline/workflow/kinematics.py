@@ -45,7 +45,8 @@ def resolve_landmarks(
     Parameters
     ----------
     landmarks : mapping
-        ``trial.json``'s ``landmarks``: role → marker name, or role → list of marker names.
+        ``trial.json``'s ``landmarks``: role → marker name, or role → list of marker names;
+        ``extra`` maps landmarks without a role to marker names, each its own channel.
     source : str
         Named in errors.
 
@@ -56,13 +57,32 @@ def resolve_landmarks(
 
     Examples
     --------
-    >>> resolve_landmarks({"hip_l": "hipL", "trunk": ["tr1", "tr2"]})
-    {'hip_l': [('hip_l', 'hipL')], 'trunk': [('trunk_1', 'tr1'), ('trunk_2', 'tr2')]}
+    >>> resolve_landmarks({"hip_l": "hipL", "trunk": ["tr1", "tr2"], "extra": {"synsacrum": "syn"}})
+    {'hip_l': [('hip_l', 'hipL')], 'trunk': [('trunk_1', 'tr1'), ('trunk_2', 'tr2')], 'synsacrum': [('synsacrum', 'syn')]}
     """
     if not isinstance(landmarks, Mapping) or not landmarks:
         raise DataError(source, "must map landmark roles to marker names", where="key 'landmarks'")
     resolved: dict[str, list[tuple[str, str]]] = {}
-    for role, value in landmarks.items():
+    extra = landmarks.get("extra") or {}
+    if not isinstance(extra, Mapping):
+        raise DataError(
+            source, "must map landmark names to marker names", where="key 'landmarks.extra'"
+        )
+    for name, value in extra.items():
+        if name in landmarks or name.startswith("trunk"):
+            raise DataError(
+                source,
+                f"{name!r} is a landmark role or its channel (trunk_1 ...): choose another name",
+                where=f"key 'landmarks.extra.{name}'",
+            )
+        if not (isinstance(value, str) and value):
+            raise DataError(
+                source,
+                f"must be a marker name, got {value!r}",
+                where=f"key 'landmarks.extra.{name}'",
+            )
+    items = [(r, v) for r, v in landmarks.items() if r != "extra"] + list(extra.items())
+    for role, value in items:
         where = f"key 'landmarks.{role}'"
         if isinstance(value, str) and value:
             resolved[role] = [(role, value)]

@@ -267,7 +267,9 @@ def kinematics_problems(
     }
     for role, names in channels.items():
         names = [names] if isinstance(names, str) else list(names)
-        markers = trial.landmarks.get(role, names)
+        extra = trial.landmarks.get("extra") or {}
+        key = f"landmarks.extra.{role}" if role in extra else f"landmarks.{role}"
+        markers = extra.get(role) or trial.landmarks.get(role, names)
         markers = [markers] if isinstance(markers, str) else list(markers)
         for name, marker in zip(names, markers + names[len(markers) :]):
             values = kinematics.data.get(name)
@@ -277,7 +279,7 @@ def kinematics_problems(
                         trial.source,
                         f"marker {marker!r} ({name}) holds no reconstructed point in any frame "
                         "(NaN-only: not digitized, or not in two cameras)",
-                        where=f"key 'landmarks.{role}'",
+                        where=f"key '{key}'",
                     )
                 )
     if settings is None:

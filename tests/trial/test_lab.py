@@ -255,3 +255,20 @@ def test_lab_json_with_a_byte_order_mark_is_read(lab_folder):
     text = (lab_folder / "lab.json").read_text(encoding="utf-8")
     (lab_folder / "lab.json").write_bytes("\ufeff".encode() + text.replace("\n", "\r\n").encode())
     assert trial_problems(lab_folder / "T001")[1] == []
+
+
+def test_docs_lab_example_resolves_to_a_valid_description(tmp_path):
+    """The worked example of docs/trial_folder.md, 'Describe your lab'."""
+    from pipeline.schemas import schema_problems
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "trial_folder.md").read_text()
+    section = text.split("## Describe your lab", 1)[1]
+    blocks = [b.split("```", 1)[0] for b in section.split("```json")[1:3]]
+    lab, trial = (json.loads(b) for b in blocks)
+    _write(tmp_path / "trials" / "lab.json", lab)
+    _write(tmp_path / "trials" / "Q1_T03" / "trial.json", trial)
+    resolved, problems = resolve_trial(tmp_path / "trials" / "Q1_T03")
+    assert problems == []
+    assert schema_problems(resolved.spec, "trial.schema.json") == []
+    assert resolved.spec["plates"][1]["bias_window_s"] == [0.0, 0.05]
+    assert resolved.spec["plates"][1]["calibration"]["file"] == "../calibration/nano17_2.cal"

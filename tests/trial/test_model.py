@@ -263,3 +263,14 @@ def test_corners_that_disagree_or_are_not_a_level_rectangle_are_refused(tmp_path
     edit(plate)
     problems = _problems(tmp_path / "bad", spec)
     assert any("key 'plates[0].corners_m'" in p and message in p for p in problems), problems
+
+
+def test_extra_landmark_named_like_the_trunk_channels_is_refused(tmp_path):
+    spec = fx.trial_spec()
+    spec["landmarks"]["extra"] = {"trunk_cranial": "trc"}
+    folder = fx.write_trial(tmp_path, spec=spec)
+    _, problems = trial_problems(folder)
+    assert problems
+    assert str(problems[0]).startswith(
+        str((folder / "trial.json").resolve()) + ": key 'landmarks.extra'"
+    )
