@@ -60,6 +60,50 @@ def _rebuild_data_error(cls: type, source: str, problem: str, where: str | None)
     return cls(source, problem, where=where)
 
 
+class CheckFinding(DataError):
+    """What a heuristic plausibility check found: plausible data may trip it.
+
+    The ``[checks]`` settings decide, per check, whether a finding refuses the
+    trial (``"error"``), is reported and recorded while the trial goes on
+    (``"warn"``) or is not made (``"off"``). The message carries the measured
+    value and the threshold. Impossible values (a body mass beyond any bird, a
+    length in the wrong unit) are plain :class:`DataError`s.
+
+    Parameters
+    ----------
+    source, problem, where
+        As for :class:`DataError`.
+    check : str
+        The check's key in the ``[checks]`` settings.
+    """
+
+    def __init__(
+        self, source: str | os.PathLike, problem: str, *, check: str, where: str | None = None
+    ):
+        self.check = check
+        super().__init__(source, problem, where=where)
+
+    def __reduce__(self):
+        return (_rebuild_check_finding, (self.source, self.problem, self.check, self.where))
+
+
+def _rebuild_check_finding(
+    source: str, problem: str, check: str, where: str | None
+) -> CheckFinding:
+    return CheckFinding(source, problem, check=check, where=where)
+
+
+#: What a plausibility check may do (the values of the ``[checks]`` settings).
+CHECK_ACTIONS = ("warn", "error", "off")
+
+
+def check_action(checks: object, finding: DataError) -> str:
+    """``"error"`` for a plain :class:`DataError`; for a :class:`CheckFinding`, its ``[checks]`` setting."""
+    if not isinstance(finding, CheckFinding):
+        return "error"
+    return str(checks[finding.check])  # type: ignore[index]
+
+
 class UsageError(GroundrunError):
     """Bad command-line usage (exit status 2)."""
 

@@ -44,6 +44,8 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             continue
         for problem in report.problems:
             print(f"error: {problem}")
+        for warning in report.warnings:
+            print(f"warning: {warning}")
         for note in report.notes:
             print(f"note: {report.path}: {note}")
         if report.problems:

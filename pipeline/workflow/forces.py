@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.errors import DataError
+from pipeline.errors import CheckFinding, DataError, check_action
 from pipeline.io import FORCE_READERS
 from pipeline.io import read_force_file as read_force_format
 from pipeline.physics.forceplate import bias_signal, calibrate, lab_grf_loads, plate_loads_to_lab
@@ -72,11 +72,13 @@ def load_trial_forces(trial: Trial, settings: Mapping[str, Any]) -> list[TimeSer
     Raises
     ------
     DataError
-        The first problem (see :func:`force_problems` for all of them).
+        The first problem that refuses the trial (see :func:`force_problems` for all
+        of them; a plausibility finding refuses it only if ``[checks]`` says ``"error"``).
     """
     plates, problems = force_problems(trial, settings)
-    if problems:
-        raise problems[0]
+    refused = [p for p in problems if check_action(settings["checks"], p) == "error"]
+    if refused:
+        raise refused[0]
     return plates
 
 
@@ -142,7 +144,11 @@ def force_problems(
             continue
         if series is not None:
             plates.append(series)
-    if plates and len(plates) == len(trial.plates):
+    if (
+        plates
+        and len(plates) == len(trial.plates)
+        and settings["checks"]["peak_force_body_weights"] != "off"
+    ):
         problem = _body_weight_problem(trial, plates, fp, gravity_m_s2=gravity)
         if problem is not None:
             problems.append(problem)
@@ -166,11 +172,13 @@ def _body_weight_problem(
     limit = float(fp["min_peak_body_weights"])
     if peak >= limit * weight:
         return None
-    return DataError(
+    return CheckFinding(
         trial.source,
         f"the most loaded plate peaks at {peak:.4g} N = {peak / weight:.3g} body weights of "
-        f"{trial.body_mass_kg:g} kg (at least {limit:g} expected): is body_mass_kg in grams, "
-        "the force signal not in N, or a plate rotation that does not map the sensor's z to lab y (up)?",
+        f"{trial.body_mass_kg:g} kg (at least forceplate.min_peak_body_weights = {limit:g} expected): "
+        "is body_mass_kg in grams, the force signal not in N, or a plate rotation that does not map "
+        "the sensor's z to lab y (up)?",
+        check="peak_force_body_weights",
         where="key 'body_mass_kg'",
     )
 

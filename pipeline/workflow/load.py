@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.errors import DataError
+from pipeline.errors import CheckFinding, DataError, check_action
 from pipeline.physics.sync import (
     SynchronizedTrial,
     force_offset_from_spec,
@@ -111,6 +111,21 @@ class LoadReport:
 
     problems: list[DataError] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    warnings: list[DataError] = field(default_factory=list)
+
+
+def route_findings(
+    findings: list[DataError], settings: Mapping[str, Any], warnings: list[DataError]
+) -> list[DataError]:
+    """The findings that refuse the trial; the warned ones appended to ``warnings`` (``[checks]``)."""
+    refused = []
+    for finding in findings:
+        action = check_action(settings["checks"], finding)
+        if action == "error":
+            refused.append(finding)
+        elif action == "warn":
+            warnings.append(finding)
+    return refused
 
 
 def _refuse(report: LoadReport | None, problems: list[DataError]) -> bool:
@@ -123,9 +138,17 @@ def _refuse(report: LoadReport | None, problems: list[DataError]) -> bool:
 
 
 def _load_and_synchronize(
-    trial: Trial, settings: Mapping[str, Any], report: LoadReport | None
+    trial: Trial,
+    settings: Mapping[str, Any],
+    report: LoadReport | None,
+    warnings: list[DataError] | None = None,
 ) -> SynchronizedTrial | None:
-    """The steps of the module docstring; ``report`` None raises at the first problem."""
+    """The steps of the module docstring; ``report`` None raises at the first problem.
+
+    Plausibility findings set to ``"warn"`` go to ``report.warnings`` (or ``warnings``).
+    """
+    if warnings is None:
+        warnings = report.warnings if report is not None else []
     missing_kinematics = False
     if report is not None:
         for key, rel in trial_file_paths(trial.spec):
@@ -141,6 +164,7 @@ def _load_and_synchronize(
                     )
                 )
     plates, force_errors = force_problems(trial, settings)  # in the travel frame
+    force_errors = route_findings(force_errors, settings, warnings)
     forces_ok = not _refuse(report, force_errors) and bool(plates)
     if forces_ok and report is not None:
         try:
@@ -157,33 +181,87 @@ def _load_and_synchronize(
             trial.kinematics,
             trial.landmarks,
             settings=settings,
-            extra_roots=trial.extra_roots,
+            # only a lab-described trial has them (keeps the reader's signature optional)
+            **({"extra_roots": trial.extra_roots} if trial.extra_roots else {}),
         )
     except DataError as exc:
         _refuse(report, [exc])
         return None
     # NaN-only landmarks, wrong length unit, y not up, wrong direction of travel
-    _refuse(report, kinematics_problems(trial, kinematics, settings=settings))
+    _refuse(
+        report,
+        route_findings(
+            kinematics_problems(trial, kinematics, settings=settings), settings, warnings
+        ),
+    )
     if not forces_ok:
         return None
     try:
-        return synchronize_trial(
+        synced = synchronize_trial(
             trial, kinematics_in_travel_frame(kinematics, trial), plates, settings
         )
     except DataError as exc:
         _refuse(report, [exc])
         return None
+    if report is not None:  # process checks the full-support window itself (process_signals)
+        finding = loaded_span_force_finding(trial, synced.forces, settings)
+        _refuse(report, route_findings([finding] if finding else [], settings, warnings))
+    return synced
 
 
-def load_synchronized(trial: Trial, settings: Mapping[str, Any]) -> SynchronizedTrial:
+def loaded_span_force_finding(
+    trial: Trial, forces: list[TimeSeries], settings: Mapping[str, Any]
+) -> CheckFinding | None:
+    """Body mass against the mean vertical reaction over the plates' loaded span (check ``mean_vertical_force``).
+
+    The span runs from the first sample any plate is loaded (above
+    ``events.force_threshold_n``) to the last; its ends miss the support of feet
+    off the plates, so its mean is at most the full-support window's (measured
+    0.86-0.99 body weights on the synthetic trials, 1.05-1.06 over the window).
+    """
+    if settings["checks"]["mean_vertical_force"] == "off" or not forces:
+        return None
+    vertical = np.nansum([np.asarray(f["force"], dtype=float)[:, 1] for f in forces], axis=0)
+    loaded = np.flatnonzero(vertical > float(settings["events"]["force_threshold_n"]))
+    if loaded.size < 2:
+        return None
+    weight = trial.body_mass_kg * float(settings["com"]["gravity_m_s2"])
+    ratio = float(np.mean(vertical[loaded[0] : loaded[-1] + 1])) / weight
+    return mean_force_finding(
+        ratio, trial.body_mass_kg, settings, source=trial.source, span="the plates' loaded span"
+    )
+
+
+def mean_force_finding(
+    ratio: float, body_mass_kg: float, settings: Mapping[str, Any], *, source: str, span: str
+) -> CheckFinding | None:
+    """A finding when ``ratio`` (mean vertical reaction / body weight) is outside ``checks.mean_vertical_force_range_bw``."""
+    low, high = (float(v) for v in settings["checks"]["mean_vertical_force_range_bw"])
+    if not np.isfinite(ratio) or low <= ratio <= high:
+        return None
+    return CheckFinding(
+        source,
+        f"the mean vertical ground reaction over {span} is {ratio:.3g} body weights of "
+        f"{body_mass_kg:g} kg (expected {low:g}..{high:g}): is body_mass_kg this bird's "
+        f"(the forces suggest about {ratio * body_mass_kg:.3g} kg)?",
+        check="mean_vertical_force",
+        where="key 'body_mass_kg'",
+    )
+
+
+def load_synchronized(
+    trial: Trial, settings: Mapping[str, Any], *, warnings: list[DataError] | None = None
+) -> SynchronizedTrial:
     """Forces and kinematics of a trial on one time base, in the travel frame.
+
+    Plausibility findings set to ``"warn"`` (``[checks]``) are appended to ``warnings``.
 
     Raises
     ------
     DataError
         The first problem (:func:`validation_report` lists all of them).
     """
-    synced = _load_and_synchronize(trial, settings, None)
+    synced = _load_and_synchronize(trial, settings, None, warnings)
     if synced is None:  # every other failure raised
         raise DataError(trial.source, "no force plate could be read", where="key 'plates'")
     return synced
@@ -216,11 +294,22 @@ def validation_report(
     notes : list of str
         Checks that were skipped, and why.
     """
+    report = validation_findings(trial_dir, settings, lab=lab)
+    return report.problems, report.notes
+
+
+def validation_findings(
+    trial_dir: str | os.PathLike,
+    settings: Mapping[str, Any],
+    *,
+    lab: str | os.PathLike | None = None,
+) -> LoadReport:
+    """:func:`validation_report` with the plausibility warnings (``[checks]`` set to ``"warn"``)."""
     trial, problems = trial_problems(trial_dir, lab=lab)
     report = LoadReport(problems=list(problems))
     if trial is not None:
         _load_and_synchronize(trial, settings, report)
-    return report.problems, report.notes
+    return report
 
 
 def validate_trial(trial_dir: str | os.PathLike, settings: Mapping[str, Any]) -> list[DataError]:
@@ -286,6 +375,7 @@ def kinematics_problems(
         settings = load_settings()
     low, high = (float(v) for v in settings["kinematics"]["leg_length_range_m"])
     min_height = float(settings["kinematics"]["min_hip_height_leg_lengths"])
+    checks = settings["checks"]
     unit = trial.kinematics.get("length_unit", "m")
     for side in ("l", "r"):
         hip, toe = kinematics.data.get(f"hip_{side}"), kinematics.data.get(f"toe_tip_{side}")
@@ -298,13 +388,21 @@ def kinematics_problems(
         median = float(np.median(distance))
         height = np.asarray(hip, float)[:, 1] - np.asarray(toe, float)[:, 1]
         height = height[np.isfinite(height)]
-        if low <= median <= high and height.size and np.median(height) < min_height * median:
+        if (
+            checks["hip_above_toe"] != "off"
+            and min_height > 0
+            and low <= median <= high
+            and height.size
+            and np.median(height) < min_height * median
+        ):
             problems.append(
-                DataError(
+                CheckFinding(
                     trial.source,
-                    f"the hip_{side} is not above toe_tip_{side} along lab y (median height "
-                    f"{np.median(height):.3g} m for a {median:.3g} m leg): is y not up? (a DLT "
-                    "space with z up needs kinematics.lab_frame.rotation)",
+                    f"the hip_{side} is not above toe_tip_{side} along lab y: median height "
+                    f"{np.median(height):.3g} m = {np.median(height) / median:.3g} leg lengths of "
+                    f"{median:.3g} m (at least kinematics.min_hip_height_leg_lengths = {min_height:g}): "
+                    "is y not up? (a DLT space with z up needs kinematics.lab_frame.rotation)",
+                    check="hip_above_toe",
                     where="key 'kinematics.lab_frame'",
                 )
             )
@@ -327,20 +425,24 @@ def kinematics_problems(
             centre = trial.to_travel_frame(np.mean(hips, axis=0))
             sideways = float(centre[finite[-1], 2] - centre[finite[0], 2])
             if abs(sideways) > abs(travelled):
-                problems.append(
-                    DataError(
-                        trial.source,
-                        f"the hips travel {abs(sideways):.3g} m along lab z but {abs(travelled):.3g} m "
-                        "along x: x is not the direction of travel (set kinematics.lab_frame.rotation)",
-                        where="key 'kinematics.lab_frame'",
+                if checks["travel_along_x"] != "off":
+                    problems.append(
+                        CheckFinding(
+                            trial.source,
+                            f"the hips travel {abs(sideways):.3g} m along lab z but {abs(travelled):.3g} m "
+                            "along x (x must be the larger): x is not the direction of travel "
+                            "(set kinematics.lab_frame.rotation)",
+                            check="travel_along_x",
+                            where="key 'kinematics.lab_frame'",
+                        )
                     )
-                )
-            elif travelled < 0:
+            elif travelled < 0 and checks["direction_of_travel"] != "off":
                 problems.append(
-                    DataError(
+                    CheckFinding(
                         trial.source,
-                        f"the hips move {-travelled:.3g} m towards -x of the travel frame over the trial: "
-                        f"the bird runs the other way than {trial.direction_of_travel!r}",
+                        f"the hips move {-travelled:.3g} m towards -x of the travel frame over the trial "
+                        f"(expected towards +x): the bird runs the other way than {trial.direction_of_travel!r}",
+                        check="direction_of_travel",
                         where="key 'direction_of_travel'",
                     )
                 )

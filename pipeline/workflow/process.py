@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.errors import DataError
+from pipeline.errors import CheckFinding, DataError
 from pipeline.io.segment_table import load_segment_table
 from pipeline.method import com as com_stage
 from pipeline.method import criteria as criteria_stage
@@ -37,7 +37,7 @@ from pipeline.method.stances import LEG_SUFFIX
 from pipeline.physics.filter import filter_timeseries, propose_cutoff
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import Trial, load_trial
-from pipeline.workflow.load import load_synchronized
+from pipeline.workflow.load import load_synchronized, mean_force_finding
 from pipeline.workflow.outputs import settings_digest, trial_provenance
 from pipeline.workflow.tables import (
     FilteredSignals,
@@ -205,18 +205,24 @@ def _plate_stances(
     # or sensor_offset_h_m in mm) or a wrong rotation puts it far away, and every leg
     # length, angle and k would be silently wrong (docs/method.md, "Foot point").
     limit = float(l_set["max_cop_toe_distance_leg_lengths"])
+    action = settings["checks"]["cop_toe_distance"]
     for i in order[:2]:
         ratio = legs_stage.cop_toe_distance_leg_lengths(
             cops[i], toes[legs[i]], hips[legs[i]], contacts[i].covers(time)
         )
         if ratio > limit:
-            raise DataError(
+            finding = CheckFinding(
                 source,
                 f"the CoP lies {ratio:.3g} leg lengths from the {legs[i]} toe tip in stance "
-                f"(at most {limit:g} expected): are the plate's origin_m, sensor_offset_h_m or "
-                "rotation wrong, or not in metres?",
+                f"(at most legs.max_cop_toe_distance_leg_lengths = {limit:g} expected): are the "
+                "plate's origin_m, sensor_offset_h_m or rotation wrong, or not in metres?",
+                check="cop_toe_distance",
                 where=f"plate {meta.plates[i].id}",
             )
+            if action == "error" or ratio > IMPOSSIBLE_COP_TOE_LEG_LENGTHS:
+                raise finding
+            if action == "warn":
+                warnings.append(str(finding))
     if legs[first] == legs[second]:
         warnings.append(
             f"plates {meta.plates[first].id} and {meta.plates[second].id} carry the same leg ({legs[first]})"
@@ -386,6 +392,21 @@ def process_signals(
     kinematic, fusion, quality = _fuse_com(
         time, force_arrays, landmarks, stances, meta, settings["com"]
     )
+    finding = (
+        mean_force_finding(
+            fusion.mean_vertical_force_bw,
+            meta.body_mass_kg,
+            settings,
+            source=source,
+            span="the full-support window",
+        )
+        if settings["checks"]["mean_vertical_force"] != "off"
+        else None
+    )
+    if finding is not None:
+        if settings["checks"]["mean_vertical_force"] == "error":
+            raise finding
+        warnings.append(str(finding))
     a, b = stances.contacts[stances.first], stances.contacts[stances.second]
 
     # -- support phases between the first TD and the last TO
@@ -474,6 +495,12 @@ def process_signals(
     return TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
 
 
+# Not a tuning knob: a CoP this many leg lengths from the toe on its plate cannot be (a
+# quail's plate is under one leg length long); a plate geometry in mm puts it there. It
+# is refused whatever [checks] cop_toe_distance says.
+IMPOSSIBLE_COP_TOE_LEG_LENGTHS = 10.0
+
+
 def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> TrialMeta:
     """:class:`TrialMeta` from a :class:`pipeline.trial.Trial` (plate origins into the travel frame)."""
     plates = []
@@ -508,8 +535,10 @@ def process_trial(
     ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none.
     """
     trial = load_trial(trial_dir, lab=lab)
-    synced = load_synchronized(trial, settings)
+    load_warnings: list[DataError] = []
+    synced = load_synchronized(trial, settings, warnings=load_warnings)
     meta = trial_meta(trial, settings)
     result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result.warnings[:0] = [str(w) for w in load_warnings]
     result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
     return result

@@ -1,6 +1,6 @@
 """``groundrun validate`` as a function: every trial folder under some roots checked, every problem listed.
 
-Each folder goes through :func:`pipeline.workflow.load.validation_report` (the load-and-sync
+Each folder goes through :func:`pipeline.workflow.load.validation_findings` (the load-and-sync
 path of ``process``, collecting instead of stopping), plus a check across folders:
 trial ids must be unique, as ``process`` keys its series and rows by them.
 """
@@ -15,7 +15,7 @@ from typing import Any
 
 from pipeline.errors import DataError, GroundrunError
 from pipeline.trial import find_trials, read_trial_json
-from pipeline.workflow.load import validation_report
+from pipeline.workflow.load import validation_findings
 
 
 @dataclass
@@ -28,6 +28,8 @@ class FolderReport:
         The trial folder (or the root, when ``root_error`` is set).
     problems : list of DataError
         Empty for a clean trial.
+    warnings : list of DataError
+        Plausibility findings the ``[checks]`` settings make warnings.
     notes : list of str
         Checks skipped, and why.
     root_error : DataError or None
@@ -38,6 +40,7 @@ class FolderReport:
     problems: list[DataError] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     root_error: DataError | None = None
+    warnings: list[DataError] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -75,9 +78,9 @@ def validate_roots(
             yield FolderReport(Path(root), root_error=exc)
             continue
         for trial_dir in trials:
-            problems, notes = validation_report(trial_dir, settings, lab=lab)
-            problems += duplicate_id_problems(trial_dir, seen)
-            yield FolderReport(Path(trial_dir), problems, notes)
+            found = validation_findings(trial_dir, settings, lab=lab)
+            problems = found.problems + duplicate_id_problems(trial_dir, seen)
+            yield FolderReport(Path(trial_dir), problems, found.notes, warnings=found.warnings)
 
 
 def duplicate_id_problems(trial_dir: str | os.PathLike, seen: dict[str, Path]) -> list[DataError]:
