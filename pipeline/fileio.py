@@ -25,6 +25,40 @@ def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
     return open(path, mode, **kwargs)
 
 
+#: Encodings tried in order for a raw text file: UTF-8 (with or without the byte-order mark
+#: Windows Notepad and Excel write), then Windows-1252 (Excel's "ANSI" on western
+#: systems), then Latin-1 (which decodes any byte).
+TEXT_ENCODINGS = ("utf-8-sig", "cp1252", "latin-1")
+
+
+def read_raw_text(path: str | os.PathLike) -> tuple[str, str]:
+    r"""A raw text file's text and the encoding it was read with (:data:`TEXT_ENCODINGS`).
+
+    Line endings are kept as written (``\r\n`` from Windows); ``str.splitlines``
+    handles them all.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "excel.csv"
+    >>> _ = path.write_bytes(b"\xef\xbb\xbfFz [N];t\r\n1,5;0\r\n")
+    >>> text, encoding = read_raw_text(path)
+    >>> text.splitlines(), encoding
+    (['Fz [N];t', '1,5;0'], 'utf-8-sig')
+    >>> _ = path.write_bytes("Temperatur [°C]".encode("cp1252"))
+    >>> read_raw_text(path)
+    ('Temperatur [°C]', 'cp1252')
+    """
+    with open_raw(path, "rb") as handle:
+        data = handle.read()
+    for encoding in TEXT_ENCODINGS:
+        try:
+            return data.decode(encoding), encoding
+        except UnicodeDecodeError:
+            continue
+    raise AssertionError("latin-1 decodes any byte")  # pragma: no cover
+
+
 @contextlib.contextmanager
 def atomic_path(destination: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``destination``; rename it into place on success.

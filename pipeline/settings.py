@@ -72,11 +72,15 @@ class Settings(Mapping):
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
         with open(path, "rb") as handle:
-            return tomllib.load(handle)
+            data = handle.read()
+        # a byte-order mark (Windows Notepad) is not TOML; the rest must be UTF-8
+        return tomllib.loads(data.removeprefix(b"\xef\xbb\xbf").decode("utf-8"))
     except FileNotFoundError:
         raise DataError(path, "settings file not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise DataError(path, f"not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise DataError(path, f"not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
 
 
 def default_settings() -> Settings:

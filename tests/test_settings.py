@@ -44,3 +44,16 @@ def test_bad_settings_file_names_the_key(tmp_path, text, named):
 def test_the_default_gravity_setting_is_the_solver_constant():
     # the pipeline reads g from [com] only; the solver's SI conversion from the constant
     assert load_settings()["com"]["gravity_m_s2"] == GRAVITY_M_S2
+
+
+def test_settings_file_with_a_byte_order_mark_reads(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_bytes(b'\xef\xbb\xbf[checks]\r\nhip_above_toe = "off"\r\n')
+    assert load_settings(path)["checks"]["hip_above_toe"] == "off"
+
+
+def test_settings_file_not_in_utf8_is_a_one_line_error(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_bytes("# Kalibrierung für Platte 1\n[checks]\n".encode("cp1252"))
+    with pytest.raises(DataError, match=r"lab.toml: not UTF-8 text"):
+        load_settings(path)

@@ -1,8 +1,11 @@
 """Plain CSV force files: a header row of column names, then one row per sample.
 
-The delimiter (``,``, ``;`` or tab) is taken from the header row. The time
+The delimiter (``,``, ``;`` or tab) is taken from the header row; with ``;`` or
+tab, numbers may use a decimal comma (``1,25``: Excel in most European locales).
+The file may be UTF-8 (with or without a byte-order mark), Windows-1252 or
+Latin-1, with Windows (CRLF) or Unix line endings. The time
 column is ``forces.time_column`` of ``trial.json``, else a column named
-``time``, ``time_s`` or ``t`` (any case); without one, sample i is at
+``time``, ``time_s`` or ``t`` (any case; a unit in brackets must be seconds: ``time [s]``); without one, sample i is at
 i / ``sample_rate_hz``. A unit in brackets at the end of a name
 (``"Fz1 [N]"``, ``"Fz1 (V)"``) becomes the channel's unit; the channel keeps its
 full name. Lines starting with ``#`` before the header are comments.
@@ -18,7 +21,7 @@ import re
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw
+from pipeline.fileio import read_raw_text
 from pipeline.timeseries import TimeSeries
 from pipeline.validation import check_increasing_time
 
@@ -54,10 +57,11 @@ def read_force_csv(
     """
     source = str(path)
     try:
-        with open_raw(path, "r", encoding="utf-8-sig", newline="") as handle:
-            text = handle.read()
+        text, encoding = read_raw_text(path)
     except FileNotFoundError:
         raise DataError(source, "file not found") from None
+    except IsADirectoryError:
+        raise DataError(source, "is a folder, not a file") from None
     lines = text.splitlines()
     header_index = 0
     while header_index < len(lines) and (
@@ -68,6 +72,8 @@ def read_force_csv(
         raise DataError(source, "empty file (no header row)", where="line 1")
     header_line = lines[header_index]
     delimiter = max((",", ";", "\t"), key=header_line.count)
+    # a decimal comma is only unambiguous when the comma does not separate fields
+    decimal_comma = delimiter != ","
     reader = csv.reader(io.StringIO("\n".join(lines[header_index:])), delimiter=delimiter)
     names = [n.strip() for n in next(reader)]
     if all(_looks_numeric(n) for n in names):
@@ -105,7 +111,7 @@ def read_force_csv(
                 row.append(np.nan)
                 continue
             try:
-                row.append(float(field))
+                row.append(float(field.replace(",", ".") if decimal_comma else field))
             except ValueError:
                 raise DataError(
                     source, f"not a number: {field!r}", where=f"line {number}, column {name!r}"
@@ -115,7 +121,15 @@ def read_force_csv(
         raise DataError(source, "no data rows after the header", where=f"line {header_index + 1}")
     table = np.array(rows, dtype=float)
     if time_column is None:
-        time_column = next((n for n in names if n.lower() in _TIME_NAMES), None)
+        time_column = next(
+            (
+                n
+                for n in names
+                if _UNIT.sub("", n).strip().lower() in _TIME_NAMES
+                and (_UNIT.search(n) is None or _UNIT.search(n).group(1) == "s")
+            ),
+            None,
+        )
     elif time_column not in names:
         raise DataError(
             source,
@@ -145,6 +159,8 @@ def read_force_csv(
         "file": source,
         "format": "csv",
         "first_data_line": first_data_line,
+        "encoding": encoding,
+        "decimal": "," if decimal_comma and "," in text else ".",
         "time_column": time_column,
     }
     return TimeSeries(time, data, units=units, info=info)

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw
+from pipeline.fileio import read_raw_text
 
 #: Cell spellings read as "not digitized".
 MISSING_CELLS = frozenset({"", "nan", "NaN", "NAN", "-nan", "NA", "n/a"})
@@ -104,14 +104,13 @@ def read_text_lines(path: str | os.PathLike) -> list[str]:
     Raises :class:`DataError` if the file is missing, empty or not text.
     """
     try:
-        with open_raw(path, "r", encoding="utf-8-sig", newline="") as handle:
-            text = handle.read()
+        text, _ = read_raw_text(path)
     except FileNotFoundError:
         raise DataError(path, "file not found") from None
     except IsADirectoryError:
         raise DataError(path, "is a folder, not a file") from None
-    except UnicodeDecodeError as exc:
-        raise DataError(path, f"not a text file (byte {exc.start} is not UTF-8)") from None
+    if "\x00" in text:
+        raise DataError(path, "not a text file (it holds NUL bytes)")
     lines = text.splitlines()
     if not any(line.strip() for line in lines):
         raise DataError(path, "file is empty")

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw
+from pipeline.fileio import open_raw, read_raw_text
 from pipeline.schemas import schema_problems
 
 BUILTIN_TABLES = {
@@ -205,8 +205,7 @@ def load_segment_table(
         raise DataError(file_path, "segment table not found")
     if file_path.suffix.lower() == ".json":
         return load_segment_model(file_path)
-    with open_raw(file_path, "r", encoding="utf-8") as handle:
-        lines = handle.read().splitlines()
+    lines = read_raw_text(file_path)[0].splitlines()
     numbered = [
         (i + 1, line)
         for i, line in enumerate(lines)

@@ -140,9 +140,9 @@ def process_trials(
         with tqdm(total=len(trial_dirs), desc="trials", unit="trial", disable=not progress) as bar:
             futures = {}
             for i, d in enumerate(trial_dirs):
-                future = executor.submit(
-                    process_one, str(d), settings, None if lab is None else os.fspath(lab)
-                )
+                # the lab only when given: process_one's two-argument form stays the unit of work
+                extra = () if lab is None else (os.fspath(lab),)
+                future = executor.submit(process_one, str(d), settings, *extra)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
                     outcomes[i] = future.result()

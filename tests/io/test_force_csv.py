@@ -60,3 +60,49 @@ def test_bad_files_name_line_and_column(tmp_path, text, match):
 def test_named_time_column_must_exist(tmp_path):
     with pytest.raises(DataError, match="no time column 'seconds'"):
         read_force_csv(_csv(tmp_path, "time,Fz\n0,1\n"), time_column="seconds")
+
+
+# -- files saved by Windows and Excel ----------------------------------------------------
+
+_EXCEL_ROWS = [
+    ("time [s]", "Fz1 [N]", "Temp [°C]"),
+    ("0", "1.25", "21.5"),
+    ("0.001", "-2.5", "21.5"),
+]
+
+
+def _excel(tmp_path, *, sep=",", decimal=".", encoding="utf-8", bom=False, newline="\r\n"):
+    lines = [sep.join(cell.replace(".", decimal) for cell in row) for row in _EXCEL_ROWS]
+    data = newline.join(lines).encode(encoding) + newline.encode()
+    path = tmp_path / "excel.csv"
+    path.write_bytes((b"\xef\xbb\xbf" if bom else b"") + data)
+    return path
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"bom": True},
+        {"encoding": "cp1252"},
+        {"encoding": "latin-1", "newline": "\n"},
+        {"sep": ";", "decimal": ","},
+        {"sep": ";", "decimal": ",", "encoding": "cp1252", "bom": False},
+        {"sep": "\t", "decimal": ",", "bom": True},
+    ],
+)
+def test_files_saved_by_windows_and_excel_read_the_same_numbers(tmp_path, kwargs):
+    ts = read_force_csv(_excel(tmp_path, **kwargs))
+    np.testing.assert_array_equal(ts.time, [0.0, 0.001])
+    np.testing.assert_array_equal(ts["Fz1 [N]"], [1.25, -2.5])
+    assert ts.units["Fz1 [N]"] == "N" and ts.units["Temp [°C]"] == "°C"
+
+
+def test_decimal_comma_with_comma_delimiter_is_a_one_line_error(tmp_path):
+    path = tmp_path / "f.csv"
+    path.write_text("time,Fz1\n0,1,25\n", encoding="utf-8")
+    with pytest.raises(DataError) as caught:
+        read_force_csv(path)
+    message = str(caught.value)
+    assert (
+        message.startswith(f"{path}: line 2: ") and "3 fields where the header names 2" in message
+    )

@@ -47,3 +47,12 @@ def test_relative_table_path_resolves_in_the_trial_folder(tmp_path):
         "segment,proximal_role,distal_role,mass_fraction,com_fraction\nbody,trunk,,1.0,0\n"
     )
     assert load_segment_table("seg.csv", base_dir=tmp_path).segments[0].distal_role is None
+
+
+def test_table_saved_by_excel_with_a_byte_order_mark_and_crlf_reads(tmp_path):
+    path = tmp_path / "table.csv"
+    text = "# Example table\r\nsegment,proximal_role,distal_role,mass_fraction,com_fraction\r\n"
+    text += "trunk,trunk,,0.9,0\r\nhead,occiput,beak_tip,0.1,0.5\r\n"
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    table = load_segment_table(path)
+    assert [s.name for s in table.segments] == ["trunk", "head"]
