@@ -274,3 +274,19 @@ def test_extra_landmark_named_like_the_trunk_channels_is_refused(tmp_path):
     assert str(problems[0]).startswith(
         str((folder / "trial.json").resolve()) + ": key 'landmarks.extra'"
     )
+
+
+def test_trial_json_saved_with_a_byte_order_mark_and_crlf_loads(tmp_path):
+    folder = fx.write_trial(tmp_path)
+    text = (folder / "trial.json").read_text(encoding="utf-8").replace("\n", "\r\n")
+    (folder / "trial.json").write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    assert load_trial(folder).trial_id == "Q1_T03"
+
+
+def test_trial_json_not_in_utf8_is_a_one_line_error(tmp_path):
+    folder = fx.write_trial(tmp_path)
+    spec = json.loads((folder / "trial.json").read_text(encoding="utf-8"))
+    spec["notes"] = "Kalibrierung für Platte 1"
+    (folder / "trial.json").write_bytes(json.dumps(spec, ensure_ascii=False).encode("latin-1"))
+    _, problems = trial_problems(folder)
+    assert len(problems) == 1 and str(problems[0]).endswith("not UTF-8 text (save it as UTF-8)")

@@ -1068,3 +1068,27 @@ def test_alternative_settings_give_the_same_spring_parameters(processed, overrid
         assert other.trial["phase_shift_deg"] == pytest.approx(
             base.trial["phase_shift_deg"] / 2, abs=1e-9
         )
+
+
+def test_a_cop_somewhat_far_from_its_toe_is_a_warning_with_value_and_threshold():
+    # 0.2 m is over one leg length but no unit slip: warned by default, refused on request
+    forces, kinematics, meta, _ = GAIT
+    offset_m = np.array([0.2, 0, 0])
+    moved = [forces[0], forces[1].with_data({"cop": forces[1]["cop"] + offset_m})]
+    second = meta.plates[1]
+    geometry = TrialMeta(
+        meta.trial_id,
+        meta.animal_id,
+        meta.body_mass_kg,
+        (
+            meta.plates[0],
+            PlateGeometry(second.id, second.leg, second.origin_m + offset_m, second.size_m),
+        ),
+        meta.segment_table,
+    )
+    result = process_signals(moved, kinematics, geometry, settings=TEST_SETTINGS)
+    warned = [w for w in result.warnings if "leg lengths from the" in w]
+    assert len(warned) == 1 and "max_cop_toe_distance_leg_lengths = 1" in warned[0]
+    strict = TEST_SETTINGS.with_overrides({"checks": {"cop_toe_distance": "error"}})
+    with pytest.raises(DataError, match=r"plate 2: the CoP lies .* leg lengths from the"):
+        process_signals(moved, kinematics, geometry, settings=strict)
