@@ -17,6 +17,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from pipeline.errors import DataError
+
 
 def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
     """Open a raw data file read-only (``"r"`` or ``"rb"`` only)."""
@@ -124,6 +126,29 @@ def write_parquet_atomic(destination: str | os.PathLike, frame: Any) -> Path:
     with atomic_path(destination) as tmp:
         frame.to_parquet(tmp, engine="pyarrow", index=False)
     return Path(destination)
+
+
+def read_json_object(path: str | os.PathLike, what: str) -> dict[str, Any]:
+    """Parse a JSON file holding one object; a one-line :class:`DataError` otherwise.
+
+    A UTF-8 byte-order mark (Windows Notepad, Excel) is accepted.
+    """
+    try:
+        with open_raw(path, "r", encoding="utf-8-sig") as handle:
+            value = json.load(handle)
+    except FileNotFoundError:
+        raise DataError(path, f"not found ({what})") from None
+    except IsADirectoryError:
+        raise DataError(path, f"is a folder, not a file ({what})") from None
+    except json.JSONDecodeError as exc:
+        raise DataError(
+            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
+        ) from None
+    except UnicodeDecodeError:
+        raise DataError(path, "not UTF-8 text (save it as UTF-8)") from None
+    if not isinstance(value, dict):
+        raise DataError(path, "must hold a JSON object", where="key '(top level)'")
+    return value
 
 
 def sha256_of_file(path: str | os.PathLike, *, chunk_size: int = 1 << 20) -> str:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw, read_raw_text
+from pipeline.fileio import read_json_object, read_raw_text
 from pipeline.schemas import schema_problems
 
 BUILTIN_TABLES = {
@@ -282,15 +281,7 @@ def load_segment_model(path: str | os.PathLike) -> SegmentTable:
         landmarks are collinear, mass fractions not summing to 1.
     """
     file_path = Path(path)
-    try:
-        with open_raw(file_path, "r", encoding="utf-8-sig") as handle:
-            spec = json.load(handle)
-    except json.JSONDecodeError as exc:
-        raise DataError(
-            file_path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
-        ) from None
-    except UnicodeDecodeError:
-        raise DataError(file_path, "not UTF-8 text (save it as UTF-8)") from None
+    spec = read_json_object(file_path, "a segment model")
     problems = schema_problems(spec, "segment_model.schema.json")
     if problems:
         key, message = problems[0]

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw, sha256_of_file
+from pipeline.fileio import read_json_object, sha256_of_file
 from pipeline.schemas import schema_problems
 
 LAB_FILE = "lab.json"
@@ -99,29 +99,6 @@ class ResolvedDescription:
             cut = max(probe.rfind("."), probe.rfind("["))
             probe = probe[:cut] if cut > 0 else ""
         return None
-
-
-def read_json_object(path: Path, what: str) -> dict[str, Any]:
-    """Parse a JSON file holding one object; a one-line :class:`DataError` otherwise.
-
-    A UTF-8 byte-order mark (Windows Notepad, Excel) is accepted.
-    """
-    try:
-        with open_raw(path, "r", encoding="utf-8-sig") as handle:
-            value = json.load(handle)
-    except FileNotFoundError:
-        raise DataError(path, f"not found ({what})") from None
-    except IsADirectoryError:
-        raise DataError(path, f"is a folder, not a file ({what})") from None
-    except json.JSONDecodeError as exc:
-        raise DataError(
-            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
-        ) from None
-    except UnicodeDecodeError:
-        raise DataError(path, "not UTF-8 text (save it as UTF-8)") from None
-    if not isinstance(value, dict):
-        raise DataError(path, "must hold a JSON object", where="key '(top level)'")
-    return value
 
 
 def find_lab_file(

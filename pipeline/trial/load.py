@@ -7,8 +7,9 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError
+from pipeline.fileio import read_json_object
 from pipeline.trial.checks import description_problems
-from pipeline.trial.lab import ResolvedDescription, read_json_object, resolve_description
+from pipeline.trial.lab import ResolvedDescription, resolve_description
 from pipeline.trial.model import TRIAL_FILE, Trial, build_trial
 
 
