@@ -17,12 +17,48 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from pipeline.errors import DataError
+
 
 def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
     """Open a raw data file read-only (``"r"`` or ``"rb"`` only)."""
     if mode not in ("r", "rb"):
         raise ValueError(f"raw data are opened read-only, not with mode {mode!r}")
     return open(path, mode, **kwargs)
+
+
+#: Encodings tried in order for a raw text file: UTF-8 (with or without the byte-order mark
+#: Windows Notepad and Excel write), then Windows-1252 (Excel's "ANSI" on western
+#: systems), then Latin-1 (which decodes any byte).
+TEXT_ENCODINGS = ("utf-8-sig", "cp1252", "latin-1")
+
+
+def read_raw_text(path: str | os.PathLike) -> tuple[str, str]:
+    r"""A raw text file's text and the encoding it was read with (:data:`TEXT_ENCODINGS`).
+
+    Line endings are kept as written (``\r\n`` from Windows); ``str.splitlines``
+    handles them all.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "excel.csv"
+    >>> _ = path.write_bytes(b"\xef\xbb\xbfFz [N];t\r\n1,5;0\r\n")
+    >>> text, encoding = read_raw_text(path)
+    >>> text.splitlines(), encoding
+    (['Fz [N];t', '1,5;0'], 'utf-8-sig')
+    >>> _ = path.write_bytes("Temperatur [°C]".encode("cp1252"))
+    >>> read_raw_text(path)
+    ('Temperatur [°C]', 'cp1252')
+    """
+    with open_raw(path, "rb") as handle:
+        data = handle.read()
+    for encoding in TEXT_ENCODINGS:
+        try:
+            return data.decode(encoding), encoding
+        except UnicodeDecodeError:
+            continue
+    raise AssertionError("latin-1 decodes any byte")  # pragma: no cover
 
 
 @contextlib.contextmanager
@@ -90,6 +126,29 @@ def write_parquet_atomic(destination: str | os.PathLike, frame: Any) -> Path:
     with atomic_path(destination) as tmp:
         frame.to_parquet(tmp, engine="pyarrow", index=False)
     return Path(destination)
+
+
+def read_json_object(path: str | os.PathLike, what: str) -> dict[str, Any]:
+    """Parse a JSON file holding one object; a one-line :class:`DataError` otherwise.
+
+    A UTF-8 byte-order mark (Windows Notepad, Excel) is accepted.
+    """
+    try:
+        with open_raw(path, "r", encoding="utf-8-sig") as handle:
+            value = json.load(handle)
+    except FileNotFoundError:
+        raise DataError(path, f"not found ({what})") from None
+    except IsADirectoryError:
+        raise DataError(path, f"is a folder, not a file ({what})") from None
+    except json.JSONDecodeError as exc:
+        raise DataError(
+            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
+        ) from None
+    except UnicodeDecodeError:
+        raise DataError(path, "not UTF-8 text (save it as UTF-8)") from None
+    if not isinstance(value, dict):
+        raise DataError(path, "must hold a JSON object", where="key '(top level)'")
+    return value
 
 
 def sha256_of_file(path: str | os.PathLike, *, chunk_size: int = 1 << 20) -> str:
