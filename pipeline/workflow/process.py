@@ -25,10 +25,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pipeline.errors import DataError
+from pipeline.errors import CheckFinding, DataError
 from pipeline.io.segment_table import load_segment_table
 from pipeline.method import com as com_stage
 from pipeline.method import criteria as criteria_stage
+from pipeline.method import diagnostics as diagnostics_stage
 from pipeline.method import energy as energy_stage
 from pipeline.method import events as events_stage
 from pipeline.method import legs as legs_stage
@@ -37,7 +38,7 @@ from pipeline.method.stances import LEG_SUFFIX
 from pipeline.physics.filter import filter_timeseries, propose_cutoff
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import Trial, load_trial
-from pipeline.workflow.load import load_synchronized
+from pipeline.workflow.load import load_synchronized, mean_force_finding
 from pipeline.workflow.outputs import settings_digest, trial_provenance
 from pipeline.workflow.tables import (
     FilteredSignals,
@@ -205,18 +206,24 @@ def _plate_stances(
     # or sensor_offset_h_m in mm) or a wrong rotation puts it far away, and every leg
     # length, angle and k would be silently wrong (docs/method.md, "Foot point").
     limit = float(l_set["max_cop_toe_distance_leg_lengths"])
+    action = settings["checks"]["cop_toe_distance"]
     for i in order[:2]:
         ratio = legs_stage.cop_toe_distance_leg_lengths(
             cops[i], toes[legs[i]], hips[legs[i]], contacts[i].covers(time)
         )
         if ratio > limit:
-            raise DataError(
+            finding = CheckFinding(
                 source,
                 f"the CoP lies {ratio:.3g} leg lengths from the {legs[i]} toe tip in stance "
-                f"(at most {limit:g} expected): are the plate's origin_m, sensor_offset_h_m or "
-                "rotation wrong, or not in metres?",
+                f"(at most legs.max_cop_toe_distance_leg_lengths = {limit:g} expected): are the "
+                "plate's origin_m, sensor_offset_h_m or rotation wrong, or not in metres?",
+                check="cop_toe_distance",
                 where=f"plate {meta.plates[i].id}",
             )
+            if action == "error" or ratio > IMPOSSIBLE_COP_TOE_LEG_LENGTHS:
+                raise finding
+            if action == "warn":
+                warnings.append(str(finding))
     if legs[first] == legs[second]:
         warnings.append(
             f"plates {meta.plates[first].id} and {meta.plates[second].id} carry the same leg ({legs[first]})"
@@ -303,6 +310,18 @@ def _fuse_com(
     return kinematic, fusion, quality
 
 
+def _trunk_direction(landmarks: Mapping[str, np.ndarray], n_samples: int) -> np.ndarray:
+    """The trunk axis per sample from the trunk markers (the lab x axis without two of them)."""
+    if "trunk" in landmarks:
+        trunk = np.asarray(landmarks["trunk"])
+        markers = [trunk[:, j] for j in range(trunk.shape[1])] if trunk.ndim == 3 else [trunk]
+    else:
+        markers = [v for k, v in sorted(landmarks.items()) if k.startswith("trunk_")]
+    if not markers:
+        return np.tile([1.0, 0.0], (n_samples, 1))
+    return diagnostics_stage.trunk_axis(markers)
+
+
 def _touchdown_angles(
     time: np.ndarray,
     stances: Stances,
@@ -349,7 +368,8 @@ def process_signals(
     meta : TrialMeta
         Ids, body mass, plate geometry, segment table.
     settings : Settings or mapping
-        Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``.
+        Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``,
+        ``diagnostics``.
 
     Returns
     -------
@@ -368,6 +388,9 @@ def process_signals(
     g = float(settings["com"]["gravity_m_s2"])
     mass = float(meta.body_mass_kg)
     warnings: list[str] = []
+    # departures from the template's assumptions: warnings of their own column, which
+    # never reject a trial (pipeline/method/diagnostics.py)
+    diagnostic_warnings: list[str] = []
     _check_signals(forces, kinematics, meta)
     time = kinematics.time
     filtered = _filter_signals(forces, kinematics, meta, settings["filter"])
@@ -386,6 +409,21 @@ def process_signals(
     kinematic, fusion, quality = _fuse_com(
         time, force_arrays, landmarks, stances, meta, settings["com"]
     )
+    finding = (
+        mean_force_finding(
+            fusion.mean_vertical_force_bw,
+            meta.body_mass_kg,
+            settings,
+            source=source,
+            span="the full-support window",
+        )
+        if settings["checks"]["mean_vertical_force"] != "off"
+        else None
+    )
+    if finding is not None:
+        if settings["checks"]["mean_vertical_force"] == "error":
+            raise finding
+        warnings.append(str(finding))
     a, b = stances.contacts[stances.first], stances.contacts[stances.second]
 
     # -- support phases between the first TD and the last TO
@@ -418,6 +456,11 @@ def process_signals(
         settings,
         {**quality, **filtered.columns},
         warnings,
+        trunk_direction=_trunk_direction(landmarks, time.size),
+        diagnostic_warnings=diagnostic_warnings,
+    )
+    diagnostic_warnings += diagnostics_stage.exceeded(
+        {"com_residual_rms_m": quality["com_fused_kinematic_rms_m"]}, settings["diagnostics"]
     )
 
     # -- angles at the second plate's TD and their courses before it
@@ -452,6 +495,7 @@ def process_signals(
         filtered=filtered,
         settings_digest=settings_digest(settings),
     )
+    trial_row["diagnostic_warnings"] = "; ".join(diagnostic_warnings)
     series = series_frame(
         time,
         count,
@@ -472,6 +516,12 @@ def process_signals(
     filters = {"force": [s.info["filter"]["force"] for s in filtered.forces]}
     filters["kinematics"] = filtered.kinematics.info["filter"]["kinematics"]
     return TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
+
+
+# Not a tuning knob: a CoP this many leg lengths from the toe on its plate cannot be (a
+# quail's plate is under one leg length long); a plate geometry in mm puts it there. It
+# is refused whatever [checks] cop_toe_distance says.
+IMPOSSIBLE_COP_TOE_LEG_LENGTHS = 10.0
 
 
 def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> TrialMeta:
@@ -500,11 +550,18 @@ def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> Trial
     )
 
 
-def process_trial(trial_dir: str | os.PathLike, *, settings: Settings) -> TrialResult:
-    """Process one trial folder (load, synchronize, :func:`process_signals`)."""
-    trial = load_trial(trial_dir)
-    synced = load_synchronized(trial, settings)
+def process_trial(
+    trial_dir: str | os.PathLike, *, settings: Settings, lab: str | os.PathLike | None = None
+) -> TrialResult:
+    """Process one trial folder (load, synchronize, :func:`process_signals`).
+
+    ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none.
+    """
+    trial = load_trial(trial_dir, lab=lab)
+    load_warnings: list[DataError] = []
+    synced = load_synchronized(trial, settings, warnings=load_warnings)
     meta = trial_meta(trial, settings)
     result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result.warnings[:0] = [str(w) for w in load_warnings]
     result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
     return result
