@@ -67,7 +67,7 @@ class CheckFinding(DataError):
     trial (``"error"``), is reported and recorded while the trial goes on
     (``"warn"``) or is not made (``"off"``). The message carries the measured
     value and the threshold. Impossible values (a body mass beyond any bird, a
-    length in the wrong unit) are plain :class:`DataError`s.
+    length in the wrong unit) are plain :class:`DataError` exceptions.
 
     Parameters
     ----------

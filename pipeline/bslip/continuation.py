@@ -22,7 +22,7 @@ event                     test function                meaning
 ``period_doubling``       det(DP + I)                  λ = −1
 ``neimark_sacker``        det(DP) − 1 (complex pair)   |λ| = 1 of a spiral: stable ↔ unstable
 ``spiral_node``           tr(DP)²/4 − det(DP)          complex ↔ real eigenvalues
-``flight_onset``          l̂ − l̂0 at touch-down      the stance leg reaches its rest length
+``flight_onset``          l − l0 at touch-down         the stance leg reaches its rest length
 ``touchdown_apex``        ŷ' at touch-down             the CoM no longer rises at touch-down
 ``psi_limit``             ψ − ψ_min                    condition I (ψ > 1) fails
 ========================  ===========================  ==========================================
@@ -115,9 +115,11 @@ class Branch:
     end: str = ""
 
     def values(self):
+        """The continuation parameter at each point of the branch."""
         return np.array([p.value for p in self.points])
 
     def y_hats(self):
+        """The fixed point's ŷ* (dimensionless LTP height) at each point of the branch."""
         return np.array([p.y_hat for p in self.points])
 
 

@@ -79,6 +79,7 @@ class SliceBoundaries:
 
     @property
     def angle_column(self) -> str:
+        """The name of the angle column: ``phi0_deg`` (fixed aperture) or ``alpha0_deg`` (fixed attack)."""
         return "phi0_deg" if self.policy == "aperture" else "alpha0_deg"
 
     def curves(self) -> pd.DataFrame:

@@ -220,6 +220,7 @@ def plot_domain(maps: dict, out_dir: Path) -> list[Path]:
 
 
 def main(argv=None) -> int:
+    """Command-line entry point (``python -m pipeline.maps.family_figures``); returns the exit status."""
     parser = argparse.ArgumentParser(
         prog="python -m pipeline.maps.family_figures", description=__doc__.split("\n")[0]
     )

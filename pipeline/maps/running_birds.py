@@ -150,6 +150,7 @@ class RunningBird:
     solver_events: str = ""
 
     def to_dict(self) -> dict:
+        """The bird's fitted and converted parameters as a dict."""
         return asdict(self)
 
 

@@ -308,6 +308,7 @@ class StanceDiagnostics:
     spring_residual: float
 
     def as_row(self) -> dict[str, float]:
+        """The measures as a dict, the stance's diagnostic columns in ``steps.csv``."""
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 

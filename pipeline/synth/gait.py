@@ -97,6 +97,7 @@ class GaitModel:
 
     @property
     def family_leg(self) -> bool:
+        """True when the leg lengthens or is damped (a BSLIP-family leg rather than the conservative spring)."""
         return self.lengthening != 0.0 or self.damping_hat != 0.0
 
 
@@ -152,6 +153,7 @@ class GaitSimulation:
 
     @property
     def t_end_hat(self) -> float:
+        """Dimensionless time at the end of the last simulated phase."""
         return self.phases[-1].t1 if self.phases else 0.0
 
     def rest_length_hat(self, foot: int, t_hat) -> np.ndarray:
@@ -430,36 +432,45 @@ class BirdGait:
 
     @property
     def length_unit_m(self) -> float:
+        """The model's length unit L = g/ω0² (m)."""
         return GRAVITY_M_S2 / self.omega0_rad_s**2
 
     @property
     def rest_length_m(self) -> float:
+        """Leg rest length l0 = k̂·L (m)."""
         return self.simulation.model.k_hat * self.length_unit_m
 
     @property
     def stiffness_n_m(self) -> float:
+        """Leg stiffness k = m·ω0² (N/m)."""
         return self.mass_kg * self.omega0_rad_s**2
 
     @property
     def body_weight_n(self) -> float:
+        """Body weight m·g (N)."""
         return self.mass_kg * GRAVITY_M_S2
 
     def to_hat_time(self, t_s) -> np.ndarray:
+        """Times in seconds → the model's dimensionless time."""
         return (np.asarray(t_s, dtype=float) - self.time_offset_s) * self.omega0_rad_s
 
     def to_s(self, t_hat) -> np.ndarray:
+        """Dimensionless model times → seconds on the trial's clock."""
         return np.asarray(t_hat, dtype=float) / self.omega0_rad_s + self.time_offset_s
 
     @property
     def feet_x_m(self) -> np.ndarray:
+        """Footholds' fore–aft positions in the lab frame (m)."""
         return np.asarray(self.simulation.feet_x_hat) * self.length_unit_m + self.x_offset_m
 
     @property
     def touchdown_s(self) -> np.ndarray:
+        """Touch-down times of the footholds (s)."""
         return self.to_s(self.simulation.touchdown_hat)
 
     @property
     def takeoff_s(self) -> np.ndarray:
+        """Take-off times of the footholds (s)."""
         return self.to_s(self.simulation.takeoff_hat)
 
     def com_position(self, t_s) -> np.ndarray:

@@ -116,6 +116,7 @@ class MapSlice:
 
     @property
     def periodic(self) -> np.ndarray:
+        """Mask of the slice's grid points with a periodic solution."""
         return np.isfinite(self.psi)
 
 

@@ -85,10 +85,12 @@ class RandomInterceptFits:
 
     @property
     def group_var_on_boundary(self) -> np.ndarray:
+        """Fits whose between-animal variance is on its boundary (zero)."""
         return self.variance_ratio <= 0.0
 
     @property
     def residual_var_on_boundary(self) -> np.ndarray:
+        """Fits whose residual variance is on its boundary (the ratio at its upper limit)."""
         return self.variance_ratio >= LAMBDA_MAX
 
 

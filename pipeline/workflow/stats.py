@@ -369,6 +369,7 @@ class RegressionFit:
     bootstrap_resamples: int
 
     def equation(self) -> str:
+        """The fitted line as text, e.g. ``k̂ = 0.5GR + 2.1``."""
         unit = " [°]" if self.response.endswith("_deg") else ""
         y = PARAMETER_SYMBOLS.get(self.response, self.response)
         x = PARAMETER_SYMBOLS.get(self.predictor, self.predictor)

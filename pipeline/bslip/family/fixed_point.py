@@ -96,9 +96,11 @@ class FamilyFixedPoint:
 
     @property
     def ok(self) -> bool:
+        """True when a fixed point was found."""
         return self.status == C.OK
 
     def to_dict(self) -> dict:
+        """The result as a JSON-ready dict (parameters, state, Jacobian as lists)."""
         d = asdict(self)
         d["params"] = self.params.to_dict()
         for key in ("z", "jacobian"):

@@ -105,6 +105,7 @@ class FamilyParams:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """The parameters as a dict."""
         return asdict(self)
 
 
