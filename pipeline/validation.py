@@ -5,8 +5,9 @@ Used by readers, stages and the CLI alike so that every message reads the same.
 
 from __future__ import annotations
 
+import argparse
 import math
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from typing import Any
 
 import numpy as np
@@ -63,17 +64,71 @@ def check_range(
     lo_ok = low is None or (number >= low if low_inclusive else number > low)
     hi_ok = high is None or (number <= high if high_inclusive else number < high)
     if not math.isfinite(number) or not (lo_ok and hi_ok):
-        left = "[" if low_inclusive else "("
-        right = "]" if high_inclusive else ")"
-        lo = "-inf" if low is None else f"{low:g}"
-        hi = "inf" if high is None else f"{high:g}"
-        suffix = f" {unit}" if unit else ""
         raise DataError(
             source,
-            f"must be in {left}{lo}, {hi}{right}{suffix}; got {value!r}",
+            f"{_range_text(low, high, low_inclusive, high_inclusive, unit)}; got {value!r}",
             where=f"key {name!r}",
         )
     return number
+
+
+def _range_text(low, high, low_inclusive: bool, high_inclusive: bool, unit: str) -> str:
+    # "must be in [0, 1]" for two bounds; "must be a finite number > 0" for one bound
+    # (never "(0, inf]": infinity is refused like NaN).
+    suffix = f" {unit}" if unit else ""
+    if low is not None and high is not None:
+        left = "[" if low_inclusive else "("
+        right = "]" if high_inclusive else ")"
+        return f"must be in {left}{low:g}, {high:g}{right}{suffix}"
+    if low is not None:
+        return f"must be a finite number {'>=' if low_inclusive else '>'} {low:g}{suffix}"
+    if high is not None:
+        return f"must be a finite number {'<=' if high_inclusive else '<'} {high:g}{suffix}"
+    return "must be a finite number"
+
+
+def range_option(
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = True,
+    high_inclusive: bool = True,
+    unit: str = "",
+    integer: bool = False,
+) -> Callable[[str], float]:
+    """An ``argparse`` ``type=`` that accepts a finite number inside the bounds.
+
+    A value outside them is bad usage: argparse reports it as
+    ``argument --k-hat: must be a finite number > 0; got '-5'`` and exits with status 2,
+    before any work is done.
+
+    Examples
+    --------
+    >>> positive = range_option(low=0.0, low_inclusive=False)
+    >>> positive("2.5")
+    2.5
+    >>> positive("inf")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: must be a finite number > 0; got 'inf'
+    """
+
+    def parse(text: str) -> float:
+        try:
+            number = int(text) if integer else float(text)
+        except ValueError:
+            kind = "an integer" if integer else "a number"
+            raise argparse.ArgumentTypeError(f"must be {kind}; got {text!r}") from None
+        lo_ok = low is None or (number >= low if low_inclusive else number > low)
+        hi_ok = high is None or (number <= high if high_inclusive else number < high)
+        if not math.isfinite(number) or not (lo_ok and hi_ok):
+            raise argparse.ArgumentTypeError(
+                f"{_range_text(low, high, low_inclusive, high_inclusive, unit)}; got {text!r}"
+            )
+        return number
+
+    parse.__name__ = "integer" if integer else "number"  # argparse names the type in errors
+    return parse
 
 
 def check_increasing_time(

@@ -531,7 +531,8 @@ def fixed_point_at_gr(
                 if final.ok:
                     return final
             last = (float(e), res)
-    base = solve(max(e_min, min(e_max, k_hat)))
+    # an energy inside the searched range (e_min is infinite for a GR too large to square)
+    base = solve(min(e_max, max(e_min, k_hat)))
     return FixedPointResult(
         status=C.GR_NOT_REACHED,
         message=C.STATUS_MESSAGES[C.GR_NOT_REACHED] + f" (gr = {gr:g})",

@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 
-from pipeline.errors import UsageError
+from pipeline.commands._point import point_policy
 from pipeline.settings import Settings
+from pipeline.validation import range_option
+
+_POSITIVE = range_option(low=0.0, low_inclusive=False)
+_FINITE = range_option()
 
 HELP = "find the symmetric grounded-running fixed point of the BSLIP at (k_hat, phi0|alpha0, energy or GR)"
 
@@ -15,23 +19,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options: parameters, policy, integration path, output format."""
     parser.add_argument(
         "--k-hat",
-        type=float,
+        type=_POSITIVE,
         required=True,
         help="dimensionless stiffness k_hat (= leg rest length)",
     )
     parser.add_argument(
         "--phi0",
-        type=float,
+        type=_FINITE,
         help="aperture angle between the legs at touch-down (deg; aperture policy)",
     )
     parser.add_argument(
         "--alpha0",
-        type=float,
+        type=_FINITE,
         help="angle of attack with the ground at touch-down (deg; attack policy)",
     )
     group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument("--energy", type=float, help="dimensionless system energy E_hat")
-    group.add_argument("--gr", type=float, help="grounded-running speed GR (solve for the energy)")
+    group.add_argument("--energy", type=_POSITIVE, help="dimensionless system energy E_hat")
+    group.add_argument(
+        "--gr", type=_POSITIVE, help="grounded-running speed GR (solve for the energy)"
+    )
     parser.add_argument(
         "--policy",
         choices=("aperture", "attack"),
@@ -54,13 +60,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: pipeline.bslip loads numba, which the CLI's other subcommands and --help do not need
     from pipeline.bslip import SolverOptions, fixed_point, fixed_point_at_gr
 
-    policy = args.policy or (
-        "attack" if args.alpha0 is not None and args.phi0 is None else "aperture"
-    )
-    if policy == "aperture" and args.phi0 is None:
-        raise UsageError("the aperture policy needs --phi0 DEG")
-    if policy == "attack" and args.alpha0 is None:
-        raise UsageError("the attack policy needs --alpha0 DEG")
+    policy = point_policy(args)
     options = SolverOptions.from_settings(settings)
     angle = {"phi0_deg": args.phi0} if policy == "aperture" else {"alpha0_deg": args.alpha0}
     if args.gr is not None:

@@ -13,10 +13,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pipeline.commands._point import point_policy
 from pipeline.errors import UsageError
 from pipeline.scan.cli_args import add_backend_arguments
 from pipeline.settings import Settings
-from pipeline.validation import check_range
+from pipeline.validation import check_range, range_option
+
+_POSITIVE = range_option(low=0.0, low_inclusive=False)
+_FINITE = range_option()
 
 HELP = "steps to fall after a step-down/step-up perturbation, one point or every periodic point of a map (Fig. 5)"
 
@@ -25,15 +29,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Point or map, policy, order, height, outputs, and the scan engine's execution options."""
     point = parser.add_argument_group("one point")
     point.add_argument(
-        "--k-hat", type=float, help="dimensionless stiffness k_hat (= leg rest length)"
+        "--k-hat", type=_POSITIVE, help="dimensionless stiffness k_hat (= leg rest length)"
     )
     point.add_argument(
-        "--phi0", type=float, help="aperture angle at touch-down (deg; aperture policy)"
+        "--phi0", type=_FINITE, help="aperture angle at touch-down (deg; aperture policy)"
     )
     point.add_argument(
-        "--alpha0", type=float, help="angle of attack at touch-down (deg; attack policy)"
+        "--alpha0", type=_FINITE, help="angle of attack at touch-down (deg; attack policy)"
     )
-    point.add_argument("--energy", type=float, help="dimensionless system energy E_hat")
+    point.add_argument("--energy", type=_POSITIVE, help="dimensionless system energy E_hat")
     parser.add_argument(
         "--policy",
         choices=("aperture", "attack"),
@@ -49,7 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--height",
-        type=float,
+        type=range_option(low=0.0, high=1.0),
         default=None,
         metavar="FRACTION_OF_L0",
         help="level change h / l0_hat, or h in length units with --height-reference "
@@ -122,13 +126,6 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
 
 def _point_policy(args) -> str:
-    policy = args.policy or (
-        "attack" if args.alpha0 is not None and args.phi0 is None else "aperture"
-    )
     if args.k_hat is None or args.energy is None:
         raise UsageError("give --k-hat and --energy (and --phi0 or --alpha0), or --map FILE")
-    if policy == "aperture" and args.phi0 is None:
-        raise UsageError("the aperture policy needs --phi0 DEG")
-    if policy == "attack" and args.alpha0 is None:
-        raise UsageError("the attack policy needs --alpha0 DEG")
-    return policy
+    return point_policy(args)

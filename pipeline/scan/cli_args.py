@@ -18,8 +18,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from pipeline.errors import UsageError
+from pipeline.errors import DataError, UsageError
 from pipeline.scan.grid import PAPER_DOMAIN, POLICIES, Grid, make_grid
+from pipeline.validation import range_option
+
+_FINITE = range_option()
+_COUNT = range_option(low=1, integer=True)
 
 
 def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) -> None:
@@ -39,7 +43,7 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--k-hat-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=PAPER_DOMAIN["k_hat"],
         help="dimensionless stiffness range (default: %(default)s)",
@@ -47,7 +51,7 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--phi0-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=None,
         help=f"aperture angle range in degrees, --policy aperture (default: {PAPER_DOMAIN['phi0_deg']})",
@@ -55,7 +59,7 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--alpha0-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=None,
         help="angle-of-attack range in degrees, required with --policy attack",
@@ -63,28 +67,28 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--energy-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=PAPER_DOMAIN["energy_hat"],
         help="dimensionless energy range (default: %(default)s)",
     )
     group.add_argument(
-        "--n", type=int, default=default_n, help="points per axis (default: %(default)s)"
+        "--n", type=_COUNT, default=default_n, help="points per axis (default: %(default)s)"
     )
     group.add_argument(
-        "--n-k-hat", type=int, default=None, help="points on the k_hat axis (overrides --n)"
+        "--n-k-hat", type=_COUNT, default=None, help="points on the k_hat axis (overrides --n)"
     )
     group.add_argument(
         "--n-phi0",
-        type=int,
+        type=_COUNT,
         default=None,
         help="points on the angle axis, phi0 or alpha0 (overrides --n)",
     )
     group.add_argument(
-        "--n-alpha0", type=int, default=None, help="alias of --n-phi0 for --policy attack"
+        "--n-alpha0", type=_COUNT, default=None, help="alias of --n-phi0 for --policy attack"
     )
     group.add_argument(
-        "--n-energy", type=int, default=None, help="points on the energy axis (overrides --n)"
+        "--n-energy", type=_COUNT, default=None, help="points on the energy axis (overrides --n)"
     )
 
 
@@ -143,9 +147,8 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
     Raises
     ------
     UsageError
-        For an angle range that does not belong to the policy, or a missing ``--alpha0-range``.
-    DataError
-        For bad ranges or counts (names the option).
+        For an angle range that does not belong to the policy, a missing ``--alpha0-range``,
+        or bad ranges or counts (names the option).
     """
     if args.policy == "aperture":
         if args.alpha0_range is not None or args.n_alpha0 is not None:
@@ -166,14 +169,17 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
         angle = args.alpha0_range
         n_angle = args.n_alpha0 if args.n_alpha0 is not None else args.n_phi0
     counts = tuple(args.n if n is None else n for n in (args.n_k_hat, n_angle, args.n_energy))
-    return make_grid(
-        k_hat=tuple(args.k_hat_range),
-        angle_deg=tuple(angle),
-        energy_hat=tuple(args.energy_range),
-        counts=counts,
-        policy=args.policy,
-        source="command line",
-    )
+    try:
+        return make_grid(
+            k_hat=tuple(args.k_hat_range),
+            angle_deg=tuple(angle),
+            energy_hat=tuple(args.energy_range),
+            counts=counts,
+            policy=args.policy,
+            source="command line",
+        )
+    except DataError as exc:  # every value came from the command line: bad usage, exit 2
+        raise UsageError(str(exc)) from None
 
 
 def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
@@ -185,12 +191,19 @@ def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
     Raises
     ------
     UsageError
-        For ``--processes`` or ``--workers`` below 1.
+        For ``--processes`` or ``--workers`` below 1, or ``--processes`` with a Dask option.
     """
     for name in ("processes", "workers"):
         value = getattr(args, name, None)
         if value is not None and value < 1:
             raise UsageError(f"--{name} must be at least 1; got {value}")
+    if getattr(args, "processes", None) is not None and (
+        args.workers is not None or args.scheduler is not None
+    ):
+        other = "--workers" if args.workers is not None else "--scheduler"
+        raise UsageError(
+            f"--processes sizes the local pool and {other} chooses Dask: give one backend"
+        )
     if args.workers is not None or args.scheduler is not None:
         return {"backend": "dask", "workers": args.workers, "scheduler": args.scheduler}
     return {"backend": "pool", "workers": getattr(args, "processes", None), "scheduler": None}

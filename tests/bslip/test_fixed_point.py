@@ -226,3 +226,10 @@ def test_fixed_point_at_gr_finds_a_slow_orbit_at_the_low_energy_edge_of_the_doma
     assert result.gr == pytest.approx(2.5, abs=1e-7)
     same = fixed_point(8.0, energy_hat=result.energy_hat, phi0_deg=65.0)
     assert same.ok and same.y_hat == pytest.approx(result.y_hat, abs=1e-8)
+
+
+def test_a_gr_too_large_to_square_is_not_reached_and_names_no_energy():
+    # gr**2 overflows: the search range is empty, which is a status, not an energy error
+    result = fixed_point_at_gr(5.3, gr=1e308, phi0_deg=65.0)
+    assert result.status == C.GR_NOT_REACHED
+    assert "gr = 1e+308" in result.message

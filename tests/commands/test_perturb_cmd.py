@@ -133,11 +133,13 @@ def test_usage_errors_exit_2_with_one_line(args, capsys):
     assert len(err.splitlines()) == 1
 
 
-def test_bad_height_is_a_one_line_data_error(capsys):
+def test_bad_height_is_a_usage_error_naming_the_option(capsys):
     args = ["perturb", "--k-hat", "5.3", "--phi0", "65", "--energy", "10", "--height", "-0.1"]
-    assert cli.main(args) == 1
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(args)
+    assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--height" in err
+    assert "--height" in err.splitlines()[-1]
 
 
 def test_missing_map_file_is_a_one_line_data_error(tmp_path, capsys):

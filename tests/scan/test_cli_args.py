@@ -100,8 +100,8 @@ def test_angle_range_must_belong_to_the_policy(argv):
         grid_from_args(parse(*argv))
 
 
-def test_bad_ranges_name_the_command_line():
-    with pytest.raises(DataError, match="command line: key 'energy_hat'"):
+def test_bad_ranges_are_usage_errors_naming_the_command_line():
+    with pytest.raises(UsageError, match="command line: key 'energy_hat'"):
         grid_from_args(parse("--energy-range", "15", "1.5"))
 
 
