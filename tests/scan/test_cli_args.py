@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from pipeline.errors import DataError, UsageError
+from pipeline.errors import UsageError
 from pipeline.scan.cli_args import (
     add_backend_arguments,
     add_grid_arguments,
