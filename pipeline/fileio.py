@@ -17,6 +17,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from pipeline.errors import UsageError
+
 
 def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
     """Open a raw data file read-only (``"r"`` or ``"rb"`` only)."""
@@ -55,6 +57,59 @@ def atomic_path(destination: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+
+
+def prepare_output_folder(folder: str | os.PathLike, *, option: str = "--out") -> Path:
+    """Create ``folder`` if needed and prove that files can be written into it.
+
+    Called before any work is done, so that an output folder that cannot take the
+    results fails at once with one line instead of after the whole batch.
+
+    Parameters
+    ----------
+    folder : path-like
+        The output folder. The empty string is refused (it would mean the current
+        directory by accident).
+    option : str
+        The option named in the error.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    UsageError
+        For an empty name, a path naming a file, or a folder that cannot be
+        created or written (read-only, no permission).
+    """
+    if not str(os.fspath(folder)).strip():
+        raise UsageError(f"{option}: an empty folder name; give the folder to write into")
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {folder}: is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".groundrun-write-check.", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UsageError(f"{option} {folder}: cannot write there ({exc.strerror or exc})") from None
+    return path
+
+
+def check_output_file(destination: str | os.PathLike, *, option: str = "--out") -> Path:
+    """Refuse an output file whose name is empty or a folder, or whose folder cannot be written.
+
+    The folder is created if needed (see :func:`prepare_output_folder`).
+    """
+    if not str(os.fspath(destination)).strip():
+        raise UsageError(f"{option}: an empty file name")
+    path = Path(destination)
+    if path.is_dir():
+        raise UsageError(f"{option} {destination}: is a folder, not a file")
+    prepare_output_folder(path.parent if str(path.parent) else Path("."), option=option)
+    return path
 
 
 def _current_umask() -> int:

@@ -19,7 +19,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", required=True, metavar="DIR", help="output folder (created if needed)"
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bar and no summary (errors are still printed)",
+    )
     add_execution_arguments(parser)
 
 
@@ -41,6 +45,6 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"{len(result.trials)} trial(s) processed ({accepted} accepted, {len(result.trials) - accepted} rejected), "
             f"{len(result.steps)} step(s), {len(result.failed)} failed -> {args.out}"
         )
-        for _, row in result.failed.iterrows():
-            print(f"failed: {row['error']}", file=sys.stderr)
+    for _, row in result.failed.iterrows():  # errors: on stderr, and never hidden by --quiet
+        print(f"failed: {row['error']}", file=sys.stderr)
     return 1 if len(result.failed) else 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from pipeline.commands._execution import add_execution_arguments, execution_from_args
@@ -39,7 +40,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     execution = execution_from_args(args)
     result = run_batch(
         Path(args.trials),
-        Path(args.out),
+        args.out,  # as given: an empty name is refused, not read as "."
         settings=settings,
         map_path=args.map,
         check_figures=not args.no_check_figures,
@@ -56,6 +57,6 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"
         )
     for row in processed.failed.itertuples():
-        print(f"failed: {row.trial_dir}: {row.error}")
+        print(f"failed: {row.trial_dir}: {row.error}", file=sys.stderr)
     print(f"results in {args.out}")
     return 1 if len(processed.failed) else 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from pipeline.settings import Settings
 
@@ -24,19 +25,28 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: `groundrun --help` does not load the readers, pandas and SciPy
     from pipeline.workflow.validate import validate_roots
 
-    failed = False
+    n_ok = n_failed = n_problems = n_unreadable = 0
     for report in validate_roots(args.trial_dirs, settings):
         if report.root_error is not None:
-            print(f"error: {report.root_error}")
-            failed = True
+            print(f"error: {report.root_error}", file=sys.stderr)
+            n_unreadable += 1
             continue
         for problem in report.problems:
-            print(f"error: {problem}")
+            print(f"error: {problem}", file=sys.stderr)
         for note in report.notes:
             print(f"note: {report.path}: {note}")
         if report.problems:
-            failed = True
+            n_failed += 1
+            n_problems += len(report.problems)
             print(f"FAILED {report.path}: {len(report.problems)} problem(s)")
         else:
+            n_ok += 1
             print(f"OK {report.path}")
-    return 1 if failed else 0
+    summary = (
+        f"validate: {n_ok + n_failed} trial(s) checked, {n_ok} OK, {n_failed} with "
+        f"{n_problems} problem(s)"
+    )
+    if n_unreadable:
+        summary += f", {n_unreadable} folder(s) without trials"
+    print(summary)
+    return 1 if n_failed or n_unreadable else 0

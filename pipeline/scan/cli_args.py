@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import re
 import signal
 import threading
 from collections.abc import Iterator
@@ -24,6 +25,10 @@ from pipeline.validation import range_option
 
 _FINITE = range_option()
 _COUNT = range_option(low=1, integer=True)
+# what distributed.Client accepts: [protocol://]host:port (host a name, IPv4 or [IPv6])
+_SCHEDULER_ADDRESS = re.compile(
+    r"^([a-z][a-z0-9+.-]*://)?(\[[0-9a-fA-F:]+\]|[^\s:/\[\]]+):\d{1,5}/?$"
+)
 
 
 def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) -> None:
@@ -191,7 +196,8 @@ def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
     Raises
     ------
     UsageError
-        For ``--processes`` or ``--workers`` below 1, or ``--processes`` with a Dask option.
+        For ``--processes`` or ``--workers`` below 1, ``--processes`` with a Dask option,
+        or a ``--scheduler`` that is not an address.
     """
     for name in ("processes", "workers"):
         value = getattr(args, name, None)
@@ -203,6 +209,11 @@ def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
         other = "--workers" if args.workers is not None else "--scheduler"
         raise UsageError(
             f"--processes sizes the local pool and {other} chooses Dask: give one backend"
+        )
+    if args.scheduler is not None and not _SCHEDULER_ADDRESS.match(args.scheduler):
+        raise UsageError(
+            f"--scheduler {args.scheduler!r}: not a scheduler address; give PROTOCOL://HOST:PORT, "
+            "e.g. tcp://10.0.0.5:8786"
         )
     if args.workers is not None or args.scheduler is not None:
         return {"backend": "dask", "workers": args.workers, "scheduler": args.scheduler}

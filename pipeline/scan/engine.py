@@ -135,6 +135,10 @@ class _Backend:
                     raise DataError(
                         "--scheduler", f"cannot reach dask scheduler {self._scheduler!r} ({exc})"
                     ) from None
+                except ValueError as exc:  # a malformed address, before any connection
+                    raise DataError(
+                        "--scheduler", f"not a dask scheduler address {self._scheduler!r} ({exc})"
+                    ) from None
             else:
                 self._cluster = LocalCluster(
                     n_workers=self._workers or 1,

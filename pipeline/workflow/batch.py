@@ -183,6 +183,7 @@ def process_roots(
         With one more ``failed`` row (empty ``trial_id``) per root that is not a
         folder or holds no trial folder, also in ``out_dir/failed.csv``.
     """
+    roots = list(roots)
     trial_dirs = []
     unreadable = []
     for root in roots:
@@ -190,6 +191,12 @@ def process_roots(
             trial_dirs.extend(find_trials(root))
         except DataError as exc:
             unreadable.append((root, str(exc)))
+    # A folder reached twice (given twice, or inside another root given) is one trial.
+    unique: dict[Path, Path] = {}
+    for trial_dir in trial_dirs:
+        unique.setdefault(Path(trial_dir).resolve(), trial_dir)
+    trial_dirs = list(unique.values())
+    check_output_folder(out_dir, trial_dirs, roots=roots)
     result = process_trials(
         trial_dirs,
         settings=settings,

@@ -19,7 +19,13 @@ from typing import Any
 import pandas as pd
 
 from pipeline.errors import UsageError
-from pipeline.fileio import json_default, write_csv_atomic, write_json_atomic, write_parquet_atomic
+from pipeline.fileio import (
+    json_default,
+    prepare_output_folder,
+    write_csv_atomic,
+    write_json_atomic,
+    write_parquet_atomic,
+)
 from pipeline.physics.sync import SynchronizedTrial
 from pipeline.trial import Trial
 
@@ -231,20 +237,42 @@ def safe_name(trial_id: str) -> str:
 
 
 def check_output_folder(
-    out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]
+    out_dir: str | os.PathLike,
+    trial_dirs: Iterable[str | os.PathLike],
+    *,
+    roots: Iterable[str | os.PathLike] = (),
 ) -> None:
-    """Refuse an output folder that is, or lies inside, one of the trial folders.
+    """Refuse an output folder that is, or lies inside, one of the trial folders, or is a root.
 
-    Nothing is ever written beside raw data (docs/CONTRIBUTING.md). ``groundrun
-    process`` and ``groundrun run`` both call this before reading any trial: a usage
-    error, exit status 2.
+    Nothing is ever written beside raw data (docs/CONTRIBUTING.md), and results
+    written into the folder of trial folders would sit where the next run looks for
+    trials. ``groundrun process`` and ``groundrun run`` both call this before reading
+    any trial: a usage error, exit status 2. The folder is then created and a write
+    into it tried (:func:`pipeline.fileio.prepare_output_folder`), so that a read-only
+    folder or a file of that name fails now, not after the batch.
+
+    Parameters
+    ----------
+    out_dir : path-like
+    trial_dirs : iterable of path-like
+        The trial folders of the batch.
+    roots : iterable of path-like
+        The folders the trial folders were found in (``TRIALS`` of the command line).
 
     Raises
     ------
     UsageError
-        Naming the output folder and the trial folder it lies in.
+        Naming the output folder and the trial folder it lies in, or what else is wrong.
     """
+    if not str(os.fspath(out_dir)).strip():
+        raise UsageError("--out: an empty folder name; give the folder to write the results into")
     out = Path(out_dir).resolve()
+    for root in roots:
+        if out == Path(root).resolve():
+            raise UsageError(
+                f"--out {out_dir}: is the trials folder {root}; results there would sit "
+                "beside the trial folders, where the next run looks for trials"
+            )
     for trial_dir in trial_dirs:
         folder = Path(trial_dir).resolve()
         if out == folder or folder in out.parents:
@@ -252,3 +280,4 @@ def check_output_folder(
                 f"--out {out_dir}: lies inside the trial folder {trial_dir}; outputs are never "
                 "written beside raw data, choose a folder outside the trials"
             )
+    prepare_output_folder(out_dir)

@@ -13,13 +13,16 @@ saved map, projected onto (k̂, φ0, GR), when one is given).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from pipeline.errors import DataError
 from pipeline.fileio import atomic_path
 from pipeline.maps.slice import periodic_at_gr, periodic_at_points
+from pipeline.scan import load_scan
 
 
 def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
@@ -126,6 +129,40 @@ def map_slice_at_gr(gr: float, *, k_hat=None, phi0_deg=None) -> MapSlice:
     exists = np.asarray(dataset["exists"].transpose("k_hat", "phi0_deg").values, dtype=bool)
     psi = np.asarray(dataset["psi"].transpose("k_hat", "phi0_deg").values, dtype=float)
     return MapSlice(k_axis, phi_axis, float(gr), np.where(exists, psi, np.nan), "solver")
+
+
+def check_overlay_map(path: str | os.PathLike) -> None:
+    """Refuse a file that is not a saved fixed-aperture periodic-solution map.
+
+    ``groundrun run --map FILE`` checks this before the first trial is processed, so
+    that a perturbation dataset, an attack-policy map or a summary JSON given by
+    mistake fails at once.
+
+    Raises
+    ------
+    DataError
+        Naming the file and the missing variable or dimension.
+    """
+    dataset = load_scan(path, lazy=True)
+    try:
+        for name in ("gr", "psi"):
+            if name not in dataset.variables:
+                raise DataError(
+                    path,
+                    f"has no variable {name!r}: not a periodic-solution map written by "
+                    "'groundrun map' (a perturbation dataset or a summary cannot be the background)",
+                    where=f"variable {name!r}",
+                )
+        dims = set(dataset["gr"].dims)
+        if dims != {"k_hat", "phi0_deg", "energy_hat"}:
+            raise DataError(
+                path,
+                f"variable 'gr' is over {sorted(dims)}; the overlay needs a fixed-aperture map "
+                "over k_hat, phi0_deg, energy_hat",
+                where="variable 'gr'",
+            )
+    finally:
+        dataset.close()
 
 
 def map_slice_from_saved(dataset, gr: float, *, gr_tolerance: float | None = None) -> MapSlice:

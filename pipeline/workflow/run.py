@@ -122,7 +122,9 @@ def run_batch(
     trial_dirs = find_trials(root)
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
-    check_output_folder(out, trial_dirs)
+    check_output_folder(out_dir, trial_dirs, roots=[root])
+    if map_path is not None:
+        overlay.check_overlay_map(map_path)
     processed = process_trials(
         trial_dirs,
         settings=settings,
