@@ -55,6 +55,14 @@ def description_problems(folder: Path, spec: dict[str, Any], source: str) -> lis
     return _semantic_problems(folder, spec, source)
 
 
+def _unit_hint(value: float, high: float, small_unit: str, unit: str) -> str:
+    # Suggest the value divided by 1000 only where that is plausible: 1e308 "grams"
+    # are no bird either, and a suggestion of 1e+305 kg would mislead.
+    if value / 1000 <= high:
+        return f"the value looks like {small_unit}; give {unit} (e.g. {value / 1000:g})"
+    return f"not a plausible value in {small_unit} either; give {unit}"
+
+
 def _mass_problems(mass: float, source: str) -> list[DataError]:
     """``body_mass_kg`` outside any bird (grams or tonnes typed as kilograms)."""
     problems: list[DataError] = []
@@ -63,7 +71,8 @@ def _mass_problems(mass: float, source: str) -> list[DataError]:
         problems.append(
             DataError(
                 source,
-                f"{mass:g} kg exceeds any bird (max {high:g} kg): the value looks like grams; give kilograms (e.g. {mass / 1000:g})",
+                f"{mass:g} kg exceeds any bird (max {high:g} kg): "
+                + _unit_hint(mass, high, "grams", "kilograms"),
                 where="key 'body_mass_kg'",
             )
         )
@@ -140,8 +149,8 @@ def _plate_problems(
             problems.append(
                 DataError(
                     source,
-                    f"{size:g} m exceeds any force plate ({PLATE_SIZE_MAX_M:g} m): the value looks "
-                    f"like mm; give metres (e.g. {size / 1000:g})",
+                    f"{size:g} m exceeds any force plate ({PLATE_SIZE_MAX_M:g} m): "
+                    + _unit_hint(size, PLATE_SIZE_MAX_M, "mm", "metres"),
                     where=f"key '{key}.size_m[{j}]'",
                 )
             )
@@ -151,7 +160,7 @@ def _plate_problems(
             DataError(
                 source,
                 f"{depth:g} m below the surface exceeds any sensor mounting ({SENSOR_DEPTH_MAX_M:g} m): "
-                f"the value looks like mm; give metres (e.g. {depth / 1000:g})",
+                + _unit_hint(depth, SENSOR_DEPTH_MAX_M, "mm", "metres"),
                 where=f"key '{key}.sensor_offset_h_m'",
             )
         )

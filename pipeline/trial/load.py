@@ -13,6 +13,12 @@ from pipeline.trial.checks import description_problems
 from pipeline.trial.model import TRIAL_FILE, Trial, build_trial
 
 
+class _NonNumber(ValueError):
+    @classmethod
+    def refuse(cls, name: str):
+        raise cls(name)
+
+
 def read_trial_json(trial_dir: str | os.PathLike) -> tuple[Path, dict[str, Any]]:
     """Parse ``trial_dir/trial.json`` (no schema check): ``(folder, spec)``."""
     folder = Path(trial_dir).resolve()
@@ -23,7 +29,15 @@ def read_trial_json(trial_dir: str | os.PathLike) -> tuple[Path, dict[str, Any]]
         raise DataError(path, "not found (a trial folder holds trial.json)")
     try:
         with open_raw(path, "r", encoding="utf-8") as handle:
-            spec = json.load(handle)
+            text = handle.read()
+        spec = json.loads(text, parse_constant=_NonNumber.refuse)
+    except _NonNumber as exc:
+        # JSON has no NaN or Infinity: Python's parser accepts them, the schema's
+        # "number" would then let a NaN mass through
+        line = text[: text.find(exc.args[0])].count("\n") + 1
+        raise DataError(
+            path, f"{exc.args[0]} is not a JSON number; give a finite number", where=f"line {line}"
+        ) from None
     except json.JSONDecodeError as exc:
         raise DataError(
             path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"

@@ -109,6 +109,26 @@ def _check_signals(forces: list[TimeSeries], kinematics: TimeSeries, meta: Trial
             )
 
 
+def _as_settings_error(
+    exc: DataError, settings: Any, forces: list[TimeSeries], kinematics: TimeSeries
+) -> DataError:
+    # A cutoff the trial's sample rate cannot carry is a setting's fault: name the
+    # settings file and the full key, not the filter function's argument.
+    if exc.source != "argument" or exc.where != "key 'cutoff_hz'":
+        return exc
+    cutoffs = settings["filter"]
+    for key, series in (("force_cutoff_hz", forces[0]), ("kinematics_cutoff_hz", kinematics)):
+        nyquist = series.sample_rate_hz / 2.0
+        if not 0 < float(cutoffs[key]) < nyquist:
+            return DataError(
+                getattr(settings, "source", "settings"),
+                f"{float(cutoffs[key]):g} Hz is not below the Nyquist frequency {nyquist:g} Hz "
+                f"of this trial's {series.sample_rate_hz:g} Hz signals",
+                where=f"key 'filter.{key}'",
+            )
+    return exc
+
+
 def _filter_signals(
     forces: list[TimeSeries], kinematics: TimeSeries, meta: TrialMeta, f_set: Mapping[str, Any]
 ) -> FilteredSignals:
@@ -370,7 +390,10 @@ def process_signals(
     warnings: list[str] = []
     _check_signals(forces, kinematics, meta)
     time = kinematics.time
-    filtered = _filter_signals(forces, kinematics, meta, settings["filter"])
+    try:
+        filtered = _filter_signals(forces, kinematics, meta, settings["filter"])
+    except DataError as exc:
+        raise _as_settings_error(exc, settings, forces, kinematics) from None
     landmarks = {n: filtered.kinematics[n] for n in filtered.landmark_channels}
     toes = {leg: _role(landmarks, f"toe_tip_{s}", source) for leg, s in LEG_SUFFIX.items()}
     hips = {leg: _role(landmarks, f"hip_{s}", source) for leg, s in LEG_SUFFIX.items()}

@@ -263,3 +263,25 @@ def test_corners_that_disagree_or_are_not_a_level_rectangle_are_refused(tmp_path
     edit(plate)
     problems = _problems(tmp_path / "bad", spec)
     assert any("key 'plates[0].corners_m'" in p and message in p for p in problems), problems
+
+
+def test_an_absurd_body_mass_gets_no_absurd_suggestion(tmp_path):
+    spec = fx.trial_spec()
+    spec["body_mass_kg"] = 1e308
+    (message,) = _problems(tmp_path, spec)
+    assert "key 'body_mass_kg'" in message and "e+305" not in message
+    assert "not a plausible value in grams either" in message
+
+
+@pytest.mark.parametrize("constant", ["NaN", "Infinity", "-Infinity"])
+def test_nan_or_infinity_in_trial_json_is_refused_with_its_line(tmp_path, constant):
+    spec = fx.trial_spec()
+    spec["body_mass_kg"] = 0.5
+    text = json.dumps(spec, indent=2).replace("0.5", constant)
+    folder = tmp_path / "t"
+    folder.mkdir()
+    (folder / "trial.json").write_text(text)
+    line = next(i for i, row in enumerate(text.splitlines(), 1) if constant in row)
+    _, problems = trial_problems(folder)
+    (message,) = [str(p) for p in problems]
+    assert f"line {line}" in message and constant in message

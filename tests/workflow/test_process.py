@@ -1068,3 +1068,18 @@ def test_alternative_settings_give_the_same_spring_parameters(processed, overrid
         assert other.trial["phase_shift_deg"] == pytest.approx(
             base.trial["phase_shift_deg"] / 2, abs=1e-9
         )
+
+
+def test_a_cutoff_above_nyquist_names_the_settings_file_and_the_full_key(tmp_path):
+    from pathlib import Path
+
+    from pipeline.workflow.process import process_trial
+
+    trial = Path(__file__).resolve().parents[2] / "examples" / "trials" / "S2013_T001"
+    settings_file = tmp_path / "lab.toml"
+    settings_file.write_text("[filter]\nforce_cutoff_hz = 600\n")
+    with pytest.raises(DataError) as err:
+        process_trial(trial, settings=load_settings(settings_file))
+    message = str(err.value)
+    assert str(settings_file) in message and "key 'filter.force_cutoff_hz'" in message
+    assert "Nyquist" in message
