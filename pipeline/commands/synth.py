@@ -30,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", required=True, metavar="DIR", help="folder to write the trial folders into"
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace trial folders of the same names that already exist in DIR",
+    )
+    parser.add_argument(
         "--kinematics-format",
         choices=_KINEMATICS,
         default="xmalab",
@@ -77,7 +82,13 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         fail=args.fail,
     )
     folders = generate_trials(
-        args.n, args.seed, args.out, options=options, settings=settings, progress=lambda f: print(f)
+        args.n,
+        args.seed,
+        args.out,
+        options=options,
+        settings=settings,
+        progress=lambda f: print(f),
+        overwrite=args.force,
     )
     print(f"wrote {len(folders)} synthetic trial(s) to {args.out}")
     return 0

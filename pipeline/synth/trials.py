@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.errors import UsageError
 from pipeline.io.segment_table import load_segment_table
 from pipeline.synth import forces as F
 from pipeline.synth import imaging
@@ -525,7 +526,14 @@ def _grid_png(camera: int) -> bytes:
 
 
 def generate_trials(
-    n: int, seed: int, out_dir, *, options: SynthOptions, settings, progress=None
+    n: int,
+    seed: int,
+    out_dir,
+    *,
+    options: SynthOptions,
+    settings,
+    progress=None,
+    overwrite: bool = False,
 ) -> list[Path]:
     """Write ``n`` synthetic trial folders ``out_dir/<trial_id>/`` (each with its ``truth.json``).
 
@@ -538,13 +546,33 @@ def generate_trials(
     settings : Settings
     progress : callable, optional
         Called with each finished trial's folder.
+    overwrite : bool
+        Replace trial folders that already exist (``groundrun synth --force``); by
+        default an existing one is refused before anything is written.
 
     Returns
     -------
     list of Path
         The trial folders, in order.
+
+    Raises
+    ------
+    UsageError
+        If a trial folder to be written exists already and ``overwrite`` is false.
     """
     out_dir = Path(out_dir)
+    if not overwrite:
+        existing = [
+            out_dir / trial_name(seed, i, options)
+            for i in range(n)
+            if (out_dir / trial_name(seed, i, options)).exists()
+        ]
+        if existing:
+            more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+            raise UsageError(
+                f"{existing[0]}{more}: already exists; synth never replaces files it did not "
+                "write in this run: choose another --out, or --force to replace them"
+            )
     folders = []
     for i, rng in enumerate(trial_rngs(seed, n)):
         trial_id = trial_name(seed, i, options)

@@ -267,17 +267,17 @@ def check_output_folder(
     if not str(os.fspath(out_dir)).strip():
         raise UsageError("--out: an empty folder name; give the folder to write the results into")
     out = Path(out_dir).resolve()
-    for root in roots:
-        if out == Path(root).resolve():
-            raise UsageError(
-                f"--out {out_dir}: is the trials folder {root}; results there would sit "
-                "beside the trial folders, where the next run looks for trials"
-            )
     for trial_dir in trial_dirs:
         folder = Path(trial_dir).resolve()
         if out == folder or folder in out.parents:
             raise UsageError(
                 f"--out {out_dir}: lies inside the trial folder {trial_dir}; outputs are never "
                 "written beside raw data, choose a folder outside the trials"
+            )
+    for root in roots:
+        if out == Path(root).resolve():
+            raise UsageError(
+                f"--out {out_dir}: is the trials folder {root}; results there would sit "
+                "beside the trial folders, where the next run looks for trials"
             )
     prepare_output_folder(out_dir)

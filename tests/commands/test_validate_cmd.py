@@ -31,9 +31,12 @@ def kinematics_1500_frames(monkeypatch):
 
 
 def _run(capsys, *paths):
+    """Exit status; the error lines (stderr) then the report lines (stdout) but the summary; stderr."""
     status = cli.main(["validate", *map(str, paths)])
     captured = capsys.readouterr()
-    return status, captured.out.strip().splitlines(), captured.err
+    out = captured.out.strip().splitlines()
+    assert out[-1].startswith("validate: ")  # the summary line ends every report
+    return status, captured.err.strip().splitlines() + out[:-1], captured.err
 
 
 def test_a_clean_trial_prints_ok_and_exits_0(tmp_path, capsys, kinematics_1500_frames):

@@ -66,3 +66,24 @@ def test_bad_usage_exits_2(tmp_path, argv, capsys):
         status = exit_info.code
     assert status == 2
     assert not any(tmp_path.iterdir())
+
+
+def test_synth_never_replaces_an_existing_trial_folder_without_force(tmp_path, capsys):
+    mine = tmp_path / "S7_T001" / "trial.json"
+    mine.parent.mkdir()
+    mine.write_text("my own trial")
+    status = cli.main(["synth", "--n", "2", "--seed", "7", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "S7_T001" in err and "--force" in err
+    assert mine.read_text() == "my own trial"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["S7_T001"]  # nothing written
+
+
+def test_synth_force_replaces_the_existing_trial_folder(tmp_path, capsys):
+    mine = tmp_path / "S7_T001" / "trial.json"
+    mine.parent.mkdir()
+    mine.write_text("my own trial")
+    argv = ["synth", "--n", "1", "--seed", "7", "--out", str(tmp_path), "--force-format", "csv"]
+    assert cli.main([*argv, "--force"]) == 0
+    assert mine.read_text().lstrip().startswith("{")
