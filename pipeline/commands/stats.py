@@ -27,10 +27,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: `groundrun --help` does not load pandas and statsmodels
     from pipeline.workflow import stats
+    from pipeline.workflow.outputs import read_output_table
 
     results = Path(args.results)
-    steps = stats.read_results_table(results / "steps.csv")
-    trials = stats.read_results_table(results / "trials.csv")
+    steps = read_output_table(results / "steps.csv")
+    trials = read_output_table(results / "trials.csv")
     pairs = tuple(tuple(pair) for pair in settings["stats"]["regressions"])
     accepted_only = bool(settings["stats"]["accepted_only"]) and not args.all_trials
     result = stats.compute_statistics(steps, trials, pairs=pairs, accepted_only=accepted_only)

@@ -8,7 +8,9 @@ holds each trial's per-sample series and ``provenance/<trial_id>.json`` how it w
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
 import json
 import os
 from collections.abc import Iterable, Mapping
@@ -18,7 +20,7 @@ from typing import Any
 
 import pandas as pd
 
-from pipeline.errors import UsageError
+from pipeline.errors import DataError, UsageError
 from pipeline.fileio import (
     json_default,
     prepare_output_folder,
@@ -27,6 +29,7 @@ from pipeline.fileio import (
     write_parquet_atomic,
 )
 from pipeline.physics.sync import SynchronizedTrial
+from pipeline.schemas import load_schema
 from pipeline.trial import Trial
 
 STEP_COLUMNS = [
@@ -281,3 +284,83 @@ def check_output_folder(
                 "beside the trial folders, where the next run looks for trials"
             )
     prepare_output_folder(out_dir)
+
+
+def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
+    """Read back ``steps.csv``, ``trials.csv`` or ``failed.csv``, checked against its schema.
+
+    The table's schema (``data_schemas/<name>.schema.json``) gives the columns and
+    their types. A file cut short (a last row without its line end, or with too few
+    fields), an unknown column (a subset of the columns is accepted), or a field that is not of its column's
+    type is a :class:`DataError` naming the file, the line and the column: a table
+    that was not written whole never turns into statistics.
+
+    Parameters
+    ----------
+    path : path-like
+        A table written by :func:`write_outputs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    path = Path(path)
+    schema_name = f"{path.stem}.schema.json"
+    if path.stem not in ("steps", "trials", "failed"):
+        raise DataError(path, "not one of the batch tables steps.csv, trials.csv, failed.csv")
+    if not path.is_file():
+        raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        line = path.read_bytes()[: exc.start].count(b"\n") + 1
+        raise DataError(path, "not UTF-8 text", where=f"line {line}") from None
+    if not text:
+        raise DataError(path, "is empty (no header line)", where="line 1")
+    reader = csv.reader(io.StringIO(text))
+    rows = [(reader.line_num, row) for row in reader]  # line_num: the row's last file line
+    header = rows[0][1]
+    properties = load_schema(schema_name)["properties"]
+    # A subset of the columns (an analyst's extract) is readable; a column the schema
+    # does not know (a header cut short, another tool's table) is not.
+    unknown = [c for c in header if c not in properties]
+    if unknown or len(set(header)) != len(header):
+        what = f"unknown column(s) {unknown}" if unknown else "a column named twice"
+        raise DataError(path, f"{what}; not a table written by groundrun", where="line 1")
+    if not text.endswith("\n"):
+        raise DataError(
+            path,
+            "ends in the middle of a row (the file was cut short)",
+            where=f"line {rows[-1][0]}",
+        )
+    for number, row in rows[1:]:
+        if len(row) != len(header):
+            raise DataError(
+                path,
+                f"{len(row)} fields where the header has {len(header)} (the row is cut or shifted)",
+                where=f"line {number}",
+            )
+        for column, field_text in zip(header, row):
+            problem = _field_problem(field_text, properties[column].get("type"))
+            if problem:
+                raise DataError(path, problem, where=f"line {number}, column {column!r}")
+    return pd.read_csv(path)
+
+
+def _field_problem(text: str, kinds) -> str | None:
+    kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
+    if not kinds or "string" in kinds:
+        return None
+    if text == "":
+        return None if "null" in kinds else "empty field where a value is required"
+    if "boolean" in kinds and text in ("True", "False", "true", "false"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        return f"{text!r} is not a {' or '.join(k for k in kinds if k != 'null')}"
+    if "integer" in kinds and "number" not in kinds and not value.is_integer():
+        return f"{text!r} is not an integer"
+    if "boolean" in kinds and "number" not in kinds and "integer" not in kinds:
+        return f"{text!r} is not True or False"
+    return None
