@@ -24,6 +24,7 @@ from pipeline.scan.cli_args import (
     grid_from_args,
     sigterm_as_interrupt,
 )
+from pipeline.scan.grid import check_scan_size, format_bytes
 from pipeline.settings import Settings
 
 HELP = "scan a (k_hat, phi0|alpha0, E_hat) grid (resumable; local pool or dask) and save a NetCDF dataset"
@@ -44,6 +45,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_EVALUATOR,
         help="'periodic' (default), 'admissible', or any importable 'module:function'",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="run a grid whose estimated memory exceeds this machine's (refused otherwise)",
+    )
     add_map_arguments(parser)
 
 
@@ -61,6 +67,13 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"{exc}; the periodic-solution evaluator is not installed, "
             "use --evaluator admissible or module:function"
         ) from None
+    estimate = check_scan_size(grid, len(evaluator.variables), force=args.force)
+    if not args.quiet:
+        print(
+            f"groundrun map: {grid.n_points} points ({' x '.join(map(str, grid.shape))}), "
+            f"about {format_bytes(estimate)} of memory",
+            file=sys.stderr,
+        )
     with sigterm_as_interrupt():
         report = run_scan(grid, evaluator, out=Path(args.out), settings=settings, **backend)
     if not args.quiet:

@@ -24,13 +24,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from pipeline.errors import DataError
+from pipeline.errors import DataError, UsageError
 from pipeline.validation import check_option, check_range
 
 #: The two leg-placement policies of section 2.3.1 and the name of the angle axis of each.
@@ -334,3 +335,83 @@ def chunks(grid: Grid, chunk_points: int) -> list[Chunk]:
 def _digest(obj: Any) -> str:
     canonical = json.dumps(obj, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+# Bytes a scan holds per grid point and variable: float64 chunk results plus the
+# assembled dataset's copy of them (pipeline.scan.store assembles in memory).
+_BYTES_PER_VALUE = 8 * 2
+
+
+def scan_memory_bytes(grid: Grid, n_variables: int) -> int:
+    """Estimated peak memory (bytes) of scanning ``grid`` with ``n_variables`` outputs per point.
+
+    Parameters
+    ----------
+    grid : Grid
+    n_variables : int
+        Variables the evaluator returns (``EvaluatorSpec.variables``).
+
+    Returns
+    -------
+    int
+        ``n_points * n_variables * 16``: every variable as float64, once in the chunk
+        results and once in the assembled dataset.
+    """
+    return grid.n_points * max(int(n_variables), 1) * _BYTES_PER_VALUE
+
+
+def machine_memory_bytes() -> int | None:
+    """Physical memory of this machine (bytes), or None where the OS does not say."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_scan_size(
+    grid: Grid, n_variables: int, *, force: bool = False, memory_bytes: int | None = None
+) -> int:
+    """Refuse a scan whose estimated memory exceeds the machine's, unless ``force``.
+
+    A typo such as ``--n 100000`` for ``--n 100`` is caught before any work instead
+    of being killed by the kernel after taking all memory.
+
+    Parameters
+    ----------
+    grid : Grid
+    n_variables : int
+        Variables per point (see :func:`scan_memory_bytes`).
+    force : bool
+        Run anyway (``groundrun map --force``).
+    memory_bytes : int, optional
+        The memory to compare with (default: :func:`machine_memory_bytes`).
+
+    Returns
+    -------
+    int
+        The estimate (bytes).
+
+    Raises
+    ------
+    UsageError
+        Naming the points, the estimate and the memory.
+    """
+    estimate = scan_memory_bytes(grid, n_variables)
+    memory = machine_memory_bytes() if memory_bytes is None else memory_bytes
+    if not force and memory is not None and estimate > memory:
+        shape = " x ".join(str(n) for n in grid.shape)
+        raise UsageError(
+            f"a {shape} grid is {grid.n_points:.3g} points and needs about "
+            f"{format_bytes(estimate)} of memory; this machine has {format_bytes(memory)}: "
+            "reduce --n (points per axis), or --force to run it anyway"
+        )
+    return estimate
+
+
+def format_bytes(n_bytes: float) -> str:
+    """``n_bytes`` in binary units, three significant digits (``"24 GiB"``)."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n_bytes < 1024 or unit == "PiB":
+            return f"{n_bytes:.3g} {unit}"
+        n_bytes /= 1024
+    return f"{n_bytes:.3g} PiB"

@@ -224,3 +224,11 @@ def test_workers_option_runs_on_a_local_cluster(tmp_path):
     )
     assert on_pool.returncode == 0, on_pool.stderr
     assert load_scan(tmp_path / "c.nc").identical(load_scan(tmp_path / "p.nc"))
+
+
+def test_a_typo_sized_grid_is_refused_before_any_work(tmp_path, capsys):
+    out = tmp_path / "map.nc"
+    assert cli.main(["map", "--n", "100000", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "1e+15 points" in err and "--force" in err
+    assert not any(tmp_path.iterdir())

@@ -117,3 +117,16 @@ def test_bad_ranges_are_one_line_data_errors_naming_the_key(kwargs, key):
         make_grid(**{**base, **kwargs}, source="cmd")
     message = str(info.value)
     assert "\n" not in message and message.startswith("cmd: ") and f"'{key}'" in message
+
+
+def test_a_grid_larger_than_the_memory_is_refused_unless_forced():
+    from pipeline.errors import UsageError
+    from pipeline.scan.grid import check_scan_size, scan_memory_bytes
+
+    grid = paper_grid(n=100)
+    needed = scan_memory_bytes(grid, 45)
+    assert needed == 100**3 * 45 * 16
+    assert check_scan_size(grid, 45, memory_bytes=needed) == needed
+    with pytest.raises(UsageError, match=r"100 x 100 x 100 grid is 1e\+06 points.*--force"):
+        check_scan_size(grid, 45, memory_bytes=needed - 1)
+    assert check_scan_size(grid, 45, memory_bytes=needed - 1, force=True) == needed
