@@ -29,6 +29,7 @@ from typing import Any
 from pipeline.errors import DataError, GroundrunError
 from pipeline.scan.evaluator import EvaluatorSpec, evaluate_chunk_task
 from pipeline.scan.grid import Grid, chunks
+from pipeline.scan.lifeline import exit_with_parent
 from pipeline.scan.store import (
     assemble_dataset,
     build_manifest,
@@ -123,7 +124,10 @@ class _Backend:
             self.n_workers = self._workers or os.cpu_count() or 1
             # forkserver: no fork of a process that may run threads (tqdm, dask clients).
             return cf.ProcessPoolExecutor(
-                self.n_workers, mp_context=multiprocessing.get_context("forkserver")
+                self.n_workers,
+                mp_context=multiprocessing.get_context("forkserver"),
+                initializer=exit_with_parent,
+                initargs=(os.getpid(),),
             )
         if self._client is None:
             from distributed import Client, LocalCluster
@@ -147,6 +151,9 @@ class _Backend:
                     dashboard_address=None,
                 )
                 self._client = Client(self._cluster)
+                # workers and nannies end with this process, also after a SIGKILL
+                self._client.run(exit_with_parent, os.getpid(), nanny=True)
+                self._client.run(exit_with_parent, os.getpid())
             self._own_client = True
         self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
         return self._client.get_executor(pure=False)
