@@ -8,10 +8,12 @@ a local process pool by default, or Dask. The options are the scan commands' own
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 
 from pipeline.scan.cli_args import add_backend_arguments, execution_from_args
 
-__all__ = ["add_execution_arguments", "execution_from_args"]
+__all__ = ["StageReporter", "add_execution_arguments", "execution_from_args"]
 
 
 def add_execution_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,3 +23,35 @@ def add_execution_arguments(parser: argparse.ArgumentParser) -> None:
     ``scheduler`` keyword arguments of :func:`pipeline.workflow.batch.process_trials`.
     """
     add_backend_arguments(parser, scan_dir=False, pool_size=True, quiet=False)
+
+
+class StageReporter:
+    """Prints each stage of a batch on stderr as it begins, and how long the last one took.
+
+    ``begin(description)`` is the ``on_stage`` callback of
+    :func:`pipeline.workflow.run.run_batch`; ``end()`` closes the last stage. A stage
+    of a second or more gets its duration, so that nothing long happens silently.
+    """
+
+    def __init__(self, *, enabled: bool = True, stream=None):
+        self.enabled = enabled
+        self.stream = stream
+        self._current: tuple[str, float] | None = None
+
+    def begin(self, description: str) -> None:
+        self.end()
+        self._current = (description, time.monotonic())
+        self._print(f"{description} ...")
+
+    def end(self) -> None:
+        if self._current is None:
+            return
+        description, started = self._current
+        self._current = None
+        seconds = time.monotonic() - started
+        if seconds >= 1.0:
+            self._print(f"{description}: done in {seconds:.1f} s")
+
+    def _print(self, line: str) -> None:
+        if self.enabled:
+            print(line, file=self.stream or sys.stderr, flush=True)

@@ -6,7 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from pipeline.commands._execution import add_execution_arguments, execution_from_args
+from pipeline.commands._execution import (
+    StageReporter,
+    add_execution_arguments,
+    execution_from_args,
+)
 from pipeline.settings import Settings
 
 HELP = (
@@ -38,6 +42,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     from pipeline.workflow.run import run_batch
 
     execution = execution_from_args(args)
+    stages = StageReporter(enabled=not args.quiet)
     result = run_batch(
         Path(args.trials),
         args.out,  # as given: an empty name is refused, not read as "."
@@ -45,8 +50,10 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         map_path=args.map,
         check_figures=not args.no_check_figures,
         progress=not args.quiet,
+        on_stage=stages.begin,
         **execution,
     )
+    stages.end()
     processed = result.process
     accepted = int(processed.trials["accepted"].astype(bool).sum()) if len(processed.trials) else 0
     print(

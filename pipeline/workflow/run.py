@@ -22,6 +22,7 @@ import datetime as _dt
 import os
 import platform
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -95,6 +96,7 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
+    on_stage: Callable[[str], None] | None = None,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -115,7 +117,12 @@ def run_batch(
         LocalCluster or ``scheduler`` an address) or ``"serial"``.
     progress : bool
         Progress bars on stderr.
+    on_stage : callable, optional
+        Called with a short description as each stage after the trials begins
+        (writing the tables, statistics, the overlay, figures, the manifest), so
+        that a caller can show that work goes on (``groundrun run`` prints them).
     """
+    stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     root = Path(trials_root)
     out = Path(out_dir)
@@ -133,12 +140,14 @@ def run_batch(
         scheduler=scheduler,
         progress=progress,
     )
+    stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
 
     statistics = None
     overlay_table = None
     if len(processed.trials):
         pairs = tuple(tuple(p) for p in settings["stats"]["regressions"])
+        stage("statistics (Table 1, Table 2, mixed models)")
         statistics = stats.compute_statistics(
             processed.steps,
             processed.trials,
@@ -146,8 +155,13 @@ def run_batch(
             accepted_only=bool(settings["stats"]["accepted_only"]),
         )
         written += stats.write_statistics(statistics, out / "stats")
+        stage(
+            "overlay on the periodic-solution map"
+            + (f" of {map_path}" if map_path else " (computing its slice at the median GR)")
+        )
         overlay_table, overlay_files = _overlay(statistics.trial_table, out, map_path=map_path)
         written += overlay_files
+    stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
     written += _figures(
         processed, out, gravity_m_s2=settings["com"]["gravity_m_s2"], check_figures=check_figures
     )
@@ -159,6 +173,7 @@ def run_batch(
         "workers": workers,
         "scheduler": scheduler,
     }
+    stage("manifest (SHA-256 of every input file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options)
     manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
     manifest["n_trials"] = len(trial_dirs)
