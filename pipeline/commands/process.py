@@ -25,6 +25,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="no progress bar and no summary (errors are still printed)",
     )
     add_execution_arguments(parser)
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an output folder holding files of the results' names that groundrun did not write",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -37,6 +42,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         settings=settings,
         out_dir=args.out,
         progress=not args.quiet,
+        overwrite=args.force,
         **execution_from_args(args),
     )
     if not args.quiet:

@@ -35,6 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_execution_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an output folder holding files of the results' names that groundrun did not write",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -50,6 +55,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         map_path=args.map,
         check_figures=not args.no_check_figures,
         progress=not args.quiet,
+        overwrite=args.force,
         on_stage=stages.begin,
         **execution,
     )

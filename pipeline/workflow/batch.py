@@ -98,6 +98,7 @@ def process_trials(
     backend: str = "serial",
     workers: int | None = None,
     scheduler: str | None = None,
+    overwrite: bool = False,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -116,6 +117,9 @@ def process_trials(
         processes, default all cores), or on Dask (a LocalCluster of ``workers``
         processes, or the running scheduler at ``scheduler``) — the scan engine's
         backends (:mod:`pipeline.scan.engine`). Results do not depend on it.
+    overwrite : bool
+        Write into an ``out_dir`` holding files of the outputs' names that groundrun
+        did not write (see :func:`pipeline.workflow.outputs.check_output_folder`).
 
     Returns
     -------
@@ -127,7 +131,7 @@ def process_trials(
     """
     trial_dirs = [Path(p) for p in trial_dirs]
     if out_dir is not None:
-        check_output_folder(out_dir, trial_dirs)
+        check_output_folder(out_dir, trial_dirs, overwrite=overwrite)
     if backend == "pool" and len(trial_dirs) <= 1:
         backend = "serial"  # no pool start-up for a single trial
     outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
@@ -167,6 +171,7 @@ def process_roots(
     backend: str = "serial",
     workers: int | None = None,
     scheduler: str | None = None,
+    overwrite: bool = False,
 ) -> ProcessResult:
     """:func:`process_trials` on every trial folder under ``roots``; a root without any goes to ``failed``.
 
@@ -174,7 +179,7 @@ def process_roots(
     ----------
     roots : iterable of path-like
         Trial folders, or folders of trial folders (``groundrun process TRIALS...``).
-    settings, out_dir, progress, backend, workers, scheduler
+    settings, out_dir, progress, backend, workers, scheduler, overwrite
         As for :func:`process_trials`.
 
     Returns
@@ -196,7 +201,7 @@ def process_roots(
     for trial_dir in trial_dirs:
         unique.setdefault(Path(trial_dir).resolve(), trial_dir)
     trial_dirs = list(unique.values())
-    check_output_folder(out_dir, trial_dirs, roots=roots)
+    check_output_folder(out_dir, trial_dirs, roots=roots, overwrite=overwrite)
     result = process_trials(
         trial_dirs,
         settings=settings,
@@ -205,6 +210,7 @@ def process_roots(
         backend=backend,
         workers=workers,
         scheduler=scheduler,
+        overwrite=overwrite,
     )
     if unreadable:
         extra = pd.DataFrame(

@@ -8,6 +8,7 @@ holds each trial's per-sample series and ``provenance/<trial_id>.json`` how it w
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -244,6 +245,7 @@ def check_output_folder(
     trial_dirs: Iterable[str | os.PathLike],
     *,
     roots: Iterable[str | os.PathLike] = (),
+    overwrite: bool = False,
 ) -> None:
     """Refuse an output folder that is, or lies inside, one of the trial folders, or is a root.
 
@@ -261,6 +263,11 @@ def check_output_folder(
         The trial folders of the batch.
     roots : iterable of path-like
         The folders the trial folders were found in (``TRIALS`` of the command line).
+    overwrite : bool
+        Write into a folder that holds files of the batch's names (``steps.csv``,
+        ``series/`` ...) that groundrun did not write (``--force``). By default such a
+        folder is refused: a folder groundrun wrote before (it holds groundrun's
+        ``failed.csv`` or ``manifest.json``) is updated, anything else is left alone.
 
     Raises
     ------
@@ -283,7 +290,46 @@ def check_output_folder(
                 f"--out {out_dir}: is the trials folder {root}; results there would sit "
                 "beside the trial folders, where the next run looks for trials"
             )
+    if not overwrite:
+        foreign = _foreign_outputs(Path(out_dir))
+        if foreign:
+            raise UsageError(
+                f"--out {out_dir}: holds {foreign[0]}, which groundrun did not write; "
+                "results would replace it: choose another folder, or --force to replace it"
+            )
     prepare_output_folder(out_dir)
+
+
+# The names a batch writes at the top of its output folder.
+OUTPUT_NAMES = (
+    "steps.csv",
+    "trials.csv",
+    "failed.csv",
+    "overlay.csv",
+    "manifest.json",
+    "series",
+    "provenance",
+    "stats",
+    "figures",
+)
+
+
+def _foreign_outputs(out: Path) -> list[str]:
+    # A folder groundrun wrote before is recognised by its failed.csv header (every
+    # batch writes one) or its manifest; in any other folder, our names are not ours.
+    if not out.is_dir():
+        return []
+    present = [name for name in OUTPUT_NAMES if (out / name).exists()]
+    if not present:
+        return []
+    with contextlib.suppress(OSError, UnicodeDecodeError):
+        first = (out / "failed.csv").read_text(encoding="utf-8").split("\n", 1)[0]
+        if first.strip() == ",".join(FAILED_COLUMNS):
+            return []
+    with contextlib.suppress(OSError, ValueError):
+        if "groundrun_version" in json.loads((out / "manifest.json").read_text(encoding="utf-8")):
+            return []
+    return present
 
 
 def read_output_table(path: str | os.PathLike) -> pd.DataFrame:

@@ -97,6 +97,7 @@ def run_batch(
     scheduler: str | None = None,
     progress: bool = True,
     on_stage: Callable[[str], None] | None = None,
+    overwrite: bool = False,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -121,6 +122,9 @@ def run_batch(
         Called with a short description as each stage after the trials begins
         (writing the tables, statistics, the overlay, figures, the manifest), so
         that a caller can show that work goes on (``groundrun run`` prints them).
+    overwrite : bool
+        Write into an ``out_dir`` holding files of the outputs' names that groundrun
+        did not write (``--force``; see :func:`pipeline.workflow.outputs.check_output_folder`).
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -129,7 +133,7 @@ def run_batch(
     trial_dirs = find_trials(root)
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
-    check_output_folder(out_dir, trial_dirs, roots=[root])
+    check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
     if map_path is not None:
         overlay.check_overlay_map(map_path)
     processed = process_trials(

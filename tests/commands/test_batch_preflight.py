@@ -167,3 +167,32 @@ def test_out_that_cannot_be_created_is_refused_before_any_trial(
     blocker.write_text("")
     assert _exit_status([command, str(trials), "--out", str(blocker / "results")]) == 2
     assert "cannot write" in _one_error_line(capsys)
+
+
+@pytest.mark.parametrize("command", ["run", "process"])
+def test_a_folder_with_someone_elses_steps_csv_is_not_overwritten(
+    command, trials, tmp_path, capsys, no_processing
+):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "steps.csv").write_text("my own table\n")
+    assert _exit_status([command, str(trials), "--out", str(out)]) == 2
+    line = _one_error_line(capsys)
+    assert "steps.csv" in line and "--force" in line
+    assert (out / "steps.csv").read_text() == "my own table\n"
+
+
+def test_force_writes_into_a_folder_with_someone_elses_files(trials, tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "steps.csv").write_text("my own table\n")
+    main(["process", str(trials), "--out", str(out), "--quiet", "--force"])
+    assert (out / "steps.csv").read_text().startswith("trial_id,")
+
+
+def test_a_folder_groundrun_wrote_is_updated_without_force(trials, tmp_path, capsys):
+    out = tmp_path / "out"
+    main(["process", str(trials), "--out", str(out), "--quiet"])
+    capsys.readouterr()
+    main(["process", str(trials), "--out", str(out), "--quiet"])
+    assert "--force" not in capsys.readouterr().err
