@@ -108,7 +108,10 @@ def check_output_file(destination: str | os.PathLike, *, option: str = "--out") 
     path = Path(destination)
     if path.is_dir():
         raise UsageError(f"{option} {destination}: is a folder, not a file")
-    prepare_output_folder(path.parent if str(path.parent) else Path("."), option=option)
+    for parent in path.parents:
+        if parent.exists() and not parent.is_dir():
+            raise UsageError(f"{option} {destination}: cannot write there ({parent} is a file)")
+    prepare_output_folder(path.parent, option=option)
     return path
 
 

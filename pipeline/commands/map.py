@@ -21,6 +21,7 @@ from pipeline.scan.cli_args import (
     add_backend_arguments,
     add_grid_arguments,
     backend_from_args,
+    check_scan_outputs,
     grid_from_args,
     sigterm_as_interrupt,
 )
@@ -48,7 +49,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--force",
         action="store_true",
-        help="run a grid whose estimated memory exceeds this machine's (refused otherwise)",
+        help="run a grid whose estimated memory exceeds this machine's, and replace an existing "
+        "--out/--attack-out file that is not a groundrun scan (both refused otherwise)",
     )
     add_map_arguments(parser)
 
@@ -68,6 +70,15 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             "use --evaluator admissible or module:function"
         ) from None
     estimate = check_scan_size(grid, len(evaluator.variables), force=args.force)
+    check_scan_outputs(
+        {
+            "--out": args.out,
+            "--attack-out": args.attack_out,
+            "--summary-json": args.summary_json,
+        },
+        {"--plots": args.plots, "--scan-dir": args.scan_dir},
+        overwrite=args.force,
+    )
     if not args.quiet:
         print(
             f"groundrun map: {grid.n_points} points ({' x '.join(map(str, grid.shape))}), "

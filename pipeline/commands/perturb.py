@@ -15,7 +15,7 @@ from pathlib import Path
 
 from pipeline.commands._point import point_policy
 from pipeline.errors import UsageError
-from pipeline.scan.cli_args import add_backend_arguments
+from pipeline.scan.cli_args import add_backend_arguments, check_scan_outputs
 from pipeline.settings import Settings
 from pipeline.validation import check_range, range_option
 
@@ -93,6 +93,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "an MP4 beside it where OpenCV can encode it",
     )
     add_backend_arguments(parser)
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="with --map: replace an existing --out file that is not a groundrun scan",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -112,6 +117,11 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             )
         if args.out is None:
             raise UsageError("--map needs --out FILE.nc for the perturbation dataset")
+        check_scan_outputs(
+            {"--out": args.out, "--summary-json": args.summary_json, "--animation": args.animation},
+            {"--plots": args.plots, "--scan-dir": args.scan_dir},
+            overwrite=args.force,
+        )
     else:
         for flag in ("out", "summary_json", "plots"):
             if getattr(args, flag) is not None:

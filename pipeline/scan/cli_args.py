@@ -236,6 +236,50 @@ def backend_from_args(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def check_scan_outputs(
+    files: dict[str, str | None],
+    folders: dict[str, str | None] | None = None,
+    *,
+    overwrite: bool = False,
+) -> None:
+    """Check a scan command's outputs before any work: one line for the first problem.
+
+    Parameters
+    ----------
+    files : dict
+        ``{option: path or None}`` of NetCDF, JSON ... files to write. Each must be
+        writable (:func:`pipeline.fileio.check_output_file`); an existing NetCDF file
+        (``.nc``) must be a groundrun scan (which a rerun replaces), or ``overwrite``.
+    folders : dict
+        ``{option: path or None}`` of folders to write into.
+    overwrite : bool
+        ``--force``: replace an existing file that groundrun did not write.
+
+    Raises
+    ------
+    UsageError
+    """
+    # deferred: the store loads xarray, which parsing the options does not need
+    from pipeline.fileio import check_output_file, prepare_output_folder
+    from pipeline.scan.store import load_scan
+
+    for option, name in files.items():
+        if name is None:
+            continue
+        path = check_output_file(name, option=option)
+        if path.suffix == ".nc" and path.is_file() and not overwrite:
+            try:
+                load_scan(path, lazy=True).close()
+            except DataError:
+                raise UsageError(
+                    f"{option} {name}: exists and is not a scan groundrun wrote; "
+                    "choose another file, or --force to replace it"
+                ) from None
+    for option, name in (folders or {}).items():
+        if name is not None:
+            prepare_output_folder(name, option=option)
+
+
 @contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
     """Within the block, SIGTERM stops like Ctrl-C (raises KeyboardInterrupt).

@@ -232,3 +232,24 @@ def test_a_typo_sized_grid_is_refused_before_any_work(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "1e+15 points" in err and "--force" in err
     assert not any(tmp_path.iterdir())
+
+
+def test_outputs_that_cannot_be_written_are_refused_before_the_scan(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    argv = ["map", "--n", "2", "--out", str(blocker / "m.nc"), "--evaluator", "admissible"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot write" in err
+
+
+def test_an_existing_file_that_is_not_a_scan_is_not_replaced_without_force(tmp_path, capsys):
+    out = tmp_path / "notes.nc"
+    out.write_text("my notes")
+    argv = ["map", "--n", "2", "--out", str(out), "--evaluator", "admissible", "--quiet"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "not a scan groundrun wrote" in err and "--force" in err
+    assert out.read_text() == "my notes"
+    assert cli.main([*argv, "--force"]) == 0
+    assert cli.main(argv) == 0  # a scan groundrun wrote is replaced by a rerun
