@@ -8,8 +8,10 @@ Each subcommand lives in ``pipeline/commands/<name>.py`` and provides
 
 Every subcommand also takes ``--settings FILE`` and ``--debug``. Exit status:
 0 on success, 1 on a data error (one line naming the file and the problem), 2 on
-bad usage (among it an ``--out`` folder inside a trial folder, refused by ``run`` and
-``process`` alike before anything is read). A traceback is printed only with ``--debug``.
+bad usage: an option value out of range (argparse types from
+:func:`pipeline.validation.range_option`), contradicting options, an output that cannot
+be written or would replace a file groundrun did not write, refused before any work.
+Errors always go to stderr. A traceback is printed only with ``--debug``.
 """
 
 from __future__ import annotations
