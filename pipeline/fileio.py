@@ -27,6 +27,27 @@ def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
     return open(path, mode, **kwargs)
 
 
+def text_position(path: str | os.PathLike, offset: int) -> str:
+    r"""``"line L, column C"`` (1-based) of byte ``offset`` in a raw file.
+
+    For errors such as a byte that is not UTF-8: what a technician finds in an editor.
+    The column counts bytes from the line's start.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "points.csv"
+    >>> _ = path.write_bytes(b"x,y\n1,\xb52\n")
+    >>> text_position(path, 6)
+    'line 2, column 3'
+    """
+    with open_raw(path, "rb") as handle:
+        before = handle.read(offset)
+    line = before.count(b"\n") + 1
+    column = offset - (before.rfind(b"\n") + 1) + 1
+    return f"line {line}, column {column}"
+
+
 @contextlib.contextmanager
 def atomic_path(destination: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``destination``; rename it into place on success.

@@ -195,7 +195,14 @@ def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
         "point_rate_hz": float(c3d["header"]["points"]["frame_rate"]),
         "sample_rate_hz": rate,
     }
-    platforms = _platforms(params, labels, source)
+    try:
+        platforms = _platforms(params, labels, source)
+    except (ValueError, IndexError, KeyError, TypeError) as exc:  # shapes that do not fit
+        raise DataError(
+            source,
+            f"the force-platform parameters do not fit together ({type(exc).__name__}: {exc})",
+            where="parameter 'FORCE_PLATFORM'",
+        ) from None
     return TimeSeries(time, data, units=units, info=info), platforms
 
 

@@ -18,7 +18,7 @@ import re
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw
+from pipeline.fileio import open_raw, text_position
 from pipeline.timeseries import TimeSeries
 from pipeline.validation import check_increasing_time
 
@@ -58,6 +58,10 @@ def read_force_csv(
             text = handle.read()
     except FileNotFoundError:
         raise DataError(source, "file not found") from None
+    except UnicodeDecodeError as exc:
+        raise DataError(
+            source, f"not UTF-8 text ({exc.reason})", where=text_position(path, exc.start)
+        ) from None
     lines = text.splitlines()
     header_index = 0
     while header_index < len(lines) and (

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw
+from pipeline.fileio import open_raw, text_position
 
 #: Cell spellings read as "not digitized".
 MISSING_CELLS = frozenset({"", "nan", "NaN", "NAN", "-nan", "NA", "n/a"})
@@ -111,7 +111,9 @@ def read_text_lines(path: str | os.PathLike) -> list[str]:
     except IsADirectoryError:
         raise DataError(path, "is a folder, not a file") from None
     except UnicodeDecodeError as exc:
-        raise DataError(path, f"not a text file (byte {exc.start} is not UTF-8)") from None
+        raise DataError(
+            path, f"not UTF-8 text ({exc.reason})", where=text_position(path, exc.start)
+        ) from None
     lines = text.splitlines()
     if not any(line.strip() for line in lines):
         raise DataError(path, "file is empty")

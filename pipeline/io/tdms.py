@@ -112,7 +112,16 @@ def read_tdms(path: str | os.PathLike, *, group: str | None = None) -> TimeSerie
         )
     offset = float(channels[0].properties.get("wf_start_offset", 0.0) or 0.0)
     time = offset + np.arange(n) * increments[0]
-    data = {ch.name: np.asarray(ch[:], dtype=float) for ch in channels}
+    data = {}
+    for ch in channels:
+        try:  # npTDMS scales on access: corrupt scaling properties fail only here
+            data[ch.name] = np.asarray(ch[:], dtype=float)
+        except Exception as exc:
+            raise DataError(
+                source,
+                f"channel data cannot be scaled ({type(exc).__name__}: {exc})",
+                where=f"channel {ch.name!r}",
+            ) from None
     units = {ch.name: str(ch.properties.get("unit_string", "")) for ch in channels}
     start = channels[0].properties.get("wf_start_time")
     info = {

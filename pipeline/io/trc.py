@@ -16,6 +16,7 @@ header's ``NumFrames`` and ``NumMarkers`` must match the data: a short file is t
 
 from __future__ import annotations
 
+import math
 import os
 
 from pipeline.errors import DataError
@@ -78,10 +79,10 @@ def read_trc(path: str | os.PathLike) -> Points3D:
                 f"{key} must be a number, got {header[key]!r}",
                 where=f"line 3, column {keys.index(key) + 1}",
             ) from None
-        if (integer and value != int(value)) or value < 0:
+        if not math.isfinite(value) or (integer and value != int(value)) or value < 0:
             raise DataError(
                 source,
-                f"{key} must be a non-negative integer, got {header[key]!r}",
+                f"{key} must be a finite non-negative {'integer' if integer else 'number'}, got {header[key]!r}",
                 where=f"line 3, column {keys.index(key) + 1}",
             )
         return value
