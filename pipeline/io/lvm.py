@@ -270,6 +270,10 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
             has_comment,
             source,
         )
+    if values.shape[0] == 0:
+        raise DataError(
+            source, "the segment has a header but no data rows", where=f"line {names_line}"
+        )
     time = _segment_time(
         x_columns,
         values,

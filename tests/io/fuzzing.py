@@ -182,7 +182,9 @@ def fuzz_reader(
             report.reads += 1
         except DataError:
             report.data_errors += 1
-        except Exception as exc:  # the contract is broken: record it
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException as exc:  # the contract is broken (or the guard's hang): record it
             report.crashes.append(
                 f"{seeds[which].name} case {case} ({kind}): {type(exc).__name__}: {exc}"[:300]
             )
