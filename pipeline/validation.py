@@ -122,9 +122,10 @@ def range_option(
         lo_ok = low is None or (number >= low if low_inclusive else number > low)
         hi_ok = high is None or (number <= high if high_inclusive else number < high)
         if not math.isfinite(number) or not (lo_ok and hi_ok):
-            raise argparse.ArgumentTypeError(
-                f"{_range_text(low, high, low_inclusive, high_inclusive, unit)}; got {text!r}"
-            )
+            allowed = _range_text(low, high, low_inclusive, high_inclusive, unit)
+            if integer:
+                allowed = allowed.replace("a finite number", "an integer")
+            raise argparse.ArgumentTypeError(f"{allowed}; got {text!r}")
         return number
 
     parse.__name__ = "integer" if integer else "number"  # argparse names the type in errors

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from pipeline.errors import UsageError
 from pipeline.settings import Settings
+from pipeline.validation import range_option
 
 HELP = "write synthetic quail trial folders (lab formats + truth.json) from a seed"
 
@@ -19,12 +19,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``--n``, ``--seed``, ``--out`` and the format, noise, bias and failure options."""
     parser.add_argument(
         "--n",
-        type=int,
+        type=range_option(low=1, integer=True),
         default=18,
         help="number of trials (default 18, as the paper's steady runs)",
     )
     parser.add_argument(
-        "--seed", type=int, required=True, help="seed: the same seed writes byte-identical files"
+        "--seed",
+        type=range_option(low=0, integer=True),
+        required=True,
+        help="seed: the same seed writes byte-identical files",
     )
     parser.add_argument(
         "--out", required=True, metavar="DIR", help="folder to write the trial folders into"
@@ -51,7 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--com-bias",
-        type=float,
+        type=range_option(),
         default=0.0,
         metavar="MM",
         help="drift of the kinematic CoM along +x over the recording (mm)",
@@ -70,10 +73,6 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: `groundrun --help` does not load the generator (SciPy, OpenCV, the solver)
     from pipeline.synth.trials import SynthOptions, generate_trials
 
-    if args.n < 1:
-        raise UsageError(f"--n must be at least 1, got {args.n}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
     options = SynthOptions(
         kinematics_format=args.kinematics_format,
         force_format=args.force_format,

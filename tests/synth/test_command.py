@@ -58,7 +58,16 @@ def test_fail_trials_are_named_for_their_variant(tmp_path):
     assert (tmp_path / "S4_T001_fail-aerial" / "truth.json").is_file()
 
 
-@pytest.mark.parametrize("argv", [["--n", "0"], ["--fail", "walking"], ["--noise", "loud"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--n", "0"],
+        ["--seed", "-1"],
+        ["--com-bias", "nan"],
+        ["--fail", "walking"],
+        ["--noise", "loud"],
+    ],
+)
 def test_bad_usage_exits_2(tmp_path, argv, capsys):
     try:
         status = cli.main(["synth", "--seed", "1", "--out", str(tmp_path), *argv])
