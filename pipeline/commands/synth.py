@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from pipeline.errors import UsageError
 from pipeline.settings import Settings
 from pipeline.validation import range_option
 
@@ -66,6 +67,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="KIND",
         help=f"every trial violates one acceptance criterion: {', '.join(_FAIL)}",
     )
+    parser.add_argument(
+        "--leg-lengthening",
+        type=range_option(low=0.0, high=0.2),
+        default=0.0,
+        metavar="EPS",
+        help="leg rest length grows by this fraction over each stance, balanced by leg damping "
+        "(the BSLIP family, docs/bslip_family.md); default 0 = the conservative BSLIP",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -73,12 +82,15 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: `groundrun --help` does not load the generator (SciPy, OpenCV, the solver)
     from pipeline.synth.trials import SynthOptions, generate_trials
 
+    if args.leg_lengthening and args.fail:
+        raise UsageError("--leg-lengthening cannot be combined with --fail")
     options = SynthOptions(
         kinematics_format=args.kinematics_format,
         force_format=args.force_format,
         noise=args.noise,
         com_bias_mm=float(args.com_bias),
         fail=args.fail,
+        leg_lengthening=float(args.leg_lengthening),
     )
     folders = generate_trials(
         args.n,
