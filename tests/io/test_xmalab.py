@@ -189,3 +189,14 @@ def test_raw_files_are_opened_read_only(tmp_path):
     read_xmalab_2d(path)
     assert path.stat().st_mtime_ns == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.csv"]
+
+
+def test_a_byte_that_is_not_utf8_is_reported_by_line_and_column(tmp_path):
+    from pipeline.errors import DataError as _DataError
+    from pipeline.io.xmalab import read_xmalab_2d as _read
+
+    path = tmp_path / "points2d.csv"
+    path.write_bytes(b"m1_cam1_X,m1_cam1_Y\n10.5,20.5\n11.5,2\xb51.5\n")
+    with pytest.raises(_DataError) as err:
+        _read(path)
+    assert "line 3, column 7" in str(err.value) and "byte 3" not in str(err.value)
