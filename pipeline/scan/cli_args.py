@@ -20,7 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError, UsageError
+from pipeline.fileio import check_output_file, prepare_output_folder
 from pipeline.scan.grid import PAPER_DOMAIN, POLICIES, Grid, make_grid
+from pipeline.scan.store import load_scan
 from pipeline.validation import range_option
 
 _FINITE = range_option()
@@ -259,10 +261,6 @@ def check_scan_outputs(
     ------
     UsageError
     """
-    # deferred: the store loads xarray, which parsing the options does not need
-    from pipeline.fileio import check_output_file, prepare_output_folder
-    from pipeline.scan.store import load_scan
-
     for option, name in files.items():
         if name is None:
             continue
