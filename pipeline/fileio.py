@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from pipeline.errors import UsageError
+from pipeline.errors import DataError, UsageError
 
 
 def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
@@ -27,25 +27,38 @@ def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
     return open(path, mode, **kwargs)
 
 
-def text_position(path: str | os.PathLike, offset: int) -> str:
-    r"""``"line L, column C"`` (1-based) of byte ``offset`` in a raw file.
+#: Encodings tried in order for a raw text file: UTF-8 (with or without the byte-order mark
+#: Windows Notepad and Excel write), then Windows-1252 (Excel's "ANSI" on western
+#: systems), then Latin-1 (which decodes any byte).
+TEXT_ENCODINGS = ("utf-8-sig", "cp1252", "latin-1")
 
-    For errors such as a byte that is not UTF-8: what a technician finds in an editor.
-    The column counts bytes from the line's start.
+
+def read_raw_text(path: str | os.PathLike) -> tuple[str, str]:
+    r"""A raw text file's text and the encoding it was read with (:data:`TEXT_ENCODINGS`).
+
+    Line endings are kept as written (``\r\n`` from Windows); ``str.splitlines``
+    handles them all.
 
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> path = pathlib.Path(tempfile.mkdtemp()) / "points.csv"
-    >>> _ = path.write_bytes(b"x,y\n1,\xb52\n")
-    >>> text_position(path, 6)
-    'line 2, column 3'
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "excel.csv"
+    >>> _ = path.write_bytes(b"\xef\xbb\xbfFz [N];t\r\n1,5;0\r\n")
+    >>> text, encoding = read_raw_text(path)
+    >>> text.splitlines(), encoding
+    (['Fz [N];t', '1,5;0'], 'utf-8-sig')
+    >>> _ = path.write_bytes("Temperatur [°C]".encode("cp1252"))
+    >>> read_raw_text(path)
+    ('Temperatur [°C]', 'cp1252')
     """
     with open_raw(path, "rb") as handle:
-        before = handle.read(offset)
-    line = before.count(b"\n") + 1
-    column = offset - (before.rfind(b"\n") + 1) + 1
-    return f"line {line}, column {column}"
+        data = handle.read()
+    for encoding in TEXT_ENCODINGS:
+        try:
+            return data.decode(encoding), encoding
+        except UnicodeDecodeError:
+            continue
+    raise AssertionError("latin-1 decodes any byte")  # pragma: no cover
 
 
 @contextlib.contextmanager
@@ -169,6 +182,43 @@ def write_parquet_atomic(destination: str | os.PathLike, frame: Any) -> Path:
     with atomic_path(destination) as tmp:
         frame.to_parquet(tmp, engine="pyarrow", index=False)
     return Path(destination)
+
+
+class _NonNumber(ValueError):
+    @classmethod
+    def refuse(cls, name: str):
+        raise cls(name)
+
+
+def read_json_object(path: str | os.PathLike, what: str) -> dict[str, Any]:
+    """Parse a JSON file holding one object; a one-line :class:`DataError` otherwise.
+
+    A UTF-8 byte-order mark (Windows Notepad, Excel) is accepted.
+    """
+    try:
+        with open_raw(path, "r", encoding="utf-8-sig") as handle:
+            text = handle.read()
+        value = json.loads(text, parse_constant=_NonNumber.refuse)
+    except _NonNumber as exc:
+        # JSON has no NaN or Infinity: Python's parser accepts them, and a schema's
+        # "number" would then let a NaN body mass through
+        line = text[: text.find(exc.args[0])].count("\n") + 1
+        raise DataError(
+            path, f"{exc.args[0]} is not a JSON number; give a finite number", where=f"line {line}"
+        ) from None
+    except FileNotFoundError:
+        raise DataError(path, f"not found ({what})") from None
+    except IsADirectoryError:
+        raise DataError(path, f"is a folder, not a file ({what})") from None
+    except json.JSONDecodeError as exc:
+        raise DataError(
+            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
+        ) from None
+    except UnicodeDecodeError:
+        raise DataError(path, "not UTF-8 text (save it as UTF-8)") from None
+    if not isinstance(value, dict):
+        raise DataError(path, "must hold a JSON object", where="key '(top level)'")
+    return value
 
 
 def sha256_of_file(path: str | os.PathLike, *, chunk_size: int = 1 << 20) -> str:

@@ -24,6 +24,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="no progress bar and no summary (errors are still printed)",
     )
+    parser.add_argument(
+        "--lab",
+        metavar="FILE",
+        help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
+    )
     add_execution_arguments(parser)
     parser.add_argument(
         "--force",
@@ -41,6 +46,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         args.trials,
         settings=settings,
         out_dir=args.out,
+        lab=args.lab,
         progress=not args.quiet,
         overwrite=args.force,
         **execution_from_args(args),

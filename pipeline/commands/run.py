@@ -40,6 +40,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="write into an output folder holding files of the results' names that groundrun did not write",
     )
+    parser.add_argument(
+        "--lab",
+        metavar="FILE",
+        help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -53,6 +58,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         args.out,  # as given: an empty name is refused, not read as "."
         settings=settings,
         map_path=args.map,
+        lab=args.lab,
         check_figures=not args.no_check_figures,
         progress=not args.quiet,
         overwrite=args.force,

@@ -32,14 +32,16 @@ from pipeline.workflow.process import TrialResult, process_trial
 
 
 def process_one(
-    trial_dir: str | os.PathLike, settings: Mapping[str, Mapping[str, Any]]
+    trial_dir: str | os.PathLike,
+    settings: Mapping[str, Mapping[str, Any]],
+    lab: str | None = None,
 ) -> tuple[str, TrialResult | str]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
     This is the unit of work a batch sends to its workers.
     """
     try:
-        return "ok", process_trial(trial_dir, settings=settings)
+        return "ok", process_trial(trial_dir, settings=settings, lab=lab)
     except GroundrunError as exc:
         return "failed", str(exc)
     except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
@@ -99,6 +101,7 @@ def process_trials(
     workers: int | None = None,
     scheduler: str | None = None,
     overwrite: bool = False,
+    lab: str | os.PathLike | None = None,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -120,6 +123,8 @@ def process_trials(
     overwrite : bool
         Write into an ``out_dir`` holding files of the outputs' names that groundrun
         did not write (see :func:`pipeline.workflow.outputs.check_output_folder`).
+    lab : path-like, optional
+        The lab description (``--lab``) of ``schema_version`` 2 trials that name none.
 
     Returns
     -------
@@ -139,7 +144,9 @@ def process_trials(
         with tqdm(total=len(trial_dirs), desc="trials", unit="trial", disable=not progress) as bar:
             futures = {}
             for i, d in enumerate(trial_dirs):
-                future = executor.submit(process_one, str(d), settings)
+                # the lab only when given: process_one's two-argument form stays the unit of work
+                extra = () if lab is None else (os.fspath(lab),)
+                future = executor.submit(process_one, str(d), settings, *extra)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
                     outcomes[i] = future.result()
@@ -172,6 +179,7 @@ def process_roots(
     workers: int | None = None,
     scheduler: str | None = None,
     overwrite: bool = False,
+    lab: str | os.PathLike | None = None,
 ) -> ProcessResult:
     """:func:`process_trials` on every trial folder under ``roots``; a root without any goes to ``failed``.
 
@@ -179,7 +187,7 @@ def process_roots(
     ----------
     roots : iterable of path-like
         Trial folders, or folders of trial folders (``groundrun process TRIALS...``).
-    settings, out_dir, progress, backend, workers, scheduler, overwrite
+    settings, out_dir, progress, backend, workers, scheduler, overwrite, lab
         As for :func:`process_trials`.
 
     Returns
@@ -211,6 +219,7 @@ def process_roots(
         workers=workers,
         scheduler=scheduler,
         overwrite=overwrite,
+        lab=lab,
     )
     if unreadable:
         extra = pd.DataFrame(

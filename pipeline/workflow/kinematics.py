@@ -45,7 +45,8 @@ def resolve_landmarks(
     Parameters
     ----------
     landmarks : mapping
-        ``trial.json``'s ``landmarks``: role → marker name, or role → list of marker names.
+        ``trial.json``'s ``landmarks``: role → marker name, or role → list of marker names;
+        ``extra`` maps landmarks without a role to marker names, each its own channel.
     source : str
         Named in errors.
 
@@ -56,13 +57,32 @@ def resolve_landmarks(
 
     Examples
     --------
-    >>> resolve_landmarks({"hip_l": "hipL", "trunk": ["tr1", "tr2"]})
-    {'hip_l': [('hip_l', 'hipL')], 'trunk': [('trunk_1', 'tr1'), ('trunk_2', 'tr2')]}
+    >>> resolve_landmarks({"hip_l": "hipL", "trunk": ["tr1", "tr2"], "extra": {"synsacrum": "syn"}})
+    {'hip_l': [('hip_l', 'hipL')], 'trunk': [('trunk_1', 'tr1'), ('trunk_2', 'tr2')], 'synsacrum': [('synsacrum', 'syn')]}
     """
     if not isinstance(landmarks, Mapping) or not landmarks:
         raise DataError(source, "must map landmark roles to marker names", where="key 'landmarks'")
     resolved: dict[str, list[tuple[str, str]]] = {}
-    for role, value in landmarks.items():
+    extra = landmarks.get("extra") or {}
+    if not isinstance(extra, Mapping):
+        raise DataError(
+            source, "must map landmark names to marker names", where="key 'landmarks.extra'"
+        )
+    for name, value in extra.items():
+        if name in landmarks or name.startswith("trunk"):
+            raise DataError(
+                source,
+                f"{name!r} is a landmark role or its channel (trunk_1 ...): choose another name",
+                where=f"key 'landmarks.extra.{name}'",
+            )
+        if not (isinstance(value, str) and value):
+            raise DataError(
+                source,
+                f"must be a marker name, got {value!r}",
+                where=f"key 'landmarks.extra.{name}'",
+            )
+    items = [(r, v) for r, v in landmarks.items() if r != "extra"] + list(extra.items())
+    for role, value in items:
         where = f"key 'landmarks.{role}'"
         if isinstance(value, str) and value:
             resolved[role] = [(role, value)]
@@ -83,6 +103,7 @@ def load_trial_kinematics(
     landmarks: Mapping[str, Any],
     *,
     settings: Mapping[str, Mapping[str, Any]],
+    extra_roots: tuple[Path, ...] = (),
 ) -> TimeSeries:
     """Landmark trajectories of one trial in the lab frame (metres).
 
@@ -96,6 +117,9 @@ def load_trial_kinematics(
         ``trial.json``'s ``landmarks`` section: role → marker (or list of markers).
     settings : Settings or mapping
         Uses the ``kinematics`` table (``max_gap_frames``, grid and undistortion keys).
+    extra_roots : tuple of Path
+        Folders besides ``trial_dir`` the files may lie in (a lab description's folder,
+        :attr:`pipeline.trial.Trial.extra_roots`).
 
     Returns
     -------
@@ -143,13 +167,21 @@ def load_trial_kinematics(
             wanted_markers,
             config=config,
             spec_source=spec_source,
+            extra_roots=extra_roots,
             files=files,
             info=info,
         )
         frames_in_file = None
     else:
         points = _read_3d(
-            trial_dir, spec, fmt, rate=rate, unit=unit, spec_source=spec_source, files=files
+            trial_dir,
+            spec,
+            fmt,
+            rate=rate,
+            unit=unit,
+            spec_source=spec_source,
+            extra_roots=extra_roots,
+            files=files,
         )
         unit = points.unit if points.unit is not None else unit
         markers, xyz, frames_in_file = points.markers, points.xyz, points.frames
@@ -299,6 +331,7 @@ def _read_3d(
     rate: float,
     unit: str,
     spec_source: str,
+    extra_roots: tuple[Path, ...] = (),
     files: dict[str, Any],
 ) -> Any:
     """The points of a 3-D export (``points_3d``), by the reader of ``fmt``."""
@@ -320,13 +353,20 @@ def _read_3d(
             f"unknown format {fmt!r} (known: {', '.join(FORMATS)})",
             where="key 'kinematics.format'",
         )
-    path = kinematics_path(trial_dir, spec, "points_3d", spec_source=spec_source)
+    path = kinematics_path(
+        trial_dir, spec, "points_3d", spec_source=spec_source, extra_roots=extra_roots
+    )
     record_file(files, "points_3d", path)
     if fmt == "xmalab3d":
         return POINTS_3D_READERS["xmalab3d"](path)
     if fmt == "dltdv":
         residuals = kinematics_path(
-            trial_dir, spec, "residuals_3d", spec_source=spec_source, required=False
+            trial_dir,
+            spec,
+            "residuals_3d",
+            spec_source=spec_source,
+            extra_roots=extra_roots,
+            required=False,
         )
         if residuals is not None:
             record_file(files, "residuals_3d", residuals)
