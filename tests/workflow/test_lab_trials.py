@@ -54,7 +54,7 @@ def test_validate_show_prints_every_key_with_its_origin(lab_folder, capsys):  # 
 def test_validate_with_a_lab_option_that_does_not_exist_is_one_line(lab_folder, capsys):  # noqa: F811
     (lab_folder / "lab.json").unlink()
     status = main(["validate", "--lab", str(lab_folder / "nope.json"), str(lab_folder / "T001")])
-    out = capsys.readouterr().out
+    err = capsys.readouterr().err  # errors go to stderr
     assert status == 1
-    errors = [line for line in out.splitlines() if line.startswith("error:")]
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "nope.json: lab file not found (--lab)" in errors[0]
