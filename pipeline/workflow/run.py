@@ -188,6 +188,7 @@ def run_batch(
             processed.trials,
             pairs=pairs,
             accepted_only=bool(settings["stats"]["accepted_only"]),
+            options=stats.statistics_options(settings),
         )
         written += stats.write_statistics(statistics, out / "stats")
         stage(
