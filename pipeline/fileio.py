@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from pipeline.errors import DataError
+from pipeline.errors import DataError, UsageError
 
 
 def open_raw(path: str | os.PathLike, mode: str = "r", **kwargs: Any) -> IO:
@@ -93,6 +93,62 @@ def atomic_path(destination: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
+def prepare_output_folder(folder: str | os.PathLike, *, option: str = "--out") -> Path:
+    """Create ``folder`` if needed and prove that files can be written into it.
+
+    Called before any work is done, so that an output folder that cannot take the
+    results fails at once with one line instead of after the whole batch.
+
+    Parameters
+    ----------
+    folder : path-like
+        The output folder. The empty string is refused (it would mean the current
+        directory by accident).
+    option : str
+        The option named in the error.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    UsageError
+        For an empty name, a path naming a file, or a folder that cannot be
+        created or written (read-only, no permission).
+    """
+    if not str(os.fspath(folder)).strip():
+        raise UsageError(f"{option}: an empty folder name; give the folder to write into")
+    path = Path(folder)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {folder}: is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".groundrun-write-check.", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UsageError(f"{option} {folder}: cannot write there ({exc.strerror or exc})") from None
+    return path
+
+
+def check_output_file(destination: str | os.PathLike, *, option: str = "--out") -> Path:
+    """Refuse an output file whose name is empty or a folder, or whose folder cannot be written.
+
+    The folder is created if needed (see :func:`prepare_output_folder`).
+    """
+    if not str(os.fspath(destination)).strip():
+        raise UsageError(f"{option}: an empty file name")
+    path = Path(destination)
+    if path.is_dir():
+        raise UsageError(f"{option} {destination}: is a folder, not a file")
+    for parent in path.parents:
+        if parent.exists() and not parent.is_dir():
+            raise UsageError(f"{option} {destination}: cannot write there ({parent} is a file)")
+    prepare_output_folder(path.parent, option=option)
+    return path
+
+
 def _current_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -128,6 +184,12 @@ def write_parquet_atomic(destination: str | os.PathLike, frame: Any) -> Path:
     return Path(destination)
 
 
+class _NonNumber(ValueError):
+    @classmethod
+    def refuse(cls, name: str):
+        raise cls(name)
+
+
 def read_json_object(path: str | os.PathLike, what: str) -> dict[str, Any]:
     """Parse a JSON file holding one object; a one-line :class:`DataError` otherwise.
 
@@ -135,7 +197,15 @@ def read_json_object(path: str | os.PathLike, what: str) -> dict[str, Any]:
     """
     try:
         with open_raw(path, "r", encoding="utf-8-sig") as handle:
-            value = json.load(handle)
+            text = handle.read()
+        value = json.loads(text, parse_constant=_NonNumber.refuse)
+    except _NonNumber as exc:
+        # JSON has no NaN or Infinity: Python's parser accepts them, and a schema's
+        # "number" would then let a NaN body mass through
+        line = text[: text.find(exc.args[0])].count("\n") + 1
+        raise DataError(
+            path, f"{exc.args[0]} is not a JSON number; give a finite number", where=f"line {line}"
+        ) from None
     except FileNotFoundError:
         raise DataError(path, f"not found ({what})") from None
     except IsADirectoryError:

@@ -21,9 +21,11 @@ from pipeline.scan.cli_args import (
     add_backend_arguments,
     add_grid_arguments,
     backend_from_args,
+    check_scan_outputs,
     grid_from_args,
     sigterm_as_interrupt,
 )
+from pipeline.scan.grid import check_scan_size, format_bytes
 from pipeline.settings import Settings
 
 HELP = "scan a (k_hat, phi0|alpha0, E_hat) grid (resumable; local pool or dask) and save a NetCDF dataset"
@@ -44,6 +46,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_EVALUATOR,
         help="'periodic' (default), 'admissible', or any importable 'module:function'",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="run a grid whose estimated memory exceeds this machine's, and replace an existing "
+        "--out/--attack-out file that is not a groundrun scan (both refused otherwise)",
+    )
     add_map_arguments(parser)
 
 
@@ -61,6 +69,22 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"{exc}; the periodic-solution evaluator is not installed, "
             "use --evaluator admissible or module:function"
         ) from None
+    estimate = check_scan_size(grid, len(evaluator.variables), force=args.force)
+    check_scan_outputs(
+        {
+            "--out": args.out,
+            "--attack-out": args.attack_out,
+            "--summary-json": args.summary_json,
+        },
+        {"--plots": args.plots, "--scan-dir": args.scan_dir},
+        overwrite=args.force,
+    )
+    if not args.quiet:
+        print(
+            f"groundrun map: {grid.n_points} points ({' x '.join(map(str, grid.shape))}), "
+            f"about {format_bytes(estimate)} of memory",
+            file=sys.stderr,
+        )
     with sigterm_as_interrupt():
         report = run_scan(grid, evaluator, out=Path(args.out), settings=settings, **backend)
     if not args.quiet:

@@ -19,13 +19,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", required=True, metavar="DIR", help="output folder (created if needed)"
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress bar and no summary (errors are still printed)",
+    )
     parser.add_argument(
         "--lab",
         metavar="FILE",
         help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
     )
     add_execution_arguments(parser)
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an output folder holding files of the results' names that groundrun did not write",
+    )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
@@ -39,6 +48,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         out_dir=args.out,
         lab=args.lab,
         progress=not args.quiet,
+        overwrite=args.force,
         **execution_from_args(args),
     )
     if not args.quiet:
@@ -47,6 +57,6 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"{len(result.trials)} trial(s) processed ({accepted} accepted, {len(result.trials) - accepted} rejected), "
             f"{len(result.steps)} step(s), {len(result.failed)} failed -> {args.out}"
         )
-        for _, row in result.failed.iterrows():
-            print(f"failed: {row['error']}", file=sys.stderr)
+    for _, row in result.failed.iterrows():  # errors: on stderr, and never hidden by --quiet
+        print(f"failed: {row['error']}", file=sys.stderr)
     return 1 if len(result.failed) else 0

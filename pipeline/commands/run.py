@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from pipeline.commands._execution import add_execution_arguments, execution_from_args
+from pipeline.commands._execution import (
+    StageReporter,
+    add_execution_arguments,
+    execution_from_args,
+)
 from pipeline.settings import Settings
 
 HELP = (
@@ -31,6 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_execution_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an output folder holding files of the results' names that groundrun did not write",
+    )
+    parser.add_argument(
         "--lab",
         metavar="FILE",
         help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
@@ -42,16 +52,20 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     from pipeline.workflow.run import run_batch
 
     execution = execution_from_args(args)
+    stages = StageReporter(enabled=not args.quiet)
     result = run_batch(
         Path(args.trials),
-        Path(args.out),
+        args.out,  # as given: an empty name is refused, not read as "."
         settings=settings,
         map_path=args.map,
         lab=args.lab,
         check_figures=not args.no_check_figures,
         progress=not args.quiet,
+        overwrite=args.force,
+        on_stage=stages.begin,
         **execution,
     )
+    stages.end()
     processed = result.process
     accepted = int(processed.trials["accepted"].astype(bool).sum()) if len(processed.trials) else 0
     print(
@@ -62,6 +76,6 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"
         )
     for row in processed.failed.itertuples():
-        print(f"failed: {row.trial_dir}: {row.error}")
+        print(f"failed: {row.trial_dir}: {row.error}", file=sys.stderr)
     print(f"results in {args.out}")
     return 1 if len(processed.failed) else 0

@@ -6,6 +6,7 @@ import argparse
 
 from pipeline.errors import UsageError
 from pipeline.settings import Settings
+from pipeline.validation import range_option
 
 HELP = "write synthetic quail trial folders (lab formats + truth.json) from a seed"
 
@@ -19,15 +20,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``--n``, ``--seed``, ``--out`` and the format, noise, bias and failure options."""
     parser.add_argument(
         "--n",
-        type=int,
+        type=range_option(low=1, integer=True),
         default=18,
         help="number of trials (default 18, as the paper's steady runs)",
     )
     parser.add_argument(
-        "--seed", type=int, required=True, help="seed: the same seed writes byte-identical files"
+        "--seed",
+        type=range_option(low=0, integer=True),
+        required=True,
+        help="seed: the same seed writes byte-identical files",
     )
     parser.add_argument(
         "--out", required=True, metavar="DIR", help="folder to write the trial folders into"
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace trial folders of the same names that already exist in DIR",
     )
     parser.add_argument(
         "--kinematics-format",
@@ -46,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--com-bias",
-        type=float,
+        type=range_option(),
         default=0.0,
         metavar="MM",
         help="drift of the kinematic CoM along +x over the recording (mm)",
@@ -60,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--leg-lengthening",
-        type=float,
+        type=range_option(low=0.0, high=0.2),
         default=0.0,
         metavar="EPS",
         help="leg rest length grows by this fraction over each stance, balanced by leg damping "
@@ -73,12 +82,6 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: `groundrun --help` does not load the generator (SciPy, OpenCV, the solver)
     from pipeline.synth.trials import SynthOptions, generate_trials
 
-    if args.n < 1:
-        raise UsageError(f"--n must be at least 1, got {args.n}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
-    if not 0.0 <= args.leg_lengthening <= 0.2:
-        raise UsageError(f"--leg-lengthening must be between 0 and 0.2, got {args.leg_lengthening}")
     if args.leg_lengthening and args.fail:
         raise UsageError("--leg-lengthening cannot be combined with --fail")
     options = SynthOptions(
@@ -90,7 +93,13 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         leg_lengthening=float(args.leg_lengthening),
     )
     folders = generate_trials(
-        args.n, args.seed, args.out, options=options, settings=settings, progress=lambda f: print(f)
+        args.n,
+        args.seed,
+        args.out,
+        options=options,
+        settings=settings,
+        progress=lambda f: print(f),
+        overwrite=args.force,
     )
     print(f"wrote {len(folders)} synthetic trial(s) to {args.out}")
     return 0

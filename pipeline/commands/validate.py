@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from pipeline.settings import Settings
 
@@ -36,24 +37,33 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
     if args.show:
         return _show(args)
-    failed = False
+    n_ok = n_failed = n_problems = n_unreadable = 0
     for report in validate_roots(args.trial_dirs, settings, lab=args.lab):
         if report.root_error is not None:
-            print(f"error: {report.root_error}")
-            failed = True
+            print(f"error: {report.root_error}", file=sys.stderr)
+            n_unreadable += 1
             continue
         for problem in report.problems:
-            print(f"error: {problem}")
+            print(f"error: {problem}", file=sys.stderr)
         for warning in report.warnings:
             print(f"warning: {warning}")
         for note in report.notes:
             print(f"note: {report.path}: {note}")
         if report.problems:
-            failed = True
+            n_failed += 1
+            n_problems += len(report.problems)
             print(f"FAILED {report.path}: {len(report.problems)} problem(s)")
         else:
+            n_ok += 1
             print(f"OK {report.path}")
-    return 1 if failed else 0
+    summary = (
+        f"validate: {n_ok + n_failed} trial(s) checked, {n_ok} OK, {n_failed} with "
+        f"{n_problems} problem(s)"
+    )
+    if n_unreadable:
+        summary += f", {n_unreadable} folder(s) without trials"
+    print(summary)
+    return 1 if n_failed or n_unreadable else 0
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -68,14 +78,14 @@ def _show(args: argparse.Namespace) -> int:
         try:
             trial_dirs = find_trials(root)
         except DataError as exc:
-            print(f"error: {exc}")
+            print(f"error: {exc}", file=sys.stderr)
             failed = True
             continue
         for trial_dir in trial_dirs:
             resolved, problems = resolve_trial(trial_dir, lab=args.lab)
             print(f"# trial {trial_dir}")
             for problem in problems:
-                print(f"error: {problem}")
+                print(f"error: {problem}", file=sys.stderr)
             if resolved is None:
                 failed = True
                 continue

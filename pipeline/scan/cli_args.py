@@ -12,14 +12,25 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import re
 import signal
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from pipeline.errors import UsageError
+from pipeline.errors import DataError, UsageError
+from pipeline.fileio import check_output_file, prepare_output_folder
 from pipeline.scan.grid import PAPER_DOMAIN, POLICIES, Grid, make_grid
+from pipeline.scan.store import load_scan
+from pipeline.validation import range_option
+
+_FINITE = range_option()
+_COUNT = range_option(low=1, integer=True)
+# what distributed.Client accepts: [protocol://]host:port (host a name, IPv4 or [IPv6])
+_SCHEDULER_ADDRESS = re.compile(
+    r"^([a-z][a-z0-9+.-]*://)?(\[[0-9a-fA-F:]+\]|[^\s:/\[\]]+):\d{1,5}/?$"
+)
 
 
 def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) -> None:
@@ -39,7 +50,7 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--k-hat-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=PAPER_DOMAIN["k_hat"],
         help="dimensionless stiffness range (default: %(default)s)",
@@ -47,7 +58,7 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--phi0-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=None,
         help=f"aperture angle range in degrees, --policy aperture (default: {PAPER_DOMAIN['phi0_deg']})",
@@ -55,7 +66,7 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--alpha0-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=None,
         help="angle-of-attack range in degrees, required with --policy attack",
@@ -63,28 +74,28 @@ def add_grid_arguments(parser: argparse.ArgumentParser, *, default_n: int = 24) 
     group.add_argument(
         "--energy-range",
         nargs=2,
-        type=float,
+        type=_FINITE,
         metavar=("LOW", "HIGH"),
         default=PAPER_DOMAIN["energy_hat"],
         help="dimensionless energy range (default: %(default)s)",
     )
     group.add_argument(
-        "--n", type=int, default=default_n, help="points per axis (default: %(default)s)"
+        "--n", type=_COUNT, default=default_n, help="points per axis (default: %(default)s)"
     )
     group.add_argument(
-        "--n-k-hat", type=int, default=None, help="points on the k_hat axis (overrides --n)"
+        "--n-k-hat", type=_COUNT, default=None, help="points on the k_hat axis (overrides --n)"
     )
     group.add_argument(
         "--n-phi0",
-        type=int,
+        type=_COUNT,
         default=None,
         help="points on the angle axis, phi0 or alpha0 (overrides --n)",
     )
     group.add_argument(
-        "--n-alpha0", type=int, default=None, help="alias of --n-phi0 for --policy attack"
+        "--n-alpha0", type=_COUNT, default=None, help="alias of --n-phi0 for --policy attack"
     )
     group.add_argument(
-        "--n-energy", type=int, default=None, help="points on the energy axis (overrides --n)"
+        "--n-energy", type=_COUNT, default=None, help="points on the energy axis (overrides --n)"
     )
 
 
@@ -143,9 +154,8 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
     Raises
     ------
     UsageError
-        For an angle range that does not belong to the policy, or a missing ``--alpha0-range``.
-    DataError
-        For bad ranges or counts (names the option).
+        For an angle range that does not belong to the policy, a missing ``--alpha0-range``,
+        or bad ranges or counts (names the option).
     """
     if args.policy == "aperture":
         if args.alpha0_range is not None or args.n_alpha0 is not None:
@@ -166,14 +176,17 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
         angle = args.alpha0_range
         n_angle = args.n_alpha0 if args.n_alpha0 is not None else args.n_phi0
     counts = tuple(args.n if n is None else n for n in (args.n_k_hat, n_angle, args.n_energy))
-    return make_grid(
-        k_hat=tuple(args.k_hat_range),
-        angle_deg=tuple(angle),
-        energy_hat=tuple(args.energy_range),
-        counts=counts,
-        policy=args.policy,
-        source="command line",
-    )
+    try:
+        return make_grid(
+            k_hat=tuple(args.k_hat_range),
+            angle_deg=tuple(angle),
+            energy_hat=tuple(args.energy_range),
+            counts=counts,
+            policy=args.policy,
+            source="command line",
+        )
+    except DataError as exc:  # every value came from the command line: bad usage, exit 2
+        raise UsageError(str(exc)) from None
 
 
 def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
@@ -185,12 +198,25 @@ def execution_from_args(args: argparse.Namespace) -> dict[str, Any]:
     Raises
     ------
     UsageError
-        For ``--processes`` or ``--workers`` below 1.
+        For ``--processes`` or ``--workers`` below 1, ``--processes`` with a Dask option,
+        or a ``--scheduler`` that is not an address.
     """
     for name in ("processes", "workers"):
         value = getattr(args, name, None)
         if value is not None and value < 1:
             raise UsageError(f"--{name} must be at least 1; got {value}")
+    if getattr(args, "processes", None) is not None and (
+        args.workers is not None or args.scheduler is not None
+    ):
+        other = "--workers" if args.workers is not None else "--scheduler"
+        raise UsageError(
+            f"--processes sizes the local pool and {other} chooses Dask: give one backend"
+        )
+    if args.scheduler is not None and not _SCHEDULER_ADDRESS.match(args.scheduler):
+        raise UsageError(
+            f"--scheduler {args.scheduler!r}: not a scheduler address; give PROTOCOL://HOST:PORT, "
+            "e.g. tcp://10.0.0.5:8786"
+        )
     if args.workers is not None or args.scheduler is not None:
         return {"backend": "dask", "workers": args.workers, "scheduler": args.scheduler}
     return {"backend": "pool", "workers": getattr(args, "processes", None), "scheduler": None}
@@ -210,6 +236,46 @@ def backend_from_args(args: argparse.Namespace) -> dict[str, Any]:
         "scan_dir": Path(args.scan_dir) if args.scan_dir else None,
         "progress": not args.quiet,
     }
+
+
+def check_scan_outputs(
+    files: dict[str, str | None],
+    folders: dict[str, str | None] | None = None,
+    *,
+    overwrite: bool = False,
+) -> None:
+    """Check a scan command's outputs before any work: one line for the first problem.
+
+    Parameters
+    ----------
+    files : dict
+        ``{option: path or None}`` of NetCDF, JSON ... files to write. Each must be
+        writable (:func:`pipeline.fileio.check_output_file`); an existing NetCDF file
+        (``.nc``) must be a groundrun scan (which a rerun replaces), or ``overwrite``.
+    folders : dict
+        ``{option: path or None}`` of folders to write into.
+    overwrite : bool
+        ``--force``: replace an existing file that groundrun did not write.
+
+    Raises
+    ------
+    UsageError
+    """
+    for option, name in files.items():
+        if name is None:
+            continue
+        path = check_output_file(name, option=option)
+        if path.suffix == ".nc" and path.is_file() and not overwrite:
+            try:
+                load_scan(path, lazy=True).close()
+            except DataError:
+                raise UsageError(
+                    f"{option} {name}: exists and is not a scan groundrun wrote; "
+                    "choose another file, or --force to replace it"
+                ) from None
+    for option, name in (folders or {}).items():
+        if name is not None:
+            prepare_output_folder(name, option=option)
 
 
 @contextlib.contextmanager

@@ -100,6 +100,7 @@ def process_trials(
     backend: str = "serial",
     workers: int | None = None,
     scheduler: str | None = None,
+    overwrite: bool = False,
     lab: str | os.PathLike | None = None,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
@@ -119,6 +120,9 @@ def process_trials(
         processes, default all cores), or on Dask (a LocalCluster of ``workers``
         processes, or the running scheduler at ``scheduler``) — the scan engine's
         backends (:mod:`pipeline.scan.engine`). Results do not depend on it.
+    overwrite : bool
+        Write into an ``out_dir`` holding files of the outputs' names that groundrun
+        did not write (see :func:`pipeline.workflow.outputs.check_output_folder`).
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none.
 
@@ -132,7 +136,7 @@ def process_trials(
     """
     trial_dirs = [Path(p) for p in trial_dirs]
     if out_dir is not None:
-        check_output_folder(out_dir, trial_dirs)
+        check_output_folder(out_dir, trial_dirs, overwrite=overwrite)
     if backend == "pool" and len(trial_dirs) <= 1:
         backend = "serial"  # no pool start-up for a single trial
     outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
@@ -174,6 +178,7 @@ def process_roots(
     backend: str = "serial",
     workers: int | None = None,
     scheduler: str | None = None,
+    overwrite: bool = False,
     lab: str | os.PathLike | None = None,
 ) -> ProcessResult:
     """:func:`process_trials` on every trial folder under ``roots``; a root without any goes to ``failed``.
@@ -182,7 +187,7 @@ def process_roots(
     ----------
     roots : iterable of path-like
         Trial folders, or folders of trial folders (``groundrun process TRIALS...``).
-    settings, out_dir, progress, backend, workers, scheduler, lab
+    settings, out_dir, progress, backend, workers, scheduler, overwrite, lab
         As for :func:`process_trials`.
 
     Returns
@@ -191,6 +196,7 @@ def process_roots(
         With one more ``failed`` row (empty ``trial_id``) per root that is not a
         folder or holds no trial folder, also in ``out_dir/failed.csv``.
     """
+    roots = list(roots)
     trial_dirs = []
     unreadable = []
     for root in roots:
@@ -198,6 +204,12 @@ def process_roots(
             trial_dirs.extend(find_trials(root))
         except DataError as exc:
             unreadable.append((root, str(exc)))
+    # A folder reached twice (given twice, or inside another root given) is one trial.
+    unique: dict[Path, Path] = {}
+    for trial_dir in trial_dirs:
+        unique.setdefault(Path(trial_dir).resolve(), trial_dir)
+    trial_dirs = list(unique.values())
+    check_output_folder(out_dir, trial_dirs, roots=roots, overwrite=overwrite)
     result = process_trials(
         trial_dirs,
         settings=settings,
@@ -206,6 +218,7 @@ def process_roots(
         backend=backend,
         workers=workers,
         scheduler=scheduler,
+        overwrite=overwrite,
         lab=lab,
     )
     if unreadable:

@@ -8,7 +8,10 @@ holds each trial's per-sample series and ``provenance/<trial_id>.json`` how it w
 
 from __future__ import annotations
 
+import contextlib
+import csv
 import hashlib
+import io
 import json
 import os
 from collections.abc import Iterable, Mapping
@@ -18,9 +21,16 @@ from typing import Any
 
 import pandas as pd
 
-from pipeline.errors import UsageError
-from pipeline.fileio import json_default, write_csv_atomic, write_json_atomic, write_parquet_atomic
+from pipeline.errors import DataError, UsageError
+from pipeline.fileio import (
+    json_default,
+    prepare_output_folder,
+    write_csv_atomic,
+    write_json_atomic,
+    write_parquet_atomic,
+)
 from pipeline.physics.sync import SynchronizedTrial
+from pipeline.schemas import load_schema
 from pipeline.trial import Trial
 
 STEP_COLUMNS = [
@@ -239,19 +249,41 @@ def safe_name(trial_id: str) -> str:
 
 
 def check_output_folder(
-    out_dir: str | os.PathLike, trial_dirs: Iterable[str | os.PathLike]
+    out_dir: str | os.PathLike,
+    trial_dirs: Iterable[str | os.PathLike],
+    *,
+    roots: Iterable[str | os.PathLike] = (),
+    overwrite: bool = False,
 ) -> None:
-    """Refuse an output folder that is, or lies inside, one of the trial folders.
+    """Refuse an output folder that is, or lies inside, one of the trial folders, or is a root.
 
-    Nothing is ever written beside raw data (docs/CONTRIBUTING.md). ``groundrun
-    process`` and ``groundrun run`` both call this before reading any trial: a usage
-    error, exit status 2.
+    Nothing is ever written beside raw data (docs/CONTRIBUTING.md), and results
+    written into the folder of trial folders would sit where the next run looks for
+    trials. ``groundrun process`` and ``groundrun run`` both call this before reading
+    any trial: a usage error, exit status 2. The folder is then created and a write
+    into it tried (:func:`pipeline.fileio.prepare_output_folder`), so that a read-only
+    folder or a file of that name fails now, not after the batch.
+
+    Parameters
+    ----------
+    out_dir : path-like
+    trial_dirs : iterable of path-like
+        The trial folders of the batch.
+    roots : iterable of path-like
+        The folders the trial folders were found in (``TRIALS`` of the command line).
+    overwrite : bool
+        Write into a folder that holds files of the batch's names (``steps.csv``,
+        ``series/`` ...) that groundrun did not write (``--force``). By default such a
+        folder is refused: a folder groundrun wrote before (it holds groundrun's
+        ``failed.csv`` or ``manifest.json``) is updated, anything else is left alone.
 
     Raises
     ------
     UsageError
-        Naming the output folder and the trial folder it lies in.
+        Naming the output folder and the trial folder it lies in, or what else is wrong.
     """
+    if not str(os.fspath(out_dir)).strip():
+        raise UsageError("--out: an empty folder name; give the folder to write the results into")
     out = Path(out_dir).resolve()
     for trial_dir in trial_dirs:
         folder = Path(trial_dir).resolve()
@@ -260,3 +292,129 @@ def check_output_folder(
                 f"--out {out_dir}: lies inside the trial folder {trial_dir}; outputs are never "
                 "written beside raw data, choose a folder outside the trials"
             )
+    for root in roots:
+        if out == Path(root).resolve():
+            raise UsageError(
+                f"--out {out_dir}: is the trials folder {root}; results there would sit "
+                "beside the trial folders, where the next run looks for trials"
+            )
+    if not overwrite:
+        foreign = _foreign_outputs(Path(out_dir))
+        if foreign:
+            raise UsageError(
+                f"--out {out_dir}: holds {foreign[0]}, which groundrun did not write; "
+                "results would replace it: choose another folder, or --force to replace it"
+            )
+    prepare_output_folder(out_dir)
+
+
+# The names a batch writes at the top of its output folder.
+OUTPUT_NAMES = (
+    "steps.csv",
+    "trials.csv",
+    "failed.csv",
+    "overlay.csv",
+    "manifest.json",
+    "series",
+    "provenance",
+    "stats",
+    "figures",
+)
+
+
+def _foreign_outputs(out: Path) -> list[str]:
+    # A folder groundrun wrote before is recognised by its failed.csv header (every
+    # batch writes one) or its manifest; in any other folder, our names are not ours.
+    if not out.is_dir():
+        return []
+    present = [name for name in OUTPUT_NAMES if (out / name).exists()]
+    if not present:
+        return []
+    with contextlib.suppress(OSError, UnicodeDecodeError):
+        first = (out / "failed.csv").read_text(encoding="utf-8").split("\n", 1)[0]
+        if first.strip() == ",".join(FAILED_COLUMNS):
+            return []
+    with contextlib.suppress(OSError, ValueError):
+        if "groundrun_version" in json.loads((out / "manifest.json").read_text(encoding="utf-8")):
+            return []
+    return present
+
+
+def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
+    """Read back ``steps.csv``, ``trials.csv`` or ``failed.csv``, checked against its schema.
+
+    The table's schema (``data_schemas/<name>.schema.json``) gives the columns and
+    their types. A file cut short (a last row without its line end, or with too few
+    fields), an unknown column (a subset of the columns is accepted), or a field that is not of its column's
+    type is a :class:`DataError` naming the file, the line and the column: a table
+    that was not written whole never turns into statistics.
+
+    Parameters
+    ----------
+    path : path-like
+        A table written by :func:`write_outputs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    path = Path(path)
+    schema_name = f"{path.stem}.schema.json"
+    if path.stem not in ("steps", "trials", "failed"):
+        raise DataError(path, "not one of the batch tables steps.csv, trials.csv, failed.csv")
+    if not path.is_file():
+        raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        line = path.read_bytes()[: exc.start].count(b"\n") + 1
+        raise DataError(path, "not UTF-8 text", where=f"line {line}") from None
+    if not text:
+        raise DataError(path, "is empty (no header line)", where="line 1")
+    reader = csv.reader(io.StringIO(text))
+    rows = [(reader.line_num, row) for row in reader]  # line_num: the row's last file line
+    header = rows[0][1]
+    properties = load_schema(schema_name)["properties"]
+    # A subset of the columns (an analyst's extract) is readable; a column the schema
+    # does not know (a header cut short, another tool's table) is not.
+    unknown = [c for c in header if c not in properties]
+    if unknown or len(set(header)) != len(header):
+        what = f"unknown column(s) {unknown}" if unknown else "a column named twice"
+        raise DataError(path, f"{what}; not a table written by groundrun", where="line 1")
+    if not text.endswith("\n"):
+        raise DataError(
+            path,
+            "ends in the middle of a row (the file was cut short)",
+            where=f"line {rows[-1][0]}",
+        )
+    for number, row in rows[1:]:
+        if len(row) != len(header):
+            raise DataError(
+                path,
+                f"{len(row)} fields where the header has {len(header)} (the row is cut or shifted)",
+                where=f"line {number}",
+            )
+        for column, field_text in zip(header, row):
+            problem = _field_problem(field_text, properties[column].get("type"))
+            if problem:
+                raise DataError(path, problem, where=f"line {number}, column {column!r}")
+    return pd.read_csv(path)
+
+
+def _field_problem(text: str, kinds) -> str | None:
+    kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
+    if not kinds or "string" in kinds:
+        return None
+    if text == "":
+        return None if "null" in kinds else "empty field where a value is required"
+    if "boolean" in kinds and text in ("True", "False", "true", "false"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        return f"{text!r} is not a {' or '.join(k for k in kinds if k != 'null')}"
+    if "integer" in kinds and "number" not in kinds and not value.is_integer():
+        return f"{text!r} is not an integer"
+    if "boolean" in kinds and "number" not in kinds and "integer" not in kinds:
+        return f"{text!r} is not True or False"
+    return None

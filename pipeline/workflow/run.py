@@ -22,6 +22,7 @@ import datetime as _dt
 import os
 import platform
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -121,6 +122,8 @@ def run_batch(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
+    on_stage: Callable[[str], None] | None = None,
+    overwrite: bool = False,
     lab: str | os.PathLike | None = None,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
@@ -142,17 +145,27 @@ def run_batch(
         LocalCluster or ``scheduler`` an address) or ``"serial"``.
     progress : bool
         Progress bars on stderr.
+    on_stage : callable, optional
+        Called with a short description as each stage after the trials begins
+        (writing the tables, statistics, the overlay, figures, the manifest), so
+        that a caller can show that work goes on (``groundrun run`` prints them).
+    overwrite : bool
+        Write into an ``out_dir`` holding files of the outputs' names that groundrun
+        did not write (``--force``; see :func:`pipeline.workflow.outputs.check_output_folder`).
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none;
         every lab file used is recorded with its SHA-256 in the manifest.
     """
+    stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     root = Path(trials_root)
     out = Path(out_dir)
     trial_dirs = find_trials(root)
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
-    check_output_folder(out, trial_dirs)
+    check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
+    if map_path is not None:
+        overlay.check_overlay_map(map_path)
     processed = process_trials(
         trial_dirs,
         settings=settings,
@@ -162,12 +175,14 @@ def run_batch(
         progress=progress,
         lab=lab,
     )
+    stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
 
     statistics = None
     overlay_table = None
     if len(processed.trials):
         pairs = tuple(tuple(p) for p in settings["stats"]["regressions"])
+        stage("statistics (Table 1, Table 2, mixed models)")
         statistics = stats.compute_statistics(
             processed.steps,
             processed.trials,
@@ -176,8 +191,13 @@ def run_batch(
             options=stats.statistics_options(settings),
         )
         written += stats.write_statistics(statistics, out / "stats")
+        stage(
+            "overlay on the periodic-solution map"
+            + (f" of {map_path}" if map_path else " (computing its slice at the median GR)")
+        )
         overlay_table, overlay_files = _overlay(statistics.trial_table, out, map_path=map_path)
         written += overlay_files
+    stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
     written += _figures(
         processed, out, gravity_m_s2=settings["com"]["gravity_m_s2"], check_figures=check_figures
     )
@@ -190,6 +210,7 @@ def run_batch(
         "scheduler": scheduler,
         "lab": None if lab is None else str(lab),
     }
+    stage("manifest (SHA-256 of every input file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
     manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
     manifest["n_trials"] = len(trial_dirs)

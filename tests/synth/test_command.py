@@ -58,7 +58,16 @@ def test_fail_trials_are_named_for_their_variant(tmp_path):
     assert (tmp_path / "S4_T001_fail-aerial" / "truth.json").is_file()
 
 
-@pytest.mark.parametrize("argv", [["--n", "0"], ["--fail", "walking"], ["--noise", "loud"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--n", "0"],
+        ["--seed", "-1"],
+        ["--com-bias", "nan"],
+        ["--fail", "walking"],
+        ["--noise", "loud"],
+    ],
+)
 def test_bad_usage_exits_2(tmp_path, argv, capsys):
     try:
         status = cli.main(["synth", "--seed", "1", "--out", str(tmp_path), *argv])
@@ -66,6 +75,27 @@ def test_bad_usage_exits_2(tmp_path, argv, capsys):
         status = exit_info.code
     assert status == 2
     assert not any(tmp_path.iterdir())
+
+
+def test_synth_never_replaces_an_existing_trial_folder_without_force(tmp_path, capsys):
+    mine = tmp_path / "S7_T001" / "trial.json"
+    mine.parent.mkdir()
+    mine.write_text("my own trial")
+    status = cli.main(["synth", "--n", "2", "--seed", "7", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "S7_T001" in err and "--force" in err
+    assert mine.read_text() == "my own trial"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["S7_T001"]  # nothing written
+
+
+def test_synth_force_replaces_the_existing_trial_folder(tmp_path, capsys):
+    mine = tmp_path / "S7_T001" / "trial.json"
+    mine.parent.mkdir()
+    mine.write_text("my own trial")
+    argv = ["synth", "--n", "1", "--seed", "7", "--out", str(tmp_path), "--force-format", "csv"]
+    assert cli.main([*argv, "--force"]) == 0
+    assert mine.read_text().lstrip().startswith("{")
 
 
 def test_leg_lengthening_trials_record_the_family_and_lengthen_their_legs(tmp_path):
@@ -102,5 +132,9 @@ def test_leg_lengthening_trials_record_the_family_and_lengthen_their_legs(tmp_pa
     "args", [["--leg-lengthening", "-0.1"], ["--leg-lengthening", "0.05", "--fail", "aerial"]]
 )
 def test_leg_lengthening_usage_errors(tmp_path, capsys, args):
-    assert cli.main(["synth", "--n", "1", "--seed", "1", "--out", str(tmp_path), *args]) != 0
+    try:
+        status = cli.main(["synth", "--n", "1", "--seed", "1", "--out", str(tmp_path), *args])
+    except SystemExit as exit_info:  # an out-of-range value: argparse's usage error
+        status = exit_info.code
+    assert status == 2
     assert "--leg-lengthening" in capsys.readouterr().err

@@ -1070,6 +1070,21 @@ def test_alternative_settings_give_the_same_spring_parameters(processed, overrid
         )
 
 
+def test_a_cutoff_above_nyquist_names_the_settings_file_and_the_full_key(tmp_path):
+    from pathlib import Path
+
+    from pipeline.workflow.process import process_trial
+
+    trial = Path(__file__).resolve().parents[2] / "examples" / "trials" / "S2013_T001"
+    settings_file = tmp_path / "lab.toml"
+    settings_file.write_text("[filter]\nforce_cutoff_hz = 600\n")
+    with pytest.raises(DataError) as err:
+        process_trial(trial, settings=load_settings(settings_file))
+    message = str(err.value)
+    assert str(settings_file) in message and "key 'filter.force_cutoff_hz'" in message
+    assert "Nyquist" in message
+
+
 def test_correct_description_passes_the_self_consistency_diagnostics(processed):
     result, _ = processed
     for row in result.steps:
