@@ -52,6 +52,20 @@ def paper_search(k_hat, angle, energy, policy, iopt, fopt, sols, ev_kind, ev_t, 
     sequence, CoM rising at touch-down, ψ > ``min_psi``, closure <= ``closure_tolerance``,
     and DP computable.
     """
+    first_lin = np.empty(7)
+    return paper_search_linearised(k_hat, angle, energy, policy, iopt, fopt, sols, first_lin, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+
+
+@njit(cache=True)
+def paper_search_linearised(k_hat, angle, energy, policy, iopt, fopt, sols, first_lin, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """:func:`paper_search`, also returning DP of the first accepted solution ``sols[0]``.
+
+    ``first_lin`` (7) receives :func:`~pipeline.bslip.search_common.linearise` at
+    ``sols[0]`` (status, λ1 re/im, λ2 re/im, |λ|, stability code) when a solution was
+    accepted, so that a caller reporting it does not integrate DP a second time.
+    A converged seed that repeats an accepted solution (within ``match_tolerance``)
+    changes nothing that is returned, so its acceptance checks are skipped.
+    """
     disc = 2.0 * energy - 2.0 * k_hat + 1.0
     if disc <= 0.0:
         return ST_NO_ADMISSIBLE_LTP, 0, -1
@@ -78,6 +92,13 @@ def paper_search(k_hat, angle, energy, policy, iopt, fopt, sols, ev_kind, ev_t, 
         any_converged = True
         xs = out[0]
         ys = out[1]
+        duplicate = False
+        for m in range(min(n_sol, sols.shape[0])):
+            if abs(sols[m, 0] - xs) <= fopt[FO_MATCH] and abs(sols[m, 1] - ys) <= fopt[FO_MATCH]:
+                duplicate = True
+        if duplicate:
+            # already accepted, and `first` is set: the checks below could change nothing
+            continue
         st, n_ev = fast.poincare_map_nb(
             xs, ys, energy, policy, angle, k_hat, True, fopt[FO_RTOL], fopt[FO_ATOL],
             fopt[FO_TMAX], fopt[FO_HMAX], iopt[IO_MAXSTEPS], pmap, ev_kind, ev_t, ev_state, ev_aux,
@@ -97,17 +118,14 @@ def paper_search(k_hat, angle, energy, policy, iopt, fopt, sols, ev_kind, ev_t, 
         lin = linearise(xs, ys, energy, policy, angle, k_hat, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if lin[0] != fast.OK:
             continue
-        duplicate = False
-        for m in range(min(n_sol, sols.shape[0])):
-            if abs(sols[m, 0] - xs) <= fopt[FO_MATCH] and abs(sols[m, 1] - ys) <= fopt[FO_MATCH]:
-                duplicate = True
-        if not duplicate:
-            if n_sol < sols.shape[0]:
-                sols[n_sol, 0] = xs
-                sols[n_sol, 1] = ys
-            n_sol += 1
+        if n_sol < sols.shape[0]:
+            sols[n_sol, 0] = xs
+            sols[n_sol, 1] = ys
+        n_sol += 1
         if first < 0:
             first = i
+            first_lin[0], first_lin[1], first_lin[2], first_lin[3] = lin[0], lin[1], lin[2], lin[3]
+            first_lin[4], first_lin[5], first_lin[6] = lin[4], lin[5], lin[6]
         if iopt[IO_ALLSEEDS] == 0:
             break
     if n_sol > 0:

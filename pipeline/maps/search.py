@@ -2,7 +2,7 @@
 
 At every parameter point (k̂, φ0 | α0, Ê) of a chunk, :func:`search_chunk_nb` runs the
 exhaustive symmetric search (:func:`pipeline.bslip.symmetric_search.exhaustive_roots`),
-the paper's ten-start seeding (:func:`pipeline.bslip.paper_search.paper_search`), or
+the paper's ten-start seeding (:func:`pipeline.bslip.paper_search.paper_search_linearised`), or
 both (``iopt[IO_SEARCH]``; Andrada et al. 2013, sec. 2.3.2), and reports per point what
 the maps record (:data:`FLOAT_NAMES`, :data:`INT_NAMES`): the reported fixed point (the
 highest symmetric root, else the paper seeding's first accepted one), DP by the solver's
@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from pipeline.bslip import fast
-from pipeline.bslip.paper_search import paper_search
+from pipeline.bslip.paper_search import paper_search_linearised
 from pipeline.bslip.search_common import (
     ENERGY_MODE_ENERGY,
     F_ABS,
@@ -146,7 +146,8 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
     paper_lin = np.full(4, math.nan)
     n_sol = 0
     if search & SEARCH_PAPER and emode == ENERGY_MODE_ENERGY:
-        st, n_sol, first = paper_search(k_hat, angle, third, policy, iopt, fopt, sols, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        paper_dp = np.empty(7)
+        st, n_sol, first = paper_search_linearised(k_hat, angle, third, policy, iopt, fopt, sols, paper_dp, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         it[I_PAPER_STATUS] = st
         it[I_NNEWTON] = n_sol
         it[I_SEED] = first
@@ -154,11 +155,10 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
         if n_sol > 0:
             fl[F_PX] = sols[0, 0]
             fl[F_PY] = sols[0, 1]
-            energy = third
-            lin = linearise(sols[0, 0], sols[0, 1], energy, policy, angle, k_hat, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
-            fl[F_PABS] = lin[5]
-            it[I_PSTAB] = lin[6]
-            paper_lin[0], paper_lin[1], paper_lin[2], paper_lin[3] = lin[1], lin[2], lin[3], lin[4]
+            # DP at sols[0], as linearised by the search when it accepted that solution
+            fl[F_PABS] = paper_dp[5]
+            it[I_PSTAB] = int(paper_dp[6])
+            paper_lin[0], paper_lin[1], paper_lin[2], paper_lin[3] = paper_dp[1], paper_dp[2], paper_dp[3], paper_dp[4]
         for m in range(min(n_sol, sols.shape[0])):
             if abs(sols[m, 0]) > fopt[FO_SYM]:
                 it[I_ASYM] = 1
