@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pipeline.errors import DataError, GroundrunError
+from pipeline.errors import DataError, GroundrunError, UsageError
 from pipeline.scan.evaluator import EvaluatorSpec, evaluate_chunk_task
 from pipeline.scan.grid import Grid, chunks
 from pipeline.scan.store import (
@@ -100,6 +100,27 @@ class _SerialExecutor(cf.Executor):
         return future
 
 
+#: What a user without the optional Dask dependency is told to install.
+CLUSTER_EXTRA_HINT = "pip install 'groundrun[cluster]'"
+
+
+def _distributed(scheduler: str | None) -> tuple[Any, Any]:
+    """``distributed.Client`` and ``LocalCluster``, or a one-line error naming the extra to install.
+
+    Dask is an optional dependency (the ``cluster`` extra): a lab PC running trials and
+    local maps does not need it. Asking for it without it is a usage error (exit status 2),
+    like an option the command does not have, not a problem with the user's data.
+    """
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        option = "--scheduler" if scheduler else "--workers"
+        raise UsageError(
+            f"{option} runs on a Dask cluster, which is not installed: {CLUSTER_EXTRA_HINT}"
+        ) from None
+    return Client, LocalCluster
+
+
 class _Backend:
     """An executor plus how to rebuild it after it broke (local pool) and how to close it."""
 
@@ -126,8 +147,7 @@ class _Backend:
                 self.n_workers, mp_context=multiprocessing.get_context("forkserver")
             )
         if self._client is None:
-            from distributed import Client, LocalCluster
-
+            Client, LocalCluster = _distributed(self._scheduler)
             if self._scheduler:
                 try:
                     self._client = Client(self._scheduler, timeout="10s")

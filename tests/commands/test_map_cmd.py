@@ -224,3 +224,17 @@ def test_workers_option_runs_on_a_local_cluster(tmp_path):
     )
     assert on_pool.returncode == 0, on_pool.stderr
     assert load_scan(tmp_path / "c.nc").identical(load_scan(tmp_path / "p.nc"))
+
+
+def test_workers_without_the_cluster_extra_is_a_one_line_usage_error(tmp_path, capsys, monkeypatch):
+    # an environment installed without groundrun[cluster]: `import distributed` fails
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    args = ["map", "--evaluator", "admissible", "--n", "2", "--out", str(tmp_path / "m.nc")]
+    assert cli.main([*args, "--quiet", "--workers", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "--workers" in err and "pip install 'groundrun[cluster]'" in err
+    assert cli.main([*args, "--quiet", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "--scheduler" in capsys.readouterr().err
+    # the local pool needs no Dask
+    assert cli.main([*args, "--quiet"]) == 0
