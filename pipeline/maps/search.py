@@ -158,7 +158,12 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
             # DP at sols[0], as linearised by the search when it accepted that solution
             fl[F_PABS] = paper_dp[5]
             it[I_PSTAB] = int(paper_dp[6])
-            paper_lin[0], paper_lin[1], paper_lin[2], paper_lin[3] = paper_dp[1], paper_dp[2], paper_dp[3], paper_dp[4]
+            paper_lin[0], paper_lin[1], paper_lin[2], paper_lin[3] = (
+                paper_dp[1],
+                paper_dp[2],
+                paper_dp[3],
+                paper_dp[4],
+            )
         for m in range(min(n_sol, sols.shape[0])):
             if abs(sols[m, 0]) > fopt[FO_SYM]:
                 it[I_ASYM] = 1
