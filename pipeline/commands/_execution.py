@@ -18,6 +18,6 @@ def add_execution_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--processes``, ``--workers`` and ``--scheduler``.
 
     ``execution_from_args`` turns them into the ``backend``, ``workers`` and
-    ``scheduler`` keyword arguments of :func:`pipeline.process.process_trials`.
+    ``scheduler`` keyword arguments of :func:`pipeline.workflow.batch.process_trials`.
     """
     add_backend_arguments(parser, scan_dir=False, pool_size=True, quiet=False)
