@@ -61,6 +61,15 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"{exc}; the periodic-solution evaluator is not installed, "
             "use --evaluator admissible or module:function"
         ) from None
+    # numba and the solver load only when a command runs, not for `groundrun --help`
+    from pipeline.maps.periodic import search_is_compiled
+
+    if not args.quiet and args.evaluator == DEFAULT_EVALUATOR and not search_is_compiled():
+        print(
+            "groundrun map: compiling the solver in each worker (first run only; a minute or more) ...",
+            file=sys.stderr,
+            flush=True,
+        )
     with sigterm_as_interrupt():
         report = run_scan(grid, evaluator, out=Path(args.out), settings=settings, **backend)
     if not args.quiet:

@@ -369,6 +369,23 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     return out
 
 
+def search_is_compiled() -> bool:
+    """Whether the compiled search loop is in memory or in numba's on-disk cache.
+
+    False means the next :func:`search_points` compiles it first (about a minute on a
+    quiet 2-core machine; once per installation and source version), so that a caller can
+    say so before the wait. Reads numba's cache index only; nothing is compiled.
+    """
+    if S.search_chunk_nb.signatures:
+        return True
+    try:
+        # the index lists the signatures saved for the current source file (empty when
+        # missing or stale); numba has no public call for this
+        return bool(S.search_chunk_nb._cache._cache_file._load_index())
+    except (AttributeError, OSError, EOFError, ValueError):  # pragma: no cover - numba internals
+        return False
+
+
 def evaluate_chunk(
     points: np.ndarray, *, policy: str, options: dict[str, Any]
 ) -> dict[str, np.ndarray]:

@@ -32,6 +32,7 @@ import pandas as pd
 from pipeline import __version__
 from pipeline.errors import DataError
 from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
+from pipeline.maps.periodic import search_is_compiled
 from pipeline.scan import load_scan
 from pipeline.trial import find_trials
 from pipeline.workflow import figures, overlay, stats
@@ -144,7 +145,9 @@ def run_batch(
             accepted_only=bool(settings["stats"]["accepted_only"]),
         )
         written += stats.write_statistics(statistics, out / "stats")
-        overlay_table, overlay_files = _overlay(statistics.trial_table, out, map_path=map_path)
+        overlay_table, overlay_files = _overlay(
+            statistics.trial_table, out, map_path=map_path, progress=progress
+        )
         written += overlay_files
     written += _figures(
         processed, out, gravity_m_s2=settings["com"]["gravity_m_s2"], check_figures=check_figures
@@ -173,10 +176,12 @@ def run_batch(
 
 
 def _overlay(
-    trial_table: pd.DataFrame, out: Path, *, map_path
+    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
+    if progress and not search_is_compiled():
+        print("compiling the solver (first run only; a minute or more) ...", file=sys.stderr, flush=True)  # fmt: skip
     points = overlay.overlay_points(trial_table)
     median_gr = float(np.nanmedian(trial_table["gr"]))
     if map_path is not None:

@@ -174,3 +174,30 @@ def test_attack_policy_samples_with_its_own_count():
     ref = fixed_point(5.3, energy_hat=10.0, policy="attack", alpha0_deg=49.85)
     assert ref.ok and att["y_hat"][0] == pytest.approx(ref.y_hat, abs=1e-7)
     assert att["attack_status"][0] == "not_searched"
+
+
+def test_search_is_compiled_reads_the_cache_without_compiling(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from pipeline.maps.periodic import search_is_compiled
+
+    search_points(np.array([[5.3, math.radians(65.0), 10.0]]), policy="aperture")
+    assert search_is_compiled()
+    # a fresh process with an empty cache folder: not compiled, and asking compiles nothing
+    probe = (
+        "from pipeline.maps.periodic import search_is_compiled; "
+        "from pipeline.maps import search; "
+        "print(search_is_compiled(), len(search.search_chunk_nb.signatures))"
+    )
+    cold = subprocess.run(
+        [sys.executable, "-c", probe],
+        env={**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)},
+        cwd=Path(__file__).resolve().parents[2],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert cold.returncode == 0, cold.stderr
+    assert cold.stdout.split() == ["False", "0"]
