@@ -1,17 +1,28 @@
-"""Benchmark of the main job: 125 synthetic trials through ``groundrun run``.
+"""Benchmark of the main job ``groundrun run``: cold and warm, with and without check figures.
 
-Target: <= 60 s wall on a 2-core machine without the per-trial check
-figures (``--no-check-figures``); the time with them is reported too. The trials
-are written by ``groundrun synth`` into a temporary folder first (not timed).
+*Cold* is the first run after a fresh install: numba's cache is empty (``NUMBA_CACHE_DIR``
+points at a new empty folder for every cold run, so nothing compiled by an earlier run or
+by the checkout's ``__pycache__`` is reused). *Warm* runs share one cache folder that a
+first, untimed run filled. Each of the four cases (cold/warm x figures/no figures) runs
+``--repeats`` times, interleaved, and the medians are printed with the 1-minute load
+average before each run (other processes on the machine slow every figure here).
+
+The trials are the bundled examples (``--examples``, the README's first command) or
+``--n`` synthetic trials written by ``groundrun synth`` first (not timed). Targets on a
+2-core machine: the bundled examples cold <= 20 s; 125 synthetic trials without figures
+<= 60 s warm; check figures <= 0.15 s per trial ((with - without) / trials).
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_run.py [--n 125] [--repeats 1]
+    .venv/bin/python benchmarks/bench_run.py --examples [--repeats 3]
+    .venv/bin/python benchmarks/bench_run.py --n 125 --warm-only
+    .venv/bin/python benchmarks/bench_run.py --examples --root /path/to/other/checkout  # before/after
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import subprocess
@@ -22,65 +33,77 @@ from pathlib import Path
 
 from _machine import processor_name
 
+REPO = Path(__file__).resolve().parent.parent
 
-def timed(command: list[str]) -> float:
+
+def timed(command: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """(wall seconds, 1-minute load average at the start) of one command."""
+    load = os.getloadavg()[0]
     start = time.perf_counter()
-    completed = subprocess.run(command, capture_output=True, text=True)
+    completed = subprocess.run(command, capture_output=True, text=True, env=env)
     elapsed = time.perf_counter() - start
     if completed.returncode not in (0, 1):
         raise SystemExit(f"{' '.join(command)} failed:\n{completed.stderr}")
-    return elapsed
+    return elapsed, load
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--n", type=int, default=125)
+    parser.add_argument("--n", type=int, default=125, help="synthetic trials (without --examples)")
+    parser.add_argument("--examples", action="store_true", help="the bundled examples/trials")
     parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--warm-only", action="store_true", help="skip the cold runs")
+    parser.add_argument(
+        "--root", type=Path, default=REPO, help="checkout whose pipeline runs (default: this one)"
+    )
     args = parser.parse_args()
+    env = {**os.environ, "PYTHONPATH": str(args.root.resolve())}
     groundrun = [sys.executable, "-m", "pipeline"]
-    print(f"processor: {processor_name()}; python {platform.python_version()}")
+    print(f"processor: {processor_name()}; python {platform.python_version()}; root {args.root}")
     with tempfile.TemporaryDirectory() as tmp:
-        trials = Path(tmp) / "trials"
-        t_synth = timed(
-            [*groundrun, "synth", "--n", str(args.n), "--seed", "2013", "--out", str(trials)]
-        )
-        print(f"synth {args.n} trials: {t_synth:.1f} s (not part of the target)")
-        without, with_figures = [], []
+        tmp = Path(tmp)
+        if args.examples:
+            trials = args.root / "examples" / "trials"
+            n_trials = sum(1 for _ in trials.glob("*/trial.json"))
+        else:
+            trials = tmp / "trials"
+            n_trials = args.n
+            seconds, _ = timed(
+                [*groundrun, "synth", "--n", str(args.n), "--seed", "2013", "--out", str(trials)],
+                env,
+            )
+            print(f"synth {args.n} trials: {seconds:.1f} s (not timed)")
+        warm_cache = tmp / "warm-cache"
+        run = [*groundrun, "run", str(trials), "--quiet"]
+        timed([*run, "--out", str(tmp / "fill")], {**env, "NUMBA_CACHE_DIR": str(warm_cache)})
+        cases = {}
+        for temperature in ("warm",) if args.warm_only else ("cold", "warm"):
+            for figures in (False, True):
+                cases[(temperature, figures)] = []
         for repeat in range(args.repeats):
-            without.append(
-                timed(
-                    [
-                        *groundrun,
-                        "run",
-                        str(trials),
-                        "--out",
-                        str(Path(tmp) / f"r{repeat}"),
-                        "--no-check-figures",
-                        "--quiet",
-                    ]
-                )
+            for (temperature, figures), times in cases.items():
+                cache = warm_cache if temperature == "warm" else tmp / f"cold-{repeat}-{figures}"
+                out = tmp / f"{temperature}-{figures}-{repeat}"
+                command = [*run, "--out", str(out), *([] if figures else ["--no-check-figures"])]
+                times.append(timed(command, {**env, "NUMBA_CACHE_DIR": str(cache)}))
+        print(f"groundrun run on {n_trials} trials, median over {args.repeats} run(s):")
+        for (temperature, figures), times in cases.items():
+            walls = [t for t, _ in times]
+            loads = ", ".join(f"{load:.1f}" for _, load in times)
+            label = "with check figures" if figures else "no check figures"
+            print(
+                f"  {temperature:4s} {label:19s} {statistics.median(walls):7.1f} s wall "
+                f"(1-min load average at start: {loads})"
             )
-            with_figures.append(
-                timed(
-                    [
-                        *groundrun,
-                        "run",
-                        str(trials),
-                        "--out",
-                        str(Path(tmp) / f"f{repeat}"),
-                        "--quiet",
-                    ]
+        for temperature in ("cold", "warm"):
+            if (temperature, True) in cases:
+                with_f = statistics.median(t for t, _ in cases[(temperature, True)])
+                without = statistics.median(t for t, _ in cases[(temperature, False)])
+                print(
+                    f"  {temperature} check figures: {(with_f - without) / n_trials:.3f} s per trial"
                 )
-            )
-        print(
-            f"groundrun run, {args.n} trials, no check figures: median {statistics.median(without):.1f} s wall "
-            f"(target <= 60 s) over {len(without)} run(s)"
-        )
-        print(
-            f"groundrun run, {args.n} trials, with check figures: median {statistics.median(with_figures):.1f} s wall"
-        )
 
 
 if __name__ == "__main__":
