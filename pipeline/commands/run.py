@@ -19,6 +19,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--no-check-figures``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
     parser.add_argument(
         "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -48,6 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
+    """Run the main job; exit 1 if any trial failed (listed on stderr and in RESULTS/failed.csv), else 0."""
     # deferred: `groundrun --help` does not load the readers, pandas, SciPy and matplotlib
     from pipeline.workflow.run import run_batch
 

@@ -15,6 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
+    """Print the settings in effect, their source and digest, as JSON."""
     print(
         json.dumps(
             {

@@ -11,6 +11,7 @@ HELP = "the paper's Table 1 correlations and Table 2 regressions (plus mixed mod
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``RESULTS`` (a results folder), ``--out DIR``, ``--all-trials``."""
     parser.add_argument(
         "results",
         metavar="RESULTS",
@@ -25,6 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
+    """Read the results folder's tables (checked against their schemas) and write Table 1 and Table 2."""
     # deferred: `groundrun --help` does not load pandas and statsmodels
     from pipeline.workflow import stats
     from pipeline.workflow.outputs import read_output_table

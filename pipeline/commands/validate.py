@@ -1,4 +1,4 @@
-"""``groundrun validate TRIAL_DIR...``: check trial folders without processing them."""
+"""``groundrun validate``: check trial folders, or folders of them, without processing them."""
 
 from __future__ import annotations
 

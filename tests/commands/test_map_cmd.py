@@ -253,3 +253,17 @@ def test_an_existing_file_that_is_not_a_scan_is_not_replaced_without_force(tmp_p
     assert out.read_text() == "my notes"
     assert cli.main([*argv, "--force"]) == 0
     assert cli.main(argv) == 0  # a scan groundrun wrote is replaced by a rerun
+
+
+def test_workers_without_the_cluster_extra_is_a_one_line_usage_error(tmp_path, capsys, monkeypatch):
+    # an environment installed without groundrun[cluster]: `import distributed` fails
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    args = ["map", "--evaluator", "admissible", "--n", "2", "--out", str(tmp_path / "m.nc")]
+    assert cli.main([*args, "--quiet", "--workers", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "--workers" in err and "pip install 'groundrun[cluster]'" in err
+    assert cli.main([*args, "--quiet", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "--scheduler" in capsys.readouterr().err
+    # the local pool needs no Dask
+    assert cli.main([*args, "--quiet"]) == 0
