@@ -1,4 +1,4 @@
-"""``groundrun process TRIALS... --out DIR``: trial folders to the steps, trials and failed tables."""
+"""``groundrun process``: trial folders to the steps, trials and failed tables and the per-trial series."""
 
 from __future__ import annotations
 
