@@ -1,9 +1,11 @@
-"""Scan evaluator running the BSLIP solver's paper-style fixed-point search at every point.
+"""Scan evaluator running the BSLIP solver's fixed-point search at every point.
 
-At each grid point it calls :func:`pipeline.bslip.fixed_point.fixed_point`:
-the paper's ten starts (0, ŷ_i) and two-dimensional Newton-Raphson to
-|P(s) − s| < 1e-9, then the linearized map DP and its eigenvalues
-(Andrada et al. 2013, section 2.3.2). It is the engine's real-cost evaluator
+At each grid point it calls :func:`pipeline.bslip.fixed_point.fixed_point` with
+the ``[solver]`` settings: by default the paper's ten starts (0, ŷ_i) and
+two-dimensional Newton-Raphson to |P(s) − s| < 1e-9 (Andrada et al. 2013,
+section 2.3.2), then, where they find nothing, the exhaustive symmetric search;
+then the linearized map DP (exact, from the variational equations) and its
+eigenvalues. It is the engine's real-cost evaluator
 (tests, ``benchmarks/bench_scan.py``) and a plain per-point record of that
 search; the periodic-solution maps (exhaustive search, counts of
 fixed points, the paper's comparison) are :mod:`pipeline.maps`.
