@@ -12,6 +12,7 @@ rotated into the C3D's global frame.
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 from dataclasses import dataclass
@@ -78,6 +79,111 @@ class C3DPlatform:
     def centre_m(self) -> np.ndarray:
         """(3,) global position of the surface centre (m)."""
         return self.corners_m.mean(axis=0)
+
+
+_PROCESSOR_BYTE_ORDER = {84: "<", 85: "<", 86: ">"}  # Intel, DEC (integers as Intel), MIPS
+_PARAMETER_TYPE_BYTES = {-1: 1, 1: 1, 2: 2, 4: 4}  # character, byte, integer, float
+_MAX_PARAMETER_DIMENSIONS = 7
+
+
+def _structure_problem(path: str | os.PathLike) -> tuple[str, str] | None:
+    """A problem with the C3D header or parameter section, as (problem, where), else None.
+
+    ezc3d trusts the parameter records' sizes: a record shifted by one corrupt byte
+    can declare gigabytes of parameter data, which ezc3d then spends minutes
+    allocating before it fails. So the structure is checked first, following the
+    C3D specification: the header's parameter block (byte 1) lies inside the file;
+    the parameter section's processor type is Intel (84), DEC (85) or MIPS (86);
+    and every group and parameter record, walked through their next-record offsets,
+    has a group number, a data type of −1, 1, 2 or 4, at most 7 dimensions, data and
+    description inside the parameter section, and a next record after its own end.
+    A file shorter than one header block is left to ezc3d, which names it.
+    """
+    with open_raw(path, "rb") as handle:
+        header = handle.read(512)
+        if len(header) < 512:
+            return None
+        handle.seek(0, os.SEEK_END)
+        size = handle.tell()
+        parameter_block = header[0]
+        start = (parameter_block - 1) * 512
+        if parameter_block == 0 or start + 4 > size:
+            blocks = -(-size // 512)
+            return (
+                f"the parameter section is said to start at block {parameter_block}, "
+                f"but the file has {blocks} blocks",
+                "header byte 1",
+            )
+        handle.seek(start)
+        # The block count (byte 3) bounds the section; some writers overstate it, so
+        # the file's end bounds it too.
+        section = handle.read(4)
+        section += handle.read(max(section[2] * 512 - 4, 0)) if len(section) == 4 else b""
+    processor = section[3]
+    if processor not in _PROCESSOR_BYTE_ORDER:
+        return (
+            f"processor type {processor} is not 84 (Intel), 85 (DEC) or 86 (MIPS)",
+            f"parameter section, byte {start + 4}",
+        )
+    return _parameter_records_problem(section, start, _PROCESSOR_BYTE_ORDER[processor])
+
+
+def _parameter_records_problem(section: bytes, start: int, order: str) -> tuple[str, str] | None:
+    """Walk the parameter section's records (see :func:`_structure_problem`).
+
+    ``section`` holds the section's bytes from its 4-byte header on; ``start`` is its
+    byte offset in the file (for the messages); ``order`` the struct byte order.
+    """
+    group_names: dict[int, str] = {}
+    after = ""
+    i = 4
+    while i + 2 <= len(section):
+        name_length = abs(struct.unpack_from("b", section, i)[0])
+        group = struct.unpack_from("b", section, i + 1)[0]
+        if name_length == 0:  # the end marker
+            return None
+        where = f"parameter section, byte {start + i}"
+        past_end = (f"the record{after} runs past the end of the parameter section", where)
+        body = i + 4 + name_length
+        if body > len(section):
+            return past_end
+        if group == 0:
+            return (
+                f"the record{after} has group number 0 (neither a group nor a parameter)",
+                where,
+            )
+        name = section[i + 2 : i + 2 + name_length].decode("ascii", "replace")
+        (offset,) = struct.unpack_from(order + "h", section, i + 2 + name_length)
+        if group < 0:
+            group_names[-group] = name
+            label = f"group {name!r}"
+        else:
+            label = f"parameter '{group_names.get(group, f'group {group}')}:{name}'"
+            if body + 2 > len(section):
+                return past_end
+            kind = struct.unpack_from("b", section, body)[0]
+            n_dimensions = section[body + 1]
+            if kind not in _PARAMETER_TYPE_BYTES:
+                return (f"{label} has data type {kind}, not -1, 1, 2 or 4", where)
+            if n_dimensions > _MAX_PARAMETER_DIMENSIONS:
+                return (f"{label} has {n_dimensions} dimensions (at most 7)", where)
+            dimensions = section[body + 2 : body + 2 + n_dimensions]
+            body += 2 + n_dimensions + _PARAMETER_TYPE_BYTES[kind] * math.prod(dimensions)
+        if body + 1 > len(section) or body + 1 + section[body] > len(section):
+            return (f"{label} runs past the end of the parameter section", where)
+        record_end = body + 1 + section[body]
+        if offset == 0:  # the last record
+            return None
+        following = i + 2 + name_length + offset
+        if following < record_end:
+            return (
+                f"{label} points to its next record at byte {start + following}, "
+                f"inside itself (it ends at byte {start + record_end})",
+                where,
+            )
+        after = f" after {label}"
+        i = following
+    return None
 
 
 def _truncation_problem(path: str | os.PathLike) -> str | None:
@@ -147,6 +253,10 @@ def read_c3d(path: str | os.PathLike) -> tuple[TimeSeries, list[C3DPlatform]]:
     source = str(path)
     if not os.path.isfile(path):
         raise DataError(source, "file not found")
+    structure = _structure_problem(path)
+    if structure:
+        problem, where = structure
+        raise DataError(source, problem, where=where)
     truncated = _truncation_problem(path)
     if truncated:
         raise DataError(source, truncated)

@@ -98,3 +98,121 @@ def test_a_c3d_trial_goes_through_the_dispatcher_like_the_lvm(tmp_path):
     for a, b in zip(reference, via_c3d):
         np.testing.assert_allclose(b["force"], a["force"], atol=1e-5)  # float32 volts in the C3D
         np.testing.assert_allclose(b.time, a.time, atol=1e-12)
+
+
+class _Ezc3dCalled(BaseException):
+    """Raised by the patched ezc3d (a BaseException: the reader's ``except Exception`` cannot hide it)."""
+
+
+def _refuse_ezc3d(monkeypatch):
+    # A file whose structure is broken must be refused before ezc3d parses it:
+    # ezc3d can spend minutes allocating what a corrupt record declares.
+    import ezc3d
+
+    def parse(*args, **kwargs):
+        raise _Ezc3dCalled("ezc3d was handed a structurally broken file")
+
+    monkeypatch.setattr(ezc3d, "c3d", parse)
+
+
+@pytest.mark.external
+def test_a_byte_inserted_in_the_parameter_section_is_refused_before_ezc3d(tmp_path, monkeypatch):
+    # The reader fuzzing's case: "33" turned into "abc" inside FORCE_PLATFORM:CORNERS
+    # shifts every later parameter record by one byte; ezc3d hung on it for ~50 s.
+    data = external_file("ezc3d-testfiles/FP_Type3.c3d").read_bytes()
+    assert data[6274:6276] == b"33"
+    path = tmp_path / "FP_Type3.c3d"
+    path.write_bytes(data[:6274] + b"abc" + data[6276:])
+    _refuse_ezc3d(monkeypatch)
+    with pytest.raises(DataError) as info:
+        read_c3d(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: parameter section, byte 6210: ")
+    assert "'FORCE_PLATFORM:CORNERS'" in message and "inside itself" in message
+    assert "\n" not in message
+
+
+@pytest.mark.external
+def test_every_real_c3d_file_passes_the_structure_check(monkeypatch):
+    from pipeline.io.c3d import _structure_problem
+    from tests.conftest import EXTERNAL_DATA
+
+    files = sorted(p for p in EXTERNAL_DATA.rglob("*") if p.suffix.lower() == ".c3d")
+    if not files:
+        pytest.skip("no external C3D files on this machine")
+    assert {p.name: _structure_problem(p) for p in files} == {p.name: None for p in files}
+
+
+def _type4_file(tmp_path):
+    from pipeline.io.c3d import write_type4_c3d
+    from pipeline.trial import load_trial
+    from tests.physics.plate_fixtures import write_trial
+
+    trial = load_trial(write_trial(tmp_path / "t"))
+    time = np.arange(50) / 1000.0
+    path = tmp_path / "plates.c3d"
+    write_type4_c3d(path, time, [(plate, np.zeros((time.size, 6))) for plate in trial.plates])
+    return path
+
+
+def _name_length(data, i: int) -> int:
+    # A record's first byte: the name's length, negative when the record is locked.
+    return data[i] if data[i] < 128 else 256 - data[i]
+
+
+def _first_parameter_record(data: bytes) -> int:
+    # The first record with a positive group number (a parameter, not a group).
+    i = (data[0] - 1) * 512 + 4
+    while data[i + 1] >= 128:  # a negative (signed) group number: a group record
+        n = _name_length(data, i)
+        i += 2 + n + int.from_bytes(data[i + 2 + n : i + 4 + n], "little")
+    return i
+
+
+@pytest.mark.parametrize(
+    ("corrupt", "expected"),
+    [
+        (
+            lambda d, p: d.__setitem__(0, 200),
+            r"header byte 1: the parameter section is said to start at block 200",
+        ),
+        (
+            lambda d, p: d.__setitem__(515, 7),
+            r"processor type 7 is not 84 \(Intel\), 85 \(DEC\) or 86 \(MIPS\)",
+        ),
+        (
+            lambda d, p: d.__setitem__(p + 4 + _name_length(d, p), 3),
+            r"has data type 3, not -1, 1, 2 or 4",
+        ),
+        (
+            lambda d, p: d.__setitem__(p + 5 + _name_length(d, p), 9),
+            r"has 9 dimensions \(at most 7\)",
+        ),
+        (lambda d, p: d.__setitem__(p + 1, 0), r"group number 0"),
+    ],
+    ids=["parameter-block-past-the-end", "processor-type", "data-type", "dimensions", "group-zero"],
+)
+def test_a_broken_header_or_parameter_record_is_one_line_naming_the_problem(
+    tmp_path, monkeypatch, corrupt, expected
+):
+    path = _type4_file(tmp_path)
+    data = bytearray(path.read_bytes())
+    corrupt(data, _first_parameter_record(bytes(data)))
+    path.write_bytes(bytes(data))
+    _refuse_ezc3d(monkeypatch)
+    with pytest.raises(DataError, match=expected) as info:
+        read_c3d(path)
+    assert str(info.value).startswith(str(path)) and "\n" not in str(info.value)
+
+
+def test_a_parameter_declaring_more_data_than_the_section_holds_is_refused(tmp_path, monkeypatch):
+    path = _type4_file(tmp_path)
+    data = bytearray(path.read_bytes())
+    p = _first_parameter_record(bytes(data))
+    n_dimensions_at = p + 5 + _name_length(data, p)
+    data[n_dimensions_at] = 3  # a 255 x 255 x 255 array of the record's type
+    data[n_dimensions_at + 1 : n_dimensions_at + 4] = b"\xff\xff\xff"
+    path.write_bytes(bytes(data))
+    _refuse_ezc3d(monkeypatch)
+    with pytest.raises(DataError, match=r"runs past the end of the parameter section"):
+        read_c3d(path)
