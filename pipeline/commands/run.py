@@ -77,7 +77,26 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         print(
             f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"
         )
+    rerun = result.manifest.get("previous_run")
+    if rerun:
+        print(_rerun_summary(rerun))
     for row in processed.failed.itertuples():
         print(f"failed: {row.trial_dir}: {row.error}", file=sys.stderr)
     print(f"results in {args.out}")
     return 1 if len(processed.failed) else 0
+
+
+def _rerun_summary(rerun: dict) -> str:
+    """One line comparing a rerun's outputs with the previous run's (the manifest's ``previous_run``)."""
+    if rerun["outputs_identical"]:
+        return "outputs byte-identical to the previous run's"
+    counts = [f"{len(rerun[key])} {key}" for key in ("changed", "added", "removed") if rerun[key]]
+    if rerun["kept"]:
+        counts.append(f"{len(rerun['kept'])} kept (changed since groundrun wrote them)")
+    if not counts:
+        return "outputs: the same files as the previous run's (its manifest holds no hashes to compare)"
+    return (
+        "outputs against the previous run's: "
+        + ", ".join(counts)
+        + " (manifest.json: previous_run)"
+    )

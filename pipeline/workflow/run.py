@@ -13,7 +13,10 @@
    (``RESULTS/overlay.csv`` and ``RESULTS/figures/overlay.png``);
 5. batch and per-trial check figures go to ``RESULTS/figures/``;
 6. ``RESULTS/manifest.json`` records the input files' SHA-256, the settings, the
-   package version and the time.
+   package version and the time, every output with its SHA-256, and — for a rerun into
+   the same folder — whether the outputs are byte for byte the previous run's; outputs of
+   the previous run that this one did not write (check figures of trials no longer in the
+   batch) are deleted (:mod:`pipeline.workflow.rerun`).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from pipeline.trial import find_lab_file, find_trials, read_trial_json
 from pipeline.workflow import figures, overlay, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
+from pipeline.workflow.rerun import compare_and_clean, output_hashes, read_previous_run
 
 
 @dataclass
@@ -165,6 +169,7 @@ def run_batch(
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
     check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
+    previous = read_previous_run(out)  # before this run replaces anything
     if map_path is not None:
         overlay.check_overlay_map(map_path)
     processed = process_trials(
@@ -213,9 +218,12 @@ def run_batch(
         "scheduler": scheduler,
         "lab": None if lab is None else str(lab),
     }
-    stage("manifest (SHA-256 of every input file)")
+    stage("manifest (SHA-256 of every input and output file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
-    manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
+    hashes = output_hashes(out, written)
+    manifest["outputs"] = list(hashes)
+    manifest["output_sha256"] = hashes
+    manifest["previous_run"] = compare_and_clean(out, previous, hashes)
     manifest["n_trials"] = len(trial_dirs)
     manifest["n_processed"] = len(processed.trials)
     manifest["n_failed"] = len(processed.failed)
