@@ -97,7 +97,9 @@ def _structure_problem(path: str | os.PathLike) -> tuple[str, str] | None:
     and every group and parameter record, walked through their next-record offsets,
     has a group number, a data type of −1, 1, 2 or 4, at most 7 dimensions, data and
     description inside the parameter section, and a next record after its own end.
-    A file shorter than one header block is left to ezc3d, which names it.
+    When analog channels are used, ANALOG:SCALE and ANALOG:OFFSET hold a value for
+    each (ezc3d crashes without them). A file shorter than one header block is left
+    to ezc3d, which names it.
     """
     with open_raw(path, "rb") as handle:
         header = handle.read(512)
@@ -129,19 +131,20 @@ def _structure_problem(path: str | os.PathLike) -> tuple[str, str] | None:
 
 
 def _parameter_records_problem(section: bytes, start: int, order: str) -> tuple[str, str] | None:
-    """Walk the parameter section's records (see :func:`_structure_problem`).
+    """Walk the parameter section's records, then check the analog scaling (see :func:`_structure_problem`).
 
     ``section`` holds the section's bytes from its 4-byte header on; ``start`` is its
     byte offset in the file (for the messages); ``order`` the struct byte order.
     """
     group_names: dict[int, str] = {}
+    parameters: dict[tuple[int, str], tuple[int, tuple[int, ...], int]] = {}
     after = ""
     i = 4
     while i + 2 <= len(section):
         name_length = abs(struct.unpack_from("b", section, i)[0])
         group = struct.unpack_from("b", section, i + 1)[0]
         if name_length == 0:  # the end marker
-            return None
+            break
         where = f"parameter section, byte {start + i}"
         past_end = (f"the record{after} runs past the end of the parameter section", where)
         body = i + 4 + name_length
@@ -167,13 +170,15 @@ def _parameter_records_problem(section: bytes, start: int, order: str) -> tuple[
                 return (f"{label} has data type {kind}, not -1, 1, 2 or 4", where)
             if n_dimensions > _MAX_PARAMETER_DIMENSIONS:
                 return (f"{label} has {n_dimensions} dimensions (at most 7)", where)
-            dimensions = section[body + 2 : body + 2 + n_dimensions]
-            body += 2 + n_dimensions + _PARAMETER_TYPE_BYTES[kind] * math.prod(dimensions)
+            dimensions = tuple(section[body + 2 : body + 2 + n_dimensions])
+            data_at = body + 2 + n_dimensions
+            body = data_at + _PARAMETER_TYPE_BYTES[kind] * math.prod(dimensions)
+            parameters[(group, name.upper())] = (kind, dimensions, data_at)
         if body + 1 > len(section) or body + 1 + section[body] > len(section):
             return (f"{label} runs past the end of the parameter section", where)
         record_end = body + 1 + section[body]
         if offset == 0:  # the last record
-            return None
+            break
         following = i + 2 + name_length + offset
         if following < record_end:
             return (
@@ -183,6 +188,35 @@ def _parameter_records_problem(section: bytes, start: int, order: str) -> tuple[
             )
         after = f" after {label}"
         i = following
+    return _analog_scaling_problem(section, order, group_names, parameters)
+
+
+def _analog_scaling_problem(section, order, group_names, parameters) -> tuple[str, str] | None:
+    # ezc3d scales each used analog channel by ANALOG:SCALE and ANALOG:OFFSET and
+    # crashes (segmentation fault) on a file that lacks either: one value per channel
+    # is required.
+    analog = next((g for g, name in group_names.items() if name.upper() == "ANALOG"), None)
+    used = parameters.get((analog, "USED"))
+    if analog is None or used is None or used[0] == -1 or not math.prod(used[1]):
+        return None
+    kind, _, data_at = used
+    code = {1: "b", 2: "h", 4: "f"}[kind]
+    (n_used,) = struct.unpack_from(order + code, section, data_at)
+    if not n_used > 0:
+        return None
+    for name in ("SCALE", "OFFSET"):
+        record = parameters.get((analog, name))
+        if record is None:
+            return (
+                f"ANALOG:USED is {n_used:g} but there is no ANALOG:{name}",
+                f"parameter 'ANALOG:{name}'",
+            )
+        count = 0 if record[0] == -1 else math.prod(record[1])
+        if count < n_used:
+            return (
+                f"ANALOG:USED is {n_used:g} but ANALOG:{name} holds {count} values",
+                f"parameter 'ANALOG:{name}'",
+            )
     return None
 
 

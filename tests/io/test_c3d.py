@@ -216,3 +216,24 @@ def test_a_parameter_declaring_more_data_than_the_section_holds_is_refused(tmp_p
     _refuse_ezc3d(monkeypatch)
     with pytest.raises(DataError, match=r"runs past the end of the parameter section"):
         read_c3d(path)
+
+
+@pytest.mark.external
+@pytest.mark.parametrize("renamed", ["SCALE", "OFFSET"])
+def test_analog_channels_without_their_scaling_are_refused_before_ezc3d(
+    tmp_path, monkeypatch, renamed
+):
+    # The reader fuzzing's case: one flipped bit turned ANALOG:SCALE into SCANE, and
+    # ezc3d died of a segmentation fault on the file.
+    data = bytearray(external_file("ezc3d-testfiles/FP_Type3.c3d").read_bytes())
+    # the record: name length, group number 2 (ANALOG in this file), name
+    at = data.index(bytes([len(renamed), 2]) + renamed.encode()) + 2
+    data[at + 3] ^= 0x02  # "SCALE" -> "SCANE", "OFFSET" -> "OFFQET"
+    path = tmp_path / "FP_Type3.c3d"
+    path.write_bytes(bytes(data))
+    _refuse_ezc3d(monkeypatch)
+    with pytest.raises(DataError) as info:
+        read_c3d(path)
+    assert str(info.value) == (
+        f"{path}: parameter 'ANALOG:{renamed}': ANALOG:USED is 16 but there is no ANALOG:{renamed}"
+    )
