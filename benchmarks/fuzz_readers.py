@@ -2,9 +2,11 @@
 
 Each case (truncation, flipped bytes, an inserted or deleted line, a number made text
 or NaN; :mod:`tests.io.fuzzing`) must end in a ``DataError`` or a read. A case that
-raises anything else is a crash; one that runs longer than ``--case-timeout`` seconds
-is a hang (also counted as a crash). Prints one line per reader and the crashes.
-Exit status 1 if any reader crashed.
+raises anything else is a crash. Each reader runs in a child process, so that a case
+that kills it (a segmentation fault in a compiled library) or gives no answer within
+``--case-timeout`` seconds (a hang, the child is killed) is counted as a crash too and
+the cases after it still run. Prints one line per reader and the crashes. Exit
+status 1 if any reader crashed.
 
 Run: ``.venv/bin/python benchmarks/fuzz_readers.py [--cases 10000] [--reader lvm ...] [--seed 0]``
 """
@@ -12,7 +14,7 @@ Run: ``.venv/bin/python benchmarks/fuzz_readers.py [--cases 10000] [--reader lvm
 from __future__ import annotations
 
 import argparse
-import contextlib
+import multiprocessing
 import signal
 import sys
 import tempfile
@@ -23,28 +25,72 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from _machine import processor_name as _processor
 
-from tests.io.fuzzing import READERS, fuzz_reader
+from tests.io.fuzzing import READERS, FuzzReport, fuzz_reader
 
 
-class CaseHang(BaseException):
-    """A case ran past the time limit (a BaseException: no reader's ``except Exception`` hides it)."""
+def _fuzz_in_child(name: str, n_cases: int, first_case: int, seed: int, connection) -> None:
+    # Before each case its number and the counts so far; at the end the whole report.
+    with tempfile.TemporaryDirectory() as folder:
+        report = fuzz_reader(
+            name,
+            n_cases,
+            Path(folder),
+            seed=seed,
+            first_case=first_case,
+            on_case=lambda case, so_far: connection.send(("case", case, so_far)),
+        )
+    connection.send(("report", None, report))
 
 
-def time_limit(seconds: float):
-    @contextlib.contextmanager
-    def guard():
-        def expire(signum, frame):
-            raise CaseHang(f"no answer within {seconds:g} s")
-
-        previous = signal.signal(signal.SIGALRM, expire)
-        signal.setitimer(signal.ITIMER_REAL, seconds)
-        try:
-            yield
-        finally:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            signal.signal(signal.SIGALRM, previous)
-
-    return guard
+def fuzz_isolated(name: str, n_cases: int, *, seed: int, case_timeout: float) -> FuzzReport:
+    """:func:`tests.io.fuzzing.fuzz_reader` in child processes, restarted after a fatal case."""
+    context = multiprocessing.get_context("spawn")
+    total = FuzzReport(name)
+    first_case = 0
+    while first_case < n_cases:
+        receiver, sender = context.Pipe(duplex=False)
+        child = context.Process(
+            target=_fuzz_in_child, args=(name, n_cases, first_case, seed, sender), daemon=True
+        )
+        child.start()
+        sender.close()
+        case, so_far, fatal = None, FuzzReport(name), None
+        while True:
+            # the first message waits for the child's imports and seed reads too
+            if not receiver.poll(case_timeout if case is not None else 10 * case_timeout):
+                child.kill()
+                fatal = f"no answer within {case_timeout:g} s (hang; the child was killed)"
+                break
+            try:
+                kind, number, report = receiver.recv()
+            except EOFError:
+                child.join()
+                code = child.exitcode
+                cause = (
+                    f"signal {signal.Signals(-code).name}"
+                    if code and code < 0
+                    else f"exit status {code}"
+                )
+                fatal = f"the reader's process died ({cause})"
+                break
+            if kind == "report":
+                so_far = report
+                break
+            case, so_far = number, report
+        child.join(timeout=10)
+        total.cases += so_far.cases
+        total.reads += so_far.reads
+        total.data_errors += so_far.data_errors
+        total.crashes += so_far.crashes
+        if fatal is None:
+            break
+        if case is None:
+            total.crashes.append(f"{name}: {fatal} before the first case")
+            break
+        total.cases += 1
+        total.crashes.append(f"case {case}: {fatal}")
+        first_case = case + 1
+    return total
 
 
 def main(argv=None) -> int:
@@ -58,10 +104,7 @@ def main(argv=None) -> int:
     total_crashes = 0
     for name in args.reader or sorted(READERS):
         began = time.perf_counter()
-        with tempfile.TemporaryDirectory() as folder:
-            report = fuzz_reader(
-                name, args.cases, Path(folder), seed=args.seed, guard=time_limit(args.case_timeout)
-            )
+        report = fuzz_isolated(name, args.cases, seed=args.seed, case_timeout=args.case_timeout)
         seconds = time.perf_counter() - began
         total_crashes += len(report.crashes)
         print(

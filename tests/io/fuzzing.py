@@ -143,7 +143,14 @@ class FuzzReport:
 
 
 def fuzz_reader(
-    name: str, n_cases: int, folder: Path, *, seed: int = 0, guard: Callable | None = None
+    name: str,
+    n_cases: int,
+    folder: Path,
+    *,
+    seed: int = 0,
+    guard: Callable | None = None,
+    first_case: int = 0,
+    on_case: Callable[[int, FuzzReport], None] | None = None,
 ) -> FuzzReport:
     """Run ``n_cases`` corrupted inputs through reader ``name``; each crash is listed.
 
@@ -157,8 +164,12 @@ def fuzz_reader(
     seed : int
         The generator's seed: the same seed gives the same cases.
     guard : callable, optional
-        A context-manager factory wrapped around each read (the benchmark's per-case
-        time limit, to report hangs).
+        A context-manager factory wrapped around each read.
+    first_case : int
+        Skip the cases before this one (still drawn, so case numbers stay those of
+        ``seed``): the benchmark resumes after a case that killed its process.
+    on_case : callable, optional
+        Called with each case number and the report so far before the case's read.
     """
     reader, _ = READERS[name]
     seeds = seed_files(name, write_synthetic_seeds(folder / "synthetic"))
@@ -170,8 +181,13 @@ def fuzz_reader(
     for case in range(n_cases):
         which = int(rng.integers(0, len(seeds)))
         kind = MUTATIONS[case % len(MUTATIONS)]
+        corrupted = mutate(originals[which], kind, rng)
+        if case < first_case:
+            continue
         path = folder / seeds[which].name
-        path.write_bytes(mutate(originals[which], kind, rng))
+        path.write_bytes(corrupted)
+        if on_case is not None:
+            on_case(case, report)
         report.cases += 1
         try:
             if guard is None:
