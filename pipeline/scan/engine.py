@@ -9,7 +9,11 @@ processes), or the calling process itself (``"serial"``, for debugging and
 measurements). The engine keeps a bounded number of chunks in flight,
 collects them as they complete, writes each to the scan directory at once,
 and resubmits a chunk whose task failed -- a lost worker, a broken pool --
-up to ``scan.max_retries`` times. Since a chunk's result depends only on its
+up to ``scan.max_retries`` times. A broken local pool fails every chunk in it,
+also those whose worker lived; so a break counts against its chunks only when
+the pool finished no chunk since it (re)started: a pool killed from outside
+now and then (out of memory, an operator) never fails a long chunk, while a
+chunk that kills every worker it meets still ends the scan. Since a chunk's result depends only on its
 points (see :mod:`pipeline.scan.evaluator`), and the dataset is always
 assembled from the chunk files, the dataset is the same whichever backend
 computed which chunk, in whatever order, in one run or several.
@@ -378,21 +382,30 @@ def _run_chunks(
     evaluator_seconds = 0.0
     n_retries = 0
 
-    def submit(chunk) -> None:
+    def submit(chunk) -> BaseException | None:
+        # A pool that broke since the last wait refuses new work: the chunk goes back to
+        # the front of the queue (it never ran) and the refusal is handled as a break.
         points = grid.points(chunk.start, chunk.stop)
-        future = runner.executor.submit(
-            evaluate_chunk_task,
-            evaluator.path,
-            evaluator.version,
-            points,
-            grid.policy,
-            evaluator.options,
-        )
+        try:
+            future = runner.executor.submit(
+                evaluate_chunk_task,
+                evaluator.path,
+                evaluator.version,
+                points,
+                grid.policy,
+                evaluator.options,
+            )
+        except Exception as exc:
+            if not runner.broken(exc):
+                raise
+            queue.appendleft(chunk)
+            return exc
         pending[future] = chunk
+        return None
 
-    def retry(chunk, exc: BaseException) -> None:
+    def retry(chunk, exc: BaseException, *, charge: bool = True) -> None:
         nonlocal n_retries
-        attempts[chunk.index] = attempts.get(chunk.index, 0) + 1
+        attempts[chunk.index] = attempts.get(chunk.index, 0) + int(charge)
         if attempts[chunk.index] > max_retries:
             raise ScanFailed(
                 f"chunk {chunk.index} (points {chunk.start}..{chunk.stop - 1}) failed {attempts[chunk.index]} times; "
@@ -401,13 +414,15 @@ def _run_chunks(
         n_retries += 1
         queue.appendleft(chunk)
 
+    finished_since_start = 0  # chunks the current pool finished: a break after some is not theirs
     try:
         while queue or pending:
             window = max(2, in_flight * runner.current_workers())
-            while queue and len(pending) < window:
-                submit(queue.popleft())
-            finished, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
             broken = None
+            while queue and len(pending) < window and broken is None:
+                broken = submit(queue.popleft())
+            finished = cf.wait(pending, return_when=cf.FIRST_COMPLETED)[0] if pending else set()
+            lost = []  # chunks of a broken pool: charged below, once the finished ones are counted
             for future in sorted(finished, key=lambda f: pending[f].index):
                 chunk = pending.pop(future)
                 try:
@@ -417,19 +432,24 @@ def _run_chunks(
                 except Exception as exc:
                     if runner.broken(exc):
                         broken = exc
-                    retry(chunk, exc)
+                        lost.append(chunk)
+                    else:
+                        retry(chunk, exc)
                     continue
                 write_chunk(scan_dir, chunk, results, fingerprint=fingerprint)
+                finished_since_start += 1
                 evaluator_seconds += seconds
                 chunks_done += 1
                 bar.set_postfix_str(f"chunks {chunks_done}/{n_chunks}", refresh=False)
                 bar.update(chunk.n_points)
             if broken is not None:
                 # Every future of a broken pool fails; take them all back and start a new pool.
-                for _future, chunk in sorted(pending.items(), key=lambda item: -item[1].index):
-                    retry(chunk, broken)
+                lost += pending.values()
+                for chunk in sorted(lost, key=lambda chunk: -chunk.index):
+                    retry(chunk, broken, charge=finished_since_start == 0)
                 pending.clear()
                 runner.restart()
+                finished_since_start = 0
     finally:
         for future in pending:
             future.cancel()

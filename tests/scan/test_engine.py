@@ -244,6 +244,62 @@ def test_a_killed_pool_worker_is_replaced_and_changes_nothing(tmp_path):
     assert data_only(load_scan(report.out)).identical(data_only(reference))
 
 
+def test_pools_killed_after_progress_never_fail_a_long_chunk(tmp_path):
+    # Three pool breaks with max_retries 1: the slow first chunk is in flight in each.
+    # Every break comes after its pool finished a chunk, so none counts against it.
+    grid = small_grid()
+    reference = load_scan(
+        run_scan(
+            grid,
+            resolve_evaluator(f"{TOY}:continuation"),
+            out=tmp_path / "ref.nc",
+            backend="serial",
+            progress=False,
+            chunk_points=8,
+        ).out
+    )
+    options = {
+        "slow_first_point": grid.points(0, 1)[0].tolist(),
+        "slow_s": 1.0,
+        "kills": 3,
+        "marker": str(tmp_path / "killed"),
+    }
+    report = run_scan(
+        grid,
+        resolve_evaluator(f"{TOY}:die_on_second_chunk", options=options),
+        out=tmp_path / "a.nc",
+        backend="pool",
+        workers=2,
+        progress=False,
+        chunk_points=8,
+        max_retries=1,
+    )
+    assert len(list(tmp_path.glob("killed.*"))) == 3 and report.n_retries >= 3
+    assert data_only(load_scan(report.out)).identical(data_only(reference))
+
+
+def test_a_chunk_that_kills_every_worker_ends_the_scan_keeping_the_others(tmp_path):
+    from pipeline.scan.engine import ScanFailed
+
+    grid = small_grid()
+    poison = grid.points(48, 49)[0].tolist()  # the first point of chunk 6 (of 15)
+    spec = resolve_evaluator(f"{TOY}:die_always_at", options={"poison_first_point": poison})
+    # (the chunk named may be one that shared the poisoned pools: the engine cannot tell)
+    with pytest.raises(ScanFailed, match=r"chunk \d+ \(points \d+\.\.\d+\) failed 2 times"):
+        run_scan(
+            grid,
+            spec,
+            out=tmp_path / "a.nc",
+            backend="pool",
+            workers=2,
+            progress=False,
+            chunk_points=8,
+            max_retries=1,
+        )
+    kept = list((tmp_path / "a.nc.chunks").glob("chunk_*.npz"))
+    assert kept and not chunk_path(tmp_path / "a.nc.chunks", 6).exists()
+
+
 def test_contract_violations_fail_at_once_without_retries(tmp_path):
     spec = resolve_evaluator(f"{TOY}:wrong_length")
     with pytest.raises(EvaluatorError, match="shape"):

@@ -98,3 +98,40 @@ def bad_option(
 
     check_option(options.get("mode"), ("fast", "slow"), name="mode", source="evaluator options")
     return {"x": np.zeros(len(points))}
+
+
+_chunks_in_this_process = 0
+
+
+def die_on_second_chunk(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
+    """``continuation``; a worker kills itself (SIGKILL) on its second chunk, ``kills`` times per scan.
+
+    So each pool breaks only after it finished a chunk. The chunk starting at
+    ``slow_first_point`` sleeps ``slow_s`` and never kills: it is in flight while the pools
+    break. The
+    files ``options["marker"] + ".<i>"`` (created exclusively) count the kills.
+    """
+    global _chunks_in_this_process
+    _chunks_in_this_process += 1
+    if np.array_equal(points[0], options["slow_first_point"]):
+        time.sleep(options["slow_s"])
+    elif _chunks_in_this_process >= 2:
+        for i in range(options["kills"]):
+            try:
+                fd = os.open(f"{options['marker']}.{i}", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                continue
+            os.close(fd)
+            os.kill(os.getpid(), signal.SIGKILL)
+    return continuation(points, policy=policy, options={})
+
+
+def die_always_at(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
+    """``continuation``, but the chunk starting at ``poison_first_point`` kills its worker every time."""
+    if np.array_equal(points[0], options["poison_first_point"]):
+        os.kill(os.getpid(), signal.SIGKILL)
+    return continuation(points, policy=policy, options={})
