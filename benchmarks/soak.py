@@ -12,7 +12,8 @@ and reported.
 
 ``run``: ``groundrun synth --n 125`` trials run by ``groundrun run`` on the local
 process pool and on a Dask LocalCluster (``--workers 2``) whose workers are SIGKILLed
-at random (the scheduler reschedules their trials). Every output file must be byte for
+at random, each kill after a trial finished since the previous one (the scheduler
+reschedules their trials; it gives a trial up after 3 dead workers). Every output file must be byte for
 byte the same; the manifests may differ only in their times and the backend options.
 
 Exit status 1 when a claim does not hold. Run by ``.ci/run`` after the test suite
@@ -28,6 +29,7 @@ import argparse
 import hashlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -142,6 +144,26 @@ class WorkerKiller:
             done_at_last_kill = self.progress() if self.progress else 0
 
 
+class _TrialProgress:
+    """Trials finished so far, from the ``trials: … N/M`` progress bar on a command's stderr."""
+
+    def __init__(self):
+        self.done = 0
+
+    def count(self) -> int:
+        return self.done
+
+    def follow(self, stream) -> str:
+        # text mode turns tqdm's carriage returns into line ends: one line per update
+        text = []
+        for line in stream:
+            text.append(line)
+            found = re.search(r"trials:[^|]*\|[^|]*\|\s*(\d+)/\d+", line)
+            if found:
+                self.done = int(found.group(1))
+        return "".join(text)
+
+
 def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -238,18 +260,20 @@ def soak_run(
     _run([*GROUNDRUN, "run", str(trials), "--out", str(folder / "pool"), "--quiet"])
     print(f"run on the local pool: {time.perf_counter() - began:.0f} s", flush=True)
 
-    killer = WorkerKiller(rng, kill_every)
+    progress = _TrialProgress()
+    killer = WorkerKiller(rng, kill_every, progress=progress.count)
     began = time.perf_counter()
     command = subprocess.Popen(
         [*GROUNDRUN, "run", str(trials), "--out", str(folder / "dask"), "--workers", "2"],
         cwd=REPO,
-        stdout=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
     )
     killer.start(command.pid)
-    _, stderr = command.communicate()
+    stderr = progress.follow(command.stderr)
+    command.wait()
     killer.stop()
     print(
         f"run on a LocalCluster of 2: exit {command.returncode}, {killer.kills} worker kills, "

@@ -153,12 +153,24 @@ def process_trials(
                     bar.update(1)
             running = [f for f, i in futures.items() if outcomes[i] is None]
             for future in cf.as_completed(running):
-                outcomes[futures[future]] = future.result()
+                outcomes[futures[future]] = _outcome(future)
                 bar.update(1)
     result = collect(trial_dirs, outcomes)
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result
+
+
+def _outcome(future: cf.Future) -> tuple[str, Any]:
+    # process_one never raises; a future that does lost its worker process (a broken
+    # local pool, or dask's KilledWorker after its own retries): that trial failed.
+    try:
+        return future.result()
+    except Exception as exc:
+        return "failed", (
+            f"the worker process processing it died ({type(exc).__name__}: {exc}); "
+            "run the batch again"
+        ).replace("\n", " ")
 
 
 def _trial_id_of(trial_dir: Path) -> str:
