@@ -149,7 +149,7 @@ def process_trials(
                 future = executor.submit(process_one, str(d), settings, *extra)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
-                    outcomes[i] = future.result()
+                    outcomes[i] = _outcome(future)
                     bar.update(1)
             running = [f for f, i in futures.items() if outcomes[i] is None]
             for future in cf.as_completed(running):
