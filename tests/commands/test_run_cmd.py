@@ -42,3 +42,18 @@ def test_a_stage_of_a_second_or_more_reports_its_duration(monkeypatch):
         "overlay: done in 2.5 s",
         "figures ...",
     ]
+
+
+def test_a_rerun_says_in_one_line_how_its_outputs_compare_with_the_previous_run():
+    from pipeline.commands.run import _rerun_summary
+
+    same = {"outputs_identical": True, "changed": [], "added": [], "removed": [], "kept": []}
+    assert _rerun_summary(same) == "outputs byte-identical to the previous run's"
+    fewer = {
+        **same,
+        "outputs_identical": False,
+        "removed": ["figures/trials/b.png", "series/b.parquet"],
+    }
+    assert _rerun_summary(fewer) == (
+        "outputs against the previous run's: 2 removed (manifest.json: previous_run)"
+    )
