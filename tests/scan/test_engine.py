@@ -221,18 +221,18 @@ def test_a_foreign_chunk_file_is_refused(tmp_path):
         )
 
 
+def _serial_reference(grid, tmp_path):
+    # The toy evaluator's scan in this process, in chunks of 8: what a disturbed scan must give.
+    spec = resolve_evaluator(f"{TOY}:continuation")
+    out = tmp_path / "ref.nc"
+    return load_scan(
+        run_scan(grid, spec, out=out, backend="serial", progress=False, chunk_points=8).out
+    )
+
+
 def test_a_killed_pool_worker_is_replaced_and_changes_nothing(tmp_path):
     grid = small_grid()
-    reference = load_scan(
-        run_scan(
-            grid,
-            resolve_evaluator(f"{TOY}:continuation"),
-            out=tmp_path / "ref.nc",
-            backend="serial",
-            progress=False,
-            chunk_points=8,
-        ).out
-    )
+    reference = _serial_reference(grid, tmp_path)
     spec = resolve_evaluator(
         f"{TOY}:die_once",
         options={"kill_at_k_hat": 6.0, "marker": str(tmp_path / "killed"), "sleep_s": 0.05},
@@ -248,16 +248,7 @@ def test_pools_killed_after_progress_never_fail_a_long_chunk(tmp_path):
     # Three pool breaks with max_retries 1: the slow first chunk is in flight in each.
     # Every break comes after its pool finished a chunk, so none counts against it.
     grid = small_grid()
-    reference = load_scan(
-        run_scan(
-            grid,
-            resolve_evaluator(f"{TOY}:continuation"),
-            out=tmp_path / "ref.nc",
-            backend="serial",
-            progress=False,
-            chunk_points=8,
-        ).out
-    )
+    reference = _serial_reference(grid, tmp_path)
     options = {
         "slow_first_point": grid.points(0, 1)[0].tolist(),
         "slow_s": 1.0,
