@@ -119,7 +119,11 @@ def output_hashes(
 
 
 def compare_and_clean(
-    out_dir: str | os.PathLike, previous: PreviousRun | None, current: dict[str, str]
+    out_dir: str | os.PathLike,
+    previous: PreviousRun | None,
+    current: dict[str, str],
+    *,
+    stamped: Iterable[str] = (),
 ) -> dict[str, Any] | None:
     """Delete the previous run's outputs this run did not write; compare the rest.
 
@@ -131,6 +135,10 @@ def compare_and_clean(
         From :func:`read_previous_run`, read before this run wrote anything.
     current : dict of str to str
         This run's outputs and their SHA-256 (:func:`output_hashes`).
+    stamped : iterable of str
+        Outputs this run writes after its manifest's record is made, which show the run's
+        own time (a page made from the manifest): listed among the outputs, never
+        deleted as stale, never compared.
 
     Returns
     -------
@@ -146,8 +154,9 @@ def compare_and_clean(
     if previous is None:
         return None
     out = Path(out_dir).resolve()
+    stamped = set(stamped)
     removed, kept = [], []
-    for name in sorted(set(previous.outputs) - set(current)):
+    for name in sorted(set(previous.outputs) - set(current) - stamped):
         path = out / name
         if not (path.exists() or path.is_symlink()):
             removed.append(name)
@@ -156,8 +165,8 @@ def compare_and_clean(
             removed.append(name)
         else:
             kept.append(name)
-    added = sorted(set(current) - set(previous.outputs))
-    known = previous.outputs.keys() & current.keys()
+    added = sorted(set(current) - set(previous.outputs) - stamped)
+    known = (previous.outputs.keys() & current.keys()) - stamped
     hashed = all(previous.outputs[name] is not None for name in known)
     changed = sorted(name for name in known if previous.outputs[name] not in (None, current[name]))
     identical = not (changed or added or removed or kept)

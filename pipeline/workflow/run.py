@@ -221,9 +221,10 @@ def run_batch(
     stage("manifest (SHA-256 of every input and output file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
     hashes = output_hashes(out, written)
-    manifest["outputs"] = list(hashes)
+    stamped: tuple[str, ...] = ()  # outputs written after this record, showing the run's time
+    manifest["outputs"] = sorted({*hashes, *stamped})
     manifest["output_sha256"] = hashes
-    manifest["previous_run"] = compare_and_clean(out, previous, hashes)
+    manifest["previous_run"] = compare_and_clean(out, previous, hashes, stamped=stamped)
     manifest["n_trials"] = len(trial_dirs)
     manifest["n_processed"] = len(processed.trials)
     manifest["n_failed"] = len(processed.failed)

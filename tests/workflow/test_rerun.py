@@ -182,3 +182,12 @@ def test_a_folder_without_a_groundrun_manifest_has_no_previous_run(tmp_path):
     assert read_previous_run(tmp_path) is None
     (tmp_path / "manifest.json").write_text("{cut sho")
     assert read_previous_run(tmp_path) is None
+
+
+def test_a_stamped_output_is_listed_but_never_compared_nor_deleted(tmp_path):
+    out = _folder(tmp_path, {"report.html": "run at 10:00", "steps.csv": "same"})
+    same = hashlib.sha256(b"same").hexdigest()
+    previous = PreviousRun("then", {"report.html": None, "steps.csv": same})
+    record = compare_and_clean(out, previous, {"steps.csv": same}, stamped=["report.html"])
+    assert (out / "report.html").exists()
+    assert record["outputs_identical"] is True and record["removed"] == []
