@@ -59,7 +59,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     """Resolve the grid, backend and evaluator; run the scan; print where the dataset went."""
     grid = grid_from_args(args)
     backend = backend_from_args(args)
-    settings = settings_for_map(args, settings)
+    settings, search_note = settings_for_map(args, settings, n_points=grid.n_points)
     try:
         evaluator = resolve_evaluator(args.evaluator, settings=settings)
     except EvaluatorError as exc:
@@ -85,6 +85,8 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             f"about {format_bytes(estimate)} of memory",
             file=sys.stderr,
         )
+        if search_note is not None:
+            print(f"groundrun map: {search_note}", file=sys.stderr)
     # numba and the solver load only when a command runs, not for `groundrun --help`
     from pipeline.maps.periodic import search_is_compiled
 

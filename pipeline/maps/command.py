@@ -30,10 +30,11 @@ def add_map_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("periodic-solution map (evaluator 'periodic')")
     group.add_argument(
         "--search",
-        choices=("paper", "exhaustive", "both"),
+        choices=("paper", "exhaustive", "both", "auto"),
         default=None,
-        help="fixed-point search: the paper's ten starts, the exhaustive symmetric search, or both "
-        "(default: settings [maps] search)",
+        help="fixed-point search: the paper's ten starts, the exhaustive symmetric search, both, "
+        "or auto (both up to [maps] auto_both_max_points grid points, exhaustive above; "
+        "default: settings [maps] search)",
     )
     group.add_argument(
         "--summary-json", metavar="FILE", default=None, help="also save the printed summary as JSON"
@@ -60,11 +61,53 @@ def _wants_maps(args: argparse.Namespace) -> bool:
     return any(getattr(args, name, None) is not None for name in _MAP_OPTIONS)
 
 
-def settings_for_map(args: argparse.Namespace, settings: Any) -> Any:
-    """The settings with ``--search`` applied; refuses map options with another evaluator."""
-    if not _wants_maps(args):
-        return settings
+def settings_for_map(
+    args: argparse.Namespace, settings: Any, *, n_points: int | None = None
+) -> tuple[Any, str | None]:
+    """The settings with ``--search`` applied and "auto" resolved; refuses map options with another evaluator.
 
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``groundrun map``'s parsed options.
+    settings : pipeline.settings.Settings
+    n_points : int, optional
+        Points of the grid, which decide a ``search = "auto"``
+        (:func:`pipeline.maps.periodic.resolve_search`); None leaves it unresolved.
+
+    Returns
+    -------
+    settings : pipeline.settings.Settings
+    note : str or None
+        One line saying which search "auto" chose and why (None when it was not "auto").
+    """
+    if _wants_maps(args):
+        _check_map_options(args)
+    if args.search is not None:
+        settings = settings.with_overrides({"maps": {"search": args.search}}, source="--search")
+    note = None
+    is_periodic = (
+        EVALUATOR_ALIASES.get(args.evaluator, args.evaluator) == EVALUATOR_ALIASES["periodic"]
+    )
+    if n_points is not None and is_periodic and settings["maps"]["search"] == "auto":
+        from pipeline.maps.periodic import resolve_search
+
+        limit = int(settings["maps"]["auto_both_max_points"])
+        search = resolve_search("auto", n_points, auto_both_max_points=limit)
+        settings = settings.with_overrides(
+            {"maps": {"search": search}}, source='[maps] search = "auto"'
+        )
+        if search == "both":
+            note = f"search: both (the paper's ten-start seeding and the exhaustive search; grid of at most {limit} points)"  # fmt: skip
+        else:
+            note = (
+                f"search: exhaustive (grid of more than {limit} points; --search both adds the "
+                "paper's ten-start seeding, about five times the time)"
+            )
+    return settings, note
+
+
+def _check_map_options(args: argparse.Namespace) -> None:
     if EVALUATOR_ALIASES.get(args.evaluator, args.evaluator) != EVALUATOR_ALIASES["periodic"]:
         raise UsageError(
             "--search/--summary-json/--plots/--attack-out/--attack-map need --evaluator periodic"
@@ -73,9 +116,6 @@ def settings_for_map(args: argparse.Namespace, settings: Any) -> Any:
         raise UsageError("give --attack-out or --attack-map, not both")
     if (args.attack_out or args.attack_map) and args.policy != "aperture":
         raise UsageError("--attack-out/--attack-map go with a --policy aperture map")
-    if args.search is not None:
-        settings = settings.with_overrides({"maps": {"search": args.search}}, source="--search")
-    return settings
 
 
 def attack_alpha0_range(ds: Any) -> tuple[float, float]:

@@ -35,12 +35,15 @@ from pipeline.scan.fixed_point_eval import ORBIT_VARIABLES, SOLVER_GROUPS
 from pipeline.settings import default_settings
 from pipeline.validation import check_option
 
-SEARCHES = ("paper", "exhaustive", "both")
-_SEARCH_CODES = {"paper": 1, "exhaustive": 2, "both": 3}
+SEARCHES = ("paper", "exhaustive", "both", "auto")
+# "auto" is a choice over a whole grid (:func:`resolve_search`, made by `groundrun map`); a
+# chunk evaluated with "auto" unresolved runs both searches
+_SEARCH_CODES = {"paper": 1, "exhaustive": 2, "both": 3, "auto": 3}
 
 #: ``[maps]`` settings used by the evaluator (the rest are for the summary and plots).
 MAPS_KEYS = (
     "search",
+    "auto_both_max_points",
     "residual_samples",
     "residual_samples_attack",
     "sample_spacing",
@@ -182,6 +185,30 @@ VARIABLES: dict[str, dict[str, str]] = {
         "long_name": "polished residual roots rejected by the map verification (TD while falling not counted)",
     },
 }
+
+
+def resolve_search(search: str, n_points: int, *, auto_both_max_points: int) -> str:
+    """The search a grid of ``n_points`` points runs: ``search``, with "auto" made concrete.
+
+    "auto" is "both" (the paper's ten-start seeding beside the exhaustive search, so that the
+    summary can count what each finds) up to ``auto_both_max_points`` points, and
+    "exhaustive" above: the seeding costs about five times the exhaustive search per point,
+    and the exhaustive search finds every symmetric fixed point the seeding finds
+    (docs/maps.md).
+
+    Examples
+    --------
+    >>> resolve_search("auto", 24**3, auto_both_max_points=200_000)
+    'both'
+    >>> resolve_search("auto", 100**3, auto_both_max_points=200_000)
+    'exhaustive'
+    >>> resolve_search("paper", 100**3, auto_both_max_points=200_000)
+    'paper'
+    """
+    check_option(search, SEARCHES, name="maps.search")
+    if search != "auto":
+        return search
+    return "both" if n_points <= auto_both_max_points else "exhaustive"
 
 
 def status_name(code: int) -> str:

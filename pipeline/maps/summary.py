@@ -105,6 +105,31 @@ def periodic_volume(ds: Any) -> dict[str, float]:
     }
 
 
+def _searched(ds: Any, search: str) -> bool:
+    """Whether ``search`` ("paper" or "exhaustive") ran on the map (its status is not all not_searched).
+
+    A map without the status variable (a hand-built one) counts as searched both ways.
+    """
+    name = f"{search}_status"
+    if name not in ds:
+        return True
+    return bool(np.any(_flat(ds, name).astype(str) != "not_searched"))
+
+
+def _search_counts(ds: Any) -> dict[str, int | None]:
+    """What each search found; None for the counts that need a search the map did not run."""
+    paper = _flat(ds, "found_by_paper").astype(bool)
+    exhaustive = _flat(ds, "found_by_exhaustive").astype(bool)
+    ran_paper, ran_exhaustive = _searched(ds, "paper"), _searched(ds, "exhaustive")
+    both = ran_paper and ran_exhaustive
+    return {
+        "n_periodic_paper_seeding": int(paper.sum()) if ran_paper else None,
+        "n_periodic_exhaustive": int(exhaustive.sum()) if ran_exhaustive else None,
+        "n_added_by_exhaustive": int((exhaustive & ~paper).sum()) if both else None,
+        "n_paper_only": int((paper & ~exhaustive).sum()) if both else None,
+    }
+
+
 def _threshold_key(threshold: float) -> str:
     return "psi_share_below_" + f"{threshold:g}".replace(".", "_")
 
@@ -141,8 +166,6 @@ def summarize(
     exists = _flat(ds, "exists").astype(bool)
     n_points = int(exists.size)
     n_periodic = int(exists.sum())
-    paper = _flat(ds, "found_by_paper").astype(bool)
-    exhaustive = _flat(ds, "found_by_exhaustive").astype(bool)
     psi = _flat(ds, "psi")[exists]
     gr = _flat(ds, "gr")[exists]
     td = _flat(ds, "td_angle_deg")[exists]
@@ -157,10 +180,7 @@ def summarize(
     out: dict[str, Any] = {
         "n_points": n_points,
         "n_periodic": n_periodic,
-        "n_periodic_paper_seeding": int(paper.sum()),
-        "n_periodic_exhaustive": int(exhaustive.sum()),
-        "n_added_by_exhaustive": int((exhaustive & ~paper).sum()),
-        "n_paper_only": int((paper & ~exhaustive).sum()),
+        **_search_counts(ds),
         "fraction_periodic": n_periodic / n_points if n_points else None,
         "psi_min": extreme(psi, np.min),
         "psi_max": extreme(psi, np.max),
@@ -174,8 +194,16 @@ def summarize(
         "td_angle_min_deg": extreme(td, np.min),
         "td_angle_max_deg": extreme(td, np.max),
         "n_multiple_fixed_points": int(_flat(ds, "multiple_fixed_points").astype(bool).sum()),
-        "n_newton_asymmetric": int(_flat(ds, "newton_asymmetric").astype(bool).sum()),
-        "n_newton_extra": int(_flat(ds, "newton_extra").astype(bool).sum()),
+        "n_newton_asymmetric": (
+            int(_flat(ds, "newton_asymmetric").astype(bool).sum())
+            if _searched(ds, "paper")
+            else None
+        ),
+        "n_newton_extra": (
+            int(_flat(ds, "newton_extra").astype(bool).sum())
+            if _searched(ds, "paper") and _searched(ds, "exhaustive")
+            else None
+        ),
     }
     stats = stability_statistics(_flat(ds, "stability")[exists], _flat(ds, "abs_lambda")[exists])
     out.update({key: stats[key] for key in ("stability_counts", "stability_shares", "abs_lambda_mean", "abs_lambda_sd")})  # fmt: skip
@@ -195,23 +223,19 @@ def summarize(
         out["attack_map"] = {
             "n_points": int(att_exists.size),
             "n_periodic": int(att_exists.sum()),
-            "n_periodic_paper_seeding": int(_flat(attack_ds, "found_by_paper").astype(bool).sum()),
-            "n_added_by_exhaustive": int(
-                (
-                    _flat(attack_ds, "found_by_exhaustive").astype(bool)
-                    & ~_flat(attack_ds, "found_by_paper").astype(bool)
-                ).sum()
-            ),
-            "n_paper_only": int(
-                (
-                    _flat(attack_ds, "found_by_paper").astype(bool)
-                    & ~_flat(attack_ds, "found_by_exhaustive").astype(bool)
-                ).sum()
-            ),
+            **{
+                key: value
+                for key, value in _search_counts(attack_ds).items()
+                if key != "n_periodic_exhaustive"
+            },
             "n_multiple_fixed_points": int(
                 _flat(attack_ds, "multiple_fixed_points").astype(bool).sum()
             ),
-            "n_newton_asymmetric": int(_flat(attack_ds, "newton_asymmetric").astype(bool).sum()),
+            "n_newton_asymmetric": (
+                int(_flat(attack_ds, "newton_asymmetric").astype(bool).sum())
+                if _searched(attack_ds, "paper")
+                else None
+            ),
             "fraction_periodic": float(att_exists.mean()) if att_exists.size else None,
             "psi_min": _finite_or_none(np.nanmin(_flat(attack_ds, "psi")[att_exists]))
             if att_exists.any()

@@ -49,3 +49,37 @@ def test_map_options_need_the_periodic_evaluator(tmp_path, capsys):
     ]
     assert cli.main([*args, "--summary-json", str(tmp_path / "s.json")]) == 2
     assert "need --evaluator periodic" in capsys.readouterr().err
+
+
+def _map_args(*extra):
+    import argparse
+
+    from pipeline.commands import map as map_command
+
+    parser = argparse.ArgumentParser()
+    map_command.add_arguments(parser)
+    return parser.parse_args(["--out", "m.nc", *extra])
+
+
+def test_auto_search_runs_both_searches_on_a_small_grid_and_exhaustive_on_a_large_one():
+    from pipeline.maps.command import settings_for_map
+    from pipeline.settings import default_settings
+
+    settings = default_settings()
+    limit = int(settings["maps"]["auto_both_max_points"])
+    assert settings["maps"]["search"] == "auto"
+    small, note_small = settings_for_map(_map_args(), settings, n_points=24**3)
+    large, note_large = settings_for_map(_map_args(), settings, n_points=limit + 1)
+    assert small["maps"]["search"] == "both" and "both" in note_small
+    assert large["maps"]["search"] == "exhaustive" and "--search both" in note_large
+    assert settings_for_map(_map_args(), settings, n_points=limit)[0]["maps"]["search"] == "both"
+
+
+def test_an_explicit_search_is_kept_on_a_large_grid():
+    from pipeline.maps.command import settings_for_map
+    from pipeline.settings import default_settings
+
+    settings, note = settings_for_map(
+        _map_args("--search", "both"), default_settings(), n_points=10**6
+    )
+    assert settings["maps"]["search"] == "both" and note is None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from pipeline.maps.summary import format_summary, stability_statistics, summarize
@@ -54,3 +55,30 @@ def test_other_psi_threshold_gets_its_own_key(tiny_map):
 def test_stability_statistics_ignores_unclassified_points():
     out = stability_statistics(["", "saddle"], [float("nan"), 2.0])
     assert out["n"] == 1 and out["stability_shares"]["saddle"] == 1.0
+
+
+def test_summary_does_not_count_a_search_the_map_did_not_run(tiny_map):
+    # an exhaustive-only map: the paper seeding's status is not_searched everywhere and its
+    # found_by_paper is False everywhere, which must not read as "the paper found nothing"
+    shape = tiny_map["exists"].shape
+    dims = tiny_map["exists"].dims
+    exhaustive_only = tiny_map.assign(
+        paper_status=(dims, np.full(shape, "not_searched")),
+        exhaustive_status=(dims, np.where(tiny_map["exists"].values, "ok", "no_sign_change")),
+        found_by_paper=(dims, np.zeros(shape, dtype=bool)),
+    )
+    s = summarize(exhaustive_only)
+    assert s["n_periodic_exhaustive"] == 4 and s["n_periodic"] == 4
+    for key in ("n_periodic_paper_seeding", "n_added_by_exhaustive", "n_paper_only",
+                "n_newton_asymmetric", "n_newton_extra"):  # fmt: skip
+        assert s[key] is None, key
+    assert "n_periodic_paper_seeding: -" in format_summary(s)
+
+
+def test_summary_counts_the_paper_seeding_when_it_ran_somewhere(tiny_map):
+    shape = tiny_map["exists"].shape
+    dims = tiny_map["exists"].dims
+    status = np.full(shape, "newton_diverged")
+    both = tiny_map.assign(paper_status=(dims, status))
+    s = summarize(both)
+    assert s["n_periodic_paper_seeding"] == 3 and s["n_added_by_exhaustive"] == 1
