@@ -286,24 +286,43 @@ def assemble_dataset(
 
     Notes
     -----
-    Peak memory is one full-size variable (8 bytes per point for floats;
-    strings are written as variable-length strings) plus one chunk.
+    Each chunk file is read once. Peak memory is every variable at full size (8 bytes per
+    point for floats and integers, 4 for the codes of a string variable, which is written
+    as variable-length strings), within the scan's estimate
+    (:func:`pipeline.scan.grid.scan_memory_bytes`).
     """
     import xarray as xr
 
     scan_dir = Path(scan_dir)
     fingerprint = manifest["fingerprint"]
     kinds = chunk_variables(scan_dir, chunk_list[0], fingerprint)
-    expected = set(kinds) | {"__range__", "__fingerprint__"}
-    for chunk in chunk_list[1:]:
+    # every chunk file is opened once (opening a zip costs more than reading a member):
+    # numbers straight into the full-size arrays, strings as int32 codes of their labels
+    numbers = {
+        name: np.empty(grid.n_points, dtype=dtype)
+        for name, dtype in kinds.items()
+        if dtype.kind != "U"
+    }
+    codes = {
+        name: np.empty(grid.n_points, dtype=np.int32)
+        for name, dtype in kinds.items()
+        if dtype.kind == "U"
+    }
+    labels: dict[str, dict[str, int]] = {name: {} for name in codes}
+    for chunk in chunk_list:
         with _open_chunk(scan_dir, chunk, fingerprint) as data:
-            if set(data.files) != expected:
-                extra = sorted(set(data.files) ^ expected)
-                raise DataError(
-                    chunk_path(scan_dir, chunk.index),
-                    f"holds other variables than chunk 0 (differing: {', '.join(extra)}); the evaluator broke its contract",
-                    where=f"key {extra[0]!r}",
+            _check_chunk_variables(scan_dir, chunk, data, kinds)
+            for name, dtype in kinds.items():
+                values = _chunk_variable(scan_dir, chunk, data, name, dtype)
+                if name in numbers:
+                    numbers[name][chunk.start : chunk.stop] = values
+                    continue
+                found, inverse = np.unique(values, return_inverse=True)
+                index = labels[name]
+                mapping = np.array(
+                    [index.setdefault(str(label), len(index)) for label in found], dtype=np.int32
                 )
+                codes[name][chunk.start : chunk.stop] = mapping[inverse]
     coords = grid.coords()
     attrs = dataset_attributes(manifest)
     out = Path(out)
@@ -313,72 +332,42 @@ def assemble_dataset(
         )
         coord_ds.attrs.update(attrs)
         coord_ds.to_netcdf(tmp, mode="w", engine="h5netcdf")
-        for name, dtype in kinds.items():
+        for name in kinds:
             var_attrs = dict((variables or {}).get(name, {}))
-            if dtype.kind == "U":
-                codes, labels = _assemble_strings(
-                    scan_dir, chunk_list, name, grid.n_points, fingerprint
-                )
+            if name in codes:
                 _write_strings(
-                    tmp, name, codes.reshape(grid.shape), labels, dims=grid.dims, attrs=var_attrs
-                )
-                del codes
+                    tmp, name, codes.pop(name).reshape(grid.shape), list(labels[name]),
+                    dims=grid.dims, attrs=var_attrs,
+                )  # fmt: skip
                 continue
-            flat = _assemble_variable(scan_dir, chunk_list, name, dtype, grid.n_points, fingerprint)
-            ds = xr.Dataset({name: (grid.dims, flat.reshape(grid.shape), var_attrs)})
+            ds = xr.Dataset({name: (grid.dims, numbers.pop(name).reshape(grid.shape), var_attrs)})
             ds.to_netcdf(tmp, mode="a", engine="h5netcdf")
-            del ds, flat
+            del ds
     return out
 
 
-def _chunk_values(
-    scan_dir: Path, chunk_list: list[Chunk], name: str, dtype: np.dtype, fingerprint: str
-):
-    for chunk in chunk_list:
-        with _open_chunk(scan_dir, chunk, fingerprint) as data:
-            if name not in data.files:
-                raise DataError(
-                    chunk_path(scan_dir, chunk.index),
-                    f"lacks variable {name!r} that chunk 0 has",
-                    where=f"key {name!r}",
-                )
-            values = data[name]
-        if values.dtype.kind != dtype.kind or values.shape != (chunk.n_points,):
-            raise DataError(
-                chunk_path(scan_dir, chunk.index),
-                f"variable has dtype {values.dtype} shape {values.shape}, chunk 0 has {dtype} ({chunk.n_points},)",
-                where=f"key {name!r}",
-            )
-        yield chunk, values
-
-
-def _assemble_variable(
-    scan_dir: Path,
-    chunk_list: list[Chunk],
-    name: str,
-    dtype: np.dtype,
-    n_points: int,
-    fingerprint: str,
-) -> np.ndarray:
-    flat = np.empty(n_points, dtype=dtype)
-    for chunk, values in _chunk_values(scan_dir, chunk_list, name, dtype, fingerprint):
-        flat[chunk.start : chunk.stop] = values
-    return flat
-
-
-def _assemble_strings(
-    scan_dir: Path, chunk_list: list[Chunk], name: str, n_points: int, fingerprint: str
-) -> tuple[np.ndarray, list[str]]:
-    # Statuses take few distinct values: hold int32 codes, not a million str objects.
-    codes = np.empty(n_points, dtype=np.int32)
-    index: dict[str, int] = {}
-    for chunk, values in _chunk_values(scan_dir, chunk_list, name, np.dtype("U1"), fingerprint):
-        labels, inverse = np.unique(values, return_inverse=True)
-        mapping = np.array(
-            [index.setdefault(str(label), len(index)) for label in labels], dtype=np.int32
+def _check_chunk_variables(
+    scan_dir: Path, chunk: Chunk, data: Any, kinds: Mapping[str, np.dtype]
+) -> None:
+    expected = set(kinds) | {"__range__", "__fingerprint__"}
+    if set(data.files) != expected:
+        extra = sorted(set(data.files) ^ expected)
+        raise DataError(
+            chunk_path(scan_dir, chunk.index),
+            f"holds other variables than chunk 0 (differing: {', '.join(extra)}); the evaluator broke its contract",
+            where=f"key {extra[0]!r}",
         )
-        codes[chunk.start : chunk.stop] = mapping[inverse]
-    return codes, list(index)
+
+
+def _chunk_variable(scan_dir: Path, chunk: Chunk, data: Any, name: str, dtype: np.dtype) -> np.ndarray:  # fmt: skip
+    values = data[name]
+    if values.dtype.kind != dtype.kind or values.shape != (chunk.n_points,):
+        raise DataError(
+            chunk_path(scan_dir, chunk.index),
+            f"variable has dtype {values.dtype} shape {values.shape}, chunk 0 has {dtype} ({chunk.n_points},)",
+            where=f"key {name!r}",
+        )
+    return values
 
 
 def _write_strings(
