@@ -39,6 +39,7 @@ COMMANDS: dict[str, str] = {
     "boundary": "pipeline.commands.boundary",
     "perturb": "pipeline.commands.perturb",
     "settings": "pipeline.commands.settings",
+    "warmup": "pipeline.commands.warmup",
 }
 
 

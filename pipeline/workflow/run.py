@@ -235,7 +235,7 @@ def _overlay(
     if trial_table.empty:
         return None, []
     if progress and not search_is_compiled():
-        print("compiling the solver (first run only; a minute or more) ...", file=sys.stderr, flush=True)  # fmt: skip
+        print("compiling the solver (first run only; a minute or more; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
     points = overlay.overlay_points(trial_table)
     median_gr = float(np.nanmedian(trial_table["gr"]))
     if map_path is not None:
