@@ -35,17 +35,40 @@ def process_one(
     trial_dir: str | os.PathLike,
     settings: Mapping[str, Mapping[str, Any]],
     lab: str | None = None,
+    *,
+    check_figure: bool = False,
 ) -> tuple[str, TrialResult | str]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
-    This is the unit of work a batch sends to its workers.
+    This is the unit of work a batch sends to its workers. With ``check_figure`` the
+    worker also draws the trial's check figure (``TrialResult.check_figure_png``), so that
+    the figures are drawn in parallel with the other trials; a figure that cannot be drawn
+    is left to the main process (``None``), which reports its error as before.
     """
     try:
-        return "ok", process_trial(trial_dir, settings=settings, lab=lab)
+        result = process_trial(trial_dir, settings=settings, lab=lab)
     except GroundrunError as exc:
         return "failed", str(exc)
     except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
         return "failed", f"internal error: {type(exc).__name__}: {exc}".replace("\n", " ")
+    if check_figure:
+        result.check_figure_png = _draw_check_figure(result, settings)
+    return "ok", result
+
+
+def _draw_check_figure(result: TrialResult, settings: Mapping[str, Mapping[str, Any]]) -> bytes | None:  # fmt: skip
+    from pipeline.workflow.figures import check_figure_png
+
+    # the row and steps as the batch's tables hold them, so that the figure is the one the
+    # main process would draw from trials.csv and steps.csv
+    trial = pd.DataFrame([result.trial], columns=TRIAL_COLUMNS).iloc[0]
+    steps = pd.DataFrame(result.steps, columns=STEP_COLUMNS)
+    try:
+        return check_figure_png(
+            trial, steps, result.series, gravity_m_s2=float(settings["com"]["gravity_m_s2"])
+        )
+    except Exception:  # the main process draws it again and reports what fails
+        return None
 
 
 def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]]) -> ProcessResult:
@@ -56,6 +79,7 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
     series: dict[str, pd.DataFrame] = {}
     provenance: dict[str, dict[str, Any]] = {}
     first_dir: dict[str, Path] = {}
+    check_figures: dict[str, bytes] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
         if status == "failed":
             failed_rows.append(
@@ -82,12 +106,15 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
         series[value.trial["trial_id"]] = value.series
         if value.provenance:
             provenance[trial_id] = value.provenance
+        if value.check_figure_png is not None:
+            check_figures[trial_id] = value.check_figure_png
     return ProcessResult(
         steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS),
         trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS),
         failed=pd.DataFrame(failed_rows, columns=FAILED_COLUMNS),
         series=series,
         provenance=provenance,
+        check_figures=check_figures,
     )
 
 
@@ -102,6 +129,7 @@ def process_trials(
     scheduler: str | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    check_figures: bool = False,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -125,6 +153,9 @@ def process_trials(
         did not write (see :func:`pipeline.workflow.outputs.check_output_folder`).
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none.
+    check_figures : bool
+        Each worker also draws its trial's check figure (``ProcessResult.check_figures``,
+        written by :func:`pipeline.workflow.figures.write_figures`).
 
     Returns
     -------
@@ -146,7 +177,8 @@ def process_trials(
             for i, d in enumerate(trial_dirs):
                 # the lab only when given: process_one's two-argument form stays the unit of work
                 extra = () if lab is None else (os.fspath(lab),)
-                future = executor.submit(process_one, str(d), settings, *extra)
+                draw = {"check_figure": True} if check_figures else {}
+                future = executor.submit(process_one, str(d), settings, *extra, **draw)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
                     outcomes[i] = future.result()

@@ -253,6 +253,30 @@ def grf_summary_figure(
     return _save(fig, Path(destination))
 
 
+def check_figure_png(
+    trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame, *, gravity_m_s2: float
+) -> bytes:
+    """:func:`trial_check_figure` as PNG bytes, for a batch worker to draw beside its trial.
+
+    Parameters
+    ----------
+    trial, steps, series, gravity_m_s2
+        As :func:`trial_check_figure`.
+
+    Returns
+    -------
+    bytes
+        The PNG file :func:`trial_check_figure` writes.
+    """
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = trial_check_figure(
+            trial, steps, series, Path(folder) / "check.png", gravity_m_s2=gravity_m_s2
+        )
+        return path.read_bytes()
+
+
 def write_figures(
     processed: ProcessResult,
     fig_dir: str | os.PathLike,
@@ -270,7 +294,8 @@ def write_figures(
     gravity_m_s2 : float
         For the body weights (the settings' ``[com] gravity_m_s2``, as in the tables).
     check_figures : bool
-        Also one check figure per trial.
+        Also one check figure per trial (written from ``processed.check_figures`` where the
+        batch's workers drew it already).
     """
     fig_dir = Path(fig_dir)
     written = []
@@ -287,6 +312,13 @@ def write_figures(
     if check_figures:
         for trial in processed.trials.itertuples(index=False):
             row = pd.Series(trial._asdict())
+            destination = fig_dir / "trials" / f"{safe_name(row['trial_id'])}.png"
+            drawn = processed.check_figures.get(row["trial_id"])
+            if drawn is not None:  # drawn by the batch's worker beside its trial
+                with atomic_path(destination) as tmp:
+                    tmp.write_bytes(drawn)
+                written.append(destination)
+                continue
             steps = processed.steps[processed.steps["trial_id"] == row["trial_id"]]
             series = processed.series[row["trial_id"]]
             written.append(
@@ -294,7 +326,7 @@ def write_figures(
                     row,
                     steps,
                     series,
-                    fig_dir / "trials" / f"{safe_name(row['trial_id'])}.png",
+                    destination,
                     gravity_m_s2=gravity_m_s2,
                 )
             )

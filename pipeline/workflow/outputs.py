@@ -135,13 +135,18 @@ def settings_digest(settings: Any) -> str:
 
 @dataclass
 class ProcessResult:
-    """The batch: ``steps``, ``trials`` and ``failed`` frames and the per-trial series."""
+    """The batch: ``steps``, ``trials`` and ``failed`` frames and the per-trial series.
+
+    ``check_figures`` maps a trial id to its check figure (PNG bytes) where the batch's
+    workers drew it (:func:`pipeline.workflow.batch.process_trials` with ``check_figures``).
+    """
 
     steps: pd.DataFrame
     trials: pd.DataFrame
     failed: pd.DataFrame
     series: dict[str, pd.DataFrame]
     provenance: dict[str, dict[str, Any]] = field(default_factory=dict)
+    check_figures: dict[str, bytes] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:

@@ -73,6 +73,9 @@ class TrialResult:
         JSON-ready record of how the trial was read: ``filter`` (the designs used,
         from :func:`process_signals`) and, from :func:`process_trial`, the rest of
         :func:`trial_provenance`.
+    check_figure_png : bytes or None
+        The trial's check figure, when the batch worker drew it
+        (:func:`pipeline.workflow.batch.process_one` with ``check_figure``).
     """
 
     steps: list[dict[str, Any]]
@@ -81,6 +84,7 @@ class TrialResult:
     criteria: list[criteria_stage.Criterion]
     warnings: list[str] = field(default_factory=list)
     provenance: dict[str, Any] = field(default_factory=dict)
+    check_figure_png: bytes | None = None
 
 
 def _role(landmarks: Mapping[str, np.ndarray], role: str, source: str) -> np.ndarray:

@@ -175,6 +175,7 @@ def run_batch(
         scheduler=scheduler,
         progress=progress,
         lab=lab,
+        check_figures=check_figures,
     )
     stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
