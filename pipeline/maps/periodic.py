@@ -43,7 +43,6 @@ _SEARCH_CODES = {"paper": 1, "exhaustive": 2, "both": 3, "auto": 3}
 #: ``[maps]`` settings used by the evaluator (the rest are for the summary and plots).
 MAPS_KEYS = (
     "search",
-    "auto_both_max_points",
     "residual_samples",
     "residual_samples_attack",
     "sample_spacing",
