@@ -13,6 +13,11 @@ Usage::
     .venv/bin/python benchmarks/bench_maps.py --search both   # also the paper's seeding
     .venv/bin/python benchmarks/bench_maps.py --full-100      # the whole 100³ once
     .venv/bin/python benchmarks/bench_maps.py --check-dense 400  # 24 samples vs 400: same solutions?
+    .venv/bin/python benchmarks/bench_maps.py --end-to-end 100 --root /path/to/main  # groundrun map, both trees
+
+``--end-to-end N`` times the whole command ``groundrun map --n N --out FILE`` (process start-up,
+scan, NetCDF assembly, summary) with this checkout's default search, and with ``--root`` also
+that checkout's, interleaved (``--e2e-search`` for both), medians over ``--repeat`` and the ratio.
 """
 
 from __future__ import annotations
@@ -59,6 +64,40 @@ def run_grid(
     return seconds, merged
 
 
+def end_to_end(args) -> int:
+    """``groundrun map --n N`` as a user runs it, in this checkout and ``--root``, interleaved."""
+    import subprocess
+    import tempfile
+
+    roots = {"this": Path(__file__).resolve().parent.parent}
+    if args.root is not None:
+        roots["root"] = args.root.resolve()
+    times = {name: [] for name in roots}
+    with tempfile.TemporaryDirectory() as tmp:
+        for repeat in range(args.repeat):
+            for name, root in roots.items():
+                out = Path(tmp) / f"{name}-{repeat}.nc"
+                command = [sys.executable, "-m", "pipeline", "map", "--n", str(args.end_to_end),
+                           "--out", str(out), "--quiet"]  # fmt: skip
+                if args.e2e_search:
+                    command += ["--search", args.e2e_search]
+                load = os.getloadavg()[0]
+                began = time.perf_counter()
+                done = subprocess.run(command, env={**os.environ, "PYTHONPATH": str(root)}, capture_output=True, text=True)  # fmt: skip
+                seconds = time.perf_counter() - began
+                if done.returncode:
+                    raise SystemExit(done.stderr)
+                times[name].append((seconds, load))
+                print(f"{name} ({root}): {seconds:.1f} s wall, load average {load:.1f} at start", flush=True)  # fmt: skip
+                out.unlink()
+    medians = {name: statistics.median(t for t, _ in v) for name, v in times.items()}
+    for name, median in medians.items():
+        print(f"groundrun map --n {args.end_to_end}, {name}: median {median:.1f} s = {median / 60:.2f} min over {args.repeat}")  # fmt: skip
+    if "root" in medians:
+        print(f"ratio this / root: {medians['this'] / medians['root']:.3f}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -80,7 +119,13 @@ def main(argv=None) -> int:
         metavar="N",
         help="compare the 24³ result with N residual samples",
     )
+    parser.add_argument("--end-to-end", type=int, default=0, metavar="N",
+                        help="time `groundrun map --n N` end to end instead")  # fmt: skip
+    parser.add_argument("--root", type=Path, default=None, help="another checkout, side by side")
+    parser.add_argument("--e2e-search", default=None, help="--search for both end-to-end runs")
     args = parser.parse_args(argv)
+    if args.end_to_end:
+        return end_to_end(args)
 
     from pipeline.maps.periodic import default_options
     from pipeline.settings import default_settings

@@ -17,6 +17,7 @@ Usage::
     .venv/bin/python benchmarks/bench_run.py --examples [--repeats 3]
     .venv/bin/python benchmarks/bench_run.py --n 125 --warm-only
     .venv/bin/python benchmarks/bench_run.py --examples --root /path/to/other/checkout  # before/after
+    .venv/bin/python benchmarks/bench_run.py --examples --after-warmup  # warmup, then the first run
 """
 
 from __future__ import annotations
@@ -56,6 +57,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--warm-only", action="store_true", help="skip the cold runs")
     parser.add_argument(
+        "--after-warmup",
+        action="store_true",
+        help="also the README's first run: `groundrun warmup` into an empty cache (timed apart), then run",
+    )
+    parser.add_argument(
         "--root", type=Path, default=REPO, help="checkout whose pipeline runs (default: this one)"
     )
     args = parser.parse_args()
@@ -79,12 +85,28 @@ def main() -> None:
         run = [*groundrun, "run", str(trials), "--quiet"]
         timed([*run, "--out", str(tmp / "fill")], {**env, "NUMBA_CACHE_DIR": str(warm_cache)})
         cases = {}
-        for temperature in ("warm",) if args.warm_only else ("cold", "warm"):
+        temperatures = ("warm",) if args.warm_only else ("cold", "warm")
+        if args.after_warmup:
+            temperatures = (*temperatures, "after-warmup")
+        for temperature in temperatures:
             for figures in (False, True):
                 cases[(temperature, figures)] = []
+        warmups = []
         for repeat in range(args.repeats):
             for (temperature, figures), times in cases.items():
-                cache = warm_cache if temperature == "warm" else tmp / f"cold-{repeat}-{figures}"
+                cache = (
+                    warm_cache
+                    if temperature == "warm"
+                    else tmp / f"{temperature}-{repeat}-{figures}"
+                )
+                if temperature == "after-warmup":
+                    # the README's set-up: `groundrun warmup` into an empty cache, then the run
+                    warmups.append(
+                        timed(
+                            [*groundrun, "warmup", "--quiet"],
+                            {**env, "NUMBA_CACHE_DIR": str(cache)},
+                        )
+                    )
                 out = tmp / f"{temperature}-{figures}-{repeat}"
                 command = [*run, "--out", str(out), *([] if figures else ["--no-check-figures"])]
                 times.append(timed(command, {**env, "NUMBA_CACHE_DIR": str(cache)}))
@@ -97,7 +119,11 @@ def main() -> None:
                 f"  {temperature:4s} {label:19s} {statistics.median(walls):7.1f} s wall "
                 f"(1-min load average at start: {loads})"
             )
-        for temperature in ("cold", "warm"):
+        if warmups:
+            loads = ", ".join(f"{load:.1f}" for _, load in warmups)
+            print(f"  groundrun warmup into an empty cache: {statistics.median(t for t, _ in warmups):.1f} s "
+                  f"median (1-min load average at start: {loads})")  # fmt: skip
+        for temperature in temperatures:
             if (temperature, True) in cases:
                 with_f = statistics.median(t for t, _ in cases[(temperature, True)])
                 without = statistics.median(t for t, _ in cases[(temperature, False)])
