@@ -233,21 +233,66 @@ CORRELATION_COLUMNS = (
 def correlation_matrix(
     correlations: pd.DataFrame, *, parameters: tuple[str, ...] = tuple(PARAMETER_LABELS)
 ) -> pd.DataFrame:
-    """Table 1's layout: a symmetric matrix of ``r`` with significance marks, as strings."""
-    labels = [PARAMETER_LABELS.get(p, p) for p in parameters]
-    matrix = pd.DataFrame(
-        "", index=labels, columns=[PARAMETER_SYMBOLS.get(p, p) for p in parameters]
-    )
-    for i in range(len(parameters)):
-        matrix.iloc[i, i] = "1"
-    index = {p: i for i, p in enumerate(parameters)}
+    """Table 1 as numbers: the symmetric matrix of Pearson's r.
+
+    Parameters
+    ----------
+    correlations : DataFrame
+        The long table of :func:`correlation_table` (``a``, ``b``, ``r``, ...).
+    parameters : tuple of str
+        Rows and columns, in this order (default: Table 1's).
+
+    Returns
+    -------
+    DataFrame
+        Floats, index and columns named by the parameters' column names (``alpha0_deg``,
+        ..., ``gr``), 1.0 on the diagonal and NaN where r is undefined. The p-values and
+        intervals are in ``correlations``; :func:`correlation_matrix_display` is the
+        printed layout with the paper's significance marks.
+    """
+    matrix = pd.DataFrame(np.nan, index=list(parameters), columns=list(parameters), dtype=float)
+    matrix.index.name = "parameter"
+    for p in parameters:
+        matrix.loc[p, p] = 1.0
     for row in correlations.itertuples():
-        if row.a not in index or row.b not in index:
-            continue
-        text = "n/a" if not np.isfinite(row.r) else f"{row.r:.3f}{row.mark}"
-        matrix.iloc[index[row.a], index[row.b]] = text
-        matrix.iloc[index[row.b], index[row.a]] = text
+        if row.a in matrix.index and row.b in matrix.index:
+            matrix.loc[row.a, row.b] = matrix.loc[row.b, row.a] = float(row.r)
     return matrix
+
+
+def correlation_matrix_display(
+    correlations: pd.DataFrame, *, parameters: tuple[str, ...] = tuple(PARAMETER_LABELS)
+) -> pd.DataFrame:
+    """Table 1's printed layout: r to three decimals with the marks of :func:`significance_mark`.
+
+    For display only (Markdown, LaTeX, the report); compute with
+    :func:`correlation_matrix` or the long ``correlations`` table.
+
+    Returns
+    -------
+    DataFrame
+        Strings: a first column ``Parameter`` (the parameters' names with their symbols),
+        then one column per parameter symbol; ``"1"`` on the diagonal, ``"n/a"`` where r
+        is undefined. The default integer index carries no meaning (write it with
+        ``index=False``).
+    """
+    marks = {}
+    for row in correlations.itertuples():
+        marks[(row.a, row.b)] = marks[(row.b, row.a)] = row.mark
+    numbers = correlation_matrix(correlations, parameters=parameters)
+    cells = {}
+    for b in parameters:
+        column = []
+        for a in parameters:
+            r = numbers.loc[a, b]
+            if a == b:
+                column.append("1")
+            elif not np.isfinite(r):
+                column.append("n/a")
+            else:
+                column.append(f"{r:.3f}{marks.get((a, b), '')}")
+        cells[PARAMETER_SYMBOLS.get(b, b)] = column
+    return pd.DataFrame({"Parameter": [PARAMETER_LABELS.get(p, p) for p in parameters], **cells})
 
 
 @dataclass(frozen=True)
@@ -769,46 +814,167 @@ def _require_columns(frame: pd.DataFrame, columns: tuple[str, ...], *, name: str
 
 
 def to_markdown(frame: pd.DataFrame, *, index: bool = False) -> str:
-    """A GitHub-flavoured Markdown table (no optional dependency needed)."""
-    table = frame.reset_index() if index else frame
+    """A GitHub-flavoured Markdown table (no optional dependency needed).
+
+    With ``index=True`` the index is the first column, headed by the index's name
+    (an unnamed index gets an empty header cell: name it, or keep it as a column).
+    """
+    table = frame.reset_index(names=frame.index.name or "") if index else frame
     header = "| " + " | ".join(str(c) for c in table.columns) + " |"
     rule = "|" + "|".join("---" for _ in table.columns) + "|"
     body = ["| " + " | ".join(str(v) for v in row) + " |" for row in table.itertuples(index=False)]
     return "\n".join([header, rule, *body]) + "\n"
 
 
+#: The parameters' symbols as LaTeX (math mode), for :func:`latex_text`.
+PARAMETER_LATEX: dict[str, str] = {
+    "alpha0_deg": r"$\alpha_0$",
+    "phi_leg0_deg": r"$\varphi_{\mathrm{leg},0}$",
+    "phi0_deg": r"$\varphi_0$",
+    "psi": r"$\psi$",
+    "k_hat": r"$\hat{k}$",
+    "gr": "GR",
+}
+
+# Longest first, so that "φleg0" is not read as "φ" followed by "leg0".
+_LATEX_SYMBOLS: tuple[tuple[str, str], ...] = tuple(
+    sorted(
+        ((PARAMETER_SYMBOLS[name], PARAMETER_LATEX[name]) for name in PARAMETER_SYMBOLS),
+        key=lambda pair: -len(pair[0]),
+    )
+)
+
+# Characters the tables use, as LaTeX that pdfLaTeX reads without inputenc or fonts.
+_LATEX_CHARACTERS: dict[str, str] = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "_": r"\_",
+    "#": r"\#",
+    "$": r"\$",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "<": r"$<$",
+    ">": r"$>$",
+    "|": r"$|$",
+    "α": r"$\alpha$",
+    "φ": r"$\varphi$",
+    "ψ": r"$\psi$",
+    "ω": r"$\omega$",
+    "²": r"$^{2}$",
+    "°": r"$^{\circ}$",
+    "±": r"$\pm$",
+    "≥": r"$\geq$",
+    "≤": r"$\leq$",
+    "×": r"$\times$",
+    "−": r"$-$",
+    "–": "--",
+    "—": "---",
+    "’": "'",
+    "\u00a0": "~",
+}
+
+
+def latex_text(value: object) -> str:
+    r"""Text as pure-ASCII LaTeX: special characters escaped, the symbols as math macros.
+
+    The parameters' symbols become :data:`PARAMETER_LATEX` (``α0`` → ``$\alpha_0$``), a
+    letter with a combining circumflex becomes ``$\hat{x}$``, and the other characters
+    of the tables (Greek letters, ², °, ≥, dashes) their macros. A character with no
+    LaTeX form here is decomposed (``é`` → ``e``) or, failing that, written as ``?``,
+    so the result is always ASCII.
+
+    Examples
+    --------
+    >>> print(latex_text("φ0 = 7.96GR + 53.8 [°]"))
+    $\varphi_0$ = 7.96GR + 53.8 [$^{\circ}$]
+    >>> print(latex_text("r² of k̂–GR, 95 % CI"))
+    r$^{2}$ of $\hat{k}$--GR, 95 \% CI
+    """
+    # unicodedata (stdlib) only matters for the rare character outside the table above
+    import unicodedata
+
+    text = unicodedata.normalize("NFC", str(value))
+    pieces = []
+    i = 0
+    while i < len(text):
+        symbol = next(((s, tex) for s, tex in _LATEX_SYMBOLS if text.startswith(s, i)), None)
+        if symbol is not None:
+            pieces.append(symbol[1])
+            i += len(symbol[0])
+            continue
+        char = text[i]
+        decomposed = unicodedata.normalize("NFD", char)
+        if len(decomposed) == 2 and decomposed[1] == "\u0302" and decomposed[0].isascii():
+            pieces.append(rf"$\hat{{{decomposed[0]}}}$")  # a precomposed ê, ŷ, ...
+        elif i + 1 < len(text) and text[i + 1] == "\u0302" and char.isascii():
+            pieces.append(rf"$\hat{{{char}}}$")
+            i += 1
+        elif char in _LATEX_CHARACTERS:
+            pieces.append(_LATEX_CHARACTERS[char])
+        elif char.isascii():
+            pieces.append(char)
+        else:
+            ascii_form = decomposed.encode("ascii", "ignore").decode("ascii")
+            pieces.append(ascii_form if ascii_form else "?")
+        i += 1
+    return "".join(pieces)
+
+
 def to_latex(frame: pd.DataFrame, *, index: bool = False, caption: str = "") -> str:
-    """A plain LaTeX tabular (booktabs rules), escaping LaTeX's special characters."""
+    r"""A LaTeX ``table`` float: a booktabs ``tabular`` in pure ASCII (see :func:`latex_text`).
 
-    def escape(value: object) -> str:
-        text = str(value)
-        for char, replacement in (
-            ("\\", r"\textbackslash{}"),
-            ("&", r"\&"),
-            ("%", r"\%"),
-            ("_", r"\_"),
-            ("#", r"\#"),
-        ):
-            text = text.replace(char, replacement)
-        return text
+    It needs ``\usepackage{booktabs}`` in the document's preamble and nothing else
+    (no ``inputenc``, no Unicode fonts). Columns of numbers are right-aligned, the
+    others left-aligned.
 
-    table = frame.reset_index() if index else frame
-    lines = [r"\begin{table}", r"\centering"]
+    Parameters
+    ----------
+    frame : DataFrame
+        Its column names are the header row.
+    index : bool
+        Also write the index as the first column (headed by the index's name).
+    caption : str
+        The float's caption (LaTeX numbers it: leave out a leading "Table N.").
+    """
+    table = frame.reset_index(names=frame.index.name or "") if index else frame
+    align = "".join("r" if pd.api.types.is_numeric_dtype(table[c]) else "l" for c in table.columns)
+    lines = [
+        "% groundrun table; needs \\usepackage{booktabs}",
+        r"\begin{table}",
+        r"\centering",
+    ]
     if caption:
-        lines.append(rf"\caption{{{escape(caption)}}}")
-    lines.append(r"\begin{tabular}{" + "l" * len(table.columns) + "}")
+        lines.append(rf"\caption{{{latex_text(caption)}}}")
+    lines.append(r"\begin{tabular}{" + align + "}")
     lines.append(r"\toprule")
-    lines.append(" & ".join(escape(c) for c in table.columns) + r" \\")
+    lines.append(" & ".join(latex_text(c) for c in table.columns) + r" \\")
     lines.append(r"\midrule")
     for row in table.itertuples(index=False):
-        lines.append(" & ".join(escape(v) for v in row) + r" \\")
+        lines.append(" & ".join(latex_text(v) for v in row) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
     return "\n".join(lines) + "\n"
 
 
 @dataclass(frozen=True)
 class StatisticsResult:
-    """Everything :func:`compute_statistics` derives from a results folder's tables."""
+    """Everything :func:`compute_statistics` derives from a results folder's tables.
+
+    Attributes
+    ----------
+    trial_table, step_table : DataFrame
+        The data of the correlations and regressions (:func:`trial_level_table`,
+        :func:`step_level_table`).
+    correlations : DataFrame
+        Table 1 in long format, numbers (:func:`correlation_table`).
+    correlation_matrix : DataFrame
+        Table 1 as a float matrix of r (:func:`correlation_matrix`).
+    regressions : DataFrame
+        Table 2 with the mixed models, numbers (:func:`regression_table`).
+    options : StatisticsOptions
+    """
 
     trial_table: pd.DataFrame
     step_table: pd.DataFrame
@@ -816,6 +982,16 @@ class StatisticsResult:
     correlation_matrix: pd.DataFrame
     regressions: pd.DataFrame
     options: StatisticsOptions = StatisticsOptions()
+
+    @property
+    def table1(self) -> pd.DataFrame:
+        """Table 1's printed layout, strings with significance marks (:func:`correlation_matrix_display`)."""
+        return correlation_matrix_display(self.correlations)
+
+    @property
+    def table2(self) -> pd.DataFrame:
+        """Table 2's printed layout, strings (:func:`regression_display`)."""
+        return regression_display(self.regressions)
 
 
 def compute_statistics(
@@ -891,20 +1067,20 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
     written = [
         write_csv_atomic(out / "correlations.csv", result.correlations),
         write_csv_atomic(out / "regressions.csv", result.regressions),
-        write_csv_atomic(out / "table1_correlations.csv", result.correlation_matrix, index=True),
+        write_csv_atomic(out / "table1_correlations.csv", result.table1),
     ]
     n_trials = len(result.trial_table)
     n_steps = len(result.step_table)
     n_animals = result.trial_table["animal_id"].nunique()
+    # LaTeX numbers its captions itself: the .tex files get the text without "Table N. ".
     caption1 = (
-        f"Table 1. Pearson correlations between model-based parameters (*: p < 0.05; **: p < 0.01). "
+        f"Pearson correlations between model-based parameters (*: p < 0.05; **: p < 0.01). "
         f"n = {n_trials} trials from {n_animals} animals (GR–k̂: n = {n_steps} stances; otherwise "
         "two-step means of GR, k̂ and ψ)."
     )
-    caption2 = (
-        "Table 2. Linear regressions (OLS) beside mixed models with animal as random intercept."
-    )
-    display = regression_display(result.regressions)
+    caption2 = "Linear regressions (OLS) beside mixed models with animal as random intercept."
+    table1 = result.table1
+    display = result.table2
     notes = disagreement_notes(
         result.regressions, significance_level=result.options.significance_level
     )
@@ -917,9 +1093,10 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
     written.append(
         write_text_atomic(
             out / "table1_correlations.md",
-            caption1
+            "Table 1. "
+            + caption1
             + "\n\n"
-            + to_markdown(result.correlation_matrix, index=True)
+            + to_markdown(table1)
             + "\n"
             + table1_intervals
             + "\n\n"
@@ -929,13 +1106,14 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
     written.append(
         write_text_atomic(
             out / "table1_correlations.tex",
-            to_latex(result.correlation_matrix, index=True, caption=caption1),
+            to_latex(table1, caption=caption1),
         )
     )
     written.append(
         write_text_atomic(
             out / "table2_regressions.md",
-            caption2
+            "Table 2. "
+            + caption2
             + "\n\n"
             + to_markdown(display)
             + "".join(f"\n{note}\n" for note in notes)

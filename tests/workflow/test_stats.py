@@ -72,12 +72,58 @@ def test_correlations_match_numpy_and_use_stances_only_for_gr_k_hat():
     assert phi.mark == "**"  # a strong built-in relation over 19 trials
 
 
-def test_correlation_matrix_is_symmetric_with_ones_on_the_diagonal():
+def test_correlation_matrix_is_a_symmetric_float_matrix_of_the_long_table_r():
     steps, trials = _paper_like_tables()
-    matrix = stats.compute_statistics(steps, trials).correlation_matrix
+    result = stats.compute_statistics(steps, trials)
+    matrix = result.correlation_matrix
+    assert all(pd.api.types.is_float_dtype(t) for t in matrix.dtypes)
+    assert list(matrix.index) == list(matrix.columns) == list(stats.PARAMETER_LABELS)
     values = matrix.to_numpy()
-    assert (np.diag(values) == "1").all()
-    assert (values == values.T).all()
+    np.testing.assert_array_equal(np.diag(values), 1.0)
+    np.testing.assert_array_equal(values, values.T)
+    for row in result.correlations.itertuples():
+        assert matrix.loc[row.a, row.b] == row.r
+    # it is the numeric table an analyst computes with
+    assert matrix.loc["phi0_deg", "gr"] == pytest.approx(
+        np.corrcoef(result.trial_table.phi0_deg, result.trial_table.gr)[0, 1], abs=1e-12
+    )
+
+
+def test_table1_display_shows_r_with_marks_and_n_a_where_r_is_undefined():
+    correlations = pd.DataFrame(
+        {"a": ["psi", "psi"], "b": ["k_hat", "gr"], "r": [0.9771, np.nan], "mark": ["**", ""]}
+    )
+    display = stats.correlation_matrix_display(correlations, parameters=("psi", "k_hat", "gr"))
+    assert list(display.columns) == ["Parameter", "ψ", "k̂", "GR"]
+    assert list(display["Parameter"]) == [stats.PARAMETER_LABELS[p] for p in ("psi", "k_hat", "gr")]
+    rows = display.set_index("Parameter")
+    assert rows.loc["Leg compression (ψ)", "k̂"] == "0.977**"
+    assert rows.loc["Dimensionless stiffness (k̂)", "ψ"] == "0.977**"
+    assert rows.loc["Leg compression (ψ)", "GR"] == "n/a"
+    assert rows.loc["Dimensionless speed (GR)", "GR"] == "1"
+    assert rows.loc["Dimensionless stiffness (k̂)", "GR"] == "n/a"  # pair absent from the table
+
+
+def test_table1_files_have_a_named_first_header_cell_and_no_index_column(tmp_path):
+    steps, trials = _paper_like_tables()
+    stats.write_statistics(stats.compute_statistics(steps, trials), tmp_path)
+    header = ["Parameter", "α0", "φleg0", "φ0", "ψ", "k̂", "GR"]
+    csv = pd.read_csv(tmp_path / "table1_correlations.csv", dtype=str)
+    assert list(csv.columns) == header
+    assert len(csv) == 6 and csv.iloc[0, 0] == "Angle of attack (α0)"
+    md_lines = (tmp_path / "table1_correlations.md").read_text().splitlines()
+    md_header = next(line for line in md_lines if line.startswith("| "))
+    assert [cell.strip() for cell in md_header.strip("|").split("|")] == header
+    tex = (tmp_path / "table1_correlations.tex").read_text()
+    tex_header = tex.split(r"\toprule")[1].split(r"\midrule")[0].strip()
+    assert tex_header.startswith("Parameter & ")
+    assert "index" not in tex_header and not tex_header.startswith("&")
+
+
+def test_markdown_of_an_unnamed_index_has_no_invented_header():
+    frame = pd.DataFrame({"x": [1, 2]}, index=pd.Index(["a", "b"], name="name"))
+    assert stats.to_markdown(frame, index=True).splitlines()[0] == "| name | x |"
+    assert "index" not in stats.to_markdown(frame.rename_axis(None), index=True)
 
 
 def test_regressions_recover_the_generating_slopes_and_match_polyfit():
@@ -231,3 +277,123 @@ def test_disagreement_between_ols_and_mixed_slopes_is_written_as_a_sentence(tmp_
     )
     notes = stats.disagreement_notes(regressions)
     assert len(notes) == 1 and "disagree in sign" in notes[0]
+
+
+def test_latex_text_writes_the_symbols_as_math_macros_in_ascii():
+    assert stats.latex_text("α0") == r"$\alpha_0$"
+    assert stats.latex_text("φ0 = 0.49φleg0 + 35.4 [°]") == (
+        r"$\varphi_0$ = 0.49$\varphi_{\mathrm{leg},0}$ + 35.4 [$^{\circ}$]"
+    )
+    assert stats.latex_text("k̂–GR") == r"$\hat{k}$--GR"  # k + combining circumflex
+    assert stats.latex_text("r²") == r"r$^{2}$"
+    assert stats.latex_text("ψ ≥ 2 obs.") == r"$\psi$ $\geq$ 2 obs."
+    assert stats.latex_text("few_repeated & 95 % #1 $x") == (r"few\_repeated \& 95 \% \#1 \$x")
+    assert stats.latex_text("p < 0.05") == r"p $<$ 0.05"
+    assert stats.latex_text("ŷ, é, 漢").isascii()
+
+
+def _latex_structure_problems(tex: str) -> list[str]:
+    """What would stop pdfLaTeX (with booktabs) on one of the written tables."""
+    import re
+
+    problems = []
+    if not tex.isascii():
+        problems.append(f"non-ASCII characters {sorted({c for c in tex if not c.isascii()})}")
+    environments = re.findall(r"\\(begin|end)\{(\w+)\}", tex)
+    stack = []
+    for kind, name in environments:
+        if kind == "begin":
+            stack.append(name)
+        elif not stack or stack.pop() != name:
+            problems.append(f"\\end{{{name}}} does not close the open environment")
+    if stack:
+        problems.append(f"unclosed environments {stack}")
+    rules = [r for r in re.findall(r"\\(toprule|midrule|bottomrule)", tex)]
+    if rules != ["toprule", "midrule", "bottomrule"]:
+        problems.append(f"booktabs rules {rules}")
+    spec = re.search(r"\\begin\{tabular\}\{([lcr]+)\}", tex)
+    if spec is None:
+        return [*problems, "no tabular column specification"]
+    body = tex.split(r"\toprule")[1].split(r"\bottomrule")[0]
+    rows = [line for line in body.splitlines() if line.strip().endswith(r"\\")]
+    for line in [*rows, *re.findall(r"\\caption\{.*\}", tex)]:
+        unescaped = re.sub(r"\\[\\&%$#_{}]", "", line.removesuffix(r"\\"))
+        if unescaped.count("$") % 2:
+            problems.append(f"unbalanced $ in {line!r}")
+        text_mode = re.sub(r"\$[^$]*\$", "", unescaped)
+        for char in "_^#%":
+            if char in text_mode:
+                problems.append(f"raw {char!r} outside math in {line!r}")
+        depth = 0
+        for char in unescaped:
+            depth += {"{": 1, "}": -1}.get(char, 0)
+            if depth < 0:
+                break
+        if depth:
+            problems.append(f"unbalanced braces in {line!r}")
+    for line in rows:
+        cells = len(re.split(r"(?<!\\)&", line))
+        if cells != len(spec.group(1)):
+            problems.append(f"{cells} cells for {len(spec.group(1))} columns in {line!r}")
+    return problems
+
+
+def test_latex_tables_are_ascii_booktabs_tables_with_one_cell_per_column(tmp_path):
+    steps, trials = _paper_like_tables()
+    stats.write_statistics(stats.compute_statistics(steps, trials), tmp_path)
+    for name in ("table1_correlations.tex", "table2_regressions.tex"):
+        tex = (tmp_path / name).read_text(encoding="utf-8")
+        assert _latex_structure_problems(tex) == [], name
+        assert r"\caption{" in tex and "Table 1." not in tex and "Table 2." not in tex
+    table1 = (tmp_path / "table1_correlations.tex").read_text()
+    assert r"Angle of attack ($\alpha_0$)" in table1 and r"$\hat{k}$" in table1
+    table2 = (tmp_path / "table2_regressions.tex").read_text()
+    assert r"r$^{2}$" in table2 and r"[$^{\circ}$]" in table2
+
+
+def test_latex_structure_check_finds_what_pdflatex_would_reject():
+    good = stats.to_latex(pd.DataFrame({"a": ["x"], "b": [1]}))
+    assert _latex_structure_problems(good) == []
+    assert _latex_structure_problems(good.replace(r"x & 1", "x & 1 & 2"))
+    assert _latex_structure_problems(good.replace("x", "ψ"))
+    assert _latex_structure_problems(good.replace("x", "a_b"))
+    assert _latex_structure_problems(good.replace(r"\midrule", ""))
+
+
+def _tex_engine() -> tuple[str | None, str]:
+    import shutil
+    import subprocess
+
+    # tectonic is left out: it fetches its support files from the network on first use
+    engine = next((e for e in ("pdflatex", "lualatex", "xelatex") if shutil.which(e)), None)
+    if engine is None:
+        return None, "no TeX engine (pdflatex, lualatex or xelatex) on PATH"
+    found = subprocess.run(["kpsewhich", "booktabs.sty"], capture_output=True, text=True)
+    if not found.stdout.strip():
+        return None, f"{engine} found but not booktabs.sty (texlive-latex-recommended on Debian)"
+    return engine, ""
+
+
+def test_latex_tables_compile_in_a_minimal_document(tmp_path):
+    import subprocess
+
+    engine, reason = _tex_engine()
+    if engine is None:
+        pytest.skip(reason)
+    steps, trials = _paper_like_tables()
+    stats.write_statistics(stats.compute_statistics(steps, trials), tmp_path)
+    for name in ("table1_correlations.tex", "table2_regressions.tex"):
+        document = tmp_path / f"doc_{name}"
+        document.write_text(
+            "\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
+            f"\\input{{{name}}}\n\\end{{document}}\n"
+        )
+        done = subprocess.run(
+            [engine, "-interaction=nonstopmode", "-halt-on-error", document.name],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert done.returncode == 0, done.stdout[-2000:]
+        assert (tmp_path / document.with_suffix(".pdf").name).stat().st_size > 1000
