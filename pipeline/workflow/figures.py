@@ -15,7 +15,9 @@ only, so they show exactly what the numbers were computed from.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -51,79 +53,144 @@ def _plates(series: pd.DataFrame) -> list[int]:
     )
 
 
-def trial_check_figure(
-    trial: pd.Series,
-    steps: pd.DataFrame,
-    series: pd.DataFrame,
-    destination: str | os.PathLike,
-    *,
-    gravity_m_s2: float,
-) -> Path:
-    """One trial's check figure (four panels), written atomically as PNG.
+def unwrapped_degrees(angles_deg) -> np.ndarray:
+    """Angles without the ±180° jumps of a wrapped angle (NaN-aware ``np.unwrap``).
+
+    Finite samples are unwrapped in order (a gap of NaNs is bridged), keeping the last
+    finite sample as it is: the curve ends at the value the tables report at touch-down,
+    and the earlier samples are shifted by multiples of 360° to join it continuously.
 
     Parameters
     ----------
-    trial : Series
-        The trial's row of ``trials.csv``.
-    steps : DataFrame
-        The trial's rows of ``steps.csv``.
-    series : DataFrame
-        The trial's per-sample series (``series/<trial_id>.parquet``).
-    destination : path-like
-        The PNG to write.
-    gravity_m_s2 : float
-        For the body weight (the settings' ``[com] gravity_m_s2``).
-    """
-    plt = _pyplot()
-    t = series["time_s"].to_numpy()
-    weight = float(trial["body_mass_kg"]) * gravity_m_s2
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
-    status = "accepted" if bool(trial["accepted"]) else f"REJECTED: {trial['reject_reasons']}"
-    fig.suptitle(f"trial {trial['trial_id']} (animal {trial['animal_id']}) — {status}", fontsize=11)
+    angles_deg : array_like, shape (n,)
+        Angles in degrees, possibly wrapped and with NaNs.
 
-    ax = axes[0, 0]
+    Returns
+    -------
+    ndarray, shape (n,)
+        The same angles, continuous, NaN where the input is.
+
+    Examples
+    --------
+    >>> unwrapped_degrees([170.0, 179.0, -172.0, np.nan, -160.0]).round(1).tolist()
+    [-190.0, -181.0, -172.0, nan, -160.0]
+    """
+    values = np.array(angles_deg, dtype=float)
+    finite = np.isfinite(values)
+    if finite.any():
+        kept = values[finite]
+        continuous = np.degrees(np.unwrap(np.radians(kept)))
+        values[finite] = continuous + (kept[-1] - continuous[-1])
+    return values
+
+
+@dataclass
+class Panel:
+    """One panel of a check figure: the axes drawn on, its twins, and its own legend area.
+
+    Layers draw on ``ax`` (or on a twin made with :meth:`twinx`) and give every line
+    a label; :meth:`legend` lists the labelled artists of the axes and its twins in
+    ``legend_ax``, a strip of the figure below the panel, so no legend covers data.
+    """
+
+    ax: Any
+    legend_ax: Any
+    twins: list = field(default_factory=list)
+
+    def twinx(self):
+        """A second y axis sharing ``ax``'s x axis, whose labelled lines join the legend."""
+        twin = self.ax.twinx()
+        self.twins.append(twin)
+        return twin
+
+    def legend(self, *, ncol: int = 2, fontsize: float = 7):
+        """Draw the legend of every labelled artist of the panel in its legend area."""
+        handles, labels = [], []
+        for axes in (self.ax, *self.twins):
+            h, lab = axes.get_legend_handles_labels()
+            handles += h
+            labels += lab
+        self.legend_ax.set_axis_off()
+        if not handles:
+            return None
+        return self.legend_ax.legend(
+            handles,
+            labels,
+            loc="upper center",
+            ncol=ncol,
+            fontsize=fontsize,
+            frameon=False,
+            borderaxespad=0.0,
+        )
+
+
+#: The panels of a trial's check figure, in reading order (row by row).
+CHECK_PANELS = ("forces", "com", "force_length", "angles")
+
+
+def check_figure_layout(*, figsize=(12, 9.5)) -> tuple[Any, dict[str, Panel]]:
+    """An empty check figure: a 2 × 2 grid of :class:`Panel`, each with a legend strip below it."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=figsize, layout="constrained")
+    grid = fig.add_gridspec(4, 2, height_ratios=[5, 1, 5, 1])
+    panels = {}
+    for i, name in enumerate(CHECK_PANELS):
+        row, column = divmod(i, 2)
+        panels[name] = Panel(fig.add_subplot(grid[2 * row, column]), fig.add_subplot(grid[2 * row + 1, column]))  # fmt: skip
+    return fig, panels
+
+
+def draw_forces(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weight_n: float) -> None:  # fmt: skip
+    """Both plates' vertical and fore–aft GRF (body weights) with touch-down and take-off lines."""
+    ax = panel.ax
+    t = series["time_s"].to_numpy()
     for plate in _plates(series):
-        line = ax.plot(t, series[f"force_p{plate}_y_n"] / weight, label=f"plate {plate} vertical")[
-            0
-        ]
+        line = ax.plot(t, series[f"force_p{plate}_y_n"] / weight_n, label=f"plate {plate} vertical")[0]  # fmt: skip
         ax.plot(
             t,
-            series[f"force_p{plate}_x_n"] / weight,
+            series[f"force_p{plate}_x_n"] / weight_n,
             "--",
             color=line.get_color(),
             label=f"plate {plate} fore–aft",
         )
-    for row in steps.itertuples():
-        ax.axvline(row.touchdown_s, color="green", lw=0.8)
-        ax.axvline(row.takeoff_s, color="red", lw=0.8)
+    for i, row in enumerate(steps.itertuples()):
+        ax.axvline(row.touchdown_s, color="green", lw=0.8, label="touch-down" if i == 0 else None)
+        ax.axvline(row.takeoff_s, color="red", lw=0.8, label="take-off" if i == 0 else None)
     ax.axhline(0, color="grey", lw=0.5)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("GRF (body weights)")
-    ax.set_title("Ground reaction forces; touch-down (green) and take-off (red)")
-    ax.legend(fontsize=7)
+    ax.set_title("Ground reaction forces")
 
-    ax = axes[0, 1]
+
+def draw_com(panel: Panel, trial: pd.Series, series: pd.DataFrame) -> None:
+    """Kinematic and fused CoM height, the integration window, and fused − kinematic fore–aft."""
+    ax = panel.ax
+    t = series["time_s"].to_numpy()
     ax.plot(t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")
     ax.plot(t, series["com_fused_y_m"] * 1e3, label="fused CoM height (GRF + kinematics)")
     window = series["in_com_window"].to_numpy(dtype=bool)
     if window.any():
-        ax.axvspan(
-            t[window][0], t[window][-1], color="grey", alpha=0.15, label="integration window"
-        )
-    twin = ax.twinx()
+        ax.axvspan(t[window][0], t[window][-1], color="grey", alpha=0.15, label="integration window")  # fmt: skip
+    twin = panel.twinx()
     twin.plot(
-        t, (series["com_fused_x_m"] - series["com_kinematic_x_m"]) * 1e3, color="black", lw=0.8
+        t,
+        (series["com_fused_x_m"] - series["com_kinematic_x_m"]) * 1e3,
+        color="black",
+        lw=0.8,
+        label="fused − kinematic fore–aft (right axis)",
     )
     twin.set_ylabel("fused − kinematic, fore–aft (mm)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("CoM height (mm)")
-    ax.set_title(
-        f"Centre of mass (RMS fused–kinematic {1e3 * float(trial['com_fused_kinematic_rms_m']):.2f} mm)"
-    )
-    ax.legend(fontsize=7, loc="lower left")
+    rms = 1e3 * float(trial["com_fused_kinematic_rms_m"])
+    ax.set_title(f"Centre of mass (RMS fused–kinematic {rms:.2f} mm)")
 
-    ax = axes[1, 0]
-    for row in steps.itertuples():
+
+def draw_force_length(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weight_n: float) -> None:  # fmt: skip
+    """Each stance's |GRF| against virtual-leg length (the paper's Fig. 2C), rest lengths marked."""
+    ax = panel.ax
+    t = series["time_s"].to_numpy()
+    for i, row in enumerate(steps.itertuples()):
         inside = (t >= row.touchdown_s) & (t <= row.takeoff_s)
         length = series[f"leg_length_p{row.plate}_m"].to_numpy()[inside] * 1e3
         force = np.hypot(
@@ -132,35 +199,32 @@ def trial_check_figure(
         )
         ax.plot(
             length,
-            force / weight,
+            force / weight_n,
             label=f"step {row.step} (plate {row.plate}): k̂ = {row.k_hat:.2f}, ψ = {row.psi:.2f}",
         )
-        ax.plot([row.l0_m * 1e3], [0], "k|", ms=12)
+        ax.plot([row.l0_m * 1e3], [0], "k|", ms=12, label="rest length l0" if i == 0 else None)
     ax.set_xlabel("virtual leg length CoM–CoP (mm)")
     ax.set_ylabel("|GRF| (body weights)")
-    ax.set_title("Force–length loops (rest length l0 marked on the axis)")
-    ax.legend(fontsize=7)
+    ax.set_title("Force–length loops")
 
-    ax = axes[1, 1]
+
+def draw_angles(panel: Panel, trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame) -> None:  # fmt: skip
+    """Leg and aperture angles over the 80 ms before the second touch-down (Fig. 2B, 2D), unwrapped."""
+    ax = panel.ax
+    t = series["time_s"].to_numpy()
     second = steps.sort_values("touchdown_s").iloc[-1] if len(steps) else None
     if second is not None:
         before = (t >= second.touchdown_s - 0.080) & (t <= second.touchdown_s)
         time_to_td = (t[before] - second.touchdown_s) * 1e3
-        ax.plot(
-            time_to_td,
-            series["phi_deg"].to_numpy()[before],
-            label="aperture between virtual legs φ",
-        )
-        ax.plot(
-            time_to_td, series["phi_leg_deg"].to_numpy()[before], label="aperture between legs φleg"
-        )
         suffix = "l" if second.leg == "left" else "r"
-        if f"alpha_leg_{suffix}_deg" in series:
-            ax.plot(
-                time_to_td,
-                series[f"alpha_leg_{suffix}_deg"].to_numpy()[before],
-                label="swing-leg orientation αleg",
-            )
+        curves = (
+            ("phi_deg", "aperture between virtual legs φ"),
+            ("phi_leg_deg", "aperture between legs φleg"),
+            (f"alpha_leg_{suffix}_deg", "swing-leg orientation αleg"),
+        )
+        for column, label in curves:
+            if column in series:
+                ax.plot(time_to_td, unwrapped_degrees(series[column].to_numpy()[before]), label=label)  # fmt: skip
         onset = float(trial["aperture_plateau_onset_s"])
         if np.isfinite(onset):
             ax.axvline(
@@ -174,7 +238,53 @@ def trial_check_figure(
     ax.set_title(
         f"Angles before TD: φ0 = {float(trial['phi0_deg']):.1f}°, α0 = {float(trial['alpha0_deg']):.1f}°"
     )
-    ax.legend(fontsize=7)
+
+
+def trial_check_figure(
+    trial: pd.Series,
+    steps: pd.DataFrame,
+    series: pd.DataFrame,
+    destination: str | os.PathLike | None,
+    *,
+    gravity_m_s2: float,
+):
+    """One trial's check figure (four panels, each with its legend below it), as PNG.
+
+    The panels are drawn by one function each (:func:`draw_forces`, :func:`draw_com`,
+    :func:`draw_force_length`, :func:`draw_angles`) on the :class:`Panel` objects of
+    :func:`check_figure_layout`; every labelled line appears in its panel's legend.
+
+    Parameters
+    ----------
+    trial : Series
+        The trial's row of ``trials.csv``.
+    steps : DataFrame
+        The trial's rows of ``steps.csv``.
+    series : DataFrame
+        The trial's per-sample series (``series/<trial_id>.parquet``).
+    destination : path-like or None
+        The PNG to write (atomically); None returns the open figure instead (for
+        tests and notebooks; close it with ``matplotlib.pyplot.close``).
+    gravity_m_s2 : float
+        For the body weight (the settings' ``[com] gravity_m_s2``).
+
+    Returns
+    -------
+    pathlib.Path or matplotlib.figure.Figure
+        The PNG written, or the figure when ``destination`` is None.
+    """
+    weight_n = float(trial["body_mass_kg"]) * gravity_m_s2
+    fig, panels = check_figure_layout()
+    status = "accepted" if bool(trial["accepted"]) else f"REJECTED: {trial['reject_reasons']}"
+    fig.suptitle(f"trial {trial['trial_id']} (animal {trial['animal_id']}) — {status}", fontsize=11)
+    draw_forces(panels["forces"], steps, series, weight_n=weight_n)
+    draw_com(panels["com"], trial, series)
+    draw_force_length(panels["force_length"], steps, series, weight_n=weight_n)
+    draw_angles(panels["angles"], trial, steps, series)
+    for panel in panels.values():
+        panel.legend()
+    if destination is None:
+        return fig
     return _save(fig, Path(destination))
 
 

@@ -1,0 +1,160 @@
+"""Check figures: every line in a legend, no legend over the data, continuous angles."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.colors import to_rgba
+
+from pipeline.workflow import figures
+
+GRAVITY = 9.81
+
+
+def _trial(*, alpha_wraps: bool = False):
+    """A two-stance trial's row, steps and series, laid out as ``process`` writes them."""
+    t = np.arange(0.0, 0.34, 0.001)
+    mass = 0.2
+    stances = [(1, 0.05, 0.17, "left"), (2, 0.178, 0.298, "right")]
+    series = {"time_s": t}
+    for plate, td, to, _ in stances:
+        phase = np.clip((t - td) / (to - td), 0, 1)
+        bump = np.sin(np.pi * phase) * ((t >= td) & (t <= to))
+        series[f"force_p{plate}_y_n"] = 1.6 * mass * GRAVITY * bump
+        series[f"force_p{plate}_x_n"] = -0.35 * mass * GRAVITY * np.sin(2 * np.pi * phase) * bump
+        series[f"leg_length_p{plate}_m"] = 0.066 - 0.016 * bump
+    series["com_kinematic_y_m"] = 0.051 + 0.0025 * np.cos(2 * np.pi * t / 0.12)
+    series["com_fused_y_m"] = series["com_kinematic_y_m"] + 1e-5 * np.sin(40 * t)
+    series["com_kinematic_x_m"] = 0.6 * t
+    series["com_fused_x_m"] = 0.6 * t + 1e-4 * np.sin(60 * t)
+    series["in_com_window"] = (t > 0.07) & (t < 0.29)
+    before = t - stances[1][1]
+    series["phi_deg"] = 67.0 + 100.0 * np.minimum(before, 0)
+    series["phi_leg_deg"] = 60.0 + 80.0 * np.minimum(before, 0)
+    # a lab frame in which the swing leg points backwards: its angle passes ±180°
+    alpha = 170.0 - 300.0 * before if alpha_wraps else 40.0 + 100.0 * before
+    series["alpha_leg_r_deg"] = (alpha + 180.0) % 360.0 - 180.0
+    series["alpha_leg_l_deg"] = series["alpha_leg_r_deg"]
+    steps = pd.DataFrame(
+        {
+            "step": [1, 2],
+            "plate": [s[0] for s in stances],
+            "touchdown_s": [s[1] for s in stances],
+            "takeoff_s": [s[2] for s in stances],
+            "leg": [s[3] for s in stances],
+            "k_hat": [6.3, 6.3],
+            "psi": [1.6, 1.6],
+            "l0_m": [0.066, 0.066],
+        }
+    )
+    trial = pd.Series(
+        {
+            "trial_id": "T1",
+            "animal_id": "A",
+            "body_mass_kg": mass,
+            "accepted": True,
+            "reject_reasons": "",
+            "com_fused_kinematic_rms_m": 9e-5,
+            "aperture_plateau_onset_s": 0.037,
+            "phi0_deg": 67.0,
+            "alpha0_deg": float(series["alpha_leg_r_deg"][np.searchsorted(t, 0.178)]),
+        }
+    )
+    return trial, steps, pd.DataFrame(series)
+
+
+@pytest.fixture
+def check_figure():
+    trial, steps, series = _trial()
+    fig = figures.trial_check_figure(trial, steps, series, None, gravity_m_s2=GRAVITY)
+    fig.canvas.draw()
+    yield fig
+    plt.close(fig)
+
+
+def _style(artist):
+    return (to_rgba(artist.get_color()), artist.get_linestyle(), artist.get_marker())
+
+
+def _data_axes(fig):
+    return [ax for ax in fig.axes if ax.axison and ax.lines]
+
+
+def test_every_line_style_drawn_is_in_a_legend(check_figure):
+    legend_styles = {
+        _style(handle)
+        for legend in check_figure.legends + [ax.get_legend() for ax in check_figure.axes]
+        if legend is not None
+        for handle in legend.legend_handles
+        if hasattr(handle, "get_linestyle") and hasattr(handle, "get_marker")
+    }
+    drawn = {
+        _style(line)
+        for ax in _data_axes(check_figure)
+        for line in ax.lines
+        # the y = 0 reference line of the force panel is not data
+        if not (
+            np.all(np.asarray(line.get_ydata(), dtype=float) == 0) and line.get_color() == "grey"
+        )
+    }
+    assert drawn - legend_styles == set()
+    # the twin axis's fused − kinematic line, missing from the legend before, is there
+    texts = [
+        t.get_text() for ax in check_figure.axes if ax.get_legend() for t in ax.get_legend().texts
+    ]
+    assert any("fused − kinematic" in t for t in texts)
+    assert any(t == "touch-down" for t in texts) and any(t == "take-off" for t in texts)
+
+
+def test_no_legend_covers_a_data_point(check_figure):
+    renderer = check_figure.canvas.get_renderer()
+    legends = [ax.get_legend() for ax in check_figure.axes if ax.get_legend() is not None]
+    assert len(legends) == len(figures.CHECK_PANELS)
+    for legend in legends:
+        box = legend.get_window_extent(renderer)
+        for ax in _data_axes(check_figure):
+            assert not box.overlaps(ax.get_window_extent(renderer))
+            for line in ax.lines:
+                xy = line.get_transform().transform(np.asarray(line.get_xydata(), dtype=float))
+                xy = xy[np.isfinite(xy).all(axis=1)]
+                inside = (
+                    (xy[:, 0] > box.x0)
+                    & (xy[:, 0] < box.x1)
+                    & (xy[:, 1] > box.y0)
+                    & (xy[:, 1] < box.y1)
+                )
+                assert not inside.any(), line.get_label()
+
+
+def test_angle_crossing_180_degrees_is_drawn_continuous_and_ends_at_its_td_value():
+    trial, steps, series = _trial(alpha_wraps=True)
+    raw = series["alpha_leg_r_deg"].to_numpy()
+    assert np.abs(np.diff(raw)).max() > 300  # the stored angle jumps at ±180°
+    fig = figures.trial_check_figure(trial, steps, series, None, gravity_m_s2=GRAVITY)
+    ax = fig.axes[2 * 3]  # the angles panel (the fourth; each panel has its legend strip)
+    (line,) = [ln for ln in ax.lines if ln.get_label() == "swing-leg orientation αleg"]
+    y = np.asarray(line.get_ydata(), dtype=float)
+    plt.close(fig)
+    assert np.abs(np.diff(y)).max() < 1.0  # 0.3° per ms
+    assert y[-1] == pytest.approx(raw[np.searchsorted(series["time_s"], 0.178)])
+    assert y.max() > 180.0  # continuous through the wrap, not folded back to -180°
+
+
+def test_unwrapped_degrees_keeps_gaps_and_the_last_value():
+    values = np.array([175.0, np.nan, -178.0, -170.0])
+    out = figures.unwrapped_degrees(values)
+    np.testing.assert_allclose(out, [-185.0, np.nan, -178.0, -170.0])
+    assert figures.unwrapped_degrees([np.nan, np.nan]).tolist() != [0.0, 0.0]
+
+
+def test_check_figure_is_written_as_png(tmp_path):
+    trial, steps, series = _trial()
+    path = figures.trial_check_figure(
+        trial, steps, series, tmp_path / "t.png", gravity_m_s2=GRAVITY
+    )
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
