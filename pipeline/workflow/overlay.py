@@ -6,14 +6,20 @@ periodic domain when the fixed-aperture BSLIP has a symmetric periodic
 grounded-running solution at exactly that (k̂, φ0, GR): the solver then also
 predicts the leg compression ψ there, which is compared with the measured ψ.
 
-The background of the figure is a slice of the periodic domain in the (k̂, φ0)
-plane at the birds' median GR, computed with the same solver (or taken from a
-saved map, projected onto (k̂, φ0, GR), when one is given).
+The figure draws each bird where its own test applies: the birds are grouped in
+bands of GR (:func:`gr_bands`), and each band is a panel whose background is the
+slice of the periodic domain in the (k̂, φ0) plane at the median GR of its birds,
+computed with the same solver on a grid that holds every bird's own (k̂, φ0) as a
+node (or taken from a saved map, projected onto (k̂, φ0, GR), when one is given).
+Where the panel's slice and a bird's own verdict still differ (a bird near an edge
+of the domain, whose GR is not its band's), the bird is drawn with a marker of its
+own that says so (:data:`DRAWN_AS`), never as plainly inside or outside.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +128,40 @@ class MapSlice:
         """Mask of the slice's grid points with a periodic solution."""
         return np.isfinite(self.psi)
 
+    def cell_edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """Edges of the cells drawn around the grid nodes: midway between nodes, half a step beyond the ends.
+
+        Returns
+        -------
+        k_edges : ndarray, shape (n_k + 1,)
+        phi0_edges : ndarray, shape (n_phi + 1,)
+        """
+        return _edges(self.k_hat), _edges(self.phi0_deg)
+
+    def periodic_at(self, k_hat, phi0_deg) -> np.ndarray:
+        """Whether the cell drawn at each (k̂, φ0) is periodic (False outside the grid).
+
+        The cells of :meth:`cell_edges` hold the nodes nearest to them, so this is the
+        verdict of the nearest grid node, as the figure shows it.
+        """
+        k = np.atleast_1d(np.asarray(k_hat, dtype=float))
+        phi = np.atleast_1d(np.asarray(phi0_deg, dtype=float))
+        k_edges, phi_edges = self.cell_edges()
+        i = np.searchsorted(k_edges, k, side="right") - 1
+        j = np.searchsorted(phi_edges, phi, side="right") - 1
+        on_grid = (i >= 0) & (i < len(self.k_hat)) & (j >= 0) & (j < len(self.phi0_deg))
+        result = np.zeros(k.shape, dtype=bool)
+        result[on_grid] = self.periodic[i[on_grid], j[on_grid]]
+        return result
+
+
+def _edges(nodes: np.ndarray) -> np.ndarray:
+    nodes = np.asarray(nodes, dtype=float)
+    if nodes.size == 1:
+        return np.array([nodes[0] - 0.5, nodes[0] + 0.5])
+    middle = 0.5 * (nodes[1:] + nodes[:-1])
+    return np.concatenate([[2 * nodes[0] - middle[0]], middle, [2 * nodes[-1] - middle[-1]]])
+
 
 def map_slice_at_gr(gr: float, *, k_hat=None, phi0_deg=None) -> MapSlice:
     """The periodic domain in the (k̂, φ0) plane at a fixed GR (exhaustive fixed-GR search).
@@ -216,91 +256,331 @@ def map_slice_from_saved(dataset, gr: float, *, gr_tolerance: float | None = Non
     )
 
 
-def overlay_figure(points: pd.DataFrame, background: MapSlice, destination) -> None:
-    """Fig. 4B: the periodic domain's ψ at the birds' GR with the birds' points on it (PNG).
+#: Width of the overlay figure's GR bands (dimensionless GR); band edges are its multiples.
+GR_BAND_WIDTH = 0.25
 
-    Filled markers are inside the periodic domain (a solution exists at the bird's
-    own GR), open markers outside; one marker shape per animal.
+#: How a bird is drawn on its band's panel: its own verdict (``inside`` of
+#: :func:`overlay_points`, at its own GR) against the panel's background under it.
+DRAWN_AS: dict[str, str] = {
+    "inside": "periodic solution at its own GR",
+    "outside": "no periodic solution at its own GR",
+    "inside_not_in_slice": "periodic at its own GR, not in this panel's slice (near an edge)",
+    "outside_in_slice": "none at its own GR, periodic in this panel's slice (near an edge)",
+}
+
+#: Marker colours of :data:`DRAWN_AS`, off the background's ψ colormap (viridis) and its
+#: white non-periodic area.
+DRAWN_STYLE: dict[str, dict[str, str]] = {
+    "inside": {"facecolor": "#d62728", "edgecolor": "white"},
+    "outside": {"facecolor": "white", "edgecolor": "black"},
+    "inside_not_in_slice": {"facecolor": "#ff00ff", "edgecolor": "black"},
+    "outside_in_slice": {"facecolor": "white", "edgecolor": "#ff00ff"},
+}
+
+#: One marker shape per animal (in sorted order of the animal ids).
+ANIMAL_MARKERS = "osD^vP*Xh<>p"
+
+#: The ψ colormap of the backgrounds.
+PSI_CMAP = "viridis"
+
+
+@dataclass(frozen=True)
+class OverlayPanel:
+    """One GR band of the overlay figure: its slice and its birds.
+
+    Attributes
+    ----------
+    gr_low, gr_high : float
+        The band, ``gr_low <= GR < gr_high``.
+    background : MapSlice
+        The periodic domain at the median GR of the band's birds.
+    points : DataFrame
+        The band's rows of :func:`overlay_points`, plus ``background_periodic`` (the
+        drawn cell under the bird is periodic) and ``drawn_as`` (a key of :data:`DRAWN_AS`).
+    """
+
+    gr_low: float
+    gr_high: float
+    background: MapSlice
+    points: pd.DataFrame
+
+
+def gr_bands(gr, *, width: float = GR_BAND_WIDTH) -> np.ndarray:
+    """Each GR's band index ``floor(GR / width)`` (-1 for a missing or non-positive GR).
+
+    Examples
+    --------
+    >>> gr_bands([1.22, 1.66, 1.75, float("nan")]).tolist()
+    [4, 6, 7, -1]
+    """
+    values = np.asarray(gr, dtype=float)
+    usable = np.isfinite(values) & (values > 0)
+    # a hair of tolerance so that GR = 1.75 falls in [1.75, 2.0) despite rounding
+    index = np.floor(np.where(usable, values, 0.0) / width + 1e-9).astype(int)
+    return np.where(usable, index, -1)
+
+
+def drawn_as(inside, background_periodic) -> np.ndarray:
+    """The :data:`DRAWN_AS` key of each bird from its own verdict and the cell under it."""
+    inside = np.asarray(inside, dtype=bool)
+    behind = np.asarray(background_periodic, dtype=bool)
+    return np.select(
+        [inside & behind, ~inside & ~behind, inside & ~behind],
+        ["inside", "outside", "inside_not_in_slice"],
+        "outside_in_slice",
+    ).astype(object)
+
+
+def overlay_panels(
+    points: pd.DataFrame,
+    slice_at_gr: Callable[[float, pd.DataFrame], MapSlice],
+    *,
+    width: float = GR_BAND_WIDTH,
+) -> list[OverlayPanel]:
+    """Group the birds in GR bands and give each band its slice and each bird its drawing.
+
+    Parameters
+    ----------
+    points : DataFrame
+        From :func:`overlay_points`.
+    slice_at_gr : callable
+        ``slice_at_gr(gr, band_points) -> MapSlice``: the background at one GR (for
+        example :func:`solver_slice` or a saved map's :func:`map_slice_from_saved`).
+    width : float
+        Band width in GR.
+
+    Returns
+    -------
+    list of OverlayPanel
+        One per band holding a drawable bird (finite k̂, φ0 and GR), lowest GR first.
+    """
+    band = gr_bands(points["gr"], width=width)
+    drawable = (
+        (band >= 0)
+        & np.isfinite(points["k_hat"].to_numpy(dtype=float))
+        & np.isfinite(points["phi0_deg"].to_numpy(dtype=float))
+    )
+    panels = []
+    for index in sorted(set(band[drawable].tolist())):
+        rows = points[drawable & (band == index)].copy()
+        gr_slice = float(np.median(rows["gr"]))
+        background = slice_at_gr(gr_slice, rows)
+        behind = background.periodic_at(rows["k_hat"], rows["phi0_deg"])
+        rows["background_periodic"] = behind
+        rows["drawn_as"] = drawn_as(rows["inside"], behind)
+        panels.append(OverlayPanel(index * width, (index + 1) * width, background, rows))
+    return panels
+
+
+def solver_slice_axes(points: pd.DataFrame, *, n: int = 25) -> tuple[np.ndarray, np.ndarray]:
+    """The (k̂, φ0) grid around all the birds (k̂ ± 1.5, φ0 ± 8°, within the paper's domain)."""
+    k = points["k_hat"].to_numpy(dtype=float)
+    phi = points["phi0_deg"].to_numpy(dtype=float)
+    k, phi = k[np.isfinite(k)], phi[np.isfinite(phi)]
+    k_lo, k_hi = (np.min(k), np.max(k)) if k.size else (2.0, 10.0)
+    p_lo, p_hi = (np.min(phi), np.max(phi)) if phi.size else (45.0, 80.0)
+    return (
+        np.linspace(max(2.0, k_lo - 1.5), min(10.0, k_hi + 1.5), n),
+        np.linspace(max(45.0, p_lo - 8.0), min(80.0, p_hi + 8.0), n),
+    )
+
+
+def solver_slice(gr: float, band_points: pd.DataFrame, *, k_hat, phi0_deg) -> MapSlice:
+    """A band's background computed here: the slice at ``gr`` on the given axes plus the band's birds.
+
+    Each bird's own (k̂, φ0) is added to the axes as a node, so that the cell drawn
+    under it is the solver's verdict at exactly its (k̂, φ0) (at the band's GR).
+    """
+    k_axis = np.union1d(np.asarray(k_hat, dtype=float), band_points["k_hat"].to_numpy(dtype=float))
+    phi_axis = np.union1d(
+        np.asarray(phi0_deg, dtype=float), band_points["phi0_deg"].to_numpy(dtype=float)
+    )
+    return map_slice_at_gr(gr, k_hat=k_axis, phi0_deg=phi_axis)
+
+
+def _animal_markers(points: pd.DataFrame) -> dict[str, str]:
+    animals = sorted(points["animal_id"].astype(str).unique())
+    return {a: ANIMAL_MARKERS[i % len(ANIMAL_MARKERS)] for i, a in enumerate(animals)}
+
+
+def draw_background(ax, background: MapSlice, *, norm):
+    """The slice's ψ on the ψ colormap; non-periodic cells stay blank (white)."""
+    k_edges, phi_edges = background.cell_edges()
+    mesh = ax.pcolormesh(
+        phi_edges, k_edges, np.ma.masked_invalid(background.psi), cmap=PSI_CMAP, norm=norm
+    )
+    ax.set_xlim(phi_edges[0], phi_edges[-1])
+    ax.set_ylim(k_edges[0], k_edges[-1])
+    return mesh
+
+
+def draw_birds(ax, panel_points: pd.DataFrame, *, markers: dict[str, str]) -> None:
+    """The band's birds: shape by animal, colours by :data:`DRAWN_STYLE` (one collection per pair).
+
+    Each collection's ``gid`` is its :data:`DRAWN_AS` key, so a reader of the figure
+    (and the tests) can tell what each marker says.
+    """
+    for (animal, kind), group in panel_points.groupby(
+        [panel_points["animal_id"].astype(str), "drawn_as"], sort=True
+    ):
+        collection = ax.scatter(
+            group["phi0_deg"],
+            group["k_hat"],
+            marker=markers[animal],
+            s=70,
+            linewidths=1.3,
+            zorder=3,
+            **DRAWN_STYLE[kind],
+        )
+        collection.set_gid(kind)
+        collection.set_label(f"_{animal}: {kind}")
+
+
+def draw_psi_comparison(ax, points: pd.DataFrame, *, markers: dict[str, str]) -> None:
+    """Model ψ at each inside bird's own (k̂, φ0, GR) against its measured ψ."""
+    inside = points[points["inside"].astype(bool)]
+    for animal, group in inside.groupby(inside["animal_id"].astype(str), sort=True):
+        collection = ax.scatter(
+            group["psi_measured"],
+            group["psi_model"],
+            marker=markers[animal],
+            s=50,
+            linewidths=1.0,
+            zorder=3,
+            **DRAWN_STYLE["inside"],
+        )
+        collection.set_gid("inside")
+    values = np.concatenate(
+        [inside["psi_measured"].to_numpy(dtype=float), inside["psi_model"].to_numpy(dtype=float)]
+    )
+    values = values[np.isfinite(values)]
+    lo, hi = (values.min() - 0.05, values.max() + 0.05) if values.size else (0.9, 1.8)
+    ax.plot([lo, hi], [lo, hi], color="grey", lw=1)
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(lo, hi)
+    ax.set_aspect("equal")
+    ax.set_xlabel("measured ψ (body weights)")
+    ax.set_ylabel("model ψ at the bird's (k̂, φ0, GR)")
+    ax.set_title(
+        "Leg compression: model vs bird\n(birds inside; grey: model = measured)", fontsize=9
+    )
+
+
+def draw_legend(ax, points_drawn: pd.DataFrame, *, markers: dict[str, str]):
+    """The legend of the markers drawn: one entry per :data:`DRAWN_AS` used, one per animal's shape."""
+    from matplotlib.lines import Line2D
+
+    handles = []
+    for kind in DRAWN_AS:
+        if (points_drawn["drawn_as"] == kind).any():
+            style = DRAWN_STYLE[kind]
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    ls="none",
+                    marker="o",
+                    ms=8,
+                    markeredgewidth=1.3,
+                    markerfacecolor=style["facecolor"],
+                    markeredgecolor=style["edgecolor"],
+                    label=DRAWN_AS[kind],
+                    gid=kind,
+                )
+            )
+    for animal, marker in markers.items():
+        handles.append(
+            Line2D(
+                [],
+                [],
+                ls="none",
+                marker=marker,
+                ms=8,
+                markerfacecolor="lightgrey",
+                markeredgecolor="black",
+                label=f"animal {animal}",
+            )
+        )
+    ax.set_axis_off()
+    return ax.legend(handles=handles, loc="upper left", fontsize=8, frameon=False)
+
+
+def overlay_figure(
+    panels: list[OverlayPanel], points: pd.DataFrame, destination, *, source: str | None = None
+):
+    """Fig. 4B: one panel per GR band (its slice's ψ, its birds), model vs measured ψ, a legend.
+
+    Each panel is drawn by :func:`draw_background` and :func:`draw_birds`; the ψ
+    comparison by :func:`draw_psi_comparison`, the legend by :func:`draw_legend`.
+
+    Parameters
+    ----------
+    panels : list of OverlayPanel
+        From :func:`overlay_panels`.
+    points : DataFrame
+        From :func:`overlay_points` (all birds, for the ψ comparison and the counts).
+    destination : path-like or None
+        The PNG to write (atomically), or None to return the open figure.
+    source : str, optional
+        Where the slices come from (default: the first panel's ``background.source``).
+
+    Returns
+    -------
+    pathlib.Path or matplotlib.figure.Figure
     """
     # matplotlib (heavy) loads only when a figure is drawn
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
 
-    fig, (ax_map, ax_psi) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
-    extent = [
-        background.phi0_deg[0],
-        background.phi0_deg[-1],
-        background.k_hat[0],
-        background.k_hat[-1],
-    ]
-    finite = points["psi_measured"].to_numpy(dtype=float)
-    levels = background.psi[np.isfinite(background.psi)]
-    vmin = (
-        np.nanmin(np.concatenate([levels, finite[np.isfinite(finite)]]))
-        if levels.size or np.isfinite(finite).any()
-        else 1.0
+    n_columns = max(1, min(3, int(np.ceil(np.sqrt(len(panels))))))
+    n_rows = max(1, -(-len(panels) // n_columns))
+    fig = plt.figure(figsize=(3.9 * n_columns + 5.2, 3.6 * n_rows + 1.4), layout="constrained")
+    maps_area, side = fig.subfigures(1, 2, width_ratios=[3.9 * n_columns, 5.2])
+    map_axes = np.atleast_1d(maps_area.subplots(n_rows, n_columns, squeeze=False)).ravel()
+    psi_ax, legend_ax = side.subplots(2, 1, height_ratios=[3, 2])
+    levels = np.concatenate(
+        [p.background.psi[np.isfinite(p.background.psi)] for p in panels] or [np.array([])]
     )
-    vmax = (
-        np.nanmax(np.concatenate([levels, finite[np.isfinite(finite)]]))
-        if levels.size or np.isfinite(finite).any()
-        else 1.7
-    )
-    image = ax_map.imshow(
-        background.psi,
-        origin="lower",
-        aspect="auto",
-        extent=extent,
-        cmap="viridis",
-        vmin=vmin,
-        vmax=vmax,
-        interpolation="nearest",
-    )
-    fig.colorbar(image, ax=ax_map, label="leg compression ψ (body weights)")
-    markers = "osD^vP*Xh"
-    for index, (animal, group) in enumerate(points.groupby("animal_id", sort=True)):
-        marker = markers[index % len(markers)]
-        inside = group[group["inside"]]
-        outside = group[~group["inside"]]
-        ax_map.scatter(
-            inside["phi0_deg"],
-            inside["k_hat"],
-            c=inside["psi_measured"],
-            cmap="viridis",
-            vmin=vmin,
-            vmax=vmax,
-            marker=marker,
-            edgecolors="white",
-            s=60,
-            label=f"{animal} (inside)",
+    norm = Normalize(*(np.percentile(levels, [0, 100]) if levels.size else (1.0, 1.7)))
+    markers = _animal_markers(points)
+    mesh = None
+    for ax, panel in zip(map_axes, panels):
+        mesh = draw_background(ax, panel.background, norm=norm)
+        draw_birds(ax, panel.points, markers=markers)
+        ax.set_title(
+            f"GR {panel.gr_low:.2f}–{panel.gr_high:.2f}: slice at GR = {panel.background.gr:.2f}\n"
+            f"{len(panel.points)} bird(s)",
+            fontsize=9,
         )
-        ax_map.scatter(
-            outside["phi0_deg"],
-            outside["k_hat"],
-            facecolors="none",
-            edgecolors="red",
-            marker=marker,
-            s=60,
-            label=f"{animal} (outside)" if len(outside) else None,
+        ax.set_xlabel("aperture angle at touch-down φ0 (°)")
+        ax.set_ylabel("dimensionless stiffness k̂")
+    for ax in map_axes[len(panels) :]:
+        ax.set_axis_off()
+    if mesh is not None:
+        maps_area.colorbar(
+            mesh,
+            ax=list(map_axes[: len(panels)]),
+            label="leg compression ψ of the periodic solution",
         )
-        ax_psi.scatter(group["psi_measured"], group["psi_model"], marker=marker, label=str(animal))
-    ax_map.set_xlabel("aperture angle at touch-down φ0 (°)")
-    ax_map.set_ylabel("dimensionless stiffness k̂")
+    draw_psi_comparison(psi_ax, points, markers=markers)
+    drawn = pd.concat([p.points for p in panels]) if panels else points.assign(drawn_as="")
+    draw_legend(legend_ax, drawn, markers=markers)
     share = points["inside"].mean() if len(points) else np.nan
-    ax_map.set_title(
-        f"Periodic grounded running at GR = {background.gr:.2f} (map: {background.source})\n"
-        f"birds inside the periodic domain at their own GR: {share:.0%}"
+    not_drawn = len(points) - len(drawn) if panels else len(points)
+    source = source or (panels[0].background.source if panels else "none")
+    fig.suptitle(
+        "Birds on the periodic grounded-running domain, each at its own GR band "
+        f"(slices: {source})\n"
+        f"birds with a periodic solution at their own (k̂, φ0, GR): {share:.0%} of {len(points)}"
+        + (f"; {not_drawn} without usable parameters not drawn" if not_drawn else ""),
+        fontsize=10,
     )
-    ax_map.legend(fontsize=7, loc="upper right")
-    lims = [0.9, 1.8]
-    ax_psi.plot(lims, lims, color="grey", lw=1, label="model = measured")
-    ax_psi.set_xlim(lims)
-    ax_psi.set_ylim(lims)
-    ax_psi.set_xlabel("measured ψ (body weights)")
-    ax_psi.set_ylabel("model ψ at the bird's (k̂, φ0, GR)")
-    ax_psi.set_title("Leg compression: model vs bird")
-    ax_psi.legend(fontsize=7)
+    if destination is None:
+        return fig
     with atomic_path(destination) as tmp:
         fig.savefig(tmp, format="png", dpi=120)
     plt.close(fig)
+    return destination

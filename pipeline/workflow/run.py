@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from pipeline import __version__
@@ -194,7 +193,7 @@ def run_batch(
         written += stats.write_statistics(statistics, out / "stats")
         stage(
             "overlay on the periodic-solution map"
-            + (f" of {map_path}" if map_path else " (computing its slice at the median GR)")
+            + (f" of {map_path}" if map_path else " (computing a slice per GR band of the birds)")
         )
         overlay_table, overlay_files = _overlay(
             statistics.trial_table, out, map_path=map_path, progress=progress
@@ -237,22 +236,23 @@ def _overlay(
     if progress and not search_is_compiled():
         print("compiling the solver (first run only; a minute or more) ...", file=sys.stderr, flush=True)  # fmt: skip
     points = overlay.overlay_points(trial_table)
-    median_gr = float(np.nanmedian(trial_table["gr"]))
     if map_path is not None:
         dataset = load_scan(map_path)
         dataset.attrs["source_path"] = str(map_path)
-        background = overlay.map_slice_from_saved(dataset, median_gr)
+
+        def slice_at_gr(gr, band_points):
+            return overlay.map_slice_from_saved(dataset, gr)
+
     else:
-        k_lo, k_hi = np.nanmin(trial_table["k_hat"]), np.nanmax(trial_table["k_hat"])
-        p_lo, p_hi = np.nanmin(trial_table["phi0_deg"]), np.nanmax(trial_table["phi0_deg"])
-        background = overlay.map_slice_at_gr(
-            median_gr,
-            k_hat=np.linspace(max(2.0, k_lo - 1.5), min(10.0, k_hi + 1.5), 13),
-            phi0_deg=np.linspace(max(45.0, p_lo - 8.0), min(80.0, p_hi + 8.0), 13),
-        )
+        k_axis, phi_axis = overlay.solver_slice_axes(trial_table)
+
+        def slice_at_gr(gr, band_points):
+            return overlay.solver_slice(gr, band_points, k_hat=k_axis, phi0_deg=phi_axis)
+
+    panels = overlay.overlay_panels(points, slice_at_gr)
     files = [write_csv_atomic(out / "overlay.csv", points)]
     figure = out / "figures" / "overlay.png"
-    overlay.overlay_figure(points, background, figure)
+    overlay.overlay_figure(panels, points, figure)
     files.append(figure)
     return points, files
 
