@@ -1,8 +1,16 @@
-"""Write the tutorial notebooks (run once after editing; outputs are not stored).
+"""Write the tutorial notebooks and store their outputs (run after editing a notebook here).
 
-Usage: .venv/bin/python notebooks/_build_notebooks.py
+Usage: .venv/bin/python notebooks/_build_notebooks.py [NAME ...]
+
+Each notebook is executed top to bottom from this folder, as a reader would run it,
+and stored with its outputs so that it reads on a code host without running.
+The stored outputs are deterministic: every random draw is seeded, cells carry no
+timing metadata, and stderr (warnings, first-run compile notices) is not stored.
+tests/test_notebooks.py re-executes them and compares the outputs with these.
 """
 
+import os
+import sys
 from pathlib import Path
 
 import nbformat
@@ -11,11 +19,47 @@ from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
 HERE = Path(__file__).resolve().parent
 
 
+def execute(notebook, *, cwd=HERE, timeout=600):
+    """Run a notebook in a fresh kernel from ``cwd``; returns it with its outputs, cleaned."""
+    from nbclient import NotebookClient
+
+    client = NotebookClient(
+        notebook,
+        timeout=timeout,
+        kernel_name="python3",
+        record_timing=False,
+        resources={"metadata": {"path": str(cwd)}},
+    )
+    # figures inline as PNG, as in JupyterLab (an MPLBACKEND=Agg set for tests would hide them)
+    env = {**os.environ, "MPLBACKEND": "module://matplotlib_inline.backend_inline"}
+    client.execute(env=env)
+    return clean_outputs(notebook)
+
+
+def clean_outputs(notebook):
+    """Drop what differs from run to run: stderr streams and per-cell execution metadata."""
+    for cell in notebook.cells:
+        if cell.cell_type != "code":
+            continue
+        cell.metadata.pop("execution", None)
+        cell.outputs = [
+            o for o in cell.outputs if not (o.output_type == "stream" and o.name == "stderr")
+        ]
+    notebook.metadata.pop("widgets", None)
+    return notebook
+
+
 def write(name, cells):
     notebook = new_notebook(
         cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3"}}
     )
-    nbformat.write(notebook, HERE / name)
+    if WANTED and name not in WANTED:
+        return
+    nbformat.write(execute(notebook), HERE / name)
+    print(f"wrote {name} with its outputs")
+
+
+WANTED = set(sys.argv[1:])
 
 
 SOLVER = [
@@ -172,37 +216,50 @@ ONE_TRIAL = [
 RESULTS = [
     new_markdown_cell(
         "# Statistics and the overlay from a results folder\n\n"
-        "Runs the main job on the bundled example trials (into a temporary folder), then reads "
-        "the tables back as an analyst would: the paper's Table 1 and Table 2 (with mixed models) "
-        "and the birds' points on the periodic-solution map (Fig. 4B)."
+        "Runs the main job on the bundled example trials, then reads the results as an analyst "
+        "would: the paper's Table 1 and Table 2 (with mixed models) and the birds' points on the "
+        "periodic-solution map (Fig. 4B). The first cell says where the trials are and where the "
+        "results go: a folder `example_results/` beside this notebook (change both for your own data; "
+        "the results folder must not be inside a trial folder)."
     ),
     new_code_cell(
-        "import os, tempfile\n"
         "from pathlib import Path\n"
+        "TRIALS = Path('..') / 'examples' / 'trials'\n"
+        "RESULTS = Path('example_results')  # beside this notebook",
+        metadata={"tags": ["parameters"]},
+    ),
+    new_code_cell(
         "import pandas as pd\n"
         "from pipeline.settings import load_settings\n"
         "from pipeline.workflow.run import run_batch\n"
         "from pipeline.workflow import stats\n"
-        "out = Path(os.environ.get('GROUNDRUN_NOTEBOOK_OUT') or tempfile.mkdtemp()) / 'results'\n"
-        "result = run_batch(Path('..') / 'examples' / 'trials', out, settings=load_settings(), check_figures=False, backend='serial', progress=False)\n"
-        "sorted(p.name for p in out.iterdir())"
+        "result = run_batch(TRIALS, RESULTS, settings=load_settings(), check_figures=False, backend='serial', progress=False)\n"
+        "sorted(p.name for p in RESULTS.iterdir())"
     ),
     new_code_cell(
-        "steps = pd.read_csv(out / 'steps.csv'); trials = pd.read_csv(out / 'trials.csv')\n"
+        "steps = pd.read_csv(RESULTS / 'steps.csv'); trials = pd.read_csv(RESULTS / 'trials.csv')\n"
         "trials[['trial_id', 'animal_id', 'alpha0_deg', 'phi0_deg', 'phi_leg0_deg', 'k_hat_mean', 'gr_mean', 'accepted', 'reject_reasons']]"
     ),
-    new_code_cell(
-        "statistics = stats.compute_statistics(steps, trials)\nstatistics.correlation_matrix"
+    new_markdown_cell(
+        "## Table 1\n\n"
+        "`correlation_matrix` is the numbers (Pearson's r); `correlations` the long table with "
+        "p-values and cluster-bootstrap intervals; `table1` the printed layout with the paper's marks."
     ),
-    new_code_cell("stats.regression_display(statistics.regressions)"),
+    new_code_cell(
+        "statistics = result.statistics  # or stats.compute_statistics(steps, trials)\n"
+        "statistics.correlation_matrix.round(3)"
+    ),
+    new_code_cell("statistics.table1"),
+    new_markdown_cell("## Table 2: OLS beside the mixed models (animal as random intercept)"),
+    new_code_cell("statistics.table2"),
     new_markdown_cell("## The overlay: which birds run where the BSLIP has a periodic solution"),
     new_code_cell(
-        "overlay = pd.read_csv(out / 'overlay.csv')\n"
+        "overlay = pd.read_csv(RESULTS / 'overlay.csv')\n"
         'print(f"{overlay.inside.mean():.0%} of accepted trials inside the periodic domain")\n'
-        "overlay"
+        "overlay[['trial_id', 'animal_id', 'k_hat', 'phi0_deg', 'gr', 'inside', 'psi_measured', 'psi_model', 'margin_nearest_edge']]"
     ),
     new_code_cell(
-        "from IPython.display import Image\nImage(filename=str(out / 'figures' / 'overlay.png'))"
+        "from IPython.display import Image\nImage(filename=str(RESULTS / 'figures' / 'overlay.png'))"
     ),
 ]
 

@@ -137,7 +137,7 @@ def run_batch(
     settings : Settings
     map_path : path-like, optional
         A saved fixed-aperture map (``groundrun map --out``) for the overlay's
-        background; without one the slice at the birds' median GR is computed.
+        background; without one each GR band's slice is computed (see :mod:`pipeline.workflow.overlay`).
     check_figures : bool
         Also draw one check figure per trial.
     backend, workers, scheduler
