@@ -5,7 +5,7 @@ Usage: .venv/bin/python notebooks/_build_notebooks.py [NAME ...]
 Each notebook is executed top to bottom from this folder, as a reader would run it,
 and stored with its outputs so that it reads on a code host without running.
 The stored outputs are deterministic: every random draw is seeded, cells carry no
-timing metadata, and stderr (warnings, first-run compile notices) is not stored.
+timing metadata, cell ids are their positions, and stderr (warnings, first-run compile notices) is not stored.
 tests/test_notebooks.py re-executes them and compares the outputs with these.
 """
 
@@ -50,6 +50,8 @@ def clean_outputs(notebook):
 
 
 def write(name, cells):
+    for index, cell in enumerate(cells):
+        cell["id"] = f"cell-{index:02d}"  # nbformat draws random ids: keep diffs quiet
     notebook = new_notebook(
         cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3"}}
     )
