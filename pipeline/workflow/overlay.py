@@ -564,6 +564,7 @@ def overlay_figure(
             mesh,
             ax=list(map_axes[: len(panels)]),
             label="leg compression ψ of the periodic solution",
+            aspect=40,
         )
     draw_psi_comparison(psi_ax, points, markers=markers)
     drawn = pd.concat([p.points for p in panels]) if panels else points.assign(drawn_as="")
