@@ -231,3 +231,24 @@ def test_slice_cells_hold_their_nearest_node_and_nothing_beyond_the_grid():
         True,
     ]
     assert not grid.periodic_at(7.5, 60.0)[0] and not grid.periodic_at(4.0, 58.0)[0]
+
+
+def test_overlay_figure_without_a_drawable_bird_says_so(tmp_path):
+    points = overlay.overlay_points(
+        pd.DataFrame(
+            {
+                "trial_id": ["t"],
+                "animal_id": ["A"],
+                "k_hat": [np.nan],
+                "phi0_deg": [65.0],
+                "gr": [1.5],
+                "psi": [1.3],
+            }
+        )
+    )
+    panels = overlay.overlay_panels(points, lambda gr, band: pytest.fail("no slice is needed"))
+    assert panels == []
+    fig = overlay.overlay_figure(panels, points, None)
+    assert "1 without usable parameters not drawn" in fig.get_suptitle()
+    out = overlay.overlay_figure(panels, points, tmp_path / "overlay.png")
+    assert out.stat().st_size > 5_000
