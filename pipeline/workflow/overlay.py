@@ -13,14 +13,19 @@ computed with the same solver on a grid that holds every bird's own (k̂, φ0) a
 node (or taken from a saved map, projected onto (k̂, φ0, GR), when one is given).
 Where the panel's slice and a bird's own verdict still differ (a bird near an edge
 of the domain, whose GR is not its band's), the bird is drawn with a marker of its
-own that says so (:data:`DRAWN_AS`), never as plainly inside or outside.
+own that says so (:data:`DRAWN_AS`), never as plainly inside or outside, and the
+edge of the periodic domain at its own GR is drawn over the panel, dashed.
+
+The figure is drawn by one function per layer (:func:`draw_background`,
+:func:`draw_own_slice_outlines`, :func:`draw_birds`, :func:`draw_psi_comparison`,
+:func:`draw_legend`), so that a further layer is one more call in :func:`overlay_figure`.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -297,12 +302,16 @@ class OverlayPanel:
     points : DataFrame
         The band's rows of :func:`overlay_points`, plus ``background_periodic`` (the
         drawn cell under the bird is periodic) and ``drawn_as`` (a key of :data:`DRAWN_AS`).
+    own_slices : dict of str to MapSlice
+        For each bird whose own verdict differs from the background under it (by
+        ``trial_id``): the slice at its own GR, drawn as an outline.
     """
 
     gr_low: float
     gr_high: float
     background: MapSlice
     points: pd.DataFrame
+    own_slices: dict = field(default_factory=dict)
 
 
 def gr_bands(gr, *, width: float = GR_BAND_WIDTH) -> np.ndarray:
@@ -345,7 +354,9 @@ def overlay_panels(
         From :func:`overlay_points`.
     slice_at_gr : callable
         ``slice_at_gr(gr, band_points) -> MapSlice``: the background at one GR (for
-        example :func:`solver_slice` or a saved map's :func:`map_slice_from_saved`).
+        example :func:`solver_slice` or a saved map's :func:`map_slice_from_saved`). It is
+        called once per band, and once more at the own GR of each bird whose verdict
+        differs from its band's slice under it (``OverlayPanel.own_slices``).
     width : float
         Band width in GR.
 
@@ -368,7 +379,12 @@ def overlay_panels(
         behind = background.periodic_at(rows["k_hat"], rows["phi0_deg"])
         rows["background_periodic"] = behind
         rows["drawn_as"] = drawn_as(rows["inside"], behind)
-        panels.append(OverlayPanel(index * width, (index + 1) * width, background, rows))
+        differing = rows[rows["inside"].astype(bool) != behind]
+        own = {
+            str(row.trial_id): slice_at_gr(float(row.gr), differing.loc[[i]])
+            for i, row in zip(differing.index, differing.itertuples())
+        }
+        panels.append(OverlayPanel(index * width, (index + 1) * width, background, rows, own))
     return panels
 
 
@@ -436,6 +452,21 @@ def draw_birds(ax, panel_points: pd.DataFrame, *, markers: dict[str, str]) -> No
         collection.set_label(f"_{animal}: {kind}")
 
 
+#: The outline of a near-edge bird's own slice (:func:`draw_own_slice_outlines`).
+OWN_SLICE_OUTLINE = {"colors": "#ff00ff", "linestyles": "--", "linewidths": 1.4}
+
+
+def draw_own_slice_outlines(ax, own_slices: dict) -> None:
+    """The edge of the periodic domain at each near-edge bird's own GR (dashed), over the panel."""
+    for trial_id, own in own_slices.items():
+        if own.psi.shape[0] < 2 or own.psi.shape[1] < 2 or own.periodic.all() or not own.periodic.any():  # fmt: skip
+            continue
+        contour = ax.contour(
+            own.phi0_deg, own.k_hat, own.periodic.astype(float), levels=[0.5], **OWN_SLICE_OUTLINE
+        )
+        contour.set_gid(f"own_slice:{trial_id}")
+
+
 def draw_psi_comparison(ax, points: pd.DataFrame, *, markers: dict[str, str]) -> None:
     """Model ψ at each inside bird's own (k̂, φ0, GR) against its measured ψ."""
     inside = points[points["inside"].astype(bool)]
@@ -501,6 +532,17 @@ def draw_legend(ax, points_drawn: pd.DataFrame, *, markers: dict[str, str]):
                 label=f"animal {animal}",
             )
         )
+    if (points_drawn["drawn_as"].isin(["inside_not_in_slice", "outside_in_slice"])).any():
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color=OWN_SLICE_OUTLINE["colors"],
+                ls=OWN_SLICE_OUTLINE["linestyles"],
+                lw=OWN_SLICE_OUTLINE["linewidths"],
+                label="edge of the periodic domain at that bird's own GR",
+            )
+        )
     ax.set_axis_off()
     return ax.legend(handles=handles, loc="upper left", fontsize=8, frameon=False)
 
@@ -510,7 +552,8 @@ def overlay_figure(
 ):
     """Fig. 4B: one panel per GR band (its slice's ψ, its birds), model vs measured ψ, a legend.
 
-    Each panel is drawn by :func:`draw_background` and :func:`draw_birds`; the ψ
+    Each panel is drawn by :func:`draw_background`, :func:`draw_own_slice_outlines` and
+    :func:`draw_birds`; the ψ
     comparison by :func:`draw_psi_comparison`, the legend by :func:`draw_legend`.
 
     Parameters
@@ -549,6 +592,7 @@ def overlay_figure(
     mesh = None
     for ax, panel in zip(map_axes, panels):
         mesh = draw_background(ax, panel.background, norm=norm)
+        draw_own_slice_outlines(ax, panel.own_slices)
         draw_birds(ax, panel.points, markers=markers)
         ax.set_title(
             f"GR {panel.gr_low:.2f}–{panel.gr_high:.2f}: slice at GR = {panel.background.gr:.2f}\n"

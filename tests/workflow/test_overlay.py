@@ -195,13 +195,13 @@ def test_overlay_legend_colours_are_the_markers_colours_and_off_the_psi_colormap
         plt.close(fig)
 
 
-def test_bird_whose_own_verdict_differs_from_its_panel_gets_the_near_edge_marker():
-    nothing = overlay.MapSlice(
-        np.array([4.0, 6.0]), np.array([60.0, 70.0]), 1.5, np.full((2, 2), np.nan), "test"
-    )
-    everything = overlay.MapSlice(
-        np.array([4.0, 6.0]), np.array([60.0, 70.0]), 1.5, np.full((2, 2), 1.3), "test"
-    )
+def test_bird_whose_own_verdict_differs_from_its_panel_gets_the_near_edge_marker_and_outline():
+    import matplotlib.pyplot as plt
+
+    axes = (np.array([4.0, 5.0, 6.0]), np.array([60.0, 65.0, 70.0]))
+    nothing = overlay.MapSlice(*axes, 1.5, np.full((3, 3), np.nan), "test")
+    everything = overlay.MapSlice(*axes, 1.5, np.full((3, 3), 1.3), "test")
+    corner = overlay.MapSlice(*axes, 1.3, np.where(np.eye(3, dtype=bool), 1.3, np.nan), "test")
     points = pd.DataFrame(
         {
             "trial_id": ["a", "b", "c"],
@@ -210,12 +210,35 @@ def test_bird_whose_own_verdict_differs_from_its_panel_gets_the_near_edge_marker
             "phi0_deg": [65.0, 65.0, 65.0],
             "gr": [1.3, 1.4, 1.8],
             "inside": [True, False, False],
+            "psi_measured": [1.3, 1.3, 1.3],
+            "psi_model": [1.31, np.nan, np.nan],
         }
     )
-    slices = {1: nothing, 2: everything}
-    panels = overlay.overlay_panels(points, lambda gr, band: slices[1 if gr < 1.5 else 2])
+    asked = []
+
+    def slice_at_gr(gr, band):
+        asked.append((gr, list(band["trial_id"])))
+        if list(band["trial_id"]) == ["a"]:
+            return corner  # bird a's own GR: periodic under it
+        return nothing if gr < 1.5 else everything
+
+    panels = overlay.overlay_panels(points, slice_at_gr)
     drawn = pd.concat([p.points for p in panels]).set_index("trial_id")["drawn_as"]
     assert drawn.to_dict() == {"a": "inside_not_in_slice", "b": "outside", "c": "outside_in_slice"}
+    # each differing bird's own slice is computed at its own GR
+    assert (1.3, ["a"]) in asked and (1.8, ["c"]) in asked
+    assert set(panels[0].own_slices) == {"a"} and set(panels[1].own_slices) == {"c"}
+    fig = overlay.overlay_figure(panels, points, None)
+    try:
+        outlines = {c.get_gid() for ax in fig.axes for c in ax.collections if c.get_gid()}
+        # c's own slice is periodic everywhere: no edge to draw; a's has one
+        assert "own_slice:a" in outlines and "own_slice:c" not in outlines
+        legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)
+        assert "edge of the periodic domain at that bird's own GR" in {
+            t.get_text() for t in legend.texts
+        }
+    finally:
+        plt.close(fig)
 
 
 def test_slice_cells_hold_their_nearest_node_and_nothing_beyond_the_grid():
@@ -250,5 +273,8 @@ def test_overlay_figure_without_a_drawable_bird_says_so(tmp_path):
     assert panels == []
     fig = overlay.overlay_figure(panels, points, None)
     assert "1 without usable parameters not drawn" in fig.get_suptitle()
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
     out = overlay.overlay_figure(panels, points, tmp_path / "overlay.png")
     assert out.stat().st_size > 5_000
