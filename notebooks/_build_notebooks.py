@@ -49,19 +49,17 @@ def clean_outputs(notebook):
     return notebook
 
 
-def write(name, cells):
+def write(name, cells, wanted=()):
     for index, cell in enumerate(cells):
         cell["id"] = f"cell-{index:02d}"  # nbformat draws random ids: keep diffs quiet
     notebook = new_notebook(
         cells=cells, metadata={"kernelspec": {"name": "python3", "display_name": "Python 3"}}
     )
-    if WANTED and name not in WANTED:
+    if wanted and name not in wanted:
         return
     nbformat.write(execute(notebook), HERE / name)
     print(f"wrote {name} with its outputs")
 
-
-WANTED = set(sys.argv[1:])
 
 
 SOLVER = [
@@ -265,6 +263,8 @@ RESULTS = [
     ),
 ]
 
-write("01_one_trial.ipynb", ONE_TRIAL)
-write("02_statistics_and_overlay.ipynb", RESULTS)
-write("03_solver.ipynb", SOLVER)
+if __name__ == "__main__":  # tests import execute() from here without writing anything
+    wanted = set(sys.argv[1:])
+    write("01_one_trial.ipynb", ONE_TRIAL, wanted)
+    write("02_statistics_and_overlay.ipynb", RESULTS, wanted)
+    write("03_solver.ipynb", SOLVER, wanted)
