@@ -401,16 +401,26 @@ def solver_slice_axes(points: pd.DataFrame, *, n: int = 25) -> tuple[np.ndarray,
     )
 
 
-def solver_slice(gr: float, band_points: pd.DataFrame, *, k_hat, phi0_deg) -> MapSlice:
+#: Most birds of a band whose (k̂, φ0) become grid nodes of its slice (the grid grows as
+#: their square; beyond this the band's slice keeps its own grid).
+MAX_BIRD_NODES = 40
+
+
+def solver_slice(
+    gr: float, band_points: pd.DataFrame, *, k_hat, phi0_deg, max_bird_nodes: int = MAX_BIRD_NODES
+) -> MapSlice:
     """A band's background computed here: the slice at ``gr`` on the given axes plus the band's birds.
 
-    Each bird's own (k̂, φ0) is added to the axes as a node, so that the cell drawn
-    under it is the solver's verdict at exactly its (k̂, φ0) (at the band's GR).
+    Each bird's own (k̂, φ0) is added to the axes as a node (for up to
+    ``max_bird_nodes`` birds), so that the cell drawn under it is the solver's verdict
+    at exactly its (k̂, φ0) at the band's GR; a band of one bird is then drawn exactly
+    as its own test.
     """
-    k_axis = np.union1d(np.asarray(k_hat, dtype=float), band_points["k_hat"].to_numpy(dtype=float))
-    phi_axis = np.union1d(
-        np.asarray(phi0_deg, dtype=float), band_points["phi0_deg"].to_numpy(dtype=float)
-    )
+    k_axis = np.asarray(k_hat, dtype=float)
+    phi_axis = np.asarray(phi0_deg, dtype=float)
+    if len(band_points) <= max_bird_nodes:
+        k_axis = np.union1d(k_axis, band_points["k_hat"].to_numpy(dtype=float))
+        phi_axis = np.union1d(phi_axis, band_points["phi0_deg"].to_numpy(dtype=float))
     return map_slice_at_gr(gr, k_hat=k_axis, phi0_deg=phi_axis)
 
 
@@ -439,17 +449,15 @@ def draw_birds(ax, panel_points: pd.DataFrame, *, markers: dict[str, str]) -> No
     for (animal, kind), group in panel_points.groupby(
         [panel_points["animal_id"].astype(str), "drawn_as"], sort=True
     ):
-        collection = ax.scatter(
-            group["phi0_deg"],
-            group["k_hat"],
-            marker=markers[animal],
-            s=70,
-            linewidths=1.3,
-            zorder=3,
-            **DRAWN_STYLE[kind],
-        )
-        collection.set_gid(kind)
+        collection = _scatter_birds(ax, group["phi0_deg"], group["k_hat"], markers[animal], kind)
         collection.set_label(f"_{animal}: {kind}")
+
+
+def _scatter_birds(ax, x, y, marker: str, kind: str, *, size: float = 70):
+    # every bird marker is drawn here, so its colours are always DRAWN_STYLE's (and the legend's)
+    collection = ax.scatter(x, y, marker=marker, s=size, linewidths=1.3, zorder=3, **DRAWN_STYLE[kind])  # fmt: skip
+    collection.set_gid(kind)
+    return collection
 
 
 #: The outline of a near-edge bird's own slice (:func:`draw_own_slice_outlines`).
@@ -471,16 +479,7 @@ def draw_psi_comparison(ax, points: pd.DataFrame, *, markers: dict[str, str]) ->
     """Model ψ at each inside bird's own (k̂, φ0, GR) against its measured ψ."""
     inside = points[points["inside"].astype(bool)]
     for animal, group in inside.groupby(inside["animal_id"].astype(str), sort=True):
-        collection = ax.scatter(
-            group["psi_measured"],
-            group["psi_model"],
-            marker=markers[animal],
-            s=50,
-            linewidths=1.0,
-            zorder=3,
-            **DRAWN_STYLE["inside"],
-        )
-        collection.set_gid("inside")
+        _scatter_birds(ax, group["psi_measured"], group["psi_model"], markers[animal], "inside", size=50)  # fmt: skip
     values = np.concatenate(
         [inside["psi_measured"].to_numpy(dtype=float), inside["psi_model"].to_numpy(dtype=float)]
     )

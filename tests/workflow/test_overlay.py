@@ -278,3 +278,13 @@ def test_overlay_figure_without_a_drawable_bird_says_so(tmp_path):
     plt.close(fig)
     out = overlay.overlay_figure(panels, points, tmp_path / "overlay.png")
     assert out.stat().st_size > 5_000
+
+
+def test_solver_slice_holds_each_bird_of_a_small_band_as_a_node():
+    band = pd.DataFrame({"k_hat": [5.03, 6.16], "phi0_deg": [66.1, 72.8]})
+    grid = overlay.solver_slice(1.77, band, k_hat=[4.0, 7.0], phi0_deg=[60.0, 75.0])
+    assert set(band["k_hat"]) <= set(grid.k_hat) and set(band["phi0_deg"]) <= set(grid.phi0_deg)
+    bare = overlay.solver_slice(
+        1.77, band, k_hat=[4.0, 7.0], phi0_deg=[60.0, 75.0], max_bird_nodes=1
+    )
+    assert bare.k_hat.tolist() == [4.0, 7.0]
