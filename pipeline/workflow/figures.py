@@ -4,7 +4,10 @@
   touch-downs and take-offs; kinematic and fused CoM; virtual-leg length and the
   force–length loop of each stance (the paper's Fig. 2C); leg and aperture angles
   over the last 80 ms before the second touch-down with the detected plateau onset
-  (Fig. 2B, 2D);
+  (Fig. 2B, 2D), unwrapped (:func:`unwrapped_degrees`). Each panel is drawn by one
+  function (``draw_forces``, ``draw_com``, ``draw_force_length``, ``draw_angles``) on a
+  :class:`Panel` whose legend, of every labelled line, sits in a strip below it, so
+  that no legend covers data and a further layer is one more labelled call;
 - per batch (:func:`grf_summary_figure`): vertical and fore–aft GRF normalized to
   stance duration, mean ± s.d. over every stance (Fig. 2A).
 
