@@ -244,36 +244,57 @@ def _correct(problem, u_pred, t, tol, max_iter):
     return None, "corrector did not converge"
 
 
-def _flight_margin(problem, u, kinds, states):
-    """l̂ − l̂0 of the single-support leg at touch-down (< 0 on a grounded-running orbit).
+def event_tests(J, kinds, states, *, k_hat, x_rel_hat, y_hat, min_psi) -> dict:
+    """The event test functions (:data:`TEST_NAMES`) at a fixed point.
 
-    From the LTP the single-support leg lengthens until touch-down (and, by symmetry, it
-    shortens from take-off to the LTP), so its longest length in single support is at the
-    phase's end; it reaches l̂0 where touch-down and take-off coincide and a flight phase
-    begins. A lift-off inside single support (the leg's length not monotone) changes the
-    event sequence instead and ends the branch there (to ``ds_min``).
+    Parameters
+    ----------
+    J : ndarray, shape (2, 2)
+        DP at the fixed point.
+    kinds, states : sequence
+        The step's event kinds and event states (as :func:`pipeline.bslip.poincare.map_raw`).
+    k_hat, x_rel_hat, y_hat, min_psi : float
+        Stiffness, the fixed point at the LTP and condition I's bound on ψ.
+
+    Returns
+    -------
+    dict
+        Test name -> value; each changes sign at its event (NaN where undefined:
+        ``neimark_sacker`` for real eigenvalues, the touch-down tests without a touch-down).
+
+    Notes
+    -----
+    ``flight_onset`` is l̂ − l̂0 of the single-support leg at touch-down (< 0 on a
+    grounded-running orbit): from the LTP that leg lengthens until touch-down (and, by
+    symmetry, shortens from take-off to the LTP), so its longest length in single support is
+    at the phase's end; it reaches l̂0 where touch-down and take-off coincide and a flight
+    phase begins. A lift-off inside single support (the leg's length not monotone) changes
+    the event sequence instead.
     """
-    if not kinds or kinds[0] != C.EV_TOUCHDOWN:
-        return math.nan
-    k = problem.params(u)["k_hat"]
-    return float(math.hypot(states[0][0], states[0][1]) - k)
-
-
-def _point(problem, u, kinds, states, J):
-    lam = eigenvalues_2x2(J)
     tr_ = float(J[0, 0] + J[1, 1])
     det = float(J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0])
     complex_pair = tr_ * tr_ / 4.0 - det < 0.0
-    d = problem.params(u)
-    tests = {
+    touchdown = bool(len(kinds)) and kinds[0] == C.EV_TOUCHDOWN
+    return {
         "fold": det - tr_ + 1.0,
         "period_doubling": det + tr_ + 1.0,
         "neimark_sacker": det - 1.0 if complex_pair else math.nan,
         "spiral_node": tr_ * tr_ / 4.0 - det,
-        "flight_onset": _flight_margin(problem, u, kinds, states),
-        "touchdown_apex": float(states[0][3]) if kinds and kinds[0] == C.EV_TOUCHDOWN else math.nan,
-        "psi_limit": d["k_hat"] - math.hypot(u[0], u[1]) - problem.min_psi,
+        "flight_onset": float(math.hypot(states[0][0], states[0][1]) - k_hat)
+        if touchdown
+        else math.nan,
+        "touchdown_apex": float(states[0][3]) if touchdown else math.nan,
+        "psi_limit": k_hat - math.hypot(x_rel_hat, y_hat) - min_psi,
     }
+
+
+def _point(problem, u, kinds, states, J):
+    lam = eigenvalues_2x2(J)
+    d = problem.params(u)
+    tests = event_tests(
+        J, kinds, states, k_hat=d["k_hat"], x_rel_hat=float(u[0]), y_hat=float(u[1]),
+        min_psi=problem.min_psi,
+    )  # fmt: skip
     value = math.degrees(u[-1]) if problem.parameter == "angle" else float(u[-1])
     return BranchPoint(
         x_rel_hat=float(u[0]), y_hat=float(u[1]), value=value, eigenvalues=lam,

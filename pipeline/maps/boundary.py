@@ -140,10 +140,12 @@ def _trace_line(fixed, starts, energy_hat, parameter, bounds, ds_max, gr=None, p
                 continue
             branches.append(b)
             for e in b.events:
-                rows.append((e.kind, e.value, e.y_hat, b.end, e.energy_hat))
+                rows.append((e.kind, e.value, e.y_hat, b.end, e.energy_hat, e.x_rel_hat))
             if b.end.startswith("map_failure") or b.end.startswith("start"):
                 last = b.points[-1]
-                rows.append(("branch_end", last.value, last.y_hat, b.end, last.energy_hat))
+                rows.append(
+                    ("branch_end", last.value, last.y_hat, b.end, last.energy_hat, last.x_rel_hat)
+                )
     return branches, rows
 
 
@@ -217,10 +219,10 @@ def trace_slice(
     rows = []
     for (fixed, _, _, parameter, _, _, _, _), r in zip(tasks, results):
         if parameter == "angle":
-            rows += [(kind, fixed, v, y, "k", detail, e) for kind, v, y, detail, e in r]
+            rows += [(kind, fixed, v, y, "k", detail, e, x) for kind, v, y, detail, e, x in r]
         else:
-            rows += [(kind, v, fixed, y, "phi0", detail, e) for kind, v, y, detail, e in r]
-    columns = ["kind", "k_hat", "phi0_deg", "y_hat", "line", "detail", "energy_hat"]
+            rows += [(kind, v, fixed, y, "phi0", detail, e, x) for kind, v, y, detail, e, x in r]
+    columns = ["kind", "k_hat", "phi0_deg", "y_hat", "line", "detail", "energy_hat", "x_rel_hat"]
     points = pd.DataFrame(rows, columns=columns)
     # an event reached from two starts on the same branch is one point
     key = points[["k_hat", "phi0_deg", "y_hat"]].round(7).astype(str).agg("|".join, axis=1)
