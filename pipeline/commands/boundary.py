@@ -8,8 +8,9 @@ import json
 from pipeline.settings import Settings
 
 HELP = (
-    "trace the boundaries of the fixed-aperture periodic domain (folds, stability changes, "
-    "flight onset, touch-down limits) on a (k_hat, phi0) slice at fixed energy or GR; CSV + PNG/SVG"
+    "trace the boundaries of the periodic domain (folds, stability changes, flight onset, "
+    "touch-down limits) on a (k_hat, phi0) slice at fixed energy or GR: located on the grid lines, "
+    "then continued as curves in both parameters; CSV + PNG/SVG"
 )
 
 
@@ -39,12 +40,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers", type=int, default=1, help="processes for the grid lines (default 1)"
     )
     parser.add_argument(
+        "--no-curves",
+        action="store_true",
+        help="only the events located along the grid lines: skip the two-parameter continuation "
+        "of each event into a curve (<stem>_curves.csv)",
+    )
+    parser.add_argument(
         "--json", action="store_true", help="print the grid checks as one JSON object"
     )
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
-    """Trace the slice, write ``boundaries_E<energy>.csv/.png/.svg``, print the grid checks."""
+    """Trace the slice, write ``boundaries_E<energy>.csv/.png/.svg`` (+ ``_curves.csv``), print the checks."""
     from pipeline.errors import UsageError
     from pipeline.maps.boundary import coverage, trace_slice, write_boundaries
     from pipeline.maps.periodic import options_from_settings
@@ -66,7 +73,22 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         policy=args.policy,
         options=options_from_settings(settings), workers=args.workers,
     )  # fmt: skip
-    paths = write_boundaries(sb, args.out)
+    traced = None
+    curve_report = None
+    if not args.no_curves:
+        from pipeline.maps.curves import curve_checks, curves_table, trace_curves
+
+        result = trace_curves(sb, workers=args.workers)
+        traced = curves_table(
+            result["curves"], policy=args.policy, energy_hat=args.energy, gr=args.gr
+        )
+        curve_report = {
+            "curves": len(result["curves"]),
+            "curves_by_kind": {k: int(v) for k, v in traced.groupby("kind")["curve"].nunique().items()},
+            "failed_seeds": len(result["failed_seeds"]),
+            **curve_checks(sb, result["curves"]),
+        }  # fmt: skip
+    paths = write_boundaries(sb, args.out, curves=traced)
     checks = coverage(sb)
     record = {
         "energy_hat": args.energy,
@@ -75,6 +97,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         "n": args.n,
         "points_by_kind": {k: int(v) for k, v in sb.points["kind"].value_counts().items()},
         **checks,
+        "traced_curves": curve_report,
         "files": [str(p) for p in paths],
     }
     if args.json:
@@ -92,6 +115,21 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         f"traced points between cells of different status: "
         f"{checks['traced_points_separating']} of {checks['traced_points']}"
     )
+    if curve_report is not None:
+        c = curve_report
+        by_kind = ", ".join(f"{k} {v}" for k, v in c["curves_by_kind"].items())
+        print(f"continued {c['curves']} curves in (k_hat, angle) ({by_kind}); {c['points']} points")
+        print(
+            f"  within one cell of a grid cell whose label changes: "
+            f"{c['points_near_grid_boundary']} of {c['points']} "
+            f"({c['points_lower_fixed_point']} on a lower fixed point, not in the grid's labels)"
+        )
+        print(
+            f"  grid-line crossings matching the line's located event: {c['crossings_matched']} "
+            f"of {c['crossings']} (max distance {c['crossing_error_cells']['max']:.2g} cell)"
+        )
+        if c["failed_seeds"]:
+            print(f"  {c['failed_seeds']} located events did not start a curve")
     for path in paths:
         print(f"wrote {path}")
     return 0

@@ -37,7 +37,7 @@ from pipeline.bslip import ltp_speed
 from pipeline.bslip.continuation import continue_branch
 from pipeline.fileio import atomic_path
 from pipeline.maps.periodic import search_points
-from pipeline.maps.plots import STABILITY_STYLE
+from pipeline.maps.plots import BOUNDARY_STYLE, STABILITY_STYLE, draw_boundary_curves
 from pipeline.maps.slice import periodic_at_points
 
 #: The located boundary kinds (continuation events, plus where a branch stops being defined).
@@ -52,17 +52,8 @@ KINDS = (
     "sequence_change",
     "branch_end",
 )
-STYLE = {
-    "fold": ("#000000", "fold (two fixed points meet)"),
-    "neimark_sacker": ("#1a9850", "|λ| = 1 (spiral stability change)"),
-    "period_doubling": ("#984ea3", "λ = −1"),
-    "spiral_node": ("#ff7f00", "spiral ↔ node"),
-    "flight_onset": ("#e41a1c", "flight onset"),
-    "touchdown_apex": ("#377eb8", "touch-down at the CoM apex"),
-    "psi_limit": ("#a65628", "ψ = 1"),
-    "sequence_change": ("#999999", "event sequence changes"),
-    "branch_end": ("#f781bf", "map undefined (branch end)"),
-}
+#: Colour and label of each kind (:data:`pipeline.maps.plots.BOUNDARY_STYLE`).
+STYLE = BOUNDARY_STYLE
 
 
 @dataclass
@@ -347,8 +338,13 @@ def coverage(sb: SliceBoundaries) -> dict:
     }
 
 
-def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | None = None) -> list[Path]:  # fmt: skip
-    """Write the traced curves as CSV and drawn over the slice's grid map as PNG and SVG."""
+def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | None = None, curves: pd.DataFrame | None = None) -> list[Path]:  # fmt: skip
+    """Write the located boundary points as CSV and drawn over the slice's grid map as PNG and SVG.
+
+    With ``curves`` (the two-parameter curves, :func:`pipeline.maps.curves.curves_table`) these
+    are written as ``<stem>_curves.csv`` and drawn as the lines, the one-parameter points as
+    markers on the grid lines; without, the points chained line by line are the lines.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -360,12 +356,18 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
         stem = f"boundaries_GR{sb.gr:g}" if sb.gr is not None else f"boundaries_E{sb.energy_hat:g}"
         if sb.policy != "aperture":
             stem += "_attack"
-    curves = sb.curves()
+    chained = sb.curves()
+    traced = curves
     written = []
     csv_path = out_dir / f"{stem}.csv"
     with atomic_path(csv_path) as tmp:
-        curves.to_csv(tmp, index=False)
+        chained.to_csv(tmp, index=False)
     written.append(csv_path)
+    if traced is not None:
+        curves_path = out_dir / f"{stem}_curves.csv"
+        with atomic_path(curves_path) as tmp:
+            traced.to_csv(tmp, index=False)
+        written.append(curves_path)
     fig, ax = plt.subplots(figsize=(7.5, 5.5))
     status = np.asarray(sb.grid["status"])
     stab = np.asarray(sb.grid["stability"])
@@ -376,21 +378,28 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
             ax.scatter(kk[m], pp[m], s=14, c=colour, marker="s", alpha=0.45, label=f"grid: {label}")
     m = status != "ok"
     ax.scatter(kk[m], pp[m], s=6, c="#dddddd", marker="s", label="grid: no fixed point")
+    if traced is not None:
+        draw_boundary_curves(ax, traced, x="k_hat", y=sb.angle_column)
     for kind in KINDS:
-        sel = curves[curves["kind"] == kind]
+        sel = chained[chained["kind"] == kind]
         if sel.empty:
             continue
         colour, label = STYLE[kind]
         first = True
         for _, c in sel.groupby("curve"):
-            ax.plot(c["k_hat"], c[sb.angle_column], "-", color=colour, lw=1.2, marker=".", ms=3,
-                    label=label if first else None)  # fmt: skip
+            if traced is not None:
+                ax.plot(c["k_hat"], c[sb.angle_column], ".", color=colour, ms=3,
+                        label=f"{label}: on the grid lines" if first else None)  # fmt: skip
+            else:
+                ax.plot(c["k_hat"], c[sb.angle_column], "-", color=colour, lw=1.2, marker=".",
+                        ms=3, label=label if first else None)  # fmt: skip
             first = False
     ax.set_xlabel("k̂ (dimensionless stiffness)")
     ax.set_ylabel("φ0 (deg)" if sb.policy == "aperture" else "α0 (deg)")
     where = f"GR = {sb.gr:.4g}" if sb.gr is not None else f"Ê = {sb.energy_hat:.4g}"
     policy = "fixed aperture" if sb.policy == "aperture" else "fixed attack"
-    ax.set_title(f"Periodic domain boundaries ({policy}), {where} (traced) over the grid")
+    how = "traced in two parameters" if traced is not None else "traced along the grid lines"
+    ax.set_title(f"Periodic domain boundaries ({policy}), {where} ({how}) over the grid")
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     for ext in ("png", "svg"):

@@ -34,6 +34,8 @@ import pandas as pd
 from pipeline.bslip.event_curves import CONTINUABLE, EventCurve, curve_crossings, trace_event_curve
 from pipeline.errors import DataError
 from pipeline.fileio import atomic_path
+from pipeline.maps.boundary import grid_changes
+from pipeline.maps.periodic import search_points
 from pipeline.schemas import load_schema, schema_problems
 
 #: Columns of the curves table, in order (the angle column is ``phi0_deg`` or ``alpha0_deg``).
@@ -140,6 +142,9 @@ def trace_curves(sb, *, kinds=None, ds_max: float = 0.01, workers: int = 1) -> d
     tasks = []
     for kind in kinds:
         sel = sb.points[sb.points["kind"] == kind].sort_values(["k_hat", angle_col], kind="stable")
+        # a one-parameter branch may end just past the rectangle: not a seed inside it
+        inside = sel["k_hat"].between(*info[3]) & sel[angle_col].between(*info[4])
+        sel = sel[inside]
         columns = ["k_hat", angle_col, "y_hat", "x_rel_hat", "energy_hat"]
         seeds = [tuple(map(float, row)) for row in sel[columns].to_numpy()]
         if seeds:
@@ -258,8 +263,6 @@ def curve_checks(sb, curves) -> dict:
         ``crossing_error_cells`` (median and max distance to it along the line) and
         ``crossings_unsolved`` (the exact solve on the line failed).
     """
-    from pipeline.maps.boundary import grid_changes
-
     changed = grid_changes(sb.grid)
     cells = np.argwhere(changed)
     dk = float(np.diff(sb.k_axis).mean())
@@ -322,8 +325,6 @@ def curve_checks(sb, curves) -> dict:
 
 def _highest_fixed_points(sb, curves):
     """The highest symmetric fixed point's ŷ* at every curve point (the grid's search, NaN: none)."""
-    from pipeline.maps.periodic import search_points
-
     if not curves:
         return []
     k = np.concatenate([c.k_hat for c in curves])
