@@ -19,7 +19,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--no-check-figures``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
+    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--curves FILE``, ``--no-check-figures``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
     parser.add_argument(
         "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -30,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--map",
         metavar="FILE",
         help="a saved map (`groundrun map --out FILE`) for the overlay's background",
+    )
+    parser.add_argument(
+        "--curves",
+        metavar="FILE",
+        help="traced boundary curves (`groundrun boundary --gr G`'s *_curves.csv) drawn on the overlay",
     )
     parser.add_argument(
         "--no-check-figures", action="store_true", help="skip the per-trial check figures"
@@ -60,6 +65,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         args.out,  # as given: an empty name is refused, not read as "."
         settings=settings,
         map_path=args.map,
+        curves_path=args.curves,
         lab=args.lab,
         check_figures=not args.no_check_figures,
         progress=not args.quiet,

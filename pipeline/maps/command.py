@@ -17,16 +17,17 @@ from typing import Any
 
 from pipeline.errors import UsageError
 from pipeline.fileio import write_json_atomic
+from pipeline.maps.curves import read_curves
 from pipeline.maps.plots import write_plots
 from pipeline.maps.summary import format_summary, summarize
 from pipeline.scan import load_scan, make_grid, run_scan
 from pipeline.scan.evaluator import EVALUATOR_ALIASES
 
-_MAP_OPTIONS = ("search", "summary_json", "plots", "attack_out", "attack_map")
+_MAP_OPTIONS = ("search", "summary_json", "plots", "curves", "attack_out", "attack_map")
 
 
 def add_map_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--search``, ``--summary-json``, ``--plots``, ``--attack-out`` and ``--attack-map``."""
+    """Add ``--search``, ``--summary-json``, ``--plots``, ``--curves``, ``--attack-out`` and ``--attack-map``."""
     group = parser.add_argument_group("periodic-solution map (evaluator 'periodic')")
     group.add_argument(
         "--search",
@@ -40,6 +41,12 @@ def add_map_arguments(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--plots", metavar="DIR", default=None, help="write Fig. 4A/4C/4D as PNG and SVG into DIR"
+    )
+    group.add_argument(
+        "--curves",
+        metavar="FILE",
+        default=None,
+        help="traced boundary curves (`groundrun boundary`'s *_curves.csv) drawn on the --plots figures",
     )
     group.add_argument(
         "--attack-out",
@@ -67,8 +74,12 @@ def settings_for_map(args: argparse.Namespace, settings: Any) -> Any:
 
     if EVALUATOR_ALIASES.get(args.evaluator, args.evaluator) != EVALUATOR_ALIASES["periodic"]:
         raise UsageError(
-            "--search/--summary-json/--plots/--attack-out/--attack-map need --evaluator periodic"
+            "--search/--summary-json/--plots/--curves/--attack-out/--attack-map need --evaluator periodic"
         )
+    if args.curves is not None:
+        if args.plots is None:
+            raise UsageError("--curves goes with --plots (the figures it draws on)")
+        read_curves(args.curves)  # a bad file fails before the scan, naming line and column
     if args.attack_out is not None and args.attack_map is not None:
         raise UsageError("give --attack-out or --attack-map, not both")
     if (args.attack_out or args.attack_map) and args.policy != "aperture":
@@ -154,7 +165,8 @@ def after_scan(
         write_json_atomic(args.summary_json, summary)
     if args.plots is not None:
         written = write_plots(
-            ds, args.plots, attack_ds=attack_ds, dpi=int(settings["maps"]["plot_dpi"])
-        )
+            ds, args.plots, attack_ds=attack_ds, dpi=int(settings["maps"]["plot_dpi"]),
+            curves=None if args.curves is None else read_curves(args.curves),
+        )  # fmt: skip
         if not args.quiet:
             print(f"groundrun map: {len(written)} plot files -> {args.plots}", file=sys.stderr)

@@ -224,7 +224,10 @@ def read_curves(path: str | Path) -> pd.DataFrame:
     if not path.is_file():
         raise DataError(path, "not found (write it with `groundrun boundary ... --out DIR`)")
     try:
-        table = pd.read_csv(path, keep_default_na=False, na_values=[""])
+        text_columns = ("policy", "kind", "turning", "status_first", "status_last")
+        table = pd.read_csv(
+            path, keep_default_na=False, na_values=[""], dtype=dict.fromkeys(text_columns, str)
+        )
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
         raise DataError(path, f"not a CSV table: {str(exc).splitlines()[0]}") from None
     schema = load_schema(SCHEMA)

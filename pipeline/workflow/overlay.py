@@ -22,6 +22,7 @@ import pandas as pd
 from pipeline.errors import DataError
 from pipeline.fileio import atomic_path
 from pipeline.maps.boundary import margins_table
+from pipeline.maps.plots import draw_boundary_curves
 from pipeline.maps.slice import periodic_at_gr, periodic_at_points
 from pipeline.scan import load_scan
 
@@ -216,11 +217,13 @@ def map_slice_from_saved(dataset, gr: float, *, gr_tolerance: float | None = Non
     )
 
 
-def overlay_figure(points: pd.DataFrame, background: MapSlice, destination) -> None:
+def overlay_figure(points: pd.DataFrame, background: MapSlice, destination, *, curves=None) -> None:
     """Fig. 4B: the periodic domain's ψ at the birds' GR with the birds' points on it (PNG).
 
     Filled markers are inside the periodic domain (a solution exists at the bird's
-    own GR), open markers outside; one marker shape per animal.
+    own GR), open markers outside; one marker shape per animal. ``curves``: traced
+    boundary curves (:func:`pipeline.maps.curves.read_curves`), the fixed-GR slice nearest
+    the background's GR drawn over it.
     """
     # matplotlib (heavy) loads only when a figure is drawn
     import matplotlib
@@ -285,6 +288,8 @@ def overlay_figure(points: pd.DataFrame, background: MapSlice, destination) -> N
             label=f"{animal} (outside)" if len(outside) else None,
         )
         ax_psi.scatter(group["psi_measured"], group["psi_model"], marker=marker, label=str(animal))
+    if curves is not None:
+        draw_boundary_curves(ax_map, curves, x="phi0_deg", y="k_hat", gr=background.gr)
     ax_map.set_xlabel("aperture angle at touch-down φ0 (°)")
     ax_map.set_ylabel("dimensionless stiffness k̂")
     share = points["inside"].mean() if len(points) else np.nan

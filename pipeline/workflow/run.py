@@ -33,6 +33,7 @@ import pandas as pd
 from pipeline import __version__
 from pipeline.errors import DataError
 from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
+from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.scan import load_scan
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
@@ -118,6 +119,7 @@ def run_batch(
     *,
     settings,
     map_path: str | os.PathLike | None = None,
+    curves_path: str | os.PathLike | None = None,
     check_figures: bool = True,
     backend: str = "pool",
     workers: int | None = None,
@@ -139,6 +141,9 @@ def run_batch(
     map_path : path-like, optional
         A saved fixed-aperture map (``groundrun map --out``) for the overlay's
         background; without one the slice at the birds' median GR is computed.
+    curves_path : path-like, optional
+        Traced boundary curves (``groundrun boundary --gr G``'s ``*_curves.csv``): the
+        fixed-GR slice nearest the overlay's GR is drawn on it.
     check_figures : bool
         Also draw one check figure per trial.
     backend, workers, scheduler
@@ -167,6 +172,7 @@ def run_batch(
     check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
     if map_path is not None:
         overlay.check_overlay_map(map_path)
+    curves = None if curves_path is None else overlay_curves(curves_path)
     processed = process_trials(
         trial_dirs,
         settings=settings,
@@ -197,7 +203,7 @@ def run_batch(
             + (f" of {map_path}" if map_path else " (computing its slice at the median GR)")
         )
         overlay_table, overlay_files = _overlay(
-            statistics.trial_table, out, map_path=map_path, progress=progress
+            statistics.trial_table, out, map_path=map_path, progress=progress, curves=curves
         )
         written += overlay_files
     stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
@@ -207,6 +213,7 @@ def run_batch(
 
     options = {
         "map": str(map_path) if map_path else None,
+        "curves": str(curves_path) if curves_path else None,
         "check_figures": check_figures,
         "backend": backend,
         "workers": workers,
@@ -229,8 +236,28 @@ def run_batch(
     )
 
 
+def overlay_curves(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a boundary-curves file for the overlay: it must hold fixed-aperture curves at fixed GR.
+
+    Raises
+    ------
+    DataError
+        Naming the file: not a curves table (line and column), or none of its curves can be
+        drawn on the overlay's (k̂, φ0) plane at one GR.
+    """
+    table = read_curves(path)
+    usable = table[(table["policy"] == "aperture") & table["slice_gr"].notna()]
+    if usable.empty:
+        raise DataError(
+            path,
+            "has no fixed-aperture curves traced at fixed GR, which the overlay draws "
+            "(write them with `groundrun boundary --gr G --out DIR`)",
+        )
+    return usable
+
+
 def _overlay(
-    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False
+    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False, curves=None
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
@@ -252,7 +279,7 @@ def _overlay(
         )
     files = [write_csv_atomic(out / "overlay.csv", points)]
     figure = out / "figures" / "overlay.png"
-    overlay.overlay_figure(points, background, figure)
+    overlay.overlay_figure(points, background, figure, curves=curves)
     files.append(figure)
     return points, files
 
