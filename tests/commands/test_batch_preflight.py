@@ -196,3 +196,32 @@ def test_a_folder_groundrun_wrote_is_updated_without_force(trials, tmp_path, cap
     capsys.readouterr()
     main(["process", str(trials), "--out", str(out), "--quiet"])
     assert "--force" not in capsys.readouterr().err
+
+
+def test_run_curves_without_fixed_gr_curves_is_refused_before_any_trial(
+    trials, tmp_path, capsys, no_processing
+):
+    import pandas as pd
+
+    from pipeline.maps.curves import TABLE_COLUMNS
+
+    row = {c: 0 for c in TABLE_COLUMNS}
+    row.update(policy="aperture", slice_energy_hat=9.7, slice_gr=float("nan"), kind="fold",
+               turning="", status_first="bounds", status_last="bounds")  # fmt: skip
+    path = tmp_path / "boundaries_E9.7_curves.csv"
+    pd.DataFrame([row]).rename(columns={"angle_deg": "phi0_deg"}).to_csv(path, index=False)
+    argv = ["run", str(trials), "--out", str(tmp_path / "out"), "--curves", str(path)]
+    assert _exit_status(argv) == 1
+    line = _one_error_line(capsys)
+    assert str(path) in line and "fixed GR" in line
+
+
+def test_run_curves_given_another_table_is_refused_naming_the_file(
+    trials, tmp_path, capsys, no_processing
+):
+    path = tmp_path / "steps.csv"
+    path.write_text("trial_id,k_hat\nt,5\n")
+    argv = ["run", str(trials), "--out", str(tmp_path / "out"), "--curves", str(path)]
+    assert _exit_status(argv) == 1
+    line = _one_error_line(capsys)
+    assert str(path) in line and "not a boundary-curves table" in line

@@ -12,9 +12,13 @@ def test_boundary_command_writes_the_files_and_reports_the_grid_checks(capsys, t
     assert main([*argv, "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["traced_points"] > 0 and d["changed_cells_near_curve"] == d["changed_cells"]
-    assert sorted(p.rsplit(".", 1)[1] for p in d["files"]) == ["csv", "png", "svg"]
-    assert main(argv) == 0
-    assert "within one cell of a traced point" in capsys.readouterr().out
+    assert sorted(p.rsplit(".", 1)[1] for p in d["files"]) == ["csv", "csv", "png", "svg"]
+    c = d["traced_curves"]
+    assert c["curves"] > 0 and c["points_near_grid_boundary"] == c["points"]
+    assert any(p.endswith("_curves.csv") for p in d["files"])
+    assert main([*argv, "--no-curves"]) == 0
+    out = capsys.readouterr().out
+    assert "within one cell of a traced point" in out and "continued" not in out
 
 
 def test_bad_grid_size_is_a_usage_error(capsys, tmp_path):

@@ -65,6 +65,35 @@ def test_slice_marks_the_known_orbit_as_periodic(tmp_path):
     assert out.stat().st_size > 10_000
 
 
+def test_overlay_figure_draws_the_traced_curves_of_the_nearest_gr_slice(tmp_path, monkeypatch):
+    from pipeline.maps import plots
+
+    drawn = {}
+
+    def spy(ax, curves, **kw):
+        drawn["gr"] = kw.get("gr")
+        drawn["axes"] = (kw.get("x"), kw.get("y"))
+        return plots.draw_boundary_curves(ax, curves, **kw)
+
+    monkeypatch.setattr(overlay, "draw_boundary_curves", spy)
+    curves = pd.DataFrame(
+        {"policy": "aperture", "slice_energy_hat": np.nan, "slice_gr": 2.0, "curve": 0,
+         "kind": "flight_onset", "point": [0, 1, 2], "k_hat": [5.0, 5.5, 6.0],
+         "phi0_deg": [60.0, 65.0, 70.0], "gr": 2.0}
+    )  # fmt: skip
+    points = pd.DataFrame(
+        {"trial_id": ["t"], "animal_id": ["A"], "k_hat": [5.3], "phi0_deg": [65.0], "inside": [True],
+         "psi_measured": [1.3], "psi_model": [1.31]}
+    )  # fmt: skip
+    background = overlay.MapSlice(
+        np.array([4.5, 6.0]), np.array([60.0, 70.0]), 2.1, np.full((2, 2), 1.3), "test"
+    )
+    out = tmp_path / "overlay.png"
+    overlay.overlay_figure(points, background, out, curves=curves)
+    assert out.stat().st_size > 10_000
+    assert drawn == {"gr": 2.1, "axes": ("phi0_deg", "k_hat")}
+
+
 def test_overlay_rows_carry_the_margin_of_safety_of_inside_points():
     from pipeline.maps.boundary import MARGIN_COLUMNS
 
