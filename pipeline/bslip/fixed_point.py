@@ -276,6 +276,7 @@ _SEARCH_SETTING_KEYS = (
     "root_tolerance",
     "root_max_iterations",
     "match_tolerance",
+    "symmetry_tolerance",
 )
 
 
@@ -705,45 +706,21 @@ def _search_status_name(code):
 
 def _search_vectors(ctx):
     """The exhaustive search's option vectors from the solver options and ``[maps]`` settings."""
-    opt, mo, ss = ctx["opt"], ctx["map_options"], ctx["search_settings"]
-    ivals = {
-        "search": S.SEARCH_EXHAUSTIVE,
-        "residual_samples": int(
-            ss["residual_samples"] if ctx["code"] == 0 else ss["residual_samples_attack"]
-        ),
-        "edge_bisections": int(ss["edge_bisections"]),
-        "root_max_iterations": int(ss["root_max_iterations"]),
-        "newton_max_iterations": int(opt["newton_max_iterations"]),
-        "seed_count": int(opt["seed_count"]),
-        "newton_all_seeds": 0,
-        "central_jacobian": int(opt["jacobian_scheme"] == "central"),
-        "max_integrator_steps": int(ctx["max_integrator_steps"]),
-        "max_events": int(mo["max_events"]),
-        "energy_mode": S.ENERGY_MODE_ENERGY,
-        "cosine_spacing": int(ss["sample_spacing"] == "cosine"),
-        "fold_iterations": int(ss["fold_iterations"]),
-    }
-    fvals = {
-        "root_tolerance": ss["root_tolerance"],
-        "closure_tolerance": opt["closure_tolerance"],
-        "min_psi": opt["min_psi"],
-        "match_tolerance": ss["match_tolerance"],
-        "symmetry_tolerance": ss["match_tolerance"],
-        "newton_tolerance": opt["newton_tolerance"],
-        "newton_fd_step": opt["newton_fd_step"],
-        "jacobian_step": opt["jacobian_step"],
-        "seed_base": opt["seed_base"],
-        "seed_upper_margin": opt["seed_upper_margin"],
+    mo = ctx["map_options"]
+    solver = {
+        **ctx["opt"],
+        "max_integrator_steps": ctx["max_integrator_steps"],
+        "max_events": mo["max_events"],
+        "max_step_time": mo["max_step_time"],
+        "max_step_size": mo["max_step_size"],
         # the residual is always the compiled one, at the fast path's tolerances
         "rtol": ctx["fast_tolerances"][0],
         "atol": ctx["fast_tolerances"][1],
-        "max_step_time": mo["max_step_time"],
-        "edge_fraction": ss["edge_fraction"],
-        "max_step_size": mo["max_step_size"],
     }
-    iopt = np.array([ivals[name] for name in S.IOPT_NAMES], dtype=np.int64)
-    fopt = np.array([float(fvals[name]) for name in S.FOPT_NAMES], dtype=np.float64)
-    return iopt, fopt
+    return S.option_vectors(
+        search=S.SEARCH_EXHAUSTIVE, maps=ctx["search_settings"], solver=solver,
+        policy_code=ctx["code"], energy_mode=S.ENERGY_MODE_ENERGY, newton_all_seeds=False,
+    )  # fmt: skip
 
 
 def _newton(x_rel, y, ctx):

@@ -115,6 +115,90 @@ FOPT_NAMES = (
     "edge_fraction",
     "max_step_size",
 )
+#: ``[maps]`` keys that :func:`option_vectors` reads (the exhaustive search's tuning).
+SEARCH_MAPS_KEYS = (
+    "residual_samples",
+    "residual_samples_attack",
+    "sample_spacing",
+    "edge_fraction",
+    "edge_bisections",
+    "fold_iterations",
+    "root_tolerance",
+    "root_max_iterations",
+    "match_tolerance",
+    "symmetry_tolerance",
+)
+#: Solver keys that :func:`option_vectors` reads (``[solver]`` names; ``rtol``/``atol`` are the
+#: compiled path's tolerances).
+SEARCH_SOLVER_KEYS = (
+    "newton_max_iterations",
+    "seed_count",
+    "jacobian_scheme",
+    "max_integrator_steps",
+    "max_events",
+    "closure_tolerance",
+    "min_psi",
+    "newton_tolerance",
+    "newton_fd_step",
+    "jacobian_step",
+    "seed_base",
+    "seed_upper_margin",
+    "rtol",
+    "atol",
+    "max_step_time",
+    "max_step_size",
+)
+
+
+def option_vectors(*, search, maps, solver, policy_code, energy_mode, newton_all_seeds):
+    """The searches' option vectors ``(iopt, fopt)`` from the ``[maps]`` and solver options.
+
+    The one place that packs :data:`IOPT_NAMES` / :data:`FOPT_NAMES`, for
+    :func:`pipeline.bslip.fixed_point.fixed_point` and the maps' evaluator alike.
+
+    Parameters
+    ----------
+    search : int
+        ``SEARCH_PAPER``, ``SEARCH_EXHAUSTIVE`` or ``SEARCH_BOTH``.
+    maps : mapping
+        At least :data:`SEARCH_MAPS_KEYS` (``sample_spacing`` "cosine" or "uniform").
+    solver : mapping
+        At least :data:`SEARCH_SOLVER_KEYS` (``jacobian_scheme`` "central" or "forward").
+    policy_code : int
+        0 fixed aperture, 1 fixed attack (which ``residual_samples`` applies).
+    energy_mode : int
+        ``ENERGY_MODE_ENERGY`` (third coordinate Ê) or 1 (GR).
+    newton_all_seeds : bool
+        Run Newton from every seed (the maps' second-solution check), not only until one converges.
+
+    Returns
+    -------
+    iopt : ndarray of int64, fopt : ndarray of float64
+    """
+    ivals = {
+        "search": int(search),
+        "residual_samples": int(
+            maps["residual_samples"] if policy_code == 0 else maps["residual_samples_attack"]
+        ),
+        "edge_bisections": int(maps["edge_bisections"]),
+        "root_max_iterations": int(maps["root_max_iterations"]),
+        "newton_max_iterations": int(solver["newton_max_iterations"]),
+        "seed_count": int(solver["seed_count"]),
+        "newton_all_seeds": int(bool(newton_all_seeds)),
+        "central_jacobian": int(solver["jacobian_scheme"] == "central"),
+        "max_integrator_steps": int(solver["max_integrator_steps"]),
+        "max_events": int(solver["max_events"]),
+        "energy_mode": int(energy_mode),
+        "cosine_spacing": int(maps["sample_spacing"] == "cosine"),
+        "fold_iterations": int(maps["fold_iterations"]),
+    }
+    fvals = {name: solver[name] for name in FOPT_NAMES if name in SEARCH_SOLVER_KEYS}
+    fvals.update({name: maps[name] for name in FOPT_NAMES if name in SEARCH_MAPS_KEYS})
+    iopt = np.array([ivals[name] for name in IOPT_NAMES], dtype=np.int64)
+    fopt = np.array([float(fvals[name]) for name in FOPT_NAMES], dtype=np.float64)
+    return iopt, fopt
+
+
 (
     IO_SEARCH, IO_SAMPLES, IO_EDGE, IO_ROOTIT, IO_NEWTONIT, IO_SEEDS, IO_ALLSEEDS,
     IO_CENTRAL, IO_MAXSTEPS, IO_MAXEV, IO_EMODE, IO_COSINE, IO_FOLD,

@@ -248,46 +248,13 @@ def _option_vectors(
     solver = {**defaults["solver"], **options.get("solver", {})}
     check_option(maps["search"], SEARCHES, name="maps.search")
     check_option(solver["jacobian_scheme"], ("central", "forward"), name="solver.jacobian_scheme")
-    ivals = {
-        "search": _SEARCH_CODES[maps["search"]],
-        "residual_samples": int(
-            maps["residual_samples"] if policy == "aperture" else maps["residual_samples_attack"]
-        ),
-        "edge_bisections": int(maps["edge_bisections"]),
-        "root_max_iterations": int(maps["root_max_iterations"]),
-        "newton_max_iterations": int(solver["newton_max_iterations"]),
-        "seed_count": int(solver["seed_count"]),
-        "newton_all_seeds": int(bool(maps["newton_all_seeds"])),
-        "central_jacobian": int(solver["jacobian_scheme"] == "central"),
-        "max_integrator_steps": int(solver["max_integrator_steps"]),
-        "max_events": int(solver["max_events"]),
-        "energy_mode": int(energy_mode),
-        "fold_iterations": int(maps["fold_iterations"]),
-        "cosine_spacing": int(
-            check_option(maps["sample_spacing"], ("cosine", "uniform"), name="maps.sample_spacing")
-            == "cosine"
-        ),
-    }
-    fvals = {
-        "root_tolerance": maps["root_tolerance"],
-        "closure_tolerance": solver["closure_tolerance"],
-        "min_psi": solver["min_psi"],
-        "match_tolerance": maps["match_tolerance"],
-        "symmetry_tolerance": maps["symmetry_tolerance"],
-        "newton_tolerance": solver["newton_tolerance"],
-        "newton_fd_step": solver["newton_fd_step"],
-        "jacobian_step": solver["jacobian_step"],
-        "seed_base": solver["seed_base"],
-        "seed_upper_margin": solver["seed_upper_margin"],
-        "rtol": solver["fast_rtol"],
-        "atol": solver["fast_atol"],
-        "max_step_time": solver["max_step_time"],
-        "edge_fraction": maps["edge_fraction"],
-        "max_step_size": solver["max_step_size"],
-    }
-    iopt = np.array([ivals[name] for name in search_common.IOPT_NAMES], dtype=np.int64)
-    fopt = np.array([float(fvals[name]) for name in search_common.FOPT_NAMES], dtype=np.float64)
-    return iopt, fopt
+    check_option(maps["sample_spacing"], ("cosine", "uniform"), name="maps.sample_spacing")
+    return search_common.option_vectors(
+        search=_SEARCH_CODES[maps["search"]], maps=maps,
+        solver={**solver, "rtol": solver["fast_rtol"], "atol": solver["fast_atol"]},
+        policy_code=0 if policy == "aperture" else 1, energy_mode=energy_mode,
+        newton_all_seeds=maps["newton_all_seeds"],
+    )  # fmt: skip
 
 
 def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | None = None, energy_mode: int = 0) -> dict[str, np.ndarray]:  # fmt: skip
