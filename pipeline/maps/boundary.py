@@ -399,7 +399,7 @@ def write_boundaries(sb: SliceBoundaries, out_dir: str | Path, *, stem: str | No
     where = f"GR = {sb.gr:.4g}" if sb.gr is not None else f"Ê = {sb.energy_hat:.4g}"
     policy = "fixed aperture" if sb.policy == "aperture" else "fixed attack"
     how = "traced in two parameters" if traced is not None else "traced along the grid lines"
-    ax.set_title(f"Periodic domain boundaries ({policy}), {where} ({how}) over the grid")
+    ax.set_title(f"Periodic domain boundaries ({policy}), {where}\n{how}, over the grid")
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     for ext in ("png", "svg"):
