@@ -12,7 +12,9 @@ On one (k̂, φ0) slice, in this process (no pool, so that both sides use one co
    cells, so the grid with that cell size, n_eq = (n − 1)/spacing + 1 lines per axis, is the
    grid of equal boundary resolution (generous to the grid: the curve points are exact,
    1e-10, and the curve between them smooth);
-4. that grid's exhaustive search (the grid method of the maps), median of ``--repeats``.
+4. that grid's exhaustive search (the grid method of the maps): its cost per point measured on
+   a ``--sample-n``² grid (median of ``--repeats``) times n_eq² (the search is per point, so its
+   time is linear in the points; a 500² search would take many minutes).
 
 Printed: times, ratios, and the load averages before and after (the machine is shared).
 """
@@ -51,6 +53,9 @@ def main() -> int:
     where.add_argument("--gr", type=float, default=None)
     parser.add_argument("--n", type=int, default=24)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--sample-n", type=int, default=48, help="grid lines for the per-point cost"
+    )
     args = parser.parse_args()
     from pipeline.maps.boundary import _grid_search, trace_slice
     from pipeline.maps.curves import trace_curves
@@ -81,19 +86,28 @@ def main() -> int:
         f"{spacing:.3f} cell, p95 {np.percentile(gaps, 95):.3f}, max {gaps.max():.3f}"
     )
     n_eq = math.ceil((args.n - 1) / spacing) + 1
-    k_axis = np.linspace(sb.k_axis[0], sb.k_axis[-1], n_eq)
-    p_axis = np.linspace(sb.phi0_axis[0], sb.phi0_axis[-1], n_eq)
-    t_grid, all_g, _ = _median_wall(
+    # the grid search costs the same per point at any size: measured on --sample-n lines per
+    # axis (median of --repeats), scaled to n_eq² (a full n_eq² search would take minutes)
+    n_s = min(n_eq, args.sample_n)
+    k_axis = np.linspace(sb.k_axis[0], sb.k_axis[-1], n_s)
+    p_axis = np.linspace(sb.phi0_axis[0], sb.phi0_axis[-1], n_s)
+    t_sample, all_g, _ = _median_wall(
         lambda: _grid_search(k_axis, p_axis, sb.energy_hat, None, gr=sb.gr, policy=sb.policy),
         args.repeats,
     )
+    per_point = t_sample / (n_s * n_s)
+    t_grid = per_point * n_eq * n_eq
     print(
-        f"grid of equal boundary resolution: {n_eq}x{n_eq} = {n_eq * n_eq} points in {t_grid:.2f} s "
-        f"(median of {args.repeats}: {', '.join(f'{t:.2f}' for t in all_g)})"
+        f"grid search: {n_s}x{n_s} points in {t_sample:.2f} s (median of {args.repeats}: "
+        f"{', '.join(f'{t:.2f}' for t in all_g)}), {per_point * 1e3:.3f} ms per point"
+    )
+    print(
+        f"grid of equal boundary resolution: {n_eq}x{n_eq} = {n_eq * n_eq} points, "
+        f"{t_grid:.1f} s at that cost per point"
     )
     print(
         f"ratio grid / curves: {t_grid / t_curves:.1f}x; grid / (sweep + curves): "
-        f"{t_grid / (t_sweep + t_curves):.2f}x"
+        f"{t_grid / (t_sweep + t_curves):.1f}x"
     )
     print(f"load average after {os.getloadavg()}")
     return 0
