@@ -37,20 +37,20 @@ Tolerances
 Ends (statuses, never exceptions; each located to ``ds_min`` in arclength by halving the
 step)
 
-==================  =====================================================================
-``closed``          the curve returned to its start (a closed curve, traced once)
-``bounds``          it left the parameter rectangle (``k_bounds`` × ``angle_bounds``)
-``left_domain``     the orbit stopped being grounded running: another event's test
-                    function changed sign (flight onset, touch-down at the apex, ψ = 1) or
-                    the event sequence changed; the message names which
-``codimension_two`` the test function stopped being defined (a Neimark–Sacker curve ends
-                    where the spiral pair becomes real: a strong resonance, λ1 = λ2 = ±1)
-``step_too_small``  the corrector failed at ``ds_min`` (the map is undefined, e.g.
-                    touch-down impossible, or not differentiable: a grazing event)
-``singular``        the extended Jacobian lost rank (no unique tangent: a branch point)
-``max_points``      the point cap was reached
-``start_failed``    the seed did not converge onto the curve
-==================  =====================================================================
+====================  =====================================================================
+``closed``            the curve returned to its start (a closed curve, traced once)
+``bounds``            it left the parameter rectangle (``k_bounds`` × ``angle_bounds``)
+``left_domain``       the orbit stopped being grounded running: another event's test
+                      function changed sign (flight onset, touch-down at the apex, ψ = 1) or
+                      the event sequence changed; the message names which
+``codimension_two``   the test function stopped being defined (a Neimark–Sacker curve ends
+                      where the spiral pair becomes real: a strong resonance, λ1 = λ2 = ±1)
+``step_too_small``    the corrector failed at ``ds_min`` (the map is undefined, e.g.
+                      touch-down impossible, or not differentiable: a grazing event)
+``singular``          the extended Jacobian lost rank (no unique tangent: a branch point)
+``max_points``        the point cap was reached
+``start_failed``      the seed did not converge onto the curve
+====================  =====================================================================
 
 Turning points of the curve (where k̂ or θ is extremal along it) are regular points of the
 arclength parametrisation: they are passed and listed in ``turning_points``.

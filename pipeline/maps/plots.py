@@ -63,7 +63,8 @@ def draw_boundary_curves(ax: Any, curves: Any, *, x: str = "k_hat", y: str = "ph
 
     Parameters
     ----------
-    ax : matplotlib Axes (2-D, or 3-D when ``z`` is given)
+    ax : matplotlib.axes.Axes
+        The axes to draw on (2-D, or 3-D when ``z`` is given).
     curves : pandas.DataFrame
         A boundary-curves table (``groundrun boundary``'s ``*_curves.csv``,
         :func:`pipeline.maps.curves.read_curves`).
