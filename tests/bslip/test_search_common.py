@@ -54,3 +54,22 @@ def test_stability_code_and_eigenvalues_match_the_solver(values):
     ref = eigenvalues_2x2(J.tolist())
     assert complex(l1r, l1i) == ref[0] and complex(l2r, l2i) == ref[1]
     assert STABILITY_TYPES[S.classify_code(l1r, l1i, l2r, l2i)] == classify_stability(ref)
+
+
+def test_fixed_point_and_the_maps_build_the_same_exhaustive_search_options():
+    import importlib
+
+    from pipeline.maps import periodic
+
+    fp = importlib.import_module("pipeline.bslip.fixed_point")
+    for policy, angle in (("aperture", {"phi0_deg": 60.0}), ("attack", {"alpha0_deg": 50.0})):
+        ctx = fp._context(
+            5.0, 9.0, policy, angle.get("phi0_deg"), angle.get("alpha0_deg"), "fast", "both",
+            None, {}, {}, None,
+        )  # fmt: skip
+        iopt, fopt = fp._search_vectors(ctx)
+        maps = {"search": "exhaustive", "newton_all_seeds": False}
+        iopt_m, fopt_m = periodic._option_vectors({"maps": maps}, policy=policy)
+        assert iopt.tolist() == iopt_m.tolist()
+        assert fopt.tolist() == fopt_m.tolist()
+        assert iopt[S.IO_SEARCH] == S.SEARCH_EXHAUSTIVE

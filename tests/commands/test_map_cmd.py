@@ -267,3 +267,16 @@ def test_workers_without_the_cluster_extra_is_a_one_line_usage_error(tmp_path, c
     assert "--scheduler" in capsys.readouterr().err
     # the local pool needs no Dask
     assert cli.main([*args, "--quiet"]) == 0
+
+
+def test_curves_without_plots_or_a_bad_curves_file_is_refused_before_the_scan(tmp_path, capsys):
+    out = tmp_path / "map.nc"
+    curves = tmp_path / "c.csv"
+    curves.write_text("kind,k_hat\nfold,5\n")
+    assert cli.main(["map", "--n", "2", "--out", str(out), "--curves", str(curves)]) == 2
+    assert "--plots" in capsys.readouterr().err
+    argv = ["map", "--n", "2", "--out", str(out), "--plots", str(tmp_path / "p"), "--curves", str(curves)]  # fmt: skip
+    assert cli.main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(curves) in err and "missing column" in err
+    assert not out.exists()
