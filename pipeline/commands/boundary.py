@@ -37,7 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", metavar="DIR", required=True, help="directory for the CSV and figures"
     )
     parser.add_argument(
-        "--workers", type=int, default=1, help="processes for the grid lines (default 1)"
+        "--workers",
+        type=int,
+        default=1,
+        help="processes for the grid lines and the curves (default 1)",
     )
     parser.add_argument(
         "--no-curves",
