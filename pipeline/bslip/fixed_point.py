@@ -266,18 +266,7 @@ SEARCHES = ("paper", "exhaustive", "both")
 DERIVATIVES = ("exact", "finite_difference")
 
 #: ``[maps]`` settings that tune the exhaustive symmetric search (docs/maps.md).
-_SEARCH_SETTING_KEYS = (
-    "residual_samples",
-    "residual_samples_attack",
-    "sample_spacing",
-    "edge_fraction",
-    "edge_bisections",
-    "fold_iterations",
-    "root_tolerance",
-    "root_max_iterations",
-    "match_tolerance",
-    "symmetry_tolerance",
-)
+_SEARCH_SETTING_KEYS = S.SEARCH_MAPS_KEYS
 
 
 def _search_settings(overrides):
