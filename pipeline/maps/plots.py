@@ -179,8 +179,8 @@ def plot_psi(ds: Any, out_dir: Path, *, dpi: int = 150, curves: Any = None) -> l
     _axis_labels(ax, pts["angle_name"], "gr")
     traced = _curves_for(curves, "aperture")
     if traced is not None:
-        draw_boundary_curves(ax, traced, x="k_hat", y="phi0_deg", z="gr")
-        ax.legend(loc="upper left", fontsize="x-small", title="traced boundaries")
+        if draw_boundary_curves(ax, traced, x="k_hat", y="phi0_deg", z="gr"):
+            ax.legend(loc="upper left", fontsize="x-small", title="traced boundaries")
     ax.set_title(f"Fig. 4A: periodic grounded running, fixed aperture ({psi.size} solutions)")
     paths = _save(fig, out_dir, "fig4a_psi", dpi)
     plt.close(fig)
