@@ -33,6 +33,7 @@ import pandas as pd
 from pipeline.errors import DataError
 from pipeline.fileio import atomic_path
 from pipeline.maps.boundary import margins_table
+from pipeline.maps.plots import draw_boundary_curves
 from pipeline.maps.slice import periodic_at_gr, periodic_at_points
 from pipeline.scan import load_scan
 
@@ -547,7 +548,12 @@ def draw_legend(ax, points_drawn: pd.DataFrame, *, markers: dict[str, str]):
 
 
 def overlay_figure(
-    panels: list[OverlayPanel], points: pd.DataFrame, destination, *, source: str | None = None
+    panels: list[OverlayPanel],
+    points: pd.DataFrame,
+    destination,
+    *,
+    source: str | None = None,
+    curves: pd.DataFrame | None = None,
 ):
     """Fig. 4B: one panel per GR band (its slice's ψ, its birds), model vs measured ψ, a legend.
 
@@ -565,6 +571,9 @@ def overlay_figure(
         The PNG to write (atomically), or None to return the open figure.
     source : str, optional
         Where the slices come from (default: the first panel's ``background.source``).
+    curves : DataFrame, optional
+        Traced boundary curves (:func:`pipeline.maps.curves.read_curves`): on each panel,
+        the fixed-GR slice nearest the panel's GR, clipped to the panel's axes.
 
     Returns
     -------
@@ -593,6 +602,12 @@ def overlay_figure(
         mesh = draw_background(ax, panel.background, norm=norm)
         draw_own_slice_outlines(ax, panel.own_slices)
         draw_birds(ax, panel.points, markers=markers)
+        if curves is not None:
+            # the curves may run beyond the background's grid; the panel keeps its axes
+            limits = ax.get_xlim(), ax.get_ylim()
+            draw_boundary_curves(ax, curves, x="phi0_deg", y="k_hat", gr=panel.background.gr)
+            ax.set_xlim(limits[0])
+            ax.set_ylim(limits[1])
         ax.set_title(
             f"GR {panel.gr_low:.2f}–{panel.gr_high:.2f}: slice at GR = {panel.background.gr:.2f}\n"
             f"{len(panel.points)} bird(s)",
