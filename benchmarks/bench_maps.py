@@ -83,7 +83,9 @@ def end_to_end(args) -> int:
                     command += ["--search", args.e2e_search]
                 load = os.getloadavg()[0]
                 began = time.perf_counter()
-                done = subprocess.run(command, env={**os.environ, "PYTHONPATH": str(root)}, capture_output=True, text=True)  # fmt: skip
+                # from a neutral folder: `python -m` puts the working folder first on sys.path,
+                # ahead of PYTHONPATH, so run from a checkout it would import that checkout
+                done = subprocess.run(command, env={**os.environ, "PYTHONPATH": str(root)}, cwd=tmp, capture_output=True, text=True)  # fmt: skip
                 seconds = time.perf_counter() - began
                 if done.returncode:
                     raise SystemExit(done.stderr)

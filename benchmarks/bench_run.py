@@ -38,10 +38,15 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def timed(command: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """(wall seconds, 1-minute load average at the start) of one command."""
+    """(wall seconds, 1-minute load average at the start) of one command.
+
+    Run from the file system's root: ``python -m`` puts the working folder first on
+    ``sys.path``, ahead of ``PYTHONPATH``, so started inside a checkout it would import
+    that checkout whatever ``--root`` says.
+    """
     load = os.getloadavg()[0]
     start = time.perf_counter()
-    completed = subprocess.run(command, capture_output=True, text=True, env=env)
+    completed = subprocess.run(command, capture_output=True, text=True, env=env, cwd=os.sep)
     elapsed = time.perf_counter() - start
     if completed.returncode not in (0, 1):
         raise SystemExit(f"{' '.join(command)} failed:\n{completed.stderr}")
@@ -65,6 +70,7 @@ def main() -> None:
         "--root", type=Path, default=REPO, help="checkout whose pipeline runs (default: this one)"
     )
     args = parser.parse_args()
+    args.root = args.root.resolve()
     env = {**os.environ, "PYTHONPATH": str(args.root.resolve())}
     groundrun = [sys.executable, "-m", "pipeline"]
     print(f"processor: {processor_name()}; python {platform.python_version()}; root {args.root}")
