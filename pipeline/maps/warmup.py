@@ -16,6 +16,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from pipeline.bslip.constants import POLICY_CODES
+from pipeline.bslip.poincare import map_raw
+from pipeline.bslip.variational import exact_jacobian
+from pipeline.maps.periodic import search_points
+
 #: The kernel groups :func:`warm_up` compiles, in order, with what needs them.
 KERNELS = (
     ("search", "fixed-point searches of the maps and the overlay (search_chunk_nb)"),
@@ -24,16 +29,10 @@ KERNELS = (
 
 
 def _search() -> None:
-    from pipeline.maps.periodic import search_points
-
     search_points(np.array([[5.3, math.radians(65.0), 10.0]]), policy="aperture")
 
 
 def _continuation() -> None:
-    from pipeline.bslip.constants import POLICY_CODES
-    from pipeline.bslip.poincare import map_raw
-    from pipeline.bslip.variational import exact_jacobian
-
     y_star = 4.020911871702355  # the symmetric fixed point at k̂ 5.3, φ0 65°, Ê 10
     angle = math.radians(65.0)
     code = POLICY_CODES["aperture"]

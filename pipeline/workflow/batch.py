@@ -20,6 +20,7 @@ from pipeline.errors import DataError, GroundrunError
 from pipeline.fileio import write_csv_atomic
 from pipeline.scan.engine import open_backend
 from pipeline.trial import find_trials, read_trial_json
+from pipeline.workflow.figures import check_figure_png
 from pipeline.workflow.outputs import (
     FAILED_COLUMNS,
     STEP_COLUMNS,
@@ -57,8 +58,6 @@ def process_one(
 
 
 def _draw_check_figure(result: TrialResult, settings: Mapping[str, Mapping[str, Any]]) -> bytes | None:  # fmt: skip
-    from pipeline.workflow.figures import check_figure_png
-
     # the row and steps as the batch's tables hold them, so that the figure is the one the
     # main process would draw from trials.csv and steps.csv
     trial = pd.DataFrame([result.trial], columns=TRIAL_COLUMNS).iloc[0]

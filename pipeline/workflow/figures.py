@@ -18,6 +18,7 @@ only, so they show exactly what the numbers were computed from.
 from __future__ import annotations
 
 import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -381,8 +382,6 @@ def check_figure_png(
     bytes
         The PNG file :func:`trial_check_figure` writes.
     """
-    import tempfile
-
     with tempfile.TemporaryDirectory() as folder:
         path = trial_check_figure(
             trial, steps, series, Path(folder) / "check.png", gravity_m_s2=gravity_m_s2
