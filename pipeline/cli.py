@@ -33,6 +33,7 @@ COMMANDS: dict[str, str] = {
     "process": "pipeline.commands.process",
     "validate": "pipeline.commands.validate",
     "stats": "pipeline.commands.stats",
+    "report": "pipeline.commands.report",
     "synth": "pipeline.commands.synth",
     "fixed-point": "pipeline.commands.fixed_point",
     "map": "pipeline.commands.map",

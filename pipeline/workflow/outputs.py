@@ -315,6 +315,7 @@ OUTPUT_NAMES = (
     "failed.csv",
     "overlay.csv",
     "manifest.json",
+    "report.html",
     "series",
     "provenance",
     "stats",

@@ -13,7 +13,9 @@
    (``RESULTS/overlay.csv`` and ``RESULTS/figures/overlay.png``);
 5. batch and per-trial check figures go to ``RESULTS/figures/``;
 6. ``RESULTS/manifest.json`` records the input files' SHA-256, the settings, the
-   package version and the time.
+   package version and the time;
+7. ``RESULTS/report.html`` shows it all on one self-contained page
+   (:mod:`pipeline.workflow.report`).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.scan import load_scan
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
-from pipeline.workflow import figures, overlay, stats
+from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
 
@@ -215,11 +217,14 @@ def run_batch(
     }
     stage("manifest (SHA-256 of every input file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
-    manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
+    report_path = out / "report.html"
+    manifest["outputs"] = sorted([*(os.path.relpath(p, out) for p in written), "report.html"])
     manifest["n_trials"] = len(trial_dirs)
     manifest["n_processed"] = len(processed.trials)
     manifest["n_failed"] = len(processed.failed)
     written.append(write_json_atomic(out / "manifest.json", manifest))
+    stage("report.html (the page of the run)")
+    written.append(report.write_report(out, report_path, manifest=manifest))
     return RunResult(
         process=processed,
         statistics=statistics,
