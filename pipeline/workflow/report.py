@@ -223,12 +223,26 @@ def compact_figure(
     palette = image.quantize(
         colors=colours, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
     )
+    _exact_background(palette, image)
     buffer = io.BytesIO()
     palette.save(buffer, "PNG", compress_level=6)
     data = buffer.getvalue()
     if not resized and len(data) >= len(png) and png[:8] == b"\x89PNG\r\n\x1a\n":
         data = png
     return EmbeddedImage(data, image.width, image.height)
+
+
+def _exact_background(palette, original) -> None:
+    # The octree's colours are its buckets' means: the white background comes out a
+    # grey level or two darker. Give the most frequent entry its original colour back.
+    import numpy as np
+
+    indices = np.asarray(palette)
+    background = int(np.argmax(np.bincount(indices.ravel())))
+    row, column = np.unravel_index(int(np.argmax(indices == background)), indices.shape)
+    colours = palette.getpalette()
+    colours[3 * background : 3 * background + 3] = original.getpixel((int(column), int(row)))
+    palette.putpalette(colours)
 
 
 def embed_as_written(png: bytes) -> EmbeddedImage:
@@ -465,8 +479,8 @@ def match_trial_folder(trial_dir: str, folders: Iterable[PurePath | None]) -> Pu
 
     Examples
     --------
-    >>> match_trial_folder("/data/trials/T1", [PurePath("T1"), PurePath("T10")])
-    PurePath('T1')
+    >>> str(match_trial_folder("/data/trials/T1", [PurePath("T1"), PurePath("T10")]))
+    'T1'
     """
     parts = PurePath(trial_dir).parts
     best, best_length = None, -1
@@ -692,7 +706,7 @@ def _run_section(results: ResultsFolder, counts: Counts, defaults: Mapping[str, 
         ("failed", counts.failed, "could not be processed"),
     ]
     count_html = "".join(
-        f'<div class="count count-{name}"><span class="n" data-count="{name}">{n}</span>'
+        f'<div class="count count-{name}"><span class="n" id="count-{name}" data-count="{name}">{n}</span>'
         f"<span>{_e(name)}</span>{f'<small>{_e(note)}</small>' if note else ''}</div>"
         for name, n, note in count_items
     )
