@@ -15,7 +15,7 @@ this order:
    their SHA-256 (from the manifest);
 5. Table 1 and Table 2 with the mixed models and their notes (``stats/*.md``);
 6. the batch figures: the overlay (Fig. 4B), the normalized GRF (Fig. 2A) and any
-   other figure of ``figures/`` (the map figures of a run with ``--map``).
+   other figure of ``figures/`` among the run's outputs (map figures).
 
 It is one file that opens from a USB stick: images are embedded (base64 ``data:``
 URLs), the styles and the small script (table sorting, loading images as they are
@@ -153,7 +153,8 @@ class ResultsFolder:
     trial_figures : dict of str to Figure
         Trial id → its check figure (``figures/trials/<id>.png``), re-encoded.
     batch_figures : list of Figure
-        The other figures of ``figures/``, as written.
+        The other figures of ``figures/`` that the manifest lists among the run's
+        outputs (every one, for a manifest without outputs), as written.
     statistics : list of (str, str)
         ``stats/*.md`` as (file name, Markdown text), in name order.
     """
@@ -339,9 +340,14 @@ def read_results(
         # Pillow releases the GIL while it decodes, quantizes and encodes
         encoded = pool.map(lambda r: _read_figure(root, r, compact_figure), present.values())
         trial_figures = dict(zip(present, encoded))
+    # only the run's own figures: a figure an earlier run left is not this run's
+    listed = set(manifest.get("outputs") or [])
     batch_figures = [
-        _read_figure(root, path.relative_to(root).as_posix(), embed_as_written)
-        for path in _batch_figure_paths(root / "figures")
+        _read_figure(root, relative, embed_as_written)
+        for relative in (
+            p.relative_to(root).as_posix() for p in _batch_figure_paths(root / "figures")
+        )
+        if not listed or relative in listed
     ]
     statistics = [
         (path.name, path.read_text(encoding="utf-8"))

@@ -385,3 +385,13 @@ def test_a_broken_table_is_named_with_its_line(mixed, tmp_path):
     (folder / "trials.csv").write_text(text.replace(",4.0,", ",four,", 1))
     with pytest.raises(DataError, match=r"trials\.csv: line 2, column 'k_hat_mean'"):
         report.read_results(folder)
+
+
+def test_a_figure_an_earlier_run_left_is_not_shown(mixed, tmp_path):
+    folder = _write_results(tmp_path / "results", mixed)
+    (folder / "figures" / "stale_map.png").write_bytes(_figure_png(330, 220))
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["outputs"] = ["figures/overlay.png", "figures/trials/T2.png", "trials.csv"]
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    shown = [figure.path for figure in report.read_results(folder).batch_figures]
+    assert shown == ["figures/overlay.png"]
