@@ -399,7 +399,9 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
             problem = _field_problem(field_text, properties[column].get("type"))
             if problem:
                 raise DataError(path, problem, where=f"line {number}, column {column!r}")
-    return pd.read_csv(path)
+    # text columns stay text: a trial "007" is not the number 7 (its files are named 007)
+    text_columns = {c: str for c in header if properties[c].get("type") == "string"}
+    return pd.read_csv(path, dtype=text_columns)
 
 
 def _field_problem(text: str, kinds) -> str | None:

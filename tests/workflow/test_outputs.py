@@ -76,3 +76,11 @@ def test_stats_on_a_cut_steps_table_exits_1_with_one_line(results, capsys):
     assert main(["stats", str(results)]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "steps.csv: line 4" in err
+
+
+def test_a_trial_id_of_digits_reads_back_as_text(results):
+    text = (results / "trials.csv").read_text()
+    header, row = text.splitlines()[:2]
+    (results / "trials.csv").write_text(f"{header}\n{row.replace('x', '007', 1)}\n")
+    trials = read_output_table(results / "trials.csv")
+    assert trials["trial_id"].tolist() == ["007"]
