@@ -217,14 +217,14 @@ def run_batch(
     }
     stage("manifest (SHA-256 of every input file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
-    report_path = out / "report.html"
     manifest["outputs"] = sorted([*(os.path.relpath(p, out) for p in written), "report.html"])
     manifest["n_trials"] = len(trial_dirs)
     manifest["n_processed"] = len(processed.trials)
     manifest["n_failed"] = len(processed.failed)
+    # the page shows the manifest's contents, and is one of the outputs the manifest lists
+    stage("report.html (the run on one page)")
+    written.append(report.write_report(out, out / "report.html", manifest=manifest))
     written.append(write_json_atomic(out / "manifest.json", manifest))
-    stage("report.html (the page of the run)")
-    written.append(report.write_report(out, report_path, manifest=manifest))
     return RunResult(
         process=processed,
         statistics=statistics,
