@@ -236,13 +236,18 @@ def compact_figure(
 def _exact_background(palette, original) -> None:
     # The octree's colours are its buckets' means: the white background comes out a
     # grey level or two darker. Give the most frequent entry its original colour back.
-    import numpy as np
+    counts = palette.histogram()
+    background = max(range(len(counts)), key=counts.__getitem__)
+    width, height = palette.size
+    corners = [(0, 0), (width - 1, 0), (0, height - 1), (width - 1, height - 1)]
+    where = next((xy for xy in corners if palette.getpixel(xy) == background), None)
+    if where is None:  # not a figure's margin at the corners: look for one
+        import numpy as np
 
-    indices = np.asarray(palette)
-    background = int(np.argmax(np.bincount(indices.ravel())))
-    row, column = np.unravel_index(int(np.argmax(indices == background)), indices.shape)
+        flat = int(np.argmax(np.asarray(palette).ravel() == background))
+        where = (flat % width, flat // width)
     colours = palette.getpalette()
-    colours[3 * background : 3 * background + 3] = original.getpixel((int(column), int(row)))
+    colours[3 * background : 3 * background + 3] = original.getpixel(where)
     palette.putpalette(colours)
 
 
