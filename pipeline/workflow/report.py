@@ -840,16 +840,23 @@ def _trials_table_section(entries: list[TrialEntry], results: ResultsFolder) -> 
 
 
 def _per_trial_section(entries: list[TrialEntry], results: ResultsFolder) -> str:
-    steps_by_trial = (
-        {str(k): g for k, g in results.steps.groupby("trial_id", sort=False)}
-        if len(results.steps) and "trial_id" in results.steps
-        else {}
-    )
+    # one pass over the steps (a DataFrame per trial costs more than the rest of the page)
+    steps_by_trial: dict[str, list[dict]] = {}
+    if "trial_id" in results.steps:
+        for step in results.steps.to_dict("records"):
+            steps_by_trial.setdefault(str(step["trial_id"]), []).append(step)
+    step_columns = [c for c in STEP_TABLE_COLUMNS if c[0] in results.steps.columns]
     inputs = inputs_by_trial_folder(results.manifest.get("inputs") or [])
-    labs = results.manifest.get("labs") or []
+    # each lab description with the trial folders (relative, as the inputs') that used it
+    labs = [
+        (lab, {match_trial_folder(str(d), inputs) for d in lab.get("trial_dirs") or []})
+        for lab in results.manifest.get("labs") or []
+    ]
     options = results.manifest.get("options") or {}
     articles = [
-        _trial_article(e, results, steps_by_trial.get(e.trial_id), inputs, labs, options)
+        _trial_article(
+            e, results, steps_by_trial.get(e.trial_id, []), step_columns, inputs, labs, options
+        )
         for e in entries
     ]
     return (
@@ -862,9 +869,10 @@ def _per_trial_section(entries: list[TrialEntry], results: ResultsFolder) -> str
 def _trial_article(
     entry: TrialEntry,
     results: ResultsFolder,
-    steps: pd.DataFrame | None,
+    steps: list[dict],
+    step_columns: list[tuple],
     inputs: dict[PurePath | None, list[dict]],
-    labs: list[dict],
+    labs: list[tuple[dict, set]],
     options: Mapping[str, Any],
 ) -> str:
     parts = [
@@ -883,18 +891,13 @@ def _trial_article(
     if entry.status != "failed":
         figure = results.trial_figures.get(entry.trial_id)
         parts.append(_trial_figure(entry, figure, options))
-    if steps is not None and len(steps):
-        parts.append(f"<h4>Steps</h4>{_steps_table(steps)}")
+    if steps:
+        parts.append(f"<h4>Steps</h4>{_steps_table(steps, step_columns)}")
     folder = match_trial_folder(entry.trial_dir, inputs) if entry.trial_dir else None
     if folder is None:
         folder = match_trial_folder(entry.trial_id, inputs)
     files = list(inputs.get(folder, [])) if folder is not None else []
-    used_labs = [
-        lab
-        for lab in labs
-        if folder is not None
-        and folder in {match_trial_folder(str(d), inputs) for d in lab.get("trial_dirs") or []}
-    ]
+    used_labs = [lab for lab, users in labs if folder is not None and folder in users]
     parts.append(_input_files(files, folder, used_labs))
     parts.append('<p class="top"><a href="#trials">back to the trials table</a></p></article>')
     return "".join(parts)
@@ -922,10 +925,9 @@ def _image(figure: Figure, alt: str) -> str:
     )
 
 
-def _steps_table(steps: pd.DataFrame) -> str:
-    columns = [c for c in STEP_TABLE_COLUMNS if c[0] in steps.columns]
+def _steps_table(steps: list[dict], columns: list[tuple]) -> str:
     rows = []
-    for step in steps.to_dict("records"):
+    for step in steps:
         cells = []
         for column, _, scale, _ in columns:
             value = step.get(column)

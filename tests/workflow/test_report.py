@@ -97,6 +97,7 @@ def mixed():
             {"path": "T4/trial.json", "sha256": "c" * 64, "bytes": 30},
             {"path": "T4/force/plates.lvm", "sha256": "d" * 64, "bytes": 40},
         ],
+        "labs": [{"path": "/lab/lab.json", "sha256": "f" * 64, "trial_dirs": ["trials/T1"]}],
         "settings_source": "lab.toml",
         "settings_digest": "e" * 64,
         "settings": settings,
@@ -248,11 +249,12 @@ def test_settings_that_differ_from_the_defaults_are_listed(mixed):
     assert "e" * 64 in text and "lab.toml" in text
 
 
-def test_each_trial_lists_its_own_input_files_with_hashes(mixed):
+def test_each_trial_lists_its_own_input_and_lab_files_with_hashes(mixed):
     parsed = _parse(report.build_report(mixed))
     entries = report.trial_entries(mixed)
     first, failed = _text(parsed, entries[0].anchor), _text(parsed, entries[3].anchor)
     assert "a" * 64 in first and "b" * 64 in first and "c" * 64 not in first
+    assert "/lab/lab.json (lab)" in first and "f" * 64 in first and "f" * 64 not in failed
     assert "d" * 64 in failed and "force/plates.lvm" in failed
 
 
