@@ -1107,7 +1107,7 @@ dl.facts { display: grid; grid-template-columns: max-content auto; gap: .15em 1e
 dl.facts dt { font-weight: 600; } dl.facts dd { margin: 0; overflow-wrap: anywhere; }
 table { border-collapse: collapse; margin: .4em 0; font-size: .92em; }
 th, td { border: 1px solid var(--line); padding: .2em .5em; text-align: left; vertical-align: top; }
-thead th { background: #f6f8fa; position: sticky; top: 0; }
+thead th { background: #f6f8fa; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 .scroll { overflow-x: auto; }
 table.sortable th button { font: inherit; font-weight: 600; border: 0; background: none; cursor: pointer; padding: 0; }
@@ -1128,7 +1128,7 @@ figure img { max-width: 100%; height: auto; border: 1px solid var(--line); backg
 figcaption { color: #57606a; font-size: .85em; }
 code { font-size: .85em; overflow-wrap: anywhere; }
 .hint { color: #57606a; }
-@media print { nav { display: none; } thead th { position: static; } }
+@media print { nav { display: none; } }
 """
 
 # Loads each image as it comes near the viewport (and all of them before printing),
