@@ -22,9 +22,9 @@ URLs), the styles and the small script (table sorting, loading images as they ar
 scrolled to) are inline, and a Content-Security-Policy forbids every request, so
 nothing is ever fetched. Images are held in ``data-src`` and given to the browser
 only near the viewport (an ``IntersectionObserver``): Chromium's own
-``loading="lazy"`` defers ``data:`` images only in part (measured: of 60 such images
-far below the fold, 30 were decoded at load), and 500 decoded check figures take
-gigabytes. The per-trial figures are re-encoded as 32-colour palette PNGs
+``loading="lazy"`` defers ``data:`` images only in part (measured with Chromium 156:
+of 58 such images below the fold, 30 were decoded at load), and 500 decoded check
+figures take gigabytes. The per-trial figures are re-encoded as 32-colour palette PNGs
 (:func:`compact_figure`; about 50 KB instead of 230 KB, lines and text unchanged to the
 eye), so that 500 trials stay under ~50 MB; the batch figures are embedded as written.
 
