@@ -834,6 +834,8 @@ def _trials_table_section(entries: list[TrialEntry], results: ResultsFolder) -> 
         '<section id="trials"><h2>Trials</h2>'
         '<p class="hint">Click a column header to sort; click again to reverse.'
         " Intervals, where the run computed them, follow each value in brackets.</p>"
+        '<p><input type="search" id="trials-filter" aria-label="filter the trials" '
+        'placeholder="show only the rows holding… (e.g. rejected, SQ2)" size="45"></p>'
         '<div class="scroll"><table class="sortable" id="trials-table">'
         f"<thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table></div></section>"
     )
@@ -1132,7 +1134,8 @@ code { font-size: .85em; overflow-wrap: anywhere; }
 """
 
 # Loads each image as it comes near the viewport (and all of them before printing),
-# and sorts a table.sortable by the clicked column (numbers as numbers, empty cells last).
+# filters the trials table by the words typed, and sorts a table.sortable by the
+# clicked column (numbers as numbers, empty cells last).
 _SCRIPT = r"""
 (function () {
   "use strict";
@@ -1151,6 +1154,17 @@ _SCRIPT = r"""
     showAll();
   }
   window.addEventListener("beforeprint", showAll);
+
+  var filter = document.getElementById("trials-filter");
+  if (filter) {
+    filter.addEventListener("input", function () {
+      var words = filter.value.toLowerCase().split(/\s+/).filter(Boolean);
+      document.querySelectorAll("#trials-table tbody tr").forEach(function (row) {
+        var text = row.textContent.toLowerCase();
+        row.hidden = !words.every(function (w) { return text.indexOf(w) >= 0; });
+      });
+    });
+  }
 
   function key(cell) {
     var text = cell.getAttribute("data-sort");

@@ -140,13 +140,30 @@ def test_clicking_a_header_sorts_the_trials_and_again_reverses(page, mixed_resul
     assert _trial_order(page) == sorted([*trials["trial_id"], BROKEN_ID])
 
 
+def test_typing_in_the_filter_keeps_only_the_matching_trials(page):
+    page.fill("#trials-filter", "failed")
+    visible = page.eval_on_selector_all(
+        "#trials-table tbody tr", "rows => rows.filter(r => !r.hidden).map(r => r.dataset.trial)"
+    )
+    assert visible == [BROKEN_ID]
+    page.fill("#trials-filter", "")
+    assert page.locator("#trials-table tbody tr:not([hidden])").count() == 3
+
+
+def _scroll_to_and_decode(page, index: int) -> None:
+    # the page gives an image its data only once it nears the viewport: wait for that
+    image = page.locator("img").nth(index)
+    image.scroll_into_view_if_needed()
+    page.wait_for_function("i => document.images[i].hasAttribute('src')", arg=index)
+    image.evaluate("img => img.decode()")
+
+
 def test_every_image_decodes_once_scrolled_to(page, mixed_results):
     figures = sorted(p for p in (mixed_results / "figures").rglob("*.png"))
     images = page.locator("img")
     assert images.count() == len(figures) == 4  # two check figures, overlay, Fig. 2A
     for i in range(images.count()):
-        images.nth(i).scroll_into_view_if_needed()
-        images.nth(i).evaluate("img => img.decode()")
+        _scroll_to_and_decode(page, i)
     widths = page.eval_on_selector_all("img", "images => images.map(i => i.naturalWidth)")
     assert all(width > 0 for width in widths)
 
@@ -158,7 +175,6 @@ def test_screenshot_of_the_page_and_of_a_figure_is_not_blank(page):
     top = np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("L"), dtype=float)
     assert top.std() > 20  # text and counts on white, not one colour
     figure = page.locator("article img").first
-    figure.scroll_into_view_if_needed()
-    figure.evaluate("img => img.decode()")
+    _scroll_to_and_decode(page, 0)  # the first image is the first trial's check figure
     shot = np.asarray(Image.open(io.BytesIO(figure.screenshot())).convert("RGB"), dtype=float)
     assert shot.std() > 20 and len(np.unique(shot.reshape(-1, 3), axis=0)) > 8
