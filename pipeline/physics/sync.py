@@ -7,12 +7,19 @@ frame at t = 0 is taken from them); the force clock is the force file's own
 time column. ``force_offset_s`` is the force-clock time of kinematic
 t = 0, so a force sample at force time τ is at kinematic time τ − force_offset_s.
 
-* ``sync.method = "trigger"``: the offset is the force-clock time of the first
-  rising edge of the trigger channel (linear interpolation between the samples
-  around the crossing of ``level_v``) minus the kinematic time of
-  ``kinematics_trigger_frame``.
+* ``sync.method = "trigger"``: the offset is the force-clock time of the trigger's
+  first edge (``edge``: rising, default, or falling) through ``level_v``, minus the
+  kinematic time of ``kinematics_trigger_frame`` (a frame number, or ``"first"`` /
+  ``"last"``). ``crossing`` says which time the edge is: ``"first_sample"``
+  (default), the first sample at or beyond the level, which is what DAQ software
+  means by a trigger; or ``"interpolated"``, the linear interpolation between the
+  samples around the crossing. A 0 → 5 V step read at 2.5 V differs by half a
+  sample between the two.
 * ``sync.method = "offset"``: ``force_offset_s`` (or ``force_offset_samples``
   / force sample rate) as given.
+* ``sync.clock_drift_ppm``: the force clock runs this many parts per million faster
+  than the x-ray clock; a force time τ is at kinematic time
+  (τ − force_offset_s) / (1 + drift·1e-6).
 
 Resampling onto the kinematic frames (the one time base the stages use):
 
@@ -40,6 +47,10 @@ import numpy as np
 from pipeline.errors import DataError
 from pipeline.physics.forceplate import cop_from_surface_moment
 from pipeline.timeseries import TimeSeries
+
+#: The trigger edge rule when the description gives none (docs/trial_folder.md, "Synchronization").
+DEFAULT_EDGE = "rising"
+DEFAULT_CROSSING = "first_sample"
 
 
 @dataclass
@@ -140,6 +151,67 @@ def first_rising_edge(
     return float(time[i] + fraction * (time[i + 1] - time[i]))
 
 
+def trigger_edge_time(
+    time: np.ndarray,
+    values: np.ndarray,
+    *,
+    level: float,
+    edge: str = DEFAULT_EDGE,
+    crossing: str = DEFAULT_CROSSING,
+    source: str = "force file",
+    where: str = "trigger channel",
+) -> float:
+    """Time of the trigger's first ``edge`` through ``level`` (s), by the ``crossing`` rule.
+
+    Parameters
+    ----------
+    time, values : ndarray, shape (n,)
+        Sample times (s) and the trigger channel.
+    level : float
+        Threshold in the channel's unit.
+    edge : {"rising", "falling"}
+        A rising edge is a sample pair ``v[i−1] < level <= v[i]``, a falling one
+        ``v[i−1] > level >= v[i]``; a channel already past the level must first come back.
+    crossing : {"first_sample", "interpolated"}
+        ``"first_sample"``: the time of ``v[i]``, the first sample at (or beyond) the
+        level; ``"interpolated"``: the linearly interpolated crossing between the two.
+
+    Raises
+    ------
+    DataError
+        If the channel never passes the level that way (the trigger never fired).
+
+    Examples
+    --------
+    >>> t, v = np.arange(5) * 0.001, np.array([0.0, 0.0, 5.0, 5.0, 5.0])
+    >>> trigger_edge_time(t, v, level=2.5), trigger_edge_time(t, v, level=2.5, crossing="interpolated")
+    (0.002, 0.0015)
+    >>> trigger_edge_time(t, 5.0 - v, level=2.5, edge="falling")
+    0.002
+    """
+    if edge not in ("rising", "falling"):
+        raise ValueError(f"edge must be 'rising' or 'falling', got {edge!r}")
+    if crossing not in ("first_sample", "interpolated"):
+        raise ValueError(f"crossing must be 'first_sample' or 'interpolated', got {crossing!r}")
+    values = np.asarray(values, dtype=float)
+    sign = 1.0 if edge == "rising" else -1.0
+    if crossing == "interpolated" and edge == "rising":
+        return first_rising_edge(time, values, level=level, source=source, where=where)
+    if crossing == "interpolated":
+        return first_rising_edge(time, -values, level=-level, source=source, where=where)
+    signed, threshold = sign * values, sign * level
+    edges = np.flatnonzero((signed[:-1] < threshold) & (signed[1:] >= threshold))
+    if edges.size == 0:
+        low, high = np.nanmin(values), np.nanmax(values)
+        way = "rise" if edge == "rising" else "fall"
+        raise DataError(
+            source,
+            f"the trigger never fires: no {way} through {level:g} (channel spans {low:g}..{high:g})",
+            where=where,
+        )
+    return float(time[int(edges[0]) + 1])
+
+
 def kinematic_frame_time(frame: int, *, frame_zero: int, frame_rate_hz: float) -> float:
     """Kinematic-clock time of a frame number (s); ``frame_zero`` is the frame at t = 0.
 
@@ -166,6 +238,35 @@ def frame_at_time_zero(kinematics: TimeSeries | None, *, frame_rate_hz: float) -
     return 1
 
 
+def trigger_frame_number(
+    value: int | str, kinematics: TimeSeries | None, *, frame_zero: int
+) -> int:
+    """The frame number of ``sync.kinematics_trigger_frame``: a number, ``"first"`` or ``"last"``.
+
+    ``"last"`` needs the kinematics (their last frame); without them (a first
+    check that the trigger fires at all) the first frame stands in.
+
+    Examples
+    --------
+    >>> ts = TimeSeries(np.arange(3) * 0.001, info={"frames": [1, 2, 3]})
+    >>> trigger_frame_number("last", ts, frame_zero=1), trigger_frame_number(7, None, frame_zero=1)
+    (3, 7)
+    """
+    if not isinstance(value, str):
+        return int(value)
+    if value == "first" or kinematics is None:
+        if kinematics is not None and kinematics.info.get("frames") is not None:
+            return int(np.asarray(kinematics.info["frames"])[0])
+        return (
+            frame_zero
+            if kinematics is None
+            else frame_zero + round(float(kinematics.time[0]) * kinematics.sample_rate_hz)
+        )
+    if kinematics.info.get("frames") is not None:
+        return int(np.asarray(kinematics.info["frames"])[-1])
+    return frame_zero + round(float(kinematics.time[-1]) * kinematics.sample_rate_hz)
+
+
 def force_offset_from_spec(
     sync_spec: Mapping[str, Any],
     *,
@@ -176,52 +277,71 @@ def force_offset_from_spec(
     frame_rate_hz: float,
     trigger_fraction: float,
     source: str = "trial.json",
+    edge_time_s: float | None = None,
+    record_start_s: float = 0.0,
+    kinematics: TimeSeries | None = None,
 ) -> tuple[float, float | None]:
     """``(force_offset_s, trigger_time_s)`` from a ``trial.json`` ``sync`` section.
 
     Parameters
     ----------
     sync_spec : mapping
-        ``{"method": "trigger", "trigger_channel", "level_v"?, "kinematics_trigger_frame"}``
-        or ``{"method": "offset", "force_offset_s" | "force_offset_samples"}``.
+        ``{"method": "trigger", "trigger_channel", "level_v"?, "edge"?, "crossing"?,
+        "kinematics_trigger_frame", "clock_drift_ppm"?}`` or ``{"method": "offset",
+        "force_offset_s" | "force_offset_samples"}``.
     force_time, trigger_values : ndarray, shape (n,), optional
-        The force clock and the trigger channel (method ``"trigger"``).
+        The force clock and the trigger channel (method ``"trigger"``), unless
+        ``edge_time_s`` is given.
     force_rate_hz : float
         Force sample rate (for ``force_offset_samples``).
     frame_zero, frame_rate_hz : int, float
         The frame number at kinematic t = 0 (see :func:`frame_at_time_zero`) and the frame rate.
     trigger_fraction : float
         ``sync.trigger_fraction``, used when ``level_v`` is absent.
+    edge_time_s : float, optional
+        The trigger's edge already found (force clock, s).
+    record_start_s : float
+        The file-clock time of the force clock's 0 (the record's first sample):
+        ``force_offset_s`` is given on the file's clock.
+    kinematics : TimeSeries, optional
+        For ``kinematics_trigger_frame`` ``"first"`` / ``"last"``.
 
     Returns
     -------
     force_offset_s : float
+        Force-clock time of kinematic t = 0 (s).
     trigger_time_s : float or None
     """
+    drift = 1.0 + float(sync_spec.get("clock_drift_ppm", 0.0)) * 1e-6
     if sync_spec["method"] == "offset":
         if "force_offset_samples" in sync_spec:
             return float(sync_spec["force_offset_samples"]) / force_rate_hz, None
-        return float(sync_spec["force_offset_s"]), None
-    if force_time is None or trigger_values is None:
-        raise DataError(
-            source,
-            "trigger synchronization needs the trigger channel",
-            where="key 'sync.trigger_channel'",
+        return float(sync_spec["force_offset_s"]) - record_start_s, None
+    edge = edge_time_s
+    if edge is None:
+        if force_time is None or trigger_values is None:
+            raise DataError(
+                source,
+                "trigger synchronization needs the trigger channel",
+                where="key 'sync.trigger_channel'",
+            )
+        level = sync_spec.get("level_v")
+        if level is None:
+            level = trigger_level(trigger_values, fraction=trigger_fraction)
+        edge = trigger_edge_time(
+            force_time,
+            trigger_values,
+            level=level,
+            edge=sync_spec.get("edge", DEFAULT_EDGE),
+            crossing=sync_spec.get("crossing", DEFAULT_CROSSING),
+            source=source,
+            where=f"channel {sync_spec['trigger_channel']!r}",
         )
-    level = sync_spec.get("level_v")
-    if level is None:
-        level = trigger_level(trigger_values, fraction=trigger_fraction)
-    edge = first_rising_edge(
-        force_time,
-        trigger_values,
-        level=level,
-        source=source,
-        where=f"channel {sync_spec['trigger_channel']!r}",
+    frame = trigger_frame_number(
+        sync_spec["kinematics_trigger_frame"], kinematics, frame_zero=frame_zero
     )
-    frame_time = kinematic_frame_time(
-        sync_spec["kinematics_trigger_frame"], frame_zero=frame_zero, frame_rate_hz=frame_rate_hz
-    )
-    return edge - frame_time, edge
+    frame_time = kinematic_frame_time(frame, frame_zero=frame_zero, frame_rate_hz=frame_rate_hz)
+    return edge - frame_time * drift, edge
 
 
 def resample(
@@ -296,6 +416,16 @@ def _piecewise_linear_integral(time: np.ndarray, values: np.ndarray, at: np.ndar
     return cumulative[j] + values[j] * s + 0.5 * slope * s * s
 
 
+def _on_sample_grid(
+    shifted: np.ndarray, target: np.ndarray, force_rate: float, tolerance: float
+) -> bool:
+    """Whether every kinematic frame falls on a force sample (within ``tolerance`` of a sample)."""
+    if shifted.size < 2:
+        return False
+    index = (target - shifted[0]) * force_rate
+    return bool(np.allclose(index, np.rint(index), atol=tolerance, rtol=0.0))
+
+
 def choose_resampling(
     force_rate_hz: float, frame_rate_hz: float, offset_samples: float, *, rate_tolerance: float
 ) -> str:
@@ -327,6 +457,7 @@ def synchronize(
     rate_tolerance: float,
     min_fz_n: float,
     source: str = "trial",
+    clock_drift_ppm: float = 0.0,
 ) -> SynchronizedTrial:
     """Put the plates' forces on the kinematic frames' times.
 
@@ -348,6 +479,8 @@ def synchronize(
         ``sync.rate_tolerance``.
     min_fz_n : float
         CoP validity threshold after resampling (N).
+    clock_drift_ppm : float
+        How much faster the force clock runs than the kinematic one (ppm; see the module docstring).
 
     Returns
     -------
@@ -364,8 +497,9 @@ def synchronize(
     resampling = "shift"
     coverage = None
     for plate in forces:
-        force_rate = plate.sample_rate_hz
-        shifted = plate.time - force_offset_s
+        drift = 1.0 + float(clock_drift_ppm) * 1e-6
+        force_rate = plate.sample_rate_hz * drift
+        shifted = (plate.time - force_offset_s) / drift
         coverage = (float(shifted[0]), float(shifted[-1]))
         gap = 0.5 / max(force_rate, frame_rate)
         if require_full_overlap and (
@@ -382,6 +516,13 @@ def synchronize(
         resampling = choose_resampling(
             force_rate, frame_rate, offset_samples, rate_tolerance=rate_tolerance
         )
+        if resampling == "shift" and not _on_sample_grid(
+            shifted, target, force_rate, rate_tolerance
+        ):
+            # drift, or a recording aligned by a fraction of a sample: not a pure shift
+            resampling = (
+                "linear" if force_rate <= frame_rate * (1 + rate_tolerance) else "interval_mean"
+            )
         data: dict[str, np.ndarray] = {}
         if resampling == "shift":
             index = np.rint((target - shifted[0]) * force_rate).astype(int)
@@ -413,6 +554,7 @@ def synchronize(
             "resampling": resampling,
             "force_rate_hz": force_rate,
             "frame_rate_hz": frame_rate,
+            "clock_drift_ppm": float(clock_drift_ppm),
         }
         synced.append(
             TimeSeries(

@@ -20,7 +20,9 @@ from pipeline.trial.model import (
     CORNER_AGREEMENT_M,
     PLATE_SIZE_MAX_M,
     SENSOR_DEPTH_MAX_M,
+    force_recordings,
     plate_geometry_from_corners,
+    plate_recording,
     resolve_inside,
 )
 
@@ -122,9 +124,132 @@ def _semantic_problems(
                     source, f"plate id {plate_id} is used twice", where=f"key 'plates[{i}].id'"
                 )
             )
-    signal = spec["forces"]["signal"]
+    recordings = force_recordings(spec["forces"])
+    problems.extend(_recording_problems(spec, recordings, source))
     for i, plate in enumerate(spec["plates"]):
+        recording = recordings.get(plate_recording(plate, recordings))
+        if recording is None:
+            continue  # named by _recording_problems
+        signal = recording.get("signal", "volts")
         problems.extend(_plate_problems(folder, plate, i, signal, source, extra_roots))
+    problems.extend(_undistortion_problems(spec["kinematics"], source))
+    return problems
+
+
+def _recording_problems(
+    spec: dict[str, Any], recordings: dict[str, dict[str, Any]], source: str
+) -> list[DataError]:
+    """Recordings missing a key, plates naming no recording or an unknown one, sync naming one."""
+    problems = []
+    several = bool(spec["forces"].get("recordings"))
+    for name, recording in recordings.items():
+        for key in ("format", "sample_rate_hz", "signal"):
+            if key not in recording:
+                problems.append(
+                    DataError(
+                        source,
+                        f"recording {name!r} needs {key!r} (here or in forces)",
+                        where=f"key 'forces.recordings.{name}.{key}'",
+                    )
+                )
+    reference = spec["forces"].get("reference_recording")
+    if reference is not None and reference not in recordings:
+        problems.append(
+            DataError(
+                source,
+                f"no recording {reference!r} (recordings: {', '.join(recordings)})",
+                where="key 'forces.reference_recording'",
+            )
+        )
+    for i, plate in enumerate(spec["plates"]):
+        name = plate.get("recording")
+        if name is None and several and len(recordings) > 1:
+            problems.append(
+                DataError(
+                    source,
+                    f"several force recordings ({', '.join(recordings)}): name this plate's",
+                    where=f"key 'plates[{i}].recording'",
+                )
+            )
+        elif name is not None and name not in recordings:
+            problems.append(
+                DataError(
+                    source,
+                    f"no recording {name!r} in forces (recordings: {', '.join(recordings)})",
+                    where=f"key 'plates[{i}].recording'",
+                )
+            )
+        for unit in ("bias_window", "drift_window"):
+            if plate.get(f"{unit}_s") is not None and plate.get(f"{unit}_samples") is not None:
+                problems.append(
+                    DataError(
+                        source,
+                        f"give {unit}_s or {unit}_samples, not both",
+                        where=f"key 'plates[{i}].{unit}_samples'",
+                    )
+                )
+            window = plate.get(f"{unit}_samples")
+            if window is not None and not window[0] < window[1]:
+                problems.append(
+                    DataError(
+                        source,
+                        f"start {window[0]} must come before stop {window[1]}",
+                        where=f"key 'plates[{i}].{unit}_samples'",
+                    )
+                )
+    sync = spec["sync"]
+    named = sync.get("trigger_recording")
+    if named is not None and named not in recordings:
+        problems.append(
+            DataError(
+                source,
+                f"no recording {named!r} in forces (recordings: {', '.join(recordings)})",
+                where="key 'sync.trigger_recording'",
+            )
+        )
+    return problems
+
+
+def _undistortion_problems(kinematics: dict[str, Any], source: str) -> list[DataError]:
+    """Known camera distortions whose model and coefficients disagree, or that fold the image."""
+    spec = kinematics.get("undistortion") or {}
+    model = spec.get("model")
+    cameras = spec.get("cameras")
+    problems = []
+    if cameras and model not in ("opencv", "radial_known"):
+        return [
+            DataError(
+                source,
+                f"known coefficients (cameras) need model 'opencv' or 'radial_known', not {model!r}",
+                where="key 'kinematics.undistortion.model'",
+            )
+        ]
+    sizes = kinematics.get("image_size_px")
+    for c, camera in enumerate(cameras or []):
+        key = f"kinematics.undistortion.cameras[{c}]"
+        kind = "opencv" if "camera_matrix" in camera else "radial_known"
+        if kind != model:
+            problems.append(
+                DataError(
+                    source,
+                    f"model {model!r} but camera {c + 1} gives {kind} coefficients",
+                    where=f"key '{key}'",
+                )
+            )
+            continue
+        size = sizes[c] if sizes and c < len(sizes) else None
+        if size is None:
+            problems.append(
+                DataError(
+                    source,
+                    "known distortion needs each camera's image size [width, height] (px)",
+                    where="key 'kinematics.image_size_px'",
+                )
+            )
+            continue
+        problem = known_distortion_problem(camera, size)
+        if problem:
+            problems.append(DataError(source, problem, where=f"key '{key}'"))
     return problems
 
 
@@ -307,7 +432,14 @@ def _rotation_problem(matrix: np.ndarray, tolerance: float = 1e-6) -> str | None
 
 def trial_file_paths(spec: dict[str, Any]) -> list[tuple[str, str]]:
     """The ``(key, relative path)`` of every file a schema-valid ``trial.json`` names."""
-    paths = [("forces.file", spec["forces"]["file"])]
+    forces = spec["forces"]
+    if forces.get("recordings"):
+        paths = [
+            (f"forces.recordings.{name}.file", r["file"])
+            for name, r in forces["recordings"].items()
+        ]
+    else:
+        paths = [("forces.file", forces["file"])]
     kin = spec["kinematics"]
     for name in ("points_2d", "points_3d", "dlt_coefficients", "offsets"):
         if kin.get(name):
@@ -321,3 +453,61 @@ def trial_file_paths(spec: dict[str, Any]) -> list[tuple[str, str]]:
     if not spec["segment_table"].startswith("builtin:"):
         paths.append(("segment_table", spec["segment_table"]))
     return paths
+
+
+def known_distortion_problem(camera: dict[str, Any], image_size_px: Any) -> str | None:
+    """Why a camera's known distortion cannot be right for its image, or None.
+
+    The model maps ideal to distorted pixels and must be invertible over the
+    image: the distorted radius must grow with the ideal radius out to the
+    farthest image corner (a sign error or coefficients for another unit of
+    normalisation fold the image back onto itself), and OpenCV's principal
+    point must lie in the image.
+
+    Examples
+    --------
+    >>> known_distortion_problem({"centre_px": [511.5, 511.5], "radius_px": 490.0, "k": [0.016]}, [1024, 1024]) is None
+    True
+    >>> known_distortion_problem({"centre_px": [511.5, 511.5], "radius_px": 490.0, "k": [-0.5]}, [1024, 1024])[:37]
+    'the distortion folds the image at 0.82'
+    >>> known_distortion_problem({"centre_px": [511.5, 511.5], "radius_px": 1.0, "k": [0.016]}, [1024, 1024])[:30]
+    'the distortion moves the image'
+    """
+    width, height = (float(v) for v in image_size_px)
+    corners = np.array([[0.0, 0.0], [width - 1, 0.0], [0.0, height - 1], [width - 1, height - 1]])
+    if "camera_matrix" in camera:
+        matrix = np.asarray(camera["camera_matrix"], dtype=float)
+        (fx, _, cx), (_, fy, cy), last = matrix
+        if not (fx > 0 and fy > 0 and np.allclose(last, [0.0, 0.0, 1.0])):
+            return "camera_matrix must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0"
+        if not (0.0 <= cx <= width and 0.0 <= cy <= height):
+            return f"the principal point ({cx:g}, {cy:g}) px lies outside the {width:g} x {height:g} px image"
+        centre, scale = np.array([cx, cy]), np.array([fx, fy])
+        k = [float(camera.get(name, 0.0)) for name in ("k1", "k2", "k3")]
+        unit = "focal lengths"
+    else:
+        centre = np.asarray(camera["centre_px"], dtype=float)
+        scale = np.full(2, float(camera["radius_px"]))
+        k = [float(v) for v in camera["k"]]
+        unit = "radius_px"
+    reach = float(np.max(np.hypot(*((corners - centre) / scale).T)))
+    r = np.linspace(0.0, reach, 2001)
+    # d/dr [r (1 + k1 r^2 + k2 r^4 + ...)] = 1 + 3 k1 r^2 + 5 k2 r^4 + ...
+    slope = 1.0 + sum((2 * j + 3) * kj * r ** (2 * j + 2) for j, kj in enumerate(k))
+    bad = np.flatnonzero(slope <= 0.0)
+    if bad.size:
+        return (
+            f"the distortion folds the image at {r[bad[0]]:.2g} {unit} from the centre (the image "
+            f"reaches {reach:.3g}): are the coefficients' signs or their normalisation right?"
+        )
+    # A physical bound, not a tuning knob: intensifier and lens distortion moves the image's
+    # corners by a few per cent of its size; a quarter of it is a wrong normalisation.
+    shift_px = (
+        reach * abs(sum(kj * reach ** (2 * j + 2) for j, kj in enumerate(k))) * float(min(scale))
+    )
+    if shift_px > 0.25 * min(width, height):
+        return (
+            f"the distortion moves the image's corners by {shift_px:.3g} px, more than a quarter of "
+            f"the {width:g} x {height:g} px image: are the coefficients normalised by {unit}?"
+        )
+    return None

@@ -80,6 +80,10 @@ class PlateSpec:
         Unloaded interval at the end, for linear drift removal.
     leg : str
         ``"left"``, ``"right"`` or ``"infer"``.
+    recording : str
+        The force recording holding the plate's channels (:func:`force_recordings`).
+    bias_window_samples, drift_window_samples : tuple of int or None
+        The windows in samples from the start of the record, instead of seconds.
     """
 
     id: int
@@ -95,6 +99,9 @@ class PlateSpec:
     bias_window_s: tuple[float, float] | None
     drift_window_s: tuple[float, float] | None
     leg: str
+    recording: str = "main"
+    bias_window_samples: tuple[int, int] | None = None
+    drift_window_samples: tuple[int, int] | None = None
 
     @property
     def torque_to_nm(self) -> float:
@@ -152,6 +159,11 @@ class Trial:
     lab_sha256: str | None = None
     session: str | None = None
     extra_roots: tuple[Path, ...] = ()
+
+    @property
+    def recordings(self) -> dict[str, dict[str, Any]]:
+        """Recording name -> its complete force-file description (:func:`force_recordings`)."""
+        return force_recordings(self.forces)
 
     @property
     def source(self) -> str:
@@ -258,7 +270,12 @@ def plate_geometry_from_corners(corners_m: Any) -> tuple[np.ndarray, np.ndarray]
 
 
 def _build_plate(
-    folder: Path, plate: dict[str, Any], i: int, source: str, extra_roots: tuple[Path, ...] = ()
+    folder: Path,
+    plate: dict[str, Any],
+    i: int,
+    source: str,
+    extra_roots: tuple[Path, ...] = (),
+    recordings: dict[str, dict[str, Any]] | None = None,
 ) -> PlateSpec:
     calibration = plate.get("calibration") or {}
     matrix = None
@@ -309,7 +326,54 @@ def _build_plate(
         if plate.get("drift_window_s") is not None
         else None,
         leg=plate.get("leg", "infer"),
+        recording=plate_recording(plate, recordings),
+        bias_window_samples=_window(plate.get("bias_window_samples")),
+        drift_window_samples=_window(plate.get("drift_window_samples")),
     )
+
+
+def _window(value: Any) -> tuple[int, int] | None:
+    return None if value is None else (int(value[0]), int(value[1]))
+
+
+#: The name of the one recording of a ``forces`` section without ``recordings``.
+SINGLE_RECORDING = "main"
+#: ``forces`` keys that a recording inherits when it does not give its own.
+RECORDING_KEYS = (
+    "file", "format", "sample_rate_hz", "signal", "tdms_group", "time_column", "length_unit",
+)  # fmt: skip
+
+
+def force_recordings(forces: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The force files of a trial: recording name -> its complete description.
+
+    A ``forces`` section without ``recordings`` is one recording named ``"main"``;
+    otherwise each entry of ``recordings`` falls back on the keys given beside it
+    (``format``, ``sample_rate_hz``, ``signal``, ...), so a lab with one file per
+    plate writes the shared keys once.
+
+    Examples
+    --------
+    >>> force_recordings({"format": "lvm", "file": "f.lvm", "sample_rate_hz": 1000.0, "signal": "volts"})["main"]["file"]
+    'f.lvm'
+    >>> recs = force_recordings({"format": "lvm", "sample_rate_hz": 1000.0, "signal": "volts",
+    ...                          "recordings": {"p1": {"file": "p1.lvm"}, "p2": {"file": "p2.csv", "format": "csv"}}})
+    >>> [(name, r["format"]) for name, r in recs.items()]
+    [('p1', 'lvm'), ('p2', 'csv')]
+    """
+    shared = {k: v for k, v in forces.items() if k in RECORDING_KEYS}
+    if not forces.get("recordings"):
+        return {SINGLE_RECORDING: shared}
+    return {name: {**shared, **dict(own)} for name, own in forces["recordings"].items()}
+
+
+def plate_recording(plate: dict[str, Any], recordings: dict[str, dict[str, Any]] | None) -> str:
+    """The recording a plate's channels are in: its ``recording`` key, else the only one."""
+    if plate.get("recording"):
+        return str(plate["recording"])
+    if recordings and len(recordings) == 1:
+        return next(iter(recordings))
+    return SINGLE_RECORDING
 
 
 def build_trial(folder: Path, spec: dict[str, Any], source: str, *, resolved: Any = None) -> Trial:
@@ -320,8 +384,9 @@ def build_trial(folder: Path, spec: dict[str, Any], source: str, *, resolved: An
     read on its own.
     """
     extra_roots = tuple(r for r in (resolved.roots if resolved else ()) if r != folder)
+    recordings = force_recordings(spec["forces"])
     plates = tuple(
-        _build_plate(folder, plate, i, source, extra_roots)
+        _build_plate(folder, plate, i, source, extra_roots, recordings)
         for i, plate in enumerate(spec["plates"])
     )
     known = {

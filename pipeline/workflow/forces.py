@@ -12,6 +12,7 @@ trial is rotated onto +x, ``info["mirrored"]``), time on the force clock (s).
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,30 +21,42 @@ from pipeline.errors import CheckFinding, DataError, check_action
 from pipeline.io import FORCE_READERS
 from pipeline.io import read_force_file as read_force_format
 from pipeline.physics.forceplate import bias_signal, calibrate, lab_grf_loads, plate_loads_to_lab
+from pipeline.physics.sync import DEFAULT_CROSSING, DEFAULT_EDGE, trigger_edge_time, trigger_level
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import PlateSpec, Trial
+from pipeline.trial.model import SINGLE_RECORDING
 from pipeline.validation import uniform_sample_rate
 
 _LOAD_KEYS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
 
-def read_force_file(trial: Trial) -> TimeSeries:
-    """The trial's force file as raw scalar channels (any supported format).
+def read_force_file(trial: Trial, recording: str | None = None) -> TimeSeries:
+    """One of the trial's force files as raw scalar channels (any supported format).
+
+    Parameters
+    ----------
+    trial : Trial
+    recording : str, optional
+        The recording (``forces.recordings``); default the first (the only one of a
+        ``forces`` section without ``recordings``).
 
     Raises
     ------
     DataError
         From the format's reader, naming the file and line/column.
     """
-    spec = trial.forces
-    path = trial.path(spec["file"], key="forces.file")
+    recordings = trial.recordings
+    name = recording if recording is not None else next(iter(recordings))
+    spec = recordings[name]
+    key = "forces" if name == SINGLE_RECORDING else f"forces.recordings.{name}"
+    path = trial.path(spec["file"], key=f"{key}.file")
     fmt = spec["format"]
     if not path.is_file():
         raise DataError(
-            trial.source, f"force file {spec['file']!r} not found", where="key 'forces.file'"
+            trial.source, f"force file {spec['file']!r} not found", where=f"key '{key}.file'"
         )
     if fmt not in FORCE_READERS:
-        raise DataError(trial.source, f"unknown force format {fmt!r}", where="key 'forces.format'")
+        raise DataError(trial.source, f"unknown force format {fmt!r}", where=f"key '{key}.format'")
     return read_force_format(
         path,
         fmt,
@@ -99,50 +112,62 @@ def force_problems(
     fp = settings["forceplate"]
     # the one g of the pipeline: body weights here, CoM, parameters and energies downstream
     gravity = float(settings["com"]["gravity_m_s2"])
-    try:
-        raw = read_force_file(trial)
-    except DataError as exc:
-        return [], [exc]
-    source = raw.info.get("file", trial.forces["file"])
     problems: list[DataError] = []
-    try:
-        file_rate = uniform_sample_rate(
-            raw.time,
-            source=source,
-            jitter_fraction=fp["time_jitter_fraction"],
-            first_line=raw.info.get("first_data_line"),
-        )
-    except DataError as exc:
-        return [], [exc]
-    declared = float(trial.forces["sample_rate_hz"])
-    if abs(file_rate / declared - 1.0) > fp["rate_tolerance"]:
-        problems.append(
-            DataError(
-                trial.source,
-                f"declares {declared:g} Hz but {source} is sampled at {file_rate:.6g} Hz",
-                where="key 'forces.sample_rate_hz'",
-            )
-        )
-    trigger = None
-    if trial.sync.get("method") == "trigger":
-        name = trial.sync["trigger_channel"]
-        if name not in raw:
-            problems.append(_missing(trial, raw, name, "sync.trigger_channel"))
+    raws: dict[str, TimeSeries] = {}
+    for name, spec in trial.recordings.items():
+        raw = _read_recording(trial, name, spec, fp, problems)
+        if raw is not None:
+            raws[name] = raw
+    if not raws:
+        return [], problems
+    trigger_name = _trigger_recording(trial, raws)
+    triggers: dict[str, np.ndarray] = {}
+    edges: dict[str, float] = {}
+    if trial.sync.get("method") == "trigger" and trigger_name is not None:
+        raw = raws[trigger_name]
+        channel = trial.sync["trigger_channel"]
+        if channel not in raw:
+            problems.append(_missing(trial, raw, channel, "sync.trigger_channel"))
         else:
-            trigger = raw[name]
-            problems.extend(
-                _channel_problems(trigger, name, raw, source, check_saturation=False, fp=fp)
+            triggers[trigger_name] = raw[channel]
+            found = _channel_problems(
+                raw[channel], channel, raw, raw.info.get("file"), check_saturation=False, fp=fp
             )
+            problems.extend(found)
+            if not found:
+                edge = _edge_or_problem(
+                    trial, raw, channel, trial.sync, settings, problems, key="sync"
+                )
+                if edge is not None:
+                    edges[trigger_name] = edge
+    reference = trial.forces.get("reference_recording") or trigger_name or next(iter(raws))
+    clocks = _recording_clocks(trial, raws, reference, edges, settings, problems)
     plates = []
     for index, plate in enumerate(trial.plates):
+        raw = raws.get(plate.recording)
+        if raw is None or plate.recording not in clocks:
+            continue  # the recording's own problem is listed
         try:
             series = _plate_series(
-                trial, plate, index, raw, source, trigger, fp, problems, gravity_m_s2=gravity
+                trial,
+                plate,
+                index,
+                raw,
+                raw.info.get("file", trial.recordings[plate.recording]["file"]),
+                triggers.get(plate.recording),
+                fp,
+                problems,
+                gravity_m_s2=gravity,
+                clock=clocks[plate.recording],
             )
         except DataError as exc:
             problems.append(exc)
             continue
         if series is not None:
+            if trigger_name in edges and trigger_name in clocks:
+                # the trigger's edge on the reference clock, where the plates' times are
+                edge = clocks[trigger_name].to_reference(np.array([edges[trigger_name]]))[0]
+                series.info["trigger_edge_s"] = float(edge)
             plates.append(series)
     if (
         plates
@@ -153,6 +178,242 @@ def force_problems(
         if problem is not None:
             problems.append(problem)
     return plates, problems
+
+
+@dataclass(frozen=True)
+class RecordClock:
+    """How one recording's clock maps onto the reference recording's.
+
+    Times inside the pipeline run from the start of the reference record (its first
+    sample is 0 s whatever the file's clock says, so a LabVIEW absolute time of
+    3.4e9 s loses no precision); a recording's own time from its first sample,
+    ``τ``, is at ``shift_s + (τ − anchor_s) / (1 + drift_ppm·1e-6) + anchor_s`` there.
+
+    Attributes
+    ----------
+    recording, reference : str
+    method : str
+        ``"reference"`` (the reference itself), ``"clock"``, ``"start"``, ``"offset"`` or ``"trigger"``.
+    shift_s, anchor_s, drift_ppm : float
+    start_s : float
+        The record's first sample on the file's own clock (s; absolute for LabVIEW absolute time).
+    absolute : bool
+        The file's clock is absolute (LabVIEW ``Time_Pref Absolute``).
+    """
+
+    recording: str
+    reference: str
+    method: str
+    shift_s: float = 0.0
+    anchor_s: float = 0.0
+    drift_ppm: float = 0.0
+    start_s: float = 0.0
+    absolute: bool = False
+    reference_start_s: float = 0.0
+
+    def to_reference(self, time_from_start: np.ndarray) -> np.ndarray:
+        """Own times from the record's start (s) -> the reference clock (s)."""
+        scale = 1.0 + self.drift_ppm * 1e-6
+        return self.shift_s + self.anchor_s + (np.asarray(time_from_start) - self.anchor_s) / scale
+
+    def as_info(self) -> dict[str, Any]:
+        """What the outputs record (``info["clock"]``)."""
+        return {
+            "recording": self.recording,
+            "reference": self.reference,
+            "alignment": self.method,
+            "offset_s": self.shift_s,
+            "drift_ppm": self.drift_ppm,
+            "record_start_s": self.start_s,
+            "reference_start_s": self.reference_start_s,
+            "absolute_clock": self.absolute,
+        }
+
+
+def _recording_key(name: str) -> str:
+    return "forces" if name == SINGLE_RECORDING else f"forces.recordings.{name}"
+
+
+def _absolute_clock(raw: TimeSeries) -> bool:
+    """Whether the file stamps absolute time (LabVIEW ``Time_Pref Absolute``: s since 1904)."""
+    header = raw.info.get("header") or {}
+    return str(header.get("Time_Pref", "")).strip().lower() == "absolute"
+
+
+def _read_recording(
+    trial: Trial, name: str, spec: Mapping[str, Any], fp, problems: list[DataError]
+) -> TimeSeries | None:
+    """One recording read, its rate checked against the description; None if it cannot be used."""
+    try:
+        raw = read_force_file(trial, name)
+    except DataError as exc:
+        problems.append(exc)
+        return None
+    source = raw.info.get("file", spec["file"])
+    try:
+        file_rate = uniform_sample_rate(
+            raw.time - raw.time[0],
+            source=source,
+            jitter_fraction=fp["time_jitter_fraction"],
+            first_line=raw.info.get("first_data_line"),
+        )
+    except DataError as exc:
+        problems.append(exc)
+        return None
+    declared = float(spec["sample_rate_hz"])
+    if abs(file_rate / declared - 1.0) > fp["rate_tolerance"]:
+        problems.append(
+            DataError(
+                trial.source,
+                f"declares {declared:g} Hz but {source} is sampled at {file_rate:.6g} Hz",
+                where=f"key '{_recording_key(name)}.sample_rate_hz'",
+            )
+        )
+    raw.info["recording"] = name
+    raw.info["record_start_s"] = float(raw.time[0])
+    raw.info["absolute_clock"] = _absolute_clock(raw)
+    return raw
+
+
+def _trigger_recording(trial: Trial, raws: Mapping[str, TimeSeries]) -> str | None:
+    """The recording holding ``sync.trigger_channel``: named, else the first that has it."""
+    if trial.sync.get("method") != "trigger":
+        return None
+    named = trial.sync.get("trigger_recording")
+    if named is not None:
+        return named if named in raws else None
+    channel = trial.sync["trigger_channel"]
+    for name, raw in raws.items():
+        if channel in raw:
+            return name
+    return next(iter(raws))  # reported there as a missing column
+
+
+def _edge_or_problem(
+    trial: Trial,
+    raw: TimeSeries,
+    channel: str,
+    rule: Mapping[str, Any],
+    settings: Mapping[str, Any],
+    problems: list[DataError],
+    *,
+    key: str,
+) -> float | None:
+    """The trigger's edge (s from the record's start) by ``rule``'s level, edge and crossing."""
+    values = raw[channel]
+    level = rule.get("level_v")
+    if level is None:
+        level = trigger_level(values, fraction=settings["sync"]["trigger_fraction"])
+    try:
+        return trigger_edge_time(
+            raw.time - raw.time[0],
+            values,
+            level=float(level),
+            edge=rule.get("edge", DEFAULT_EDGE),
+            crossing=rule.get("crossing", DEFAULT_CROSSING),
+            source=raw.info.get("file", trial.source),
+            where=f"channel {channel!r} ({key})",
+        )
+    except DataError as exc:
+        problems.append(exc)
+        return None
+
+
+def _recording_clocks(
+    trial: Trial,
+    raws: Mapping[str, TimeSeries],
+    reference: str,
+    edges: dict[str, float],
+    settings: Mapping[str, Any],
+    problems: list[DataError],
+) -> dict[str, RecordClock]:
+    """Each recording's clock on the reference recording's, checked against the files' own stamps.
+
+    The alignment of a recording is ``forces.recordings.<name>.alignment``; by default
+    ``clock`` when both files stamp absolute time, else ``start``. A declared ``start``
+    that the files' absolute stamps contradict, or an alignment that leaves a recording
+    not overlapping the reference, is an error: the description is wrong.
+    """
+    if reference not in raws:
+        return {}
+    ref = raws[reference]
+    ref_start = float(ref.time[0])
+    ref_span = float(ref.time[-1] - ref.time[0])
+    clocks = {
+        reference: RecordClock(
+            reference,
+            reference,
+            "reference",
+            start_s=ref_start,
+            absolute=_absolute_clock(ref),
+            reference_start_s=ref_start,
+        )
+    }
+    specs = trial.forces.get("recordings") or {}
+    for name, raw in raws.items():
+        if name == reference:
+            continue
+        key = f"forces.recordings.{name}.alignment"
+        absolute = _absolute_clock(raw)
+        both_absolute = absolute and clocks[reference].absolute
+        alignment = dict(specs.get(name, {}).get("alignment") or {})
+        method = alignment.get("method", "clock" if both_absolute else "start")
+        drift = float(alignment.get("drift_ppm", 0.0))
+        start = float(raw.time[0])
+        period = 1.0 / float(trial.recordings[name]["sample_rate_hz"])
+        # two samples or 1 ms: what a shared start can differ by (one DAQ scan), not a tuning knob
+        start_tolerance = max(2.0 * period, 1e-3)
+        shift, anchor = 0.0, 0.0
+        if method == "clock":
+            shift = start - ref_start
+        elif method == "start":
+            if both_absolute and abs(start - ref_start) > start_tolerance:
+                problems.append(
+                    DataError(
+                        trial.source,
+                        f"alignment 'start', but the files' absolute clocks say recording {name!r} "
+                        f"started {start - ref_start:+.6g} s after {reference!r}: use 'clock'",
+                        where=f"key '{key}'",
+                    )
+                )
+                continue
+        elif method == "offset":
+            shift = float(alignment["offset_s"])
+        else:  # trigger
+            channel = alignment["trigger_channel"]
+            if channel not in raw:
+                problems.append(_missing(trial, raw, channel, f"{key}.trigger_channel"))
+                continue
+            own = _edge_or_problem(trial, raw, channel, alignment, settings, problems, key=key)
+            if own is None:
+                continue
+            if reference not in edges:
+                problems.append(
+                    DataError(
+                        trial.source,
+                        f"alignment by trigger needs the reference recording {reference!r}'s "
+                        "trigger (sync.trigger_channel in it)",
+                        where=f"key '{key}'",
+                    )
+                )
+                continue
+            shift, anchor = edges[reference] - own, own
+        clock = RecordClock(
+            name, reference, method, shift, anchor, drift, start, absolute, ref_start
+        )
+        span = clock.to_reference(np.array([0.0, float(raw.time[-1] - raw.time[0])]))
+        if span[1] < 0.0 or span[0] > ref_span:
+            problems.append(
+                DataError(
+                    trial.source,
+                    f"after alignment {method!r} recording {name!r} spans {span[0]:.6g}..{span[1]:.6g} s "
+                    f"of {reference!r}'s 0..{ref_span:.6g} s: they do not overlap",
+                    where=f"key '{key}'",
+                )
+            )
+            continue
+        clocks[name] = clock
+    return clocks
 
 
 def _body_weight_problem(
@@ -273,8 +534,10 @@ def _plate_series(
     problems: list[DataError],
     *,
     gravity_m_s2: float,
+    clock: RecordClock | None = None,
 ) -> TimeSeries | None:
-    signal = trial.forces["signal"]
+    recording = trial.recordings[plate.recording]
+    signal = recording["signal"]
     key = f"plates[{index}].channels"
     columns = {}
     local = []
@@ -294,24 +557,26 @@ def _plate_series(
     if local:
         problems.extend(local)
         return None  # this plate cannot be computed; its problems are listed
-    time = raw.time
+    # from the record's first sample: the bias windows' clock, whatever the file's clock
+    time = raw.time - raw.time[0]
+    bias_window, drift_window = _windows(plate, time, raw, trial, index)
     info: dict[str, Any] = {
         "file": source,
-        "format": trial.forces["format"],
+        "format": recording["format"],
         "signal": signal,
         "plate": plate.id,
         "leg": plate.leg,
     }
     if signal == "lab_grf":
-        lab = _lab_grf(columns, plate, trial, fp)
+        lab = _lab_grf(columns, plate, recording, fp)
     else:
         values = np.column_stack([columns[k] for k in _LOAD_KEYS])
         if signal == "volts":
             bias, bias_info = bias_signal(
                 values,
                 time,
-                bias_window_s=plate.bias_window_s,
-                drift_window_s=plate.drift_window_s,
+                bias_window_s=bias_window,
+                drift_window_s=drift_window,
                 remove_drift=bool(fp["remove_drift"]),
                 source=trial.source,
                 where=f"key 'plates[{index}].bias_window_s'",
@@ -321,7 +586,7 @@ def _plate_series(
         else:
             loads = values.copy()
             loads[:, 3:] *= plate.torque_to_nm
-            if plate.bias_window_s is not None:
+            if bias_window is not None:
                 bias, bias_info = bias_signal(
                     loads,
                     time,
@@ -369,16 +634,45 @@ def _plate_series(
         mirrored=trial.mirrored,
         origin_m=(rot @ lab["origin"]).tolist(),
         normal=(rot @ lab["normal"]).tolist(),
-        sample_rate_hz=float(trial.forces["sample_rate_hz"]),
+        sample_rate_hz=float(recording["sample_rate_hz"]),
         cop_min_fz_n=fp["cop_min_fz_n"],
     )
+    if clock is not None:
+        info["clock"] = clock.as_info()
+        time = clock.to_reference(time)
     return TimeSeries(time, data, units=units, info=info)
 
 
-def _lab_grf(columns, plate: PlateSpec, trial: Trial, fp) -> dict[str, np.ndarray]:
+def _windows(
+    plate: PlateSpec, time: np.ndarray, raw: TimeSeries, trial: Trial, index: int
+) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+    """The bias and drift windows in s from the record's start (samples converted: [first, stop))."""
+    out = []
+    for unit in ("bias", "drift"):
+        seconds = getattr(plate, f"{unit}_window_s")
+        samples = getattr(plate, f"{unit}_window_samples")
+        if samples is None:
+            out.append(seconds)
+            continue
+        if samples[1] > time.size:
+            raise DataError(
+                trial.source,
+                f"window {list(samples)} reaches beyond the record's {time.size} samples "
+                f"({raw.info.get('file')})",
+                where=f"key 'plates[{index}].{unit}_window_samples'",
+            )
+        # the window's samples are [first, stop): the mean over exactly those samples
+        period = float(time[-1] - time[0]) / max(time.size - 1, 1)
+        out.append(
+            (float(time[samples[0]]) - 0.25 * period, float(time[samples[1] - 1]) + 0.25 * period)
+        )
+    return out[0], out[1]
+
+
+def _lab_grf(columns, plate: PlateSpec, recording: Mapping[str, Any], fp) -> dict[str, np.ndarray]:
     # Already the reaction on the bird in the lab frame, applied at the CoP
     # with a torque (OpenSim convention: torque about the point of application).
-    to_m = 1e-3 if trial.forces.get("length_unit", "m") == "mm" else 1.0
+    to_m = 1e-3 if recording.get("length_unit", "m") == "mm" else 1.0
     force = np.column_stack([columns["Fx"], columns["Fy"], columns["Fz"]])
     point = np.column_stack([columns["CoPx"], columns["CoPy"], columns["CoPz"]]) * to_m
     torque = np.column_stack([columns.get(k, np.zeros(len(force))) for k in ("Tx", "Ty", "Tz")])

@@ -23,6 +23,7 @@ from pipeline.io.xmalab import read_dlt_coefficients
 from pipeline.physics.xray import dlt
 from pipeline.physics.xray.dlt import PixelConvention
 from pipeline.physics.xray.undistort import fit_undistortion, load_undistortion_model
+from pipeline.physics.xray.undistort_known import known_distortion
 from pipeline.validation import check_option
 from pipeline.workflow.kinematics_files import kinematics_path, nan_stat, record_file, resolve_path
 
@@ -331,6 +332,8 @@ def _undistortion_models(
             "distorted points need an undistortion (grid_images or model_file)",
             where=where,
         )
+    if value.get("model") in ("opencv", "radial_known"):
+        return _known_models(value, n_cameras, image_sizes, spec_source=spec_source)
     if value.get("model_file"):
         return _saved_models(
             trial_dir,
@@ -351,6 +354,34 @@ def _undistortion_models(
         extra_roots=extra_roots,
         files=files,
     )
+
+
+def _known_models(
+    value: Mapping[str, Any],
+    n_cameras: int,
+    image_sizes: list[tuple[int, int] | None],
+    *,
+    spec_source: str,
+) -> list[Any]:
+    """The models of ``undistortion.cameras``: coefficients given by a calibration made elsewhere."""
+    cameras = _per_camera(
+        value.get("cameras"),
+        n_cameras,
+        key="kinematics.undistortion.cameras",
+        spec_source=spec_source,
+    )
+    models = []
+    for c, camera in enumerate(cameras):
+        if image_sizes[c] is None:
+            raise DataError(
+                spec_source,
+                f"camera {c + 1}: known distortion needs the image size",
+                where="key 'kinematics.image_size_px'",
+            )
+        model = known_distortion(camera, image_size_px=image_sizes[c])
+        model.info["source"] = f"kinematics.undistortion.cameras[{c}]"
+        models.append(model)
+    return models
 
 
 def _saved_models(

@@ -64,15 +64,23 @@ def force_offset(
     """
     first = forces[0]
     frame_rate = float(trial.kinematics["frame_rate_hz"])
+    clock = first.info.get("clock") or {}
+    reference = trial.recordings.get(
+        clock.get("reference", ""), next(iter(trial.recordings.values()))
+    )
+    with_trigger = next((f for f in forces if "trigger" in f), first)
     return force_offset_from_spec(
         trial.sync,
-        force_time=first.time,
-        trigger_values=first["trigger"] if "trigger" in first else None,
-        force_rate_hz=float(trial.forces["sample_rate_hz"]),
+        force_time=with_trigger.time,
+        trigger_values=with_trigger["trigger"] if "trigger" in with_trigger else None,
+        force_rate_hz=float(reference["sample_rate_hz"]),
         frame_zero=frame_at_time_zero(kinematics, frame_rate_hz=frame_rate),
         frame_rate_hz=frame_rate,
         trigger_fraction=settings["sync"]["trigger_fraction"],
         source=first.info.get("file", trial.source),
+        edge_time_s=first.info.get("trigger_edge_s"),
+        record_start_s=float(clock.get("reference_start_s", 0.0)),
+        kinematics=kinematics,
     )
 
 
@@ -102,6 +110,7 @@ def synchronize_trial(
         rate_tolerance=settings["sync"]["rate_tolerance"],
         min_fz_n=settings["forceplate"]["cop_min_fz_n"],
         source=trial.source,
+        clock_drift_ppm=float(trial.sync.get("clock_drift_ppm", 0.0)),
     )
 
 
@@ -152,7 +161,7 @@ def _load_and_synchronize(
     missing_kinematics = False
     if report is not None:
         for key, rel in trial_file_paths(trial.spec):
-            if key == "forces.file" or key.startswith("plates["):
+            if key.startswith(("forces.", "plates[")):
                 continue  # the force reader names them
             if not trial.path(rel, key=key).exists():
                 missing_kinematics = missing_kinematics or key.startswith("kinematics.")

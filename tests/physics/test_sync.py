@@ -55,8 +55,7 @@ def test_trigger_offset_uses_the_kinematic_frame_numbering():
     time = np.arange(1000) * 0.001
     trigger = np.where(time >= 0.3, 5.0, 0.0)  # rises between samples 0.299 and 0.300
     spec = {"method": "trigger", "trigger_channel": "T", "kinematics_trigger_frame": 105}
-    offset, edge = force_offset_from_spec(
-        spec,
+    common = dict(
         force_time=time,
         trigger_values=trigger,
         force_rate_hz=1000.0,
@@ -64,10 +63,50 @@ def test_trigger_offset_uses_the_kinematic_frame_numbering():
         frame_rate_hz=500.0,
         trigger_fraction=0.5,
     )
-    assert edge == pytest.approx(
-        0.2995
-    )  # default level: half the range, half-way between the samples
-    assert offset == pytest.approx(0.2995 - 100 / 500.0)
+    offset, edge = force_offset_from_spec(spec, **common)
+    assert edge == pytest.approx(0.300, abs=1e-12)  # default: the first sample at the level
+    assert offset == pytest.approx(0.300 - 100 / 500.0, abs=1e-12)
+    _, interpolated = force_offset_from_spec({**spec, "crossing": "interpolated"}, **common)
+    assert interpolated == pytest.approx(0.2995, abs=1e-12)  # half-way between the samples
+
+
+def test_a_falling_trigger_marks_its_first_sample_below_the_level():
+    time = np.arange(100) * 0.001
+    trigger = np.where(time >= 0.040, 0.0, 5.0)
+    spec = {"method": "trigger", "trigger_channel": "T", "level_v": 2.5, "edge": "falling",
+            "kinematics_trigger_frame": 1}  # fmt: skip
+    common = dict(force_rate_hz=1000.0, frame_rate_hz=1000.0, trigger_fraction=0.5)
+    _, edge = force_offset_from_spec(spec, force_time=time, trigger_values=trigger, **common)
+    assert edge == pytest.approx(0.040, abs=1e-12)
+    with pytest.raises(DataError, match="no rise through 2.5"):
+        force_offset_from_spec({**spec, "edge": "rising"}, force_time=time, trigger_values=trigger, **common)  # fmt: skip
+
+
+def test_a_trigger_marking_the_last_frame_puts_that_frame_at_the_edge():
+    kinematics = TimeSeries(np.arange(200) / 500.0)  # frames 1..200 at 500 Hz
+    spec = {"method": "trigger", "trigger_channel": "T", "kinematics_trigger_frame": "last"}
+    offset, edge = force_offset_from_spec(
+        spec, force_rate_hz=1000.0, frame_rate_hz=500.0, trigger_fraction=0.5,
+        edge_time_s=0.9, kinematics=kinematics,
+    )  # fmt: skip
+    assert edge == 0.9
+    assert offset == pytest.approx(0.9 - 199 / 500.0, abs=1e-12)
+
+
+def test_a_force_clock_running_fast_is_stretched_onto_the_kinematic_clock():
+    drift_ppm = 2000.0  # exaggerated so that it moves the result far beyond round-off
+    kinematic_time = np.arange(50) * 0.002
+    force_time = np.arange(400) * 0.001 * (1 + drift_ppm * 1e-6)  # what the fast clock reads
+    ramp = np.arange(400) * 0.001  # a force linear in true time
+    force = np.column_stack([np.zeros(400), ramp, np.zeros(400)])
+    plate = _plate(force_time, force, np.zeros((400, 3)))
+    synced = synchronize(
+        TimeSeries(kinematic_time), [plate], force_offset_s=0.0, method="offset",
+        require_full_overlap=True, rate_tolerance=1e-3, min_fz_n=0.3, clock_drift_ppm=drift_ppm,
+    )  # fmt: skip
+    assert synced.forces[0].info["sync"]["resampling"] != "shift"
+    # frame 0's averaging interval is cut by the record's start; every other one is exact
+    np.testing.assert_allclose(synced.forces[0]["force"][1:, 1], kinematic_time[1:], atol=1e-12)
 
 
 def _plate(time, force, moment, origin=(0.0, 0.0, 0.0)):

@@ -126,12 +126,22 @@ def test_a_lab_frame_whose_y_is_not_up_or_x_not_travel_is_refused(tmp_path, axes
 
 
 def test_synchronize_trial_finds_the_trigger_offset_of_a_synthetic_trial(tmp_path):
-    trial = load_trial(fx.write_trial(tmp_path))
+    folder = fx.write_trial(tmp_path)
+    trial = load_trial(folder)
     plates = load_trial_forces(trial, SETTINGS)
     kin = _kinematics(1500, 1000.0)
+    # Trigger set at 0.2503 s: the first 5 V sample is 0.251 s (the default rule's edge), the
+    # 2.5 V crossing half-way (0.2505 s); frame 251 with first_frame 1 is kinematic t = 0.25 s.
+    first_sample = synchronize_trial(trial, kin, plates, SETTINGS)
+    assert first_sample.trigger_time_s == pytest.approx(0.251, abs=1e-12)
+    assert first_sample.force_offset_s == pytest.approx(0.001, abs=1e-12)
+    assert first_sample.resampling == "shift"
+    spec = json.loads((folder / "trial.json").read_text())
+    spec["sync"]["crossing"] = "interpolated"
+    (folder / "trial.json").write_text(json.dumps(spec))
+    trial = load_trial(folder)
+    plates = load_trial_forces(trial, SETTINGS)
     result = synchronize_trial(trial, kin, plates, SETTINGS)
-    # Trigger set at 0.2503 s: the first 5 V sample is 0.251 s, the 2.5 V crossing half-way (0.2505 s);
-    # frame 251 with first_frame 1 is kinematic t = 0.25 s.
     assert result.trigger_time_s == pytest.approx(0.2505)
     assert result.force_offset_s == pytest.approx(0.0005)
     assert result.method == "trigger" and result.resampling == "linear"
