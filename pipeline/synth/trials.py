@@ -29,7 +29,7 @@ import numpy as np
 from pipeline.errors import UsageError
 from pipeline.io.segment_table import load_segment_table
 from pipeline.synth import forces as F
-from pipeline.synth import imaging
+from pipeline.synth import imaging, lab_styles
 from pipeline.synth import writers as W
 from pipeline.synth.draw import TemplateParameters, draw_template_parameters
 from pipeline.synth.failures import margin_ok, variant_model
@@ -67,6 +67,10 @@ class SynthOptions:
         Drift of the kinematic CoM along +x over the recording (mm), 0 = none.
     fail : str or None
         One of :data:`FAIL_KINDS`: every trial of the batch violates that criterion.
+    lab_style : str
+        ``"default"`` (the formats above, a complete ``trial.json`` per trial) or a key of
+        :data:`pipeline.synth.lab_styles.LAB_STYLES`: another lab's conventions, with its
+        ``lab.json`` (``kinematics_format`` and ``force_format`` are then the style's).
     leg_lengthening : float
         ε of the BSLIP family (docs/bslip_family.md): every leg's rest length grows by this
         fraction over its stance, with the leg damping that balances it on a periodic orbit;
@@ -79,6 +83,7 @@ class SynthOptions:
     com_bias_mm: float = 0.0
     fail: str | None = None
     leg_lengthening: float = 0.0
+    lab_style: str = "default"
 
 
 @dataclass
@@ -226,7 +231,12 @@ def _render(
     hold = {j: float(rng.uniform(*s["hold_range_s"])) for j in range(2, len(gait.feet_x_m))}
     for j in hold:
         hold[j] = _feasible_hold(gait, j, hold[j])
-    table = load_segment_table("builtin:synthetic_quail")
+    style = None if options.lab_style == "default" else lab_styles.lab_style(options.lab_style)
+    table = (
+        lab_styles.segment_model()
+        if style is not None and style.trunk_off_axis
+        else load_segment_table("builtin:synthetic_quail")
+    )
     try:
         skeleton = build_skeleton(
             gait,
@@ -266,6 +276,8 @@ def _render(
     cameras = imaging.default_cameras()
     roles = list(MARKER_NAMES)
     positions_mm = np.stack([skeleton.landmarks[r] for r in roles], axis=1) * 1000.0  # (n, m, 3)
+    if style is not None:  # the lab's recorded frame (mirrored for a run towards -x)
+        positions_mm = lab_styles.recorded_positions(style, positions_mm)
     pixels = np.stack([cam.project(positions_mm) for cam in cameras], axis=2)  # (n, m, 2 cams, 2)
     if not imaging.inside_field(pixels.reshape(-1, 2)).all():
         raise _Redraw("a landmark leaves the x-ray field")
@@ -300,6 +312,7 @@ def _render(
     force_time_kin = (np.arange(n_force) - lead) / force_rate  # kinematic clock
     channels = {}
     plate_specs = []
+    plate_loads, plate_volts = {}, {}
     for plate, foot in zip(plates, PLATE_FEET):
         grf2 = gait.leg_force_n(foot, force_time_kin)
         grf = np.column_stack([grf2, np.zeros(n_force)])
@@ -316,6 +329,7 @@ def _render(
         matrix = F.calibration_matrix(plate.plate_id)
         bias = rng.uniform(-s["bias_range_v"], s["bias_range_v"], 6)
         volts = F.volts_from_loads(loads, matrix) + bias
+        plate_loads[plate.plate_id], plate_volts[plate.plate_id] = loads, volts
         names = {c: f"{c}{plate.plate_id}" for c in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")}
         for i, c in enumerate(("Fx", "Fy", "Fz", "Mx", "My", "Mz")):
             channels[names[c]] = volts[:, i]
@@ -336,6 +350,41 @@ def _render(
     force_time = np.arange(n_force) / force_rate
 
     # files ------------------------------------------------------------------------------
+    if style is not None:
+        last_frame = style.force_layout == "split_lvm"  # its trigger marks the last frame
+        files = lab_styles.trial_files(
+            style,
+            trial_id=trial_id,
+            animal_id=animal_id,
+            body_mass_kg=params.mass_kg,
+            markers=markers,
+            pixels=pixels,
+            loads=plate_loads,
+            volts=plate_volts,
+            n_force=n_force,
+            trigger_index=lead + (n_frames - 1 if last_frame else 0),
+            force_rate=force_rate,
+            plate2_origin_m=plates[1].origin_m if options.fail == "cop_off_plate" else None,
+        )
+    else:
+        files = _default_files(
+            options, pixels, markers, cameras, channels, force_time, plate_specs, roles,
+            trial_id=trial_id, animal_id=animal_id, mass_kg=params.mass_kg, rate=rate,
+            force_rate=force_rate,
+        )  # fmt: skip
+    return _with_truth(
+        files, gait=gait, skeleton=skeleton, plates=plates, feet_points=feet_points,
+        options=options, settings=settings, params=params, model=model, hold=hold,
+        first_leg=first_leg, x_offset=x_offset, start=start, n_frames=n_frames, lead=lead,
+        n_force=n_force, gaps=gaps, noisy=noisy, trial_id=trial_id, time_s=time_s,
+    )  # fmt: skip
+
+
+def _default_files(
+    options, pixels, markers, cameras, channels, force_time, plate_specs, roles, *,
+    trial_id, animal_id, mass_kg, rate, force_rate,
+) -> dict:  # fmt: skip
+    """The default style's files: XMALab or DLTdv points, one force file, a complete trial.json."""
     files: dict = {}
     kin_fmt = options.kinematics_format
     if kin_fmt == "xmalab":
@@ -373,7 +422,7 @@ def _render(
         "trial_id": trial_id,
         "animal_id": animal_id,
         "species": "Coturnix coturnix",
-        "body_mass_kg": params.mass_kg,
+        "body_mass_kg": mass_kg,
         "date": "2012-05-03",
         "direction_of_travel": "+x",
         "notes": "synthetic trial (groundrun synth); truth in truth.json",
@@ -411,8 +460,16 @@ def _render(
         "segment_table": "builtin:synthetic_quail",
     }
     files["trial.json"] = W.json_text(trial_json)
+    return files
 
-    # truth -------------------------------------------------------------------------------
+
+def _with_truth(
+    files, *, gait, skeleton, plates, feet_points, options, settings, params, model, hold,
+    first_leg, x_offset, start, n_frames, lead, n_force, gaps, noisy, trial_id, time_s,
+) -> SyntheticTrial:  # fmt: skip
+    """The trial's truth (checked against the criteria: a draw that misses them is redrawn)."""
+    s = settings["synth"]
+    p1, p2 = PLATE_FEET
     stances = []
     for step, (plate, foot) in enumerate(zip(plates, PLATE_FEET), start=1):
         st = stance_truth(gait, foot)
@@ -448,7 +505,12 @@ def _render(
     truth = {
         "schema": SCHEMA,
         "trial_id": trial_id,
-        "options": {k: v for k, v in asdict(options).items() if k != "leg_lengthening" or v},
+        # leg_lengthening and lab_style only when used: default trials stay byte-identical
+        "options": {
+            k: v
+            for k, v in asdict(options).items()
+            if (k != "leg_lengthening" or v) and (k != "lab_style" or v != "default")
+        },
         "stances": stance_out,
         "trial": {
             "alpha0_deg": angles["alpha0_deg"],
@@ -611,6 +673,8 @@ def generate_trials(
                 f"{existing[0]}{more}: already exists; synth never replaces files it did not "
                 "write in this run: choose another --out, or --force to replace them"
             )
+    if options.lab_style != "default":
+        _write_lab(out_dir, options, settings, overwrite=overwrite)
     folders = []
     for i, rng in enumerate(trial_rngs(seed, n)):
         trial_id = trial_name(seed, i, options)
@@ -623,6 +687,25 @@ def generate_trials(
         if progress is not None:
             progress(folder)
     return folders
+
+
+def _write_lab(out_dir: Path, options: SynthOptions, settings, *, overwrite: bool) -> None:
+    """The style's ``lab.json`` and the files it names, in ``out_dir`` (the trials folder).
+
+    A ``lab.json`` already there is kept when it is this style's, and refused otherwise (the
+    trials of two labs cannot share one folder) unless ``overwrite``.
+    """
+    lab, files = lab_styles.lab_description(
+        lab_styles.lab_style(options.lab_style), settings=settings
+    )
+    files = {"lab.json": W.json_text(lab), **files}
+    existing = out_dir / "lab.json"
+    if existing.exists() and not overwrite and existing.read_text() != files["lab.json"]:
+        raise UsageError(
+            f"{existing}: a different lab's description is already there; the trials of two "
+            "labs cannot share a folder: choose another --out, or --force to replace it"
+        )
+    write_files(out_dir, files)
 
 
 def trial_name(seed: int, index: int, options: SynthOptions) -> str:

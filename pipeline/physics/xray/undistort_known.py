@@ -4,7 +4,7 @@ A lab whose cameras were calibrated elsewhere (OpenCV's ``calibrateCamera``, a v
 report) writes the coefficients in its description (``kinematics.undistortion.cameras``):
 
 * :class:`OpenCVDistortion`: OpenCV's camera matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``
-  and ``k1, k2, p1, p2, k3``; undistorted with :func:`cv2.undistortPointsIter` back into
+  and ``k1, k2, p1, p2, k3``; undistorted with :func:`cv2.undistortPoints` (iterated to 1e-12) back into
   pixels of the same camera matrix.
 * :class:`RadialDistortion`: a radial model about ``centre_px`` normalised by ``radius_px``,
   ``distorted = c + (u − c)(1 + k1 r² + k2 r⁴ + …)``, ``r = |u − c| / radius_px``; undistorted
@@ -73,13 +73,13 @@ class OpenCVDistortion:
                 UNDISTORT_ITERATIONS,
                 UNDISTORT_TOLERANCE,
             )
-            ideal = cv2.undistortPointsIter(
+            ideal = cv2.undistortPoints(
                 flat[finite].reshape(-1, 1, 2),
                 self.camera_matrix,
                 self.coefficients,
-                None,
-                self.camera_matrix,
-                criteria,
+                R=None,
+                P=self.camera_matrix,
+                criteria=criteria,
             )
             out[finite] = ideal.reshape(-1, 2)
         return out.reshape(points.shape)
