@@ -126,6 +126,34 @@ def test_each_fail_variant_is_rejected_for_its_reason_only(tmp_path_factory, kin
         assert reasons == truth["expected"]["reject_reasons"], row["reject_reasons"]
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("style", ["split_labview", "minus_x_radial", "opencv_tdms"])
+def test_each_lab_style_described_by_its_lab_json_recovers_the_truth(tmp_path_factory, style):
+    # the trials carry no complete trial.json: only their lab.json says how to read them
+    result, truths = _run(tmp_path_factory, f"style-{style}", 4, lab_style=style)
+    worst = _worst(_errors(result, truths))
+    for key in STANCE_KEYS:
+        assert worst[key] <= 2.0, (style, key, worst)
+    for key in ANGLE_KEYS:
+        assert worst[key] <= 0.5, (style, key, worst)
+    assert bool(result.trials["accepted"].all()), result.trials["reject_reasons"].tolist()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", sorted(FAIL_CRITERION))
+def test_each_fail_variant_of_a_lab_style_is_rejected_for_its_reason_only(tmp_path_factory, kind):
+    result, truths = _run(
+        tmp_path_factory, f"style-fail-{kind}", 1, fail=kind, lab_style="minus_x_radial"
+    )
+    assert result.failed.empty, result.failed.to_dict("records")
+    for trial_id, truth in truths.items():
+        row = result.trials[result.trials.trial_id == trial_id].iloc[0]
+        reasons = [
+            r.split(":")[0].strip() for r in str(row["reject_reasons"]).split(";") if r.strip()
+        ]
+        assert reasons == truth["expected"]["reject_reasons"], row["reject_reasons"]
+
+
 def test_documented_com_bias_sensitivity_is_what_the_definitions_give(tmp_path):
     # generation only (no pipeline): pins the numbers quoted in docs/synthetic_trials.md
     folders = generate_trials(

@@ -14,6 +14,8 @@ _KINEMATICS = ("xmalab", "dltdv")
 _FORCES = ("lvm", "csv", "tdms", "c3d")
 _NOISE = ("default", "off")
 _FAIL = ("cop_off_plate", "speed_change", "aerial", "phase_shift")
+# kept in step with pipeline.synth.lab_styles.LAB_STYLES (tests/synth/test_command.py)
+_LAB_STYLES = ("default", "split_labview", "minus_x_radial", "opencv_tdms")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -68,6 +70,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"every trial violates one acceptance criterion: {', '.join(_FAIL)}",
     )
     parser.add_argument(
+        "--lab-style",
+        choices=_LAB_STYLES,
+        default="default",
+        help="another lab's conventions, written with its lab.json in DIR (docs/synthetic_trials.md): "
+        "split_labview (one LabVIEW file per plate, absolute time, a trigger on the last frame, "
+        "an off-axis trunk CoM), minus_x_radial (runs towards -x, known radial distortion, "
+        "metres, Excel CSV forces), opencv_tdms (DLTdv pixels, OpenCV coefficients, TDMS volts); "
+        "--kinematics-format and --force-format apply to the default style only",
+    )
+    parser.add_argument(
         "--leg-lengthening",
         type=range_option(low=0.0, high=0.2),
         default=0.0,
@@ -91,6 +103,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         com_bias_mm=float(args.com_bias),
         fail=args.fail,
         leg_lengthening=float(args.leg_lengthening),
+        lab_style=args.lab_style,
     )
     folders = generate_trials(
         args.n,

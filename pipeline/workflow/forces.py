@@ -372,7 +372,7 @@ def _recording_clocks(
                     DataError(
                         trial.source,
                         f"alignment 'start', but the files' absolute clocks say recording {name!r} "
-                        f"started {start - ref_start:+.6g} s after {reference!r}: use 'clock'",
+                        f"started {1e3 * (start - ref_start):+.3f} ms after {reference!r}: use 'clock'",
                         where=f"key '{key}'",
                     )
                 )
