@@ -32,6 +32,7 @@ COMMANDS: dict[str, str] = {
     "run": "pipeline.commands.run",
     "process": "pipeline.commands.process",
     "validate": "pipeline.commands.validate",
+    "init": "pipeline.commands.init",
     "stats": "pipeline.commands.stats",
     "synth": "pipeline.commands.synth",
     "fixed-point": "pipeline.commands.fixed_point",

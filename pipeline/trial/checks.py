@@ -26,6 +26,47 @@ from pipeline.trial.model import (
     resolve_inside,
 )
 
+#: How ``groundrun init`` marks a value it could not infer; ``validate`` names each one left.
+PLACEHOLDER_PREFIX = "FILL IN:"
+
+
+def placeholder_problems(spec: Any, source: str, key: str = "") -> list[DataError]:
+    """One problem per placeholder value left in a description (keys in file order).
+
+    Examples
+    --------
+    >>> [str(p) for p in placeholder_problems({"body_mass_kg": "FILL IN: body mass (kg)"}, "trial.json")]
+    ["trial.json: key 'body_mass_kg': placeholder left by groundrun init: body mass (kg)"]
+    """
+    # a placeholder path from lab.json is rebased onto the trial folder ("../FILL IN: …")
+    if isinstance(spec, str) and PLACEHOLDER_PREFIX in spec:
+        what = spec.partition(PLACEHOLDER_PREFIX)[2].strip()
+        return [
+            DataError(source, f"placeholder left by groundrun init: {what}", where=f"key '{key}'")
+        ]
+    if isinstance(spec, dict):
+        return [
+            p
+            for k, v in spec.items()
+            for p in placeholder_problems(v, source, f"{key}.{k}" if key else str(k))
+        ]
+    if isinstance(spec, list):
+        return [
+            p for i, v in enumerate(spec) for p in placeholder_problems(v, source, f"{key}[{i}]")
+        ]
+    return []
+
+
+def schema_problems_beside_placeholders(spec: Any, schema: str, source: str) -> list[DataError]:
+    """Schema violations of ``spec``, leaving out those of its placeholders (and their parents')."""
+    marked = [p.where.removeprefix("key ").strip("'") for p in placeholder_problems(spec, source)]
+    return [
+        DataError(source, message, where=f"key '{key}'")
+        for key, message in schema_problems(spec, schema)
+        # a placeholder's own type error, or its parent's, says nothing more
+        if not (key and any(m == key or m.startswith((f"{key}.", f"{key}[")) for m in marked))
+    ]
+
 
 def description_problems(
     folder: Path, spec: dict[str, Any], source: str, *, extra_roots: tuple[Path, ...] = ()
@@ -48,10 +89,9 @@ def description_problems(
     list of DataError
         Empty when the description is usable.
     """
-    problems = [
-        DataError(source, message, where=f"key '{key}'")
-        for key, message in schema_problems(spec, "trial.schema.json")
-    ]
+    problems = placeholder_problems(spec, source) + schema_problems_beside_placeholders(
+        spec, "trial.schema.json", source
+    )
     if problems:
         # still report a mass in grams: checkable on its own, and the commonest slip
         mass = spec.get("body_mass_kg")

@@ -39,7 +39,7 @@ from typing import Any
 
 from pipeline.errors import DataError
 from pipeline.fileio import read_json_object, sha256_of_file
-from pipeline.schemas import schema_problems
+from pipeline.trial.checks import schema_problems_beside_placeholders
 
 LAB_FILE = "lab.json"
 
@@ -124,10 +124,8 @@ def find_lab_file(
 
 def lab_problems(lab_spec: dict[str, Any], source: str) -> list[DataError]:
     """Schema violations of a parsed ``lab.json``, each naming its key."""
-    return [
-        DataError(source, message, where=f"key '{key}'")
-        for key, message in schema_problems(lab_spec, "lab.schema.json")
-    ]
+    # placeholders (groundrun init) are named once the description is resolved
+    return schema_problems_beside_placeholders(lab_spec, "lab.schema.json", source)
 
 
 def resolve_description(
@@ -158,10 +156,7 @@ def resolve_description(
     if spec.get("schema_version") != 2:
         origins = {key: (source, key) for key in _leaf_keys(spec)}
         return ResolvedDescription(spec=spec, origins=origins, roots=(trial_dir,)), []
-    problems = [
-        DataError(source, message, where=f"key '{key}'")
-        for key, message in schema_problems(spec, "trial_v2.schema.json")
-    ]
+    problems = schema_problems_beside_placeholders(spec, "trial_v2.schema.json", source)
     if problems:
         return None, problems
     try:
