@@ -78,7 +78,7 @@ def test_a_falling_trigger_marks_its_first_sample_below_the_level():
     common = dict(force_rate_hz=1000.0, frame_rate_hz=1000.0, trigger_fraction=0.5)
     _, edge = force_offset_from_spec(spec, force_time=time, trigger_values=trigger, **common)
     assert edge == pytest.approx(0.040, abs=1e-12)
-    with pytest.raises(DataError, match="no rise through 2.5"):
+    with pytest.raises(DataError, match=r"no rise through 2\.5"):
         force_offset_from_spec({**spec, "edge": "rising"}, force_time=time, trigger_values=trigger, **common)  # fmt: skip
 
 
