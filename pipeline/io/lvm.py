@@ -159,8 +159,54 @@ def _parse(lines: list[str], source: str) -> TimeSeries:
         "comments": [c for seg in segments for c in seg["comments"]],
         "first_data_line": first_line,
         "segments": len(segments),
+        "absolute_start_s": _absolute_start(
+            header, segments[0]["start"], float(time[0]) if time.size else 0.0
+        ),
     }
     return TimeSeries(time, data, units=units, info=info)
+
+
+#: LabVIEW's epoch: absolute times are seconds since 1904-01-01 00:00.
+LABVIEW_EPOCH = "1904/01/01"
+#: Times above this (s) are absolute stamps (1907 onwards), not times from the record's start.
+_ABSOLUTE_STAMP_S = 1e8
+
+
+def _absolute_start(
+    header: dict[str, str], start: tuple[str, str], first_time_s: float
+) -> float | None:
+    """The record's first sample in s since 1904 when the file says (``Time_Pref Absolute``), else None.
+
+    LabVIEW either stamps the samples themselves (X0 or a time column near 3.4e9 s) or
+    keeps X0 relative and writes the segment's start as its ``Date`` and ``Time``
+    (``2013/02/19``, ``09:51:40,727189``, the PC's wall clock).
+
+    Examples
+    --------
+    >>> _absolute_start({"Time_Pref": "Absolute"}, ("1904/01/02", "00:00:01,5"), 0.25)
+    86401.75
+    >>> _absolute_start({"Time_Pref": "Relative"}, ("1904/01/02", "00:00:01,5"), 0.25) is None
+    True
+    """
+    import datetime
+
+    if header.get("Time_Pref", "").strip().lower() != "absolute":
+        return None
+    if first_time_s > _ABSOLUTE_STAMP_S:
+        return first_time_s
+    date, clock = start
+    try:
+        day = datetime.datetime.strptime(date, "%Y/%m/%d") - datetime.datetime(1904, 1, 1)
+        hours, minutes, seconds = clock.replace(",", ".").split(":")
+        return (
+            day.days * 86400.0
+            + int(hours) * 3600.0
+            + int(minutes) * 60.0
+            + float(seconds)
+            + first_time_s
+        )
+    except ValueError:
+        return None
 
 
 def _find_separator(lines: list[str], source: str) -> str:
@@ -293,6 +339,10 @@ def _parse_segment(lines, index, sep, decimal, x_columns, source):
             "units": units,
             "delta_x": delta_x,
             "samples": samples,
+            "start": (
+                (seg_header.get("Date") or [""])[0].strip(),
+                (seg_header.get("Time") or [""])[0].strip(),
+            ),
             "notes": notes,
             "time": time,
             "values": values,

@@ -404,6 +404,14 @@ def _absolute_lvm(time_s: np.ndarray, channels: dict, start_s: float) -> str:
     header, _, data = text.partition("\nX_Value")
     header = header.replace("Time_Pref\tRelative", "Time_Pref\tAbsolute")
     x0 = f"{start_s + time_s[0]:.6f}".replace(".", ",")
+    # the segment's wall-clock start (LabVIEW writes it beside absolute stamps): 10:00:00 + t0
+    clock = f"10:00:{time_s[0]:09.6f}".replace(".", ",")
+    header = "\n".join(
+        "Time\t" + "\t".join(clock for _ in channels) + "\t"
+        if line.startswith("Time\t") and line.count("\t") > 1
+        else line
+        for line in header.split("\n")
+    )
     header = "\n".join(
         "X0" + "\t" + "\t".join(x0 for _ in channels) + "\t" if line.startswith("X0\t") else line
         for line in header.split("\n")

@@ -235,9 +235,14 @@ def _recording_key(name: str) -> str:
 
 
 def _absolute_clock(raw: TimeSeries) -> bool:
-    """Whether the file stamps absolute time (LabVIEW ``Time_Pref Absolute``: s since 1904)."""
-    header = raw.info.get("header") or {}
-    return str(header.get("Time_Pref", "")).strip().lower() == "absolute"
+    """Whether the file says when its record started (LabVIEW ``Time_Pref Absolute``: s since 1904)."""
+    return raw.info.get("absolute_start_s") is not None
+
+
+def _clock_start(raw: TimeSeries) -> float:
+    """The record's first sample on the file's clock: absolute when the file says, else its time stamp."""
+    absolute = raw.info.get("absolute_start_s")
+    return float(absolute) if absolute is not None else float(raw.time[0])
 
 
 def _read_recording(
@@ -337,7 +342,7 @@ def _recording_clocks(
     if reference not in raws:
         return {}
     ref = raws[reference]
-    ref_start = float(ref.time[0])
+    ref_start = _clock_start(ref)
     ref_span = float(ref.time[-1] - ref.time[0])
     clocks = {
         reference: RecordClock(
@@ -359,7 +364,7 @@ def _recording_clocks(
         alignment = dict(specs.get(name, {}).get("alignment") or {})
         method = alignment.get("method", "clock" if both_absolute else "start")
         drift = float(alignment.get("drift_ppm", 0.0))
-        start = float(raw.time[0])
+        start = _clock_start(raw)
         period = 1.0 / float(trial.recordings[name]["sample_rate_hz"])
         # two samples or 1 ms: what a shared start can differ by (one DAQ scan), not a tuning knob
         start_tolerance = max(2.0 * period, 1e-3)
