@@ -13,7 +13,7 @@ from pipeline.workflow.kinematics import FORMATS
 
 
 def test_every_force_format_of_the_trial_schema_has_a_reader():
-    formats = load_schema("trial.schema.json")["properties"]["forces"]["properties"]["format"]
+    formats = load_schema("trial.schema.json")["$defs"]["force_format"]
     assert set(formats["enum"]) == set(FORCE_READERS)
 
 
