@@ -115,3 +115,30 @@ def test_a_recording_that_misses_the_reference_after_alignment_is_refused(tmp_pa
         "key 'forces.recordings.b.alignment'" in str(p) and "do not overlap" in str(p)
         for p in problems
     )
+
+
+def test_a_recording_aligned_by_its_own_trigger_lands_on_the_reference_clock(tmp_path):
+    from pipeline.fileio import write_text_atomic
+    from pipeline.io.lvm import format_lvm
+
+    folder = fx.write_trial(tmp_path)
+    single = load_trial_forces(load_trial(folder), SETTINGS)
+    time, channels = fx.force_channels()
+    late = 100  # plate 2's DAQ started 0.1 s later and keeps its own clock from 0
+    second = {k: v[late:] for k, v in channels.items() if k.endswith("2") or k == "Trigger"}
+    units = {name: "Volts" for name in second}
+    write_text_atomic(
+        folder / "force/plate2.lvm", format_lvm(time[: time.size - late], second, units=units)
+    )
+    spec = _split(fx.trial_spec())
+    spec["forces"]["recordings"]["b"] = {
+        "file": "force/plate2.lvm",
+        "alignment": {"method": "trigger", "trigger_channel": "Trigger", "level_v": 2.5},
+    }
+    for plate in spec["plates"]:
+        plate["bias_window_s"] = [0.0, 0.05]
+    (folder / "trial.json").write_text(json.dumps(spec))
+    _, b = load_trial_forces(load_trial(folder), SETTINGS)
+    assert b.info["clock"]["alignment"] == "trigger"
+    assert b.info["clock"]["offset_s"] == pytest.approx(late / fx.RATE_HZ, abs=1e-12)
+    np.testing.assert_allclose(b.time, single[1].time[late:], atol=1e-12)
