@@ -41,6 +41,7 @@ from pipeline.physics.xray.dlt import DLT_CONVENTION, convention_matrix, dlt_fro
 from pipeline.synth import forces as F
 from pipeline.synth import imaging
 from pipeline.synth import writers as W
+from pipeline.synth.skeleton import MARKER_NAMES
 
 #: LabVIEW's absolute time of the first plate's first sample: 2012-05-03 10:00:00 UTC in
 #: seconds since 1904-01-01 (what ``Time_Pref Absolute`` writes).
@@ -278,8 +279,6 @@ def lab_description(style: LabStyle, *, settings) -> tuple[dict, dict]:
                   "tdms_group": "Forces"}  # fmt: skip
         sync = {"method": "trigger", "trigger_channel": TRIGGER_CHANNEL["tdms_volts"],
                 "level_v": 2.5, "crossing": "interpolated", "kinematics_trigger_frame": 1}  # fmt: skip
-    from pipeline.synth.skeleton import MARKER_NAMES  # deferred: the skeleton imports the solver
-
     landmarks = {
         role: marker_name(style, name)
         for role, name in MARKER_NAMES.items()
