@@ -24,9 +24,10 @@ nothing is ever fetched. Images are held in ``data-src`` and given to the browse
 only near the viewport (an ``IntersectionObserver``): Chromium's own
 ``loading="lazy"`` defers ``data:`` images only in part (measured with Chromium 156:
 of 58 such images below the fold, 30 were decoded at load), and 500 decoded check
-figures take gigabytes. The per-trial figures are re-encoded as 32-colour palette PNGs
-(:func:`compact_figure`; about 50 KB instead of 230 KB, lines and text unchanged to the
-eye), so that 500 trials stay under ~50 MB; the batch figures are embedded as written.
+figures take gigabytes. The per-trial figures are re-encoded as 64-colour palette PNGs
+(:func:`compact_figure`; about 63 KB instead of 230 KB, lines, text and shaded bands
+unchanged to the eye), so that 500 trials stay under ~50 MB; the batch figures are
+embedded as written.
 
 :func:`read_results` does the reading (and the re-encoding), :func:`build_report` is a
 pure function of what was read, and :func:`write_report` writes the page atomically.
@@ -61,7 +62,12 @@ GENERATOR = "groundrun report"
 
 #: The per-trial check figures' embedding: at most this wide (px), this many colours.
 FIGURE_MAX_WIDTH_PX = 1400
-FIGURE_COLOURS = 32
+FIGURE_COLOURS = 64
+#: A colour covering at least this fraction of a figure (a shaded band, a face colour)
+#: must be kept within this many grey levels by the palette, or the figure is embedded
+#: as it was written.
+FLAT_COLOUR_FRACTION = 0.005
+FLAT_COLOUR_TOLERANCE = 8
 
 # (column, header, what it is) of the trials table; intervals from <column>_ci_low/_ci_high
 TRIAL_TABLE_COLUMNS = [
@@ -180,8 +186,13 @@ def compact_figure(
 
     Matplotlib's line figures hold a few colours and their anti-aliased blends, so
     ``colours`` colours (fast octree quantization, no dithering) keep lines and text
-    as they were to the eye at about a fifth of the bytes. Wider figures are first
-    scaled down to ``max_width_px``. The original is kept when it is smaller.
+    as they were to the eye at about a quarter of the bytes. The octree's colours are
+    its buckets' means, and a bucket may join two flat colours (a light grey band
+    with the white around it, at 32 colours): every colour covering at least
+    :data:`FLAT_COLOUR_FRACTION` of the figure must lie within
+    :data:`FLAT_COLOUR_TOLERANCE` grey levels of a palette colour, the most frequent
+    one exactly, or the figure is kept as it was written. Wider figures are first
+    scaled down to ``max_width_px``. The original is also kept when it is smaller.
 
     Parameters
     ----------
@@ -225,12 +236,36 @@ def compact_figure(
         colors=colours, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
     )
     _exact_background(palette, image)
+    is_png = png[:8] == b"\x89PNG\r\n\x1a\n"
+    if not resized and is_png and not _keeps_flat_colours(palette, image):
+        return EmbeddedImage(png, image.width, image.height)
     buffer = io.BytesIO()
     palette.save(buffer, "PNG", compress_level=6)
     data = buffer.getvalue()
-    if not resized and len(data) >= len(png) and png[:8] == b"\x89PNG\r\n\x1a\n":
+    if not resized and is_png and len(data) >= len(png):
         data = png
     return EmbeddedImage(data, image.width, image.height)
+
+
+def _keeps_flat_colours(palette, original) -> bool:
+    import numpy as np
+    from PIL import Image
+
+    # every 4th pixel of every 4th row (nearest, so no blend is made): a flat colour
+    # covers the same fraction of the sample, and counting takes a sixteenth of the time
+    sample = original.resize(
+        (max(1, original.width // 4), max(1, original.height // 4)), Image.Resampling.NEAREST
+    )
+    counts = sample.getcolors(sample.width * sample.height)
+    least = FLAT_COLOUR_FRACTION * sample.width * sample.height
+    flat = np.array([colour for count, colour in counts if count >= least], dtype=float)
+    if not len(flat):
+        return True
+    table = palette.getpalette()
+    used = [index for _, index in palette.getcolors(256)]
+    entries = np.array([table[3 * i : 3 * i + 3] for i in used], dtype=float)
+    nearest = np.abs(flat[:, None, :] - entries[None, :, :]).max(axis=2).min(axis=1)
+    return bool(np.all(nearest <= FLAT_COLOUR_TOLERANCE))
 
 
 def _exact_background(palette, original) -> None:

@@ -292,6 +292,7 @@ def _figure_png(width=1320, height=880) -> bytes:
     for i, ax in enumerate(axes.flat):
         ax.plot(t, np.sin(2 * np.pi * (i + 1) * t), label="vertical")
         ax.plot(t, np.cos(2 * np.pi * t), "--", label="fore–aft")
+        ax.axvspan(0.2, 0.6, color="0.92", label="window")  # a light band beside white
         ax.set_title(f"panel {i}: k̂ = 5.3")
         ax.legend()
     buffer = io.BytesIO()
@@ -300,17 +301,29 @@ def _figure_png(width=1320, height=880) -> bytes:
     return buffer.getvalue()
 
 
-def test_compacted_figure_is_smaller_and_looks_the_same():
+def test_compacted_figure_is_smaller_and_keeps_its_flat_colours():
     original = _figure_png()
     compact = report.compact_figure(original)
     assert len(compact.data) < len(original) / 2
     before = np.asarray(Image.open(io.BytesIO(original)).convert("RGB"), dtype=float)
     after = np.asarray(Image.open(io.BytesIO(compact.data)).convert("RGB"), dtype=float)
     assert after.shape == before.shape == (compact.height, compact.width, 3)
-    difference = np.abs(after - before)
     assert np.array_equal(after[0, 0], before[0, 0])  # the background exactly
-    assert difference.mean() < 2.0  # grey levels of 255
+    band = np.all(before == round(0.92 * 255), axis=2)
+    assert band.mean() > 0.05  # the band is there to be kept
+    assert np.abs(after[band] - before[band]).max() <= report.FLAT_COLOUR_TOLERANCE
+    difference = np.abs(after - before)
+    assert difference.mean() < 1.0  # grey levels of 255
     assert np.mean(difference.max(axis=2) > 48) < 0.005  # few pixels visibly changed
+
+
+def test_a_figure_of_more_flat_colours_than_the_palette_is_kept_as_written():
+    rng = np.random.default_rng(1)
+    patches = rng.integers(0, 256, size=(10, 10, 3), dtype=np.uint8)  # 100 flat colours
+    buffer = io.BytesIO()
+    Image.fromarray(np.kron(patches, np.ones((40, 40, 1), dtype=np.uint8))).save(buffer, "PNG")
+    compact = report.compact_figure(buffer.getvalue())
+    assert compact.data == buffer.getvalue()
 
 
 def test_an_unreadable_figure_is_said_on_the_page_not_raised(mixed, tmp_path):
