@@ -42,16 +42,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write into an output folder holding files of the results' names that groundrun did not write",
     )
     parser.add_argument(
+        "--uncertainty",
+        metavar="N",
+        type=_draws,
+        default=0,
+        help="Monte Carlo intervals from N seeded draws per trial ([uncertainty] settings): "
+        "columns *_ci_low/*_ci_high, uncertainty.csv, error bars on the overlay",
+    )
+    parser.add_argument(
         "--lab",
         metavar="FILE",
         help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
     )
 
 
+def _draws(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of draws") from None
+    if value != 0 and value < 2:
+        raise argparse.ArgumentTypeError("needs at least 2 draws (0: no Monte Carlo)")
+    return value
+
+
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Run the main job; exit 1 if any trial failed (listed on stderr and in RESULTS/failed.csv), else 0."""
     # deferred: `groundrun --help` does not load the readers, pandas, SciPy and matplotlib
-    from pipeline.workflow.run import run_batch
+    from pipeline.workflow.run import run_batch, summary_line
 
     execution = execution_from_args(args)
     stages = StageReporter(enabled=not args.quiet)
@@ -65,14 +83,12 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         progress=not args.quiet,
         overwrite=args.force,
         on_stage=stages.begin,
+        uncertainty_draws=args.uncertainty,
         **execution,
     )
     stages.end()
     processed = result.process
-    accepted = int(processed.trials["accepted"].astype(bool).sum()) if len(processed.trials) else 0
-    print(
-        f"{len(processed.trials)} trials processed ({accepted} accepted), {len(processed.failed)} failed"
-    )
+    print(summary_line(processed))
     if result.overlay is not None and len(result.overlay):
         print(
             f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"

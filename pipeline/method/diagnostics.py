@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.method import events as events_stage
+
 
 def _sagittal(values: np.ndarray) -> np.ndarray:
     return np.asarray(values, dtype=float)[..., :2]
@@ -355,3 +357,81 @@ def stance_diagnostics(
         loop_length_change=loop.length_change,
         spring_residual=loop.spring_residual,
     )
+
+
+@dataclass(frozen=True)
+class TakeoffCheck:
+    """A plate's force take-off against the stance toe's kinematic take-off (s).
+
+    ``difference_s`` is kinematic − force; NaN where the toe has no ground contact.
+    """
+
+    kinematic_takeoff_s: float
+    difference_s: float
+
+
+def check_takeoff(
+    contact: events_stage.Contact,
+    time: np.ndarray,
+    toe_height_m: np.ndarray,
+    *,
+    toe_contact_height_m: float,
+    ground_height_m: float | None = None,
+) -> TakeoffCheck:
+    """The kinematic take-off nearest to the force take-off: the end of a toe ground contact.
+
+    The toe's ground contacts are those of :func:`pipeline.method.events.toe_ground_contacts`
+    (the toe within ``toe_contact_height_m`` of its standing height), as for the
+    touch-down check (:func:`pipeline.method.events.check_touchdown`). A force and a
+    kinematic take-off far apart mean a wrong synchronization offset, a plate that
+    carries another foot, or a landmark that is not the toe.
+    """
+    toe_contacts = events_stage.toe_ground_contacts(
+        time,
+        toe_height_m,
+        toe_contact_height_m=toe_contact_height_m,
+        ground_height_m=ground_height_m,
+    )
+    ends = np.array([c.takeoff_s for c in toe_contacts if np.isfinite(c.takeoff_s)])
+    if ends.size == 0 or not np.isfinite(contact.takeoff_s):
+        return TakeoffCheck(float("nan"), float("nan"))
+    kinematic = float(ends[np.argmin(np.abs(ends - contact.takeoff_s))])
+    return TakeoffCheck(kinematic, kinematic - contact.takeoff_s)
+
+
+def reconstruction_residual(
+    residuals_m: Mapping[str, np.ndarray], mask: np.ndarray
+) -> tuple[float, str]:
+    """The landmark with the largest RMS DLT residual over ``mask``: that RMS (m) and its name.
+
+    Parameters
+    ----------
+    residuals_m : mapping of str to ndarray, shape (n,)
+        Each landmark's ray residual per frame (:mod:`pipeline.physics.xray.dlt`; m), NaN
+        where not reconstructed or gap-filled.
+    mask : ndarray of bool, shape (n,)
+        The stance's samples.
+
+    Returns
+    -------
+    (float, str)
+        NaN and ``""`` when no landmark has a finite residual there (3-D exports).
+
+    Examples
+    --------
+    >>> r = {"hip_l": np.full(4, 1e-4), "toe_tip_l": np.array([3e-4, 4e-4, np.nan, 0.0])}
+    >>> rms, name = reconstruction_residual(r, np.ones(4, bool))
+    >>> name, round(rms * 1e6, 1)
+    ('toe_tip_l', 288.7)
+    """
+    worst, name = float("nan"), ""
+    use = np.asarray(mask, dtype=bool)
+    for landmark, values in sorted(residuals_m.items()):
+        v = np.asarray(values, dtype=float)[use]
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            continue
+        rms = float(np.sqrt(np.mean(v**2)))
+        if not rms <= worst:  # also replaces the initial NaN
+            worst, name = rms, landmark
+    return worst, name

@@ -192,12 +192,20 @@ def lowpass(values: np.ndarray, design: FilterDesign) -> tuple[np.ndarray, int]:
     flat = values.reshape(values.shape[0], -1)
     out = np.array(flat, copy=True)
     unfiltered = 0
+    finite = np.isfinite(flat)
+    # Columns with the same gaps are filtered together: one sosfiltfilt call per segment
+    # of the group, column by column the same arithmetic as one call per column.
+    groups: dict[bytes, list[int]] = {}
     for column in range(flat.shape[1]):
-        for start, stop in _finite_segments(np.isfinite(flat[:, column])):
+        groups.setdefault(np.packbits(finite[:, column]).tobytes(), []).append(column)
+    for columns in groups.values():
+        for start, stop in _finite_segments(finite[:, columns[0]]):
             if stop - start <= design.padlen:
-                unfiltered += stop - start
+                unfiltered += (stop - start) * len(columns)
                 continue
-            out[start:stop, column] = signal.sosfiltfilt(design.sos, flat[start:stop, column])
+            out[start:stop, columns] = signal.sosfiltfilt(
+                design.sos, flat[start:stop, columns], axis=0
+            )
     return out.reshape(values.shape), unfiltered
 
 

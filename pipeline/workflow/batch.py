@@ -29,18 +29,31 @@ from pipeline.workflow.outputs import (
     write_outputs,
 )
 from pipeline.workflow.process import TrialResult, process_trial
+from pipeline.workflow.uncertainty import (
+    STEP_CI_COLUMNS,
+    TRIAL_CI_COLUMNS,
+    process_trial_with_uncertainty,
+    uncertainty_table,
+)
 
 
 def process_one(
     trial_dir: str | os.PathLike,
     settings: Mapping[str, Mapping[str, Any]],
     lab: str | None = None,
+    uncertainty: tuple[int, int] | None = None,
 ) -> tuple[str, TrialResult | str]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
-    This is the unit of work a batch sends to its workers.
+    This is the unit of work a batch sends to its workers. ``uncertainty`` is
+    ``(draws, seed)`` of the trial's Monte Carlo (:mod:`pipeline.workflow.uncertainty`).
     """
     try:
+        if uncertainty is not None:
+            draws, seed = uncertainty
+            return "ok", process_trial_with_uncertainty(
+                trial_dir, settings=settings, n_draws=draws, seed=seed, lab=lab
+            )
         return "ok", process_trial(trial_dir, settings=settings, lab=lab)
     except GroundrunError as exc:
         return "failed", str(exc)
@@ -55,6 +68,7 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
     failed_rows: list[dict[str, Any]] = []
     series: dict[str, pd.DataFrame] = {}
     provenance: dict[str, dict[str, Any]] = {}
+    monte_carlo: dict[str, Any] = {}
     first_dir: dict[str, Path] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
         if status == "failed":
@@ -82,12 +96,18 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
         series[value.trial["trial_id"]] = value.series
         if value.provenance:
             provenance[trial_id] = value.provenance
+        if value.uncertainty is not None:
+            monte_carlo[trial_id] = value.uncertainty
+    # the interval columns only when a Monte Carlo ran: the tables are otherwise unchanged
+    extra_steps, extra_trials = (STEP_CI_COLUMNS, TRIAL_CI_COLUMNS) if monte_carlo else ([], [])
     return ProcessResult(
-        steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS),
-        trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS),
+        steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS + extra_steps),
+        trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS + extra_trials),
         failed=pd.DataFrame(failed_rows, columns=FAILED_COLUMNS),
         series=series,
         provenance=provenance,
+        uncertainty=uncertainty_table(monte_carlo) if monte_carlo else None,
+        uncertainty_draws={k: v.draws for k, v in monte_carlo.items()},
     )
 
 
@@ -102,6 +122,7 @@ def process_trials(
     scheduler: str | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    uncertainty: tuple[int, int] | None = None,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -125,6 +146,9 @@ def process_trials(
         did not write (see :func:`pipeline.workflow.outputs.check_output_folder`).
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none.
+    uncertainty : (int, int), optional
+        ``(draws, seed)``: each trial's Monte Carlo runs in the worker that processes it
+        (:mod:`pipeline.workflow.uncertainty`); its intervals do not depend on the backend.
 
     Returns
     -------
@@ -132,7 +156,8 @@ def process_trials(
         ``steps`` (one row per stance), ``trials`` (one row per processed trial,
         accepted or rejected), ``failed`` (trial folder, trial id if known, the
         one-line error) and ``series`` (per-trial time-series frames), in the
-        order of ``trial_dirs``.
+        order of ``trial_dirs``; with ``uncertainty``, the interval columns and the
+        ``uncertainty`` table.
     """
     trial_dirs = [Path(p) for p in trial_dirs]
     if out_dir is not None:
@@ -146,7 +171,8 @@ def process_trials(
             for i, d in enumerate(trial_dirs):
                 # the lab only when given: process_one's two-argument form stays the unit of work
                 extra = () if lab is None else (os.fspath(lab),)
-                future = executor.submit(process_one, str(d), settings, *extra)
+                options = {} if uncertainty is None else {"uncertainty": tuple(uncertainty)}
+                future = executor.submit(process_one, str(d), settings, *extra, **options)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
                     outcomes[i] = future.result()

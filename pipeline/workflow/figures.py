@@ -15,6 +15,7 @@ only, so they show exactly what the numbers were computed from.
 from __future__ import annotations
 
 import os
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -175,7 +176,23 @@ def trial_check_figure(
         f"Angles before TD: φ0 = {float(trial['phi0_deg']):.1f}°, α0 = {float(trial['alpha0_deg']):.1f}°"
     )
     ax.legend(fontsize=7)
+    draw_warnings(fig, trial)
     return _save(fig, Path(destination))
+
+
+def draw_warnings(fig, trial: pd.Series) -> None:
+    """The trial's warnings, diagnostics beyond their thresholds first, under the figure in red.
+
+    Nothing is drawn for a trial without warnings.
+    """
+    lines = []
+    for column, label in (("diagnostic_warnings", "diagnostics"), ("warnings", "warnings")):
+        text = trial.get(column, "")
+        if isinstance(text, str) and text.strip():
+            lines.append(f"{label}: {text}")
+    if lines:
+        wrapped = "\n".join(textwrap.fill(line, width=180) for line in lines)
+        fig.supxlabel(wrapped, color="firebrick", fontsize=8, ha="center")
 
 
 def normalized_stance_forces(

@@ -76,6 +76,10 @@ STEP_COLUMNS = [
     "grf_point_rms_distance_m",
     "loop_length_change",
     "spring_residual",
+    "kinematic_takeoff_s",
+    "takeoff_difference_s",
+    "dlt_residual_rms_m",
+    "dlt_residual_landmark",
 ]
 
 TRIAL_COLUMNS = [
@@ -142,6 +146,9 @@ class ProcessResult:
     failed: pd.DataFrame
     series: dict[str, pd.DataFrame]
     provenance: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # the Monte Carlo's uncertainty.csv table and each trial's draws (pipeline.workflow.uncertainty)
+    uncertainty: pd.DataFrame | None = None
+    uncertainty_draws: dict[str, pd.DataFrame] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -215,6 +222,8 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
         write_csv_atomic(out / "trials.csv", result.trials),
         write_csv_atomic(out / "failed.csv", result.failed),
     ]
+    if result.uncertainty is not None:
+        written.append(write_csv_atomic(out / "uncertainty.csv", result.uncertainty))
     for trial_id, series in result.series.items():
         written.append(
             write_parquet_atomic(out / "series" / f"{safe_name(trial_id)}.parquet", series)
@@ -237,7 +246,8 @@ def _remove_stale_outputs(out: Path, written: list[Path]) -> None:
     # A reused output folder must not keep series/provenance files of trials that are
     # not in this batch: users glob series/*.parquet. Only these tool-owned files go.
     keep = {Path(p).resolve() for p in written}
-    for pattern in ("series/*.parquet", "provenance/*.json", "provenance/undistortion/*.json"):
+    patterns = ("series/*.parquet", "provenance/*.json", "provenance/undistortion/*.json")
+    for pattern in (*patterns, "uncertainty.csv"):
         for path in out.glob(pattern):
             if path.resolve() not in keep:
                 path.unlink()
@@ -314,6 +324,7 @@ OUTPUT_NAMES = (
     "trials.csv",
     "failed.csv",
     "overlay.csv",
+    "uncertainty.csv",
     "manifest.json",
     "series",
     "provenance",

@@ -96,6 +96,67 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([out, margins], axis=1)
 
 
+def with_uncertainty(
+    points: pd.DataFrame, trials: pd.DataFrame, draws: dict[str, pd.DataFrame]
+) -> pd.DataFrame:
+    """The overlay's points with their Monte Carlo intervals and share of draws inside the domain.
+
+    Parameters
+    ----------
+    points : DataFrame
+        From :func:`overlay_points`.
+    trials : DataFrame
+        The trials table with the interval columns of :mod:`pipeline.workflow.uncertainty`
+        (``k_hat_mean_ci_low`` ...).
+    draws : dict of str to DataFrame
+        Each trial's draws (``k_hat_mean``, ``phi0_deg``, ``gr_mean`` per draw).
+
+    Returns
+    -------
+    DataFrame
+        ``points`` and ``k_hat_ci_low`` / ``_high``, ``phi0_deg_ci_*``, ``gr_ci_*``,
+        ``draws_inside_share`` (the fraction of the trial's successful draws whose
+        (k̂, φ0, GR) has a periodic solution, by the search of :func:`overlay_points`).
+    """
+    out = points.copy()
+    by_id = trials.set_index("trial_id")
+    for name, source in (("k_hat", "k_hat_mean"), ("phi0_deg", "phi0_deg"), ("gr", "gr_mean")):
+        for end in ("low", "high"):
+            column = f"{source}_ci_{end}"
+            values = by_id[column] if column in by_id else pd.Series(dtype=float)
+            out[f"{name}_ci_{end}"] = out["trial_id"].map(values).astype(float)
+    share = np.full(len(out), np.nan)
+    for index, trial_id in enumerate(out["trial_id"]):
+        table = draws.get(trial_id)
+        if table is None or "k_hat_mean" not in table:
+            continue
+        k, p, g = (table[c].to_numpy(dtype=float) for c in ("k_hat_mean", "phi0_deg", "gr_mean"))
+        usable = np.isfinite(k) & np.isfinite(p) & np.isfinite(g) & (g > 0) & (k > 1)
+        if not usable.any():
+            continue
+        found = periodic_at_points(k[usable], p[usable], g[usable])
+        share[index] = float(np.mean(np.asarray(found["exists"], dtype=bool)))
+    out["draws_inside_share"] = share
+    return out
+
+
+def draw_error_bars(ax, points: pd.DataFrame) -> None:
+    """The Monte Carlo intervals of φ0 and k̂ as error bars on the map (nothing without them)."""
+    needed = ("phi0_deg_ci_low", "phi0_deg_ci_high", "k_hat_ci_low", "k_hat_ci_high")
+    if not all(c in points for c in needed) or points.empty:
+        return
+    x, y = points["phi0_deg"].to_numpy(float), points["k_hat"].to_numpy(float)
+    xerr = np.abs(np.vstack([x - points["phi0_deg_ci_low"], points["phi0_deg_ci_high"] - x]))
+    yerr = np.abs(np.vstack([y - points["k_hat_ci_low"], points["k_hat_ci_high"] - y]))
+    ax.errorbar(x, y, xerr=xerr, yerr=yerr, fmt="none", ecolor="0.3", elinewidth=0.8, zorder=1)
+    if "draws_inside_share" in points:
+        for xi, yi, share in zip(x, y, points["draws_inside_share"]):
+            if np.isfinite(share):
+                ax.annotate(
+                    f"{share:.0%}", (xi, yi), xytext=(4, 4), textcoords="offset points", fontsize=6
+                )
+
+
 @dataclass(frozen=True)
 class MapSlice:
     """Periodic domain on a (k̂, φ0) grid at one GR.
@@ -285,6 +346,7 @@ def overlay_figure(points: pd.DataFrame, background: MapSlice, destination) -> N
             label=f"{animal} (outside)" if len(outside) else None,
         )
         ax_psi.scatter(group["psi_measured"], group["psi_model"], marker=marker, label=str(animal))
+    draw_error_bars(ax_map, points)
     ax_map.set_xlabel("aperture angle at touch-down φ0 (°)")
     ax_map.set_ylabel("dimensionless stiffness k̂")
     share = points["inside"].mean() if len(points) else np.nan

@@ -73,6 +73,8 @@ class TrialResult:
         JSON-ready record of how the trial was read: ``filter`` (the designs used,
         from :func:`process_signals`) and, from :func:`process_trial`, the rest of
         :func:`trial_provenance`.
+    uncertainty : TrialUncertainty or None
+        The Monte Carlo (:mod:`pipeline.workflow.uncertainty`), when one was run.
     """
 
     steps: list[dict[str, Any]]
@@ -81,6 +83,7 @@ class TrialResult:
     criteria: list[criteria_stage.Criterion]
     warnings: list[str] = field(default_factory=list)
     provenance: dict[str, Any] = field(default_factory=dict)
+    uncertainty: Any = None
 
 
 def _role(landmarks: Mapping[str, np.ndarray], role: str, source: str) -> np.ndarray:
@@ -131,9 +134,18 @@ def _as_settings_error(
 
 
 def _filter_signals(
-    forces: list[TimeSeries], kinematics: TimeSeries, meta: TrialMeta, f_set: Mapping[str, Any]
+    forces: list[TimeSeries],
+    kinematics: TimeSeries,
+    meta: TrialMeta,
+    f_set: Mapping[str, Any],
+    *,
+    residual_analysis: bool = True,
 ) -> FilteredSignals:
-    """Zero-lag filters (corrected cutoff; NaN segments separately) and Winter's proposals."""
+    """Zero-lag filters (corrected cutoff; NaN segments separately) and Winter's proposals.
+
+    Without ``residual_analysis`` the proposals are NaN (the Monte Carlo's draws, which
+    need only the filtered signals).
+    """
     force_f = [
         filter_timeseries(
             s,
@@ -163,6 +175,11 @@ def _filter_signals(
         "filter_order": int(f_set["order"]),
         "filter_effective_order": int(force_info["effective_order"]),
     }
+    if not residual_analysis:
+        proposals = dict.fromkeys(
+            ("residual_force_cutoff_hz", "residual_kinematics_cutoff_hz"), math.nan
+        )
+        return FilteredSignals(force_f, kin_f, landmark_channels, columns, proposals)
     # Winter's residual analysis on the raw signals: a proposal, reported, not applied
     raw_vertical = np.sum([s["force"][:, 1] for s in forces], axis=0)
     raw_com_height = com_stage.kinematic_com(
@@ -257,6 +274,7 @@ def _plate_stances(
         if np.isfinite(standing).any():
             ground.setdefault(legs[i], float(np.nanmedian(standing)))
     checks = {}
+    takeoff_checks = {}
     for i in order:
         check = events_stage.check_touchdown(
             contacts[i],
@@ -269,6 +287,13 @@ def _plate_stances(
         checks[i] = check
         if check.warning():
             warnings.append(check.warning())
+        takeoff_checks[i] = diagnostics_stage.check_takeoff(
+            contacts[i],
+            time,
+            toes[legs[i]][:, 1],
+            toe_contact_height_m=e_set["toe_contact_height_m"],
+            ground_height_m=ground.get(legs[i]),
+        )
     toe_contacts = {
         leg: events_stage.toe_ground_contacts(
             time,
@@ -293,7 +318,7 @@ def _plate_stances(
             f"no interval with every contact on a plate ({window_start:.4f}-{window_end:.4f} s)",
         )
     all_contacts = [contacts[i] for i in order] + off_plate
-    return Stances(contacts, legs, order, checks, all_contacts, window)
+    return Stances(contacts, legs, order, checks, all_contacts, window, takeoff_checks)
 
 
 def _fuse_com(
@@ -303,9 +328,12 @@ def _fuse_com(
     stances: Stances,
     meta: TrialMeta,
     c_set: Mapping[str, Any],
+    com_offset_m: np.ndarray | None = None,
 ) -> tuple[np.ndarray, com_stage.ComFusion, dict[str, float]]:
     """Kinematic CoM, the fused CoM over the on-plate window and the fusion's quality columns."""
     kinematic = com_stage.kinematic_com(landmarks, meta.segment_table)
+    if com_offset_m is not None:
+        kinematic = kinematic + com_offset_m
     # NaN (outside a partially overlapping force record) stays NaN, so the fusion refuses it
     total_force = np.sum(force_arrays, axis=0)
     try:
@@ -374,6 +402,8 @@ def process_signals(
     meta: TrialMeta,
     *,
     settings: Settings,
+    com_offset_m: np.ndarray | None = None,
+    residual_analysis: bool = True,
 ) -> TrialResult:
     """Run filter -> events -> stances -> CoM -> parameters -> angles -> criteria on synchronized signals.
 
@@ -390,6 +420,12 @@ def process_signals(
     settings : Settings or mapping
         Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``,
         ``diagnostics``.
+    com_offset_m : ndarray, shape (n, 3), optional
+        Added to the kinematic CoM before the fusion (m): an error of the segment model's
+        CoM, as the uncertainty analysis draws it (:mod:`pipeline.workflow.uncertainty`).
+    residual_analysis : bool
+        Run Winter's residual analysis for the ``residual_*_cutoff_hz`` proposals (NaN
+        without it).
 
     Returns
     -------
@@ -414,7 +450,9 @@ def process_signals(
     _check_signals(forces, kinematics, meta)
     time = kinematics.time
     try:
-        filtered = _filter_signals(forces, kinematics, meta, settings["filter"])
+        filtered = _filter_signals(
+            forces, kinematics, meta, settings["filter"], residual_analysis=residual_analysis
+        )
     except DataError as exc:
         raise _as_settings_error(exc, settings, forces, kinematics) from None
     landmarks = {n: filtered.kinematics[n] for n in filtered.landmark_channels}
@@ -430,7 +468,7 @@ def process_signals(
     event_forces = [s["force"] for s in forces] if unfiltered else force_arrays
     stances = _plate_stances(time, event_forces, cops, toes, hips, meta, settings, warnings)
     kinematic, fusion, quality = _fuse_com(
-        time, force_arrays, landmarks, stances, meta, settings["com"]
+        time, force_arrays, landmarks, stances, meta, settings["com"], com_offset_m
     )
     finding = (
         mean_force_finding(
@@ -481,6 +519,11 @@ def process_signals(
         warnings,
         trunk_direction=_trunk_direction(landmarks, time.size),
         diagnostic_warnings=diagnostic_warnings,
+        dlt_residuals={
+            n: kinematics[f"residual_{n}"]
+            for n in filtered.landmark_channels
+            if f"residual_{n}" in kinematics.data
+        },
     )
     diagnostic_warnings += diagnostics_stage.exceeded(
         {"com_residual_rms_m": quality["com_fused_kinematic_rms_m"]}, settings["diagnostics"]

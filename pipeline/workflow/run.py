@@ -126,6 +126,7 @@ def run_batch(
     on_stage: Callable[[str], None] | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    uncertainty_draws: int = 0,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -156,6 +157,11 @@ def run_batch(
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none;
         every lab file used is recorded with its SHA-256 in the manifest.
+    uncertainty_draws : int
+        Monte Carlo draws per trial (``--uncertainty N``; :mod:`pipeline.workflow.uncertainty`,
+        seeded by ``[uncertainty] seed``): interval columns in the tables,
+        ``uncertainty.csv``, and error bars and each bird's share of draws inside the
+        periodic domain on the overlay. 0: none.
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -175,6 +181,11 @@ def run_batch(
         scheduler=scheduler,
         progress=progress,
         lab=lab,
+        uncertainty=(
+            (int(uncertainty_draws), int(settings["uncertainty"]["seed"]))
+            if uncertainty_draws
+            else None
+        ),
     )
     stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
@@ -197,7 +208,11 @@ def run_batch(
             + (f" of {map_path}" if map_path else " (computing its slice at the median GR)")
         )
         overlay_table, overlay_files = _overlay(
-            statistics.trial_table, out, map_path=map_path, progress=progress
+            statistics.trial_table,
+            out,
+            map_path=map_path,
+            progress=progress,
+            uncertainty=(processed.trials, processed.uncertainty_draws),
         )
         written += overlay_files
     stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
@@ -213,6 +228,8 @@ def run_batch(
         "scheduler": scheduler,
         "lab": None if lab is None else str(lab),
     }
+    if uncertainty_draws:
+        options["uncertainty_draws"] = int(uncertainty_draws)
     stage("manifest (SHA-256 of every input file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
     manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
@@ -230,13 +247,15 @@ def run_batch(
 
 
 def _overlay(
-    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False
+    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False, uncertainty=None
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
     if progress and not search_is_compiled():
         print("compiling the solver (first run only; a minute or more) ...", file=sys.stderr, flush=True)  # fmt: skip
     points = overlay.overlay_points(trial_table)
+    if uncertainty is not None and uncertainty[1]:
+        points = overlay.with_uncertainty(points, *uncertainty)
     median_gr = float(np.nanmedian(trial_table["gr"]))
     if map_path is not None:
         dataset = load_scan(map_path)
@@ -266,3 +285,32 @@ def _figures(
         gravity_m_s2=float(gravity_m_s2),
         check_figures=check_figures,
     )
+
+
+def summary_line(processed: ProcessResult) -> str:
+    """The line ``groundrun run`` ends with: trials processed, accepted, failed, and the warnings.
+
+    Each trial with warnings is named with the diagnostics beyond their thresholds
+    (``trials.csv:diagnostic_warnings``) and the number of its other warnings.
+    """
+    trials = processed.trials
+    accepted = int(trials["accepted"].astype(bool).sum()) if len(trials) else 0
+    line = f"{len(trials)} trials processed ({accepted} accepted), {len(processed.failed)} failed"
+    flagged = []
+    for row in trials.itertuples():
+        diagnostic = _split(getattr(row, "diagnostic_warnings", ""))
+        other = _split(getattr(row, "warnings", ""))
+        if not diagnostic and not other:
+            continue
+        names = sorted({w.split(": ", 1)[-1].split(" = ", 1)[0] for w in diagnostic})
+        parts = names + ([f"{len(other)} other"] if other else [])
+        flagged.append(f"{row.trial_id} ({', '.join(parts)})")
+    if flagged:
+        line += f"; warnings in {len(flagged)}: " + ", ".join(flagged)
+    return line
+
+
+def _split(text) -> list[str]:
+    if not isinstance(text, str) or not text.strip():
+        return []
+    return [w for w in text.split("; ") if w]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -80,7 +80,8 @@ class Stances:
     """The plate stances of one trial, their legs, the step order and the on-plate window.
 
     ``order`` lists plate indices by touch-down time; ``first`` and ``second`` are
-    the two stances of the step, ``window`` the sample range of the CoM fusion.
+    the two stances of the step, ``window`` the sample range of the CoM fusion;
+    ``checks`` and ``takeoff_checks`` compare each plate's force TD and TO with its toe's.
     """
 
     contacts: list[events_stage.Contact]
@@ -89,6 +90,7 @@ class Stances:
     checks: dict[int, events_stage.TouchdownCheck]
     all_contacts: list[events_stage.Contact]
     window: tuple[int, int]
+    takeoff_checks: dict[int, diagnostics_stage.TakeoffCheck] = field(default_factory=dict)
 
     @property
     def first(self) -> int:
@@ -116,6 +118,7 @@ def step_rows(
     *,
     trunk_direction: np.ndarray | None = None,
     diagnostic_warnings: list[str] | None = None,
+    dlt_residuals: Mapping[str, np.ndarray] | None = None,
 ) -> tuple[list[dict[str, Any]], list[params_stage.StanceParameters], list[float]]:
     """Per-stance parameters (section 2.1.4) and the rows of ``steps.csv``.
 
@@ -123,7 +126,10 @@ def step_rows(
     two stances in time order, and each stance's CoP distance outside its plate (m).
     With ``trunk_direction`` (:func:`pipeline.method.diagnostics.trunk_axis`) each row
     also gets the stance's self-consistency measures, and the ones beyond the settings'
-    ``[diagnostics]`` thresholds are appended to ``diagnostic_warnings``.
+    ``[diagnostics]`` thresholds are appended to ``diagnostic_warnings``: with them the
+    kinematic take-off check (``stances.takeoff_checks``), the touch-down check's
+    difference and, from ``dlt_residuals`` (each landmark's DLT residual per frame, m),
+    the stance's worst landmark by RMS residual.
     """
     steps = []
     stance_params = []
@@ -168,10 +174,28 @@ def step_rows(
                 single_support=single,
                 midstance_s=p.midstance_s,
             ).as_row()
+            takeoff = stances.takeoff_checks.get(
+                i, diagnostics_stage.TakeoffCheck(math.nan, math.nan)
+            )
+            residual, worst = diagnostics_stage.reconstruction_residual(
+                dlt_residuals or {}, contact.covers(time)
+            )
+            measures.update(
+                kinematic_takeoff_s=takeoff.kinematic_takeoff_s,
+                takeoff_difference_s=takeoff.difference_s,
+                dlt_residual_rms_m=residual,
+                dlt_residual_landmark=worst,
+            )
+            judged = {
+                k: v
+                for k, v in measures.items()
+                if k not in ("dlt_residual_landmark", "kinematic_takeoff_s")
+            }
+            judged["touchdown_difference_s"] = check.difference_s
             if diagnostic_warnings is not None:
                 diagnostic_warnings += [
                     f"plate {plate.id}: {w}"
-                    for w in diagnostics_stage.exceeded(measures, settings["diagnostics"])
+                    for w in diagnostics_stage.exceeded(judged, settings["diagnostics"])
                 ]
         steps.append(
             {
