@@ -86,7 +86,7 @@ UNCERTAINTY_COLUMNS = [
     *(f"share_{s}" for s in SOURCES),
 ]
 
-_STREAMS = {"all": 0, "landmark_noise": 1, "force_noise": 2}
+_STREAMS = {"all": 0, "landmark_noise": 1, "force_noise": 2, "description_error": 3}
 # samples either side of a loaded sample that still count as loaded when the unloaded
 # samples' s.d. is measured (the force's ramps and the filter's reach)
 _LOADED_MARGIN_S = 0.01
@@ -620,3 +620,29 @@ def uncertainty_table(trials: Mapping[str, TrialUncertainty]) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame(columns=UNCERTAINTY_COLUMNS)
     return pd.concat(frames, ignore_index=True)[UNCERTAINTY_COLUMNS]
+
+
+def description_error(
+    time: np.ndarray, *, trial_id: str, settings: Settings, seed: int
+) -> tuple[np.ndarray, float]:
+    """One trial description's error drawn from the ``[uncertainty]`` priors.
+
+    What a coverage study puts into synthetic trials with known truth: the kinematic
+    CoM's offset and drift (pass it as ``com_offset_m`` to
+    :func:`pipeline.workflow.process.process_signals` and :func:`trial_uncertainty`) and
+    the error of the stated body mass. Its stream is separate from every draw's.
+
+    Returns
+    -------
+    com_offset_m : ndarray, shape (n, 3)
+        Constant offset plus linear drift from the first sample (m).
+    body_mass_error_kg : float
+    """
+    priors = UncertaintyPriors.from_settings(settings)
+    rng = draw_rng(seed, trial_id, "description_error", 0)
+    position = rng.normal(0.0, priors.com_position_sd_m, 3)
+    drift = rng.normal(0.0, priors.com_drift_sd_m, 3)
+    mass = float(rng.normal(0.0, priors.body_mass_sd_kg))
+    time = np.asarray(time, dtype=float)
+    ramp = (time - time[0]) / max(time[-1] - time[0], 1e-12)
+    return position + ramp[:, None] * drift, mass

@@ -137,4 +137,47 @@ def test_every_threshold_in_the_settings_names_a_measure():
         "loop_length_change",
         "spring_residual",
         "com_residual_rms_m",
+        "touchdown_difference_s",
+        "takeoff_difference_s",
+        "dlt_residual_rms_m",
     }
+
+
+def _toe_leaving_at(takeoff_s, time):
+    # on the ground (height 0) until takeoff_s, then rising at 0.2 m/s
+    return np.where(time < takeoff_s, 0.0, 0.2 * (time - takeoff_s))
+
+
+def test_the_kinematic_takeoff_is_where_the_toe_rises_above_the_contact_height():
+    from pipeline.method.events import Contact
+
+    time = np.arange(0.0, 0.3, 0.001)
+    toe = _toe_leaving_at(0.150, time)
+    check = diagnostics.check_takeoff(
+        Contact(1, 0.05, 0.146, 50, 146), time, toe, toe_contact_height_m=0.001, ground_height_m=0.0
+    )
+    # 1 mm above the ground is reached 5 ms after the toe starts to rise at 150 ms
+    assert check.kinematic_takeoff_s == pytest.approx(0.155, abs=0.0011)
+    assert check.difference_s == pytest.approx(0.155 - 0.146, abs=0.0011)
+
+
+def test_a_toe_that_never_touches_the_ground_gives_no_kinematic_takeoff():
+    from pipeline.method.events import Contact
+
+    time = np.arange(0.0, 0.3, 0.001)
+    check = diagnostics.check_takeoff(
+        Contact(1, 0.05, 0.146, 50, 146), time, np.full(time.size, 0.05), toe_contact_height_m=0.001,
+        ground_height_m=0.0,
+    )  # fmt: skip
+    assert np.isnan(check.kinematic_takeoff_s) and np.isnan(check.difference_s)
+
+
+def test_the_worst_landmark_by_rms_residual_is_named_within_the_stance_only():
+    mask = np.array([True, True, False, False])
+    residuals = {
+        "hip_l": np.array([1e-4, 1e-4, 9e-3, 9e-3]),
+        "toe_tip_l": np.array([2e-4, 0.0, 0.0, 0.0]),
+    }
+    rms, name = diagnostics.reconstruction_residual(residuals, mask)
+    assert name == "toe_tip_l" and rms == pytest.approx(np.sqrt(2e-8))
+    assert diagnostics.reconstruction_residual({"hip_l": np.full(4, np.nan)}, mask)[1] == ""
