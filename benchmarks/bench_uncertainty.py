@@ -132,14 +132,16 @@ def timing(n: int, draws: int, repeats: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         trials = Path(tmp) / "trials"
         synth(n, trials)
-        base = [*GROUNDRUN, "run", str(trials), "--quiet", "--no-check-figures", "--workers", "2"]
+        base = [*GROUNDRUN, "run", str(trials), "--quiet", "--no-check-figures", "--processes", "2"]
         cases = {"without": [], f"--uncertainty {draws}": []}
         timed([*base, "--out", str(Path(tmp) / "warm")])  # compiles and caches the solver
         for _ in range(repeats):
             for name in cases:
                 extra = [] if name == "without" else ["--uncertainty", str(draws)]
                 cases[name].append(timed([*base, *extra, "--out", str(Path(tmp) / "out"), "--force"]))  # fmt: skip
-    print(f"groundrun run, {n} synthetic trials, 2 workers, {repeats} repeats; {processor_name()}")
+    print(
+        f"groundrun run, {n} synthetic trials, 2 processes, {repeats} repeats; {processor_name()}"
+    )
     medians = {}
     for name, runs in cases.items():
         medians[name] = statistics.median(t for t, _ in runs)
