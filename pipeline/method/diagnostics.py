@@ -378,7 +378,11 @@ def check_takeoff(
     toe_contact_height_m: float,
     ground_height_m: float | None = None,
 ) -> TakeoffCheck:
-    """The kinematic take-off nearest to the force take-off: the end of a toe ground contact.
+    """The kinematic take-off of a plate stance: the end of the toe's ground contact during it.
+
+    The toe contact that overlaps the force stance most gives it (NaN if that contact
+    lasts to the end of the record); without any overlap, the toe contact end nearest the
+    force take-off.
 
     The toe's ground contacts are those of :func:`pipeline.method.events.toe_ground_contacts`
     (the toe within ``toe_contact_height_m`` of its standing height), as for the
@@ -392,10 +396,27 @@ def check_takeoff(
         toe_contact_height_m=toe_contact_height_m,
         ground_height_m=ground_height_m,
     )
-    ends = np.array([c.takeoff_s for c in toe_contacts if np.isfinite(c.takeoff_s)])
-    if ends.size == 0 or not np.isfinite(contact.takeoff_s):
-        return TakeoffCheck(float("nan"), float("nan"))
-    kinematic = float(ends[np.argmin(np.abs(ends - contact.takeoff_s))])
+    nan = float("nan")
+    if not np.isfinite(contact.takeoff_s):
+        return TakeoffCheck(nan, nan)
+    start = contact.touchdown_s if np.isfinite(contact.touchdown_s) else -np.inf
+
+    def overlap(c: events_stage.Contact) -> float:
+        c_start = c.touchdown_s if np.isfinite(c.touchdown_s) else -np.inf
+        c_end = c.takeoff_s if np.isfinite(c.takeoff_s) else np.inf
+        return min(c_end, contact.takeoff_s) - max(c_start, start)
+
+    # the toe contact the force stance overlaps most; one still on the ground at the end
+    # of the record has no take-off (NaN), not the end of another contact
+    overlapping = [c for c in toe_contacts if overlap(c) > 0]
+    if overlapping:
+        kinematic = max(overlapping, key=overlap).takeoff_s
+    else:
+        ends = np.array([c.takeoff_s for c in toe_contacts if np.isfinite(c.takeoff_s)])
+        if ends.size == 0:
+            return TakeoffCheck(nan, nan)
+        kinematic = ends[np.argmin(np.abs(ends - contact.takeoff_s))]
+    kinematic = float(kinematic)
     return TakeoffCheck(kinematic, kinematic - contact.takeoff_s)
 
 

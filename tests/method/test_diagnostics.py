@@ -181,3 +181,16 @@ def test_the_worst_landmark_by_rms_residual_is_named_within_the_stance_only():
     rms, name = diagnostics.reconstruction_residual(residuals, mask)
     assert name == "toe_tip_l" and rms == pytest.approx(np.sqrt(2e-8))
     assert diagnostics.reconstruction_residual({"hip_l": np.full(4, np.nan)}, mask)[1] == ""
+
+
+def test_a_toe_still_on_the_ground_at_the_end_has_no_takeoff_not_an_earlier_one():
+    from pipeline.method.events import Contact
+
+    time = np.arange(0.0, 0.3, 0.001)
+    # an earlier contact ending at 40 ms, then the stance's, lasting to the record's end
+    toe = np.where((time < 0.040) | (time >= 0.100), 0.0, 0.02)
+    check = diagnostics.check_takeoff(
+        Contact(1, 0.10, 0.25, 100, 250), time, toe, toe_contact_height_m=0.001,
+        ground_height_m=0.0,
+    )  # fmt: skip
+    assert np.isnan(check.kinematic_takeoff_s)
