@@ -247,3 +247,16 @@ def test_the_check_figure_shows_the_warnings_under_it():
     draw_warnings(quiet, pd.Series({"warnings": np.nan, "diagnostic_warnings": ""}))
     assert quiet._supxlabel is None
     plt.close("all")
+
+
+def test_uncertainty_csv_is_written_with_a_monte_carlo_and_removed_by_a_run_without(tmp_path):
+    from pipeline.workflow.outputs import write_outputs
+    from pipeline.workflow.uncertainty import UNCERTAINTY_COLUMNS
+
+    empty = pd.DataFrame()
+    failed = pd.DataFrame(columns=["trial_dir", "trial_id", "error"])
+    table = pd.DataFrame([dict.fromkeys(UNCERTAINTY_COLUMNS, 1.0)])
+    write_outputs(ProcessResult(empty, empty, failed, {}, uncertainty=table), tmp_path)
+    assert list(pd.read_csv(tmp_path / "uncertainty.csv").columns) == UNCERTAINTY_COLUMNS
+    write_outputs(ProcessResult(empty, empty, failed, {}), tmp_path)
+    assert not (tmp_path / "uncertainty.csv").exists()
