@@ -90,9 +90,11 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     processed = result.process
     print(summary_line(processed))
     if result.overlay is not None and len(result.overlay):
-        print(
-            f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"
-        )
+        line = f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"  # fmt: skip
+        if "draws_inside_share" in result.overlay:
+            share = result.overlay["draws_inside_share"].median()
+            line += f"; median share of a trial's Monte Carlo draws inside: {share:.0%}"
+        print(line)
     for row in processed.failed.itertuples():
         print(f"failed: {row.trial_dir}: {row.error}", file=sys.stderr)
     print(f"results in {args.out}")
