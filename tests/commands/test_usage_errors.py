@@ -28,6 +28,8 @@ def _exit_status(argv) -> int:
         (["map", "--n", "0", "--out", "never.nc"], "--n"),
         (["map", "--n-energy", "-2", "--out", "never.nc"], "--n-energy"),
         (["map", "--k-hat-range", "2", "inf", "--out", "never.nc"], "--k-hat-range"),
+        (["run", "trials", "--out", "never", "--uncertainty", "1"], "--uncertainty"),
+        (["run", "trials", "--out", "never", "--uncertainty", "many"], "--uncertainty"),
     ],
 )
 def test_out_of_range_option_values_are_usage_errors(argv, option, capsys, tmp_path, monkeypatch):
