@@ -18,6 +18,7 @@ only, so they show exactly what the numbers were computed from.
 from __future__ import annotations
 
 import os
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -286,9 +287,25 @@ def trial_check_figure(
     draw_angles(panels["angles"], trial, steps, series)
     for panel in panels.values():
         panel.legend()
+    draw_warnings(fig, trial)
     if destination is None:
         return fig
     return _save(fig, Path(destination))
+
+
+def draw_warnings(fig, trial: pd.Series) -> None:
+    """The trial's warnings, diagnostics beyond their thresholds first, under the figure in red.
+
+    Nothing is drawn for a trial without warnings.
+    """
+    lines = []
+    for column, label in (("diagnostic_warnings", "diagnostics"), ("warnings", "warnings")):
+        text = trial.get(column, "")
+        if isinstance(text, str) and text.strip():
+            lines.append(f"{label}: {text}")
+    if lines:
+        wrapped = "\n".join(textwrap.fill(line, width=180) for line in lines)
+        fig.supxlabel(wrapped, color="firebrick", fontsize=8, ha="center")
 
 
 def normalized_stance_forces(
