@@ -30,24 +30,39 @@ from pipeline.workflow.outputs import (
     write_outputs,
 )
 from pipeline.workflow.process import TrialResult, process_trial
+from pipeline.workflow.uncertainty import (
+    STEP_CI_COLUMNS,
+    TRIAL_CI_COLUMNS,
+    process_trial_with_uncertainty,
+    uncertainty_table,
+)
 
 
 def process_one(
     trial_dir: str | os.PathLike,
     settings: Mapping[str, Mapping[str, Any]],
     lab: str | None = None,
+    uncertainty: tuple[int, int] | None = None,
     *,
     check_figure: bool = False,
 ) -> tuple[str, TrialResult | str]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
-    This is the unit of work a batch sends to its workers. With ``check_figure`` the
-    worker also draws the trial's check figure (``TrialResult.check_figure_png``), so that
-    the figures are drawn in parallel with the other trials; a figure that cannot be drawn
-    is left to the main process (``None``), which reports its error as before.
+    This is the unit of work a batch sends to its workers. ``uncertainty`` is
+    ``(draws, seed)`` of the trial's Monte Carlo (:mod:`pipeline.workflow.uncertainty`).
+    With ``check_figure`` the worker also draws the trial's check figure
+    (``TrialResult.check_figure_png``), so that the figures are drawn in parallel with the
+    other trials; a figure that cannot be drawn is left to the main process (``None``),
+    which reports its error as before.
     """
     try:
-        result = process_trial(trial_dir, settings=settings, lab=lab)
+        if uncertainty is not None:
+            draws, seed = uncertainty
+            result = process_trial_with_uncertainty(
+                trial_dir, settings=settings, n_draws=draws, seed=seed, lab=lab
+            )
+        else:
+            result = process_trial(trial_dir, settings=settings, lab=lab)
     except GroundrunError as exc:
         return "failed", str(exc)
     except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
@@ -60,8 +75,11 @@ def process_one(
 def _draw_check_figure(result: TrialResult, settings: Mapping[str, Mapping[str, Any]]) -> bytes | None:  # fmt: skip
     # the row and steps as the batch's tables hold them, so that the figure is the one the
     # main process would draw from trials.csv and steps.csv
-    trial = pd.DataFrame([result.trial], columns=TRIAL_COLUMNS).iloc[0]
-    steps = pd.DataFrame(result.steps, columns=STEP_COLUMNS)
+    extra_steps, extra_trials = (
+        (STEP_CI_COLUMNS, TRIAL_CI_COLUMNS) if result.uncertainty is not None else ([], [])
+    )
+    trial = pd.DataFrame([result.trial], columns=TRIAL_COLUMNS + extra_trials).iloc[0]
+    steps = pd.DataFrame(result.steps, columns=STEP_COLUMNS + extra_steps)
     try:
         return check_figure_png(
             trial, steps, result.series, gravity_m_s2=float(settings["com"]["gravity_m_s2"])
@@ -77,6 +95,7 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
     failed_rows: list[dict[str, Any]] = []
     series: dict[str, pd.DataFrame] = {}
     provenance: dict[str, dict[str, Any]] = {}
+    monte_carlo: dict[str, Any] = {}
     first_dir: dict[str, Path] = {}
     check_figures: dict[str, bytes] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
@@ -107,13 +126,19 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
             provenance[trial_id] = value.provenance
         if value.check_figure_png is not None:
             check_figures[trial_id] = value.check_figure_png
+        if value.uncertainty is not None:
+            monte_carlo[trial_id] = value.uncertainty
+    # the interval columns only when a Monte Carlo ran: the tables are otherwise unchanged
+    extra_steps, extra_trials = (STEP_CI_COLUMNS, TRIAL_CI_COLUMNS) if monte_carlo else ([], [])
     return ProcessResult(
-        steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS),
-        trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS),
+        steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS + extra_steps),
+        trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS + extra_trials),
         failed=pd.DataFrame(failed_rows, columns=FAILED_COLUMNS),
         series=series,
         provenance=provenance,
         check_figures=check_figures,
+        uncertainty=uncertainty_table(monte_carlo) if monte_carlo else None,
+        uncertainty_draws={k: v.draws for k, v in monte_carlo.items()},
     )
 
 
@@ -129,6 +154,7 @@ def process_trials(
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
     check_figures: bool = False,
+    uncertainty: tuple[int, int] | None = None,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -155,6 +181,9 @@ def process_trials(
     check_figures : bool
         Each worker also draws its trial's check figure (``ProcessResult.check_figures``,
         written by :func:`pipeline.workflow.figures.write_figures`).
+    uncertainty : (int, int), optional
+        ``(draws, seed)``: each trial's Monte Carlo runs in the worker that processes it
+        (:mod:`pipeline.workflow.uncertainty`); its intervals do not depend on the backend.
 
     Returns
     -------
@@ -162,7 +191,8 @@ def process_trials(
         ``steps`` (one row per stance), ``trials`` (one row per processed trial,
         accepted or rejected), ``failed`` (trial folder, trial id if known, the
         one-line error) and ``series`` (per-trial time-series frames), in the
-        order of ``trial_dirs``.
+        order of ``trial_dirs``; with ``uncertainty``, the interval columns and the
+        ``uncertainty`` table.
     """
     trial_dirs = [Path(p) for p in trial_dirs]
     if out_dir is not None:
@@ -176,8 +206,10 @@ def process_trials(
             for i, d in enumerate(trial_dirs):
                 # the lab only when given: process_one's two-argument form stays the unit of work
                 extra = () if lab is None else (os.fspath(lab),)
-                draw = {"check_figure": True} if check_figures else {}
-                future = executor.submit(process_one, str(d), settings, *extra, **draw)
+                options = {} if uncertainty is None else {"uncertainty": tuple(uncertainty)}
+                if check_figures:
+                    options["check_figure"] = True
+                future = executor.submit(process_one, str(d), settings, *extra, **options)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
                     outcomes[i] = future.result()

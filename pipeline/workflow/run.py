@@ -13,7 +13,9 @@
    (``RESULTS/overlay.csv`` and ``RESULTS/figures/overlay.png``);
 5. batch and per-trial check figures go to ``RESULTS/figures/``;
 6. ``RESULTS/manifest.json`` records the input files' SHA-256, the settings, the
-   package version and the time.
+   package version and the time;
+7. ``RESULTS/report.html`` shows it all on one self-contained page
+   (:mod:`pipeline.workflow.report`).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.scan import load_scan
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
-from pipeline.workflow import figures, overlay, stats
+from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
 
@@ -127,6 +129,7 @@ def run_batch(
     on_stage: Callable[[str], None] | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    uncertainty_draws: int = 0,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -160,6 +163,11 @@ def run_batch(
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none;
         every lab file used is recorded with its SHA-256 in the manifest.
+    uncertainty_draws : int
+        Monte Carlo draws per trial (``--uncertainty N``; :mod:`pipeline.workflow.uncertainty`,
+        seeded by ``[uncertainty] seed``): interval columns in the tables,
+        ``uncertainty.csv``, and error bars and each bird's share of draws inside the
+        periodic domain on the overlay. 0: none.
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -181,6 +189,11 @@ def run_batch(
         progress=progress,
         lab=lab,
         check_figures=check_figures,
+        uncertainty=(
+            (int(uncertainty_draws), int(settings["uncertainty"]["seed"]))
+            if uncertainty_draws
+            else None
+        ),
     )
     stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
@@ -203,7 +216,12 @@ def run_batch(
             + (f" of {map_path}" if map_path else " (computing a slice per GR band of the birds)")
         )
         overlay_table, overlay_files = _overlay(
-            statistics.trial_table, out, map_path=map_path, progress=progress, curves=curves
+            statistics.trial_table,
+            out,
+            map_path=map_path,
+            progress=progress,
+            curves=curves,
+            uncertainty=(processed.trials, processed.uncertainty_draws),
         )
         written += overlay_files
     stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
@@ -220,12 +238,17 @@ def run_batch(
         "scheduler": scheduler,
         "lab": None if lab is None else str(lab),
     }
+    if uncertainty_draws:
+        options["uncertainty_draws"] = int(uncertainty_draws)
     stage("manifest (SHA-256 of every input file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
-    manifest["outputs"] = sorted(os.path.relpath(p, out) for p in written)
+    manifest["outputs"] = sorted([*(os.path.relpath(p, out) for p in written), "report.html"])
     manifest["n_trials"] = len(trial_dirs)
     manifest["n_processed"] = len(processed.trials)
     manifest["n_failed"] = len(processed.failed)
+    # the page shows the manifest's contents, and is one of the outputs the manifest lists
+    stage("report.html (the run on one page)")
+    written.append(report.write_report(out, out / "report.html", manifest=manifest))
     written.append(write_json_atomic(out / "manifest.json", manifest))
     return RunResult(
         process=processed,
@@ -257,13 +280,21 @@ def overlay_curves(path: str | os.PathLike) -> pd.DataFrame:
 
 
 def _overlay(
-    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False, curves=None
+    trial_table: pd.DataFrame,
+    out: Path,
+    *,
+    map_path,
+    progress: bool = False,
+    curves=None,
+    uncertainty=None,
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
     if progress and not search_is_compiled():
         print("compiling the solver (first run only; a minute or more; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
     points = overlay.overlay_points(trial_table)
+    if uncertainty is not None and uncertainty[1]:
+        points = overlay.with_uncertainty(points, *uncertainty)
     if map_path is not None:
         dataset = load_scan(map_path)
         dataset.attrs["source_path"] = str(map_path)
@@ -294,3 +325,32 @@ def _figures(
         gravity_m_s2=float(gravity_m_s2),
         check_figures=check_figures,
     )
+
+
+def summary_line(processed: ProcessResult) -> str:
+    """The line ``groundrun run`` ends with: trials processed, accepted, failed, and the warnings.
+
+    Each trial with warnings is named with the diagnostics beyond their thresholds
+    (``trials.csv:diagnostic_warnings``) and the number of its other warnings.
+    """
+    trials = processed.trials
+    accepted = int(trials["accepted"].astype(bool).sum()) if len(trials) else 0
+    line = f"{len(trials)} trials processed ({accepted} accepted), {len(processed.failed)} failed"
+    flagged = []
+    for row in trials.itertuples():
+        diagnostic = _split(getattr(row, "diagnostic_warnings", ""))
+        other = _split(getattr(row, "warnings", ""))
+        if not diagnostic and not other:
+            continue
+        names = sorted({w.split(": ", 1)[-1].split(" = ", 1)[0] for w in diagnostic})
+        parts = names + ([f"{len(other)} other"] if other else [])
+        flagged.append(f"{row.trial_id} ({', '.join(parts)})")
+    if flagged:
+        line += f"; warnings in {len(flagged)}: " + ", ".join(flagged)
+    return line
+
+
+def _split(text) -> list[str]:
+    if not isinstance(text, str) or not text.strip():
+        return []
+    return [w for w in text.split("; ") if w]
