@@ -32,13 +32,16 @@ COMMANDS: dict[str, str] = {
     "run": "pipeline.commands.run",
     "process": "pipeline.commands.process",
     "validate": "pipeline.commands.validate",
+    "init": "pipeline.commands.init",
     "stats": "pipeline.commands.stats",
+    "report": "pipeline.commands.report",
     "synth": "pipeline.commands.synth",
     "fixed-point": "pipeline.commands.fixed_point",
     "map": "pipeline.commands.map",
     "boundary": "pipeline.commands.boundary",
     "perturb": "pipeline.commands.perturb",
     "settings": "pipeline.commands.settings",
+    "warmup": "pipeline.commands.warmup",
 }
 
 

@@ -19,7 +19,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--no-check-figures``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
+    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--curves FILE``, ``--no-check-figures``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
     parser.add_argument(
         "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -32,6 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a saved map (`groundrun map --out FILE`) for the overlay's background",
     )
     parser.add_argument(
+        "--curves",
+        metavar="FILE",
+        help="traced boundary curves (`groundrun boundary --gr G`'s *_curves.csv) drawn on the overlay",
+    )
+    parser.add_argument(
         "--no-check-figures", action="store_true", help="skip the per-trial check figures"
     )
     add_execution_arguments(parser)
@@ -42,16 +47,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write into an output folder holding files of the results' names that groundrun did not write",
     )
     parser.add_argument(
+        "--uncertainty",
+        metavar="N",
+        type=_draws,
+        default=0,
+        help="Monte Carlo intervals from N seeded draws per trial ([uncertainty] settings): "
+        "columns *_ci_low/*_ci_high, uncertainty.csv, error bars on the overlay",
+    )
+    parser.add_argument(
         "--lab",
         metavar="FILE",
         help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
     )
 
 
+def _draws(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of draws") from None
+    if value != 0 and value < 2:
+        raise argparse.ArgumentTypeError("needs at least 2 draws (0: no Monte Carlo)")
+    return value
+
+
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Run the main job; exit 1 if any trial failed (listed on stderr and in RESULTS/failed.csv), else 0."""
     # deferred: `groundrun --help` does not load the readers, pandas, SciPy and matplotlib
-    from pipeline.workflow.run import run_batch
+    from pipeline.workflow.run import run_batch, summary_line
 
     execution = execution_from_args(args)
     stages = StageReporter(enabled=not args.quiet)
@@ -60,23 +83,24 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         args.out,  # as given: an empty name is refused, not read as "."
         settings=settings,
         map_path=args.map,
+        curves_path=args.curves,
         lab=args.lab,
         check_figures=not args.no_check_figures,
         progress=not args.quiet,
         overwrite=args.force,
         on_stage=stages.begin,
+        uncertainty_draws=args.uncertainty,
         **execution,
     )
     stages.end()
     processed = result.process
-    accepted = int(processed.trials["accepted"].astype(bool).sum()) if len(processed.trials) else 0
-    print(
-        f"{len(processed.trials)} trials processed ({accepted} accepted), {len(processed.failed)} failed"
-    )
+    print(summary_line(processed))
     if result.overlay is not None and len(result.overlay):
-        print(
-            f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"
-        )
+        line = f"overlay: {result.overlay['inside'].mean():.0%} of accepted trials inside the periodic domain"  # fmt: skip
+        if "draws_inside_share" in result.overlay:
+            share = result.overlay["draws_inside_share"].median()
+            line += f"; median share of a trial's Monte Carlo draws inside: {share:.0%}"
+        print(line)
     rerun = result.manifest.get("previous_run")
     if rerun:
         print(_rerun_summary(rerun))

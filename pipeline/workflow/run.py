@@ -16,7 +16,9 @@
    package version and the time, every output with its SHA-256, and — for a rerun into
    the same folder — whether the outputs are byte for byte the previous run's; outputs of
    the previous run that this one did not write (check figures of trials no longer in the
-   batch) are deleted (:mod:`pipeline.workflow.rerun`).
+   batch) are deleted (:mod:`pipeline.workflow.rerun`);
+7. ``RESULTS/report.html`` shows it all on one self-contained page
+   (:mod:`pipeline.workflow.report`).
 """
 
 from __future__ import annotations
@@ -30,16 +32,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from pipeline import __version__
 from pipeline.errors import DataError
 from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
+from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.scan import load_scan
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
-from pipeline.workflow import figures, overlay, stats
+from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
 from pipeline.workflow.rerun import compare_and_clean, output_hashes, read_previous_run
@@ -122,6 +124,7 @@ def run_batch(
     *,
     settings,
     map_path: str | os.PathLike | None = None,
+    curves_path: str | os.PathLike | None = None,
     check_figures: bool = True,
     backend: str = "pool",
     workers: int | None = None,
@@ -130,6 +133,7 @@ def run_batch(
     on_stage: Callable[[str], None] | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    uncertainty_draws: int = 0,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -142,7 +146,10 @@ def run_batch(
     settings : Settings
     map_path : path-like, optional
         A saved fixed-aperture map (``groundrun map --out``) for the overlay's
-        background; without one the slice at the birds' median GR is computed.
+        background; without one each GR band's slice is computed (see :mod:`pipeline.workflow.overlay`).
+    curves_path : path-like, optional
+        Traced boundary curves (``groundrun boundary --gr G``'s ``*_curves.csv``): the
+        fixed-GR slice nearest the overlay's GR is drawn on it.
     check_figures : bool
         Also draw one check figure per trial.
     backend, workers, scheduler
@@ -160,6 +167,11 @@ def run_batch(
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none;
         every lab file used is recorded with its SHA-256 in the manifest.
+    uncertainty_draws : int
+        Monte Carlo draws per trial (``--uncertainty N``; :mod:`pipeline.workflow.uncertainty`,
+        seeded by ``[uncertainty] seed``): interval columns in the tables,
+        ``uncertainty.csv``, and error bars and each bird's share of draws inside the
+        periodic domain on the overlay. 0: none.
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -172,6 +184,7 @@ def run_batch(
     previous = read_previous_run(out)  # before this run replaces anything
     if map_path is not None:
         overlay.check_overlay_map(map_path)
+    curves = None if curves_path is None else overlay_curves(curves_path)
     processed = process_trials(
         trial_dirs,
         settings=settings,
@@ -180,6 +193,12 @@ def run_batch(
         scheduler=scheduler,
         progress=progress,
         lab=lab,
+        check_figures=check_figures,
+        uncertainty=(
+            (int(uncertainty_draws), int(settings["uncertainty"]["seed"]))
+            if uncertainty_draws
+            else None
+        ),
     )
     stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
@@ -199,10 +218,15 @@ def run_batch(
         written += stats.write_statistics(statistics, out / "stats")
         stage(
             "overlay on the periodic-solution map"
-            + (f" of {map_path}" if map_path else " (computing its slice at the median GR)")
+            + (f" of {map_path}" if map_path else " (computing a slice per GR band of the birds)")
         )
         overlay_table, overlay_files = _overlay(
-            statistics.trial_table, out, map_path=map_path, progress=progress
+            statistics.trial_table,
+            out,
+            map_path=map_path,
+            progress=progress,
+            curves=curves,
+            uncertainty=(processed.trials, processed.uncertainty_draws),
         )
         written += overlay_files
     stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
@@ -212,22 +236,30 @@ def run_batch(
 
     options = {
         "map": str(map_path) if map_path else None,
+        "curves": str(curves_path) if curves_path else None,
         "check_figures": check_figures,
         "backend": backend,
         "workers": workers,
         "scheduler": scheduler,
         "lab": None if lab is None else str(lab),
     }
+    if uncertainty_draws:
+        options["uncertainty_draws"] = int(uncertainty_draws)
     stage("manifest (SHA-256 of every input and output file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)
     hashes = output_hashes(out, written)
-    stamped: tuple[str, ...] = ()  # outputs written after this record, showing the run's time
+    # report.html is made from this record (so it cannot carry its own hash) and shows the
+    # run's time: listed, never compared
+    stamped = ("report.html",)
     manifest["outputs"] = sorted({*hashes, *stamped})
     manifest["output_sha256"] = hashes
     manifest["previous_run"] = compare_and_clean(out, previous, hashes, stamped=stamped)
     manifest["n_trials"] = len(trial_dirs)
     manifest["n_processed"] = len(processed.trials)
     manifest["n_failed"] = len(processed.failed)
+    # the page shows the manifest's contents, and is one of the outputs the manifest lists
+    stage("report.html (the run on one page)")
+    written.append(report.write_report(out, out / "report.html", manifest=manifest))
     written.append(write_json_atomic(out / "manifest.json", manifest))
     return RunResult(
         process=processed,
@@ -238,30 +270,59 @@ def run_batch(
     )
 
 
+def overlay_curves(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a boundary-curves file for the overlay: it must hold fixed-aperture curves at fixed GR.
+
+    Raises
+    ------
+    DataError
+        Naming the file: not a curves table (line and column), or none of its curves can be
+        drawn on the overlay's (k̂, φ0) plane at one GR.
+    """
+    table = read_curves(path)
+    usable = table[(table["policy"] == "aperture") & table["slice_gr"].notna()]
+    if usable.empty:
+        raise DataError(
+            path,
+            "has no fixed-aperture curves traced at fixed GR, which the overlay draws "
+            "(write them with `groundrun boundary --gr G --out DIR`)",
+        )
+    return usable
+
+
 def _overlay(
-    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False
+    trial_table: pd.DataFrame,
+    out: Path,
+    *,
+    map_path,
+    progress: bool = False,
+    curves=None,
+    uncertainty=None,
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
     if progress and not search_is_compiled():
-        print("compiling the solver (first run only; a minute or more) ...", file=sys.stderr, flush=True)  # fmt: skip
+        print("compiling the solver (first run only; a minute or more; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
     points = overlay.overlay_points(trial_table)
-    median_gr = float(np.nanmedian(trial_table["gr"]))
+    if uncertainty is not None and uncertainty[1]:
+        points = overlay.with_uncertainty(points, *uncertainty)
     if map_path is not None:
         dataset = load_scan(map_path)
         dataset.attrs["source_path"] = str(map_path)
-        background = overlay.map_slice_from_saved(dataset, median_gr)
+
+        def slice_at_gr(gr, band_points):
+            return overlay.map_slice_from_saved(dataset, gr)
+
     else:
-        k_lo, k_hi = np.nanmin(trial_table["k_hat"]), np.nanmax(trial_table["k_hat"])
-        p_lo, p_hi = np.nanmin(trial_table["phi0_deg"]), np.nanmax(trial_table["phi0_deg"])
-        background = overlay.map_slice_at_gr(
-            median_gr,
-            k_hat=np.linspace(max(2.0, k_lo - 1.5), min(10.0, k_hi + 1.5), 13),
-            phi0_deg=np.linspace(max(45.0, p_lo - 8.0), min(80.0, p_hi + 8.0), 13),
-        )
+        k_axis, phi_axis = overlay.solver_slice_axes(trial_table)
+
+        def slice_at_gr(gr, band_points):
+            return overlay.solver_slice(gr, band_points, k_hat=k_axis, phi0_deg=phi_axis)
+
+    panels = overlay.overlay_panels(points, slice_at_gr)
     files = [write_csv_atomic(out / "overlay.csv", points)]
     figure = out / "figures" / "overlay.png"
-    overlay.overlay_figure(points, background, figure)
+    overlay.overlay_figure(panels, points, figure, curves=curves)
     files.append(figure)
     return points, files
 
@@ -275,3 +336,32 @@ def _figures(
         gravity_m_s2=float(gravity_m_s2),
         check_figures=check_figures,
     )
+
+
+def summary_line(processed: ProcessResult) -> str:
+    """The line ``groundrun run`` ends with: trials processed, accepted, failed, and the warnings.
+
+    Each trial with warnings is named with the diagnostics beyond their thresholds
+    (``trials.csv:diagnostic_warnings``) and the number of its other warnings.
+    """
+    trials = processed.trials
+    accepted = int(trials["accepted"].astype(bool).sum()) if len(trials) else 0
+    line = f"{len(trials)} trials processed ({accepted} accepted), {len(processed.failed)} failed"
+    flagged = []
+    for row in trials.itertuples():
+        diagnostic = _split(getattr(row, "diagnostic_warnings", ""))
+        other = _split(getattr(row, "warnings", ""))
+        if not diagnostic and not other:
+            continue
+        names = sorted({w.split(": ", 1)[-1].split(" = ", 1)[0] for w in diagnostic})
+        parts = names + ([f"{len(other)} other"] if other else [])
+        flagged.append(f"{row.trial_id} ({', '.join(parts)})")
+    if flagged:
+        line += f"; warnings in {len(flagged)}: " + ", ".join(flagged)
+    return line
+
+
+def _split(text) -> list[str]:
+    if not isinstance(text, str) or not text.strip():
+        return []
+    return [w for w in text.split("; ") if w]

@@ -59,7 +59,8 @@ def test_a_rerun_into_the_same_folder_gives_byte_identical_outputs(reruns):
     (before, _), (after, _) = first, second
     assert before.keys() == after.keys()
     differing = [name for name in before if before[name] != after[name]]
-    assert differing == ["manifest.json"]
+    # the manifest (its times) and the page made from it, which shows the run's date
+    assert differing == ["manifest.json", "report.html"]
 
 
 def test_the_manifests_of_two_runs_differ_only_in_time_and_the_comparison(reruns):
@@ -81,7 +82,8 @@ def test_the_manifest_lists_every_output_with_its_hash(reruns):
     _, runs, _ = reruns
     for snapshot, manifest in runs[:2]:
         files = {name: digest for name, digest in snapshot.items() if name != "manifest.json"}
-        assert manifest["output_sha256"] == files
+        # every output hashed but report.html, which is made from the manifest's record
+        assert manifest["output_sha256"] == {k: v for k, v in files.items() if k != "report.html"}
         assert manifest["outputs"] == sorted(files)
         assert any(name.startswith("figures/trials/") for name in manifest["outputs"])
 
