@@ -13,8 +13,9 @@ and reported.
 ``run``: ``groundrun synth --n 125`` trials run by ``groundrun run`` on the local
 process pool and on a Dask LocalCluster (``--workers 2``) whose workers are SIGKILLed
 at random, each kill after a trial finished since the previous one (the scheduler
-reschedules their trials; it gives a trial up after 3 dead workers). Every output file must be byte for
-byte the same; the manifests may differ only in their times and the backend options.
+reschedules their trials; it gives a trial up after 3 dead workers). Every output
+file must be byte for byte the same but ``report.html``, which shows the run's date
+and options; the manifests may differ only in their times and the backend options.
 
 Exit status 1 when a claim does not hold. Run by ``.ci/run`` after the test suite
 (``python benchmarks/soak.py``); ``--part map|run`` runs one half, ``--n`` and
@@ -46,6 +47,9 @@ sys.path.insert(0, str(REPO))
 from _machine import processor_name as _processor  # noqa: E402
 
 GROUNDRUN = [sys.executable, "-m", "pipeline"]
+# What two runs of the same trials may differ in: the manifest (times, options) and the
+# page made from it (it shows them).
+RUN_STAMPED = {"manifest.json", "report.html"}
 
 
 def _children() -> dict[int, list[int]]:
@@ -296,7 +300,7 @@ def soak_run(
     differing = sorted(
         name
         for name in files & other
-        if name != "manifest.json" and _sha(folder / "pool" / name) != _sha(folder / "dask" / name)
+        if name not in RUN_STAMPED and _sha(folder / "pool" / name) != _sha(folder / "dask" / name)
     )
     manifests = [json.loads((folder / f / "manifest.json").read_text()) for f in ("pool", "dask")]
     keys = {
