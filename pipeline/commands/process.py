@@ -12,7 +12,7 @@ HELP = "process trial folders into steps.csv, trials.csv, failed.csv and per-tri
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``TRIALS...`` (trial folders or folders of them), ``--out DIR``, ``--quiet``."""
+    """``TRIALS...`` (trial folders or folders of them), ``--out DIR``, ``--quiet``, ``--fits``."""
     parser.add_argument(
         "trials", nargs="+", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -28,6 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--lab",
         metavar="FILE",
         help="the lab description (lab.json) of trials that name none (default: lab.json in the trials folder)",
+    )
+    parser.add_argument(
+        "--fits",
+        action="store_true",
+        help="also fit the BSLIP family to each stance of each accepted trial (fits.csv, fits/)",
     )
     add_execution_arguments(parser)
     parser.add_argument(
@@ -49,6 +54,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         lab=args.lab,
         progress=not args.quiet,
         overwrite=args.force,
+        fits=args.fits,
         **execution_from_args(args),
     )
     if not args.quiet:

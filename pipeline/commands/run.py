@@ -19,7 +19,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--no-check-figures``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
+    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--no-check-figures``, ``--fits``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
     parser.add_argument(
         "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -33,6 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--no-check-figures", action="store_true", help="skip the per-trial check figures"
+    )
+    parser.add_argument(
+        "--fits",
+        action="store_true",
+        help="also fit the BSLIP family (conservative, lengthening, stiffness-changing leg) to "
+        "each stance of each accepted trial: fits.csv, fits/, the fitted GRF in the figures "
+        "(about 1 s per trial)",
     )
     add_execution_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -62,6 +69,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         map_path=args.map,
         lab=args.lab,
         check_figures=not args.no_check_figures,
+        fits=args.fits,
         progress=not args.quiet,
         overwrite=args.force,
         on_stage=stages.begin,

@@ -35,26 +35,36 @@ def process_one(
     trial_dir: str | os.PathLike,
     settings: Mapping[str, Mapping[str, Any]],
     lab: str | None = None,
+    fits: bool = False,
 ) -> tuple[str, TrialResult | str]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
-    This is the unit of work a batch sends to its workers.
+    This is the unit of work a batch sends to its workers; ``fits`` also fits the BSLIP family
+    to each stance (:mod:`pipeline.workflow.fits`).
     """
     try:
-        return "ok", process_trial(trial_dir, settings=settings, lab=lab)
+        return "ok", process_trial(trial_dir, settings=settings, lab=lab, fits=fits)
     except GroundrunError as exc:
         return "failed", str(exc)
     except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
         return "failed", f"internal error: {type(exc).__name__}: {exc}".replace("\n", " ")
 
 
-def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]]) -> ProcessResult:
-    """Assemble the batch tables from :func:`process_one`'s outcomes, in trial order."""
+def collect(
+    trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]], *, fits: bool = False
+) -> ProcessResult:
+    """Assemble the batch tables from :func:`process_one`'s outcomes, in trial order.
+
+    With ``fits`` the result's ``fits`` table (:data:`~pipeline.workflow.fits.FIT_COLUMNS`) and
+    ``fit_series`` are assembled too (empty when no trial was accepted).
+    """
     step_rows: list[dict[str, Any]] = []
     trial_rows: list[dict[str, Any]] = []
     failed_rows: list[dict[str, Any]] = []
     series: dict[str, pd.DataFrame] = {}
     provenance: dict[str, dict[str, Any]] = {}
+    fit_rows: list[dict[str, Any]] = []
+    fit_series: dict[str, pd.DataFrame] = {}
     first_dir: dict[str, Path] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
         if status == "failed":
@@ -82,13 +92,24 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
         series[value.trial["trial_id"]] = value.series
         if value.provenance:
             provenance[trial_id] = value.provenance
-    return ProcessResult(
+        if value.fits:
+            fit_rows.extend(value.fits)
+        if value.fit_series is not None and len(value.fit_series):
+            fit_series[trial_id] = value.fit_series
+    result = ProcessResult(
         steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS),
         trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS),
         failed=pd.DataFrame(failed_rows, columns=FAILED_COLUMNS),
         series=series,
         provenance=provenance,
     )
+    if fits:
+        # deferred with the fits themselves (numba and the BSLIP family)
+        from pipeline.workflow.fits import FIT_COLUMNS
+
+        result.fits = pd.DataFrame(fit_rows, columns=FIT_COLUMNS)
+        result.fit_series = fit_series
+    return result
 
 
 def process_trials(
@@ -102,6 +123,7 @@ def process_trials(
     scheduler: str | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    fits: bool = False,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -125,6 +147,9 @@ def process_trials(
         did not write (see :func:`pipeline.workflow.outputs.check_output_folder`).
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none.
+    fits : bool
+        Also fit the BSLIP family to each stance of each accepted trial (``fits.csv``,
+        ``fits/<trial_id>.parquet``; :mod:`pipeline.workflow.fits`).
 
     Returns
     -------
@@ -144,8 +169,11 @@ def process_trials(
         with tqdm(total=len(trial_dirs), desc="trials", unit="trial", disable=not progress) as bar:
             futures = {}
             for i, d in enumerate(trial_dirs):
-                # the lab only when given: process_one's two-argument form stays the unit of work
-                extra = () if lab is None else (os.fspath(lab),)
+                # the lab and the fits only when asked: process_one's two-argument form stays
+                # the unit of work
+                extra: tuple = ()
+                if lab is not None or fits:
+                    extra = (None if lab is None else os.fspath(lab),) + ((True,) if fits else ())
                 future = executor.submit(process_one, str(d), settings, *extra)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
@@ -155,7 +183,7 @@ def process_trials(
             for future in cf.as_completed(running):
                 outcomes[futures[future]] = future.result()
                 bar.update(1)
-    result = collect(trial_dirs, outcomes)
+    result = collect(trial_dirs, outcomes, fits=fits)
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result
@@ -180,6 +208,7 @@ def process_roots(
     scheduler: str | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    fits: bool = False,
 ) -> ProcessResult:
     """:func:`process_trials` on every trial folder under ``roots``; a root without any goes to ``failed``.
 
@@ -187,7 +216,7 @@ def process_roots(
     ----------
     roots : iterable of path-like
         Trial folders, or folders of trial folders (``groundrun process TRIALS...``).
-    settings, out_dir, progress, backend, workers, scheduler, overwrite, lab
+    settings, out_dir, progress, backend, workers, scheduler, overwrite, lab, fits
         As for :func:`process_trials`.
 
     Returns
@@ -220,6 +249,7 @@ def process_roots(
         scheduler=scheduler,
         overwrite=overwrite,
         lab=lab,
+        fits=fits,
     )
     if unreadable:
         extra = pd.DataFrame(

@@ -6,7 +6,9 @@
   over the last 80 ms before the second touch-down with the detected plateau onset
   (Fig. 2B, 2D);
 - per batch (:func:`grf_summary_figure`): vertical and fore–aft GRF normalized to
-  stance duration, mean ± s.d. over every stance (Fig. 2A).
+  stance duration, mean ± s.d. over every stance (Fig. 2A);
+- with the stance fits, their layers (:mod:`pipeline.workflow.fit_figures`): the fitted GRF
+  on each check figure, and ``grf_fitted.png``, measured vs fitted normalized GRF.
 
 Figures are drawn from the tables and per-trial series of :mod:`pipeline.workflow.process`
 only, so they show exactly what the numbers were computed from.
@@ -21,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.fileio import atomic_path
+from pipeline.workflow.fit_figures import draw_fitted_grf, fitted_grf_figure
 from pipeline.workflow.outputs import ProcessResult, safe_name
 
 
@@ -58,6 +61,8 @@ def trial_check_figure(
     destination: str | os.PathLike,
     *,
     gravity_m_s2: float,
+    fits: pd.DataFrame | None = None,
+    fit_curves: pd.DataFrame | None = None,
 ) -> Path:
     """One trial's check figure (four panels), written atomically as PNG.
 
@@ -73,6 +78,9 @@ def trial_check_figure(
         The PNG to write.
     gravity_m_s2 : float
         For the body weight (the settings' ``[com] gravity_m_s2``).
+    fits, fit_curves : DataFrame, optional
+        The trial's rows of ``fits.csv`` and its ``fits/<trial_id>.parquet``: the preferred
+        fits drawn over the forces (:func:`pipeline.workflow.fit_figures.draw_fitted_grf`).
     """
     plt = _pyplot()
     t = series["time_s"].to_numpy()
@@ -101,6 +109,7 @@ def trial_check_figure(
     ax.set_ylabel("GRF (body weights)")
     ax.set_title("Ground reaction forces; touch-down (green) and take-off (red)")
     ax.legend(fontsize=7)
+    draw_fitted_grf(ax, fits, fit_curves, weight)
 
     ax = axes[0, 1]
     ax.plot(t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")
@@ -253,6 +262,15 @@ def grf_summary_figure(
     return _save(fig, Path(destination))
 
 
+def _trial_fits(processed: ProcessResult, trial_id: str) -> dict:
+    if processed.fits is None:
+        return {}
+    return {
+        "fits": processed.fits[processed.fits["trial_id"] == trial_id],
+        "fit_curves": (processed.fit_series or {}).get(trial_id),
+    }
+
+
 def write_figures(
     processed: ProcessResult,
     fig_dir: str | os.PathLike,
@@ -284,6 +302,12 @@ def write_figures(
                 gravity_m_s2=gravity_m_s2,
             )
         )
+    if processed.fits is not None and len(processed.fits):
+        written.append(
+            fitted_grf_figure(processed.steps, processed.series, processed.trials, processed.fits,
+                              processed.fit_series or {}, fig_dir / "grf_fitted.png",
+                              gravity_m_s2=gravity_m_s2)  # fmt: skip
+        )
     if check_figures:
         for trial in processed.trials.itertuples(index=False):
             row = pd.Series(trial._asdict())
@@ -296,6 +320,7 @@ def write_figures(
                     series,
                     fig_dir / "trials" / f"{safe_name(row['trial_id'])}.png",
                     gravity_m_s2=gravity_m_s2,
+                    **_trial_fits(processed, row["trial_id"]),
                 )
             )
     return written

@@ -4,6 +4,8 @@
 (:data:`STEP_COLUMNS`, :data:`TRIAL_COLUMNS`, :data:`FAILED_COLUMNS`; described in
 ``data_schemas/{steps,trials,failed}.schema.json``); ``series/<trial_id>.parquet``
 holds each trial's per-sample series and ``provenance/<trial_id>.json`` how it was read.
+With the stance fits (``--fits``), ``fits.csv`` (``data_schemas/fits.schema.json``, checked
+row by row before it is written) and ``fits/<trial_id>.parquet`` (the fitted GRF) too.
 """
 
 from __future__ import annotations
@@ -135,13 +137,19 @@ def settings_digest(settings: Any) -> str:
 
 @dataclass
 class ProcessResult:
-    """The batch: ``steps``, ``trials`` and ``failed`` frames and the per-trial series."""
+    """The batch: ``steps``, ``trials`` and ``failed`` frames and the per-trial series.
+
+    ``fits`` (the rows of ``fits.csv``) and ``fit_series`` (per trial, the fitted GRF) are None
+    unless the stance fits were asked for (:mod:`pipeline.workflow.fits`).
+    """
 
     steps: pd.DataFrame
     trials: pd.DataFrame
     failed: pd.DataFrame
     series: dict[str, pd.DataFrame]
     provenance: dict[str, dict[str, Any]] = field(default_factory=dict)
+    fits: pd.DataFrame | None = None
+    fit_series: dict[str, pd.DataFrame] | None = None
 
     @property
     def ok(self) -> bool:
@@ -219,6 +227,16 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
         written.append(
             write_parquet_atomic(out / "series" / f"{safe_name(trial_id)}.parquet", series)
         )
+    if result.fits is not None:
+        # deferred with the fits themselves (numba and the BSLIP family)
+        from pipeline.workflow.fits import check_fit_rows
+
+        check_fit_rows(result.fits, source=str(out / "fits.csv"))
+        written.append(write_csv_atomic(out / "fits.csv", result.fits))
+        for trial_id, curves in (result.fit_series or {}).items():
+            written.append(
+                write_parquet_atomic(out / "fits" / f"{safe_name(trial_id)}.parquet", curves)
+            )
     for trial_id, record in result.provenance.items():
         record = dict(record)
         for name, model in record.pop("undistortion_models", {}).items():
@@ -235,9 +253,16 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
 
 def _remove_stale_outputs(out: Path, written: list[Path]) -> None:
     # A reused output folder must not keep series/provenance files of trials that are
-    # not in this batch: users glob series/*.parquet. Only these tool-owned files go.
+    # not in this batch: users glob series/*.parquet. Only these tool-owned files go
+    # (fits.csv too: a run without the fits leaves none of an earlier run's).
     keep = {Path(p).resolve() for p in written}
-    for pattern in ("series/*.parquet", "provenance/*.json", "provenance/undistortion/*.json"):
+    for pattern in (
+        "series/*.parquet",
+        "provenance/*.json",
+        "provenance/undistortion/*.json",
+        "fits.csv",
+        "fits/*.parquet",
+    ):
         for path in out.glob(pattern):
             if path.resolve() not in keep:
                 path.unlink()
@@ -319,6 +344,8 @@ OUTPUT_NAMES = (
     "provenance",
     "stats",
     "figures",
+    "fits.csv",
+    "fits",
 )
 
 
@@ -341,7 +368,7 @@ def _foreign_outputs(out: Path) -> list[str]:
 
 
 def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
-    """Read back ``steps.csv``, ``trials.csv`` or ``failed.csv``, checked against its schema.
+    """Read back ``steps.csv``, ``trials.csv``, ``failed.csv`` or ``fits.csv``, checked against its schema.
 
     The table's schema (``data_schemas/<name>.schema.json``) gives the columns and
     their types. A file cut short (a last row without its line end, or with too few
@@ -360,8 +387,10 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
     """
     path = Path(path)
     schema_name = f"{path.stem}.schema.json"
-    if path.stem not in ("steps", "trials", "failed"):
-        raise DataError(path, "not one of the batch tables steps.csv, trials.csv, failed.csv")
+    if path.stem not in ("steps", "trials", "failed", "fits"):
+        raise DataError(
+            path, "not one of the batch tables steps.csv, trials.csv, failed.csv, fits.csv"
+        )
     if not path.is_file():
         raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
     try:
@@ -398,7 +427,13 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
             problem = _field_problem(field_text, properties[column].get("type"))
             if problem:
                 raise DataError(path, problem, where=f"line {number}, column {column!r}")
-    return pd.read_csv(path)
+    frame = pd.read_csv(path)
+    if path.stem == "fits":
+        # its rows carry enumerations (model, status, window) a type check does not see
+        from pipeline.workflow.fits import check_fit_rows
+
+        check_fit_rows(frame, source=str(path))
+    return frame
 
 
 def _field_problem(text: str, kinds) -> str | None:

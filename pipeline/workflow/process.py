@@ -73,6 +73,9 @@ class TrialResult:
         JSON-ready record of how the trial was read: ``filter`` (the designs used,
         from :func:`process_signals`) and, from :func:`process_trial`, the rest of
         :func:`trial_provenance`.
+    fits, fit_series : list of dict and DataFrame, or None
+        With ``fits``: the trial's rows of ``fits.csv`` and the fitted GRF
+        (:mod:`pipeline.workflow.fits`); empty for a rejected trial; None without.
     """
 
     steps: list[dict[str, Any]]
@@ -81,6 +84,8 @@ class TrialResult:
     criteria: list[criteria_stage.Criterion]
     warnings: list[str] = field(default_factory=list)
     provenance: dict[str, Any] = field(default_factory=dict)
+    fits: list[dict[str, Any]] | None = None
+    fit_series: pd.DataFrame | None = None
 
 
 def _role(landmarks: Mapping[str, np.ndarray], role: str, source: str) -> np.ndarray:
@@ -374,6 +379,8 @@ def process_signals(
     meta: TrialMeta,
     *,
     settings: Settings,
+    fits: bool = False,
+    fit_window: str = "on_plate",
 ) -> TrialResult:
     """Run filter -> events -> stances -> CoM -> parameters -> angles -> criteria on synchronized signals.
 
@@ -390,6 +397,11 @@ def process_signals(
     settings : Settings or mapping
         Sections ``filter``, ``events``, ``com``, ``legs``, ``params``, ``criteria``,
         ``diagnostics``.
+    fits : bool
+        Also fit the BSLIP family to each stance of an accepted trial
+        (:func:`pipeline.workflow.fits.trial_fits`, about 0.3 s per stance).
+    fit_window : {"on_plate", "stance"}
+        The fit window (:mod:`pipeline.workflow.fits`).
 
     Returns
     -------
@@ -538,7 +550,24 @@ def process_signals(
     # left unfiltered) for provenance/<trial_id>.json; the tables carry the cutoffs
     filters = {"force": [s.info["filter"]["force"] for s in filtered.forces]}
     filters["kinematics"] = filtered.kinematics.info["filter"]["kinematics"]
-    return TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
+    result = TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
+    if fits:
+        # deferred: the fits load numba and the BSLIP family, which processing alone never needs
+        from pipeline.workflow import fits as fits_stage
+
+        result.fits, result.fit_series = [], None
+        if not reasons:
+            result.fits, result.fit_series = fits_stage.trial_fits(
+                time,
+                stances=stances,
+                fusion=fusion,
+                feet=feet,
+                force_arrays=force_arrays,
+                steps=steps,
+                mass_kg=mass,
+                window=fit_window,
+            )
+    return result
 
 
 # Not a tuning knob: a CoP this many leg lengths from the toe on its plate cannot be (a
@@ -574,17 +603,22 @@ def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> Trial
 
 
 def process_trial(
-    trial_dir: str | os.PathLike, *, settings: Settings, lab: str | os.PathLike | None = None
+    trial_dir: str | os.PathLike,
+    *,
+    settings: Settings,
+    lab: str | os.PathLike | None = None,
+    fits: bool = False,
 ) -> TrialResult:
     """Process one trial folder (load, synchronize, :func:`process_signals`).
 
-    ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none.
+    ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none;
+    ``fits`` also fits the BSLIP family to each stance (:mod:`pipeline.workflow.fits`).
     """
     trial = load_trial(trial_dir, lab=lab)
     load_warnings: list[DataError] = []
     synced = load_synchronized(trial, settings, warnings=load_warnings)
     meta = trial_meta(trial, settings)
-    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings, fits=fits)
     result.warnings[:0] = [str(w) for w in load_warnings]
     result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
     return result

@@ -12,6 +12,9 @@
 4. the accepted trials' (k̂, φ0, GR) are overlaid on the periodic-solution map
    (``RESULTS/overlay.csv`` and ``RESULTS/figures/overlay.png``);
 5. batch and per-trial check figures go to ``RESULTS/figures/``;
+   with ``fits``, each BSLIP family model is fitted to each stance of each accepted trial
+   (``RESULTS/fits.csv``, ``RESULTS/fits/``; :mod:`pipeline.workflow.fits`), drawn in the check
+   figures and in ``figures/grf_fitted.png``;
 6. ``RESULTS/manifest.json`` records the input files' SHA-256, the settings, the
    package version and the time.
 """
@@ -126,6 +129,7 @@ def run_batch(
     on_stage: Callable[[str], None] | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    fits: bool = False,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -156,6 +160,8 @@ def run_batch(
     lab : path-like, optional
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none;
         every lab file used is recorded with its SHA-256 in the manifest.
+    fits : bool
+        Fit the BSLIP family to each stance (``--fits``; about 1 s per accepted trial).
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -175,6 +181,7 @@ def run_batch(
         scheduler=scheduler,
         progress=progress,
         lab=lab,
+        fits=fits,
     )
     stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
@@ -212,6 +219,7 @@ def run_batch(
         "workers": workers,
         "scheduler": scheduler,
         "lab": None if lab is None else str(lab),
+        "fits": fits,
     }
     stage("manifest (SHA-256 of every input file)")
     manifest = build_manifest(root, trial_dirs, settings, started=started, options=options, lab=lab)

@@ -72,6 +72,10 @@ class StanceData:
     foot_x : float
         Fore–aft position of the fitted leg's foot (CoP) (m).
     mass_kg : float
+    touchdown_com : ndarray, shape (2,), optional
+        The CoM at the fitted leg's TD (m), when the window starts later than the TD (the
+        other leg's force is unknown before, see :func:`window`): the TD angle (the angle
+        law's σ = 0) and the rest-length guess come from it. None: the window starts at TD.
     """
 
     t: np.ndarray
@@ -80,11 +84,53 @@ class StanceData:
     com_velocity0: np.ndarray
     foot_x: float
     mass_kg: float
+    touchdown_com: np.ndarray | None = None
+
+
+def window(data: StanceData, start_s: float, end_s: float, com_velocity0) -> StanceData:
+    """The samples of ``data`` in [start_s, end_s], the stance's TD kept for the TD angle.
+
+    Parameters
+    ----------
+    data : StanceData
+        A whole stance (``t[0]`` its TD) or a window of one.
+    start_s, end_s : float
+        The window (s).
+    com_velocity0 : array_like, shape (2,)
+        The CoM velocity at the window's first sample (m/s): the fused CoM's, never a finite
+        difference of the noisy positions.
+    """
+    inside = (data.t >= start_s - 1e-12) & (data.t <= end_s + 1e-12)
+    return StanceData(
+        t=data.t[inside],
+        grf=data.grf[inside],
+        com=data.com[inside],
+        com_velocity0=np.asarray(com_velocity0, dtype=float),
+        foot_x=data.foot_x,
+        mass_kg=data.mass_kg,
+        touchdown_com=data.com[0] if data.touchdown_com is None else data.touchdown_com,
+    )
+
+
+#: Statuses of a fit: ``ok``; ``not_converged`` (the optimiser stopped on its evaluation limit:
+#: the parameters are its best point, not a minimum); ``too_few_samples`` (fewer samples in the
+#: window than :data:`MIN_SAMPLES`); ``non_finite_input`` (NaN or inf in the window's GRF, CoM or
+#: TD state); ``no_valid_start`` (the model could not be simulated from any start: the measured
+#: TD state is not a stance of this leg, e.g. a leg longer than its rest length throughout).
+STATUSES = ("ok", "not_converged", "too_few_samples", "non_finite_input", "no_valid_start")
+#: At least this many samples in a window (ten per fitted parameter of the largest model).
+MIN_SAMPLES = 60
 
 
 @dataclass
 class StanceFit:
-    """The fit of one model: parameters (SI), intervals, k̂, RMS in BW, BIC, status."""
+    """The fit of one model: parameters (SI), intervals, k̂, RMS in BW, AIC and BIC, status.
+
+    ``n_parameters`` counts every fitted parameter (the model's and the two TD offsets); AIC =
+    n ln(RSS/n) + 2p and BIC = n ln(RSS/n) + p ln n with n = ``n_residuals``.
+    ``fitted_grf`` is the fitted leg's GRF (n, 2) in N on the window's samples (None when the
+    fit has no result).
+    """
 
     model: str
     status: str
@@ -94,9 +140,12 @@ class StanceFit:
     k_hat_interval: float = math.nan
     rms_grf_bw: float = math.nan
     rms_com_m: float = math.nan
+    aic: float = math.nan
     bic: float = math.nan
+    n_parameters: int = 0
     n_residuals: int = 0
     n_evaluations: int = 0
+    fitted_grf: np.ndarray | None = None
 
 
 @njit(cache=True)
@@ -204,7 +253,11 @@ def _simulate(data: StanceData, theta: dict, substeps: int = 4):
     dx0, dy0 = theta.get("dx0_m", 0.0), theta.get("dy0_m", 0.0)
     s0 = np.array([(data.com[0, 0] + dx0 - data.foot_x) / unit, (data.com[0, 1] + dy0) / unit,
                    data.com_velocity0[0] * omega / g, data.com_velocity0[1] * omega / g])  # fmt: skip
-    alpha_td = math.pi - math.atan2(s0[1], s0[0])
+    if data.touchdown_com is None:
+        alpha_td = math.pi - math.atan2(s0[1], s0[0])
+    else:
+        td = data.touchdown_com
+        alpha_td = math.pi - math.atan2(td[1], td[0] - data.foot_x)
     forces = np.empty((t_hat.size, 2))
     states = np.empty((t_hat.size, 4))
     simulate_window_nb(t_hat, other, s0, alpha_td, l0 / unit, eps, eta, c / (m * omega), substeps,
@@ -237,20 +290,57 @@ def initial_guess(data: StanceData) -> dict:
     """k and l0 from the measured stance as the paper does (sec. 2.1.4): l0 the mean of the TD and
     TO leg lengths, k = GRF at midstance / (l0 − l at midstance)."""
     length = np.hypot(data.com[:, 0] - data.foot_x, data.com[:, 1])
-    l0 = 0.5 * (length[0] + length[-1])
-    mid = len(length) // 2
+    l_td = length[0]
+    if data.touchdown_com is not None:
+        l_td = float(np.hypot(data.touchdown_com[0] - data.foot_x, data.touchdown_com[1]))
+    l0 = 0.5 * (l_td + length[-1])
+    # midstance: the middle sample of a whole stance; the shortest leg of a window cut at an end
+    mid = len(length) // 2 if data.touchdown_com is None else int(np.argmin(length))
     force = np.hypot(*data.grf[mid, 0])
     k = force / max(l0 - length[mid], 1e-4)
-    return {"k_n_m": k, "l0_m": length[0], "epsilon": 0.0, "eta": 0.0, "c_n_s_m": 0.0}
+    return {"k_n_m": k, "l0_m": l_td, "epsilon": 0.0, "eta": 0.0, "c_n_s_m": 0.0}
+
+
+def _input_problem(data: StanceData) -> str | None:
+    if data.t.size < MIN_SAMPLES:
+        return "too_few_samples"
+    arrays = [data.t, data.grf, data.com, data.com_velocity0, [data.foot_x, data.mass_kg]]
+    if data.touchdown_com is not None:
+        arrays.append(data.touchdown_com)
+    if not all(np.all(np.isfinite(a)) for a in arrays) or not data.mass_kg > 0:
+        return "non_finite_input"
+    return None
 
 
 def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> StanceFit:
-    """Least-squares fit of one family model to one stance (see the module docstring)."""
+    """Least-squares fit of one family model to one stance (see the module docstring).
+
+    Parameters
+    ----------
+    data : StanceData
+        The window (SI).
+    model : {"conservative", "lengthening", "stiffness"}
+    com_weight : float
+        Weight of the CoM residuals (in leg lengths) against the GRF's (in body weights).
+
+    Returns
+    -------
+    StanceFit
+        With a status from :data:`STATUSES`; a window that cannot be fitted gets a status and
+        NaN parameters, never an exception.
+    """
     from scipy.optimize import least_squares
 
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; one of {', '.join(MODELS)}")
     names = MODELS[model] + NUISANCE
+    problem = _input_problem(data)
+    if problem:
+        return StanceFit(model=model, status=problem, n_parameters=len(names))
     guess = {**initial_guess(data), "dx0_m": 0.0, "dy0_m": 0.0}
     m = data.mass_kg
+    if not (guess["k_n_m"] > 0 and guess["l0_m"] > 0):
+        return StanceFit(model=model, status="no_valid_start", n_parameters=len(names))
     # scales so that a unit step of every parameter matters about equally
     scale = {"k_n_m": guess["k_n_m"], "l0_m": guess["l0_m"], "epsilon": 0.05, "eta": 0.2,
              "c_n_s_m": 0.1 * m * math.sqrt(guess["k_n_m"] / m), "dx0_m": 1e-3, "dy0_m": 1e-3}  # fmt: skip
@@ -283,8 +373,12 @@ def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> Stan
                               xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=300)  # fmt: skip
         if res is None or trial.cost < res.cost:
             res = trial
-    out = StanceFit(model=model, status="ok" if res.success else "not_converged")
     theta = {n: float(v * scale[n]) for n, v in zip(names, res.x)}
+    sim = _simulate(data, theta)
+    if sim is None:
+        return StanceFit(model=model, status="no_valid_start", n_parameters=len(names),
+                         n_evaluations=counter[0])  # fmt: skip
+    out = StanceFit(model=model, status="ok" if res.success else "not_converged")
     r = res.fun
     n_res = r.size
     rss = float(r @ r)
@@ -303,9 +397,12 @@ def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> Stan
     n = data.t.size
     out.rms_grf_bw = float(np.sqrt(np.mean(r[: 2 * n] ** 2)))
     out.rms_com_m = float(np.sqrt(np.mean((r[2 * n :] * theta["l0_m"] / com_weight) ** 2)))
+    out.aic = n_res * math.log(rss / n_res) + 2 * p
     out.bic = n_res * math.log(rss / n_res) + p * math.log(n_res)
+    out.n_parameters = p
     out.n_residuals = n_res
     out.n_evaluations = counter[0]
+    out.fitted_grf = sim[0]
     return out
 
 
@@ -325,11 +422,16 @@ def preferred(fits: list[StanceFit]) -> str:
 def synthetic_stances(*, epsilon: float = 0.0, eta: float = 0.0, k_hat: float = 5.05,
                       phi0_deg: float = 64.4, gr: float = 1.5, mass_kg: float = 0.2,
                       l0_m: float = 0.1, dt_s: float = 0.001, grf_noise_bw: float = 0.01,
-                      com_noise_m: float = 2e-4, seed: int = 0) -> StanceData:  # fmt: skip
+                      com_noise_m: float = 2e-4, seed: int = 0,
+                      with_events: bool = False):  # fmt: skip
     """One stance of a balanced family orbit, in SI with seeded Gaussian noise (the fit's oracle).
 
     The orbit: conservative fixed point at (k̂, φ0, GR) continued to the member (ε, η) with its
     balancing damping (:func:`pipeline.bslip.family.fixed_point.balanced_fixed_point`).
+    With ``with_events`` also a dict of the other legs' events in the stance's time (s):
+    ``other_takeoff_s`` (the previous leg leaves: the end of the first double support) and
+    ``other_touchdown_s`` (the next leg lands: the start of the second), and the exact CoM
+    velocity at every sample, ``com_velocity`` (n, 2) m/s (noise-free, as a fused CoM's).
     """
 
     base = fixed_point_at_gr(k_hat, gr=gr, phi0_deg=phi0_deg)
@@ -369,7 +471,7 @@ def synthetic_stances(*, epsilon: float = 0.0, eta: float = 0.0, k_hat: float = 
     bw = mass_kg * g
     noisy_grf = grf * bw + rng.normal(0.0, grf_noise_bw * bw, grf.shape)
     noisy_com = com * unit + rng.normal(0.0, com_noise_m, com.shape)
-    return StanceData(
+    data = StanceData(
         t=t_si,
         grf=noisy_grf,
         com=noisy_com,
@@ -377,3 +479,16 @@ def synthetic_stances(*, epsilon: float = 0.0, eta: float = 0.0, k_hat: float = 
         foot_x=foot_new * unit,
         mass_kg=mass_kg,
     )
+    if not with_events:
+        return data
+    step_time = np.where(first, t_td + tau, tau - (period - t_td))  # the orbit is periodic
+    velocity = np.full((n, 2), np.nan)
+    for t0, t1, sol, _ in st.segments:
+        for i in np.flatnonzero((step_time >= t0 - 1e-9) & (step_time <= t1 + 1e-9)):
+            velocity[i] = sol(min(max(step_time[i], t0), t1))[2:4]
+    events = {
+        "other_takeoff_s": (t_to - t_td) / omega,
+        "other_touchdown_s": period / omega,
+        "com_velocity": velocity * g / omega,
+    }
+    return data, events
