@@ -303,10 +303,17 @@ def write_figures(
             )
         )
     if processed.fits is not None and len(processed.fits):
+        fitted = fig_dir / "grf_fitted.png"
         written.append(
-            fitted_grf_figure(processed.steps, processed.series, processed.trials, processed.fits,
-                              processed.fit_series or {}, fig_dir / "grf_fitted.png",
-                              gravity_m_s2=gravity_m_s2)  # fmt: skip
+            fitted_grf_figure(
+                processed.steps,
+                processed.series,
+                processed.trials,
+                processed.fits,
+                processed.fit_series or {},
+                fitted,
+                gravity_m_s2=gravity_m_s2,
+            )
         )
     if check_figures:
         for trial in processed.trials.itertuples(index=False):

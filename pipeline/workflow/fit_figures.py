@@ -43,7 +43,9 @@ def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, 
         mine = curves[(curves["plate"] == row.plate) & (curves["model"] == row.model)]
         if not len(mine):
             continue
-        label = f"fit plate {row.plate}: {row.model}, k̂ {row.k_hat:.2f}, RMS {row.rms_grf_bw:.3f} BW"
+        label = (
+            f"fit plate {row.plate}: {row.model}, k̂ {row.k_hat:.2f}, RMS {row.rms_grf_bw:.3f} BW"
+        )
         colour = MODEL_COLOURS.get(row.model, "black")
         t = mine["time_s"].to_numpy()
         ax.plot(t, mine["fitted_y_n"] / weight_n, color=colour, lw=1.6, alpha=0.8, label=label)

@@ -550,7 +550,9 @@ def process_signals(
     # left unfiltered) for provenance/<trial_id>.json; the tables carry the cutoffs
     filters = {"force": [s.info["filter"]["force"] for s in filtered.forces]}
     filters["kinematics"] = filtered.kinematics.info["filter"]["kinematics"]
-    result = TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
+    result = TrialResult(
+        steps, trial_row, series, criteria, warnings, provenance={"filter": filters}
+    )
     if fits:
         # deferred: the fits load numba and the BSLIP family, which processing alone never needs
         from pipeline.workflow import fits as fits_stage
