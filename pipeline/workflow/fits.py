@@ -17,7 +17,8 @@ GRF as a known input. The window is where the other leg's force is known:
 
 One row per stance and model (``data_schemas/fits.schema.json``): the fitted parameters in SI
 with their 95 % half-intervals from the fit's Jacobian, k̂, the RMS GRF residual in body weights,
-the RMS CoM residual, AIC and BIC with the number of parameters, which model the BIC prefers,
+the RMS CoM residual, AIC and BIC with the number of parameters on the effective number of
+independent residuals (:func:`pipeline.bslip.family.fit.compare_models`), which model the BIC prefers,
 and a status (:data:`pipeline.bslip.family.fit.STATUSES`; a stance that cannot be fitted is a
 status, never an exception). The paper's midstance estimates of the same stance (``steps.csv``)
 stand beside them.
@@ -70,6 +71,8 @@ FIT_COLUMNS = [
     "rms_com_m",
     "n_parameters",
     "n_residuals",
+    "n_effective",
+    "residual_lag1",
     "aic",
     "bic",
     "delta_bic",
@@ -188,6 +191,8 @@ def _fit_row(fit: fit_stage.StanceFit) -> dict[str, Any]:
         rms_com_m=fit.rms_com_m,
         n_parameters=fit.n_parameters,
         n_residuals=fit.n_residuals,
+        n_effective=fit.n_effective,
+        residual_lag1=fit.residual_lag1,
         aic=fit.aic,
         bic=fit.bic,
     )
@@ -212,8 +217,9 @@ def fit_stances(
     Returns
     -------
     rows : list of dict
-        :data:`FIT_COLUMNS`, one per stance and model; ``preferred`` marks the smallest BIC
-        among the stance's ``ok`` fits and ``delta_bic`` is each fit's BIC above it.
+        :data:`FIT_COLUMNS`, one per stance and model; ``preferred`` marks the stance's
+        preferred fit (:func:`pipeline.bslip.family.fit.preferred`) and ``delta_bic`` is each
+        fit's BIC above the smallest.
     curves : DataFrame
         :data:`FIT_SERIES_COLUMNS`, the fitted leg's GRF of every fit with a result.
     """
@@ -224,8 +230,8 @@ def fit_stances(
         identity = {k: v for k, v in stance.items() if k != "data"}
         t = data.t
         fits = [fit_stage.fit_stance(data, name) for name in models]
-        best = fit_stage.preferred(fits)
-        best_bic = min((f.bic for f in fits if f.model == best), default=math.nan)
+        best = fit_stage.compare_models(fits)
+        best_bic = min((f.bic for f in fits if f.status == "ok"), default=math.nan)
         for fit in fits:
             row = {
                 **identity,

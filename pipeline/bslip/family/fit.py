@@ -23,9 +23,13 @@ model                   free parameters              fixed
 ``stiffness``           k, l0, η, c                  ε = 0
 ======================  ===========================  ==========================
 
-The preferred model is the one with the smallest **BIC** = n ln(RSS/n) + p ln n (n residuals, p
-parameters): BIC rather than AIC, because with ~10³ residuals AIC's 2 per parameter would let the
-extra damping parameter of a variant win on noise. Parameter intervals: ±1.96 standard errors
+The preferred model has the smallest **BIC** = n_e ln(RSS/n) + p ln n_e (n residuals, n_e of
+them independent, p parameters; :func:`compare_models`), the one with fewer parameters when
+within 2 of it (:func:`preferred`): BIC rather than AIC, because with ~10³ residuals AIC's 2 per
+parameter would let the extra damping parameter of a variant win on noise; n_e rather than n,
+because measured GRF is low-pass filtered and a fused CoM integrated, so neighbouring residuals
+are correlated (on the bundled example trials, conservative synthetic ones, a BIC on n preferred
+a variant with ε ≤ 0.003 in all four stances, by 21–60; on n_e, by less than 1). Parameter intervals: ±1.96 standard errors
 from the Jacobian at the optimum, cov = (JᵀJ)⁻¹ RSS/(n − p).
 """
 
@@ -127,7 +131,9 @@ class StanceFit:
     """The fit of one model: parameters (SI), intervals, k̂, RMS in BW, AIC and BIC, status.
 
     ``n_parameters`` counts every fitted parameter (the model's and the two TD offsets); AIC =
-    n ln(RSS/n) + 2p and BIC = n ln(RSS/n) + p ln n with n = ``n_residuals``.
+    n_e ln(RSS/n) + 2p and BIC = n_e ln(RSS/n) + p ln n_e with n = ``n_residuals`` and n_e
+    = ``n_effective`` (n from :func:`fit_stance`; the AR(1) effective number after
+    :func:`compare_models`). ``residual_lag1`` is the residuals' mean lag-1 autocorrelation.
     ``fitted_grf`` is the fitted leg's GRF (n, 2) in N on the window's samples (None when the
     fit has no result).
     """
@@ -144,6 +150,9 @@ class StanceFit:
     bic: float = math.nan
     n_parameters: int = 0
     n_residuals: int = 0
+    n_effective: float = math.nan
+    rss: float = math.nan
+    residual_lag1: float = math.nan
     n_evaluations: int = 0
     fitted_grf: np.ndarray | None = None
 
@@ -397,26 +406,88 @@ def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> Stan
     n = data.t.size
     out.rms_grf_bw = float(np.sqrt(np.mean(r[: 2 * n] ** 2)))
     out.rms_com_m = float(np.sqrt(np.mean((r[2 * n :] * theta["l0_m"] / com_weight) ** 2)))
-    out.aic = n_res * math.log(rss / n_res) + 2 * p
-    out.bic = n_res * math.log(rss / n_res) + p * math.log(n_res)
+    out.rss = rss
+    out.residual_lag1 = _lag1_autocorrelation(r, n)
     out.n_parameters = p
     out.n_residuals = n_res
+    set_information_criteria(out, n_res)
     out.n_evaluations = counter[0]
     out.fitted_grf = sim[0]
     return out
 
 
+def _lag1_autocorrelation(r: np.ndarray, n: int) -> float:
+    # mean lag-1 autocorrelation of the four residual blocks (GRF x, y; CoM x, y)
+    values = []
+    for block in r.reshape(4, n):
+        centred = block - block.mean()
+        denominator = float(centred @ centred)
+        if denominator > 0:
+            values.append(float(centred[1:] @ centred[:-1]) / denominator)
+    return float(np.mean(values)) if values else math.nan
+
+
+def set_information_criteria(fit: StanceFit, n_effective: float) -> None:
+    """AIC and BIC of ``fit`` on ``n_effective`` independent residuals.
+
+    AIC = n_e ln(RSS/n) + 2p, BIC = n_e ln(RSS/n) + p ln n_e: the Gaussian log-likelihood of
+    ``n_residuals`` residuals of which only ``n_effective`` are independent.
+    """
+    if fit.n_residuals == 0 or not fit.rss > 0:
+        return
+    fit.n_effective = float(n_effective)
+    log_term = n_effective * math.log(fit.rss / fit.n_residuals)
+    fit.aic = log_term + 2 * fit.n_parameters
+    fit.bic = log_term + fit.n_parameters * math.log(n_effective)
+
+
+def compare_models(fits: list[StanceFit]) -> str:
+    """Set every fit's AIC and BIC on the stance's effective number of residuals; the preferred model.
+
+    Residuals of measured, low-pass filtered GRF and of an integrated CoM are correlated, so
+    ``n`` samples carry fewer than ``n`` independent residuals and a BIC on ``n`` prefers any
+    extra parameter that follows the correlated misfit. The effective number is the AR(1)
+    one, n_e = n (1 − ρ)/(1 + ρ), with ρ the lag-1 autocorrelation of the residuals of the
+    stance's simplest fitted model (the conservative one when fitted: the same n_e for every
+    model of the stance, so that their criteria compare). White residuals give n_e ≈ n.
+    """
+    reference = next(
+        (f for f in sorted(fits, key=lambda f: f.n_parameters) if math.isfinite(f.residual_lag1)),
+        None,
+    )
+    if reference is not None:
+        rho = min(max(reference.residual_lag1, 0.0), 0.99)
+        for fit in fits:
+            n_effective = fit.n_residuals * (1.0 - rho) / (1.0 + rho)
+            set_information_criteria(fit, max(n_effective, fit.n_parameters + 2.0))
+    return preferred(fits)
+
+
 def fit_trial_models(stances, *, models=tuple(MODELS)) -> list[list[StanceFit]]:
-    """Every model fitted to every stance: ``[[fit per model] per stance]``."""
+    """Every model fitted to every stance: ``[[fit per model] per stance]``, compared by
+    :func:`compare_models`."""
     if isinstance(stances, StanceData):
         stances = [stances]
-    return [[fit_stance(s, name) for name in models] for s in stances]
+    out = [[fit_stance(s, name) for name in models] for s in stances]
+    for fits in out:
+        compare_models(fits)
+    return out
+
+
+#: BIC differences up to this are "not worth more than a bare mention" (Kass & Raftery 1995):
+#: within it the model with fewer parameters is preferred.
+BIC_TIE = 2.0
 
 
 def preferred(fits: list[StanceFit]) -> str:
-    """The model with the smallest BIC among converged fits."""
+    """The preferred model among the ``ok`` fits: the fewest parameters within :data:`BIC_TIE`
+    of the smallest BIC (then the smallest BIC); ``""`` if no fit is ``ok``."""
     ok = [f for f in fits if f.status == "ok" and math.isfinite(f.bic)]
-    return min(ok, key=lambda f: f.bic).model if ok else ""
+    if not ok:
+        return ""
+    best = min(f.bic for f in ok)
+    close = [f for f in ok if f.bic <= best + BIC_TIE]
+    return min(close, key=lambda f: (f.n_parameters, f.bic)).model
 
 
 def synthetic_stances(*, epsilon: float = 0.0, eta: float = 0.0, k_hat: float = 5.05,
