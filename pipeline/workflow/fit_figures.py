@@ -13,6 +13,7 @@ Drawn from ``fits.csv``, ``fits/<trial_id>.parquet`` and the per-trial series on
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -114,6 +115,13 @@ def normalized_fitted_forces(
     return result
 
 
+def _nan_mean_sd(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # percent bins outside every stance's window are NaN on purpose
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+
+
 def fitted_grf_figure(
     steps: pd.DataFrame,
     series_by_trial: dict[str, pd.DataFrame],
@@ -155,7 +163,7 @@ def fitted_grf_figure(
     for ax, key, name in ((axes[0], "vertical", "vertical"), (axes[1], "fore_aft", "fore–aft")):
         measured = curves.get("measured", {}).get(key)
         if measured is not None and len(measured):
-            mean, sd = np.nanmean(measured, axis=0), np.nanstd(measured, axis=0)
+            mean, sd = _nan_mean_sd(measured)
             ax.fill_between(percent, mean - sd, mean + sd, color="grey", alpha=0.3, lw=0)
             ax.plot(percent, mean, color="black", lw=2.2, label=f"measured (n = {len(measured)} stances), ± 1 s.d.")  # fmt: skip
         for model, colour in MODEL_COLOURS.items():
@@ -163,7 +171,7 @@ def fitted_grf_figure(
             if values is None or not len(values):
                 continue
             wins = int(preferred.get(model, 0))
-            ax.plot(percent, np.nanmean(values, axis=0), color=colour, lw=1.4,
+            ax.plot(percent, _nan_mean_sd(values)[0], color=colour, lw=1.4,
                     label=f"{model} fit (preferred in {wins})")  # fmt: skip
         ax.axhline(0, color="black", lw=0.5)
         ax.set_xlabel("stance (% of TD to TO; each stance over its fit window)")

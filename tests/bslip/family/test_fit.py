@@ -40,3 +40,83 @@ def test_noise_free_simulation_reproduces_its_own_data():
     bw = 0.2 * 9.81
     assert np.max(np.abs(f - data.grf[:, 0, :])) / bw < 1e-3
     assert np.max(np.abs(com - data.com)) < 1e-5
+
+
+def _off_plate_stance(epsilon, seed):
+    """A stance whose previous leg stood off the plates: its force is not in the data (plate
+    noise only) until its take-off, when the fit window of the workflow starts."""
+    from pipeline.bslip.family.fit import StanceData
+
+    data, events = synthetic_stances(epsilon=epsilon, seed=seed, with_events=True)
+    off = data.t <= events["other_takeoff_s"]
+    grf = data.grf.copy()
+    noise = np.random.default_rng(seed + 100).normal(0.0, 0.01 * 0.2 * 9.81, (off.sum(), 2))
+    grf[off, 1] = noise
+    blind = StanceData(data.t, grf, data.com, data.com_velocity0, data.foot_x, data.mass_kg)
+    start = int(np.argmax(~off))
+    return blind, events["com_velocity"][start], float(data.t[start])
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.05])
+def test_a_window_from_the_off_plate_legs_takeoff_is_unbiased_where_the_whole_stance_is_not(
+    epsilon,
+):
+    from pipeline.bslip.family.fit import window
+
+    blind, velocity, start = _off_plate_stance(epsilon, seed=1)
+    truth = "conservative" if epsilon == 0 else "lengthening"
+    whole = {f.model: f for f in fit_trial_models(blind)[0]}
+    inside = fit_trial_models(window(blind, start, blind.t[-1], velocity))[0]
+    fits = {f.model: f for f in inside}
+    # the on-plate window recovers the truth ...
+    assert preferred(inside) == truth
+    assert fits[truth].k_hat == pytest.approx(K_HAT, rel=0.01)
+    assert fits["lengthening"].params["epsilon"] == pytest.approx(epsilon, abs=0.01)
+    # ... the whole stance, with the off-plate leg's force missing, does not: the fitted leg
+    # carries the body alone in the first double support
+    assert abs(whole["lengthening"].params["epsilon"] - epsilon) > 0.04
+    assert abs(whole["conservative"].k_hat / K_HAT - 1) > 0.01
+    assert whole[truth].rms_grf_bw > 2 * fits[truth].rms_grf_bw
+
+
+def test_a_window_keeps_the_touchdown_state_for_the_angle_law():
+    from pipeline.bslip.family.fit import window
+
+    data = synthetic_stances(epsilon=0.0, seed=0)
+    cut = window(data, data.t[20], data.t[-1], data.com_velocity0)
+    assert cut.t[0] == data.t[20] and cut.t.size == data.t.size - 20
+    np.testing.assert_array_equal(cut.touchdown_com, data.com[0])
+
+
+def test_unfittable_windows_are_statuses_not_exceptions():
+    from pipeline.bslip.family.fit import MIN_SAMPLES, StanceData, fit_stance
+
+    data = synthetic_stances(epsilon=0.0, seed=0)
+    short = StanceData(data.t[: MIN_SAMPLES - 1], data.grf[: MIN_SAMPLES - 1],
+                       data.com[: MIN_SAMPLES - 1], data.com_velocity0, data.foot_x, data.mass_kg)  # fmt: skip
+    assert fit_stance(short, "conservative").status == "too_few_samples"
+    holed = StanceData(data.t, data.grf.copy(), data.com, data.com_velocity0, data.foot_x,
+                       data.mass_kg)  # fmt: skip
+    holed.grf[50, 1, 1] = np.nan
+    fit = fit_stance(holed, "lengthening")
+    assert fit.status == "non_finite_input" and np.isnan(fit.k_hat) and fit.fitted_grf is None
+
+
+def test_filtered_noise_counts_fewer_independent_residuals_and_keeps_the_conservative_model():
+    from scipy.signal import butter, filtfilt
+
+    from pipeline.bslip.family.fit import StanceData, compare_models, fit_stance
+
+    # the conservative truth with 0.01 BW of noise low-pass filtered at 60 Hz (1 kHz), as
+    # measured plate forces are: neighbouring residuals are correlated
+    data = synthetic_stances(epsilon=0.0, grf_noise_bw=0.0, seed=4)
+    b, a = butter(2, 60.0 / 500.0)
+    noise = np.random.default_rng(4).normal(0.0, 0.03 * 0.2 * 9.81, data.grf.shape)
+    grf = data.grf + filtfilt(b, a, noise, axis=0)
+    filtered = StanceData(data.t, grf, data.com, data.com_velocity0, data.foot_x, data.mass_kg)
+    fits = [fit_stance(filtered, m) for m in ("conservative", "lengthening", "stiffness")]
+    assert min(f.residual_lag1 for f in fits) > 0.5
+    assert compare_models(fits) == "conservative"
+    assert all(f.n_effective < 0.5 * f.n_residuals for f in fits)
+    by = {f.model: f for f in fits}
+    assert by["conservative"].k_hat == pytest.approx(K_HAT, rel=0.01)
