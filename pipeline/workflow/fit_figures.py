@@ -1,7 +1,7 @@
 """The stance fits drawn over the measured GRF (``--fits``; :mod:`pipeline.workflow.fits`).
 
 - per trial (:func:`draw_fitted_grf`): a layer on the check figure's force panel, each
-  stance's fitted vertical and fore–aft GRF of the model the BIC prefers over its fit window;
+  stance's fitted vertical and fore–aft GRF of the preferred model over its (shaded) fit window;
 - per batch (:func:`fitted_grf_figure`, ``figures/grf_fitted.png``): measured and fitted GRF
   normalised to stance duration, mean ± s.d. over the fitted stances, one line per model (the
   paper's Fig. 2A with the templates beside the birds).
@@ -25,7 +25,8 @@ MODEL_COLOURS = {"conservative": "tab:blue", "lengthening": "tab:orange", "stiff
 
 
 def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, weight_n: float):
-    """Draw each stance's preferred fit (vertical solid, fore–aft dashed, in body weights) on ``ax``.
+    """Draw each stance's preferred fit (black; vertical dashed, fore–aft dotted, in body weights)
+    and its fit window (shaded) on ``ax``.
 
     Parameters
     ----------
@@ -40,17 +41,22 @@ def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, 
     """
     if fits is None or curves is None or not len(fits) or not len(curves):
         return
+    shaded = False
     for row in fits[fits["preferred"].astype(bool)].itertuples():
         mine = curves[(curves["plate"] == row.plate) & (curves["model"] == row.model)]
         if not len(mine):
             continue
+        t = mine["time_s"].to_numpy()
+        ax.axvspan(t[0], t[-1], color="gold", alpha=0.12, lw=0, zorder=0,
+                   label=None if shaded else "fit windows (every contact on a plate)")  # fmt: skip
+        shaded = True
         label = (
             f"fit plate {row.plate}: {row.model}, k̂ {row.k_hat:.2f}, RMS {row.rms_grf_bw:.3f} BW"
         )
-        colour = MODEL_COLOURS.get(row.model, "black")
-        t = mine["time_s"].to_numpy()
-        ax.plot(t, mine["fitted_y_n"] / weight_n, color=colour, lw=1.6, alpha=0.8, label=label)
-        ax.plot(t, mine["fitted_x_n"] / weight_n, color=colour, lw=1.2, ls=":", alpha=0.8)
+        ax.plot(
+            t, mine["fitted_y_n"] / weight_n, color="black", lw=1.0, ls=(0, (4, 2)), label=label
+        )
+        ax.plot(t, mine["fitted_x_n"] / weight_n, color="black", lw=1.0, ls=":")
     ax.legend(fontsize=7)
 
 

@@ -449,7 +449,8 @@ def compare_models(fits: list[StanceFit]) -> str:
     extra parameter that follows the correlated misfit. The effective number is the AR(1)
     one, n_e = n (1 − ρ)/(1 + ρ), with ρ the lag-1 autocorrelation of the residuals of the
     stance's simplest fitted model (the conservative one when fitted: the same n_e for every
-    model of the stance, so that their criteria compare). White residuals give n_e ≈ n.
+    model of the stance, so that their criteria compare). White residuals give n_e ≈ n. The
+    Jacobian's intervals, which assumed n independent residuals, are widened by √(n/n_e).
     """
     reference = next(
         (f for f in sorted(fits, key=lambda f: f.n_parameters) if math.isfinite(f.residual_lag1)),
@@ -458,8 +459,13 @@ def compare_models(fits: list[StanceFit]) -> str:
     if reference is not None:
         rho = min(max(reference.residual_lag1, 0.0), 0.99)
         for fit in fits:
-            n_effective = fit.n_residuals * (1.0 - rho) / (1.0 + rho)
-            set_information_criteria(fit, max(n_effective, fit.n_parameters + 2.0))
+            n_effective = max(fit.n_residuals * (1.0 - rho) / (1.0 + rho), fit.n_parameters + 2.0)
+            if math.isfinite(fit.n_effective) and fit.n_effective > 0:
+                # the Jacobian's intervals assumed n independent residuals: widen by √(n/n_e)
+                widen = math.sqrt(fit.n_effective / n_effective)
+                fit.intervals = {k: v * widen for k, v in fit.intervals.items()}
+                fit.k_hat_interval *= widen
+            set_information_criteria(fit, n_effective)
     return preferred(fits)
 
 
