@@ -65,8 +65,10 @@ FIT_COLUMNS = [
     "c_n_s_per_m_ci95",
     "k_hat",
     "k_hat_ci95",
-    "touchdown_offset_x_m",
-    "touchdown_offset_y_m",
+    "start_offset_x_m",
+    "start_offset_y_m",
+    "start_velocity_offset_x_m_s",
+    "start_velocity_offset_y_m_s",
     "rms_grf_bw",
     "rms_com_m",
     "n_parameters",
@@ -180,8 +182,10 @@ def _fit_row(fit: fit_stage.StanceFit) -> dict[str, Any]:
         row[column] = math.nan if value is None else float(value)
         interval = None if fixed else fit.intervals.get(name)
         row[f"{column}_ci95"] = math.nan if interval is None else float(interval)
-    row["touchdown_offset_x_m"] = float(fit.params.get("dx0_m", math.nan))
-    row["touchdown_offset_y_m"] = float(fit.params.get("dy0_m", math.nan))
+    row["start_offset_x_m"] = float(fit.params.get("dx0_m", math.nan))
+    row["start_offset_y_m"] = float(fit.params.get("dy0_m", math.nan))
+    row["start_velocity_offset_x_m_s"] = float(fit.params.get("du0_m_s", math.nan))
+    row["start_velocity_offset_y_m_s"] = float(fit.params.get("dv0_m_s", math.nan))
     row.update(
         model=fit.model,
         status=fit.status,

@@ -610,17 +610,21 @@ def process_trial(
     settings: Settings,
     lab: str | os.PathLike | None = None,
     fits: bool = False,
+    fit_window: str = "on_plate",
 ) -> TrialResult:
     """Process one trial folder (load, synchronize, :func:`process_signals`).
 
     ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none;
-    ``fits`` also fits the BSLIP family to each stance (:mod:`pipeline.workflow.fits`).
+    ``fits`` also fits the BSLIP family to each stance in ``fit_window``
+    (:mod:`pipeline.workflow.fits`).
     """
     trial = load_trial(trial_dir, lab=lab)
     load_warnings: list[DataError] = []
     synced = load_synchronized(trial, settings, warnings=load_warnings)
     meta = trial_meta(trial, settings)
-    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings, fits=fits)
+    result = process_signals(
+        synced.forces, synced.kinematics, meta, settings=settings, fits=fits, fit_window=fit_window
+    )
     result.warnings[:0] = [str(w) for w in load_warnings]
     result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
     return result

@@ -54,9 +54,11 @@ MODELS = {
     "lengthening": ("k_n_m", "l0_m", "epsilon", "c_n_s_m"),
     "stiffness": ("k_n_m", "l0_m", "eta", "c_n_s_m"),
 }
-#: Offsets of the measured TD position fitted with every model (the first CoM sample carries
-#: the CoM's measurement noise; the velocity comes from the fused CoM's optimised start).
-NUISANCE = ("dx0_m", "dy0_m")
+#: Offsets of the window's first CoM position and velocity, fitted with every model: the first
+#: CoM sample carries the CoM's measurement noise, and the fused CoM's velocity there its
+#: integration's error (on the bundled trials a free start velocity lowered the conservative
+#: fit's RMS from 0.00125 to 0.00096 BW, and so stopped the variants from absorbing it).
+NUISANCE = ("dx0_m", "dy0_m", "du0_m_s", "dv0_m_s")
 
 
 @dataclass
@@ -260,8 +262,10 @@ def _simulate(data: StanceData, theta: dict, substeps: int = 4):
     t_hat = (data.t - data.t[0]) * omega
     other = np.ascontiguousarray(data.grf[:, 1, :] / (m * g))
     dx0, dy0 = theta.get("dx0_m", 0.0), theta.get("dy0_m", 0.0)
+    du0, dv0 = theta.get("du0_m_s", 0.0), theta.get("dv0_m_s", 0.0)
     s0 = np.array([(data.com[0, 0] + dx0 - data.foot_x) / unit, (data.com[0, 1] + dy0) / unit,
-                   data.com_velocity0[0] * omega / g, data.com_velocity0[1] * omega / g])  # fmt: skip
+                   (data.com_velocity0[0] + du0) * omega / g,
+                   (data.com_velocity0[1] + dv0) * omega / g])  # fmt: skip
     if data.touchdown_com is None:
         alpha_td = math.pi - math.atan2(s0[1], s0[0])
     else:
@@ -346,13 +350,14 @@ def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> Stan
     problem = _input_problem(data)
     if problem:
         return StanceFit(model=model, status=problem, n_parameters=len(names))
-    guess = {**initial_guess(data), "dx0_m": 0.0, "dy0_m": 0.0}
+    guess = {**initial_guess(data), "dx0_m": 0.0, "dy0_m": 0.0, "du0_m_s": 0.0, "dv0_m_s": 0.0}
     m = data.mass_kg
     if not (guess["k_n_m"] > 0 and guess["l0_m"] > 0):
         return StanceFit(model=model, status="no_valid_start", n_parameters=len(names))
     # scales so that a unit step of every parameter matters about equally
     scale = {"k_n_m": guess["k_n_m"], "l0_m": guess["l0_m"], "epsilon": 0.05, "eta": 0.2,
-             "c_n_s_m": 0.1 * m * math.sqrt(guess["k_n_m"] / m), "dx0_m": 1e-3, "dy0_m": 1e-3}  # fmt: skip
+             "c_n_s_m": 0.1 * m * math.sqrt(guess["k_n_m"] / m), "dx0_m": 1e-3, "dy0_m": 1e-3,
+             "du0_m_s": 1e-2, "dv0_m_s": 1e-2}  # fmt: skip
     x0 = np.array([guess[n] / scale[n] for n in names])
     lower = np.array(
         [1e-3 if n in ("k_n_m", "l0_m") else (0.0 if n == "c_n_s_m" else -np.inf) for n in names]

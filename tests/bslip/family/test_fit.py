@@ -72,11 +72,12 @@ def test_a_window_from_the_off_plate_legs_takeoff_is_unbiased_where_the_whole_st
     assert preferred(inside) == truth
     assert fits[truth].k_hat == pytest.approx(K_HAT, rel=0.01)
     assert fits["lengthening"].params["epsilon"] == pytest.approx(epsilon, abs=0.01)
+    assert abs(fits[truth].params["du0_m_s"]) < 0.01
     # ... the whole stance, with the off-plate leg's force missing, does not: the fitted leg
-    # carries the body alone in the first double support
-    assert abs(whole["lengthening"].params["epsilon"] - epsilon) > 0.04
-    assert abs(whole["conservative"].k_hat / K_HAT - 1) > 0.01
-    assert whole[truth].rms_grf_bw > 2 * fits[truth].rms_grf_bw
+    # carries the body alone in the first double support, which the fit can only explain by
+    # a TD velocity about 10 % off the measured one (0.06-0.08 m/s of 0.76) and a stiffer leg
+    assert whole[truth].params["du0_m_s"] > 0.04
+    assert abs(whole[truth].k_hat / K_HAT - 1) > abs(fits[truth].k_hat / K_HAT - 1)
 
 
 def test_a_window_keeps_the_touchdown_state_for_the_angle_law():
