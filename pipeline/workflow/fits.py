@@ -139,6 +139,7 @@ def stance_data(
     foot: np.ndarray,
     touchdown_s: float,
     mass_kg: float,
+    grf_filter_sos: np.ndarray | None = None,
 ) -> fit_stage.StanceData:
     """One stance's window as :class:`pipeline.bslip.family.fit.StanceData` (SI, sagittal plane).
 
@@ -157,6 +158,9 @@ def stance_data(
     touchdown_s : float
         The fitted leg's TD (s): the CoM there gives the TD angle.
     mass_kg : float
+    grf_filter_sos : ndarray, optional
+        The force filter's second-order sections (:func:`pipeline.physics.filter.design_lowpass`):
+        the modelled GRF is filtered as the measured one was.
     """
     foot_xy = np.nanmedian(foot[samples, :2], axis=0) if samples.size else np.full(2, np.nan)
     ground = np.array([0.0, foot_xy[1]])
@@ -170,6 +174,8 @@ def stance_data(
         foot_x=float(foot_xy[0]),
         mass_kg=float(mass_kg),
         touchdown_com=com[td, :2] - ground,
+        grf_filter_sos=grf_filter_sos,
+        starts_at_touchdown=bool(samples.size and samples[0] <= td),
     )
 
 
@@ -294,6 +300,7 @@ def trial_fits(
     steps: list[Mapping[str, Any]],
     mass_kg: float,
     window: str = "on_plate",
+    grf_filter_sos: np.ndarray | None = None,
 ) -> tuple[list[dict[str, Any]], pd.DataFrame]:
     """:func:`fit_stances` on the two plate stances of one processed trial.
 
@@ -311,6 +318,8 @@ def trial_fits(
         The trial's rows of ``steps.csv`` (in step order, as :func:`~pipeline.workflow.tables.step_rows`).
     mass_kg : float
     window : {"on_plate", "stance"}
+    grf_filter_sos : ndarray, optional
+        The force filter (see :func:`stance_data`).
     """
     inputs = []
     first, second = stances.order[0], stances.order[1]
@@ -334,6 +343,7 @@ def trial_fits(
             foot=feet[i],
             touchdown_s=contact.touchdown_s,
             mass_kg=mass_kg,
+            grf_filter_sos=grf_filter_sos,
         )
         inputs.append(
             {

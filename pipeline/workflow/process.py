@@ -35,7 +35,7 @@ from pipeline.method import events as events_stage
 from pipeline.method import legs as legs_stage
 from pipeline.method import stances as stances_stage
 from pipeline.method.stances import LEG_SUFFIX
-from pipeline.physics.filter import filter_timeseries, propose_cutoff
+from pipeline.physics.filter import design_lowpass, filter_timeseries, propose_cutoff
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import Trial, load_trial
 from pipeline.workflow.load import load_synchronized, mean_force_finding
@@ -559,6 +559,10 @@ def process_signals(
 
         result.fits, result.fit_series = [], None
         if not reasons:
+            f_set = settings["filter"]
+            force_filter = design_lowpass(
+                f_set["force_cutoff_hz"], forces[0].sample_rate_hz, order=f_set["order"]
+            )
             result.fits, result.fit_series = fits_stage.trial_fits(
                 time,
                 stances=stances,
@@ -568,6 +572,7 @@ def process_signals(
                 steps=steps,
                 mass_kg=mass,
                 window=fit_window,
+                grf_filter_sos=force_filter.sos,
             )
     return result
 

@@ -82,6 +82,15 @@ class StanceData:
         The CoM at the fitted leg's TD (m), when the window starts later than the TD (the
         other leg's force is unknown before, see :func:`window`): the TD angle (the angle
         law's σ = 0) and the rest-length guess come from it. None: the window starts at TD.
+    grf_filter_sos : ndarray, shape (n_sections, 6), optional
+        The low-pass the measured GRF went through (second-order sections, applied forwards and
+        backwards): the modelled GRF goes through it too before it is compared, so that the
+        filter's rounding of the force step at a damped leg's TD (and of the kink at its TO)
+        is not read as a feature of the model. The modelled force is padded with zeros where
+        the leg is off the ground (before a window that starts at TD, after the leg's TO) and
+        by odd reflection elsewhere.
+    starts_at_touchdown : bool
+        The window's first sample is the fitted leg's TD (its force is zero before).
     """
 
     t: np.ndarray
@@ -91,6 +100,8 @@ class StanceData:
     foot_x: float
     mass_kg: float
     touchdown_com: np.ndarray | None = None
+    grf_filter_sos: np.ndarray | None = None
+    starts_at_touchdown: bool = True
 
 
 def window(data: StanceData, start_s: float, end_s: float, com_velocity0) -> StanceData:
@@ -115,6 +126,8 @@ def window(data: StanceData, start_s: float, end_s: float, com_velocity0) -> Sta
         foot_x=data.foot_x,
         mass_kg=data.mass_kg,
         touchdown_com=data.com[0] if data.touchdown_com is None else data.touchdown_com,
+        grf_filter_sos=data.grf_filter_sos,
+        starts_at_touchdown=bool(data.starts_at_touchdown and inside[0]),
     )
 
 
@@ -281,12 +294,35 @@ def _simulate(data: StanceData, theta: dict, substeps: int = 4):
     return forces * m * g, com
 
 
+#: Padding of the modelled GRF before it is filtered (s): longer than the impulse response
+#: of a 4th-order Butterworth above ~20 Hz.
+FILTER_PAD_S = 0.05
+
+
+def _filtered(data: StanceData, force: np.ndarray) -> np.ndarray:
+    """The modelled GRF (n, 2) through the measured GRF's filter (``grf_filter_sos``)."""
+    if data.grf_filter_sos is None:
+        return force
+    from scipy.signal import sosfiltfilt
+
+    n = force.shape[0]
+    dt = float(np.median(np.diff(data.t)))
+    pad = int(min(n - 1, round(FILTER_PAD_S / dt)))
+    zeros = np.zeros((pad, force.shape[1]))
+    head = zeros if data.starts_at_touchdown else 2 * force[0] - force[pad:0:-1]
+    off = not np.any(force[-1])  # the modelled leg has left the ground
+    tail = zeros if off else 2 * force[-1] - force[-2 : -pad - 2 : -1]
+    padded = np.concatenate([head, force, tail])
+    return sosfiltfilt(data.grf_filter_sos, padded, axis=0, padtype=None)[pad : pad + n]
+
+
 def _residuals(data, theta, com_weight):
     sim = _simulate(data, theta)
     n = data.t.size
     if sim is None:
         return np.full(4 * n, 1e3)
     f, com = sim
+    f = _filtered(data, f)
     bw = data.mass_kg * GRAVITY_M_S2
     l0 = theta["l0_m"]
     return np.concatenate(
@@ -417,7 +453,7 @@ def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> Stan
     out.n_residuals = n_res
     set_information_criteria(out, n_res)
     out.n_evaluations = counter[0]
-    out.fitted_grf = sim[0]
+    out.fitted_grf = _filtered(data, sim[0])
     return out
 
 
