@@ -121,3 +121,32 @@ def test_filtered_noise_counts_fewer_independent_residuals_and_keeps_the_conserv
     assert all(f.n_effective < 0.5 * f.n_residuals for f in fits)
     by = {f.model: f for f in fits}
     assert by["conservative"].k_hat == pytest.approx(K_HAT, rel=0.01)
+
+
+def _filtered_stance(epsilon, seed, sos):
+    """A stance whose GRF went through a zero-lag low-pass over the whole recording (zeros
+    before its TD and after its TO), as plate forces are."""
+    from scipy.signal import sosfiltfilt
+
+    from pipeline.bslip.family.fit import StanceData
+
+    data = synthetic_stances(epsilon=epsilon, seed=seed)
+    pad = np.zeros((100, 2, 2))
+    grf = sosfiltfilt(sos, np.concatenate([pad, data.grf, pad]), axis=0)[100:-100]
+    return StanceData(data.t, grf, data.com, data.com_velocity0, data.foot_x, data.mass_kg)
+
+
+def test_the_modelled_grf_through_the_measured_filter_recovers_a_damped_legs_lengthening():
+    from dataclasses import replace
+
+    from scipy.signal import butter
+
+    sos = butter(4, 65.0, fs=1000.0, output="sos")
+    data = _filtered_stance(0.05, 1, sos)
+    matched = {f.model: f for f in fit_trial_models(replace(data, grf_filter_sos=sos))[0]}
+    unmatched = {f.model: f for f in fit_trial_models(data)[0]}
+    assert preferred(list(matched.values())) == "lengthening"
+    assert matched["lengthening"].params["epsilon"] == pytest.approx(0.05, abs=0.01)
+    assert matched["lengthening"].k_hat == pytest.approx(K_HAT, rel=0.01)
+    # the damper's force step at TD, rounded by the filter, is what the unmatched fit misses
+    assert unmatched["lengthening"].rms_grf_bw > matched["lengthening"].rms_grf_bw
