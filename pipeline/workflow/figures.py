@@ -108,8 +108,8 @@ def trial_check_figure(
     ax.set_xlabel("time (s)")
     ax.set_ylabel("GRF (body weights)")
     ax.set_title("Ground reaction forces; touch-down (green) and take-off (red)")
-    ax.legend(fontsize=7)
     draw_fitted_grf(ax, fits, fit_curves, weight)
+    ax.legend(fontsize=7)
 
     ax = axes[0, 1]
     ax.plot(t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")

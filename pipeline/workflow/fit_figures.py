@@ -26,7 +26,7 @@ MODEL_COLOURS = {"conservative": "tab:blue", "lengthening": "tab:orange", "stiff
 
 def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, weight_n: float):
     """Draw each stance's preferred fit (black; vertical dashed, fore–aft dotted, in body weights)
-    and its fit window (shaded) on ``ax``.
+    and its fit window (shaded) on ``ax``, labelled for the caller's legend.
 
     Parameters
     ----------
@@ -57,7 +57,6 @@ def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, 
             t, mine["fitted_y_n"] / weight_n, color="black", lw=1.0, ls=(0, (4, 2)), label=label
         )
         ax.plot(t, mine["fitted_x_n"] / weight_n, color="black", lw=1.0, ls=":")
-    ax.legend(fontsize=7)
 
 
 def normalized_fitted_forces(
