@@ -299,21 +299,34 @@ def _simulate(data: StanceData, theta: dict, substeps: int = 4):
 FILTER_PAD_S = 0.05
 
 
-def _filtered(data: StanceData, force: np.ndarray) -> np.ndarray:
-    """The modelled GRF (n, 2) through the measured GRF's filter (``grf_filter_sos``)."""
-    if data.grf_filter_sos is None:
-        return force
+def _pad_and_filter(data: StanceData, force: np.ndarray, *, tail_zero: bool) -> np.ndarray:
+    """``force`` (n, ...) padded (zeros where the leg is off, odd reflection elsewhere) and
+    filtered forwards and backwards with ``grf_filter_sos`` along axis 0."""
     from scipy.signal import sosfiltfilt
 
     n = force.shape[0]
     dt = float(np.median(np.diff(data.t)))
     pad = int(min(n - 1, round(FILTER_PAD_S / dt)))
-    zeros = np.zeros((pad, force.shape[1]))
+    zeros = np.zeros((pad, *force.shape[1:]))
     head = zeros if data.starts_at_touchdown else 2 * force[0] - force[pad:0:-1]
-    off = not np.any(force[-1])  # the modelled leg has left the ground
-    tail = zeros if off else 2 * force[-1] - force[-2 : -pad - 2 : -1]
+    tail = zeros if tail_zero else 2 * force[-1] - force[-2 : -pad - 2 : -1]
     padded = np.concatenate([head, force, tail])
     return sosfiltfilt(data.grf_filter_sos, padded, axis=0, padtype=None)[pad : pad + n]
+
+
+def _filtered(data: StanceData, force: np.ndarray) -> np.ndarray:
+    """The modelled GRF (n, 2) through the measured GRF's filter (``grf_filter_sos``)."""
+    if data.grf_filter_sos is None:
+        return force
+    n = force.shape[0]
+    tail_zero = not np.any(force[-1])  # the modelled leg has left the ground
+    # Padding and filter are linear in the force: one (n, n) matrix per tail rule, built once
+    # per window by filtering the identity (a fit evaluates the filter ~10^4 times).
+    cache = data.__dict__.setdefault("_filter_matrices", {})
+    key = (n, tail_zero)
+    if key not in cache:
+        cache[key] = _pad_and_filter(data, np.eye(n), tail_zero=tail_zero)
+    return cache[key] @ force
 
 
 def _residuals(data, theta, com_weight):
