@@ -150,3 +150,28 @@ def test_the_modelled_grf_through_the_measured_filter_recovers_a_damped_legs_len
     assert matched["lengthening"].k_hat == pytest.approx(K_HAT, rel=0.01)
     # the damper's force step at TD, rounded by the filter, is what the unmatched fit misses
     assert unmatched["lengthening"].rms_grf_bw > matched["lengthening"].rms_grf_bw
+
+
+@pytest.mark.parametrize("starts_at_touchdown", [True, False])
+@pytest.mark.parametrize("leg_off_at_end", [True, False])
+def test_the_precomputed_filter_matrix_is_the_padded_zero_lag_filter(
+    starts_at_touchdown, leg_off_at_end
+):
+    from dataclasses import replace
+
+    from scipy.signal import butter
+
+    from pipeline.bslip.family.fit import _filtered, _pad_and_filter
+
+    sos = butter(4, 60.0, fs=1000.0, output="sos")
+    data = replace(synthetic_stances(epsilon=0.0, seed=0), grf_filter_sos=sos,
+                   starts_at_touchdown=starts_at_touchdown)  # fmt: skip
+    force = np.random.default_rng(1).normal(size=(data.t.size, 2))
+    if leg_off_at_end:
+        force[-1] = 0.0
+    direct = _pad_and_filter(data, force, tail_zero=leg_off_at_end)
+    np.testing.assert_allclose(_filtered(data, force), direct, atol=1e-12)
+    # the filter keeps a constant (unit gain at 0 Hz) away from zero-padded ends
+    constant = np.ones((data.t.size, 2))
+    middle = slice(60, -60)
+    np.testing.assert_allclose(_filtered(data, constant)[middle], 1.0, atol=1e-6)
