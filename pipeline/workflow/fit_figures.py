@@ -4,7 +4,8 @@
   stance's fitted vertical and fore–aft GRF of the preferred model over its (shaded) fit window;
 - per batch (:func:`fitted_grf_figure`, ``figures/grf_fitted.png``): measured and fitted GRF
   normalised to stance duration, mean ± s.d. over the fitted stances, one line per model (the
-  paper's Fig. 2A with the templates beside the birds).
+  paper's Fig. 2A with the templates beside the birds), and below each panel every model's
+  misfit (fitted − measured, mean ± s.d. over the stances).
 
 Drawn from ``fits.csv``, ``fits/<trial_id>.parquet`` and the per-trial series only.
 :mod:`pipeline.workflow.figures` calls these (so this module does not import it).
@@ -163,9 +164,11 @@ def fitted_grf_figure(
     }
     curves = normalized_fitted_forces(steps, series_by_trial, fits, fit_series, weights)
     percent = curves.pop("percent")
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True,
+                             gridspec_kw={"height_ratios": [3, 2]}, sharex=True)  # fmt: skip
     preferred = fits[fits["preferred"].astype(bool)]["model"].value_counts()
-    for ax, key, name in ((axes[0], "vertical", "vertical"), (axes[1], "fore_aft", "fore–aft")):
+    for column, key, name in ((0, "vertical", "vertical"), (1, "fore_aft", "fore–aft")):
+        ax, residual_ax = axes[0, column], axes[1, column]
         measured = curves.get("measured", {}).get(key)
         if measured is not None and len(measured):
             mean, sd = _nan_mean_sd(measured)
@@ -178,11 +181,20 @@ def fitted_grf_figure(
             wins = int(preferred.get(model, 0))
             ax.plot(percent, _nan_mean_sd(values)[0], color=colour, lw=1.4,
                     label=f"{model} fit (preferred in {wins})")  # fmt: skip
+            if measured is not None and values.shape == measured.shape:
+                # the models differ by less than a line width: their misfit, stance by stance
+                residual, spread = _nan_mean_sd(values - measured)
+                residual_ax.plot(percent, residual, color=colour, lw=1.4, label=model)
+                residual_ax.fill_between(percent, residual - spread, residual + spread,
+                                         color=colour, alpha=0.12, lw=0)  # fmt: skip
         ax.axhline(0, color="black", lw=0.5)
-        ax.set_xlabel("stance (% of TD to TO; each stance over its fit window)")
         ax.set_ylabel(f"{name} GRF (body weights)")
         ax.set_title(f"{name.capitalize()} GRF: measured and fitted templates")
         ax.legend(fontsize=7)
+        residual_ax.axhline(0, color="black", lw=0.5)
+        residual_ax.set_xlabel("stance (% of TD to TO; each stance over its fit window)")
+        residual_ax.set_ylabel("fitted − measured (BW), mean ± s.d.")
+        residual_ax.legend(fontsize=7)
     with atomic_path(Path(destination)) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
