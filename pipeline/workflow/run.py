@@ -30,12 +30,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from pipeline import __version__
 from pipeline.errors import DataError
 from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
+from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.scan import load_scan
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
@@ -121,6 +121,7 @@ def run_batch(
     *,
     settings,
     map_path: str | os.PathLike | None = None,
+    curves_path: str | os.PathLike | None = None,
     check_figures: bool = True,
     backend: str = "pool",
     workers: int | None = None,
@@ -142,7 +143,10 @@ def run_batch(
     settings : Settings
     map_path : path-like, optional
         A saved fixed-aperture map (``groundrun map --out``) for the overlay's
-        background; without one the slice at the birds' median GR is computed.
+        background; without one each GR band's slice is computed (see :mod:`pipeline.workflow.overlay`).
+    curves_path : path-like, optional
+        Traced boundary curves (``groundrun boundary --gr G``'s ``*_curves.csv``): the
+        fixed-GR slice nearest the overlay's GR is drawn on it.
     check_figures : bool
         Also draw one check figure per trial.
     backend, workers, scheduler
@@ -173,6 +177,7 @@ def run_batch(
     check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
     if map_path is not None:
         overlay.check_overlay_map(map_path)
+    curves = None if curves_path is None else overlay_curves(curves_path)
     processed = process_trials(
         trial_dirs,
         settings=settings,
@@ -201,10 +206,10 @@ def run_batch(
         written += stats.write_statistics(statistics, out / "stats")
         stage(
             "overlay on the periodic-solution map"
-            + (f" of {map_path}" if map_path else " (computing its slice at the median GR)")
+            + (f" of {map_path}" if map_path else " (computing a slice per GR band of the birds)")
         )
         overlay_table, overlay_files = _overlay(
-            statistics.trial_table, out, map_path=map_path, progress=progress
+            statistics.trial_table, out, map_path=map_path, progress=progress, curves=curves
         )
         written += overlay_files
     stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
@@ -214,6 +219,7 @@ def run_batch(
 
     options = {
         "map": str(map_path) if map_path else None,
+        "curves": str(curves_path) if curves_path else None,
         "check_figures": check_figures,
         "backend": backend,
         "workers": workers,
@@ -237,30 +243,51 @@ def run_batch(
     )
 
 
+def overlay_curves(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a boundary-curves file for the overlay: it must hold fixed-aperture curves at fixed GR.
+
+    Raises
+    ------
+    DataError
+        Naming the file: not a curves table (line and column), or none of its curves can be
+        drawn on the overlay's (k̂, φ0) plane at one GR.
+    """
+    table = read_curves(path)
+    usable = table[(table["policy"] == "aperture") & table["slice_gr"].notna()]
+    if usable.empty:
+        raise DataError(
+            path,
+            "has no fixed-aperture curves traced at fixed GR, which the overlay draws "
+            "(write them with `groundrun boundary --gr G --out DIR`)",
+        )
+    return usable
+
+
 def _overlay(
-    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False
+    trial_table: pd.DataFrame, out: Path, *, map_path, progress: bool = False, curves=None
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
     if progress and not search_is_compiled():
         print("compiling the solver (first run only; a minute or more) ...", file=sys.stderr, flush=True)  # fmt: skip
     points = overlay.overlay_points(trial_table)
-    median_gr = float(np.nanmedian(trial_table["gr"]))
     if map_path is not None:
         dataset = load_scan(map_path)
         dataset.attrs["source_path"] = str(map_path)
-        background = overlay.map_slice_from_saved(dataset, median_gr)
+
+        def slice_at_gr(gr, band_points):
+            return overlay.map_slice_from_saved(dataset, gr)
+
     else:
-        k_lo, k_hi = np.nanmin(trial_table["k_hat"]), np.nanmax(trial_table["k_hat"])
-        p_lo, p_hi = np.nanmin(trial_table["phi0_deg"]), np.nanmax(trial_table["phi0_deg"])
-        background = overlay.map_slice_at_gr(
-            median_gr,
-            k_hat=np.linspace(max(2.0, k_lo - 1.5), min(10.0, k_hi + 1.5), 13),
-            phi0_deg=np.linspace(max(45.0, p_lo - 8.0), min(80.0, p_hi + 8.0), 13),
-        )
+        k_axis, phi_axis = overlay.solver_slice_axes(trial_table)
+
+        def slice_at_gr(gr, band_points):
+            return overlay.solver_slice(gr, band_points, k_hat=k_axis, phi0_deg=phi_axis)
+
+    panels = overlay.overlay_panels(points, slice_at_gr)
     files = [write_csv_atomic(out / "overlay.csv", points)]
     figure = out / "figures" / "overlay.png"
-    overlay.overlay_figure(points, background, figure)
+    overlay.overlay_figure(panels, points, figure, curves=curves)
     files.append(figure)
     return points, files
 
