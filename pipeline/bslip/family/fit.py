@@ -448,7 +448,9 @@ def fit_stance(data: StanceData, model: str, *, com_weight: float = 1.0) -> Stan
     p = len(names)
     try:
         cov = np.linalg.inv(res.jac.T @ res.jac) * rss / max(n_res - p, 1)
-        se = np.sqrt(np.diag(cov))
+        variance = np.diag(cov)
+        # a negative variance: the Jacobian is singular there (a parameter on its bound)
+        se = np.sqrt(np.where(variance >= 0, variance, np.nan))
     except np.linalg.LinAlgError:
         se = np.full(p, np.nan)
     out.params = theta
