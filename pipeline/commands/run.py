@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also fit the BSLIP family (conservative, lengthening, stiffness-changing leg) to "
         "each stance of each accepted trial: fits.csv, fits/, the fitted GRF in the figures "
-        "(about 1 s per trial)",
+        "(about 0.6 s of CPU per accepted trial, five times the processing)",
     )
     add_execution_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -399,7 +399,7 @@ def process_signals(
         ``diagnostics``.
     fits : bool
         Also fit the BSLIP family to each stance of an accepted trial
-        (:func:`pipeline.workflow.fits.trial_fits`, about 0.3 s per stance).
+        (:func:`pipeline.workflow.fits.trial_fits`, about 0.3 s of CPU per stance).
     fit_window : {"on_plate", "stance"}
         The fit window (:mod:`pipeline.workflow.fits`).
 

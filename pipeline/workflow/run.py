@@ -165,7 +165,7 @@ def run_batch(
         The lab description (``--lab``) of ``schema_version`` 2 trials that name none;
         every lab file used is recorded with its SHA-256 in the manifest.
     fits : bool
-        Fit the BSLIP family to each stance (``--fits``; about 1 s per accepted trial).
+        Fit the BSLIP family to each stance (``--fits``; about 0.6 s of CPU per accepted trial).
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
