@@ -45,6 +45,7 @@ def process_one(
     uncertainty: tuple[int, int] | None = None,
     *,
     check_figure: bool = False,
+    fits: bool = False,
 ) -> tuple[str, TrialResult | str]:
     """Process one trial and never raise: ``("ok", TrialResult)`` or ``("failed", one-line error)``.
 
@@ -53,16 +54,17 @@ def process_one(
     With ``check_figure`` the worker also draws the trial's check figure
     (``TrialResult.check_figure_png``), so that the figures are drawn in parallel with the
     other trials; a figure that cannot be drawn is left to the main process (``None``),
-    which reports its error as before.
+    which reports its error as before. ``fits`` also fits the BSLIP family to each stance
+    (:mod:`pipeline.workflow.fits`).
     """
     try:
         if uncertainty is not None:
             draws, seed = uncertainty
             result = process_trial_with_uncertainty(
-                trial_dir, settings=settings, n_draws=draws, seed=seed, lab=lab
+                trial_dir, settings=settings, n_draws=draws, seed=seed, lab=lab, fits=fits
             )
         else:
-            result = process_trial(trial_dir, settings=settings, lab=lab)
+            result = process_trial(trial_dir, settings=settings, lab=lab, fits=fits)
     except GroundrunError as exc:
         return "failed", str(exc)
     except Exception as exc:  # a bug, not bad input: still one line, and the batch goes on
@@ -80,22 +82,42 @@ def _draw_check_figure(result: TrialResult, settings: Mapping[str, Mapping[str, 
     )
     trial = pd.DataFrame([result.trial], columns=TRIAL_COLUMNS + extra_trials).iloc[0]
     steps = pd.DataFrame(result.steps, columns=STEP_COLUMNS + extra_steps)
+    layers = {}
+    if result.fits is not None:
+        from pipeline.workflow.fits import FIT_COLUMNS  # deferred, as with the fits themselves
+
+        layers = {
+            "fits": pd.DataFrame(result.fits, columns=FIT_COLUMNS),
+            "fit_curves": result.fit_series,
+        }
     try:
         return check_figure_png(
-            trial, steps, result.series, gravity_m_s2=float(settings["com"]["gravity_m_s2"])
+            trial,
+            steps,
+            result.series,
+            gravity_m_s2=float(settings["com"]["gravity_m_s2"]),
+            **layers,
         )
     except Exception:  # the main process draws it again and reports what fails
         return None
 
 
-def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]]) -> ProcessResult:
-    """Assemble the batch tables from :func:`process_one`'s outcomes, in trial order."""
+def collect(
+    trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]], *, fits: bool = False
+) -> ProcessResult:
+    """Assemble the batch tables from :func:`process_one`'s outcomes, in trial order.
+
+    With ``fits`` the result's ``fits`` table (:data:`~pipeline.workflow.fits.FIT_COLUMNS`) and
+    ``fit_series`` are assembled too (empty when no trial was accepted).
+    """
     step_rows: list[dict[str, Any]] = []
     trial_rows: list[dict[str, Any]] = []
     failed_rows: list[dict[str, Any]] = []
     series: dict[str, pd.DataFrame] = {}
     provenance: dict[str, dict[str, Any]] = {}
     monte_carlo: dict[str, Any] = {}
+    fit_rows: list[dict[str, Any]] = []
+    fit_series: dict[str, pd.DataFrame] = {}
     first_dir: dict[str, Path] = {}
     check_figures: dict[str, bytes] = {}
     for trial_dir, (status, value) in zip(trial_dirs, outcomes):
@@ -128,9 +150,13 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
             check_figures[trial_id] = value.check_figure_png
         if value.uncertainty is not None:
             monte_carlo[trial_id] = value.uncertainty
+        if value.fits:
+            fit_rows.extend(value.fits)
+        if value.fit_series is not None and len(value.fit_series):
+            fit_series[trial_id] = value.fit_series
     # the interval columns only when a Monte Carlo ran: the tables are otherwise unchanged
     extra_steps, extra_trials = (STEP_CI_COLUMNS, TRIAL_CI_COLUMNS) if monte_carlo else ([], [])
-    return ProcessResult(
+    result = ProcessResult(
         steps=pd.DataFrame(step_rows, columns=STEP_COLUMNS + extra_steps),
         trials=pd.DataFrame(trial_rows, columns=TRIAL_COLUMNS + extra_trials),
         failed=pd.DataFrame(failed_rows, columns=FAILED_COLUMNS),
@@ -140,6 +166,13 @@ def collect(trial_dirs: list[Path], outcomes: list[tuple[str, TrialResult | str]
         uncertainty=uncertainty_table(monte_carlo) if monte_carlo else None,
         uncertainty_draws={k: v.draws for k, v in monte_carlo.items()},
     )
+    if fits:
+        # deferred with the fits themselves (numba and the BSLIP family)
+        from pipeline.workflow.fits import FIT_COLUMNS
+
+        result.fits = pd.DataFrame(fit_rows, columns=FIT_COLUMNS)
+        result.fit_series = fit_series
+    return result
 
 
 def process_trials(
@@ -155,6 +188,7 @@ def process_trials(
     lab: str | os.PathLike | None = None,
     check_figures: bool = False,
     uncertainty: tuple[int, int] | None = None,
+    fits: bool = False,
 ) -> ProcessResult:
     """Process a batch of trial folders; a trial that cannot be processed goes to ``failed``.
 
@@ -184,6 +218,9 @@ def process_trials(
     uncertainty : (int, int), optional
         ``(draws, seed)``: each trial's Monte Carlo runs in the worker that processes it
         (:mod:`pipeline.workflow.uncertainty`); its intervals do not depend on the backend.
+    fits : bool
+        Also fit the BSLIP family to each stance of each accepted trial (``fits.csv``,
+        ``fits/<trial_id>.parquet``; :mod:`pipeline.workflow.fits`).
 
     Returns
     -------
@@ -209,6 +246,8 @@ def process_trials(
                 options = {} if uncertainty is None else {"uncertainty": tuple(uncertainty)}
                 if check_figures:
                     options["check_figure"] = True
+                if fits:
+                    options["fits"] = True
                 future = executor.submit(process_one, str(d), settings, *extra, **options)
                 futures[future] = i
                 if future.done():  # the serial backend runs each trial as it is submitted
@@ -218,7 +257,7 @@ def process_trials(
             for future in cf.as_completed(running):
                 outcomes[futures[future]] = future.result()
                 bar.update(1)
-    result = collect(trial_dirs, outcomes)
+    result = collect(trial_dirs, outcomes, fits=fits)
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result
@@ -243,6 +282,7 @@ def process_roots(
     scheduler: str | None = None,
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
+    fits: bool = False,
 ) -> ProcessResult:
     """:func:`process_trials` on every trial folder under ``roots``; a root without any goes to ``failed``.
 
@@ -250,7 +290,7 @@ def process_roots(
     ----------
     roots : iterable of path-like
         Trial folders, or folders of trial folders (``groundrun process TRIALS...``).
-    settings, out_dir, progress, backend, workers, scheduler, overwrite, lab
+    settings, out_dir, progress, backend, workers, scheduler, overwrite, lab, fits
         As for :func:`process_trials`.
 
     Returns
@@ -283,6 +323,7 @@ def process_roots(
         scheduler=scheduler,
         overwrite=overwrite,
         lab=lab,
+        fits=fits,
     )
     if unreadable:
         extra = pd.DataFrame(

@@ -12,6 +12,9 @@
 4. the accepted trials' (k̂, φ0, GR) are overlaid on the periodic-solution map
    (``RESULTS/overlay.csv`` and ``RESULTS/figures/overlay.png``);
 5. batch and per-trial check figures go to ``RESULTS/figures/``;
+   with ``fits``, each BSLIP family model is fitted to each stance of each accepted trial
+   (``RESULTS/fits.csv``, ``RESULTS/fits/``; :mod:`pipeline.workflow.fits`), drawn in the check
+   figures and in ``figures/grf_fitted.png``;
 6. ``RESULTS/manifest.json`` records the input files' SHA-256, the settings, the
    package version and the time;
 7. ``RESULTS/report.html`` shows it all on one self-contained page
@@ -130,6 +133,7 @@ def run_batch(
     overwrite: bool = False,
     lab: str | os.PathLike | None = None,
     uncertainty_draws: int = 0,
+    fits: bool = False,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -168,6 +172,8 @@ def run_batch(
         seeded by ``[uncertainty] seed``): interval columns in the tables,
         ``uncertainty.csv``, and error bars and each bird's share of draws inside the
         periodic domain on the overlay. 0: none.
+    fits : bool
+        Fit the BSLIP family to each stance (``--fits``; about 0.6 s of CPU per accepted trial).
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -194,6 +200,7 @@ def run_batch(
             if uncertainty_draws
             else None
         ),
+        fits=fits,
     )
     stage("writing steps.csv, trials.csv, failed.csv and the series")
     written = write_outputs(processed, out)
@@ -237,6 +244,7 @@ def run_batch(
         "workers": workers,
         "scheduler": scheduler,
         "lab": None if lab is None else str(lab),
+        "fits": fits,
     }
     if uncertainty_draws:
         options["uncertainty_draws"] = int(uncertainty_draws)

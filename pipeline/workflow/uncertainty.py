@@ -580,19 +580,21 @@ def process_trial_with_uncertainty(
     n_draws: int,
     seed: int,
     lab=None,
+    fits: bool = False,
 ) -> TrialResult:
     """:func:`pipeline.workflow.process.process_trial` and the trial's Monte Carlo on the same signals.
 
     The files are read once; the draws re-run the stages after synchronization. The
     result's ``uncertainty`` holds the :class:`TrialUncertainty`, its steps and trial rows
     the interval columns (``STEP_CI_COLUMNS``, ``TRIAL_CI_COLUMNS``) and its warnings the
-    Monte Carlo's notes.
+    Monte Carlo's notes. ``fits`` fits the BSLIP family to the measured stances, as
+    :func:`~pipeline.workflow.process.process_trial` does (the draws never fit).
     """
     trial = load_trial(trial_dir, lab=lab)
     load_warnings: list[DataError] = []
     synced = load_synchronized(trial, settings, warnings=load_warnings)
     meta = trial_meta(trial, settings)
-    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings, fits=fits)
     result.warnings[:0] = [str(w) for w in load_warnings]
     result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
     mc = trial_uncertainty(
