@@ -508,7 +508,7 @@ def known_distortion_problem(camera: dict[str, Any], image_size_px: Any) -> str 
     --------
     >>> known_distortion_problem({"centre_px": [511.5, 511.5], "radius_px": 490.0, "k": [0.016]}, [1024, 1024]) is None
     True
-    >>> known_distortion_problem({"centre_px": [511.5, 511.5], "radius_px": 490.0, "k": [-0.5]}, [1024, 1024])[:37]
+    >>> known_distortion_problem({"centre_px": [511.5, 511.5], "radius_px": 490.0, "k": [-0.5]}, [1024, 1024])[:38]
     'the distortion folds the image at 0.82'
     >>> known_distortion_problem({"centre_px": [511.5, 511.5], "radius_px": 1.0, "k": [0.016]}, [1024, 1024])[:30]
     'the distortion moves the image'

@@ -9,7 +9,9 @@
   :class:`Panel` whose legend, of every labelled line, sits in a strip below it, so
   that no legend covers data and a further layer is one more labelled call;
 - per batch (:func:`grf_summary_figure`): vertical and fore–aft GRF normalized to
-  stance duration, mean ± s.d. over every stance (Fig. 2A).
+  stance duration, mean ± s.d. over every stance (Fig. 2A);
+- with the stance fits, their layers (:mod:`pipeline.workflow.fit_figures`): the fitted GRF
+  on each check figure's force panel, and ``grf_fitted.png``, measured vs fitted GRF.
 
 Figures are drawn from the tables and per-trial series of :mod:`pipeline.workflow.process`
 only, so they show exactly what the numbers were computed from.
@@ -28,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.fileio import atomic_path
+from pipeline.workflow.fit_figures import draw_fitted_grf, fitted_grf_figure
 from pipeline.workflow.outputs import ProcessResult, safe_name
 
 
@@ -252,6 +255,8 @@ def trial_check_figure(
     destination: str | os.PathLike | None,
     *,
     gravity_m_s2: float,
+    fits: pd.DataFrame | None = None,
+    fit_curves: pd.DataFrame | None = None,
 ):
     """One trial's check figure (four panels, each with its legend below it), as PNG.
 
@@ -272,6 +277,9 @@ def trial_check_figure(
         tests and notebooks; close it with ``matplotlib.pyplot.close``).
     gravity_m_s2 : float
         For the body weight (the settings' ``[com] gravity_m_s2``).
+    fits, fit_curves : DataFrame, optional
+        The trial's rows of ``fits.csv`` and its ``fits/<trial_id>.parquet``: the preferred
+        fits drawn over the forces (:func:`pipeline.workflow.fit_figures.draw_fitted_grf`).
 
     Returns
     -------
@@ -283,6 +291,7 @@ def trial_check_figure(
     status = "accepted" if bool(trial["accepted"]) else f"REJECTED: {trial['reject_reasons']}"
     fig.suptitle(f"trial {trial['trial_id']} (animal {trial['animal_id']}) — {status}", fontsize=11)
     draw_forces(panels["forces"], steps, series, weight_n=weight_n)
+    draw_fitted_grf(panels["forces"].ax, fits, fit_curves, weight_n)
     draw_com(panels["com"], trial, series)
     draw_force_length(panels["force_length"], steps, series, weight_n=weight_n)
     draw_angles(panels["angles"], trial, steps, series)
@@ -385,13 +394,19 @@ def grf_summary_figure(
 
 
 def check_figure_png(
-    trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame, *, gravity_m_s2: float
+    trial: pd.Series,
+    steps: pd.DataFrame,
+    series: pd.DataFrame,
+    *,
+    gravity_m_s2: float,
+    fits: pd.DataFrame | None = None,
+    fit_curves: pd.DataFrame | None = None,
 ) -> bytes:
     """:func:`trial_check_figure` as PNG bytes, for a batch worker to draw beside its trial.
 
     Parameters
     ----------
-    trial, steps, series, gravity_m_s2
+    trial, steps, series, gravity_m_s2, fits, fit_curves
         As :func:`trial_check_figure`.
 
     Returns
@@ -401,9 +416,24 @@ def check_figure_png(
     """
     with tempfile.TemporaryDirectory() as folder:
         path = trial_check_figure(
-            trial, steps, series, Path(folder) / "check.png", gravity_m_s2=gravity_m_s2
+            trial,
+            steps,
+            series,
+            Path(folder) / "check.png",
+            gravity_m_s2=gravity_m_s2,
+            fits=fits,
+            fit_curves=fit_curves,
         )
         return path.read_bytes()
+
+
+def _trial_fits(processed: ProcessResult, trial_id: str) -> dict:
+    if processed.fits is None:
+        return {}
+    return {
+        "fits": processed.fits[processed.fits["trial_id"] == trial_id],
+        "fit_curves": (processed.fit_series or {}).get(trial_id),
+    }
 
 
 def write_figures(
@@ -438,6 +468,18 @@ def write_figures(
                 gravity_m_s2=gravity_m_s2,
             )
         )
+    if processed.fits is not None and len(processed.fits):
+        written.append(
+            fitted_grf_figure(
+                processed.steps,
+                processed.series,
+                processed.trials,
+                processed.fits,
+                processed.fit_series or {},
+                fig_dir / "grf_fitted.png",
+                gravity_m_s2=gravity_m_s2,
+            )
+        )
     if check_figures:
         for trial in processed.trials.itertuples(index=False):
             row = pd.Series(trial._asdict())
@@ -457,6 +499,7 @@ def write_figures(
                     series,
                     destination,
                     gravity_m_s2=gravity_m_s2,
+                    **_trial_fits(processed, row["trial_id"]),
                 )
             )
     return written

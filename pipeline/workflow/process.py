@@ -35,7 +35,7 @@ from pipeline.method import events as events_stage
 from pipeline.method import legs as legs_stage
 from pipeline.method import stances as stances_stage
 from pipeline.method.stances import LEG_SUFFIX
-from pipeline.physics.filter import filter_timeseries, propose_cutoff
+from pipeline.physics.filter import design_lowpass, filter_timeseries, propose_cutoff
 from pipeline.timeseries import TimeSeries
 from pipeline.trial import Trial, load_trial
 from pipeline.workflow.load import load_synchronized, mean_force_finding
@@ -78,6 +78,9 @@ class TrialResult:
         (:func:`pipeline.workflow.batch.process_one` with ``check_figure``).
     uncertainty : TrialUncertainty or None
         The Monte Carlo (:mod:`pipeline.workflow.uncertainty`), when one was run.
+    fits, fit_series : list of dict and DataFrame, or None
+        With ``fits``: the trial's rows of ``fits.csv`` and the fitted GRF
+        (:mod:`pipeline.workflow.fits`); empty for a rejected trial; None without.
     """
 
     steps: list[dict[str, Any]]
@@ -88,6 +91,8 @@ class TrialResult:
     provenance: dict[str, Any] = field(default_factory=dict)
     check_figure_png: bytes | None = None
     uncertainty: Any = None
+    fits: list[dict[str, Any]] | None = None
+    fit_series: pd.DataFrame | None = None
 
 
 def _role(landmarks: Mapping[str, np.ndarray], role: str, source: str) -> np.ndarray:
@@ -408,6 +413,8 @@ def process_signals(
     settings: Settings,
     com_offset_m: np.ndarray | None = None,
     residual_analysis: bool = True,
+    fits: bool = False,
+    fit_window: str = "on_plate",
 ) -> TrialResult:
     """Run filter -> events -> stances -> CoM -> parameters -> angles -> criteria on synchronized signals.
 
@@ -430,6 +437,11 @@ def process_signals(
     residual_analysis : bool
         Run Winter's residual analysis for the ``residual_*_cutoff_hz`` proposals (NaN
         without it).
+    fits : bool
+        Also fit the BSLIP family to each stance of an accepted trial
+        (:func:`pipeline.workflow.fits.trial_fits`, about 0.3 s of CPU per stance).
+    fit_window : {"on_plate", "stance"}
+        The fit window (:mod:`pipeline.workflow.fits`).
 
     Returns
     -------
@@ -585,7 +597,31 @@ def process_signals(
     # left unfiltered) for provenance/<trial_id>.json; the tables carry the cutoffs
     filters = {"force": [s.info["filter"]["force"] for s in filtered.forces]}
     filters["kinematics"] = filtered.kinematics.info["filter"]["kinematics"]
-    return TrialResult(steps, trial_row, series, criteria, warnings, provenance={"filter": filters})
+    result = TrialResult(
+        steps, trial_row, series, criteria, warnings, provenance={"filter": filters}
+    )
+    if fits:
+        # deferred: the fits load numba and the BSLIP family, which processing alone never needs
+        from pipeline.workflow import fits as fits_stage
+
+        result.fits, result.fit_series = [], None
+        if not reasons:
+            f_set = settings["filter"]
+            force_filter = design_lowpass(
+                f_set["force_cutoff_hz"], forces[0].sample_rate_hz, order=f_set["order"]
+            )
+            result.fits, result.fit_series = fits_stage.trial_fits(
+                time,
+                stances=stances,
+                fusion=fusion,
+                feet=feet,
+                force_arrays=force_arrays,
+                steps=steps,
+                mass_kg=mass,
+                window=fit_window,
+                grf_filter_sos=force_filter.sos,
+            )
+    return result
 
 
 # Not a tuning knob: a CoP this many leg lengths from the toe on its plate cannot be (a
@@ -621,17 +657,26 @@ def trial_meta(trial: Trial, settings: Mapping[str, Mapping[str, Any]]) -> Trial
 
 
 def process_trial(
-    trial_dir: str | os.PathLike, *, settings: Settings, lab: str | os.PathLike | None = None
+    trial_dir: str | os.PathLike,
+    *,
+    settings: Settings,
+    lab: str | os.PathLike | None = None,
+    fits: bool = False,
+    fit_window: str = "on_plate",
 ) -> TrialResult:
     """Process one trial folder (load, synchronize, :func:`process_signals`).
 
-    ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none.
+    ``lab`` is the lab description (``--lab``) of a ``schema_version`` 2 trial that names none;
+    ``fits`` also fits the BSLIP family to each stance in ``fit_window``
+    (:mod:`pipeline.workflow.fits`).
     """
     trial = load_trial(trial_dir, lab=lab)
     load_warnings: list[DataError] = []
     synced = load_synchronized(trial, settings, warnings=load_warnings)
     meta = trial_meta(trial, settings)
-    result = process_signals(synced.forces, synced.kinematics, meta, settings=settings)
+    result = process_signals(
+        synced.forces, synced.kinematics, meta, settings=settings, fits=fits, fit_window=fit_window
+    )
     result.warnings[:0] = [str(w) for w in load_warnings]
     result.provenance = {**trial_provenance(trial, synced, settings), **result.provenance}
     return result
