@@ -18,6 +18,7 @@ from typing import Any
 from pipeline.errors import UsageError
 from pipeline.fileio import write_json_atomic
 from pipeline.maps.curves import read_curves
+from pipeline.maps.periodic import resolve_search
 from pipeline.maps.plots import write_plots
 from pipeline.maps.summary import format_summary, summarize
 from pipeline.scan import load_scan, make_grid, run_scan
@@ -97,8 +98,6 @@ def settings_for_map(
         EVALUATOR_ALIASES.get(args.evaluator, args.evaluator) == EVALUATOR_ALIASES["periodic"]
     )
     if n_points is not None and is_periodic and settings["maps"]["search"] == "auto":
-        from pipeline.maps.periodic import resolve_search
-
         limit = int(settings["maps"]["auto_both_max_points"])
         search = resolve_search("auto", n_points, auto_both_max_points=limit)
         settings = settings.with_overrides(
