@@ -62,7 +62,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from pipeline.bslip import _dop853_tableau as _tab
 
@@ -93,12 +93,20 @@ EV_FLIGHT_TOUCHDOWN = 4
 EV_LTP = 5
 EV_MIDPOINT = 6
 
-PHASE_FLIGHT = 0
-PHASE_SINGLE = 1
-PHASE_DOUBLE = 2
+# Constants that compiled code passes to other kernels are numpy scalars: numba types a
+# Python int or bool constant at a call site as a literal (Literal[int](0)) and compiles the
+# callee once more for every literal value it sees; np.int64 / np.bool_ are plain int64 / bool.
+PHASE_FLIGHT = np.int64(0)
+PHASE_SINGLE = np.int64(1)
+PHASE_DOUBLE = np.int64(2)
 
-MODE_MAP = 0  # stop at the next single-support LTP
-MODE_RESIDUAL = 1  # stop where the CoM passes the midpoint between the feet in double support
+MODE_MAP = np.int64(0)  # stop at the next single-support LTP
+MODE_RESIDUAL = np.int64(1)  # stop where the CoM passes the midpoint between the feet in double support
+
+POLICY_APERTURE = np.int64(0)
+POLICY_ATTACK = np.int64(1)
+FLIGHT_ALLOWED = np.bool_(True)
+NO_FLIGHT = np.bool_(False)
 
 # event slots of integrate_phase (one event function each)
 SLOT_TD = 0
@@ -115,7 +123,7 @@ PHASE_TIME_EXHAUSTED = -1
 PHASE_FAILED = -2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rhs(s, cfg, out):
     """Right-hand side of eqs. (3)–(4) for state ``s`` = (x, y, x', y') and contacts ``cfg``.
 
@@ -129,7 +137,7 @@ def rhs(s, cfg, out):
     out[3] = ay
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _accel_scalar(x, y, ca, xa, ha, cb, xb, hb, l0):
     """(x'', y'') of eqs. (3)–(4) with the contacts as scalars (inlined into the stages).
 
@@ -153,7 +161,7 @@ def _accel_scalar(x, y, ca, xa, ha, cb, xb, hb, l0):
     return ax, ay
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leg_angle(x, y, x_foot, h_foot):
     """Stance-leg angle α with the ground on the forward side (rad): π − atan2(y − h, x − x_F).
 
@@ -162,7 +170,7 @@ def leg_angle(x, y, x_foot, h_foot):
     return math.pi - math.atan2(y - h_foot, x - x_foot)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leg_angle_rate(s, x_foot, h_foot):
     """dα/dt of the leg to foot (x_foot, h_foot) for state ``s`` (rad per unit time)."""
     dx = s[0] - x_foot
@@ -215,7 +223,7 @@ def _event_values_scalar(t, x, y, u, v, phase, ca, xa, ha, cb, xb, hb, l0, polic
     return g_td, g_rest_a, g_rest_b, g_ltp, g_ground, g_reverse, g_mid
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _event_values(
     t, s, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode, g
 ):
@@ -234,7 +242,7 @@ def _event_values(
     g[6] = vals[6]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rms_scaled(v, scale):
     total = 0.0
     for j in range(4):
@@ -243,7 +251,7 @@ def _rms_scaled(v, scale):
     return math.sqrt(total / 4.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _initial_step(s, f, cfg, rtol, atol, work):
     scale = work[0]
     y1 = work[1]
@@ -291,334 +299,310 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     k0y = f[1]
     k0u = f[2]
     k0v = f[3]
-    px = x + h * (np.float64(0.05260015195876773) * k0x)
-    py = y + h * (np.float64(0.05260015195876773) * k0y)
-    pu = u + h * (np.float64(0.05260015195876773) * k0u)
-    pv = v + h * (np.float64(0.05260015195876773) * k0v)
+    px = x + h * (0.05260015195876773 * k0x)
+    py = y + h * (0.05260015195876773 * k0y)
+    pu = u + h * (0.05260015195876773 * k0u)
+    pv = v + h * (0.05260015195876773 * k0v)
     k1x = pu
     k1y = pv
     k1u, k1v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (np.float64(0.0197250569845379) * k0x + np.float64(0.0591751709536137) * k1x)
-    py = y + h * (np.float64(0.0197250569845379) * k0y + np.float64(0.0591751709536137) * k1y)
-    pu = u + h * (np.float64(0.0197250569845379) * k0u + np.float64(0.0591751709536137) * k1u)
-    pv = v + h * (np.float64(0.0197250569845379) * k0v + np.float64(0.0591751709536137) * k1v)
+    px = x + h * (0.0197250569845379 * k0x + 0.0591751709536137 * k1x)
+    py = y + h * (0.0197250569845379 * k0y + 0.0591751709536137 * k1y)
+    pu = u + h * (0.0197250569845379 * k0u + 0.0591751709536137 * k1u)
+    pv = v + h * (0.0197250569845379 * k0v + 0.0591751709536137 * k1v)
     k2x = pu
     k2y = pv
     k2u, k2v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (np.float64(0.02958758547680685) * k0x + np.float64(0.08876275643042054) * k2x)
-    py = y + h * (np.float64(0.02958758547680685) * k0y + np.float64(0.08876275643042054) * k2y)
-    pu = u + h * (np.float64(0.02958758547680685) * k0u + np.float64(0.08876275643042054) * k2u)
-    pv = v + h * (np.float64(0.02958758547680685) * k0v + np.float64(0.08876275643042054) * k2v)
+    px = x + h * (0.02958758547680685 * k0x + 0.08876275643042054 * k2x)
+    py = y + h * (0.02958758547680685 * k0y + 0.08876275643042054 * k2y)
+    pu = u + h * (0.02958758547680685 * k0u + 0.08876275643042054 * k2u)
+    pv = v + h * (0.02958758547680685 * k0v + 0.08876275643042054 * k2v)
     k3x = pu
     k3y = pv
     k3u, k3v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        np.float64(0.2413651341592667) * k0x
-        + np.float64(-0.8845494793282861) * k2x
-        + np.float64(0.924834003261792) * k3x
-    )
-    py = y + h * (
-        np.float64(0.2413651341592667) * k0y
-        + np.float64(-0.8845494793282861) * k2y
-        + np.float64(0.924834003261792) * k3y
-    )
-    pu = u + h * (
-        np.float64(0.2413651341592667) * k0u
-        + np.float64(-0.8845494793282861) * k2u
-        + np.float64(0.924834003261792) * k3u
-    )
-    pv = v + h * (
-        np.float64(0.2413651341592667) * k0v
-        + np.float64(-0.8845494793282861) * k2v
-        + np.float64(0.924834003261792) * k3v
-    )
+    px = x + h * (0.2413651341592667 * k0x + -0.8845494793282861 * k2x + 0.924834003261792 * k3x)
+    py = y + h * (0.2413651341592667 * k0y + -0.8845494793282861 * k2y + 0.924834003261792 * k3y)
+    pu = u + h * (0.2413651341592667 * k0u + -0.8845494793282861 * k2u + 0.924834003261792 * k3u)
+    pv = v + h * (0.2413651341592667 * k0v + -0.8845494793282861 * k2v + 0.924834003261792 * k3v)
     k4x = pu
     k4y = pv
     k4u, k4v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
-        np.float64(0.037037037037037035) * k0x
-        + np.float64(0.17082860872947386) * k3x
-        + np.float64(0.12546768756682242) * k4x
+        0.037037037037037035 * k0x + 0.17082860872947386 * k3x + 0.12546768756682242 * k4x
     )
     py = y + h * (
-        np.float64(0.037037037037037035) * k0y
-        + np.float64(0.17082860872947386) * k3y
-        + np.float64(0.12546768756682242) * k4y
+        0.037037037037037035 * k0y + 0.17082860872947386 * k3y + 0.12546768756682242 * k4y
     )
     pu = u + h * (
-        np.float64(0.037037037037037035) * k0u
-        + np.float64(0.17082860872947386) * k3u
-        + np.float64(0.12546768756682242) * k4u
+        0.037037037037037035 * k0u + 0.17082860872947386 * k3u + 0.12546768756682242 * k4u
     )
     pv = v + h * (
-        np.float64(0.037037037037037035) * k0v
-        + np.float64(0.17082860872947386) * k3v
-        + np.float64(0.12546768756682242) * k4v
+        0.037037037037037035 * k0v + 0.17082860872947386 * k3v + 0.12546768756682242 * k4v
     )
     k5x = pu
     k5y = pv
     k5u, k5v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
-        np.float64(0.037109375) * k0x
-        + np.float64(0.17025221101954405) * k3x
-        + np.float64(0.06021653898045596) * k4x
-        + np.float64(-0.017578125) * k5x
+        0.037109375 * k0x
+        + 0.17025221101954405 * k3x
+        + 0.06021653898045596 * k4x
+        + -0.017578125 * k5x
     )
     py = y + h * (
-        np.float64(0.037109375) * k0y
-        + np.float64(0.17025221101954405) * k3y
-        + np.float64(0.06021653898045596) * k4y
-        + np.float64(-0.017578125) * k5y
+        0.037109375 * k0y
+        + 0.17025221101954405 * k3y
+        + 0.06021653898045596 * k4y
+        + -0.017578125 * k5y
     )
     pu = u + h * (
-        np.float64(0.037109375) * k0u
-        + np.float64(0.17025221101954405) * k3u
-        + np.float64(0.06021653898045596) * k4u
-        + np.float64(-0.017578125) * k5u
+        0.037109375 * k0u
+        + 0.17025221101954405 * k3u
+        + 0.06021653898045596 * k4u
+        + -0.017578125 * k5u
     )
     pv = v + h * (
-        np.float64(0.037109375) * k0v
-        + np.float64(0.17025221101954405) * k3v
-        + np.float64(0.06021653898045596) * k4v
-        + np.float64(-0.017578125) * k5v
+        0.037109375 * k0v
+        + 0.17025221101954405 * k3v
+        + 0.06021653898045596 * k4v
+        + -0.017578125 * k5v
     )
     k6x = pu
     k6y = pv
     k6u, k6v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
-        np.float64(0.03709200011850479) * k0x
-        + np.float64(0.17038392571223998) * k3x
-        + np.float64(0.10726203044637328) * k4x
-        + np.float64(-0.015319437748624402) * k5x
-        + np.float64(0.008273789163814023) * k6x
+        0.03709200011850479 * k0x
+        + 0.17038392571223998 * k3x
+        + 0.10726203044637328 * k4x
+        + -0.015319437748624402 * k5x
+        + 0.008273789163814023 * k6x
     )
     py = y + h * (
-        np.float64(0.03709200011850479) * k0y
-        + np.float64(0.17038392571223998) * k3y
-        + np.float64(0.10726203044637328) * k4y
-        + np.float64(-0.015319437748624402) * k5y
-        + np.float64(0.008273789163814023) * k6y
+        0.03709200011850479 * k0y
+        + 0.17038392571223998 * k3y
+        + 0.10726203044637328 * k4y
+        + -0.015319437748624402 * k5y
+        + 0.008273789163814023 * k6y
     )
     pu = u + h * (
-        np.float64(0.03709200011850479) * k0u
-        + np.float64(0.17038392571223998) * k3u
-        + np.float64(0.10726203044637328) * k4u
-        + np.float64(-0.015319437748624402) * k5u
-        + np.float64(0.008273789163814023) * k6u
+        0.03709200011850479 * k0u
+        + 0.17038392571223998 * k3u
+        + 0.10726203044637328 * k4u
+        + -0.015319437748624402 * k5u
+        + 0.008273789163814023 * k6u
     )
     pv = v + h * (
-        np.float64(0.03709200011850479) * k0v
-        + np.float64(0.17038392571223998) * k3v
-        + np.float64(0.10726203044637328) * k4v
-        + np.float64(-0.015319437748624402) * k5v
-        + np.float64(0.008273789163814023) * k6v
+        0.03709200011850479 * k0v
+        + 0.17038392571223998 * k3v
+        + 0.10726203044637328 * k4v
+        + -0.015319437748624402 * k5v
+        + 0.008273789163814023 * k6v
     )
     k7x = pu
     k7y = pv
     k7u, k7v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
-        np.float64(0.6241109587160757) * k0x
-        + np.float64(-3.3608926294469414) * k3x
-        + np.float64(-0.868219346841726) * k4x
-        + np.float64(27.59209969944671) * k5x
-        + np.float64(20.154067550477894) * k6x
-        + np.float64(-43.48988418106996) * k7x
+        0.6241109587160757 * k0x
+        + -3.3608926294469414 * k3x
+        + -0.868219346841726 * k4x
+        + 27.59209969944671 * k5x
+        + 20.154067550477894 * k6x
+        + -43.48988418106996 * k7x
     )
     py = y + h * (
-        np.float64(0.6241109587160757) * k0y
-        + np.float64(-3.3608926294469414) * k3y
-        + np.float64(-0.868219346841726) * k4y
-        + np.float64(27.59209969944671) * k5y
-        + np.float64(20.154067550477894) * k6y
-        + np.float64(-43.48988418106996) * k7y
+        0.6241109587160757 * k0y
+        + -3.3608926294469414 * k3y
+        + -0.868219346841726 * k4y
+        + 27.59209969944671 * k5y
+        + 20.154067550477894 * k6y
+        + -43.48988418106996 * k7y
     )
     pu = u + h * (
-        np.float64(0.6241109587160757) * k0u
-        + np.float64(-3.3608926294469414) * k3u
-        + np.float64(-0.868219346841726) * k4u
-        + np.float64(27.59209969944671) * k5u
-        + np.float64(20.154067550477894) * k6u
-        + np.float64(-43.48988418106996) * k7u
+        0.6241109587160757 * k0u
+        + -3.3608926294469414 * k3u
+        + -0.868219346841726 * k4u
+        + 27.59209969944671 * k5u
+        + 20.154067550477894 * k6u
+        + -43.48988418106996 * k7u
     )
     pv = v + h * (
-        np.float64(0.6241109587160757) * k0v
-        + np.float64(-3.3608926294469414) * k3v
-        + np.float64(-0.868219346841726) * k4v
-        + np.float64(27.59209969944671) * k5v
-        + np.float64(20.154067550477894) * k6v
-        + np.float64(-43.48988418106996) * k7v
+        0.6241109587160757 * k0v
+        + -3.3608926294469414 * k3v
+        + -0.868219346841726 * k4v
+        + 27.59209969944671 * k5v
+        + 20.154067550477894 * k6v
+        + -43.48988418106996 * k7v
     )
     k8x = pu
     k8y = pv
     k8u, k8v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
-        np.float64(0.47766253643826434) * k0x
-        + np.float64(-2.4881146199716677) * k3x
-        + np.float64(-0.590290826836843) * k4x
-        + np.float64(21.230051448181193) * k5x
-        + np.float64(15.279233632882423) * k6x
-        + np.float64(-33.28821096898486) * k7x
-        + np.float64(-0.020331201708508627) * k8x
+        0.47766253643826434 * k0x
+        + -2.4881146199716677 * k3x
+        + -0.590290826836843 * k4x
+        + 21.230051448181193 * k5x
+        + 15.279233632882423 * k6x
+        + -33.28821096898486 * k7x
+        + -0.020331201708508627 * k8x
     )
     py = y + h * (
-        np.float64(0.47766253643826434) * k0y
-        + np.float64(-2.4881146199716677) * k3y
-        + np.float64(-0.590290826836843) * k4y
-        + np.float64(21.230051448181193) * k5y
-        + np.float64(15.279233632882423) * k6y
-        + np.float64(-33.28821096898486) * k7y
-        + np.float64(-0.020331201708508627) * k8y
+        0.47766253643826434 * k0y
+        + -2.4881146199716677 * k3y
+        + -0.590290826836843 * k4y
+        + 21.230051448181193 * k5y
+        + 15.279233632882423 * k6y
+        + -33.28821096898486 * k7y
+        + -0.020331201708508627 * k8y
     )
     pu = u + h * (
-        np.float64(0.47766253643826434) * k0u
-        + np.float64(-2.4881146199716677) * k3u
-        + np.float64(-0.590290826836843) * k4u
-        + np.float64(21.230051448181193) * k5u
-        + np.float64(15.279233632882423) * k6u
-        + np.float64(-33.28821096898486) * k7u
-        + np.float64(-0.020331201708508627) * k8u
+        0.47766253643826434 * k0u
+        + -2.4881146199716677 * k3u
+        + -0.590290826836843 * k4u
+        + 21.230051448181193 * k5u
+        + 15.279233632882423 * k6u
+        + -33.28821096898486 * k7u
+        + -0.020331201708508627 * k8u
     )
     pv = v + h * (
-        np.float64(0.47766253643826434) * k0v
-        + np.float64(-2.4881146199716677) * k3v
-        + np.float64(-0.590290826836843) * k4v
-        + np.float64(21.230051448181193) * k5v
-        + np.float64(15.279233632882423) * k6v
-        + np.float64(-33.28821096898486) * k7v
-        + np.float64(-0.020331201708508627) * k8v
+        0.47766253643826434 * k0v
+        + -2.4881146199716677 * k3v
+        + -0.590290826836843 * k4v
+        + 21.230051448181193 * k5v
+        + 15.279233632882423 * k6v
+        + -33.28821096898486 * k7v
+        + -0.020331201708508627 * k8v
     )
     k9x = pu
     k9y = pv
     k9u, k9v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
-        np.float64(-0.9371424300859873) * k0x
-        + np.float64(5.186372428844064) * k3x
-        + np.float64(1.0914373489967295) * k4x
-        + np.float64(-8.149787010746927) * k5x
-        + np.float64(-18.52006565999696) * k6x
-        + np.float64(22.739487099350505) * k7x
-        + np.float64(2.4936055526796523) * k8x
-        + np.float64(-3.0467644718982196) * k9x
+        -0.9371424300859873 * k0x
+        + 5.186372428844064 * k3x
+        + 1.0914373489967295 * k4x
+        + -8.149787010746927 * k5x
+        + -18.52006565999696 * k6x
+        + 22.739487099350505 * k7x
+        + 2.4936055526796523 * k8x
+        + -3.0467644718982196 * k9x
     )
     py = y + h * (
-        np.float64(-0.9371424300859873) * k0y
-        + np.float64(5.186372428844064) * k3y
-        + np.float64(1.0914373489967295) * k4y
-        + np.float64(-8.149787010746927) * k5y
-        + np.float64(-18.52006565999696) * k6y
-        + np.float64(22.739487099350505) * k7y
-        + np.float64(2.4936055526796523) * k8y
-        + np.float64(-3.0467644718982196) * k9y
+        -0.9371424300859873 * k0y
+        + 5.186372428844064 * k3y
+        + 1.0914373489967295 * k4y
+        + -8.149787010746927 * k5y
+        + -18.52006565999696 * k6y
+        + 22.739487099350505 * k7y
+        + 2.4936055526796523 * k8y
+        + -3.0467644718982196 * k9y
     )
     pu = u + h * (
-        np.float64(-0.9371424300859873) * k0u
-        + np.float64(5.186372428844064) * k3u
-        + np.float64(1.0914373489967295) * k4u
-        + np.float64(-8.149787010746927) * k5u
-        + np.float64(-18.52006565999696) * k6u
-        + np.float64(22.739487099350505) * k7u
-        + np.float64(2.4936055526796523) * k8u
-        + np.float64(-3.0467644718982196) * k9u
+        -0.9371424300859873 * k0u
+        + 5.186372428844064 * k3u
+        + 1.0914373489967295 * k4u
+        + -8.149787010746927 * k5u
+        + -18.52006565999696 * k6u
+        + 22.739487099350505 * k7u
+        + 2.4936055526796523 * k8u
+        + -3.0467644718982196 * k9u
     )
     pv = v + h * (
-        np.float64(-0.9371424300859873) * k0v
-        + np.float64(5.186372428844064) * k3v
-        + np.float64(1.0914373489967295) * k4v
-        + np.float64(-8.149787010746927) * k5v
-        + np.float64(-18.52006565999696) * k6v
-        + np.float64(22.739487099350505) * k7v
-        + np.float64(2.4936055526796523) * k8v
-        + np.float64(-3.0467644718982196) * k9v
+        -0.9371424300859873 * k0v
+        + 5.186372428844064 * k3v
+        + 1.0914373489967295 * k4v
+        + -8.149787010746927 * k5v
+        + -18.52006565999696 * k6v
+        + 22.739487099350505 * k7v
+        + 2.4936055526796523 * k8v
+        + -3.0467644718982196 * k9v
     )
     k10x = pu
     k10y = pv
     k10u, k10v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     px = x + h * (
-        np.float64(2.273310147516538) * k0x
-        + np.float64(-10.53449546673725) * k3x
-        + np.float64(-2.0008720582248625) * k4x
-        + np.float64(-17.9589318631188) * k5x
-        + np.float64(27.94888452941996) * k6x
-        + np.float64(-2.8589982771350235) * k7x
-        + np.float64(-8.87285693353063) * k8x
-        + np.float64(12.360567175794303) * k9x
-        + np.float64(0.6433927460157636) * k10x
+        2.273310147516538 * k0x
+        + -10.53449546673725 * k3x
+        + -2.0008720582248625 * k4x
+        + -17.9589318631188 * k5x
+        + 27.94888452941996 * k6x
+        + -2.8589982771350235 * k7x
+        + -8.87285693353063 * k8x
+        + 12.360567175794303 * k9x
+        + 0.6433927460157636 * k10x
     )
     py = y + h * (
-        np.float64(2.273310147516538) * k0y
-        + np.float64(-10.53449546673725) * k3y
-        + np.float64(-2.0008720582248625) * k4y
-        + np.float64(-17.9589318631188) * k5y
-        + np.float64(27.94888452941996) * k6y
-        + np.float64(-2.8589982771350235) * k7y
-        + np.float64(-8.87285693353063) * k8y
-        + np.float64(12.360567175794303) * k9y
-        + np.float64(0.6433927460157636) * k10y
+        2.273310147516538 * k0y
+        + -10.53449546673725 * k3y
+        + -2.0008720582248625 * k4y
+        + -17.9589318631188 * k5y
+        + 27.94888452941996 * k6y
+        + -2.8589982771350235 * k7y
+        + -8.87285693353063 * k8y
+        + 12.360567175794303 * k9y
+        + 0.6433927460157636 * k10y
     )
     pu = u + h * (
-        np.float64(2.273310147516538) * k0u
-        + np.float64(-10.53449546673725) * k3u
-        + np.float64(-2.0008720582248625) * k4u
-        + np.float64(-17.9589318631188) * k5u
-        + np.float64(27.94888452941996) * k6u
-        + np.float64(-2.8589982771350235) * k7u
-        + np.float64(-8.87285693353063) * k8u
-        + np.float64(12.360567175794303) * k9u
-        + np.float64(0.6433927460157636) * k10u
+        2.273310147516538 * k0u
+        + -10.53449546673725 * k3u
+        + -2.0008720582248625 * k4u
+        + -17.9589318631188 * k5u
+        + 27.94888452941996 * k6u
+        + -2.8589982771350235 * k7u
+        + -8.87285693353063 * k8u
+        + 12.360567175794303 * k9u
+        + 0.6433927460157636 * k10u
     )
     pv = v + h * (
-        np.float64(2.273310147516538) * k0v
-        + np.float64(-10.53449546673725) * k3v
-        + np.float64(-2.0008720582248625) * k4v
-        + np.float64(-17.9589318631188) * k5v
-        + np.float64(27.94888452941996) * k6v
-        + np.float64(-2.8589982771350235) * k7v
-        + np.float64(-8.87285693353063) * k8v
-        + np.float64(12.360567175794303) * k9v
-        + np.float64(0.6433927460157636) * k10v
+        2.273310147516538 * k0v
+        + -10.53449546673725 * k3v
+        + -2.0008720582248625 * k4v
+        + -17.9589318631188 * k5v
+        + 27.94888452941996 * k6v
+        + -2.8589982771350235 * k7v
+        + -8.87285693353063 * k8v
+        + 12.360567175794303 * k9v
+        + 0.6433927460157636 * k10v
     )
     k11x = pu
     k11y = pv
     k11u, k11v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
     nx = x + h * (
-        np.float64(0.054293734116568765) * k0x
-        + np.float64(4.450312892752409) * k5x
-        + np.float64(1.8915178993145003) * k6x
-        + np.float64(-5.801203960010585) * k7x
-        + np.float64(0.3111643669578199) * k8x
-        + np.float64(-0.1521609496625161) * k9x
-        + np.float64(0.20136540080403034) * k10x
-        + np.float64(0.04471061572777259) * k11x
+        0.054293734116568765 * k0x
+        + 4.450312892752409 * k5x
+        + 1.8915178993145003 * k6x
+        + -5.801203960010585 * k7x
+        + 0.3111643669578199 * k8x
+        + -0.1521609496625161 * k9x
+        + 0.20136540080403034 * k10x
+        + 0.04471061572777259 * k11x
     )
     ny = y + h * (
-        np.float64(0.054293734116568765) * k0y
-        + np.float64(4.450312892752409) * k5y
-        + np.float64(1.8915178993145003) * k6y
-        + np.float64(-5.801203960010585) * k7y
-        + np.float64(0.3111643669578199) * k8y
-        + np.float64(-0.1521609496625161) * k9y
-        + np.float64(0.20136540080403034) * k10y
-        + np.float64(0.04471061572777259) * k11y
+        0.054293734116568765 * k0y
+        + 4.450312892752409 * k5y
+        + 1.8915178993145003 * k6y
+        + -5.801203960010585 * k7y
+        + 0.3111643669578199 * k8y
+        + -0.1521609496625161 * k9y
+        + 0.20136540080403034 * k10y
+        + 0.04471061572777259 * k11y
     )
     nu = u + h * (
-        np.float64(0.054293734116568765) * k0u
-        + np.float64(4.450312892752409) * k5u
-        + np.float64(1.8915178993145003) * k6u
-        + np.float64(-5.801203960010585) * k7u
-        + np.float64(0.3111643669578199) * k8u
-        + np.float64(-0.1521609496625161) * k9u
-        + np.float64(0.20136540080403034) * k10u
-        + np.float64(0.04471061572777259) * k11u
+        0.054293734116568765 * k0u
+        + 4.450312892752409 * k5u
+        + 1.8915178993145003 * k6u
+        + -5.801203960010585 * k7u
+        + 0.3111643669578199 * k8u
+        + -0.1521609496625161 * k9u
+        + 0.20136540080403034 * k10u
+        + 0.04471061572777259 * k11u
     )
     nv = v + h * (
-        np.float64(0.054293734116568765) * k0v
-        + np.float64(4.450312892752409) * k5v
-        + np.float64(1.8915178993145003) * k6v
-        + np.float64(-5.801203960010585) * k7v
-        + np.float64(0.3111643669578199) * k8v
-        + np.float64(-0.1521609496625161) * k9v
-        + np.float64(0.20136540080403034) * k10v
-        + np.float64(0.04471061572777259) * k11v
+        0.054293734116568765 * k0v
+        + 4.450312892752409 * k5v
+        + 1.8915178993145003 * k6v
+        + -5.801203960010585 * k7v
+        + 0.3111643669578199 * k8v
+        + -0.1521609496625161 * k9v
+        + 0.20136540080403034 * k10v
+        + 0.04471061572777259 * k11v
     )
     k12u, k12v = _accel_scalar(nx, ny, ca, xa, ha, cb, xb, hb, l0)
     y_new[0] = nx
@@ -679,7 +663,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     K[12, 3] = k12v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _error_norm(s, y_new, h, K, rtol, atol):
     """scipy's DOP853 error norm of the last step (stages K, scale from s and y_new).
 
@@ -1021,7 +1005,7 @@ def integrate_phase(
             g_old[j] = g_new[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def log_event(ev_kind, ev_t, ev_state, ev_aux, n, kind, t, s, a0, a1):
     """Record event ``n`` (kind, time, state, two auxiliary values) if the log has room."""
     if n < ev_kind.shape[0]:
@@ -1034,7 +1018,9 @@ def log_event(ev_kind, ev_t, ev_state, ev_aux, n, kind, t, s, a0, a1):
     return n + 1
 
 
-@njit(cache=True)
+# n_rec starts as the constant 0 and is passed to integrate_phase: typed int64 from the
+# start, so that numba does not first compile integrate_phase for the literal 0
+@njit(cache=True, locals={"n_rec": types.int64})
 def step(
     state,
     x_foot,
@@ -1278,7 +1264,7 @@ def step(
         return INTEGRATION_FAILURE, n_ev, t, n_rec
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ltp_speed(x_rel, y, energy, l0):
     """Forward speed GR at an LTP (x̂_rel, ŷ) with energy Ê; NaN where the kinetic energy < 0.
 
@@ -1358,7 +1344,7 @@ def symmetric_residual_nb(y, energy, policy, angle, l0, rtol, atol, t_max, h_max
     empty3 = empty1.reshape((0, 7, 4))
     empty4 = empty1.reshape((0, 8))
     status, n_ev, _, _ = step(
-        s, 0.0, 0.0, 0.0, policy, angle, l0, False, MODE_RESIDUAL, rtol, atol, t_max,
+        s, 0.0, 0.0, 0.0, policy, angle, l0, NO_FLIGHT, MODE_RESIDUAL, rtol, atol, t_max,
         h_max, max_steps, end, ev_kind, ev_t, ev_state, ev_aux, empty1, empty1, empty2, empty3, empty4,
     )  # fmt: skip
     if status != OK:
@@ -1367,13 +1353,13 @@ def symmetric_residual_nb(y, energy, policy, angle, l0, rtol, atol, t_max, h_max
     return OK, end[3], rising
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve2(a, b, c, d, r0, r1):
     det = a * d - b * c
     return (d * r0 - b * r1) / det, (-c * r0 + a * r1) / det
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, atol, t_max, h_max, max_steps, J, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Linearized Poincaré map DP at (x̂_rel, ŷ) by finite differences into J (2, 2).
 
@@ -1385,17 +1371,17 @@ def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, a
     out_m = np.empty(2)
     base = np.empty(2)
     if not central:
-        st, _ = poincare_map_nb(x_rel, y, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, base, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(x_rel, y, energy, policy, angle, l0, FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, base, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st
     for col in range(2):
         dxp = step_size if col == 0 else 0.0
         dyp = step_size if col == 1 else 0.0
-        st, _ = poincare_map_nb(x_rel + dxp, y + dyp, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, out_p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(x_rel + dxp, y + dyp, energy, policy, angle, l0, FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, out_p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st
         if central:
-            st, _ = poincare_map_nb(x_rel - dxp, y - dyp, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, out_m, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+            st, _ = poincare_map_nb(x_rel - dxp, y - dyp, energy, policy, angle, l0, FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, out_m, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
             if st != OK:
                 return st
             J[0, col] = (out_p[0] - out_m[0]) / (2.0 * step_size)
@@ -1432,7 +1418,7 @@ def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol,
     for it in range(max_iter + 1):
         out[0] = sx
         out[1] = sy
-        st, _ = poincare_map_nb(sx, sy, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(sx, sy, energy, policy, angle, l0, FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st, it, closure
         f0 = p[0] - sx
@@ -1442,10 +1428,10 @@ def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol,
             return OK, it, closure
         if it == max_iter:
             break
-        st, _ = poincare_map_nb(sx + fd_step, sy, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, px, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(sx + fd_step, sy, energy, policy, angle, l0, FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, px, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st, it, closure
-        st, _ = poincare_map_nb(sx, sy + fd_step, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, py, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = poincare_map_nb(sx, sy + fd_step, energy, policy, angle, l0, FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, py, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != OK:
             return st, it, closure
         a = (px[0] - p[0]) / fd_step - 1.0

@@ -100,7 +100,7 @@ def paper_search_linearised(k_hat, angle, energy, policy, iopt, fopt, sols, firs
             # already accepted, and `first` is set: the checks below could change nothing
             continue
         st, n_ev = fast.poincare_map_nb(
-            xs, ys, energy, policy, angle, k_hat, True, fopt[FO_RTOL], fopt[FO_ATOL],
+            xs, ys, energy, policy, angle, k_hat, fast.FLIGHT_ALLOWED, fopt[FO_RTOL], fopt[FO_ATOL],
             fopt[FO_TMAX], fopt[FO_HMAX], iopt[IO_MAXSTEPS], pmap, ev_kind, ev_t, ev_state, ev_aux,
         )  # fmt: skip
         if st != fast.OK or n_ev != 3:

@@ -209,7 +209,7 @@ def option_vectors(*, search, maps, solver, policy_code, energy_mode, newton_all
 ) = range(15)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def energy_for(y, k_hat, third, energy_mode):
     """Energy of the LTP (0, ŷ): Ê itself (mode 0) or ŷ + GR²/2 + (k̂ − ŷ)²/2 at GR = ``third`` (mode 1)."""
     if energy_mode == ENERGY_MODE_ENERGY:
@@ -218,7 +218,7 @@ def energy_for(y, k_hat, third, energy_mode):
     return y + 0.5 * third * third + 0.5 * psi * psi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def admissible_interval(k_hat, angle, third, policy, energy_mode):
     """Open interval (ŷ_low, ŷ_high) of LTP heights worth searching, and a status code.
 
@@ -252,7 +252,7 @@ def admissible_interval(k_hat, angle, third, policy, energy_mode):
     return ST_OK, low, high
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def classify_code(l1r, l1i, l2r, l2i):
     """Stability code of a 2-D map fixed point (same rule as ``bslip.classify_stability``)."""
     m1 = math.hypot(l1r, l1i)
@@ -266,7 +266,7 @@ def classify_code(l1r, l1i, l2r, l2i):
     return STAB_SADDLE
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def eigen2(J):
     """Eigenvalues (l1r, l1i, l2r, l2i) of a real 2×2 matrix, as ``bslip.eigenvalues_2x2``."""
     tr = J[0, 0] + J[1, 1]

@@ -71,7 +71,7 @@ from pipeline.bslip.search_common import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _residual(y, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux):
     energy = energy_for(y, k_hat, third, iopt[IO_EMODE])
     st, r, rising = fast.symmetric_residual_nb(
@@ -81,7 +81,7 @@ def _residual(y, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_stat
     return st, r, rising
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _polish(a, fa, b, fb, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Illinois method on a bracket [a, b] of r with fa·fb < 0; returns (root, |r| there, evals, ok).
 
@@ -123,14 +123,14 @@ def _polish(a, fa, b, fb, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t
     return c, abs(fc), evals, True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _valid(st, rising):
     # r(y) is continuous wherever the sequence LTP -> TD -> midpoint holds, whether the CoM
     # rises at TD or not; rising is required of the verified roots only
     return st == fast.OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _edge(y_valid, r_valid, y_invalid, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Bisect between a valid and an invalid sample; return (ŷ, r) of the valid point nearest the edge."""
     yv = y_valid
@@ -162,7 +162,7 @@ def verify_root(y, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_st
     energy = energy_for(y, k_hat, third, iopt[IO_EMODE])
     out = np.empty(2)
     st, n_ev = fast.poincare_map_nb(
-        0.0, y, energy, policy, angle, k_hat, True, fopt[FO_RTOL], fopt[FO_ATOL], fopt[FO_TMAX], fopt[FO_HMAX],
+        0.0, y, energy, policy, angle, k_hat, fast.FLIGHT_ALLOWED, fopt[FO_RTOL], fopt[FO_ATOL], fopt[FO_TMAX], fopt[FO_HMAX],
         iopt[IO_MAXSTEPS], out, ev_kind, ev_t, ev_state, ev_aux,
     )  # fmt: skip
     # a touch-down while the CoM falls disqualifies the orbit whatever follows (such
@@ -201,7 +201,7 @@ def verify_root(y, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_st
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fold(ya, ra, yb, rb, yc, rc, k_hat, angle, third, policy, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Look for a pair of close roots where |r| has a local minimum at sample b (a < b < c).
 
@@ -399,8 +399,15 @@ def exhaustive_roots(k_hat, angle, third, policy, iopt, fopt, low, high, roots, 
         if n_roots < roots.shape[0]:
             roots[n_roots] = y
         n_roots += 1
+    # ascending; an insertion sort of at most len(roots) values (np.sort costs seconds to compile)
     stored = min(n_roots, roots.shape[0])
-    roots[:stored] = np.sort(roots[:stored])
+    for i in range(1, stored):
+        value = roots[i]
+        j = i - 1
+        while j >= 0 and roots[j] > value:
+            roots[j + 1] = roots[j]
+            j -= 1
+        roots[j + 1] = value
     if n_roots > 0:
         return n_roots, ST_OK, evals, n_rejected + n_closure
     if n_rejected > 0:

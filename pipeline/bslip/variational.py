@@ -193,7 +193,7 @@ def _integrate_to(w, t0, t1, ca, xa, sa0, sa1, cb, xb, sb0, sb1, l0, tol, h_max,
     return steps
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _saltation(S, grad, f_minus, f_plus, DR):
     """S ← [DR + (f⁺ − DR f⁻) ∇gᵀ / (∇g · f⁻)] S on the 8-D extended state; False if grazing."""
     den = 0.0
@@ -243,7 +243,7 @@ def _accel(x, y, ca, xa, cb, xb, l0):
     return ax, ay
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _angle_terms(x, y, xf):
     """Stance-leg angle α = π − atan2(y, x − x_F) and its partials (∂/∂x, ∂/∂y; ∂/∂x_F = −∂/∂x)."""
     dx = x - xf
@@ -273,7 +273,7 @@ def section_jacobian_nb(x_rel, y, energy, policy, angle, l0, rtol, atol, t_max, 
     return propagate_nb(x_rel, y, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, tol, S, J, S_end, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def propagate_nb(x_rel, y, energy, policy, angle, l0, rtol, atol, t_max, h_max, max_steps, tol, S, J, S_end, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Carry two sensitivity directions ``S`` (8, 2) of the start LTP through one step.
 
@@ -286,7 +286,7 @@ def propagate_nb(x_rel, y, energy, policy, angle, l0, rtol, atol, t_max, h_max, 
     for i in range(2):
         for j in range(2):
             J[i, j] = math.nan
-    st, n_ev = fast.poincare_map_nb(x_rel, y, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+    st, n_ev = fast.poincare_map_nb(x_rel, y, energy, policy, angle, l0, fast.FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
     if st != fast.OK:
         return st, n_ev
     n_ev = min(n_ev, ev_kind.shape[0])
@@ -509,7 +509,7 @@ def newton_exact_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, rtol, at
     for it in range(max_iter + 1):
         out[0] = sx
         out[1] = sy
-        st, _ = fast.poincare_map_nb(sx, sy, energy, policy, angle, l0, True, rtol, atol, t_max, h_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+        st, _ = fast.poincare_map_nb(sx, sy, energy, policy, angle, l0, fast.FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, p, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
         if st != fast.OK:
             return st, it, closure
         f0 = p[0] - sx

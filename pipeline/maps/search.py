@@ -109,7 +109,7 @@ I_STATUS, I_EXH_STATUS, I_PAPER_STATUS, I_STAB, I_ASTAB, I_PSTAB, I_ASTATUS = ra
 I_NFP, I_NNEWTON, I_SEED, I_NEVAL, I_NREJ, I_FEXH, I_FPAPER, I_ASYM, I_EXTRA = range(7, 16)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     search = iopt[IO_SEARCH]
     emode = iopt[IO_EMODE]
@@ -226,12 +226,13 @@ def _evaluate_point(k_hat, angle, third, policy, iopt, fopt, fl, it, ev_kind, ev
             # the same orbit under the fixed-angle-of-attack policy with α0 = its TD angle
             out = np.empty(2)
             st, _ = fast.poincare_map_nb(
-                x_star, y_star, energy, 1, theta, k_hat, True, fopt[FO_RTOL], fopt[FO_ATOL],
+                x_star, y_star, energy, fast.POLICY_ATTACK, theta, k_hat, fast.FLIGHT_ALLOWED,
+                fopt[FO_RTOL], fopt[FO_ATOL],
                 fopt[FO_TMAX], fopt[FO_HMAX], iopt[IO_MAXSTEPS], out, ev_kind, ev_t, ev_state, ev_aux,
             )  # fmt: skip
             if st == fast.OK:
                 fl[F_ACLOSURE] = max(abs(out[0] - x_star), abs(out[1] - y_star))
-                lin = linearise(x_star, y_star, energy, 1, theta, k_hat, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+                lin = linearise(x_star, y_star, energy, fast.POLICY_ATTACK, theta, k_hat, iopt, fopt, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
                 it[I_ASTATUS] = ST_OK if lin[0] == fast.OK else ST_SAMPLE_FAILURE + lin[0]
                 fl[F_AL1R], fl[F_AL1I], fl[F_AL2R], fl[F_AL2I], fl[F_AABS] = (
                     lin[1],
