@@ -48,6 +48,17 @@ Reference counting
     per-step helpers (:func:`_accel_scalar`, :func:`_event_values_scalar`) take scalars,
     and their array wrappers are straight-line (the map's time fell by about a third).
 
+Compile time
+    A fresh installation compiles these kernels at its first solve, so they are written
+    to compile once each and briefly: a constant that compiled code passes to another
+    kernel is a numpy scalar (:data:`MODE_MAP`, :data:`FLIGHT_ALLOWED`, ...; numba types a
+    Python ``int`` or ``bool`` constant as a literal and compiles the callee once more per
+    literal value), and so is a counter that starts at a constant (``locals``); small
+    helpers and helpers with a single caller are ``inline="always"`` (every compiled
+    function costs its own compile and a machine-code generation of everything it calls);
+    :func:`_rk_step` calls :func:`_accel_scalar` rather than inlining it thirteen times
+    (LLVM inlines it: the same code, half the compile).
+
 Step recording (for :func:`pipeline.bslip.simulate.simulate`)
     If ``rec_t0`` has length > 0, every accepted integrator step up to the last event is
     stored: start time ``rec_t0``, size ``rec_h``, start state ``rec_y0`` (n, 4),
@@ -101,7 +112,8 @@ PHASE_SINGLE = np.int64(1)
 PHASE_DOUBLE = np.int64(2)
 
 MODE_MAP = np.int64(0)  # stop at the next single-support LTP
-MODE_RESIDUAL = np.int64(1)  # stop where the CoM passes the midpoint between the feet in double support
+# stop where the CoM passes the midpoint between the feet in double support
+MODE_RESIDUAL = np.int64(1)
 
 POLICY_APERTURE = np.int64(0)
 POLICY_ATTACK = np.int64(1)
@@ -139,7 +151,7 @@ def rhs(s, cfg, out):
 
 @njit(cache=True)
 def _accel_scalar(x, y, ca, xa, ha, cb, xb, hb, l0):
-    """(x'', y'') of eqs. (3)–(4) with the contacts as scalars (inlined into the stages).
+    """(x'', y'') of eqs. (3)–(4) with the contacts as scalars (LLVM inlines it into the stages).
 
     Scalars only: an array argument of an inlined function costs an atomic reference
     count increment and decrement per call (with the contacts as an array, 12 per step
