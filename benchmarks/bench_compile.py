@@ -16,7 +16,7 @@ Each cold process is followed by a *warm* one on the same cache folder (loading 
 kernels from disk, what every later command pays). With ``--speed`` the warm process also
 times the compiled search on the 24³ map's points (a slice of them, the searches each map
 chunk runs) and one Poincaré map, so that a compile-time change can be checked for its run
-time in the same run. Wall and CPU seconds (user + system of the process: less sensitive than
+time in the same run (CPU time of the process, fastest of a few repeats). Wall and CPU seconds (user + system of the process: less sensitive than
 wall time to other processes on a shared machine) are printed as medians over ``--repeats``,
 with the 1-minute load average before each run.
 
@@ -71,18 +71,19 @@ if speed:
 
     points = make_grid(k_hat=(2, 10), angle_deg=(45, 80), energy_hat=(1.5, 15), counts=24).points()
     points = points[::23]  # 601 of 13 824 points, spread over the grid
+    # CPU time of this process: the machine's other processes slow wall time at random
     search = []
     for _ in range(3):
-        t = time.perf_counter()
+        t = time.process_time()
         search_points(points, policy="aperture", options={"maps": {"search": "both"}})
-        search.append(time.perf_counter() - t)
+        search.append(time.process_time() - t)
     y_star = 4.020911871702355
     maps = []
     for _ in range(5):
-        t = time.perf_counter()
+        t = time.process_time()
         for _ in range(2000):
             map_raw(0.0, y_star, energy_hat=10.0, k_hat=5.3, policy_code=0, angle=math.radians(65.0))
-        maps.append((time.perf_counter() - t) / 2000)
+        maps.append((time.process_time() - t) / 2000)
     result["search_ms_per_point"] = 1e3 * min(search) / len(points)
     result["map_us"] = 1e6 * min(maps)
 print(json.dumps(result))

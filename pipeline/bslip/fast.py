@@ -55,7 +55,9 @@ Compile time
     Python ``int`` or ``bool`` constant as a literal and compiles the callee once more per
     literal value), and so is a counter that starts at a constant (``locals``); small
     helpers and helpers with a single caller are ``inline="always"`` (every compiled
-    function costs its own compile and a machine-code generation of everything it calls);
+    function costs its own compile and a machine-code generation of everything it calls),
+    except the array wrappers of the per-step loop (:func:`rhs`, :func:`_event_values`,
+    :func:`_error_norm`), which stay straight-line functions of their own;
     :func:`_rk_step` calls :func:`_accel_scalar` rather than inlining it thirteen times
     (LLVM inlines it: the same code, half the compile).
 
@@ -135,7 +137,7 @@ PHASE_TIME_EXHAUSTED = -1
 PHASE_FAILED = -2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rhs(s, cfg, out):
     """Right-hand side of eqs. (3)–(4) for state ``s`` = (x, y, x', y') and contacts ``cfg``.
 
@@ -235,7 +237,7 @@ def _event_values_scalar(t, x, y, u, v, phase, ca, xa, ha, cb, xb, hb, l0, polic
     return g_td, g_rest_a, g_rest_b, g_ltp, g_ground, g_reverse, g_mid
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _event_values(
     t, s, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to, mode, g
 ):
@@ -675,7 +677,7 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     K[12, 3] = k12v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _error_norm(s, y_new, h, K, rtol, atol):
     """scipy's DOP853 error norm of the last step (stages K, scale from s and y_new).
 
