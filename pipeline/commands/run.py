@@ -19,7 +19,7 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--curves FILE``, ``--no-check-figures``, ``--fits``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
+    """``TRIALS``, ``--out RESULTS``, ``--map FILE``, ``--curves FILE``, ``--no-check-figures``, ``--fits``, ``--no-background-solver``, ``--lab FILE``, ``--force``, ``--quiet`` and the execution options."""
     parser.add_argument(
         "trials", metavar="TRIALS", help="a trial folder or a folder of trial folders"
     )
@@ -47,6 +47,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(about 0.6 s of CPU per accepted trial, five times the processing)",
     )
     add_execution_arguments(parser)
+    parser.add_argument(
+        "--no-background-solver",
+        action="store_true",
+        help="compile or load the overlay's solver and compute the overlay in this process, after "
+        "the statistics, instead of in a process of its own started with the trials (the same "
+        "results, later)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
         "--force",
@@ -98,6 +105,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         overwrite=args.force,
         on_stage=stages.begin,
         uncertainty_draws=args.uncertainty,
+        background_solver=not args.no_background_solver,
         **execution,
     )
     stages.end()

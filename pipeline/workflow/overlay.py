@@ -486,6 +486,55 @@ def solver_slice(
     return map_slice_at_gr(gr, k_hat=k_axis, phi0_deg=phi_axis)
 
 
+def overlay_layers(
+    trial_table: pd.DataFrame,
+    *,
+    map_path: str | os.PathLike | None = None,
+    uncertainty: tuple[pd.DataFrame, dict] | None = None,
+) -> tuple[pd.DataFrame, list[OverlayPanel]]:
+    """Everything of the overlay that the solver computes: the birds' points and the panels.
+
+    :func:`overlay_points` (with :func:`with_uncertainty` when there are Monte Carlo draws)
+    and :func:`overlay_panels` on either the saved map's slices
+    (:func:`map_slice_from_saved`) or slices computed here (:func:`solver_slice` on
+    :func:`solver_slice_axes`). :func:`overlay_figure` draws the result. ``groundrun run``
+    runs this in a process of its own while it computes the statistics
+    (:mod:`pipeline.workflow.solver_process`).
+
+    Parameters
+    ----------
+    trial_table : DataFrame
+        One row per trial (:func:`pipeline.workflow.stats.trial_level_table`).
+    map_path : path-like, optional
+        A saved fixed-aperture map for the backgrounds.
+    uncertainty : (DataFrame, dict), optional
+        The trials table with the interval columns and each trial's draws.
+
+    Returns
+    -------
+    points : DataFrame
+        :func:`overlay_points`' table (``overlay.csv``).
+    panels : list of OverlayPanel
+    """
+    points = overlay_points(trial_table)
+    if uncertainty is not None and uncertainty[1]:
+        points = with_uncertainty(points, *uncertainty)
+    if map_path is not None:
+        dataset = load_scan(map_path)
+        dataset.attrs["source_path"] = str(map_path)
+
+        def slice_at_gr(gr, band_points):
+            return map_slice_from_saved(dataset, gr)
+
+    else:
+        k_axis, phi_axis = solver_slice_axes(trial_table)
+
+        def slice_at_gr(gr, band_points):
+            return solver_slice(gr, band_points, k_hat=k_axis, phi0_deg=phi_axis)
+
+    return points, overlay_panels(points, slice_at_gr)
+
+
 def _animal_markers(points: pd.DataFrame) -> dict[str, str]:
     animals = sorted(points["animal_id"].astype(str).unique())
     return {a: ANIMAL_MARKERS[i % len(ANIMAL_MARKERS)] for i, a in enumerate(animals)}

@@ -42,12 +42,12 @@ from pipeline.errors import DataError
 from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
 from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
-from pipeline.scan import load_scan
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
 from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
 from pipeline.workflow.rerun import compare_and_clean, output_hashes, read_previous_run
+from pipeline.workflow.solver_process import SolverProcess
 
 
 @dataclass
@@ -138,6 +138,7 @@ def run_batch(
     lab: str | os.PathLike | None = None,
     uncertainty_draws: int = 0,
     fits: bool = False,
+    background_solver: bool = True,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -178,6 +179,11 @@ def run_batch(
         periodic domain on the overlay. 0: none.
     fits : bool
         Fit the BSLIP family to each stance (``--fits``; about 0.6 s of CPU per accepted trial).
+    background_solver : bool
+        Compile or load the overlay's solver in a process of its own from the start, and
+        compute the overlay there while this process computes the statistics
+        (:mod:`pipeline.workflow.solver_process`; the results are the same). False: this
+        process does it all, after the statistics (``--no-background-solver``).
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -191,10 +197,60 @@ def run_batch(
     if map_path is not None:
         overlay.check_overlay_map(map_path)
     curves = None if curves_path is None else overlay_curves(curves_path)
+    solver = _start_solver(progress) if background_solver else None
+    try:
+        return _run(
+            root, out, trial_dirs, settings, stage, started=started, previous=previous,
+            solver=solver, map_path=map_path, curves_path=curves_path, curves=curves,
+            check_figures=check_figures, backend=backend, workers=workers, scheduler=scheduler,
+            progress=progress, lab=lab, uncertainty_draws=uncertainty_draws, fits=fits,
+        )  # fmt: skip
+    finally:
+        if solver is not None:
+            solver.close()
+
+
+def _start_solver(progress: bool) -> SolverProcess:
+    # the kernels compile (first run after installing) or load while the trials run
+    compiling = not search_is_compiled()
+    if progress and compiling:
+        print("compiling the solver in the background while the trials run (first run after installing only; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
+
+    def note(line: str) -> None:
+        if progress:
+            print(f"  solver: {line}", file=sys.stderr, flush=True)
+
+    return SolverProcess(on_note=note, kernel_notes=compiling)
+
+
+def _run(
+    root: Path,
+    out: Path,
+    trial_dirs: list[Path],
+    settings,
+    stage: Callable[[str], None],
+    *,
+    started: str,
+    previous,
+    solver: SolverProcess | None,
+    map_path,
+    curves_path,
+    curves,
+    check_figures: bool,
+    backend: str,
+    workers: int | None,
+    scheduler: str | None,
+    progress: bool,
+    lab,
+    uncertainty_draws: int,
+    fits: bool,
+) -> RunResult:
     processed = process_trials(
         trial_dirs,
         settings=settings,
-        backend=backend,
+        backend=batch_backend(
+            backend, workers, len(trial_dirs), heavy=bool(fits or uncertainty_draws)
+        ),
         workers=workers,
         scheduler=scheduler,
         progress=progress,
@@ -214,32 +270,53 @@ def run_batch(
     overlay_table = None
     if len(processed.trials):
         pairs = tuple(tuple(p) for p in settings["stats"]["regressions"])
+        accepted_only = bool(settings["stats"]["accepted_only"])
+        uncertainty = (processed.trials, processed.uncertainty_draws)
+        trial_table = stats.trial_level_table(
+            processed.steps, processed.trials, accepted_only=accepted_only
+        )
+        in_background = solver is not None and not trial_table.empty
+        if in_background:
+            # the overlay is computed in the solver process while the statistics are here
+            solver.submit(
+                overlay.overlay_layers, trial_table, map_path=map_path, uncertainty=uncertainty
+            )
+        elif solver is not None:
+            solver.close()  # no accepted trial: nothing to overlay
         stage("statistics (Table 1, Table 2, mixed models)")
         statistics = stats.compute_statistics(
             processed.steps,
             processed.trials,
             pairs=pairs,
-            accepted_only=bool(settings["stats"]["accepted_only"]),
+            accepted_only=accepted_only,
             options=stats.statistics_options(settings),
         )
         written += stats.write_statistics(statistics, out / "stats")
+        if in_background:
+            # drawn while the solver process finishes the overlay
+            written += _figures_stage(processed, out, settings, stage, check_figures=check_figures)
         stage(
             "overlay on the periodic-solution map"
             + (f" of {map_path}" if map_path else " (computing a slice per GR band of the birds)")
         )
         overlay_table, overlay_files = _overlay(
-            statistics.trial_table,
+            trial_table,
             out,
             map_path=map_path,
             progress=progress,
             curves=curves,
-            uncertainty=(processed.trials, processed.uncertainty_draws),
+            uncertainty=uncertainty,
+            solver=solver if in_background else None,
         )
         written += overlay_files
-    stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
-    written += _figures(
-        processed, out, gravity_m_s2=settings["com"]["gravity_m_s2"], check_figures=check_figures
-    )
+        if in_background:
+            solver.close()  # its memory is free for the report
+        else:
+            written += _figures_stage(processed, out, settings, stage, check_figures=check_figures)
+    else:
+        if solver is not None:
+            solver.close()
+        written += _figures_stage(processed, out, settings, stage, check_figures=check_figures)
 
     options = {
         "map": str(map_path) if map_path else None,
@@ -306,28 +383,18 @@ def _overlay(
     progress: bool = False,
     curves=None,
     uncertainty=None,
+    solver: SolverProcess | None = None,
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
-    if progress and not search_is_compiled():
-        print("compiling the solver (first run only; a minute or more; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
-    points = overlay.overlay_points(trial_table)
-    if uncertainty is not None and uncertainty[1]:
-        points = overlay.with_uncertainty(points, *uncertainty)
-    if map_path is not None:
-        dataset = load_scan(map_path)
-        dataset.attrs["source_path"] = str(map_path)
-
-        def slice_at_gr(gr, band_points):
-            return overlay.map_slice_from_saved(dataset, gr)
-
+    if solver is not None:
+        points, panels = solver.result()
     else:
-        k_axis, phi_axis = overlay.solver_slice_axes(trial_table)
-
-        def slice_at_gr(gr, band_points):
-            return overlay.solver_slice(gr, band_points, k_hat=k_axis, phi0_deg=phi_axis)
-
-    panels = overlay.overlay_panels(points, slice_at_gr)
+        if progress and not search_is_compiled():
+            print("compiling the solver (first run only; a minute or more; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
+        points, panels = overlay.overlay_layers(
+            trial_table, map_path=map_path, uncertainty=uncertainty
+        )
     files = [write_csv_atomic(out / "overlay.csv", points)]
     figure = out / "figures" / "overlay.png"
     overlay.overlay_figure(panels, points, figure, curves=curves)
@@ -335,15 +402,43 @@ def _overlay(
     return points, files
 
 
-def _figures(
-    processed: ProcessResult, out: Path, *, gravity_m_s2: float, check_figures: bool
+def _figures_stage(
+    processed: ProcessResult, out: Path, settings, stage, *, check_figures: bool
 ) -> list[Path]:
+    stage("figures" + (" (and one check figure per trial)" if check_figures else ""))
     return figures.write_figures(
         processed,
         out / "figures",
-        gravity_m_s2=float(gravity_m_s2),
+        gravity_m_s2=float(settings["com"]["gravity_m_s2"]),
         check_figures=check_figures,
     )
+
+
+#: Most trials that the default local pool leaves to this process: each of its workers first
+#: imports the pipeline (about 3 s of CPU on a 2-core machine, more than processing six
+#: trials takes), and a first run's solver process is compiling on the other core meanwhile.
+SERIAL_TRIALS_AT_MOST = 8
+
+
+def batch_backend(backend: str, workers: int | None, n_trials: int, *, heavy: bool) -> str:
+    """The backend the trials run on: ``backend``, or ``"serial"`` where a pool is not worth starting.
+
+    The default local pool (``"pool"`` without a size) gives way to this process for a
+    batch of at most :data:`SERIAL_TRIALS_AT_MOST` trials without Monte Carlo draws or
+    stance fits (``heavy``, each several times a trial's processing); a pool of a
+    requested size (``--processes N``) and Dask are always used. The results do not
+    depend on the backend.
+
+    Examples
+    --------
+    >>> batch_backend("pool", None, 6, heavy=False), batch_backend("pool", None, 125, heavy=False)
+    ('serial', 'pool')
+    >>> batch_backend("pool", 2, 6, heavy=False), batch_backend("pool", None, 6, heavy=True)
+    ('pool', 'pool')
+    """
+    if backend == "pool" and workers is None and not heavy and n_trials <= SERIAL_TRIALS_AT_MOST:
+        return "serial"
+    return backend
 
 
 def summary_line(processed: ProcessResult) -> str:
