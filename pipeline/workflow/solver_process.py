@@ -31,15 +31,16 @@ from pipeline.scan.lifeline import exit_with_parent
 HEARTBEAT_SECONDS = 15.0
 
 
-def _serve(tasks, replies, parent_pid: int) -> None:
+def _serve(tasks, replies, parent_pid: int, prepare) -> None:
     """The solver process: get the kernels ready, then run each task until told to stop."""
     exit_with_parent(parent_pid)
-    # numba loads (and compiles) here, in the solver process only
-    from pipeline.maps.warmup import warm_up
+    if prepare is None:
+        # numba loads (and compiles) here, in the solver process only
+        from pipeline.maps.warmup import warm_up as prepare
 
     began = time.perf_counter()
     try:
-        warm_up(lambda line: replies.put(("note", line)))
+        prepare(lambda line: replies.put(("note", line)))
     except Exception as exc:  # the main process runs the overlay itself and meets the error there
         replies.put(("unavailable", f"{type(exc).__name__}: {exc}"))
         return
@@ -68,6 +69,9 @@ class SolverProcess:
         every :data:`HEARTBEAT_SECONDS`, and why a task is computed here after all.
     kernel_notes : bool
         Pass on the kernel groups' progress (worth reading when they compile, not when they load).
+    prepare : callable, optional
+        What the solver process does first, called with a function that reports a line of
+        progress (picklable; default :func:`pipeline.maps.warmup.warm_up`).
 
     Examples
     --------
@@ -77,7 +81,13 @@ class SolverProcess:
     >>> solver.close()  # doctest: +SKIP
     """
 
-    def __init__(self, *, on_note: Callable[[str], None] | None = None, kernel_notes: bool = True):
+    def __init__(
+        self,
+        *,
+        on_note: Callable[[str], None] | None = None,
+        kernel_notes: bool = True,
+        prepare: Callable[[Callable[[str], None]], Any] | None = None,
+    ):
         # forkserver, as the trials' pool: no fork of a process that may run threads
         context = multiprocessing.get_context("forkserver")
         self._tasks = context.Queue()
@@ -90,7 +100,7 @@ class SolverProcess:
         self._closed = False
         self._process = context.Process(
             target=_serve,
-            args=(self._tasks, self._replies, os.getpid()),
+            args=(self._tasks, self._replies, os.getpid(), prepare),
             name="groundrun-solver",
             daemon=True,
         )

@@ -165,3 +165,28 @@ def test_manifest_matches_its_schema(batch):
         schema_problems(json.loads((out / "manifest.json").read_text()), "manifest.schema.json")
         == []
     )
+
+
+@pytest.mark.slow
+def test_the_overlay_computed_in_this_process_equals_the_solver_process_one(batch, tmp_path):
+    root, out, result, _ = batch
+    assert result.overlay is not None and len(result.overlay)
+    alone = tmp_path / "alone"
+    run_batch(
+        root, alone, settings=load_settings(), backend="serial", progress=False,
+        background_solver=False,
+    )  # fmt: skip
+    stamped = {"manifest.json", "report.html"}  # they hold the run's time
+    in_background = {k: v for k, v in _snapshot(out).items() if k not in stamped}
+    assert in_background == {k: v for k, v in _snapshot(alone).items() if k not in stamped}
+    assert "overlay.csv" in in_background and "figures/overlay.png" in in_background
+
+
+def test_small_default_batches_run_in_this_process_and_requested_pools_always_run():
+    from pipeline.workflow.run import SERIAL_TRIALS_AT_MOST, batch_backend
+
+    assert batch_backend("pool", None, SERIAL_TRIALS_AT_MOST, heavy=False) == "serial"
+    assert batch_backend("pool", None, SERIAL_TRIALS_AT_MOST + 1, heavy=False) == "pool"
+    assert batch_backend("pool", 2, 1, heavy=False) == "pool"
+    assert batch_backend("pool", None, 2, heavy=True) == "pool"
+    assert batch_backend("dask", None, 2, heavy=False) == "dask"
