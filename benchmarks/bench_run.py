@@ -110,7 +110,8 @@ def main() -> None:
     variants = args.variant or ["default"]
     groundrun = [sys.executable, "-m", "pipeline"]
     print(
-        f"processor: {processor_name()}; {os.cpu_count()} cores; python {platform.python_version()}"
+        f"processor: {processor_name()}; {os.cpu_count()} cores; python {platform.python_version()}",
+        flush=True,
     )
     temperatures = (
         ("warm",) if args.warm_only else ("cold",) if args.cold_only else ("cold", "warm")
@@ -167,9 +168,13 @@ def main() -> None:
                     *VARIANTS[variant], *([] if figures else ["--no-check-figures"]),
                 ]  # fmt: skip
                 times.append(timed(command, env))
+                wall, load = times[-1]
+                label = "with check figures" if figures else "no check figures"
+                print(f"  run {repeat + 1}: checkout {index} {temperature} {variant} {label}: "
+                      f"{wall:.1f} s (1-min load {load:.1f})", flush=True)  # fmt: skip
         print(f"groundrun run on {n_trials} trials, median over {args.repeats} run(s):")
         for index, root in enumerate(roots):
-            print(f"  checkout {root}:")
+            print(f"  checkout {index}: {root}")
             for (i, variant, temperature, figures), times in cases.items():
                 if i != index:
                     continue
