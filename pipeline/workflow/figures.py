@@ -19,8 +19,8 @@ only, so they show exactly what the numbers were computed from.
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,16 +94,17 @@ def unwrapped_degrees(angles_deg) -> np.ndarray:
 
 @dataclass
 class Panel:
-    """One panel of a check figure: the axes drawn on, its twins, and its own legend area.
+    """One panel of a check figure: the axes drawn on, its twins, and its legend below it.
 
     Layers draw on ``ax`` (or on a twin made with :meth:`twinx`) and give every line
-    a label; :meth:`legend` lists the labelled artists of the axes and its twins in
-    ``legend_ax``, a strip of the figure below the panel, so no legend covers data.
+    a label; :meth:`legend` lists the labelled artists of the axes and its twins in a
+    strip of the figure below the panel (placed by :func:`arrange_check_figure`), so no
+    legend covers data.
     """
 
     ax: Any
-    legend_ax: Any
     twins: list = field(default_factory=list)
+    ncol: int = 2
 
     def twinx(self):
         """A second y axis sharing ``ax``'s x axis, whose labelled lines join the legend."""
@@ -111,41 +112,128 @@ class Panel:
         self.twins.append(twin)
         return twin
 
-    def legend(self, *, ncol: int = 2, fontsize: float = 7):
-        """Draw the legend of every labelled artist of the panel in its legend area."""
+    def legend_entries(self) -> tuple[list, list[str]]:
+        """The labelled artists of the axes and its twins, and their labels."""
         handles, labels = [], []
         for axes in (self.ax, *self.twins):
             h, lab = axes.get_legend_handles_labels()
             handles += h
             labels += lab
-        self.legend_ax.set_axis_off()
+        return handles, labels
+
+    def legend_rows(self) -> int:
+        """The rows of the panel's legend (``ncol`` entries a row)."""
+        return -(-len(self.legend_entries()[1]) // self.ncol)
+
+    def legend(self, top_left: tuple[float, float], width: float, *, fontsize: float = 7):
+        """Draw the legend of every labelled artist of the panel, hanging from ``top_left``.
+
+        ``top_left`` and ``width`` are in figure fractions; None is returned when the panel
+        has no labelled artist.
+        """
+        handles, labels = self.legend_entries()
         if not handles:
             return None
-        return self.legend_ax.legend(
+        figure = self.ax.get_figure()
+        return figure.legend(
             handles,
             labels,
             loc="upper center",
-            ncol=ncol,
+            bbox_to_anchor=(top_left[0], top_left[1] - 1.0, width, 1.0),
+            bbox_transform=figure.transFigure,
+            ncol=self.ncol,
             fontsize=fontsize,
             frameon=False,
             borderaxespad=0.0,
+            borderpad=0.0,
         )
 
 
 #: The panels of a trial's check figure, in reading order (row by row).
 CHECK_PANELS = ("forces", "com", "force_length", "angles")
 
+#: The check figure's size (inches) and resolution (dots per inch).
+CHECK_FIGURE_SIZE_IN = (12.0, 9.5)
+CHECK_FIGURE_DPI = 110
 
-def check_figure_layout(*, figsize=(12, 9.5)) -> tuple[Any, dict[str, Panel]]:
-    """An empty check figure: a 2 × 2 grid of :class:`Panel`, each with a legend strip below it."""
-    plt = _pyplot()
-    fig = plt.figure(figsize=figsize, layout="constrained")
-    grid = fig.add_gridspec(4, 2, height_ratios=[5, 1, 5, 1])
-    panels = {}
-    for i, name in enumerate(CHECK_PANELS):
-        row, column = divmod(i, 2)
-        panels[name] = Panel(fig.add_subplot(grid[2 * row, column]), fig.add_subplot(grid[2 * row + 1, column]))  # fmt: skip
+# The fixed margins of the check figure (inches). The figure's size, fonts and panels do not
+# change from trial to trial, so neither do the room its titles, tick labels and axis labels
+# need; only the legends' rows and the warnings' lines vary, and are counted before drawing.
+# A layout engine would measure every text of the figure on every save instead (over a third
+# of a figure's cost).
+_LEFT_IN, _COLUMN_GAP_IN, _RIGHT_IN = 0.8, 0.95, 0.9  # y tick labels and labels (both sides)
+_TOP_IN = 0.74  # the figure's title and the first row's panel titles
+_BELOW_AXES_IN = 0.50  # x tick labels and the x label
+_ROW_GAP_IN = 0.46  # the second row's panel titles
+_LEGEND_ROW_IN, _LEGEND_PAD_IN = 0.135, 0.06  # one row of a 7 pt legend; space above it
+_WARNING_LINE_IN, _BOTTOM_IN = 0.14, 0.12  # one line of the 8 pt warnings; the bottom margin
+# Panel titles sit just above their axes: there are no tick labels above an axes to avoid, and
+# placing a title automatically measures every tick label of its axes and twins on each save.
+_TITLE_Y = 1.0
+# zlib level 3 instead of 6: half the encoding time, 3 % larger files
+_PNG_OPTIONS = {"compress_level": 3}
+
+
+def check_figure_layout(*, figsize=CHECK_FIGURE_SIZE_IN) -> tuple[Any, dict[str, Panel]]:
+    """An empty check figure: a 2 × 2 grid of :class:`Panel`, placed by :func:`arrange_check_figure`.
+
+    The figure has no layout engine: its rectangles are computed from fixed margins.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    # an Agg figure outside pyplot: nothing registers it, so nothing has to close it
+    fig = Figure(figsize=figsize, dpi=CHECK_FIGURE_DPI)
+    FigureCanvasAgg(fig)
+    panels = {name: Panel(fig.add_axes((0.0, 0.0, 1.0, 1.0))) for name in CHECK_PANELS}
+    arrange_check_figure(fig, panels)
     return fig, panels
+
+
+def arrange_check_figure(fig, panels: dict[str, Panel], *, warning_lines: int = 0) -> dict:
+    """Place the panels of a check figure, and the legend strips below them, in the figure.
+
+    Each row of panels is as high as the figure leaves once the fixed margins, the row's
+    legend strip (as many lines as its longer legend) and ``warning_lines`` lines of
+    warnings at the bottom are taken off.
+
+    Parameters
+    ----------
+    fig : matplotlib Figure
+    panels : dict of Panel
+        The figure's :data:`CHECK_PANELS`, row by row.
+    warning_lines : int
+        Lines of warnings under the figure (:func:`draw_warnings`).
+
+    Returns
+    -------
+    dict
+        Panel name → ``(left, top, width)`` of its legend strip (figure fractions).
+    """
+    width_in, height_in = fig.get_size_inches()
+    names = list(CHECK_PANELS)
+    rows = [names[0:2], names[2:4]]
+    legend_in = [
+        _LEGEND_PAD_IN + _LEGEND_ROW_IN * max(panels[n].legend_rows() for n in row) for row in rows
+    ]
+    warnings_in = warning_lines * _WARNING_LINE_IN + (0.08 if warning_lines else 0.0)
+    fixed_in = _TOP_IN + 2 * _BELOW_AXES_IN + _ROW_GAP_IN + sum(legend_in) + warnings_in
+    axes_height_in = (height_in - fixed_in - _BOTTOM_IN) / 2
+    axes_width_in = (width_in - _LEFT_IN - _COLUMN_GAP_IN - _RIGHT_IN) / 2
+    legends = {}
+    top_in = height_in - _TOP_IN
+    for row, legend_height_in in zip(rows, legend_in, strict=True):
+        for column, name in enumerate(row):
+            left_in = _LEFT_IN + column * (axes_width_in + _COLUMN_GAP_IN)
+            bottom_in = top_in - axes_height_in
+            panels[name].ax.set_position(
+                (left_in / width_in, bottom_in / height_in,
+                 axes_width_in / width_in, axes_height_in / height_in)
+            )  # fmt: skip
+            legend_top_in = bottom_in - _BELOW_AXES_IN - _LEGEND_PAD_IN
+            legends[name] = (left_in / width_in, legend_top_in / height_in, axes_width_in / width_in)  # fmt: skip
+        top_in = bottom_in - _BELOW_AXES_IN - legend_height_in - _ROW_GAP_IN
+    return legends
 
 
 def draw_forces(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weight_n: float) -> None:  # fmt: skip
@@ -167,7 +255,7 @@ def draw_forces(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weig
     ax.axhline(0, color="grey", lw=0.5)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("GRF (body weights)")
-    ax.set_title("Ground reaction forces")
+    ax.set_title("Ground reaction forces", y=_TITLE_Y)
 
 
 def draw_com(panel: Panel, trial: pd.Series, series: pd.DataFrame) -> None:
@@ -191,7 +279,7 @@ def draw_com(panel: Panel, trial: pd.Series, series: pd.DataFrame) -> None:
     ax.set_xlabel("time (s)")
     ax.set_ylabel("CoM height (mm)")
     rms = 1e3 * float(trial["com_fused_kinematic_rms_m"])
-    ax.set_title(f"Centre of mass (RMS fused–kinematic {rms:.2f} mm)")
+    ax.set_title(f"Centre of mass (RMS fused–kinematic {rms:.2f} mm)", y=_TITLE_Y)
 
 
 def draw_force_length(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weight_n: float) -> None:  # fmt: skip
@@ -213,7 +301,7 @@ def draw_force_length(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *
         ax.plot([row.l0_m * 1e3], [0], "k|", ms=12, label="rest length l0" if i == 0 else None)
     ax.set_xlabel("virtual leg length CoM–CoP (mm)")
     ax.set_ylabel("|GRF| (body weights)")
-    ax.set_title("Force–length loops")
+    ax.set_title("Force–length loops", y=_TITLE_Y)
 
 
 def draw_angles(panel: Panel, trial: pd.Series, steps: pd.DataFrame, series: pd.DataFrame) -> None:  # fmt: skip
@@ -244,7 +332,8 @@ def draw_angles(panel: Panel, trial: pd.Series, steps: pd.DataFrame, series: pd.
     ax.set_xlabel("time before touch-down on the second plate (ms)")
     ax.set_ylabel("angle (°)")
     ax.set_title(
-        f"Angles before TD: φ0 = {float(trial['phi0_deg']):.1f}°, α0 = {float(trial['alpha0_deg']):.1f}°"
+        f"Angles before TD: φ0 = {float(trial['phi0_deg']):.1f}°, α0 = {float(trial['alpha0_deg']):.1f}°",
+        y=_TITLE_Y,
     )
 
 
@@ -273,8 +362,8 @@ def trial_check_figure(
     series : DataFrame
         The trial's per-sample series (``series/<trial_id>.parquet``).
     destination : path-like or None
-        The PNG to write (atomically); None returns the open figure instead (for
-        tests and notebooks; close it with ``matplotlib.pyplot.close``).
+        The PNG to write (atomically); None returns the figure instead (for tests and
+        notebooks; it is not registered with pyplot, so nothing has to close it).
     gravity_m_s2 : float
         For the body weight (the settings' ``[com] gravity_m_s2``).
     fits, fit_curves : DataFrame, optional
@@ -295,27 +384,43 @@ def trial_check_figure(
     draw_com(panels["com"], trial, series)
     draw_force_length(panels["force_length"], steps, series, weight_n=weight_n)
     draw_angles(panels["angles"], trial, steps, series)
-    for panel in panels.values():
-        panel.legend()
-    draw_warnings(fig, trial)
+    warnings_text = draw_warnings(fig, trial)
+    legends = arrange_check_figure(fig, panels, warning_lines=warnings_text.count("\n") + 1 if warnings_text else 0)  # fmt: skip
+    for name, panel in panels.items():
+        left, top, width = legends[name]
+        panel.legend((left, top), width)
     if destination is None:
         return fig
-    return _save(fig, Path(destination))
+    with atomic_path(Path(destination)) as tmp:
+        tmp.write_bytes(_png_bytes(fig))
+    return Path(destination)
 
 
-def draw_warnings(fig, trial: pd.Series) -> None:
-    """The trial's warnings, diagnostics beyond their thresholds first, under the figure in red.
+def _png_bytes(fig) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=CHECK_FIGURE_DPI, pil_kwargs=_PNG_OPTIONS)
+    return buffer.getvalue()
 
-    Nothing is drawn for a trial without warnings.
-    """
+
+def warning_text(trial: pd.Series) -> str:
+    """The trial's warnings as they are printed under its check figure ("" without any)."""
     lines = []
     for column, label in (("diagnostic_warnings", "diagnostics"), ("warnings", "warnings")):
         text = trial.get(column, "")
         if isinstance(text, str) and text.strip():
             lines.append(f"{label}: {text}")
-    if lines:
-        wrapped = "\n".join(textwrap.fill(line, width=180) for line in lines)
-        fig.supxlabel(wrapped, color="firebrick", fontsize=8, ha="center")
+    return "\n".join(textwrap.fill(line, width=180) for line in lines)
+
+
+def draw_warnings(fig, trial: pd.Series) -> str:
+    """The trial's warnings, diagnostics beyond their thresholds first, under the figure in red.
+
+    Nothing is drawn for a trial without warnings. Returns the text drawn (:func:`warning_text`).
+    """
+    wrapped = warning_text(trial)
+    if wrapped:
+        fig.supxlabel(wrapped, color="firebrick", fontsize=8, ha="center", va="bottom", y=_BOTTOM_IN / fig.get_size_inches()[1])  # fmt: skip
+    return wrapped
 
 
 def normalized_stance_forces(
@@ -414,17 +519,10 @@ def check_figure_png(
     bytes
         The PNG file :func:`trial_check_figure` writes.
     """
-    with tempfile.TemporaryDirectory() as folder:
-        path = trial_check_figure(
-            trial,
-            steps,
-            series,
-            Path(folder) / "check.png",
-            gravity_m_s2=gravity_m_s2,
-            fits=fits,
-            fit_curves=fit_curves,
-        )
-        return path.read_bytes()
+    figure = trial_check_figure(
+        trial, steps, series, None, gravity_m_s2=gravity_m_s2, fits=fits, fit_curves=fit_curves
+    )
+    return _png_bytes(figure)
 
 
 def _trial_fits(processed: ProcessResult, trial_id: str) -> dict:

@@ -1,4 +1,4 @@
-"""Check figures: every line in a legend, no legend over the data, continuous angles."""
+"""Check figures: every line in a legend, nothing over the data or cut off, continuous angles."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from matplotlib.colors import to_rgba
+from matplotlib.transforms import Bbox
 
 from pipeline.workflow import figures
 
@@ -77,6 +78,27 @@ def check_figure():
     plt.close(fig)
 
 
+def _with_fits_and_warnings():
+    """The trial rejected, with warnings and diagnostics and a preferred fit of each stance."""
+    trial, steps, series = _trial()
+    trial = trial.copy()
+    trial["accepted"] = False
+    trial["reject_reasons"] = "phase shift Ep-Ek 61.2 deg > 45 deg"
+    trial["warnings"] = "; ".join(f"plate {p}: force baseline drift above 0.01 N" for p in (1, 2) for _ in range(4))  # fmt: skip
+    trial["diagnostic_warnings"] = "plate 1: CoP outside the plate for 3 ms (grf_point_along_m, 1 other)"  # fmt: skip
+    fits, curves = [], []
+    for row in steps.itertuples():
+        for model, preferred in (("conservative", True), ("lengthening", False)):
+            fits.append({"plate": row.plate, "model": model, "preferred": preferred, "k_hat": 6.3, "rms_grf_bw": 0.002})  # fmt: skip
+        inside = (series["time_s"] >= row.touchdown_s + 0.01) & (series["time_s"] <= row.takeoff_s)
+        window = series[inside]
+        for model in ("conservative", "lengthening"):
+            curves.append(pd.DataFrame({"plate": row.plate, "model": model, "time_s": window["time_s"],
+                                        "fitted_y_n": 0.98 * window[f"force_p{row.plate}_y_n"],
+                                        "fitted_x_n": 0.98 * window[f"force_p{row.plate}_x_n"]}))  # fmt: skip
+    return trial, steps, series, pd.DataFrame(fits), pd.concat(curves, ignore_index=True)
+
+
 def _style(artist):
     return (to_rgba(artist.get_color()), artist.get_linestyle(), artist.get_marker())
 
@@ -88,8 +110,7 @@ def _data_axes(fig):
 def test_every_line_style_drawn_is_in_a_legend(check_figure):
     legend_styles = {
         _style(handle)
-        for legend in check_figure.legends + [ax.get_legend() for ax in check_figure.axes]
-        if legend is not None
+        for legend in check_figure.legends
         for handle in legend.legend_handles
         if hasattr(handle, "get_linestyle") and hasattr(handle, "get_marker")
     }
@@ -104,16 +125,14 @@ def test_every_line_style_drawn_is_in_a_legend(check_figure):
     }
     assert drawn - legend_styles == set()
     # the twin axis's fused − kinematic line, missing from the legend before, is there
-    texts = [
-        t.get_text() for ax in check_figure.axes if ax.get_legend() for t in ax.get_legend().texts
-    ]
+    texts = [t.get_text() for legend in check_figure.legends for t in legend.texts]
     assert any("fused − kinematic" in t for t in texts)
     assert any(t == "touch-down" for t in texts) and any(t == "take-off" for t in texts)
 
 
 def test_no_legend_covers_a_data_point(check_figure):
     renderer = check_figure.canvas.get_renderer()
-    legends = [ax.get_legend() for ax in check_figure.axes if ax.get_legend() is not None]
+    legends = check_figure.legends
     assert len(legends) == len(figures.CHECK_PANELS)
     for legend in legends:
         box = legend.get_window_extent(renderer)
@@ -136,13 +155,54 @@ def test_angle_crossing_180_degrees_is_drawn_continuous_and_ends_at_its_td_value
     raw = series["alpha_leg_r_deg"].to_numpy()
     assert np.abs(np.diff(raw)).max() > 300  # the stored angle jumps at ±180°
     fig = figures.trial_check_figure(trial, steps, series, None, gravity_m_s2=GRAVITY)
-    ax = fig.axes[2 * 3]  # the angles panel (the fourth; each panel has its legend strip)
+    (ax,) = [a for a in fig.axes if a.get_title().startswith("Angles before TD")]
     (line,) = [ln for ln in ax.lines if ln.get_label() == "swing-leg orientation αleg"]
     y = np.asarray(line.get_ydata(), dtype=float)
     plt.close(fig)
     assert np.abs(np.diff(y)).max() < 1.0  # 0.3° per ms
     assert y[-1] == pytest.approx(raw[np.searchsorted(series["time_s"], 0.178)])
     assert y.max() > 180.0  # continuous through the wrap, not folded back to -180°
+
+
+@pytest.mark.parametrize("variant", ["accepted", "rejected, with warnings and fits"])
+def test_no_text_legend_or_panel_overlaps_another_or_leaves_the_figure(variant):
+    if variant == "accepted":
+        trial, steps, series = _trial()
+        layers = {}
+    else:
+        trial, steps, series, fits, curves = _with_fits_and_warnings()
+        layers = {"fits": fits, "fit_curves": curves}
+    fig = figures.trial_check_figure(trial, steps, series, None, gravity_m_s2=GRAVITY, **layers)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    # each panel with its twin, tick labels, axis labels and title; each legend; the titles
+    panels = {}
+    for ax in fig.axes:  # a twin has its axes' position
+        panels.setdefault(tuple(ax.get_position().bounds), []).append(ax.get_tightbbox(renderer))
+    boxes = {f"panel at {k}": Bbox.union(v) for k, v in panels.items()}
+    assert len(boxes) == len(figures.CHECK_PANELS)
+    for i, legend in enumerate(fig.legends):
+        boxes[f"legend {i}"] = legend.get_window_extent(renderer)
+    boxes["figure title"] = fig._suptitle.get_window_extent(renderer)
+    if variant != "accepted":
+        boxes["warnings"] = fig._supxlabel.get_window_extent(renderer)
+        assert fig._supxlabel.get_text().count("\n") >= 1  # wrapped onto more lines
+    for name, box in boxes.items():
+        assert page.x0 <= box.x0 and box.x1 <= page.x1, name
+        assert page.y0 <= box.y0 and box.y1 <= page.y1, name
+    names = list(boxes)
+    for i, first in enumerate(names):
+        for second in names[i + 1 :]:
+            assert not boxes[first].overlaps(boxes[second]), (first, second)
+
+
+def test_the_png_is_the_figure_drawn_from_the_same_tables(tmp_path):
+    trial, steps, series, fits, curves = _with_fits_and_warnings()
+    layers = {"fits": fits, "fit_curves": curves}
+    written = figures.trial_check_figure(trial, steps, series, tmp_path / "t.png", gravity_m_s2=GRAVITY, **layers)  # fmt: skip
+    drawn = figures.check_figure_png(trial, steps, series, gravity_m_s2=GRAVITY, **layers)
+    assert written.read_bytes() == drawn
 
 
 def test_unwrapped_degrees_keeps_gaps_and_the_last_value():
