@@ -22,6 +22,7 @@ from __future__ import annotations
 import io
 import os
 import textwrap
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -186,6 +187,39 @@ def check_figure_layout(*, figsize=CHECK_FIGURE_SIZE_IN) -> tuple[Any, dict[str,
     fig = Figure(figsize=figsize, dpi=CHECK_FIGURE_DPI)
     FigureCanvasAgg(fig)
     panels = {name: Panel(fig.add_axes((0.0, 0.0, 1.0, 1.0))) for name in CHECK_PANELS}
+    arrange_check_figure(fig, panels)
+    return fig, panels
+
+
+# One empty check figure per thread (a Dask worker may run trials in threads), emptied and
+# drawn again for each trial: building its axes and their ticks is a fifth of a figure's cost.
+_reused = threading.local()
+
+
+def _reused_check_figure() -> tuple[Any, dict[str, Panel]]:
+    """This thread's check figure, emptied to what :func:`check_figure_layout` returns."""
+    if getattr(_reused, "figure", None) is None:
+        _reused.figure = check_figure_layout()
+        return _reused.figure
+    fig, panels = _reused.figure
+    for legend in list(fig.legends):
+        legend.remove()
+    fig.suptitle("")
+    fig.supxlabel("")  # an empty text draws nothing: as without one
+    for panel in panels.values():
+        for twin in panel.twins:
+            twin.remove()
+        panel.twins.clear()
+        ax = panel.ax
+        for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts]:
+            artist.remove()
+        ax.set_prop_cycle(None)  # the colours start again at the first
+        ax.relim()  # no data: the next layers' data alone set the limits
+        ax.set_xlim(0.0, 1.0, auto=True)  # a new axes' limits, autoscaled
+        ax.set_ylim(0.0, 1.0, auto=True)
+        ax.set_title("", y=_TITLE_Y)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
     arrange_check_figure(fig, panels)
     return fig, panels
 
@@ -375,8 +409,21 @@ def trial_check_figure(
     pathlib.Path or matplotlib.figure.Figure
         The PNG written, or the figure when ``destination`` is None.
     """
+    fig = _draw_check_figure(
+        trial, steps, series, gravity_m_s2=gravity_m_s2, fits=fits, fit_curves=fit_curves,
+        reuse=destination is not None,
+    )  # fmt: skip
+    if destination is None:
+        return fig
+    with atomic_path(Path(destination)) as tmp:
+        tmp.write_bytes(_png_bytes(fig))
+    return Path(destination)
+
+
+def _draw_check_figure(trial, steps, series, *, gravity_m_s2, fits, fit_curves, reuse: bool):
+    # reuse: on this thread's figure (emptied first), which the caller must not keep
     weight_n = float(trial["body_mass_kg"]) * gravity_m_s2
-    fig, panels = check_figure_layout()
+    fig, panels = _reused_check_figure() if reuse else check_figure_layout()
     status = "accepted" if bool(trial["accepted"]) else f"REJECTED: {trial['reject_reasons']}"
     fig.suptitle(f"trial {trial['trial_id']} (animal {trial['animal_id']}) — {status}", fontsize=11)
     draw_forces(panels["forces"], steps, series, weight_n=weight_n)
@@ -389,11 +436,7 @@ def trial_check_figure(
     for name, panel in panels.items():
         left, top, width = legends[name]
         panel.legend((left, top), width)
-    if destination is None:
-        return fig
-    with atomic_path(Path(destination)) as tmp:
-        tmp.write_bytes(_png_bytes(fig))
-    return Path(destination)
+    return fig
 
 
 def _png_bytes(fig) -> bytes:
@@ -506,6 +549,7 @@ def check_figure_png(
     gravity_m_s2: float,
     fits: pd.DataFrame | None = None,
     fit_curves: pd.DataFrame | None = None,
+    reuse: bool = True,
 ) -> bytes:
     """:func:`trial_check_figure` as PNG bytes, for a batch worker to draw beside its trial.
 
@@ -513,15 +557,20 @@ def check_figure_png(
     ----------
     trial, steps, series, gravity_m_s2, fits, fit_curves
         As :func:`trial_check_figure`.
+    reuse : bool
+        Draw on this thread's check figure of the trial before, emptied (the default, as
+        :func:`trial_check_figure` does when it writes a file), or on a new one. The bytes
+        are the same.
 
     Returns
     -------
     bytes
         The PNG file :func:`trial_check_figure` writes.
     """
-    figure = trial_check_figure(
-        trial, steps, series, None, gravity_m_s2=gravity_m_s2, fits=fits, fit_curves=fit_curves
-    )
+    figure = _draw_check_figure(
+        trial, steps, series, gravity_m_s2=gravity_m_s2, fits=fits, fit_curves=fit_curves,
+        reuse=reuse,
+    )  # fmt: skip
     return _png_bytes(figure)
 
 

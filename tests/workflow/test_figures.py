@@ -218,3 +218,28 @@ def test_check_figure_is_written_as_png(tmp_path):
         trial, steps, series, tmp_path / "t.png", gravity_m_s2=GRAVITY
     )
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
+
+
+def test_a_figure_drawn_after_other_trials_is_the_one_drawn_on_a_new_figure():
+    accepted = _trial()
+    trial, steps, series, fits, curves = _with_fits_and_warnings()
+    trial["body_mass_kg"] *= 2  # half the forces in body weights: other limits on every axis
+    series = series.assign(com_kinematic_y_m=series["com_kinematic_y_m"] - 0.01)
+    rejected = (trial, steps, series, fits, curves)
+    trial, steps, series = _trial(alpha_wraps=True)
+    without_steps = (trial, steps.iloc[0:0], series)  # nothing on two panels
+    cases = [
+        (accepted, {}),
+        (rejected[:3], {"fits": rejected[3], "fit_curves": rejected[4]}),
+        (without_steps, {}),
+    ]
+    fresh = [
+        figures.check_figure_png(*c, gravity_m_s2=GRAVITY, reuse=False, **layers)
+        for c, layers in cases
+    ]
+    assert len(set(fresh)) == len(cases)
+    # each after every other, on this thread's reused figure
+    for order in ([0, 1, 2, 0], [2, 1, 0, 2, 1]):
+        for i in order:
+            c, layers = cases[i]
+            assert figures.check_figure_png(*c, gravity_m_s2=GRAVITY, **layers) == fresh[i], i
