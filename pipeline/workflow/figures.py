@@ -7,7 +7,11 @@
   (Fig. 2B, 2D), unwrapped (:func:`unwrapped_degrees`). Each panel is drawn by one
   function (``draw_forces``, ``draw_com``, ``draw_force_length``, ``draw_angles``) on a
   :class:`Panel` whose legend, of every labelled line, sits in a strip below it, so
-  that no legend covers data and a further layer is one more labelled call;
+  that no legend covers data and a further layer is one more labelled call. The layout
+  is computed from fixed margins (:func:`arrange_check_figure`), not by a layout engine,
+  and a batch worker draws each of its trials on one emptied figure
+  (:func:`check_figure_png`): both make a figure about three times cheaper, with the
+  same bytes as on a new figure;
 - per batch (:func:`grf_summary_figure`): vertical and fore–aft GRF normalized to
   stance duration, mean ± s.d. over every stance (Fig. 2A);
 - with the stance fits, their layers (:mod:`pipeline.workflow.fit_figures`): the fitted GRF
