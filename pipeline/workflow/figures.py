@@ -426,8 +426,18 @@ def trial_check_figure(
 
 def _draw_check_figure(trial, steps, series, *, gravity_m_s2, fits, fit_curves, reuse: bool):
     # reuse: on this thread's figure (emptied first), which the caller must not keep
+    if not reuse:
+        return _draw_on(check_figure_layout(), trial, steps, series, gravity_m_s2=gravity_m_s2, fits=fits, fit_curves=fit_curves)  # fmt: skip
+    try:
+        return _draw_on(_reused_check_figure(), trial, steps, series, gravity_m_s2=gravity_m_s2, fits=fits, fit_curves=fit_curves)  # fmt: skip
+    except BaseException:
+        _reused.figure = None  # half drawn: the next trial starts on a new figure
+        raise
+
+
+def _draw_on(figure, trial, steps, series, *, gravity_m_s2, fits, fit_curves):
+    fig, panels = figure
     weight_n = float(trial["body_mass_kg"]) * gravity_m_s2
-    fig, panels = _reused_check_figure() if reuse else check_figure_layout()
     status = "accepted" if bool(trial["accepted"]) else f"REJECTED: {trial['reject_reasons']}"
     fig.suptitle(f"trial {trial['trial_id']} (animal {trial['animal_id']}) — {status}", fontsize=11)
     draw_forces(panels["forces"], steps, series, weight_n=weight_n)

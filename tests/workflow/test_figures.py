@@ -243,3 +243,12 @@ def test_a_figure_drawn_after_other_trials_is_the_one_drawn_on_a_new_figure():
         for i in order:
             c, layers = cases[i]
             assert figures.check_figure_png(*c, gravity_m_s2=GRAVITY, **layers) == fresh[i], i
+
+
+def test_a_figure_that_failed_half_drawn_leaves_nothing_on_the_next():
+    trial, steps, series = _trial()
+    fresh = figures.check_figure_png(trial, steps, series, gravity_m_s2=GRAVITY, reuse=False)
+    broken = series.drop(columns=["com_fused_x_m"])  # fails in the third panel
+    with pytest.raises(KeyError):
+        figures.check_figure_png(trial, steps, broken, gravity_m_s2=GRAVITY)
+    assert figures.check_figure_png(trial, steps, series, gravity_m_s2=GRAVITY) == fresh
