@@ -92,7 +92,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
     if not args.quiet and args.evaluator == DEFAULT_EVALUATOR and not search_is_compiled():
         print(
-            "groundrun map: compiling the solver in each worker (first run only; a minute or more; "
+            "groundrun map: compiling the solver in each worker (first run only; about half a minute; "
             "`groundrun warmup` does this ahead) ...",
             file=sys.stderr,
             flush=True,

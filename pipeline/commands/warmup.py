@@ -8,7 +8,7 @@ import time
 
 from pipeline.settings import Settings
 
-HELP = "compile the solver's numba kernels once after installing (minutes; later commands start at once)"
+HELP = "compile the solver's numba kernels once after installing (about half a minute on 2 cores; later commands load them in a second)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

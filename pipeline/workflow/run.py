@@ -391,7 +391,7 @@ def _overlay(
         points, panels = solver.result()
     else:
         if progress and not search_is_compiled():
-            print("compiling the solver (first run only; a minute or more; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
+            print("compiling the solver (first run only; about half a minute; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
         points, panels = overlay.overlay_layers(
             trial_table, map_path=map_path, uncertainty=uncertainty
         )
