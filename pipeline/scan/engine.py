@@ -13,7 +13,18 @@ up to ``scan.max_retries`` times. A broken local pool fails every chunk in it,
 also those whose worker lived; so a break counts against its chunks only when
 the pool finished no chunk since it (re)started: a pool killed from outside
 now and then (out of memory, an operator) never fails a long chunk, while a
-chunk that kills every worker it meets still ends the scan. Since a chunk's result depends only on its
+chunk that kills every worker it meets still ends the scan. On Dask the same
+rule holds per task: a chunk whose worker died (``KilledWorker``) is charged
+only when no chunk finished since it was submitted.
+
+A LocalCluster that groundrun starts restarts each killed worker however long
+that takes (Dask's own default closes a nanny whose worker stayed away from
+the scheduler for 15 s, after which the cluster waits for ever on no worker),
+hands each worker only the task it runs (so that a death is charged to that
+task alone) and reports every death at once, for the rule above. Any Dask
+backend with no worker for :data:`NO_WORKER_SECONDS` is started again when
+groundrun started it (up to ``scan.max_retries`` times) and otherwise ends the
+scan (:class:`ScanFailed`, finished chunks kept). Since a chunk's result depends only on its
 points (see :mod:`pipeline.scan.evaluator`), and the dataset is always
 assembled from the chunk files, the dataset is the same whichever backend
 computed which chunk, in whatever order, in one run or several.
@@ -45,6 +56,29 @@ from pipeline.settings import load_settings
 from pipeline.validation import check_option
 
 BACKENDS = ("pool", "dask", "serial")
+
+#: Seconds a Dask backend may go without any worker before it is started again (a
+#: LocalCluster groundrun started) or its remaining work fails: well above a worker's
+#: restart (a few seconds, tens on a loaded machine).
+NO_WORKER_SECONDS = 120.0
+
+#: Dask settings of a LocalCluster that groundrun starts (module docstring).
+_OWN_CLUSTER_CONFIG = {
+    # the nanny restarts a killed worker however long it stays away
+    "distributed.deploy.lost-worker-timeout": "3650 days",
+    # a worker holds only the task it runs: a death charges that task alone
+    "distributed.scheduler.worker-saturation": 1.0,
+    # each death reaches the caller at once, to be charged by the caller's rule
+    "distributed.scheduler.allowed-failures": 0,
+}
+
+#: How often a wait for results looks at the backend's workers (s).
+_POLL_SECONDS = 1.0
+
+
+def lost_its_worker(exc: BaseException) -> bool:
+    """Whether a task's exception says the worker running it died (a Dask ``KilledWorker``)."""
+    return type(exc).__name__ == "KilledWorker"
 
 
 class ScanFailed(GroundrunError):
@@ -126,8 +160,12 @@ def _distributed(scheduler: str | None) -> tuple[Any, Any]:
     return Client, LocalCluster
 
 
-class _Backend:
-    """An executor plus how to rebuild it after it broke (local pool) and how to close it."""
+class Backend:
+    """An executor plus how to rebuild it after it broke (local pool, own cluster) and how to close it.
+
+    ``executor`` is the :class:`concurrent.futures.Executor` to submit to; ``kind`` is
+    one of :data:`BACKENDS`. Use :func:`open_backend`, which closes it.
+    """
 
     def __init__(self, kind: str, *, workers: int | None, scheduler: str | None, client: Any):
         self.kind = kind
@@ -136,7 +174,9 @@ class _Backend:
         self._client = client
         self._own_client = False
         self._cluster = None
+        self._config = None  # the dask settings in force while an own LocalCluster runs
         self._workers_checked = time.monotonic()
+        self._worker_seen = time.monotonic()
         self.executor: cf.Executor = self._start()
 
     def _start(self) -> cf.Executor:
@@ -168,6 +208,10 @@ class _Backend:
                         "--scheduler", f"not a dask scheduler address {self._scheduler!r} ({exc})"
                     ) from None
             else:
+                import dask  # with distributed (deferred with it)
+
+                # in force until close(): the cluster reads some of them on each lost worker
+                self._config = dask.config.set(_OWN_CLUSTER_CONFIG)
                 self._cluster = LocalCluster(
                     n_workers=self._workers or 1,
                     threads_per_worker=1,
@@ -180,34 +224,74 @@ class _Backend:
                 self._client.run(exit_with_parent, os.getpid())
             self._own_client = True
         self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
+        self._worker_seen = time.monotonic()
         return self._client.get_executor(pure=False)
 
     def current_workers(self) -> int:
-        """Workers now (a dask cluster may scale while the scan runs)."""
+        """Workers now, at least 1 (a dask cluster may scale while the work runs)."""
         if self.kind == "dask" and time.monotonic() - self._workers_checked > 2.0:
-            # A scheduler round trip: at most every 2 s, not once per chunk.
+            # A scheduler round trip: at most every 2 s, not once per task.
             self._workers_checked = time.monotonic()
             with contextlib.suppress(Exception):
-                self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
+                count = len(self._client.scheduler_info()["workers"])
+                if count:
+                    self._worker_seen = time.monotonic()
+                self.n_workers = max(1, count)
         return self.n_workers
+
+    def seconds_without_workers(self) -> float:
+        """Seconds since a Dask backend last had a worker (looked at every 2 s; 0 for the others)."""
+        if self.kind != "dask":
+            return 0.0
+        self.current_workers()
+        return time.monotonic() - self._worker_seen
+
+    @property
+    def client(self) -> Any:
+        """The ``distributed.Client`` of a Dask backend (None for the others)."""
+        return self._client if self.kind == "dask" else None
+
+    @property
+    def restartable(self) -> bool:
+        """Whether :meth:`restart` can bring back lost workers: a local pool or an own cluster."""
+        return self.kind == "pool" or self._cluster is not None
+
+    def describe(self) -> str:
+        """Where the work runs, for messages (``"dask scheduler tcp://…"``, ``"a LocalCluster"``)."""
+        if self.kind != "dask":
+            return f"the {self.kind} backend"
+        if self._cluster is not None:
+            return "the LocalCluster groundrun started"
+        return f"dask scheduler {self._scheduler}" if self._scheduler else "the given dask client"
 
     def broken(self, exc: BaseException) -> bool:
         return isinstance(exc, cf.process.BrokenProcessPool)
 
     def restart(self) -> None:
+        """A new pool, or a new LocalCluster in place of the one groundrun started."""
         with contextlib.suppress(Exception):
             self.executor.shutdown(wait=False, cancel_futures=True)
+        if self.kind == "dask" and self._cluster is not None:
+            self._close_cluster()
+            self._client = None
         self.executor = self._start()
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
             self.executor.shutdown(wait=True, cancel_futures=True)
         if self._own_client:
+            self._close_cluster()
+
+    def _close_cluster(self) -> None:
+        with contextlib.suppress(Exception):
+            self._client.close()
+        if self._cluster is not None:
             with contextlib.suppress(Exception):
-                self._client.close()
-            if self._cluster is not None:
-                with contextlib.suppress(Exception):
-                    self._cluster.close()
+                self._cluster.close()
+            self._cluster = None
+        if self._config is not None:
+            self._config.__exit__(None, None, None)
+            self._config = None
 
 
 def run_scan(
@@ -225,6 +309,7 @@ def run_scan(
     scheduler: str | None = None,
     client: Any = None,
     progress: bool = True,
+    no_worker_seconds: float = NO_WORKER_SECONDS,
 ) -> ScanReport:
     """Evaluate ``evaluator`` on every point of ``grid``, resumably, and write the dataset.
 
@@ -259,6 +344,9 @@ def run_scan(
         An existing Dask client to use (implies ``"dask"``; not closed).
     progress : bool
         Show a progress bar (stderr) with points, chunks and time left.
+    no_worker_seconds : float
+        A Dask backend without any worker for this long (s) is started again when
+        groundrun started it (at most ``max_retries`` times); otherwise the scan stops.
 
     Returns
     -------
@@ -269,7 +357,8 @@ def run_scan(
     DataError
         If ``scan_dir`` holds a scan with another manifest (names the key).
     ScanFailed
-        If a chunk fails more than ``max_retries`` times.
+        If a chunk fails more than ``max_retries`` times, or a Dask backend has had no
+        worker for ``no_worker_seconds`` (and cannot be, or was too often, started again).
     EvaluatorError
         If the evaluator breaks its contract (never retried).
     """
@@ -310,7 +399,7 @@ def run_scan(
     n_workers = 0
     compute_began = time.perf_counter()
     if missing:
-        runner = _Backend(backend, workers=workers, scheduler=scheduler, client=client)
+        runner = Backend(backend, workers=workers, scheduler=scheduler, client=client)
         n_workers = runner.n_workers
         compute_began = time.perf_counter()
         bar = _progress_bar(
@@ -333,6 +422,7 @@ def run_scan(
                 bar=bar,
                 chunks_done=n_reused,
                 n_chunks=len(chunk_list),
+                no_worker_seconds=no_worker_seconds,
             )
         finally:
             bar.close()
@@ -363,7 +453,7 @@ def run_scan(
 
 
 def _run_chunks(
-    runner: _Backend,
+    runner: Backend,
     missing: list,
     grid: Grid,
     evaluator: EvaluatorSpec,
@@ -375,12 +465,16 @@ def _run_chunks(
     bar: Any,
     chunks_done: int,
     n_chunks: int,
+    no_worker_seconds: float = NO_WORKER_SECONDS,
 ) -> tuple[float, int]:
     queue = deque(missing)
     pending: dict[cf.Future, Any] = {}
     attempts: dict[int, int] = {}
+    submitted_after: dict[int, int] = {}  # chunk index -> chunks finished when it was submitted
     evaluator_seconds = 0.0
     n_retries = 0
+    n_finished = 0
+    cluster_restarts = 0
 
     def submit(chunk) -> BaseException | None:
         # A pool that broke since the last wait refuses new work: the chunk goes back to
@@ -401,6 +495,7 @@ def _run_chunks(
             queue.appendleft(chunk)
             return exc
         pending[future] = chunk
+        submitted_after[chunk.index] = n_finished
         return None
 
     def retry(chunk, exc: BaseException, *, charge: bool = True) -> None:
@@ -421,7 +516,11 @@ def _run_chunks(
             broken = None
             while queue and len(pending) < window and broken is None:
                 broken = submit(queue.popleft())
-            finished = cf.wait(pending, return_when=cf.FIRST_COMPLETED)[0] if pending else set()
+            finished = (
+                cf.wait(pending, timeout=_POLL_SECONDS, return_when=cf.FIRST_COMPLETED)[0]
+                if pending
+                else set()
+            )
             lost = []  # chunks of a broken pool: charged below, once the finished ones are counted
             for future in sorted(finished, key=lambda f: pending[f].index):
                 chunk = pending.pop(future)
@@ -433,11 +532,15 @@ def _run_chunks(
                     if runner.broken(exc):
                         broken = exc
                         lost.append(chunk)
+                    elif lost_its_worker(exc):
+                        # a death is this chunk's fault only if nothing finished meanwhile
+                        retry(chunk, exc, charge=n_finished == submitted_after[chunk.index])
                     else:
                         retry(chunk, exc)
                     continue
                 write_chunk(scan_dir, chunk, results, fingerprint=fingerprint)
                 finished_since_start += 1
+                n_finished += 1
                 evaluator_seconds += seconds
                 chunks_done += 1
                 bar.set_postfix_str(f"chunks {chunks_done}/{n_chunks}", refresh=False)
@@ -450,6 +553,19 @@ def _run_chunks(
                 pending.clear()
                 runner.restart()
                 finished_since_start = 0
+            elif pending and not finished and runner.seconds_without_workers() > no_worker_seconds:
+                if not runner.restartable or cluster_restarts >= max_retries:
+                    raise ScanFailed(
+                        f"no dask worker for {no_worker_seconds:.0f} s on {runner.describe()}"
+                        + (f" after {cluster_restarts} restarts" if cluster_restarts else "")
+                        + f"; {len(queue) + len(pending)} chunks not computed; "
+                        f"finished chunks are kept in {scan_dir}"
+                    )
+                # the chunks never ran to the end on it: back to the queue, not charged
+                queue.extendleft(sorted(pending.values(), key=lambda chunk: -chunk.index))
+                pending.clear()
+                cluster_restarts += 1
+                runner.restart()
     finally:
         for future in pending:
             future.cancel()
@@ -476,7 +592,7 @@ def _progress_bar(
 
 @contextlib.contextmanager
 def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: str | None = None):
-    """An executor on one of the engine's backends, closed on exit.
+    """One of the engine's backends, closed on exit.
 
     For work other than grid scans that wants the same backends (the batch of
     trials in :func:`pipeline.workflow.batch.process_trials`): ``"serial"`` (this
@@ -485,10 +601,13 @@ def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: s
 
     Yields
     ------
-    concurrent.futures.Executor
+    Backend
+        Submit to its ``executor``; :meth:`Backend.restart` replaces a broken pool or a
+        LocalCluster that lost its workers, :meth:`Backend.seconds_without_workers`
+        says how long a Dask backend has been without any.
     """
-    backend = _Backend(kind, workers=workers, scheduler=scheduler, client=None)
+    backend = Backend(kind, workers=workers, scheduler=scheduler, client=None)
     try:
-        yield backend.executor
+        yield backend
     finally:
         backend.close()

@@ -3,13 +3,19 @@
 A trial that cannot be processed gets one line in ``failed`` and the batch goes
 on; trials run in this process, on a local process pool or on Dask (the scan
 engine's backends), with the same results.
+
+A trial whose worker process died is run again (:func:`run_tasks`), so that a
+batch whose workers are killed now and then (out of memory, an operator) gives
+the same outputs as an undisturbed one, while a trial that kills every worker it
+meets ends as a failed trial.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import os
-from collections.abc import Iterable, Mapping
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +24,7 @@ from tqdm import tqdm
 
 from pipeline.errors import DataError, GroundrunError
 from pipeline.fileio import write_csv_atomic
-from pipeline.scan.engine import open_backend
+from pipeline.scan.engine import NO_WORKER_SECONDS, Backend, lost_its_worker, open_backend
 from pipeline.trial import find_trials, read_trial_json
 from pipeline.workflow.figures import check_figure_png
 from pipeline.workflow.outputs import (
@@ -236,43 +242,166 @@ def process_trials(
         check_output_folder(out_dir, trial_dirs, overwrite=overwrite)
     if backend == "pool" and len(trial_dirs) <= 1:
         backend = "serial"  # no pool start-up for a single trial
-    outcomes: list[tuple[str, Any] | None] = [None] * len(trial_dirs)
-    with open_backend(backend, workers=workers, scheduler=scheduler) as executor:
+    # the lab only when given: process_one's two-argument form stays the unit of work
+    extra = () if lab is None else (os.fspath(lab),)
+    options: dict[str, Any] = {} if uncertainty is None else {"uncertainty": tuple(uncertainty)}
+    if check_figures:
+        options["check_figure"] = True
+    if fits:
+        options["fits"] = True
+    calls = [((str(d), settings, *extra), options) for d in trial_dirs]
+    with open_backend(backend, workers=workers, scheduler=scheduler) as runner:
         with tqdm(total=len(trial_dirs), desc="trials", unit="trial", disable=not progress) as bar:
-            futures = {}
-            for i, d in enumerate(trial_dirs):
-                # the lab only when given: process_one's two-argument form stays the unit of work
-                extra = () if lab is None else (os.fspath(lab),)
-                options = {} if uncertainty is None else {"uncertainty": tuple(uncertainty)}
-                if check_figures:
-                    options["check_figure"] = True
-                if fits:
-                    options["fits"] = True
-                future = executor.submit(process_one, str(d), settings, *extra, **options)
-                futures[future] = i
-                if future.done():  # the serial backend runs each trial as it is submitted
-                    outcomes[i] = _outcome(future)
-                    bar.update(1)
-            running = [f for f, i in futures.items() if outcomes[i] is None]
-            for future in cf.as_completed(running):
-                outcomes[futures[future]] = _outcome(future)
-                bar.update(1)
+            outcomes = run_tasks(
+                runner,
+                process_one,
+                calls,
+                max_retries=int(settings["scan"]["max_retries"]),
+                on_outcome=lambda index: bar.update(1),
+            )
     result = collect(trial_dirs, outcomes, fits=fits)
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result
 
 
-def _outcome(future: cf.Future) -> tuple[str, Any]:
-    # process_one never raises; a future that does lost its worker process (a broken
-    # local pool, or dask's KilledWorker after its own retries): that trial failed.
-    try:
-        return future.result()
-    except Exception as exc:
-        return "failed", (
-            f"the worker process processing it died ({type(exc).__name__}: {exc}); "
-            "run the batch again"
-        ).replace("\n", " ")
+def run_tasks(
+    runner: Backend,
+    fn: Callable[..., tuple[str, Any]],
+    calls: list[tuple[tuple, dict[str, Any]]],
+    *,
+    max_retries: int,
+    no_worker_seconds: float = NO_WORKER_SECONDS,
+    on_outcome: Callable[[int], Any] | None = None,
+) -> list[tuple[str, Any]]:
+    """``fn(*args, **kwargs)`` for each of ``calls`` on ``runner``; a call whose worker died runs again.
+
+    ``fn`` never raises (:func:`process_one`); an exception of its future is a lost
+    worker or backend, and the call is run again, charged an attempt only when the
+    death cannot be another's: on a local pool (where one death breaks the whole
+    pool, failing every call in it) when the call ran alone in a pool that finished
+    nothing -- after a break in a pool that finished nothing the calls are run one
+    at a time until one finishes; on Dask (``KilledWorker``: the worker running it
+    died) when nothing finished since the call was submitted. A call charged more
+    than ``max_retries`` times is a failed outcome, as is every call left when a Dask
+    backend has had no worker for ``no_worker_seconds`` and cannot be started again
+    (a LocalCluster groundrun started is, up to ``max_retries`` times). Calls are
+    submitted in order and failed calls go first when run again, so the whole is
+    bounded: a death that is not charged needs a call finished since.
+
+    Parameters
+    ----------
+    runner : pipeline.scan.engine.Backend
+        From :func:`pipeline.scan.engine.open_backend`.
+    fn : callable
+        Returns an outcome, ``("ok", value)`` or ``("failed", one-line error)``.
+    calls : list of (args, kwargs)
+    max_retries : int
+        Charged attempts allowed per call after the first.
+    no_worker_seconds : float
+        How long (s) a Dask backend may have no worker.
+    on_outcome : callable, optional
+        Called with the call's index as each outcome is known.
+
+    Returns
+    -------
+    list of (str, object)
+        The outcomes, in the order of ``calls``.
+    """
+    outcomes: list[tuple[str, Any] | None] = [None] * len(calls)
+    queue = deque(range(len(calls)))
+    pending: dict[cf.Future, int] = {}
+    charged: dict[int, int] = {}
+    submitted_after: dict[int, int] = {}  # call -> calls finished when it was submitted
+    n_finished = 0
+    finished_since_start = 0  # by the current pool: a break after some is not its calls'
+    alone = False  # after a break that no finished call explains: one call at a time
+    cluster_restarts = 0
+
+    def finish(index: int, outcome: tuple[str, Any]) -> None:
+        nonlocal n_finished, finished_since_start, alone
+        outcomes[index] = outcome
+        n_finished += 1
+        finished_since_start += 1
+        alone = False
+        if on_outcome is not None:
+            on_outcome(index)
+
+    def again(index: int, exc: BaseException, *, charge: bool) -> None:
+        charged[index] = charged.get(index, 0) + int(charge)
+        if charged[index] > max_retries:
+            finish(index, ("failed", _died(exc, charged[index])))
+        else:
+            queue.appendleft(index)
+
+    while queue or pending:
+        broken = None
+        while queue and not (alone and pending):
+            index = queue.popleft()
+            args, kwargs = calls[index]
+            try:
+                future = runner.executor.submit(fn, *args, **kwargs)
+            except Exception as exc:  # a pool that broke since the last wait refuses work
+                if not runner.broken(exc):
+                    raise
+                queue.appendleft(index)
+                broken = exc
+                break
+            pending[future] = index
+            submitted_after[index] = n_finished
+        done = (
+            cf.wait(pending, timeout=1.0, return_when=cf.FIRST_COMPLETED)[0] if pending else set()
+        )
+        lost = []
+        for future in sorted(done, key=pending.__getitem__):
+            index = pending.pop(future)
+            try:
+                outcome = future.result()
+            except Exception as exc:
+                if runner.broken(exc):
+                    broken = exc
+                    lost.append(index)
+                elif lost_its_worker(exc):
+                    again(index, exc, charge=n_finished == submitted_after[index])
+                else:  # the backend itself failed (a scheduler gone): no retry can help
+                    finish(index, ("failed", _died(exc, 1)))
+                continue
+            finish(index, outcome)
+        if broken is not None:
+            lost += pending.values()
+            pending.clear()
+            # a pool that finished nothing: its calls run again one at a time, and a call
+            # that broke a pool alone is charged for it
+            for index in sorted(lost, reverse=True):
+                again(index, broken, charge=alone and finished_since_start == 0)
+            alone = finished_since_start == 0
+            runner.restart()
+            finished_since_start = 0
+        elif pending and not done and runner.seconds_without_workers() > no_worker_seconds:
+            if not runner.restartable or cluster_restarts >= max_retries:
+                message = (
+                    f"not processed: no dask worker for {no_worker_seconds:.0f} s on "
+                    f"{runner.describe()}; run the batch again"
+                )
+                for index in [*pending.values(), *queue]:
+                    finish(index, ("failed", message))
+                pending.clear()
+                queue.clear()
+            else:
+                queue.extendleft(sorted(pending.values(), reverse=True))
+                pending.clear()
+                cluster_restarts += 1
+                runner.restart()
+    return outcomes  # type: ignore[return-value]
+
+
+def _died(exc: BaseException, times: int) -> str:
+    # a dead worker (broken pool, KilledWorker) or a lost backend, as one line
+    count = "" if times <= 1 else f" {times} times"
+    return (
+        f"the worker process processing it died{count} ({type(exc).__name__}: {exc}); "
+        "run the batch again"
+    ).replace("\n", " ")
 
 
 def _trial_id_of(trial_dir: Path) -> str:
