@@ -138,16 +138,16 @@ def test_a_local_cluster_left_without_workers_is_started_again(tmp_path):
     pytest.importorskip("distributed")
     calls = [((i,), {"sleep_s": 0.3}) for i in range(8)]
     with open_backend("dask", workers=1) as runner:
-        client = runner.client
+        cluster = runner.client.cluster
 
-        def retire_after_the_first(index):
-            if index == 0:  # the nanny closes too: nothing restarts this worker
-                threading.Thread(target=client.retire_workers, daemon=True).start()
+        def scale_down_after_the_first(index):
+            if index == 0:  # its nanny closes too: nothing restarts this worker
+                cluster.scale(0)
 
         outcomes = _in_thread(
             lambda: batch.run_tasks(
                 runner, dying_calls.square, calls, max_retries=1, no_worker_seconds=3,
-                on_outcome=retire_after_the_first,
+                on_outcome=scale_down_after_the_first,
             ),
             240,
         )  # fmt: skip
@@ -173,7 +173,7 @@ def test_calls_left_on_a_cluster_without_workers_fail_with_one_line_each(tmp_pat
                     runner, dying_calls.square, calls, max_retries=1, no_worker_seconds=3,
                     on_outcome=scale_down_after_the_first,
                 ),
-                240,
+                120,
             )  # fmt: skip
     finally:
         cluster.close()
