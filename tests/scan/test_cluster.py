@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import pytest
 
 from pipeline.scan import load_scan, make_grid, resolve_evaluator, run_scan
@@ -103,3 +106,66 @@ def test_real_solver_scan_is_bit_identical_on_cluster_and_pool(tmp_path, client)
         ).out
     )
     assert on_dask.identical(on_pool) and (on_pool["status"].values == "ok").any()
+
+
+def test_on_an_own_local_cluster_a_killed_chunk_changes_nothing_and_a_poison_chunk_ends_the_scan(
+    tmp_path,
+):
+    from pipeline.scan.engine import ScanFailed
+
+    reference = load_scan(
+        run_scan(
+            grid(),
+            resolve_evaluator(f"{TOY}:continuation"),
+            out=tmp_path / "ref.nc",
+            backend="serial",
+            progress=False,
+            chunk_points=7,
+        ).out
+    )
+    killed_once = resolve_evaluator(
+        f"{TOY}:die_once", options={"kill_at_k_hat": 5.0, "marker": str(tmp_path / "killed")}
+    )
+    report = run_scan(
+        grid(), killed_once, out=tmp_path / "a.nc", backend="dask", workers=2, progress=False,
+        chunk_points=7,
+    )  # fmt: skip
+    assert (tmp_path / "killed").exists() and report.n_retries >= 1
+    assert data_only(load_scan(report.out)).identical(data_only(reference))
+
+    poison = resolve_evaluator(
+        f"{TOY}:die_always_at", options={"poison_first_point": grid().points(63, 64)[0].tolist()}
+    )
+    with pytest.raises(ScanFailed, match=r"chunk 9 \(points 63\.\.69\) failed 2 times"):
+        run_scan(
+            grid(), poison, out=tmp_path / "b.nc", backend="dask", workers=2, progress=False,
+            chunk_points=7, max_retries=1,
+        )  # fmt: skip
+
+
+def test_a_scan_on_a_cluster_left_without_workers_stops_keeping_its_chunks(tmp_path):
+    from pipeline.scan.engine import ScanFailed
+
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    chunk_dir = tmp_path / "a.nc.chunks"
+
+    def scale_down_once_a_chunk_is_written():
+        while not list(chunk_dir.glob("chunk_*.npz")):
+            time.sleep(0.05)
+        cluster.scale(0)
+
+    spec = resolve_evaluator(f"{TOY}:slow", options={"sleep_s": 0.2})
+    thread = threading.Thread(target=scale_down_once_a_chunk_is_written, daemon=True)
+    thread.start()
+    try:
+        with pytest.raises(ScanFailed, match=r"no dask worker for 3 s on dask scheduler tcp://"):
+            run_scan(
+                grid(), spec, out=tmp_path / "a.nc", scheduler=cluster.scheduler_address,
+                progress=False, chunk_points=7, no_worker_seconds=3,
+            )  # fmt: skip
+    finally:
+        cluster.close()
+    assert list(chunk_dir.glob("chunk_*.npz"))
