@@ -11,15 +11,16 @@ process of the killed run may survive it. The NetCDF files' bytes are compared t
 and reported.
 
 ``run``: ``groundrun synth --n 125`` trials run by ``groundrun run`` on the local
-process pool and on a Dask LocalCluster (``--workers 2``) whose workers are SIGKILLed
-at random, each kill after a trial finished since the previous one (the scheduler
-reschedules their trials; it gives a trial up after 3 dead workers). Every output
-file must be byte for byte the same but ``report.html``, which shows the run's date
-and options; the manifests may differ only in their times and the backend options.
+process pool undisturbed and on a Dask LocalCluster (``--workers 2``) whose workers
+are SIGKILLed at random, each kill after a trial finished since the previous one
+(the nannies restart the workers and the batch runs their trials again, see
+:func:`pipeline.workflow.batch.run_tasks`). Every output file must be byte for byte
+the same but ``report.html``, which shows the run's date and options; the manifests
+may differ only in their times and the backend options.
 
 Exit status 1 when a claim does not hold. Run by ``.ci/run`` after the test suite
-(``python benchmarks/soak.py``); ``--part map|run`` runs one half, ``--n`` and
-``--trials`` shrink it for a quick look.
+(``python benchmarks/soak.py``, under a hard time limit); ``--part map|run`` runs one
+half, ``--n`` and ``--trials`` shrink it for a quick look.
 
 Run: ``.venv/bin/python benchmarks/soak.py [--part both] [--n 48] [--trials 125] [--seed 0]``
 """
@@ -27,6 +28,7 @@ Run: ``.venv/bin/python benchmarks/soak.py [--part both] [--n 48] [--trials 125]
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import os
@@ -326,7 +328,17 @@ def soak_run(
     )
 
 
+def _stop_everything(signum, frame) -> None:
+    # SIGTERM (``timeout`` in .ci/run): the commands run in sessions of their own, out of
+    # reach of a signal to this process group, so they are killed here, with all below them
+    for pid in descendants(os.getpid()):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    raise SystemExit(f"soak: stopped by signal {signum}")
+
+
 def main(argv=None) -> int:
+    signal.signal(signal.SIGTERM, _stop_everything)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("map", "run", "both"), default="both")
     parser.add_argument("--n", type=int, default=48, help="map points per axis")

@@ -265,6 +265,7 @@ class Backend:
         return f"dask scheduler {self._scheduler}" if self._scheduler else "the given dask client"
 
     def broken(self, exc: BaseException) -> bool:
+        """Whether ``exc`` says the local pool broke (a worker died; every task in it failed)."""
         return isinstance(exc, cf.process.BrokenProcessPool)
 
     def restart(self) -> None:
@@ -277,6 +278,7 @@ class Backend:
         self.executor = self._start()
 
     def close(self) -> None:
+        """Shut the executor down; close the client and cluster groundrun started."""
         with contextlib.suppress(Exception):
             self.executor.shutdown(wait=True, cancel_futures=True)
         if self._own_client:

@@ -274,7 +274,7 @@ def run_tasks(
     no_worker_seconds: float = NO_WORKER_SECONDS,
     on_outcome: Callable[[int], Any] | None = None,
 ) -> list[tuple[str, Any]]:
-    """``fn(*args, **kwargs)`` for each of ``calls`` on ``runner``; a call whose worker died runs again.
+    """Run ``fn`` on each of ``calls`` (positional and keyword arguments) on ``runner``; a call whose worker died runs again.
 
     ``fn`` never raises (:func:`process_one`); an exception of its future is a lost
     worker or backend, and the call is run again, charged an attempt only when the
