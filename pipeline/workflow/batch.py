@@ -336,7 +336,10 @@ def run_tasks(
 
     while queue or pending:
         broken = None
-        while queue and not (alone and pending):
+        # one at a time after an unexplained break, and in this process (serial), where
+        # each call runs inside submit(): its outcome is reported before the next starts
+        one_at_a_time = alone or runner.kind == "serial"
+        while queue and not (one_at_a_time and pending):
             index = queue.popleft()
             args, kwargs = calls[index]
             try:
