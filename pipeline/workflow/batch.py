@@ -401,9 +401,10 @@ def run_tasks(
 def _died(exc: BaseException, times: int) -> str:
     # a dead worker (broken pool, KilledWorker) or a lost backend, as one line
     count = "" if times <= 1 else f" {times} times"
+    # dask's KilledWorker text names a task key and worker logs, not the trial: the type says it
+    detail = type(exc).__name__ if lost_its_worker(exc) else f"{type(exc).__name__}: {exc}"
     return (
-        f"the worker process processing it died{count} ({type(exc).__name__}: {exc}); "
-        "run the batch again"
+        f"the worker process processing it died{count} ({detail}); run the batch again"
     ).replace("\n", " ")
 
 
