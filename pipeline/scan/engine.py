@@ -212,13 +212,17 @@ class Backend:
 
                 # in force until close(): the cluster reads some of them on each lost worker
                 self._config = dask.config.set(_OWN_CLUSTER_CONFIG)
-                self._cluster = LocalCluster(
-                    n_workers=self._workers or 1,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                )
-                self._client = Client(self._cluster)
+                try:
+                    self._cluster = LocalCluster(
+                        n_workers=self._workers or 1,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                    )
+                    self._client = Client(self._cluster)
+                except BaseException:
+                    self._close_cluster()
+                    raise
                 # workers and nannies end with this process, also after a SIGKILL
                 self._client.run(exit_with_parent, os.getpid(), nanny=True)
                 self._client.run(exit_with_parent, os.getpid())
