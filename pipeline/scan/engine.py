@@ -75,6 +75,10 @@ _OWN_CLUSTER_CONFIG = {
 #: How often a wait for results looks at the backend's workers (s).
 _POLL_SECONDS = 1.0
 
+#: A local pool with a dead worker that has not broken after this long never will
+#: (:meth:`Backend.release_a_stuck_pool`); it breaks within milliseconds otherwise (s).
+_STUCK_SECONDS = 10.0
+
 
 def lost_its_worker(exc: BaseException) -> bool:
     """Whether a task's exception says the worker running it died (a Dask ``KilledWorker``)."""
@@ -177,6 +181,7 @@ class Backend:
         self._config = None  # the dask settings in force while an own LocalCluster runs
         self._workers_checked = time.monotonic()
         self._worker_seen = time.monotonic()
+        self._dead_worker_seen: float | None = None
         self.executor: cf.Executor = self._start()
 
     def _start(self) -> cf.Executor:
@@ -268,12 +273,41 @@ class Backend:
             return "the LocalCluster groundrun started"
         return f"dask scheduler {self._scheduler}" if self._scheduler else "the given dask client"
 
+    def release_a_stuck_pool(self) -> bool:
+        """Break a local pool that a worker's death left waiting for ever; True when it did.
+
+        CPython's pool reads a worker's result message to its end before it looks at its
+        workers again: a worker killed while writing a large result (a chunk's arrays, a
+        trial's tables) leaves the read waiting for bytes that never come, and the pool
+        never sees the death (the other workers, and this process, keep the pipe open).
+        A worker dead for :data:`_STUCK_SECONDS` without the pool breaking is that case:
+        the other workers are killed and this process's copy of the pipe's write end is
+        closed, so that the read ends and the pool breaks as it would have (every task in
+        it fails with ``BrokenProcessPool``, to be run again).
+        """
+        processes = getattr(self.executor, "_processes", None) if self.kind == "pool" else None
+        if not processes or not any(p.exitcode is not None for p in list(processes.values())):
+            self._dead_worker_seen = None
+            return False
+        if self._dead_worker_seen is None:
+            self._dead_worker_seen = time.monotonic()
+        if time.monotonic() - self._dead_worker_seen < _STUCK_SECONDS:
+            return False
+        self._dead_worker_seen = None
+        for process in list(processes.values()):
+            with contextlib.suppress(Exception):
+                process.kill()
+        with contextlib.suppress(Exception):
+            self.executor._result_queue._writer.close()
+        return True
+
     def broken(self, exc: BaseException) -> bool:
         """Whether ``exc`` says the local pool broke (a worker died; every task in it failed)."""
         return isinstance(exc, cf.process.BrokenProcessPool)
 
     def restart(self) -> None:
         """A new pool, or a new LocalCluster in place of the one groundrun started."""
+        self._dead_worker_seen = None
         with contextlib.suppress(Exception):
             self.executor.shutdown(wait=False, cancel_futures=True)
         if self.kind == "dask" and self._cluster is not None:
@@ -559,6 +593,8 @@ def _run_chunks(
                 pending.clear()
                 runner.restart()
                 finished_since_start = 0
+            elif pending and not finished and runner.release_a_stuck_pool():
+                pass  # its futures fail now (BrokenProcessPool): run again above
             elif pending and not finished and runner.seconds_without_workers() > no_worker_seconds:
                 if not runner.restartable or cluster_restarts >= max_retries:
                     raise ScanFailed(

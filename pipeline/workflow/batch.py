@@ -380,6 +380,8 @@ def run_tasks(
             alone = finished_since_start == 0
             runner.restart()
             finished_since_start = 0
+        elif pending and not done and runner.release_a_stuck_pool():
+            pass  # its futures fail now (BrokenProcessPool): run again above
         elif pending and not done and runner.seconds_without_workers() > no_worker_seconds:
             if not runner.restartable or cluster_restarts >= max_retries:
                 message = (

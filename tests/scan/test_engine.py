@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 
 import numpy as np
 import pytest
@@ -242,6 +243,30 @@ def test_a_killed_pool_worker_is_replaced_and_changes_nothing(tmp_path):
     )
     assert (tmp_path / "killed").exists() and report.n_retries >= 1
     assert data_only(load_scan(report.out)).identical(data_only(reference))
+
+
+def test_a_pool_worker_killed_while_sending_its_result_is_replaced_and_changes_nothing(tmp_path):
+    # CPython's pool then waits for the rest of the message for ever, blind to the death
+    grid = small_grid()
+    reference = _serial_reference(grid, tmp_path)
+    spec = resolve_evaluator(
+        f"{TOY}:die_while_sending",
+        options={"kill_at_k_hat": 6.0, "marker": str(tmp_path / "killed")},
+    )
+    result = {}
+
+    def scan():
+        result["report"] = run_scan(
+            grid, spec, out=tmp_path / "a.nc", backend="pool", workers=2, progress=False,
+            chunk_points=8,
+        )  # fmt: skip
+
+    thread = threading.Thread(target=scan, daemon=True)
+    thread.start()
+    thread.join(120)
+    assert not thread.is_alive(), "the scan still waits after 120 s"
+    assert (tmp_path / "killed").exists() and result["report"].n_retries >= 1
+    assert data_only(load_scan(result["report"].out)).identical(data_only(reference))
 
 
 def test_pools_killed_after_progress_never_fail_a_long_chunk(tmp_path):

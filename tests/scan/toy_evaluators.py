@@ -135,3 +135,30 @@ def die_always_at(
     if np.array_equal(points[0], options["poison_first_point"]):
         os.kill(os.getpid(), signal.SIGKILL)
     return continuation(points, policy=policy, options={})
+
+
+def die_while_sending(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
+    """``continuation``; the first worker to take the chunk at ``k_hat >= kill_at_k_hat`` dies half-way through sending its result.
+
+    The pool's reader then waits for the rest of the message for ever (``options["marker"]``,
+    created exclusively, makes it happen once per scan).
+    """
+    if points[0, 0] >= options["kill_at_k_hat"]:
+        try:
+            fd = os.open(options["marker"], os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            pass
+        else:
+            os.close(fd)
+            from multiprocessing import connection
+
+            send = connection.Connection._send
+
+            def send_half_then_die(self, buf, *args):
+                send(self, bytes(buf)[: len(buf) // 2], *args)
+                os.kill(os.getpid(), signal.SIGKILL)
+
+            connection.Connection._send = send_half_then_die  # the next send is the result
+    return continuation(points, policy=policy, options={})
