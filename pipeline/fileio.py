@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import tempfile
+import weakref
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -61,6 +62,27 @@ def read_raw_text(path: str | os.PathLike) -> tuple[str, str]:
     raise AssertionError("latin-1 decodes any byte")  # pragma: no cover
 
 
+# Who is told of each atomic write (a run's journal, pipeline.workflow.rerun): held weakly,
+# so that a run that stopped by an exception stops recording once it is gone.
+_WRITE_OBSERVERS: weakref.WeakSet = weakref.WeakSet()
+
+
+def observe_writes(observer: Any) -> None:
+    """Tell ``observer`` of every atomic write in this process until it is dropped or :func:`unobserve_writes`.
+
+    ``observer.writing(destination, tmp)`` is called when the temporary file is created,
+    ``observer.written(destination, tmp)`` once it is complete and about to be renamed
+    into place, so that a record of what was written survives a kill at any point.
+    The observer is held weakly.
+    """
+    _WRITE_OBSERVERS.add(observer)
+
+
+def unobserve_writes(observer: Any) -> None:
+    """Stop telling ``observer`` of writes (see :func:`observe_writes`)."""
+    _WRITE_OBSERVERS.discard(observer)
+
+
 @contextlib.contextmanager
 def atomic_path(destination: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``destination``; rename it into place on success.
@@ -82,10 +104,14 @@ def atomic_path(destination: str | os.PathLike) -> Iterator[Path]:
     os.close(fd)
     tmp = Path(tmp_name)
     try:
+        for observer in list(_WRITE_OBSERVERS):
+            observer.writing(destination, tmp)
         yield tmp
         # mkstemp creates 0600; give the output the permissions of any new file
         # (0666 less the umask) so that colleagues can read the results.
         os.chmod(tmp, 0o666 & ~_current_umask())
+        for observer in list(_WRITE_OBSERVERS):
+            observer.written(destination, tmp)
         os.replace(tmp, destination)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -43,11 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
-    """Process every trial; exit 1 if any trial failed (listed in DIR/failed.csv), else 0."""
+    """Process every trial (DIR/manifest.json records the run); exit 1 if any trial failed (listed in DIR/failed.csv), else 0."""
     # deferred: `groundrun --help` does not load the readers, pandas and SciPy
-    from pipeline.workflow.batch import process_roots
+    from pipeline.workflow.process_run import process_folders
+    from pipeline.workflow.rerun import describe_previous_run
 
-    result = process_roots(
+    recorded = process_folders(
         args.trials,
         settings=settings,
         out_dir=args.out,
@@ -57,12 +58,15 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         fits=args.fits,
         **execution_from_args(args),
     )
+    result = recorded.process
     if not args.quiet:
         accepted = int(result.trials["accepted"].sum()) if not result.trials.empty else 0
         print(
             f"{len(result.trials)} trial(s) processed ({accepted} accepted, {len(result.trials) - accepted} rejected), "
             f"{len(result.steps)} step(s), {len(result.failed)} failed -> {args.out}"
         )
+        if recorded.manifest.get("previous_run"):
+            print(describe_previous_run(recorded.manifest["previous_run"]))
     for _, row in result.failed.iterrows():  # errors: on stderr, and never hidden by --quiet
         print(f"failed: {row['error']}", file=sys.stderr)
     return 1 if len(result.failed) else 0

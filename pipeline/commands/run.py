@@ -120,15 +120,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
 
 def _rerun_summary(rerun: dict) -> str:
     """One line comparing a rerun's outputs with the previous run's (the manifest's ``previous_run``)."""
-    if rerun["outputs_identical"]:
-        return "outputs byte-identical to the previous run's"
-    counts = [f"{len(rerun[key])} {key}" for key in ("changed", "added", "removed") if rerun[key]]
-    if rerun["kept"]:
-        counts.append(f"{len(rerun['kept'])} kept (changed since groundrun wrote them)")
-    if not counts:
-        return "outputs: the same files as the previous run's (its manifest holds no hashes to compare)"
-    return (
-        "outputs against the previous run's: "
-        + ", ".join(counts)
-        + " (manifest.json: previous_run)"
-    )
+    # deferred with the workflow above
+    from pipeline.workflow.rerun import describe_previous_run
+
+    return describe_previous_run(rerun)

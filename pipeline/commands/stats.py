@@ -30,8 +30,10 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     # deferred: `groundrun --help` does not load pandas and statsmodels
     from pipeline.workflow import stats
     from pipeline.workflow.outputs import read_output_table
+    from pipeline.workflow.rerun import check_run_finished
 
     results = Path(args.results)
+    check_run_finished(results)  # the tables of a killed run are not its results
     steps = read_output_table(results / "steps.csv")
     trials = read_output_table(results / "trials.csv")
     pairs = tuple(tuple(pair) for pair in settings["stats"]["regressions"])

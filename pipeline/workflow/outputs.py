@@ -252,10 +252,9 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
     for trial_id, record in result.provenance.items():
         record = dict(record)
         for name, model in record.pop("undistortion_models", {}).items():
-            destination = out / "provenance" / "undistortion" / name
-            if not destination.exists():  # named by content: an existing file is this model
-                write_json_atomic(destination, model)
-            written.append(destination)
+            # named by content, so trials sharing a model write the same bytes; written each
+            # time all the same, so that the run's journal records it (pipeline.workflow.rerun)
+            written.append(write_json_atomic(out / "provenance" / "undistortion" / name, model))
         written.append(
             write_json_atomic(out / "provenance" / f"{safe_name(trial_id)}.json", record)
         )

@@ -56,6 +56,7 @@ from pipeline.method import criteria as criteria_stage
 from pipeline.schemas import validate_instance
 from pipeline.settings import default_settings
 from pipeline.workflow.outputs import read_output_table, safe_name
+from pipeline.workflow.rerun import check_run_finished
 
 #: The marker of a page this module wrote (a file without it is never replaced).
 GENERATOR = "groundrun report"
@@ -324,6 +325,7 @@ def read_manifest(root: str | os.PathLike) -> dict[str, Any]:
             "not found: not a results folder written by `groundrun run` "
             "(`groundrun run TRIALS/ --out RESULTS/` writes one)",
         )
+    check_run_finished(root)  # a killed run's folder is not taken for a finished one
     manifest = read_json_object(path, "the run's manifest")
     validate_instance(manifest, "manifest.schema.json", source=str(path))
     return manifest

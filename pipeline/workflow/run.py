@@ -39,7 +39,7 @@ import pandas as pd
 
 from pipeline import __version__
 from pipeline.errors import DataError
-from pipeline.fileio import sha256_of_file, write_csv_atomic, write_json_atomic
+from pipeline.fileio import sha256_of_file, write_csv_atomic
 from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.scan import load_scan
@@ -47,7 +47,7 @@ from pipeline.trial import find_lab_file, find_trials, read_trial_json
 from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
-from pipeline.workflow.rerun import compare_and_clean, output_hashes, read_previous_run
+from pipeline.workflow.rerun import RunJournal, compare_and_clean, output_hashes, read_previous_run
 
 
 @dataclass
@@ -187,10 +187,12 @@ def run_batch(
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
     check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
-    previous = read_previous_run(out)  # before this run replaces anything
+    previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
     if map_path is not None:
         overlay.check_overlay_map(map_path)
     curves = None if curves_path is None else overlay_curves(curves_path)
+    # from here on the folder says its run is in progress, until the manifest replaces that
+    journal = RunJournal.start(out, previous, started_utc=started, command="run")
     processed = process_trials(
         trial_dirs,
         settings=settings,
@@ -268,7 +270,7 @@ def run_batch(
     # the page shows the manifest's contents, and is one of the outputs the manifest lists
     stage("report.html (the run on one page)")
     written.append(report.write_report(out, out / "report.html", manifest=manifest))
-    written.append(write_json_atomic(out / "manifest.json", manifest))
+    written.append(journal.finish(manifest))
     return RunResult(
         process=processed,
         statistics=statistics,

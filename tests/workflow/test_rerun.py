@@ -5,6 +5,9 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -160,6 +163,27 @@ def test_a_changed_output_is_reported_and_hashless_manifests_compare_as_unknown(
     assert unknown["outputs_identical"] is None and unknown["changed"] == []
 
 
+def _finished_manifest(outputs: list[str]) -> dict:
+    """A manifest as a finished run writes it, but for its inputs and settings (none)."""
+    return {
+        "groundrun_version": "0",
+        "python": "3",
+        "platform": "linux",
+        "started_utc": "then",
+        "finished_utc": "then",
+        "trials_root": "trials",
+        "options": {},
+        "inputs": [],
+        "settings_source": "defaults",
+        "settings_digest": "0" * 64,
+        "settings": {},
+        "outputs": outputs,
+        "n_trials": 0,
+        "n_processed": 0,
+        "n_failed": 0,
+    }
+
+
 def test_manifest_paths_leaving_the_results_folder_are_never_followed(tmp_path):
     outside = _folder(tmp_path / "outside", {"precious.txt": "keep"})
     out = tmp_path / "results"
@@ -167,9 +191,7 @@ def test_manifest_paths_leaving_the_results_folder_are_never_followed(tmp_path):
     (out / "figures").mkdir()
     (out / "figures" / "link.png").symlink_to(outside / "precious.txt")
     names = ["../outside/precious.txt", str(outside / "precious.txt"), "figures/link.png"]
-    (out / "manifest.json").write_text(
-        json.dumps({"groundrun_version": "0", "started_utc": "then", "outputs": names})
-    )
+    (out / "manifest.json").write_text(json.dumps(_finished_manifest(names)))
     previous = read_previous_run(out)
     assert set(previous.outputs) == {"figures/link.png"}
     record = compare_and_clean(out, previous, {})
@@ -182,8 +204,6 @@ def test_a_folder_without_a_groundrun_manifest_has_no_previous_run(tmp_path):
     assert read_previous_run(tmp_path) is None
     (tmp_path / "manifest.json").write_text('{"outputs": ["steps.csv"]}')  # someone else's
     assert read_previous_run(tmp_path) is None
-    (tmp_path / "manifest.json").write_text("{cut sho")
-    assert read_previous_run(tmp_path) is None
 
 
 def test_a_stamped_output_is_listed_but_never_compared_nor_deleted(tmp_path):
@@ -193,3 +213,126 @@ def test_a_stamped_output_is_listed_but_never_compared_nor_deleted(tmp_path):
     record = compare_and_clean(out, previous, {"steps.csv": same}, stamped=["report.html"])
     assert (out / "report.html").exists()
     assert record["outputs_identical"] is True and record["removed"] == []
+
+
+# ------------------------------------------------------------ a run killed before its manifest
+
+# `groundrun` in a subprocess that kills itself (SIGKILL, as the kernel's OOM killer or
+# `kill -9` would) in the middle of writing trials.csv: steps.csv is complete, trials.csv's
+# temporary file half written, nothing of the statistics, figures or manifest.
+KILLED_WHILE_WRITING_TRIALS_CSV = """
+import os, signal, sys
+import pandas as pd
+from pipeline.cli import main
+to_csv = pd.DataFrame.to_csv
+def to_csv_then_killed(self, path=None, *args, **kwargs):
+    if os.path.basename(str(path)).startswith(".trials.csv."):
+        open(path, "w").write("trial_id,ani")
+        os.kill(os.getpid(), signal.SIGKILL)
+    return to_csv(self, path, *args, **kwargs)
+pd.DataFrame.to_csv = to_csv_then_killed
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _groundrun(*args: str, killed: bool = False) -> subprocess.CompletedProcess:
+    code = KILLED_WHILE_WRITING_TRIALS_CSV if killed else "import sys; from pipeline.cli import main; sys.exit(main(sys.argv[1:]))"  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=900
+    )
+
+
+@pytest.fixture(scope="module")
+def killed_run(tmp_path_factory):
+    """A finished run of two trials, a run of one of them killed into the same folder, a third run."""
+    root = tmp_path_factory.mktemp("trials")
+    first, second = sorted(p.parent for p in EXAMPLES.glob("*/trial.json"))[:2]
+    for trial in (first, second):
+        shutil.copytree(trial, root / trial.name)
+    out = tmp_path_factory.mktemp("results")
+    options = ("--out", str(out), "--quiet", "--processes", "1")
+    finished = _groundrun("run", str(root), *options)
+    assert finished.returncode == 0, finished.stderr
+    before = _snapshot(out)
+    shutil.rmtree(root / second.name)
+    killed = _groundrun("run", str(root), *options, killed=True)
+    after_kill = _snapshot(out)
+    journal = (out / "manifest.journal").read_text()
+    running = _manifest(out)
+    stats = _groundrun("stats", str(out), "--out", str(tmp_path_factory.mktemp("stats")))
+    page = _groundrun("report", str(out))
+    rerun = _groundrun("run", str(root), *options)
+    second_id = json.loads((second / "trial.json").read_text())["trial_id"]
+    return {
+        "out": out,
+        "before": before,
+        "killed": killed,
+        "after_kill": after_kill,
+        "journal": journal,
+        "running": running,
+        "stats": stats,
+        "report": page,
+        "rerun": rerun,
+        "second_id": second_id,
+    }
+
+
+def test_a_killed_run_leaves_a_manifest_saying_it_is_running_and_a_journal_of_its_files(
+    killed_run,
+):
+    assert killed_run["killed"].returncode == -signal.SIGKILL
+    manifest = killed_run["running"]
+    assert manifest["status"] == "running" and manifest["command"] == "run"
+    # the finished run's outputs are still known as groundrun's, with their hashes
+    assert manifest["known_sha256"] == {
+        name: [digest]
+        for name, digest in killed_run["before"].items()
+        if name not in ("manifest.json", "report.html")
+    } | {"report.html": [None]}
+    entries = [json.loads(line) for line in killed_run["journal"].splitlines()]
+    complete = {e["path"]: e["sha256"] for e in entries if "sha256" in e}
+    assert complete["steps.csv"] == killed_run["after_kill"]["steps.csv"]
+    assert "trials.csv" not in complete
+    assert any(e["path"] == "trials.csv" and "writing" in e for e in entries)
+
+
+def test_stats_and_report_refuse_the_folder_of_a_killed_run(killed_run):
+    for command in ("stats", "report"):
+        result = killed_run[command]
+        assert result.returncode == 1, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and "manifest.json" in lines[0]
+        assert "did not finish" in lines[0] and "Traceback" not in result.stderr
+
+
+def test_the_next_run_says_the_killed_run_did_not_finish_and_cleans_up_after_it(killed_run):
+    rerun, out = killed_run["rerun"], killed_run["out"]
+    assert rerun.returncode == 0, rerun.stderr
+    said = [line for line in rerun.stdout.splitlines() if "did not finish" in line]
+    assert len(said) == 1 and "removed" in said[0]
+    manifest = _manifest(out)
+    assert manifest["status"] == "finished"
+    record = manifest["previous_run"]
+    assert record["finished"] is False and record["outputs_identical"] is False
+    # the trial no longer in the batch: its figure (the finished run's, which the killed run
+    # never got to) and its series (which the killed run had removed) are gone
+    second = killed_run["second_id"]
+    assert f"figures/trials/{second}.png" in record["removed"]
+    assert not (out / "figures" / "trials" / f"{second}.png").exists()
+    assert f"series/{second}.parquet" in record["removed"]
+    # no journal, no half-written temporary file
+    assert not (out / "manifest.journal").exists()
+    assert not [p for p in out.rglob("*.tmp")]
+    assert _snapshot(out).keys() - {"manifest.json"} == set(manifest["outputs"])
+
+
+def test_a_manifest_cut_short_is_refused_unless_forced(tmp_path):
+    from pipeline.errors import DataError
+
+    (tmp_path / "manifest.json").write_text('{"groundrun_version": "0.1.0", "outp')
+    with pytest.raises(DataError, match=r"manifest.json: line 1, column \d+: not valid JSON"):
+        read_previous_run(tmp_path)
+    assert read_previous_run(tmp_path, overwrite=True) is None
+    (tmp_path / "manifest.json").write_text('{"groundrun_version": "0.1.0", "outputs": 3}')
+    with pytest.raises(DataError, match=r"manifest.json: key '"):
+        read_previous_run(tmp_path)
