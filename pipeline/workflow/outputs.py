@@ -225,7 +225,9 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
     ``provenance/undistortion/<name>.json`` holds each undistortion model fitted
     (see :func:`trial_provenance`), named by its content. Series and provenance
     files of trials not in ``result`` (left by an earlier batch in the same folder)
-    are removed, so that the folder describes this batch only.
+    are removed, so that the folder describes this batch only: by the folder's manifest's
+    rules when it has one (:mod:`pipeline.workflow.rerun`: ``groundrun run`` and
+    ``groundrun process`` keep one), else every such file.
     """
     out = Path(out_dir)
     written = [
@@ -258,7 +260,10 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
         written.append(
             write_json_atomic(out / "provenance" / f"{safe_name(trial_id)}.json", record)
         )
-    _remove_stale_outputs(out, written)
+    if not (out / "manifest.json").is_file():
+        # with a manifest (``run``, ``process``: their run's record) the previous run's
+        # outputs go by its rules instead, which spare files groundrun did not write
+        _remove_stale_outputs(out, written)
     return written
 
 

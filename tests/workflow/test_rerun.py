@@ -336,3 +336,22 @@ def test_a_manifest_cut_short_is_refused_unless_forced(tmp_path):
     (tmp_path / "manifest.json").write_text('{"groundrun_version": "0.1.0", "outputs": 3}')
     with pytest.raises(DataError, match=r"manifest.json: key '"):
         read_previous_run(tmp_path)
+
+
+def test_a_killed_process_is_refused_by_stats_and_the_next_process_says_it_did_not_finish(
+    tmp_path,
+):
+    root = tmp_path / "trials"
+    trial = sorted(p.parent for p in EXAMPLES.glob("*/trial.json"))[0]
+    shutil.copytree(trial, root / trial.name)
+    out = tmp_path / "out"
+    killed = _groundrun("process", str(root), "--out", str(out), "--quiet", killed=True)
+    assert killed.returncode == -signal.SIGKILL
+    assert _manifest(out)["status"] == "running"
+    stats = _groundrun("stats", str(out))
+    assert stats.returncode == 1 and "`groundrun process` into this folder" in stats.stderr
+    again = _groundrun("process", str(root), "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert "did not finish" in again.stdout
+    assert _manifest(out)["previous_run"]["finished"] is False
+    assert not (out / "manifest.journal").exists() and not list(out.rglob("*.tmp"))
