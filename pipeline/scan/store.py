@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -225,20 +226,21 @@ def _open_chunk(scan_dir: Path, chunk: Chunk, fingerprint: str) -> Any:
     path = chunk_path(scan_dir, chunk.index)
     try:
         data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+        fingerprint_found, range_found = str(data["__fingerprint__"]), data["__range__"]
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise DataError(
             path, f"unreadable chunk file ({exc}); delete it to recompute the chunk"
         ) from None
-    if str(data["__fingerprint__"]) != fingerprint:
+    if fingerprint_found != fingerprint:
         raise DataError(
             path,
             "chunk of a different scan (fingerprint differs from manifest.json)",
             where="key '__fingerprint__'",
         )
-    if data["__range__"].tolist() != [chunk.index, chunk.start, chunk.stop]:
+    if range_found.tolist() != [chunk.index, chunk.start, chunk.stop]:
         raise DataError(
             path,
-            f"covers points {data['__range__'].tolist()[1:]}, expected [{chunk.start}, {chunk.stop}]",
+            f"covers points {range_found.tolist()[1:]}, expected [{chunk.start}, {chunk.stop}]",
             where="key '__range__'",
         )
     return data
@@ -249,7 +251,11 @@ def chunk_variables(
 ) -> dict[str, np.dtype]:
     """Names and dtypes of the variables in one chunk file."""
     with _open_chunk(Path(scan_dir), chunk, fingerprint) as data:
-        return {name: data[name].dtype for name in data.files if not name.startswith("__")}
+        return {
+            name: _read_member(Path(scan_dir), chunk, data, name).dtype
+            for name in data.files
+            if not name.startswith("__")
+        }
 
 
 def assemble_dataset(
@@ -359,8 +365,20 @@ def _check_chunk_variables(
         )
 
 
+def _read_member(scan_dir: Path, chunk: Chunk, data: Any, name: str) -> np.ndarray:
+    # a chunk's bytes changed since it was written fail the zip member's CRC-32 here
+    try:
+        return data[name]
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise DataError(
+            chunk_path(scan_dir, chunk.index),
+            f"unreadable chunk file ({exc}); delete it to recompute the chunk",
+            where=f"key {name!r}",
+        ) from None
+
+
 def _chunk_variable(scan_dir: Path, chunk: Chunk, data: Any, name: str, dtype: np.dtype) -> np.ndarray:  # fmt: skip
-    values = data[name]
+    values = _read_member(scan_dir, chunk, data, name)
     if values.dtype.kind != dtype.kind or values.shape != (chunk.n_points,):
         raise DataError(
             chunk_path(scan_dir, chunk.index),
