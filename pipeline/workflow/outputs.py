@@ -16,6 +16,7 @@ import hashlib
 import io
 import json
 import os
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -386,29 +387,46 @@ def _foreign_outputs(out: Path) -> list[str]:
     return present
 
 
-def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
-    """Read back ``steps.csv``, ``trials.csv``, ``failed.csv`` or ``fits.csv``, checked against its schema.
+#: The tables groundrun writes and reads back, each checked against ``data_schemas/<name>.schema.json``:
+#: the batch's (top of the results folder) and the statistics' (``stats/``).
+OUTPUT_TABLES = (
+    "steps",
+    "trials",
+    "failed",
+    "fits",
+    "uncertainty",
+    "overlay",
+    "correlations",
+    "regressions",
+)
 
-    The table's schema (``data_schemas/<name>.schema.json``) gives the columns and
-    their types. A file cut short (a last row without its line end, or with too few
-    fields), an unknown column (a subset of the columns is accepted), or a field that is not of its column's
-    type is a :class:`DataError` naming the file, the line and the column: a table
-    that was not written whole never turns into statistics.
+
+def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
+    """Read back one of groundrun's tables (:data:`OUTPUT_TABLES`), checked against its schema.
+
+    The table's schema (``data_schemas/<name>.schema.json``) gives the columns, their types
+    and their allowed values. A file cut short (a last row without its line end, or with too
+    few fields), a column the schema requires that is missing, a column it does not know, a
+    field that is not of its column's type or not among its allowed values, or a NaN where
+    the column allows none (groundrun writes a missing value as an empty field) is a
+    :class:`DataError` naming the file, the line and the column: a table that was not
+    written whole never turns into statistics.
 
     Parameters
     ----------
     path : path-like
-        A table written by :func:`write_outputs`.
+        A table written by groundrun (``steps.csv``, ``trials.csv``, ``failed.csv``,
+        ``fits.csv``, ``uncertainty.csv``, ``overlay.csv``, ``stats/correlations.csv``,
+        ``stats/regressions.csv``).
 
     Returns
     -------
     pandas.DataFrame
     """
     path = Path(path)
-    schema_name = f"{path.stem}.schema.json"
-    if path.stem not in ("steps", "trials", "failed", "fits"):
+    if path.stem not in OUTPUT_TABLES:
         raise DataError(
-            path, "not one of the batch tables steps.csv, trials.csv, failed.csv, fits.csv"
+            path, "not one of groundrun's tables " + ", ".join(f"{t}.csv" for t in OUTPUT_TABLES)
         )
     if not path.is_file():
         raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
@@ -422,13 +440,23 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
     reader = csv.reader(io.StringIO(text))
     rows = [(reader.line_num, row) for row in reader]  # line_num: the row's last file line
     header = rows[0][1]
-    properties = load_schema(schema_name)["properties"]
-    # A subset of the columns (an analyst's extract) is readable; a column the schema
-    # does not know (a header cut short, another tool's table) is not.
+    schema = load_schema(f"{path.stem}.schema.json")
+    properties = schema["properties"]
+    # a column the schema does not know (a header cut short, another tool's table) or one
+    # it requires that is missing: not a table groundrun wrote whole
     unknown = [c for c in header if c not in properties]
     if unknown or len(set(header)) != len(header):
         what = f"unknown column(s) {unknown}" if unknown else "a column named twice"
         raise DataError(path, f"{what}; not a table written by groundrun", where="line 1")
+    missing = [c for c in schema.get("required", []) if c not in header]
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise DataError(
+            path,
+            f"has no column {missing[0]!r}{more}, which groundrun writes; not a whole table "
+            "written by groundrun (cut short, or edited)",
+            where="line 1",
+        )
     if not text.endswith("\n"):
         raise DataError(
             path,
@@ -443,12 +471,12 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
                 where=f"line {number}",
             )
         for column, field_text in zip(header, row):
-            problem = _field_problem(field_text, properties[column].get("type"))
+            problem = _field_problem(field_text, properties[column])
             if problem:
                 raise DataError(path, problem, where=f"line {number}, column {column!r}")
     # text columns stay text: a trial "007" is not the number 7 (its files are named 007)
-    text_columns = {c: str for c in header if properties[c].get("type") == "string"}
-    frame = pd.read_csv(path, dtype=text_columns)
+    text_columns = {c: str for c in header if _kinds(properties[c]) & {"string"} or "enum" in properties[c]}  # fmt: skip
+    frame = pd.read_csv(path, dtype=text_columns, keep_default_na=False, na_values=[""])
     if path.stem == "fits":
         # its rows carry enumerations (model, status, window) a type check does not see
         from pipeline.workflow.fits import check_fit_rows
@@ -457,8 +485,21 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
     return frame
 
 
-def _field_problem(text: str, kinds) -> str | None:
-    kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
+def _kinds(spec: Mapping[str, Any]) -> set[str]:
+    kinds = spec.get("type")
+    return {kinds} if isinstance(kinds, str) else set(kinds or [])
+
+
+def _field_problem(text: str, spec: Mapping[str, Any]) -> str | None:
+    kinds = _kinds(spec)
+    allowed = spec.get("enum")
+    if allowed is not None:
+        if text == "" and (None in allowed or "" in allowed or "null" in kinds):
+            return None
+        if text not in allowed:
+            shown = ", ".join(repr(v) for v in allowed if v)
+            return f"{text!r} is not one of {shown}"
+        return None
     if not kinds or "string" in kinds:
         return None
     if text == "":
@@ -468,9 +509,98 @@ def _field_problem(text: str, kinds) -> str | None:
     try:
         value = float(text)
     except ValueError:
-        return f"{text!r} is not a {' or '.join(k for k in kinds if k != 'null')}"
+        return f"{text!r} is not a {' or '.join(sorted(kinds - {'null'}))}"
+    if value != value:
+        # groundrun writes a missing value as an empty field, never as text
+        return f"{text!r} where a number is required" + (
+            " (a missing value is an empty field)" if "null" in kinds else ""
+        )
     if "integer" in kinds and "number" not in kinds and not value.is_integer():
         return f"{text!r} is not an integer"
     if "boolean" in kinds and "number" not in kinds and "integer" not in kinds:
         return f"{text!r} is not True or False"
+    return None
+
+
+def read_series(path: str | os.PathLike) -> pd.DataFrame:
+    """Read back a trial's ``series/<trial_id>.parquet``, checked against ``data_schemas/series.schema.json``.
+
+    Every column the schema requires must be there, every other column must be one it
+    describes (the per-plate ``force_p1_x_n`` ...), each of its type (a float column for a
+    number, integers for an integer, booleans for a boolean), and NaN only where the schema
+    allows a missing value (the CoP off the plate).
+
+    Parameters
+    ----------
+    path : path-like
+        A series file written by :func:`write_outputs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    DataError
+        Naming the file and the column (and the first row at fault): not a Parquet file
+        (cut short, or another file), a column missing, unknown or of another type, a NaN
+        where none may be, a negative contact count.
+    """
+    # pyarrow (with pandas' Parquet support) is loaded only when a series is read back
+    import pyarrow
+
+    path = Path(path)
+    try:
+        frame = pd.read_parquet(path, engine="pyarrow")
+    except FileNotFoundError:
+        raise DataError(
+            path, "not found (run `groundrun process` or `groundrun run` first)"
+        ) from None
+    except (OSError, ValueError, pyarrow.ArrowException) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DataError(path, f"not a readable Parquet file ({reason})") from None
+    schema = load_schema("series.schema.json")
+    missing = [c for c in schema["required"] if c not in frame.columns]
+    if missing:
+        raise DataError(
+            path,
+            f"has no column {missing[0]!r}, which groundrun writes; not a series written by groundrun",
+            where=f"column {missing[0]!r}",
+        )
+    for column in frame.columns:
+        spec = _series_column(schema, str(column))
+        if spec is None:
+            raise DataError(path, "a column the series schema does not describe", where=f"column {column!r}")  # fmt: skip
+        problem = _series_problem(frame[column], spec)
+        if problem:
+            raise DataError(path, problem, where=f"column {column!r}")
+    return frame
+
+
+def _series_column(schema: Mapping[str, Any], column: str) -> Mapping[str, Any] | None:
+    if column in schema["properties"]:
+        return schema["properties"][column]
+    for pattern, spec in schema.get("patternProperties", {}).items():
+        if re.search(pattern, column):
+            return spec
+    return None
+
+
+def _series_problem(values: pd.Series, spec: Mapping[str, Any]) -> str | None:
+    kinds = _kinds(spec)
+    kind = values.dtype.kind
+    if "boolean" in kinds:
+        return None if kind == "b" else f"holds {values.dtype} values where booleans are required"
+    if "integer" in kinds and "number" not in kinds:
+        if kind not in "iu":
+            return f"holds {values.dtype} values where integers are required"
+        if "minimum" in spec and (values < spec["minimum"]).any():
+            row = int((values < spec["minimum"]).to_numpy().argmax())
+            return f"row {row}: {values.iloc[row]} is below the minimum {spec['minimum']}"
+        return None
+    if kind not in "fiu":
+        return f"holds {values.dtype} values where numbers are required"
+    if "null" not in kinds and kind == "f" and values.isna().any():
+        row = int(values.isna().to_numpy().argmax())
+        return f"row {row}: NaN where a number is required"
     return None

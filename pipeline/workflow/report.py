@@ -372,10 +372,13 @@ def read_results(
     trial_dirs = {}
     for trial_id in trial_ids:
         path = root / "provenance" / f"{safe_name(trial_id)}.json"
-        try:
-            trial_dirs[trial_id] = str(json.loads(path.read_text(encoding="utf-8"))["trial_dir"])
-        except (OSError, ValueError, KeyError, TypeError):
+        if not path.is_file():
             continue  # its input files are then matched by the trial id alone
+        # groundrun's own record: one that cannot be read is a folder not written whole
+        trial_dir = read_json_object(path, "the trial's provenance").get("trial_dir")
+        if not isinstance(trial_dir, str):
+            raise DataError(path, "has no trial folder (a string)", where="key 'trial_dir'")
+        trial_dirs[trial_id] = trial_dir
     relative = {t: f"figures/trials/{safe_name(t)}.png" for t in trial_ids}
     present = {t: r for t, r in relative.items() if (root / r).is_file()}
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:

@@ -1126,13 +1126,3 @@ def write_statistics(result: StatisticsResult, out_dir, *, fmt_digits: int = 3) 
         write_text_atomic(out / "table2_regressions.tex", to_latex(display, caption=caption2))
     )
     return written
-
-
-def read_results_table(path: Path) -> pd.DataFrame:
-    """Read one of the pipeline's CSV tables, with a one-line error if it is missing or malformed."""
-    if not path.is_file():
-        raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
-    try:
-        return pd.read_csv(path)
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-        raise DataError(path, f"not a readable CSV table ({str(exc).splitlines()[0]})") from None

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import cli
+from tests.workflow.written_tables import as_written
 
 
 def test_stats_command_writes_tables_from_a_results_folder(tmp_path, capsys):
@@ -30,8 +31,9 @@ def test_stats_command_writes_tables_from_a_results_folder(tmp_path, capsys):
             "gr": gr,
         }
     )
-    trials.to_csv(tmp_path / "trials.csv", index=False)
-    steps.to_csv(tmp_path / "steps.csv", index=False)
+    steps["animal_id"] = np.repeat(trials.animal_id.to_numpy(), 2)
+    as_written(trials, "trials").to_csv(tmp_path / "trials.csv", index=False)
+    as_written(steps, "steps").to_csv(tmp_path / "steps.csv", index=False)
     assert cli.main(["stats", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "7 trials, 14 stances, 4 animals" in out

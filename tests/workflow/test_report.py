@@ -18,6 +18,7 @@ from pipeline.settings import default_settings, load_settings
 from pipeline.workflow import report
 from pipeline.workflow.outputs import FAILED_COLUMNS, STEP_COLUMNS, TRIAL_COLUMNS
 from pipeline.workflow.run import build_manifest
+from tests.workflow.written_tables import as_written
 
 SECTION_ORDER = ["run", "problems", "trials", "each-trial", "statistics", "figures"]
 NASTY_ERROR = 'force/plates.lvm: line 3: "<script>alert(1)</script>" & more'
@@ -342,9 +343,8 @@ def test_an_unreadable_figure_is_said_on_the_page_not_raised(mixed, tmp_path):
 
 def _write_results(folder: Path, mixed: report.ResultsFolder, *, with_figure=True) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    # only the columns with values (a subset of the columns reads back)
-    write_csv_atomic(folder / "trials.csv", mixed.trials.dropna(axis=1, how="all"))
-    write_csv_atomic(folder / "steps.csv", mixed.steps.dropna(axis=1, how="all"))
+    write_csv_atomic(folder / "trials.csv", as_written(mixed.trials, "trials"))
+    write_csv_atomic(folder / "steps.csv", as_written(mixed.steps, "steps"))
     write_csv_atomic(folder / "failed.csv", mixed.failed)
     manifest = build_manifest(
         folder, [], load_settings(), started="2026-12-16T10:00:00+00:00", options={}
@@ -410,3 +410,16 @@ def test_a_figure_an_earlier_run_left_is_not_shown(mixed, tmp_path):
     (folder / "manifest.json").write_text(json.dumps(manifest))
     shown = [figure.path for figure in report.read_results(folder).batch_figures]
     assert shown == ["figures/overlay.png"]
+
+
+def test_a_provenance_record_cut_short_is_named(mixed, tmp_path):
+    folder = _write_results(tmp_path / "results", mixed, with_figure=False)
+    path = folder / "provenance" / "T2.json"
+    path.write_text(path.read_text()[:10])
+    with pytest.raises(
+        DataError, match=r"provenance/T2\.json: line \d+, column \d+: not valid JSON"
+    ):
+        report.read_results(folder)
+    path.write_text('{"trial_dir": 7}')
+    with pytest.raises(DataError, match=r"T2\.json: key 'trial_dir'"):
+        report.read_results(folder)
