@@ -13,7 +13,12 @@ import time
 
 from pipeline.scan.cli_args import add_backend_arguments, execution_from_args
 
-__all__ = ["StageReporter", "add_execution_arguments", "execution_from_args"]
+__all__ = [
+    "StageReporter",
+    "add_execution_arguments",
+    "execution_from_args",
+    "print_trial_diagnostics",
+]
 
 
 def add_execution_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,3 +60,24 @@ class StageReporter:
     def _print(self, line: str) -> None:
         if self.enabled:
             print(line, file=self.stream or sys.stderr, flush=True)
+
+
+def print_trial_diagnostics(trials, failed, *, stream=None) -> None:
+    """Each trial's warnings and each failed trial's error on stderr, one line each.
+
+    The diagnostics of ``groundrun run`` and ``groundrun process``, as ``groundrun validate``
+    prints its own: ``warning: TRIAL_ID: ...`` for every warning and diagnostic beyond its
+    threshold (``trials.csv``'s ``warnings`` and ``diagnostic_warnings``), ``failed: ...``
+    for every trial that could not be processed (``failed.csv``). ``--quiet`` never hides
+    them.
+    """
+    stream = stream or sys.stderr
+    for row in trials.itertuples():
+        for column in ("warnings", "diagnostic_warnings"):
+            text = getattr(row, column, "")
+            if isinstance(text, str):
+                for warning in filter(None, text.split("; ")):
+                    print(f"warning: {row.trial_id}: {warning}", file=stream)
+    for row in failed.itertuples():
+        where = f"{row.trial_dir}: " if row.trial_dir and not str(row.error).startswith(str(row.trial_dir)) else ""  # fmt: skip
+        print(f"failed: {where}{row.error}", file=stream)

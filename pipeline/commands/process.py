@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from pipeline.commands._execution import add_execution_arguments, execution_from_args
+from pipeline.commands._execution import (
+    add_execution_arguments,
+    execution_from_args,
+    print_trial_diagnostics,
+)
 from pipeline.settings import Settings
 
 HELP = "process trial folders into steps.csv, trials.csv, failed.csv and per-trial Parquet series"
@@ -22,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--quiet",
         action="store_true",
-        help="no progress bar and no summary (errors are still printed)",
+        help="no progress bar and no summary (errors and warnings are still printed, on stderr)",
     )
     parser.add_argument(
         "--lab",
@@ -67,6 +70,5 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         )
         if recorded.manifest.get("previous_run"):
             print(describe_previous_run(recorded.manifest["previous_run"]))
-    for _, row in result.failed.iterrows():  # errors: on stderr, and never hidden by --quiet
-        print(f"failed: {row['error']}", file=sys.stderr)
+    print_trial_diagnostics(result.trials, result.failed)  # on stderr, whatever --quiet
     return 1 if len(result.failed) else 0

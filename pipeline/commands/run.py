@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from pipeline.commands._execution import (
     StageReporter,
     add_execution_arguments,
     execution_from_args,
+    print_trial_diagnostics,
 )
 from pipeline.settings import Settings
 
@@ -112,8 +112,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     rerun = result.manifest.get("previous_run")
     if rerun:
         print(_rerun_summary(rerun))
-    for row in processed.failed.itertuples():
-        print(f"failed: {row.trial_dir}: {row.error}", file=sys.stderr)
+    print_trial_diagnostics(processed.trials, processed.failed)
     print(f"results in {args.out}")
     return 1 if len(processed.failed) else 0
 

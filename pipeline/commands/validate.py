@@ -31,7 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
-    """Print every problem, one line each; an OK line per clean trial. Exit 1 if any problem."""
+    """Print every problem, one line each; an OK line per clean trial. Exit 1 if any problem.
+
+    Errors, warnings and notes (checks skipped) go to stderr, one line each; the OK and
+    FAILED verdicts and the summary line to stdout.
+    """
     # deferred: `groundrun --help` does not load the readers, pandas and SciPy
     from pipeline.workflow.validate import validate_roots
 
@@ -45,10 +49,11 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             continue
         for problem in report.problems:
             print(f"error: {problem}", file=sys.stderr)
+        # diagnostics (errors, warnings, checks skipped) on stderr, the verdicts on stdout
         for warning in report.warnings:
-            print(f"warning: {warning}")
+            print(f"warning: {warning}", file=sys.stderr)
         for note in report.notes:
-            print(f"note: {report.path}: {note}")
+            print(f"note: {report.path}: {note}", file=sys.stderr)
         if report.problems:
             n_failed += 1
             n_problems += len(report.problems)

@@ -97,3 +97,43 @@ def test_an_output_folder_inside_a_trial_folder_is_refused_before_anything_is_wr
     assert "inside the trial folder" in captured.err and len(captured.err.strip().splitlines()) == 1
     assert "Traceback" not in captured.err
     assert sorted(p.name for p in trial.rglob("*")) == before  # nothing beside the raw data
+
+
+def test_trial_warnings_and_failures_are_printed_on_stderr_one_line_each():
+    import io
+
+    from pipeline.commands._execution import print_trial_diagnostics
+
+    trials = pd.DataFrame(
+        {
+            "trial_id": ["T1", "T2"],
+            "warnings": ["plate 2: touch-down 9 ms early; cop outside", ""],
+            "diagnostic_warnings": ["", "plate 1: grf_leg_angle_rms_deg = 12.5 > 8"],
+        }
+    )
+    failed = pd.DataFrame(
+        [
+            {"trial_dir": "lab/T3", "trial_id": "T3", "error": "lab/T3/trial.json: not found"},
+            {"trial_dir": "lab/T4", "trial_id": "T4", "error": "worker died"},
+        ]
+    )
+    stream = io.StringIO()
+    print_trial_diagnostics(trials, failed, stream=stream)
+    assert stream.getvalue().splitlines() == [
+        "warning: T1: plate 2: touch-down 9 ms early",
+        "warning: T1: cop outside",
+        "warning: T2: plate 1: grf_leg_angle_rms_deg = 12.5 > 8",
+        "failed: lab/T3/trial.json: not found",
+        "failed: lab/T4: worker died",
+    ]
+
+
+@needs_readers
+def test_process_quiet_prints_nothing_on_stdout_but_still_the_failures_on_stderr(tmp_path, capsys):
+    root = tmp_path / "trials"
+    (root / "BAD").mkdir(parents=True)
+    (root / "BAD" / "trial.json").write_text('{"schema_version": 1, "trial_id": "BAD"}')
+    status = main(["process", str(root), "--out", str(tmp_path / "out"), "--quiet"])
+    captured = capsys.readouterr()
+    assert status == 1 and captured.out == ""
+    assert [line.split(": ")[0] for line in captured.err.splitlines()] == ["failed"]

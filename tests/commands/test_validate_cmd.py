@@ -138,3 +138,30 @@ def test_two_folders_with_one_trial_id_are_reported(tmp_path, capsys, kinematics
     assert len(errors) == 1 and "key 'trial_id'" in errors[0] and str(second.resolve()) in errors[0]
     assert str(first.resolve()) in errors[0].split("already used by ")[1]
     assert any(line.startswith("OK ") and line.endswith("a") for line in lines)
+
+
+def test_warnings_and_notes_go_to_stderr_and_only_the_verdicts_to_stdout(
+    tmp_path, capsys, monkeypatch
+):
+    from types import SimpleNamespace
+
+    import pipeline.workflow.validate as validate
+
+    folder = fx.write_trial(tmp_path / "Q1_T03")
+    warning = DataError(folder / "trial.json", "hip below the toe tip", where="key 'kinematics'")
+    monkeypatch.setattr(
+        validate,
+        "validation_findings",
+        lambda *a, **k: SimpleNamespace(
+            problems=[], notes=["kinematics not read"], warnings=[warning]
+        ),
+    )
+    assert cli.main(["validate", str(folder)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.splitlines() == [
+        f"warning: {warning}",
+        f"note: {folder}: kinematics not read",
+    ]
+    out = captured.out.splitlines()
+    assert len(out) == 2 and out[0] == f"OK {folder}"
+    assert out[1].startswith("validate: 1 trial(s) checked")
