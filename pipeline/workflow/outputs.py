@@ -35,6 +35,7 @@ from pipeline.fileio import (
 from pipeline.physics.sync import SynchronizedTrial
 from pipeline.schemas import load_schema
 from pipeline.trial import Trial
+from pipeline.workflow.rerun import check_run_finished
 
 STEP_COLUMNS = [
     "trial_id",
@@ -410,7 +411,9 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
     field that is not of its column's type or not among its allowed values, or a NaN where
     the column allows none (groundrun writes a missing value as an empty field) is a
     :class:`DataError` naming the file, the line and the column: a table that was not
-    written whole never turns into statistics.
+    written whole never turns into statistics. Nor does a table of a folder whose last run
+    did not finish (:func:`pipeline.workflow.rerun.check_run_finished`): it may sit beside
+    the tables of the run before.
 
     Parameters
     ----------
@@ -430,6 +433,8 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
         )
     if not path.is_file():
         raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
+    # a table of a run that was killed may sit beside the previous run's others
+    check_run_finished(path.parent.parent if path.parent.name == "stats" else path.parent)
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:

@@ -234,3 +234,12 @@ def test_a_series_cut_short_is_not_a_readable_parquet_file(tmp_path):
     path.write_bytes(path.read_bytes()[:-100])
     with pytest.raises(DataError, match=r"T1\.parquet: not a readable Parquet file"):
         read_series(path)
+
+
+def test_a_table_of_a_folder_whose_last_run_did_not_finish_is_refused(results):
+    (results / "manifest.json").write_text(
+        '{"groundrun_version": "0.1.0", "status": "running", "command": "run", '
+        '"started_utc": "then", "journal": "manifest.journal", "outputs": [], "known_sha256": {}}'
+    )
+    with pytest.raises(DataError, match=r"manifest\.json: the `groundrun run` .* did not finish"):
+        read_output_table(results / "steps.csv")
