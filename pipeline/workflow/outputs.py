@@ -402,7 +402,7 @@ OUTPUT_TABLES = (
 )
 
 
-def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
+def read_output_table(path: str | os.PathLike, *, finished_run: bool = True) -> pd.DataFrame:
     """Read back one of groundrun's tables (:data:`OUTPUT_TABLES`), checked against its schema.
 
     The table's schema (``data_schemas/<name>.schema.json``) gives the columns, their types
@@ -421,6 +421,10 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
         A table written by groundrun (``steps.csv``, ``trials.csv``, ``failed.csv``,
         ``fits.csv``, ``uncertainty.csv``, ``overlay.csv``, ``stats/correlations.csv``,
         ``stats/regressions.csv``).
+    finished_run : bool
+        Refuse the table when its folder's manifest says the run did not finish. False only
+        for the run itself, which reads its tables back before its manifest is written
+        (its report page).
 
     Returns
     -------
@@ -433,8 +437,9 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
         )
     if not path.is_file():
         raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
-    # a table of a run that was killed may sit beside the previous run's others
-    check_run_finished(path.parent.parent if path.parent.name == "stats" else path.parent)
+    if finished_run:
+        # a table of a run that was killed may sit beside the previous run's others
+        check_run_finished(path.parent.parent if path.parent.name == "stats" else path.parent)
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:

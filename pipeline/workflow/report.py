@@ -363,9 +363,12 @@ def read_results(
         raise DataError(
             root, "is a file, not a results folder (give the folder of `groundrun run`)"
         )
+    # a manifest given: the run itself, whose manifest on disk says it is still running
+    finished_run = manifest is None
     manifest = read_manifest(root) if manifest is None else manifest
     tables = {
-        name: read_output_table(root / f"{name}.csv") for name in ("steps", "trials", "failed")
+        name: read_output_table(root / f"{name}.csv", finished_run=finished_run)
+        for name in ("steps", "trials", "failed")
     }
     trials = tables["trials"]
     trial_ids = [str(t) for t in trials["trial_id"]] if "trial_id" in trials else []

@@ -361,6 +361,7 @@ class RunJournal:
         self._journal = self.out / JOURNAL_NAME
         self._written: dict[str, Path] = {}
         self._lock = threading.Lock()
+        self._handle: Any = None  # the journal, open for appending from start() to finish()
 
     @classmethod
     def start(
@@ -390,7 +391,7 @@ class RunJournal:
                 "known_sha256": known,
             },
         )
-        journal._journal.write_text("", encoding="utf-8")
+        journal._handle = open(journal._journal, "w", encoding="utf-8")  # closed by finish()
         observe_writes(journal)
         return journal
 
@@ -402,8 +403,10 @@ class RunJournal:
         return None if name in (MANIFEST_NAME, JOURNAL_NAME) else name
 
     def _append(self, entry: dict[str, str]) -> None:
-        with self._lock, open(self._journal, "a", encoding="utf-8") as handle:
-            handle.write(json.dumps(entry) + "\n")
+        # flushed line by line: what reached the kernel survives a kill of this process
+        with self._lock:
+            self._handle.write(json.dumps(entry) + "\n")
+            self._handle.flush()
 
     def writing(self, destination: Path, tmp: Path) -> None:
         """A temporary file of an output was created (:func:`pipeline.fileio.atomic_path`)."""
@@ -429,6 +432,8 @@ class RunJournal:
     def finish(self, manifest: dict[str, Any]) -> Path:
         """Write the finished ``manifest.json`` (``"status": "finished"``) and remove the journal."""
         unobserve_writes(self)
+        self._handle.close()
+        manifest.setdefault("command", self.command)
         manifest["status"] = "finished"
         path = write_json_atomic(self.out / MANIFEST_NAME, manifest)
         self._journal.unlink(missing_ok=True)
