@@ -36,6 +36,7 @@ from pipeline.bslip import BirdScale, simulate
 from pipeline.constants import GRAVITY_M_S2
 from pipeline.errors import DataError
 from pipeline.scan import load_scan
+from pipeline.schemas import read_csv_table
 
 FIT_COLUMNS = (
     "name",
@@ -376,8 +377,10 @@ def main(argv=None) -> int:
     os.replace(tmp, args.out / "running_birds.csv")
     quails = None
     if args.quail_trials:
-        t = pd.read_csv(args.quail_trials)
-        t = t[t["accepted"].astype(bool)] if "accepted" in t else t
+        t = read_csv_table(
+            args.quail_trials, "trials.schema.json"
+        )  # checked, as groundrun wrote it
+        t = t[t["accepted"].astype(bool)]
         quails = {"alpha0_deg": t["alpha0_deg"].to_numpy(), "k_hat": t["k_hat_mean"].to_numpy()}
     attack = None
     if args.attack_map:
@@ -392,4 +395,10 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    import sys
+
+    try:
+        raise SystemExit(main())
+    except DataError as exc:  # bad input: one line, as the groundrun commands say it
+        print(f"running_birds: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None

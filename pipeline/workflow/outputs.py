@@ -11,9 +11,7 @@ row by row before it is written) and ``fits/<trial_id>.parquet`` (the fitted GRF
 from __future__ import annotations
 
 import contextlib
-import csv
 import hashlib
-import io
 import json
 import os
 import re
@@ -33,7 +31,7 @@ from pipeline.fileio import (
     write_parquet_atomic,
 )
 from pipeline.physics.sync import SynchronizedTrial
-from pipeline.schemas import load_schema
+from pipeline.schemas import column_kinds, load_schema, read_csv_table
 from pipeline.trial import Trial
 from pipeline.workflow.rerun import check_run_finished
 
@@ -440,96 +438,13 @@ def read_output_table(path: str | os.PathLike, *, finished_run: bool = True) -> 
     if finished_run:
         # a table of a run that was killed may sit beside the previous run's others
         check_run_finished(path.parent.parent if path.parent.name == "stats" else path.parent)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        line = path.read_bytes()[: exc.start].count(b"\n") + 1
-        raise DataError(path, "not UTF-8 text", where=f"line {line}") from None
-    if not text:
-        raise DataError(path, "is empty (no header line)", where="line 1")
-    reader = csv.reader(io.StringIO(text))
-    rows = [(reader.line_num, row) for row in reader]  # line_num: the row's last file line
-    header = rows[0][1]
-    schema = load_schema(f"{path.stem}.schema.json")
-    properties = schema["properties"]
-    # a column the schema does not know (a header cut short, another tool's table) or one
-    # it requires that is missing: not a table groundrun wrote whole
-    unknown = [c for c in header if c not in properties]
-    if unknown or len(set(header)) != len(header):
-        what = f"unknown column(s) {unknown}" if unknown else "a column named twice"
-        raise DataError(path, f"{what}; not a table written by groundrun", where="line 1")
-    missing = [c for c in schema.get("required", []) if c not in header]
-    if missing:
-        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
-        raise DataError(
-            path,
-            f"has no column {missing[0]!r}{more}, which groundrun writes; not a whole table "
-            "written by groundrun (cut short, or edited)",
-            where="line 1",
-        )
-    if not text.endswith("\n"):
-        raise DataError(
-            path,
-            "ends in the middle of a row (the file was cut short)",
-            where=f"line {rows[-1][0]}",
-        )
-    for number, row in rows[1:]:
-        if len(row) != len(header):
-            raise DataError(
-                path,
-                f"{len(row)} fields where the header has {len(header)} (the row is cut or shifted)",
-                where=f"line {number}",
-            )
-        for column, field_text in zip(header, row):
-            problem = _field_problem(field_text, properties[column])
-            if problem:
-                raise DataError(path, problem, where=f"line {number}, column {column!r}")
-    # text columns stay text: a trial "007" is not the number 7 (its files are named 007)
-    text_columns = {c: str for c in header if _kinds(properties[c]) & {"string"} or "enum" in properties[c]}  # fmt: skip
-    frame = pd.read_csv(path, dtype=text_columns, keep_default_na=False, na_values=[""])
+    frame = read_csv_table(path, f"{path.stem}.schema.json")
     if path.stem == "fits":
         # its rows carry enumerations (model, status, window) a type check does not see
         from pipeline.workflow.fits import check_fit_rows
 
         check_fit_rows(frame, source=str(path))
     return frame
-
-
-def _kinds(spec: Mapping[str, Any]) -> set[str]:
-    kinds = spec.get("type")
-    return {kinds} if isinstance(kinds, str) else set(kinds or [])
-
-
-def _field_problem(text: str, spec: Mapping[str, Any]) -> str | None:
-    kinds = _kinds(spec)
-    allowed = spec.get("enum")
-    if allowed is not None:
-        if text == "" and (None in allowed or "" in allowed or "null" in kinds):
-            return None
-        if text not in allowed:
-            shown = ", ".join(repr(v) for v in allowed if v)
-            return f"{text!r} is not one of {shown}"
-        return None
-    if not kinds or "string" in kinds:
-        return None
-    if text == "":
-        return None if "null" in kinds else "empty field where a value is required"
-    if "boolean" in kinds and text in ("True", "False", "true", "false"):
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        return f"{text!r} is not a {' or '.join(sorted(kinds - {'null'}))}"
-    if value != value:
-        # groundrun writes a missing value as an empty field, never as text
-        return f"{text!r} where a number is required" + (
-            " (a missing value is an empty field)" if "null" in kinds else ""
-        )
-    if "integer" in kinds and "number" not in kinds and not value.is_integer():
-        return f"{text!r} is not an integer"
-    if "boolean" in kinds and "number" not in kinds and "integer" not in kinds:
-        return f"{text!r} is not True or False"
-    return None
 
 
 def read_series(path: str | os.PathLike) -> pd.DataFrame:
@@ -597,7 +512,7 @@ def _series_column(schema: Mapping[str, Any], column: str) -> Mapping[str, Any] 
 
 
 def _series_problem(values: pd.Series, spec: Mapping[str, Any]) -> str | None:
-    kinds = _kinds(spec)
+    kinds = column_kinds(spec)
     kind = values.dtype.kind
     if "boolean" in kinds:
         return None if kind == "b" else f"holds {values.dtype} values where booleans are required"

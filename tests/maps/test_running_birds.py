@@ -53,3 +53,28 @@ def test_guinea_fowl_run_stiffer_and_faster_than_grounded_running_quails(birds):
         assert 500 < b.stiffness_n_m < 2000
         assert 10 < b.k_hat < 25
         assert b.gr > 5 and b.froude > 3
+
+
+def test_a_quail_trials_table_cut_short_is_one_line_naming_it(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.conftest import external_file
+
+    fits = external_file("heim2020-guineafowl-slipfits/guineafowl_fit.csv")
+    trials = tmp_path / "trials.csv"
+    trials.write_text("trial_id,animal_id,body_mass_kg\nT1,A1,0.2")  # cut in its first row
+    result = subprocess.run(
+        [sys.executable, "-m", "pipeline.maps.running_birds", "--fits", str(fits)]
+        + ["--out", str(tmp_path / "out"), "--quail-trials", str(trials)],
+        capture_output=True,
+        text=True,
+    )
+    from pipeline.schemas import load_schema
+
+    more = len(load_schema("trials.schema.json")["required"]) - 4  # three there, one named
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines() == [
+        f"running_birds: error: {trials}: line 1: has no column 'n_steps' (and {more} more), which "
+        "groundrun writes; not a whole table written by groundrun (cut short, or edited)"
+    ]
