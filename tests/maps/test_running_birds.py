@@ -64,9 +64,9 @@ def test_a_quail_trials_table_cut_short_is_one_line_naming_it(tmp_path):
     fits = external_file("heim2020-guineafowl-slipfits/guineafowl_fit.csv")
     trials = tmp_path / "trials.csv"
     trials.write_text("trial_id,animal_id,body_mass_kg\nT1,A1,0.2")  # cut in its first row
+    command = [sys.executable, "-m", "pipeline.maps.running_birds", "--fits", str(fits)]
     result = subprocess.run(
-        [sys.executable, "-m", "pipeline.maps.running_birds", "--fits", str(fits)]
-        + ["--out", str(tmp_path / "out"), "--quail-trials", str(trials)],
+        [*command, "--out", str(tmp_path / "out"), "--quail-trials", str(trials)],
         capture_output=True,
         text=True,
     )
