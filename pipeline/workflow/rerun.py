@@ -36,6 +36,7 @@ from __future__ import annotations
 import json
 import os
 import threading
+import weakref
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
@@ -393,6 +394,7 @@ class RunJournal:
         )
         journal._handle = open(journal._journal, "w", encoding="utf-8")  # closed by finish()
         observe_writes(journal)
+        _ACTIVE[journal._root] = journal
         return journal
 
     def _relative(self, path: Path) -> str | None:
@@ -432,12 +434,30 @@ class RunJournal:
     def finish(self, manifest: dict[str, Any]) -> Path:
         """Write the finished ``manifest.json`` (``"status": "finished"``) and remove the journal."""
         unobserve_writes(self)
+        _ACTIVE.pop(self._root, None)
         self._handle.close()
         manifest.setdefault("command", self.command)
         manifest["status"] = "finished"
         path = write_json_atomic(self.out / MANIFEST_NAME, manifest)
         self._journal.unlink(missing_ok=True)
         return path
+
+
+# The journal of each folder's run in progress in this process (held by the run itself).
+_ACTIVE: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+
+
+def finish_run(out_dir: str | os.PathLike, manifest: dict[str, Any]) -> Path:
+    """Write the finished ``out_dir/manifest.json``: :meth:`RunJournal.finish` of the folder's run.
+
+    Without a run in progress there (a caller that started no journal), the manifest is
+    written all the same, marked finished.
+    """
+    journal = _ACTIVE.get(Path(out_dir).resolve())
+    if journal is not None:
+        return journal.finish(manifest)
+    manifest["status"] = "finished"
+    return write_json_atomic(Path(out_dir) / MANIFEST_NAME, manifest)
 
 
 def _remove_leftover_temporaries(journal: RunJournal) -> None:

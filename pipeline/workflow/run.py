@@ -47,7 +47,13 @@ from pipeline.trial import find_lab_file, find_trials, read_trial_json
 from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
-from pipeline.workflow.rerun import RunJournal, compare_and_clean, output_hashes, read_previous_run
+from pipeline.workflow.rerun import (
+    RunJournal,
+    compare_and_clean,
+    finish_run,
+    output_hashes,
+    read_previous_run,
+)
 
 
 @dataclass
@@ -191,8 +197,9 @@ def run_batch(
     if map_path is not None:
         overlay.check_overlay_map(map_path)
     curves = None if curves_path is None else overlay_curves(curves_path)
-    # from here on the folder says its run is in progress, until the manifest replaces that
-    journal = RunJournal.start(out, previous, started_utc=started, command="run")
+    # from here on the folder's manifest says its run is in progress and the journal records
+    # each write (held here as long as the run), until finish_run writes the manifest
+    journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
     processed = process_trials(
         trial_dirs,
         settings=settings,
@@ -270,7 +277,7 @@ def run_batch(
     # the page shows the manifest's contents, and is one of the outputs the manifest lists
     stage("report.html (the run on one page)")
     written.append(report.write_report(out, out / "report.html", manifest=manifest))
-    written.append(journal.finish(manifest))
+    written.append(finish_run(out, manifest))  # replaces the record of a run in progress
     return RunResult(
         process=processed,
         statistics=statistics,

@@ -355,3 +355,38 @@ def test_a_killed_process_is_refused_by_stats_and_the_next_process_says_it_did_n
     assert "did not finish" in again.stdout
     assert _manifest(out)["previous_run"]["finished"] is False
     assert not (out / "manifest.journal").exists() and not list(out.rglob("*.tmp"))
+
+
+def test_the_journal_records_each_write_into_its_folder_only_and_finish_removes_it(tmp_path):
+    from pipeline.fileio import write_text_atomic
+    from pipeline.workflow.rerun import RunJournal, finish_run
+
+    out, elsewhere = tmp_path / "results", tmp_path / "elsewhere"
+    journal = RunJournal.start(out, None, started_utc="now", command="process")
+    assert _manifest(out)["status"] == "running"
+    write_text_atomic(out / "steps.csv", "a\n")
+    write_text_atomic(elsewhere / "steps.csv", "b\n")
+    entries = [json.loads(line) for line in (out / "manifest.journal").read_text().splitlines()]
+    assert [e["path"] for e in entries] == ["steps.csv", "steps.csv"]
+    assert entries[1]["sha256"] == hashlib.sha256(b"a\n").hexdigest()
+    assert journal.written_paths() == [out / "steps.csv"]
+    finish_run(out, {"groundrun_version": "0"})
+    assert _manifest(out) == {"groundrun_version": "0", "command": "process", "status": "finished"}
+    assert not (out / "manifest.journal").exists()
+    write_text_atomic(out / "later.csv", "c\n")  # after finish: not recorded anywhere
+    assert not (out / "manifest.journal").exists()
+
+
+def test_a_torn_last_journal_line_is_ignored_and_a_broken_one_named(tmp_path):
+    from pipeline.errors import DataError
+    from pipeline.workflow.rerun import RunJournal
+
+    RunJournal.start(tmp_path, None, started_utc="then", command="run")
+    digest = hashlib.sha256(b"x").hexdigest()
+    good = json.dumps({"path": "steps.csv", "sha256": digest})
+    (tmp_path / "manifest.journal").write_text(good + '\n{"path": "tri')
+    previous = read_previous_run(tmp_path)
+    assert previous.finished is False and previous.outputs == {"steps.csv": digest}
+    (tmp_path / "manifest.journal").write_text('{"path": 3}\n' + good + "\n")
+    with pytest.raises(DataError, match=r"manifest\.journal: line 1: not a journal"):
+        read_previous_run(tmp_path)
