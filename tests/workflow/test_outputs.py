@@ -9,6 +9,7 @@ import pytest
 from pipeline.cli import main
 from pipeline.errors import DataError
 from pipeline.workflow.outputs import STEP_COLUMNS, TRIAL_COLUMNS, read_output_table
+from tests.workflow.written_tables import as_written
 
 
 @pytest.fixture
@@ -243,3 +244,30 @@ def test_a_table_of_a_folder_whose_last_run_did_not_finish_is_refused(results):
     )
     with pytest.raises(DataError, match=r"manifest\.json: the `groundrun run` .* did not finish"):
         read_output_table(results / "steps.csv")
+
+
+def test_an_overlay_table_with_monte_carlo_intervals_reads_back(tmp_path):
+    import pandas as pd
+
+    from pipeline.fileio import write_csv_atomic
+    from pipeline.workflow import overlay
+
+    points = pd.DataFrame(
+        {"trial_id": ["T"], "animal_id": ["A"], "k_hat": [5.3], "phi0_deg": [65.0], "gr": [3.21]}
+    )
+    trials = pd.DataFrame(
+        {
+            "trial_id": ["T"],
+            **{
+                f"{p}_ci_{e}": [v]
+                for p in ("k_hat_mean", "phi0_deg", "gr_mean")
+                for e, v in (("low", 1.0), ("high", 2.0))
+            },
+        }
+    )
+    draws = pd.DataFrame({"k_hat_mean": [2.0], "phi0_deg": [45.0], "gr_mean": [1.0]})
+    table = overlay.with_uncertainty(overlay.overlay_points(points), trials, {"T": draws})
+    path = write_csv_atomic(tmp_path / "overlay.csv", as_written(table, "overlay"))
+    back = read_output_table(path)
+    assert back["draws_inside_share"].tolist() == [0.0]
+    assert back["gr_ci_high"].tolist() == [2.0]
