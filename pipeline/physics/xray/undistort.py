@@ -10,14 +10,13 @@ Models are saved as JSON (``groundrun.undistortion/1``) into an output folder an
 
 from __future__ import annotations
 
-import json
 import os
 from typing import Any
 
 import numpy as np
 
 from pipeline.errors import DataError
-from pipeline.fileio import open_raw, write_json_atomic
+from pipeline.fileio import read_json_object, write_json_atomic
 from pipeline.physics.xray.grid_detect import detect_grid_dots, match_grid
 from pipeline.physics.xray.lwm import fit_local_weighted_mean
 from pipeline.physics.xray.undistort_grid import MODEL_SCHEMA, UndistortionModel
@@ -147,16 +146,15 @@ def save_undistortion_model(
 
 
 def load_undistortion_model(path: str | os.PathLike) -> UndistortionModel | RadialUndistortionModel:
-    """Read a model saved by :func:`save_undistortion_model` (read-only)."""
-    try:
-        with open_raw(path, "r", encoding="utf-8") as handle:
-            values = json.load(handle)
-    except FileNotFoundError:
-        raise DataError(path, "undistortion model file not found") from None
-    except json.JSONDecodeError as exc:
-        raise DataError(
-            path, f"not valid JSON ({exc.msg})", where=f"line {exc.lineno}, column {exc.colno}"
-        ) from None
+    """Read a model saved by :func:`save_undistortion_model` (read-only).
+
+    Raises
+    ------
+    DataError
+        Naming the file and the line or key: not found, not UTF-8 JSON (cut short, a NaN),
+        or not a model.
+    """
+    values = read_json_object(path, "undistortion model file")
     return undistortion_model_from_dict(values, source=os.fspath(path))
 
 
@@ -164,6 +162,8 @@ def undistortion_model_from_dict(
     values: dict[str, Any], *, source: str = "undistortion model"
 ) -> UndistortionModel | RadialUndistortionModel:
     """Rebuild either kind of model from its ``to_dict()`` (dispatching on ``"model"``)."""
+    if isinstance(values, dict) and not isinstance(values.get("info", {}), dict):
+        raise DataError(source, "must be an object (the fit's record)", where="key 'info'")
     if isinstance(values, dict) and values.get("model") == "radial":
         return RadialUndistortionModel.from_dict(values, source=source)
     return UndistortionModel.from_dict(values, source=source)

@@ -192,6 +192,8 @@ def test_save_and_load_round_trip(tmp_path, centred):
         (lambda d: d["undistort"].pop("radii"), "key 'undistort.radii'"),
         (lambda d: d["distort"].update(coef_x=[[1.0, 2.0]]), "key 'distort'"),
         (lambda d: d.update(refine_iterations=-1), "key 'refine_iterations'"),
+        (lambda d: d.update(info=-1), "key 'info'"),
+        (lambda d: d.update(info="x"), "key 'info'"),
     ],
 )
 def test_bad_model_file_names_the_key(tmp_path, centred, edit, where):
@@ -303,3 +305,28 @@ def test_a_grid_that_is_neither_square_nor_hexagonal_is_refused():
     rng = np.random.default_rng(0)
     with pytest.raises(ValueError, match="neither a square nor a hexagonal"):
         match_grid(rng.uniform(0, 200, (60, 2)), image_size_px=(200, 200))
+
+
+def test_a_saved_model_corrupted_anyhow_is_a_data_error_or_a_read(tmp_path, centred):
+    # a model is read back from a results folder's provenance (kinematics.undistortion.model_file)
+    import random
+
+    model, _, _ = centred
+    path = tmp_path / "model.json"
+    save_undistortion_model(model, path)
+    original = path.read_bytes()
+    rng = random.Random(4)
+    for case in range(200):
+        data = bytearray(original)
+        position = rng.randrange(len(data))
+        if case % 3 == 0:
+            del data[position:]
+        elif case % 3 == 1:
+            data[position] ^= 1 << rng.randrange(8)  # can make it non-UTF-8
+        else:
+            data[position : position + 1] = rng.choice([b"NaN", b'"x"', b"null", b"[]", b"-1e999"])
+        path.write_bytes(bytes(data))
+        try:
+            load_undistortion_model(path)
+        except DataError:
+            pass
