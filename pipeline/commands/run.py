@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from pipeline.commands._execution import (
     StageReporter,
     add_execution_arguments,
     execution_from_args,
+    print_trial_diagnostics,
 )
 from pipeline.settings import Settings
 
@@ -120,23 +120,14 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
     rerun = result.manifest.get("previous_run")
     if rerun:
         print(_rerun_summary(rerun))
-    for row in processed.failed.itertuples():
-        print(f"failed: {row.trial_dir}: {row.error}", file=sys.stderr)
+    print_trial_diagnostics(processed.trials, processed.failed)
     print(f"results in {args.out}")
     return 1 if len(processed.failed) else 0
 
 
 def _rerun_summary(rerun: dict) -> str:
     """One line comparing a rerun's outputs with the previous run's (the manifest's ``previous_run``)."""
-    if rerun["outputs_identical"]:
-        return "outputs byte-identical to the previous run's"
-    counts = [f"{len(rerun[key])} {key}" for key in ("changed", "added", "removed") if rerun[key]]
-    if rerun["kept"]:
-        counts.append(f"{len(rerun['kept'])} kept (changed since groundrun wrote them)")
-    if not counts:
-        return "outputs: the same files as the previous run's (its manifest holds no hashes to compare)"
-    return (
-        "outputs against the previous run's: "
-        + ", ".join(counts)
-        + " (manifest.json: previous_run)"
-    )
+    # deferred with the workflow above
+    from pipeline.workflow.rerun import describe_previous_run
+
+    return describe_previous_run(rerun)

@@ -11,11 +11,10 @@ row by row before it is written) and ``fits/<trial_id>.parquet`` (the fitted GRF
 from __future__ import annotations
 
 import contextlib
-import csv
 import hashlib
-import io
 import json
 import os
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,8 +31,9 @@ from pipeline.fileio import (
     write_parquet_atomic,
 )
 from pipeline.physics.sync import SynchronizedTrial
-from pipeline.schemas import load_schema
+from pipeline.schemas import column_kinds, load_schema, read_csv_table
 from pipeline.trial import Trial
+from pipeline.workflow.rerun import check_run_finished
 
 STEP_COLUMNS = [
     "trial_id",
@@ -225,7 +225,9 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
     ``provenance/undistortion/<name>.json`` holds each undistortion model fitted
     (see :func:`trial_provenance`), named by its content. Series and provenance
     files of trials not in ``result`` (left by an earlier batch in the same folder)
-    are removed, so that the folder describes this batch only.
+    are removed, so that the folder describes this batch only: by the folder's manifest's
+    rules when it has one (:mod:`pipeline.workflow.rerun`: ``groundrun run`` and
+    ``groundrun process`` keep one), else every such file.
     """
     out = Path(out_dir)
     written = [
@@ -252,14 +254,16 @@ def write_outputs(result: ProcessResult, out_dir: str | os.PathLike) -> list[Pat
     for trial_id, record in result.provenance.items():
         record = dict(record)
         for name, model in record.pop("undistortion_models", {}).items():
-            destination = out / "provenance" / "undistortion" / name
-            if not destination.exists():  # named by content: an existing file is this model
-                write_json_atomic(destination, model)
-            written.append(destination)
+            # named by content, so trials sharing a model write the same bytes; written each
+            # time all the same, so that the run's journal records it (pipeline.workflow.rerun)
+            written.append(write_json_atomic(out / "provenance" / "undistortion" / name, model))
         written.append(
             write_json_atomic(out / "provenance" / f"{safe_name(trial_id)}.json", record)
         )
-    _remove_stale_outputs(out, written)
+    if not (out / "manifest.json").is_file():
+        # with a manifest (``run``, ``process``: their run's record) the previous run's
+        # outputs go by its rules instead, which spare files groundrun did not write
+        _remove_stale_outputs(out, written)
     return written
 
 
@@ -382,69 +386,59 @@ def _foreign_outputs(out: Path) -> list[str]:
     return present
 
 
-def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
-    """Read back ``steps.csv``, ``trials.csv``, ``failed.csv`` or ``fits.csv``, checked against its schema.
+#: The tables groundrun writes and reads back, each checked against ``data_schemas/<name>.schema.json``:
+#: the batch's (top of the results folder) and the statistics' (``stats/``).
+OUTPUT_TABLES = (
+    "steps",
+    "trials",
+    "failed",
+    "fits",
+    "uncertainty",
+    "overlay",
+    "correlations",
+    "regressions",
+)
 
-    The table's schema (``data_schemas/<name>.schema.json``) gives the columns and
-    their types. A file cut short (a last row without its line end, or with too few
-    fields), an unknown column (a subset of the columns is accepted), or a field that is not of its column's
-    type is a :class:`DataError` naming the file, the line and the column: a table
-    that was not written whole never turns into statistics.
+
+def read_output_table(path: str | os.PathLike, *, finished_run: bool = True) -> pd.DataFrame:
+    """Read back one of groundrun's tables (:data:`OUTPUT_TABLES`), checked against its schema.
+
+    The table's schema (``data_schemas/<name>.schema.json``) gives the columns, their types
+    and their allowed values. A file cut short (a last row without its line end, or with too
+    few fields), a column the schema requires that is missing, a column it does not know, a
+    field that is not of its column's type or not among its allowed values, or a NaN where
+    the column allows none (groundrun writes a missing value as an empty field) is a
+    :class:`DataError` naming the file, the line and the column: a table that was not
+    written whole never turns into statistics. Nor does a table of a folder whose last run
+    did not finish (:func:`pipeline.workflow.rerun.check_run_finished`): it may sit beside
+    the tables of the run before.
 
     Parameters
     ----------
     path : path-like
-        A table written by :func:`write_outputs`.
+        A table written by groundrun (``steps.csv``, ``trials.csv``, ``failed.csv``,
+        ``fits.csv``, ``uncertainty.csv``, ``overlay.csv``, ``stats/correlations.csv``,
+        ``stats/regressions.csv``).
+    finished_run : bool
+        Refuse the table when its folder's manifest says the run did not finish. False only
+        for the run itself, which reads its tables back before its manifest is written
+        (its report page).
 
     Returns
     -------
     pandas.DataFrame
     """
     path = Path(path)
-    schema_name = f"{path.stem}.schema.json"
-    if path.stem not in ("steps", "trials", "failed", "fits"):
+    if path.stem not in OUTPUT_TABLES:
         raise DataError(
-            path, "not one of the batch tables steps.csv, trials.csv, failed.csv, fits.csv"
+            path, "not one of groundrun's tables " + ", ".join(f"{t}.csv" for t in OUTPUT_TABLES)
         )
     if not path.is_file():
         raise DataError(path, "not found (run `groundrun process` or `groundrun run` first)")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        line = path.read_bytes()[: exc.start].count(b"\n") + 1
-        raise DataError(path, "not UTF-8 text", where=f"line {line}") from None
-    if not text:
-        raise DataError(path, "is empty (no header line)", where="line 1")
-    reader = csv.reader(io.StringIO(text))
-    rows = [(reader.line_num, row) for row in reader]  # line_num: the row's last file line
-    header = rows[0][1]
-    properties = load_schema(schema_name)["properties"]
-    # A subset of the columns (an analyst's extract) is readable; a column the schema
-    # does not know (a header cut short, another tool's table) is not.
-    unknown = [c for c in header if c not in properties]
-    if unknown or len(set(header)) != len(header):
-        what = f"unknown column(s) {unknown}" if unknown else "a column named twice"
-        raise DataError(path, f"{what}; not a table written by groundrun", where="line 1")
-    if not text.endswith("\n"):
-        raise DataError(
-            path,
-            "ends in the middle of a row (the file was cut short)",
-            where=f"line {rows[-1][0]}",
-        )
-    for number, row in rows[1:]:
-        if len(row) != len(header):
-            raise DataError(
-                path,
-                f"{len(row)} fields where the header has {len(header)} (the row is cut or shifted)",
-                where=f"line {number}",
-            )
-        for column, field_text in zip(header, row):
-            problem = _field_problem(field_text, properties[column].get("type"))
-            if problem:
-                raise DataError(path, problem, where=f"line {number}, column {column!r}")
-    # text columns stay text: a trial "007" is not the number 7 (its files are named 007)
-    text_columns = {c: str for c in header if properties[c].get("type") == "string"}
-    frame = pd.read_csv(path, dtype=text_columns)
+    if finished_run:
+        # a table of a run that was killed may sit beside the previous run's others
+        check_run_finished(path.parent.parent if path.parent.name == "stats" else path.parent)
+    frame = read_csv_table(path, f"{path.stem}.schema.json")
     if path.stem == "fits":
         # its rows carry enumerations (model, status, window) a type check does not see
         from pipeline.workflow.fits import check_fit_rows
@@ -453,20 +447,85 @@ def read_output_table(path: str | os.PathLike) -> pd.DataFrame:
     return frame
 
 
-def _field_problem(text: str, kinds) -> str | None:
-    kinds = [kinds] if isinstance(kinds, str) else list(kinds or [])
-    if not kinds or "string" in kinds:
-        return None
-    if text == "":
-        return None if "null" in kinds else "empty field where a value is required"
-    if "boolean" in kinds and text in ("True", "False", "true", "false"):
-        return None
+def read_series(path: str | os.PathLike) -> pd.DataFrame:
+    """Read back a trial's ``series/<trial_id>.parquet``, checked against ``data_schemas/series.schema.json``.
+
+    Every column the schema requires must be there, every other column must be one it
+    describes (the per-plate ``force_p1_x_n`` ...), each of its type (a float column for a
+    number, integers for an integer, booleans for a boolean), and NaN only where the schema
+    allows a missing value (the CoP off the plate).
+
+    Parameters
+    ----------
+    path : path-like
+        A series file written by :func:`write_outputs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    DataError
+        Naming the file and the column (and the first row at fault): not a Parquet file
+        (cut short, or another file), a column missing, unknown or of another type, a NaN
+        where none may be, a negative contact count.
+    """
+    # pyarrow (with pandas' Parquet support) is loaded only when a series is read back
+    import pyarrow
+
+    path = Path(path)
     try:
-        value = float(text)
-    except ValueError:
-        return f"{text!r} is not a {' or '.join(k for k in kinds if k != 'null')}"
-    if "integer" in kinds and "number" not in kinds and not value.is_integer():
-        return f"{text!r} is not an integer"
-    if "boolean" in kinds and "number" not in kinds and "integer" not in kinds:
-        return f"{text!r} is not True or False"
+        frame = pd.read_parquet(path, engine="pyarrow")
+    except FileNotFoundError:
+        raise DataError(
+            path, "not found (run `groundrun process` or `groundrun run` first)"
+        ) from None
+    except (OSError, ValueError, pyarrow.ArrowException) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DataError(path, f"not a readable Parquet file ({reason})") from None
+    schema = load_schema("series.schema.json")
+    missing = [c for c in schema["required"] if c not in frame.columns]
+    if missing:
+        raise DataError(
+            path,
+            f"has no column {missing[0]!r}, which groundrun writes; not a series written by groundrun",
+            where=f"column {missing[0]!r}",
+        )
+    for column in frame.columns:
+        spec = _series_column(schema, str(column))
+        if spec is None:
+            raise DataError(path, "a column the series schema does not describe", where=f"column {column!r}")  # fmt: skip
+        problem = _series_problem(frame[column], spec)
+        if problem:
+            raise DataError(path, problem, where=f"column {column!r}")
+    return frame
+
+
+def _series_column(schema: Mapping[str, Any], column: str) -> Mapping[str, Any] | None:
+    if column in schema["properties"]:
+        return schema["properties"][column]
+    for pattern, spec in schema.get("patternProperties", {}).items():
+        if re.search(pattern, column):
+            return spec
+    return None
+
+
+def _series_problem(values: pd.Series, spec: Mapping[str, Any]) -> str | None:
+    kinds = column_kinds(spec)
+    kind = values.dtype.kind
+    if "boolean" in kinds:
+        return None if kind == "b" else f"holds {values.dtype} values where booleans are required"
+    if "integer" in kinds and "number" not in kinds:
+        if kind not in "iu":
+            return f"holds {values.dtype} values where integers are required"
+        if "minimum" in spec and (values < spec["minimum"]).any():
+            row = int((values < spec["minimum"]).to_numpy().argmax())
+            return f"row {row}: {values.iloc[row]} is below the minimum {spec['minimum']}"
+        return None
+    if kind not in "fiu":
+        return f"holds {values.dtype} values where numbers are required"
+    if "null" not in kinds and kind == "f" and values.isna().any():
+        row = int(values.isna().to_numpy().argmax())
+        return f"row {row}: NaN where a number is required"
     return None

@@ -56,6 +56,7 @@ from pipeline.method import criteria as criteria_stage
 from pipeline.schemas import validate_instance
 from pipeline.settings import default_settings
 from pipeline.workflow.outputs import read_output_table, safe_name
+from pipeline.workflow.rerun import check_run_finished
 
 #: The marker of a page this module wrote (a file without it is never replaced).
 GENERATOR = "groundrun report"
@@ -324,6 +325,7 @@ def read_manifest(root: str | os.PathLike) -> dict[str, Any]:
             "not found: not a results folder written by `groundrun run` "
             "(`groundrun run TRIALS/ --out RESULTS/` writes one)",
         )
+    check_run_finished(root)  # a killed run's folder is not taken for a finished one
     manifest = read_json_object(path, "the run's manifest")
     validate_instance(manifest, "manifest.schema.json", source=str(path))
     return manifest
@@ -361,19 +363,25 @@ def read_results(
         raise DataError(
             root, "is a file, not a results folder (give the folder of `groundrun run`)"
         )
+    # a manifest given: the run itself, whose manifest on disk says it is still running
+    finished_run = manifest is None
     manifest = read_manifest(root) if manifest is None else manifest
     tables = {
-        name: read_output_table(root / f"{name}.csv") for name in ("steps", "trials", "failed")
+        name: read_output_table(root / f"{name}.csv", finished_run=finished_run)
+        for name in ("steps", "trials", "failed")
     }
     trials = tables["trials"]
     trial_ids = [str(t) for t in trials["trial_id"]] if "trial_id" in trials else []
     trial_dirs = {}
     for trial_id in trial_ids:
         path = root / "provenance" / f"{safe_name(trial_id)}.json"
-        try:
-            trial_dirs[trial_id] = str(json.loads(path.read_text(encoding="utf-8"))["trial_dir"])
-        except (OSError, ValueError, KeyError, TypeError):
+        if not path.is_file():
             continue  # its input files are then matched by the trial id alone
+        # groundrun's own record: one that cannot be read is a folder not written whole
+        trial_dir = read_json_object(path, "the trial's provenance").get("trial_dir")
+        if not isinstance(trial_dir, str):
+            raise DataError(path, "has no trial folder (a string)", where="key 'trial_dir'")
+        trial_dirs[trial_id] = trial_dir
     relative = {t: f"figures/trials/{safe_name(t)}.png" for t in trial_ids}
     present = {t: r for t, r in relative.items() if (root / r).is_file()}
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
