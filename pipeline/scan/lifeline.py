@@ -13,7 +13,7 @@ Two mechanisms, because a worker's parent is not always the process to watch
 - Linux's parent-death signal (``prctl(PR_SET_PDEATHSIG, SIGKILL)``): the kernel
   kills the worker the moment its parent exits;
 - a daemon thread polling the watched process (by PID) once a second; when it
-  is gone the worker leaves with ``os._exit`` (no clean-up, nothing to save:
+  is gone (or a zombie not yet reaped) the worker leaves with ``os._exit`` (no clean-up, nothing to save:
   finished chunks are already on disk).
 """
 
@@ -66,4 +66,17 @@ def _alive(pid: int) -> bool:
         return False
     except PermissionError:  # exists, owned by someone else: a reused PID, not ours
         return False
-    return True
+    # A killed process stays a zombie until its own parent reaps it, and signal 0 still
+    # reaches a zombie. Its parent may be waiting for our end of a pipe it shares with
+    # us (``subprocess.run(capture_output=True)``), so a zombie must count as dead.
+    return not _is_zombie(pid)
+
+
+def _is_zombie(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as stat:
+            # "pid (comm) state ...": comm may hold spaces and parentheses
+            state = stat.read().rsplit(b")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False  # no /proc (not Linux): signal 0 is all there is
+    return state in (b"Z", b"X")

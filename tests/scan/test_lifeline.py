@@ -94,3 +94,54 @@ def test_no_process_survives_a_sigkill_of_map(tmp_path, backend):
             os.kill(pid, signal.SIGKILL)
         if process.poll() is None:
             process.kill()
+
+
+# A child that starts a grandchild on the lifeline, sharing its stdout, and then kills
+# itself; the caller captures the output, as a test or a wrapper script does.
+KILLED_PARENT_WITH_A_LIFELINE_CHILD = """
+import multiprocessing, os, signal, sys, time
+from pipeline.scan.lifeline import exit_with_parent
+
+def grandchild(parent):
+    exit_with_parent(parent)
+    time.sleep(600)
+
+if __name__ == "__main__":
+    multiprocessing.set_start_method("forkserver")
+    process = multiprocessing.Process(target=grandchild, args=(os.getpid(),))
+    process.start()
+    time.sleep(2)  # the lifeline is in place
+    print("started", flush=True)
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="zombies are read from /proc")
+def test_a_killed_parent_not_yet_reaped_counts_as_dead():
+    from pipeline.scan.lifeline import _alive as watched_is_alive
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:  # exited, not reaped: a zombie
+        stat = Path(f"/proc/{child.pid}/stat").read_text()
+        if stat[stat.rindex(")") + 2] == "Z":
+            break
+        time.sleep(0.05)
+    try:
+        assert not watched_is_alive(child.pid)
+        assert watched_is_alive(os.getpid())
+    finally:
+        child.wait()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl and /proc")
+def test_a_lifeline_child_lets_go_of_the_pipes_of_a_killed_parent_still_waited_for(tmp_path):
+    # the caller reaps its killed child only once every holder of the pipes has let go
+    script = tmp_path / "killed_parent.py"
+    script.write_text(KILLED_PARENT_WITH_A_LIFELINE_CHILD)
+    began = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=REPO
+    )
+    assert done.returncode == -signal.SIGKILL and "started" in done.stdout
+    assert time.monotonic() - began < 60  # the lifeline's poll, not the grandchild's 600 s
