@@ -23,7 +23,6 @@ only, so they show exactly what the numbers were computed from.
 
 from __future__ import annotations
 
-import io
 import os
 import textwrap
 import threading
@@ -110,10 +109,16 @@ class Panel:
     ax: Any
     twins: list = field(default_factory=list)
     ncol: int = 2
+    #: twins of an earlier trial, emptied and hidden, that :meth:`twinx` gives out again
+    spare_twins: list = field(default_factory=list)
 
     def twinx(self):
         """A second y axis sharing ``ax``'s x axis, whose labelled lines join the legend."""
-        twin = self.ax.twinx()
+        if self.spare_twins:
+            twin = self.spare_twins.pop()
+            twin.set_visible(True)
+        else:
+            twin = self.ax.twinx()
         self.twins.append(twin)
         return twin
 
@@ -133,25 +138,28 @@ class Panel:
     def legend(self, top_left: tuple[float, float], width: float, *, fontsize: float = 7):
         """Draw the legend of every labelled artist of the panel, hanging from ``top_left``.
 
-        ``top_left`` and ``width`` are in figure fractions; None is returned when the panel
-        has no labelled artist.
+        ``top_left`` and ``width`` are in figure fractions; the legend is a
+        :class:`~pipeline.workflow.fixed_legend.FixedLegend` of rows ``_LEGEND_ROW_IN``
+        high, centred in ``width``. None is returned when the panel has no labelled artist.
         """
+        from pipeline.workflow.fixed_legend import FixedLegend
+
         handles, labels = self.legend_entries()
         if not handles:
             return None
         figure = self.ax.get_figure()
-        return figure.legend(
-            handles,
-            labels,
-            loc="upper center",
-            bbox_to_anchor=(top_left[0], top_left[1] - 1.0, width, 1.0),
-            bbox_transform=figure.transFigure,
-            ncol=self.ncol,
-            fontsize=fontsize,
-            frameon=False,
-            borderaxespad=0.0,
-            borderpad=0.0,
-        )
+        legend = FixedLegend(
+            figure, handles, labels, top_left=top_left, width=width,
+            row_height_in=_LEGEND_ROW_IN, ncol=self.ncol, fontsize=fontsize,
+        )  # fmt: skip
+        return figure.add_artist(legend)
+
+
+def check_figure_legends(fig) -> list:
+    """The legends of a check figure (:class:`~pipeline.workflow.fixed_legend.FixedLegend`), panel by panel."""
+    from pipeline.workflow.fixed_legend import FixedLegend
+
+    return [artist for artist in fig.artists if isinstance(artist, FixedLegend)]
 
 
 #: The panels of a trial's check figure, in reading order (row by row).
@@ -170,13 +178,13 @@ _LEFT_IN, _COLUMN_GAP_IN, _RIGHT_IN = 0.8, 0.95, 0.9  # y tick labels and labels
 _TOP_IN = 0.74  # the figure's title and the first row's panel titles
 _BELOW_AXES_IN = 0.50  # x tick labels and the x label
 _ROW_GAP_IN = 0.46  # the second row's panel titles
-_LEGEND_ROW_IN, _LEGEND_PAD_IN = 0.135, 0.06  # one row of a 7 pt legend; space above it
+_LEGEND_ROW_IN, _LEGEND_PAD_IN = 0.15, 0.06  # one row of a 7 pt legend; space above it
 _WARNING_LINE_IN, _BOTTOM_IN = 0.14, 0.12  # one line of the 8 pt warnings; the bottom margin
 # Panel titles sit just above their axes: there are no tick labels above an axes to avoid, and
 # placing a title automatically measures every tick label of its axes and twins on each save.
 _TITLE_Y = 1.0
-# zlib level 3 instead of 6: half the encoding time, 3 % larger files
-_PNG_OPTIONS = {"compress_level": 3}
+# zlib level 3 instead of 6: half the encoding time, a few per cent larger files
+_PNG_COMPRESS_LEVEL = 3
 
 
 def check_figure_layout(*, figsize=CHECK_FIGURE_SIZE_IN) -> tuple[Any, dict[str, Panel]]:
@@ -184,12 +192,14 @@ def check_figure_layout(*, figsize=CHECK_FIGURE_SIZE_IN) -> tuple[Any, dict[str,
 
     The figure has no layout engine: its rectangles are computed from fixed margins.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    # an Agg figure outside pyplot: nothing registers it, so nothing has to close it
+    from pipeline.workflow.figure_canvas import CachedTextCanvas
+
+    # an Agg figure outside pyplot: nothing registers it, so nothing has to close it; its
+    # texts recur from trial to trial, and are rasterized once per process
     fig = Figure(figsize=figsize, dpi=CHECK_FIGURE_DPI)
-    FigureCanvasAgg(fig)
+    CachedTextCanvas(fig)
     panels = {name: Panel(fig.add_axes((0.0, 0.0, 1.0, 1.0))) for name in CHECK_PANELS}
     arrange_check_figure(fig, panels)
     return fig, panels
@@ -206,26 +216,32 @@ def _reused_check_figure() -> tuple[Any, dict[str, Panel]]:
         _reused.figure = check_figure_layout()
         return _reused.figure
     fig, panels = _reused.figure
-    for legend in list(fig.legends):
+    for legend in check_figure_legends(fig):
         legend.remove()
     fig.suptitle("")
     fig.supxlabel("")  # an empty text draws nothing: as without one
     for panel in panels.values():
+        _empty_axes(panel.ax)
         for twin in panel.twins:
-            twin.remove()
-        panel.twins.clear()
-        ax = panel.ax
-        for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts]:
-            artist.remove()
-        ax.set_prop_cycle(None)  # the colours start again at the first
-        ax.relim()  # no data: the next layers' data alone set the limits
-        ax.set_xlim(0.0, 1.0, auto=True)  # a new axes' limits, autoscaled
-        ax.set_ylim(0.0, 1.0, auto=True)
-        ax.set_title("", y=_TITLE_Y)
-        ax.set_xlabel("")
-        ax.set_ylabel("")
+            _empty_axes(twin)
+            twin.set_visible(False)  # drawn again only when a layer asks for it
+        panel.spare_twins += panel.twins
+        panel.twins = []
     arrange_check_figure(fig, panels)
     return fig, panels
+
+
+def _empty_axes(ax) -> None:
+    # as a new axes: no artists, colours from the first, limits autoscaled, no labels
+    for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts]:
+        artist.remove()
+    ax.set_prop_cycle(None)
+    ax.relim()  # no data: the next layers' data alone set the limits
+    ax.set_xlim(0.0, 1.0, auto=True)
+    ax.set_ylim(0.0, 1.0, auto=True)
+    ax.set_title("", y=_TITLE_Y)
+    ax.set_xlabel("")
+    ax.set_ylabel("")
 
 
 def arrange_check_figure(fig, panels: dict[str, Panel], *, warning_lines: int = 0) -> dict:
@@ -287,7 +303,7 @@ def draw_forces(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weig
             color=line.get_color(),
             label=f"plate {plate} fore–aft",
         )
-    for i, row in enumerate(steps.itertuples()):
+    for i, row in enumerate(steps[["touchdown_s", "takeoff_s"]].itertuples()):
         ax.axvline(row.touchdown_s, color="green", lw=0.8, label="touch-down" if i == 0 else None)
         ax.axvline(row.takeoff_s, color="red", lw=0.8, label="take-off" if i == 0 else None)
     ax.axhline(0, color="grey", lw=0.5)
@@ -324,7 +340,8 @@ def draw_force_length(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *
     """Each stance's |GRF| against virtual-leg length (the paper's Fig. 2C), rest lengths marked."""
     ax = panel.ax
     t = series["time_s"].to_numpy()
-    for i, row in enumerate(steps.itertuples()):
+    columns = ["step", "plate", "touchdown_s", "takeoff_s", "k_hat", "psi", "l0_m"]
+    for i, row in enumerate(steps[columns].itertuples()):  # only the columns drawn: cheaper
         inside = (t >= row.touchdown_s) & (t <= row.takeoff_s)
         length = series[f"leg_length_p{row.plate}_m"].to_numpy()[inside] * 1e3
         force = np.hypot(
@@ -454,9 +471,9 @@ def _draw_on(figure, trial, steps, series, *, gravity_m_s2, fits, fit_curves):
 
 
 def _png_bytes(fig) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=CHECK_FIGURE_DPI, pil_kwargs=_PNG_OPTIONS)
-    return buffer.getvalue()
+    from pipeline.workflow.figure_canvas import png_bytes
+
+    return png_bytes(fig.canvas, compress_level=_PNG_COMPRESS_LEVEL)
 
 
 def warning_text(trial: pd.Series) -> str:

@@ -43,7 +43,8 @@ def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, 
     if fits is None or curves is None or not len(fits) or not len(curves):
         return
     shaded = False
-    for row in fits[fits["preferred"].astype(bool)].itertuples():
+    preferred = fits.loc[fits["preferred"].astype(bool), ["plate", "model", "k_hat", "rms_grf_bw"]]
+    for row in preferred.itertuples():
         mine = curves[(curves["plate"] == row.plate) & (curves["model"] == row.model)]
         if not len(mine):
             continue

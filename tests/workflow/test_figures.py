@@ -110,7 +110,7 @@ def _data_axes(fig):
 def test_every_line_style_drawn_is_in_a_legend(check_figure):
     legend_styles = {
         _style(handle)
-        for legend in check_figure.legends
+        for legend in figures.check_figure_legends(check_figure)
         for handle in legend.legend_handles
         if hasattr(handle, "get_linestyle") and hasattr(handle, "get_marker")
     }
@@ -125,14 +125,16 @@ def test_every_line_style_drawn_is_in_a_legend(check_figure):
     }
     assert drawn - legend_styles == set()
     # the twin axis's fused − kinematic line, missing from the legend before, is there
-    texts = [t.get_text() for legend in check_figure.legends for t in legend.texts]
+    texts = [
+        t.get_text() for legend in figures.check_figure_legends(check_figure) for t in legend.texts
+    ]
     assert any("fused − kinematic" in t for t in texts)
     assert any(t == "touch-down" for t in texts) and any(t == "take-off" for t in texts)
 
 
 def test_no_legend_covers_a_data_point(check_figure):
     renderer = check_figure.canvas.get_renderer()
-    legends = check_figure.legends
+    legends = figures.check_figure_legends(check_figure)
     assert len(legends) == len(figures.CHECK_PANELS)
     for legend in legends:
         box = legend.get_window_extent(renderer)
@@ -182,7 +184,7 @@ def test_no_text_legend_or_panel_overlaps_another_or_leaves_the_figure(variant):
         panels.setdefault(tuple(ax.get_position().bounds), []).append(ax.get_tightbbox(renderer))
     boxes = {f"panel at {k}": Bbox.union(v) for k, v in panels.items()}
     assert len(boxes) == len(figures.CHECK_PANELS)
-    for i, legend in enumerate(fig.legends):
+    for i, legend in enumerate(figures.check_figure_legends(fig)):
         boxes[f"legend {i}"] = legend.get_window_extent(renderer)
     boxes["figure title"] = fig._suptitle.get_window_extent(renderer)
     if variant != "accepted":
