@@ -4,8 +4,9 @@ The trials are processed once, by this checkout, and their rows, steps, series (
 ``--fits`` the fits) are handed to one child process per ``--root``; each child draws every
 figure ``--repeats`` times in one process, as a worker does, after one untimed figure (the
 imports and matplotlib's font cache). The roots run interleaved, round by round, so that a
-before/after comparison sees the same load; the median seconds per figure and the ratio to
-the first root are printed with the 1-minute load average of each round.
+before/after comparison sees the same load; the median seconds per figure (wall, and the
+process's CPU time, which other processes on a shared machine disturb less) and the ratios
+to the first root are printed with the 1-minute load average of each round.
 
 Besides the trials as processed, each set holds a *rejected* copy of the first trial with
 warnings and diagnostics (the red text under the figure), so that the longest figure is timed
@@ -128,16 +129,17 @@ def child(inputs: Path, repeats: int, profile: bool, png: Path | None) -> None:
         stats = pstats.Stats(profiler, stream=sys.stderr)
         stats.sort_stats("cumulative").print_stats(45)
         stats.sort_stats("tottime").print_stats(25)
-    seconds = []
+    seconds, cpu_seconds = [], []
     for _ in range(repeats):
         for figure in figures:
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.process_time()
             drawn = draw(figure)
             seconds.append(time.perf_counter() - start)
+            cpu_seconds.append(time.process_time() - cpu_start)
             if png is not None:
                 png.mkdir(parents=True, exist_ok=True)
                 (png / f"{figure['trial']['trial_id']}.png").write_bytes(drawn)
-    print(json.dumps({"seconds": seconds, "bytes": len(drawn)}))
+    print(json.dumps({"seconds": seconds, "cpu_seconds": cpu_seconds, "bytes": len(drawn)}))
 
 
 def main() -> None:
@@ -162,6 +164,7 @@ def main() -> None:
         inputs = prepare(args.n, args.fits, Path(tmp))
         n_figures = len(pickle.loads(inputs.read_bytes())["figures"])
         seconds: dict[Path, list[float]] = {root: [] for root in roots}
+        cpu_seconds: dict[Path, list[float]] = {root: [] for root in roots}
         loads = []
         rounds = 1 if args.profile else args.rounds
         for _ in range(rounds):
@@ -180,14 +183,18 @@ def main() -> None:
                     raise SystemExit(f"{root}: {done.stderr}")
                 if args.profile and i == 0:
                     print(done.stderr)
-                seconds[root] += json.loads(done.stdout.splitlines()[-1])["seconds"]
+                timings = json.loads(done.stdout.splitlines()[-1])
+                seconds[root] += timings["seconds"]
+                cpu_seconds[root] += timings["cpu_seconds"]
     kind = "with the fits" if args.fits else "without fits"
     print(f"{n_figures} figures ({kind}, one rejected with warnings) x {args.repeats} x {rounds} "
           f"round(s); 1-min load average per round: {', '.join(f'{x:.1f}' for x in loads)}")  # fmt: skip
     first = statistics.median(seconds[roots[0]])
+    first_cpu = statistics.median(cpu_seconds[roots[0]])
     for root in roots:
-        median = statistics.median(seconds[root])
-        print(f"  {root}: {median:.3f} s per figure (median), {first / median:.2f}x the first")
+        median, cpu = statistics.median(seconds[root]), statistics.median(cpu_seconds[root])
+        print(f"  {root}: {median:.3f} s per figure (median; CPU {cpu:.3f} s), "
+              f"{first / median:.2f}x the first (CPU {first_cpu / cpu:.2f}x)")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -7,11 +7,13 @@
   (Fig. 2B, 2D), unwrapped (:func:`unwrapped_degrees`). Each panel is drawn by one
   function (``draw_forces``, ``draw_com``, ``draw_force_length``, ``draw_angles``) on a
   :class:`Panel` whose legend, of every labelled line, sits in a strip below it, so
-  that no legend covers data and a further layer is one more labelled call. The layout
-  is computed from fixed margins (:func:`arrange_check_figure`), not by a layout engine,
-  and a batch worker draws each of its trials on one emptied figure
-  (:func:`check_figure_png`): both make a figure about three times cheaper, with the
-  same bytes as on a new figure;
+  that no legend covers data and a further layer is one more labelled call. A figure is
+  drawn by a batch worker beside its trial (:func:`check_figure_png`), cheaply: the layout
+  is computed from fixed margins (:func:`arrange_check_figure`), not by a layout engine;
+  each worker draws its trials on one emptied figure, with the same bytes as on a new one;
+  the legends are laid out once (:mod:`pipeline.workflow.fixed_legend`), and each distinct
+  text is rasterized once per process and the PNG encoded without a filter search
+  (:mod:`pipeline.workflow.figure_canvas`);
 - per batch (:func:`grf_summary_figure`): vertical and fore–aft GRF normalized to
   stance duration, mean ± s.d. over every stance (Fig. 2A);
 - with the stance fits, their layers (:mod:`pipeline.workflow.fit_figures`): the fitted GRF

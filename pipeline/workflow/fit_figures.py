@@ -42,7 +42,7 @@ def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, 
     """
     if fits is None or curves is None or not len(fits) or not len(curves):
         return
-    shaded = False
+    shaded = fore_aft_labelled = False
     preferred = fits.loc[fits["preferred"].astype(bool), ["plate", "model", "k_hat", "rms_grf_bw"]]
     for row in preferred.itertuples():
         mine = curves[(curves["plate"] == row.plate) & (curves["model"] == row.model)]
@@ -52,13 +52,13 @@ def draw_fitted_grf(ax, fits: pd.DataFrame | None, curves: pd.DataFrame | None, 
         ax.axvspan(t[0], t[-1], color="gold", alpha=0.12, lw=0, zorder=0,
                    label=None if shaded else "fit windows (every contact on a plate)")  # fmt: skip
         shaded = True
-        label = (
-            f"fit plate {row.plate}: {row.model}, k̂ {row.k_hat:.2f}, RMS {row.rms_grf_bw:.3f} BW"
-        )
+        label = f"fit plate {row.plate} vertical: {row.model}, k̂ {row.k_hat:.2f}, RMS {row.rms_grf_bw:.3f} BW"  # fmt: skip
         ax.plot(
             t, mine["fitted_y_n"] / weight_n, color="black", lw=1.0, ls=(0, (4, 2)), label=label
         )
-        ax.plot(t, mine["fitted_x_n"] / weight_n, color="black", lw=1.0, ls=":")
+        ax.plot(t, mine["fitted_x_n"] / weight_n, color="black", lw=1.0, ls=":",
+                label=None if fore_aft_labelled else "fits fore–aft")  # fmt: skip
+        fore_aft_labelled = True
 
 
 def normalized_fitted_forces(

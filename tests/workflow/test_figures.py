@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -254,3 +256,26 @@ def test_a_figure_that_failed_half_drawn_leaves_nothing_on_the_next():
     with pytest.raises(KeyError):
         figures.check_figure_png(trial, steps, broken, gravity_m_s2=GRAVITY)
     assert figures.check_figure_png(trial, steps, series, gravity_m_s2=GRAVITY) == fresh
+
+
+def test_a_pooled_batch_draws_its_check_figures_in_the_worker_processes(tmp_path, monkeypatch):
+    from pipeline.settings import load_settings
+    from pipeline.workflow.batch import process_trials
+
+    examples = Path(__file__).resolve().parents[2] / "examples" / "trials"
+    trial_dirs = sorted(p.parent for p in examples.glob("*/trial.json"))[:2]
+    settings = load_settings()
+
+    def not_here(*args, **kwargs):
+        raise AssertionError("a check figure was drawn in the main process")
+
+    # the workers (forkserver) import their own figures module: only this process's fails
+    monkeypatch.setattr(figures, "_draw_on", not_here)
+    processed = process_trials(trial_dirs, settings=settings, backend="pool", workers=2, progress=False, check_figures=True)  # fmt: skip
+    assert len(trial_dirs) == 2
+    assert set(processed.check_figures) == set(processed.trials["trial_id"])
+    written = figures.write_figures(processed, tmp_path, gravity_m_s2=float(settings["com"]["gravity_m_s2"]))  # fmt: skip
+    pngs = [p for p in written if p.parent.name == "trials"]
+    assert len(pngs) == 2
+    for png in pngs:
+        assert png.read_bytes() == processed.check_figures[png.stem]
