@@ -98,6 +98,61 @@ def unwrapped_degrees(angles_deg) -> np.ndarray:
     return values
 
 
+def column_extremes(x, y, columns: int) -> np.ndarray:
+    """The samples of a series that draw it over ``columns`` pixel columns as all of them do.
+
+    Each column's first, lowest, highest and last finite sample are kept (min/max
+    decimation, "M4"), and every NaN (a gap stays a gap), in their order. The line's
+    vertical extent in each column, so every peak, and its joins to the columns beside it
+    are those of all the samples; what changes is the antialiased shading along the line's
+    edges where it is dense (about 1 % of a panel's pixels, none of its shape).
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        Increasing (time, s), finite.
+    y : array_like, shape (n,)
+        The values, possibly with NaNs.
+    columns : int
+        The pixel columns ``x[0]`` to ``x[-1]`` spans at most.
+
+    Returns
+    -------
+    ndarray of int, shape (m,)
+        Indices into the series, increasing; every index when there are at most four
+        samples a column.
+
+    Examples
+    --------
+    >>> t = np.arange(12.0)
+    >>> column_extremes(t, [0, 5, 1, 2, -3, 1, 1, 1, 9, 0, 0, 4], 2).tolist()
+    [0, 1, 4, 5, 6, 8, 9, 11]
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) <= 4 * columns or not x[-1] > x[0]:
+        return np.arange(len(x))
+    column = np.minimum(((x - x[0]) * (columns / (x[-1] - x[0]))).astype(np.int64), columns - 1)
+    finite = np.flatnonzero(np.isfinite(y))
+    if not len(finite):
+        return np.arange(len(x))
+    in_column = column[finite]
+    first = np.flatnonzero(np.r_[True, in_column[1:] != in_column[:-1]])  # x increasing
+    last = np.r_[first[1:], len(finite)] - 1
+    by_value = np.lexsort((y[finite], in_column))  # each column's samples, lowest first
+    kept = (finite[first], finite[last], finite[by_value[first]], finite[by_value[last]])
+    return np.unique(np.concatenate([*kept, np.flatnonzero(~np.isfinite(y))]))
+
+
+def plot_series(ax, t, values, *args, **kwargs):
+    """``ax.plot(t, values, ...)`` of a time series, with only its :func:`column_extremes`.
+
+    The columns are the axes' width in pixels, which the series spans at most.
+    """
+    values = np.asarray(values, dtype=float)
+    kept = column_extremes(t, values, max(1, int(ax.bbox.width)))
+    return ax.plot(np.asarray(t)[kept], values[kept], *args, **kwargs)
+
+
 @dataclass
 class Panel:
     """One panel of a check figure: the axes drawn on, its twins, and its legend below it.
@@ -297,8 +352,9 @@ def draw_forces(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weig
     ax = panel.ax
     t = series["time_s"].to_numpy()
     for plate in _plates(series):
-        line = ax.plot(t, series[f"force_p{plate}_y_n"] / weight_n, label=f"plate {plate} vertical")[0]  # fmt: skip
-        ax.plot(
+        line = plot_series(ax, t, series[f"force_p{plate}_y_n"] / weight_n, label=f"plate {plate} vertical")[0]  # fmt: skip
+        plot_series(
+            ax,
             t,
             series[f"force_p{plate}_x_n"] / weight_n,
             "--",
@@ -318,13 +374,14 @@ def draw_com(panel: Panel, trial: pd.Series, series: pd.DataFrame) -> None:
     """Kinematic and fused CoM height, the integration window, and fused − kinematic fore–aft."""
     ax = panel.ax
     t = series["time_s"].to_numpy()
-    ax.plot(t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")
-    ax.plot(t, series["com_fused_y_m"] * 1e3, label="fused CoM height (GRF + kinematics)")
+    plot_series(ax, t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")
+    plot_series(ax, t, series["com_fused_y_m"] * 1e3, label="fused CoM height (GRF + kinematics)")
     window = series["in_com_window"].to_numpy(dtype=bool)
     if window.any():
         ax.axvspan(t[window][0], t[window][-1], color="grey", alpha=0.15, label="integration window")  # fmt: skip
     twin = panel.twinx()
-    twin.plot(
+    plot_series(
+        twin,
         t,
         (series["com_fused_x_m"] - series["com_kinematic_x_m"]) * 1e3,
         color="black",

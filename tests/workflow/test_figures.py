@@ -279,3 +279,48 @@ def test_a_pooled_batch_draws_its_check_figures_in_the_worker_processes(tmp_path
     assert len(pngs) == 2
     for png in pngs:
         assert png.read_bytes() == processed.check_figures[png.stem]
+
+
+def _columns_of(x, columns):
+    return np.minimum(((x - x[0]) * (columns / (x[-1] - x[0]))).astype(int), columns - 1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_column_extremes_keep_each_pixel_columns_first_last_lowest_and_highest_sample(seed):
+    rng = np.random.default_rng(seed)
+    n, columns = 20_000, 300
+    t = np.cumsum(rng.uniform(0.5, 1.5, n)) * 1e-3  # increasing, unevenly sampled
+    y = np.cumsum(rng.normal(size=n))
+    y[rng.integers(0, n, 5)] += 80.0  # spikes one sample wide
+    y[rng.integers(0, n, 40)] = np.nan
+    kept = figures.column_extremes(t, y, columns)
+    assert np.all(np.diff(kept) > 0) and len(kept) <= 4 * columns + 40
+    assert np.isnan(y[kept]).sum() == np.isnan(y).sum()  # every gap stays
+    column, kept_column = _columns_of(t, columns), _columns_of(t, columns)[kept]
+    for c in range(columns):
+        everything, mine = y[column == c], y[kept][kept_column == c]
+        assert np.nanmin(mine) == np.nanmin(everything) and np.nanmax(mine) == np.nanmax(everything)  # fmt: skip
+        finite = np.flatnonzero((column == c) & np.isfinite(y))
+        assert finite[0] in kept and finite[-1] in kept  # the joins to the columns beside
+
+
+def test_a_series_of_few_samples_a_column_is_plotted_whole():
+    t = np.linspace(0.0, 0.34, 341)
+    assert figures.column_extremes(t, np.sin(t), 100).tolist() == list(range(341))
+
+
+def test_a_long_trial_is_plotted_with_its_peaks_and_a_few_samples_a_pixel():
+    trial, steps, series = _trial()
+    step_s = 1e-4  # ten times as many samples: a 10 kHz series, or a trial ten times as long
+    fine_t = np.arange(0.0, 0.34, step_s)
+    fine = pd.DataFrame({c: np.interp(fine_t, series["time_s"], series[c].astype(float)) for c in series})  # fmt: skip
+    fine["in_com_window"] = fine["in_com_window"] > 0.5
+    fine["time_s"] = fine_t
+    fine.loc[1234, "force_p1_y_n"] = 9.0  # a one-sample spike: kept
+    fig = figures.trial_check_figure(trial, steps, fine, None, gravity_m_s2=GRAVITY)
+    (ax,) = [a for a in fig.axes if a.get_title() == "Ground reaction forces"]
+    (line,) = [ln for ln in ax.lines if ln.get_label() == "plate 1 vertical"]
+    weight = trial["body_mass_kg"] * GRAVITY
+    assert len(line.get_xdata()) <= 4 * ax.bbox.width < len(fine)
+    assert np.max(line.get_ydata()) == pytest.approx(9.0 / weight)
+    assert np.min(line.get_ydata()) == pytest.approx(fine["force_p1_y_n"].min() / weight)
