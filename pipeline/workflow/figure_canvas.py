@@ -146,9 +146,10 @@ def text_coverage(s: str, prop, angle: float, *, dpi: float, antialiased: bool =
         The box's left column and the row just below it (rows counted downwards), relative
         to the text's origin.
     """
-    measure = RendererAgg(1, 1, dpi)
-    width, height, _ = measure.get_text_width_height_descent(s, prop, False)
-    pad = math.ceil(prop.get_size_in_points() * dpi / 72.0) + 4  # overhangs, descenders
+    # a box the text fits in, from its length: measuring it would lay it out once more
+    em = prop.get_size_in_points() * dpi / 72.0
+    width, height = 1.2 * em * len(s), 2.0 * em
+    pad = math.ceil(em) + 4  # overhangs
     for margin in (pad, pad + math.ceil(width + height)):
         # the box around the origin the text may reach, rotated (y up in the text's frame)
         cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))

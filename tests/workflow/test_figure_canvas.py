@@ -24,6 +24,7 @@ TEXTS = [
     ("fused − kinematic, fore–aft (mm)", 10.0, 90.0),  # a y label
     ("step 2 (plate 2): k̂ = 6.30, ψ = 1.61", 7.0, 0.0),  # a combining accent
     ("gjpqy", 12.0, 30.0),  # descenders, at an angle
+    ("WWW——MMM", 14.0, 45.0),  # wide glyphs
 ]
 
 
