@@ -8,6 +8,10 @@ before/after comparison sees the same load; the median seconds per figure (wall,
 process's CPU time, which other processes on a shared machine disturb less) and the ratios
 to the first root are printed with the 1-minute load average of each round.
 
+A worker's figures reuse what earlier ones rasterized (texts, in this checkout), so the
+first drawing of each trial in its process, as in a batch of distinct trials, is reported
+apart (its CPU median; with ``--n`` trials, many of them).
+
 Besides the trials as processed, each set holds a *rejected* copy of the first trial with
 warnings and diagnostics (the red text under the figure), so that the longest figure is timed
 too. ``--profile`` prints a cProfile of the figures of the first root instead; ``--png DIR``
@@ -129,7 +133,7 @@ def child(inputs: Path, repeats: int, profile: bool, png: Path | None) -> None:
         stats = pstats.Stats(profiler, stream=sys.stderr)
         stats.sort_stats("cumulative").print_stats(45)
         stats.sort_stats("tottime").print_stats(25)
-    seconds, cpu_seconds = [], []
+    seconds, cpu_seconds = [], []  # the first drawing of each figure first, then the others
     for _ in range(repeats):
         for figure in figures:
             start, cpu_start = time.perf_counter(), time.process_time()
@@ -139,7 +143,7 @@ def child(inputs: Path, repeats: int, profile: bool, png: Path | None) -> None:
             if png is not None:
                 png.mkdir(parents=True, exist_ok=True)
                 (png / f"{figure['trial']['trial_id']}.png").write_bytes(drawn)
-    print(json.dumps({"seconds": seconds, "cpu_seconds": cpu_seconds, "bytes": len(drawn)}))
+    print(json.dumps({"seconds": seconds, "cpu_seconds": cpu_seconds, "first": len(figures), "bytes": len(drawn)}))  # fmt: skip
 
 
 def main() -> None:
@@ -165,6 +169,7 @@ def main() -> None:
         n_figures = len(pickle.loads(inputs.read_bytes())["figures"])
         seconds: dict[Path, list[float]] = {root: [] for root in roots}
         cpu_seconds: dict[Path, list[float]] = {root: [] for root in roots}
+        first_cpu_seconds: dict[Path, list[float]] = {root: [] for root in roots}
         loads = []
         rounds = 1 if args.profile else args.rounds
         for _ in range(rounds):
@@ -186,6 +191,7 @@ def main() -> None:
                 timings = json.loads(done.stdout.splitlines()[-1])
                 seconds[root] += timings["seconds"]
                 cpu_seconds[root] += timings["cpu_seconds"]
+                first_cpu_seconds[root] += timings["cpu_seconds"][: timings["first"]]
     kind = "with the fits" if args.fits else "without fits"
     print(f"{n_figures} figures ({kind}, one rejected with warnings) x {args.repeats} x {rounds} "
           f"round(s); 1-min load average per round: {', '.join(f'{x:.1f}' for x in loads)}")  # fmt: skip
@@ -194,7 +200,8 @@ def main() -> None:
     for root in roots:
         median, cpu = statistics.median(seconds[root]), statistics.median(cpu_seconds[root])
         print(f"  {root}: {median:.3f} s per figure (median; CPU {cpu:.3f} s), "
-              f"{first / median:.2f}x the first (CPU {first_cpu / cpu:.2f}x)")  # fmt: skip
+              f"{first / median:.2f}x the first (CPU {first_cpu / cpu:.2f}x); the first drawing "
+              f"of each trial in a process, as in a batch: CPU {statistics.median(first_cpu_seconds[root]):.3f} s")  # fmt: skip
 
 
 if __name__ == "__main__":
