@@ -26,7 +26,7 @@ class FixedLegend(martist.Artist):
     Parameters
     ----------
     figure : matplotlib.figure.Figure
-        The figure it is drawn on (add it with ``figure.add_artist``).
+        The figure it is drawn on, on an Agg canvas (add it with ``figure.add_artist``).
     handles : list of Line2D or Patch
         The artists whose styles the entries show.
     labels : list of str
