@@ -11,14 +11,19 @@ Every subcommand also takes ``--settings FILE`` and ``--debug``. Exit status:
 bad usage: an option value out of range (argparse types from
 :func:`pipeline.validation.range_option`), contradicting options, an output that cannot
 be written or would replace a file groundrun did not write, refused before any work.
-Errors always go to stderr. A traceback is printed only with ``--debug``.
+Errors always go to stderr. A traceback is printed only with ``--debug``. A command whose
+standard output is closed early (``groundrun stats RESULTS | head -1``) stops quietly with
+status 141, as a Unix tool killed by SIGPIPE does (128 + 13).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import importlib.util
+import os
+import select
 import sys
 from collections.abc import Sequence
 
@@ -81,8 +86,42 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The exit status of a command whose standard output was closed before it finished: the
+#: shell's status for a process killed by SIGPIPE (128 + 13), which is what ``cat`` or
+#: ``grep`` report in ``set -o pipefail`` pipelines. Status 1 would say the data were bad.
+STDOUT_CLOSED_STATUS = 141
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``groundrun`` console script."""
+    try:
+        try:
+            return _main(argv)
+        finally:
+            # output still buffered meets a closed pipe here, rather than as "Exception
+            # ignored" at the interpreter's exit
+            sys.stdout.flush()
+    except BrokenPipeError:
+        if not _stdout_closed():
+            raise  # another pipe's, with --debug (without, _main reports it as a bug)
+        # the reader of our output (`| head`) has gone: stop as Unix tools do, without a
+        # word, and let nothing flush into the closed pipe at exit
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return STDOUT_CLOSED_STATUS
+
+
+def _stdout_closed() -> bool:
+    # True when standard output is a pipe or socket whose reader has closed it
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), 0)
+        return any(events & (select.POLLERR | select.POLLHUP) for _, events in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no poll(), or no stdout file descriptor
+        return True
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -101,6 +140,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"groundrun {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a bug, not bad input: still one line unless --debug
+        if isinstance(exc, BrokenPipeError) and _stdout_closed():
+            raise  # not a bug: main() stops quietly
         if debug:
             raise
         print(

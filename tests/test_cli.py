@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import pandas as pd
 import pytest
 
 from pipeline import cli
@@ -51,3 +52,69 @@ def test_python_dash_m_pipeline_runs_the_cli():
     )
     assert result.returncode == 0
     assert result.stdout.startswith("groundrun ")
+
+
+def _with_stdout_closed_early(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    # The reader goes before the command writes a byte (as `| head -1` does once it has its
+    # line): the parent holds the pipe's only read end and closes it at once.
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pipeline", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=cwd,
+    )
+    process.stdout.close()
+    stderr = process.stderr.read().decode()
+    process.stderr.close()
+    return subprocess.CompletedProcess(process.args, process.wait(), stdout=None, stderr=stderr)
+
+
+def test_closed_stdout_stops_quietly_with_the_sigpipe_status():
+    result = _with_stdout_closed_early("settings")  # some 10 kB of JSON
+    assert result.returncode == cli.STDOUT_CLOSED_STATUS == 141
+    assert result.stderr == ""
+
+
+def test_stats_piped_into_a_reader_that_leaves_early_stops_quietly(tmp_path):
+    # `groundrun stats RESULTS | head -1` on a results folder
+    from tests.workflow.written_tables import as_written
+
+    trials = pd.DataFrame(
+        {
+            "trial_id": [f"T{i}" for i in range(6)],
+            "animal_id": ["A", "B", "C"] * 2,
+            "alpha0_deg": [55.0, 56.0, 57.0, 58.0, 59.0, 60.0],
+            "phi_leg0_deg": [58.0, 59.0, 60.0, 61.0, 62.0, 63.0],
+            "phi0_deg": [62.0, 63.0, 64.0, 66.0, 67.0, 68.0],
+            "accepted": [True] * 6,
+        }
+    )
+    gr = [0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 0.9, 1.1, 1.3, 1.5, 1.7, 1.9]
+    steps = pd.DataFrame(
+        {
+            "trial_id": [t for t in trials.trial_id for _ in range(2)],
+            "animal_id": [a for a in trials.animal_id for _ in range(2)],
+            "step": [1, 2] * 6,
+            "gr": gr,
+            "k_hat": [1.2 * g + 3.2 + 0.01 * (i % 3) for i, g in enumerate(gr)],
+            "psi": [0.27 * g + 0.88 - 0.01 * (i % 2) for i, g in enumerate(gr)],
+        }
+    )
+    as_written(trials, "trials").to_csv(tmp_path / "trials.csv", index=False)
+    as_written(steps, "steps").to_csv(tmp_path / "steps.csv", index=False)
+    result = _with_stdout_closed_early("stats", str(tmp_path))
+    assert result.stderr == ""
+    assert result.returncode == 141
+    assert (tmp_path / "stats" / "table2_regressions.md").is_file()  # the work was done
+
+
+def test_a_broken_pipe_that_is_not_stdout_is_still_an_internal_error(tmp_path, monkeypatch, capsys):
+    def broken(args, settings):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr("pipeline.commands.settings.run", broken)
+    with open(tmp_path / "stdout.txt", "w") as stdout:  # open, with its reader still there
+        monkeypatch.setattr(sys, "stdout", stdout)
+        status = cli.main(["settings"])
+    assert status == 1
+    assert "internal error: BrokenPipeError" in capsys.readouterr().err
