@@ -9,6 +9,7 @@ leaves no truncated output behind.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -156,6 +157,77 @@ def prepare_output_folder(folder: str | os.PathLike, *, option: str = "--out") -
     except OSError as exc:
         raise UsageError(f"{option} {folder}: cannot write there ({exc.strerror or exc})") from None
     return path
+
+
+#: The lock file a command holds in its output folder while it writes there
+#: (:func:`hold_output_lock`); gone when the command ends, left unlocked by a killed one.
+LOCK_NAME = ".groundrun.lock"
+
+
+@contextlib.contextmanager
+def hold_output_lock(
+    lock_path: str | os.PathLike, *, command: str, option: str = "--out", target: Any = None
+) -> Iterator[Path]:
+    """Hold an advisory lock (``flock``) on ``lock_path`` while a command writes its outputs.
+
+    A second command asking for the same lock is refused at once, before it does any work,
+    with the PID of the command that holds it: two runs writing into one folder at once
+    would interleave their files and each take the other's for stale. The kernel drops the
+    lock when its holder ends, also when it is killed, so a killed run never locks the folder
+    out; its lock file is then left behind, unlocked, and taken over by the next command.
+    The holder removes the file when it is done.
+
+    Parameters
+    ----------
+    lock_path : path-like
+        The lock file (:data:`LOCK_NAME` in a results folder), whose folder exists.
+    command : str
+        What holds it (``"groundrun run"``), written into the file for the refusal's message.
+    option, target
+        Named in the refusal: ``"--out RESULTS"`` (``target``: the folder or file given,
+        by default the lock file's folder).
+
+    Yields
+    ------
+    Path
+        The lock file.
+
+    Raises
+    ------
+    UsageError
+        When another process holds the lock (exit status 2: the output cannot be written now).
+    """
+    path = Path(lock_path)
+    target = path.parent if target is None else target
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 4096).decode("utf-8", "replace").strip() or "PID unknown"
+            os.close(fd)
+            raise UsageError(
+                f"{option} {target}: another groundrun is writing there ({holder}); "
+                "wait for it to finish, or write elsewhere"
+            ) from None
+        # the file may have been removed by its previous holder between our open and flock:
+        # then the lock is on a name that no longer exists, and is taken again
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"PID {os.getpid()}, {command}\n".encode())
+        yield path
+    finally:
+        # removed while still locked, so that no one else locks the name being removed
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        os.close(fd)
 
 
 def check_output_file(destination: str | os.PathLike, *, option: str = "--out") -> Path:

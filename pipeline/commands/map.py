@@ -15,6 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from pipeline.fileio import hold_output_lock
 from pipeline.maps.command import add_map_arguments, after_scan, settings_for_map
 from pipeline.scan import EvaluatorError, resolve_evaluator, run_scan
 from pipeline.scan.cli_args import (
@@ -97,13 +98,16 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
             file=sys.stderr,
             flush=True,
         )
-    with sigterm_as_interrupt():
-        report = run_scan(grid, evaluator, out=Path(args.out), settings=settings, **backend)
-    if not args.quiet:
-        print(
-            f"groundrun map: {grid.n_points} points in {report.n_chunks} chunks "
-            f"({report.n_computed} computed, {report.n_reused} reused) -> {report.out}",
-            file=sys.stderr,
-        )
-    after_scan(args, settings, grid, evaluator, backend)
+    out = Path(args.out)
+    # one scan at a time writes a dataset (and its chunks): a second is refused at once
+    with hold_output_lock(out.with_name(f".{out.name}.lock"), command="groundrun map", target=out):
+        with sigterm_as_interrupt():
+            report = run_scan(grid, evaluator, out=out, settings=settings, **backend)
+        if not args.quiet:
+            print(
+                f"groundrun map: {grid.n_points} points in {report.n_chunks} chunks "
+                f"({report.n_computed} computed, {report.n_reused} reused) -> {report.out}",
+                file=sys.stderr,
+            )
+        after_scan(args, settings, grid, evaluator, backend)
     return 0

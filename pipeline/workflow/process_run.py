@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError
+from pipeline.fileio import LOCK_NAME, hold_output_lock
 from pipeline.trial import find_trials
 from pipeline.workflow.batch import process_roots
 from pipeline.workflow.outputs import ProcessResult, check_output_folder
@@ -84,12 +85,36 @@ def process_folders(
     trial_dirs = _trial_folders(roots)
     check_output_folder(out_dir, trial_dirs, roots=roots, overwrite=overwrite)
     out = Path(out_dir)
+    # one run at a time writes into a folder: a second is refused here, before any work
+    with hold_output_lock(out / LOCK_NAME, command="groundrun process", target=out_dir):
+        return _process_locked(
+            roots, trial_dirs, out, settings=settings, started=started, progress=progress,
+            backend=backend, workers=workers, scheduler=scheduler, overwrite=overwrite,
+            lab=lab, fits=fits,
+        )  # fmt: skip
+
+
+def _process_locked(
+    roots: list[str | os.PathLike],
+    trial_dirs: list[Path],
+    out: Path,
+    *,
+    settings: Mapping[str, Mapping[str, Any]],
+    started: str,
+    progress: bool,
+    backend: str,
+    workers: int | None,
+    scheduler: str | None,
+    overwrite: bool,
+    lab: str | os.PathLike | None,
+    fits: bool,
+) -> ProcessRun:
     previous = read_previous_run(out, overwrite=overwrite)
     journal = RunJournal.start(out, previous, started_utc=started, command="process")
     processed = process_roots(
         roots,
         settings=settings,
-        out_dir=out_dir,
+        out_dir=out,
         progress=progress,
         backend=backend,
         workers=workers,

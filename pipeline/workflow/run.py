@@ -39,7 +39,7 @@ import pandas as pd
 
 from pipeline import __version__
 from pipeline.errors import DataError
-from pipeline.fileio import sha256_of_file, write_csv_atomic
+from pipeline.fileio import LOCK_NAME, hold_output_lock, sha256_of_file, write_csv_atomic
 from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
@@ -199,24 +199,27 @@ def run_batch(
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
     check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
-    previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
-    if map_path is not None:
-        overlay.check_overlay_map(map_path)
-    curves = None if curves_path is None else overlay_curves(curves_path)
-    # from here on the folder's manifest says its run is in progress and the journal records
-    # each write (held here as long as the run), until finish_run writes the manifest
-    journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
-    solver = _start_solver(progress) if background_solver else None
-    try:
-        return _run(
-            root, out, trial_dirs, settings, stage, started=started, previous=previous,
-            solver=solver, map_path=map_path, curves_path=curves_path, curves=curves,
-            check_figures=check_figures, backend=backend, workers=workers, scheduler=scheduler,
-            progress=progress, lab=lab, uncertainty_draws=uncertainty_draws, fits=fits,
-        )  # fmt: skip
-    finally:
-        if solver is not None:
-            solver.close()
+    # one run at a time writes into a folder: a second is refused here, before any work
+    with hold_output_lock(out / LOCK_NAME, command="groundrun run", target=out_dir):
+        previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
+        if map_path is not None:
+            overlay.check_overlay_map(map_path)
+        curves = None if curves_path is None else overlay_curves(curves_path)
+        # from here on the folder's manifest says its run is in progress and the journal
+        # records each write (held here as long as the run), until finish_run writes the manifest
+        journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
+        solver = _start_solver(progress) if background_solver else None
+        try:
+            return _run(
+                root, out, trial_dirs, settings, stage, started=started, previous=previous,
+                solver=solver, map_path=map_path, curves_path=curves_path, curves=curves,
+                check_figures=check_figures, backend=backend, workers=workers,
+                scheduler=scheduler, progress=progress, lab=lab,
+                uncertainty_draws=uncertainty_draws, fits=fits,
+            )  # fmt: skip
+        finally:
+            if solver is not None:
+                solver.close()
 
 
 def _start_solver(progress: bool) -> SolverProcess:

@@ -280,3 +280,19 @@ def test_curves_without_plots_or_a_bad_curves_file_is_refused_before_the_scan(tm
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(curves) in err and "missing column" in err
     assert not out.exists()
+
+
+def test_a_map_another_scan_is_writing_is_refused_and_the_lock_is_gone_after_a_scan(
+    tmp_path, capsys
+):
+    from pipeline.fileio import hold_output_lock
+
+    out = tmp_path / "m.nc"
+    argv = ["map", "--n", "2", "--out", str(out), "--evaluator", "admissible", "--quiet"]
+    with hold_output_lock(tmp_path / ".m.nc.lock", command="groundrun map"):
+        assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(out) in err[0] and f"PID {os.getpid()}, groundrun map" in err[0]
+    assert not out.exists() and not (tmp_path / "m.nc.chunks").exists()
+    assert cli.main(argv) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.nc", "m.nc.chunks"]

@@ -137,3 +137,40 @@ def test_process_quiet_prints_nothing_on_stdout_but_still_the_failures_on_stderr
     captured = capsys.readouterr()
     assert status == 1 and captured.out == ""
     assert [line.split(": ")[0] for line in captured.err.splitlines()] == ["failed"]
+
+
+@needs_readers
+def test_a_folder_locked_by_another_process_is_refused_and_usable_once_that_process_is_killed(
+    tmp_path, capsys
+):
+    import json
+    import signal
+
+    from pipeline.fileio import LOCK_NAME
+    from tests.test_fileio import hold_lock_in_a_subprocess
+
+    root = tmp_path / "trials"
+    write_trial_folder(root / "SIM_T01", GAIT)
+    out = tmp_path / "out"
+    out.mkdir()
+    command = ["process", str(root), "--out", str(out), "--settings", str(_settings_file(tmp_path))]
+    holder = hold_lock_in_a_subprocess(out / LOCK_NAME)
+    try:
+        assert main([*command, "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and str(out) in err[0] and f"PID {holder.pid}" in err[0]
+        assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]  # nothing written
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+        holder.stdout.close()
+    assert main([*command, "--quiet"]) == 0
+    assert not (out / LOCK_NAME).exists()
+    assert (out / "series" / "SIM_T01.parquet").is_file()
+    # a lock file left by a killed run is neither an output nor someone else's file
+    (out / LOCK_NAME).write_text("PID 999999, groundrun process\n")
+    assert main([*command, "--quiet"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert LOCK_NAME not in manifest["outputs"]
+    assert manifest["previous_run"]["outputs_identical"] is True
+    assert not (out / LOCK_NAME).exists()

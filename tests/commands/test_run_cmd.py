@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 
 import pipeline.commands._execution as execution
 from pipeline.cli import main
@@ -57,3 +58,16 @@ def test_a_rerun_says_in_one_line_how_its_outputs_compare_with_the_previous_run(
     assert _rerun_summary(fewer) == (
         "outputs against the previous run's: 2 removed (manifest.json: previous_run)"
     )
+
+
+def test_run_into_a_folder_another_run_is_writing_is_refused_before_any_work(tmp_path, capsys):
+    from pipeline.fileio import LOCK_NAME, hold_output_lock
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with hold_output_lock(out / LOCK_NAME, command="groundrun run"):
+        status = main(["run", str(_bad_trials(tmp_path)), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2
+    assert len(err) == 1 and str(out) in err[0] and f"PID {os.getpid()}" in err[0]
+    assert list(out.iterdir()) == []  # no manifest, no table: nothing was done
