@@ -33,7 +33,7 @@ from pipeline.fileio import (
 from pipeline.physics.sync import SynchronizedTrial
 from pipeline.schemas import column_kinds, load_schema, read_csv_table
 from pipeline.trial import Trial
-from pipeline.workflow.rerun import check_run_finished
+from pipeline.workflow.rerun import PreviousRun, check_run_finished
 
 STEP_COLUMNS = [
     "trial_id",
@@ -376,14 +376,83 @@ def _foreign_outputs(out: Path) -> list[str]:
     present = [name for name in OUTPUT_NAMES if (out / name).exists()]
     if not present:
         return []
-    with contextlib.suppress(OSError, UnicodeDecodeError):
-        first = (out / "failed.csv").read_text(encoding="utf-8").split("\n", 1)[0]
-        if first.strip() == ",".join(FAILED_COLUMNS):
-            return []
+    if _groundrun_failed_table(out):
+        return []
     with contextlib.suppress(OSError, ValueError):
         if "groundrun_version" in json.loads((out / "manifest.json").read_text(encoding="utf-8")):
             return []
     return present
+
+
+#: The tables every batch writes again: of a folder's files, the only ones that cannot be left over.
+REWRITTEN_TABLES = ("steps.csv", "trials.csv", "failed.csv")
+
+
+def unrecorded_outputs(
+    out_dir: str | os.PathLike, *, overwrite: bool = False
+) -> PreviousRun | None:
+    """The outputs of an earlier groundrun in a results folder that has no ``manifest.json``.
+
+    A folder written by a version of groundrun older than the manifests, or by
+    :func:`pipeline.workflow.batch.process_trials` from Python, is recognised by its
+    ``failed.csv``, but nothing records which of its files groundrun wrote. Its series,
+    provenance, figures, statistics ... of trials this run does not process would sit beside
+    this run's outputs and be taken for them. So ``run`` and ``process`` refuse such a folder
+    when it holds anything beyond the tables every run writes again (:data:`REWRITTEN_TABLES`),
+    before any work; with ``overwrite`` (``--force``) every file under groundrun's output
+    names (:data:`OUTPUT_NAMES`) counts as the previous run's, and those this run does not
+    write again are removed (:func:`pipeline.workflow.rerun.compare_and_clean`).
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The results folder, before this run writes into it.
+    overwrite : bool
+        Take the folder's outputs as groundrun's instead of refusing it.
+
+    Returns
+    -------
+    PreviousRun or None
+        None for a folder with a ``manifest.json`` (its rules apply: :func:`read_previous_run
+        <pipeline.workflow.rerun.read_previous_run>`), one groundrun did not write, or one
+        holding only the tables; else the files, with no SHA-256 and no start time.
+
+    Raises
+    ------
+    UsageError
+        Without ``overwrite``, naming the folder and the first file that could be left over.
+    """
+    out = Path(out_dir)
+    if (out / "manifest.json").exists() or not _groundrun_failed_table(out):
+        return None
+    files = []
+    for name in OUTPUT_NAMES:
+        path = out / name
+        found = [path] if path.is_file() else sorted(path.rglob("*")) if path.is_dir() else []
+        files += [
+            p.relative_to(out).as_posix()
+            for p in found
+            if p.is_file() and not p.name.startswith(".")  # a killed write's temporary file
+        ]
+    leftover = [name for name in files if name not in REWRITTEN_TABLES]
+    if not leftover:
+        return None
+    if not overwrite:
+        more = f" and {len(leftover) - 1} other file(s)" if len(leftover) > 1 else ""
+        raise UsageError(
+            f"--out {out_dir}: holds {leftover[0]}{more} of an earlier groundrun that left no "
+            "manifest.json, so this run cannot tell stale outputs from its own: choose another "
+            "folder, or --force to take them all as groundrun's (those not written again are removed)"
+        )
+    return PreviousRun(started_utc=None, outputs=dict.fromkeys(files))
+
+
+def _groundrun_failed_table(out: Path) -> bool:
+    # every batch writes failed.csv, with this header
+    with contextlib.suppress(OSError, UnicodeDecodeError):
+        first = (out / "failed.csv").read_text(encoding="utf-8").split("\n", 1)[0]
+        return first.strip() == ",".join(FAILED_COLUMNS)
+    return False
 
 
 #: The tables groundrun writes and reads back, each checked against ``data_schemas/<name>.schema.json``:

@@ -25,7 +25,7 @@ from pipeline.errors import DataError
 from pipeline.fileio import LOCK_NAME, hold_output_lock
 from pipeline.trial import find_trials
 from pipeline.workflow.batch import process_roots
-from pipeline.workflow.outputs import ProcessResult, check_output_folder
+from pipeline.workflow.outputs import ProcessResult, check_output_folder, unrecorded_outputs
 from pipeline.workflow.rerun import (
     RunJournal,
     compare_and_clean,
@@ -110,6 +110,8 @@ def _process_locked(
     fits: bool,
 ) -> ProcessRun:
     previous = read_previous_run(out, overwrite=overwrite)
+    if previous is None:  # a folder of an earlier groundrun without its record?
+        previous = unrecorded_outputs(out, overwrite=overwrite)
     journal = RunJournal.start(out, previous, started_utc=started, command="process")
     processed = process_roots(
         roots,

@@ -45,7 +45,12 @@ from pipeline.maps.periodic import search_is_compiled
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
 from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
-from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
+from pipeline.workflow.outputs import (
+    ProcessResult,
+    check_output_folder,
+    unrecorded_outputs,
+    write_outputs,
+)
 from pipeline.workflow.rerun import (
     RunJournal,
     compare_and_clean,
@@ -202,6 +207,8 @@ def run_batch(
     # one run at a time writes into a folder: a second is refused here, before any work
     with hold_output_lock(out / LOCK_NAME, command="groundrun run", target=out_dir):
         previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
+        if previous is None:  # a folder of an earlier groundrun without its record?
+            previous = unrecorded_outputs(out, overwrite=overwrite)
         if map_path is not None:
             overlay.check_overlay_map(map_path)
         curves = None if curves_path is None else overlay_curves(curves_path)
