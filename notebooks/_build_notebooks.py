@@ -229,15 +229,20 @@ RESULTS = [
         metadata={"tags": ["parameters"]},
     ),
     new_code_cell(
-        "import pandas as pd\n"
         "from pipeline.settings import load_settings\n"
         "from pipeline.workflow.run import run_batch\n"
+        "from pipeline.workflow.outputs import read_output_table\n"
         "from pipeline.workflow import stats\n"
         "result = run_batch(TRIALS, RESULTS, settings=load_settings(), check_figures=False, backend='serial', progress=False)\n"
         "sorted(p.name for p in RESULTS.iterdir())"
     ),
+    new_markdown_cell(
+        "The tables are read back as `groundrun stats` reads them: `read_output_table` checks each "
+        "against its schema in `data_schemas/`, so a table cut short, a missing column or a value "
+        "of the wrong type is an error naming the file and the line, never fewer rows or a wrong number."
+    ),
     new_code_cell(
-        "steps = pd.read_csv(RESULTS / 'steps.csv'); trials = pd.read_csv(RESULTS / 'trials.csv')\n"
+        "steps = read_output_table(RESULTS / 'steps.csv'); trials = read_output_table(RESULTS / 'trials.csv')\n"
         "trials[['trial_id', 'animal_id', 'alpha0_deg', 'phi0_deg', 'phi_leg0_deg', 'k_hat_mean', 'gr_mean', 'accepted', 'reject_reasons']]"
     ),
     new_markdown_cell(
@@ -254,7 +259,7 @@ RESULTS = [
     new_code_cell("statistics.table2"),
     new_markdown_cell("## The overlay: which birds run where the BSLIP has a periodic solution"),
     new_code_cell(
-        "overlay = pd.read_csv(RESULTS / 'overlay.csv')\n"
+        "overlay = read_output_table(RESULTS / 'overlay.csv')\n"
         'print(f"{overlay.inside.mean():.0%} of accepted trials inside the periodic domain")\n'
         "overlay[['trial_id', 'animal_id', 'k_hat', 'phi0_deg', 'gr', 'inside', 'psi_measured', 'psi_model', 'margin_nearest_edge']]"
     ),

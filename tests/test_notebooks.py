@@ -94,3 +94,16 @@ def test_notebook_runs_top_to_bottom_and_its_stored_outputs_are_current(path, tm
     assert stale == [], (
         f"{path.name}: stale outputs in cells {stale}; run notebooks/_build_notebooks.py"
     )
+
+
+def test_notebooks_read_groundruns_outputs_back_through_the_schema_checked_readers():
+    # pd.read_csv of a steps.csv cut mid-row gives fewer rows without a word;
+    # read_output_table / read_series refuse it, naming the file and the line
+    plain = re.compile(r"\bpd\.read_(csv|parquet)\(")
+    found = [
+        (path.name, index)
+        for path in NOTEBOOKS
+        for index, cell in enumerate(nbformat.read(path, as_version=4).cells)
+        if cell.cell_type == "code" and plain.search(cell.source)
+    ]
+    assert found == []
