@@ -25,6 +25,7 @@ curve point.
 
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 
@@ -33,10 +34,10 @@ import pandas as pd
 
 from pipeline.bslip.event_curves import CONTINUABLE, EventCurve, curve_crossings, trace_event_curve
 from pipeline.errors import DataError
-from pipeline.fileio import atomic_path
+from pipeline.fileio import atomic_path, open_raw
 from pipeline.maps.boundary import grid_changes
 from pipeline.maps.periodic import search_points
-from pipeline.schemas import load_schema, schema_problems
+from pipeline.schemas import load_schema, read_csv_table, schema_problems
 
 #: Columns of the curves table, in order (the angle column is ``phi0_deg`` or ``alpha0_deg``).
 TABLE_COLUMNS = (
@@ -214,30 +215,30 @@ def write_curves(table: pd.DataFrame, path: str | Path) -> Path:
 def read_curves(path: str | Path) -> pd.DataFrame:
     """Read a curves table written by ``groundrun boundary``, checked against its schema.
 
+    The table is read back as groundrun reads its own tables (:func:`pipeline.schemas.read_csv_table`):
+    a file cut short (a last row without its line end, or with too few fields), a field not of its
+    column's type or a NaN written as text is refused, never read as a shorter curve or a
+    truncated number.
+
     Raises
     ------
     DataError
         Naming the file and the line and column of the first problem (a missing or unknown
-        column, a field of the wrong type).
+        column, a row cut short, a field of the wrong type).
     """
     path = Path(path)
     if not path.is_file():
         raise DataError(path, "not found (write it with `groundrun boundary ... --out DIR`)")
-    try:
-        text_columns = ("policy", "kind", "turning", "status_first", "status_last")
-        table = pd.read_csv(
-            path, keep_default_na=False, na_values=[""], dtype=dict.fromkeys(text_columns, str)
-        )
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-        raise DataError(path, f"not a CSV table: {str(exc).splitlines()[0]}") from None
+    header = _header(path)
     schema = load_schema(SCHEMA)
-    unknown = [c for c in table.columns if c not in schema["properties"]]
-    missing = [c for c in schema["required"] if c not in table.columns]
-    if "phi0_deg" not in table.columns and "alpha0_deg" not in table.columns:
+    unknown = [c for c in header if c not in schema["properties"]]
+    missing = [c for c in schema["required"] if c not in header]
+    if "phi0_deg" not in header and "alpha0_deg" not in header:
         missing.append("phi0_deg or alpha0_deg")
     if unknown or missing:
         what = f"unknown column(s) {unknown}" if unknown else f"missing column(s) {missing}"
         raise DataError(path, f"{what}; not a boundary-curves table", where="line 1")
+    table = read_csv_table(path, SCHEMA)
     for number, row in enumerate(table.to_dict(orient="records"), start=2):
         record = {
             k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()
@@ -246,9 +247,40 @@ def read_curves(path: str | Path) -> pd.DataFrame:
         if problems:
             key, message = problems[0]
             raise DataError(path, message, where=f"line {number}, column {key!r}")
+    _check_point_sequence(path, table)
     for column in ("turning", "status_first", "status_last"):
         table[column] = table[column].fillna("").astype(str)
     return table
+
+
+def _check_point_sequence(path: Path, table: pd.DataFrame) -> None:
+    # Each curve's points are written in order, numbered from 0 (curves_table): a row deleted,
+    # repeated or moved shows as a point out of sequence. Tables of several slices written
+    # one after another (concatenated) are numbered per slice.
+    keys = ["policy", "slice_energy_hat", "slice_gr", "curve"]
+    expected = table.groupby(keys, dropna=False, sort=False).cumcount().to_numpy()
+    wrong = np.flatnonzero(table["point"].to_numpy() != expected)
+    if len(wrong):
+        row = int(wrong[0])
+        raise DataError(
+            path,
+            f"point {table['point'].iloc[row]} of curve {table['curve'].iloc[row]} where point "
+            f"{expected[row]} was expected (a row is missing, repeated or out of order)",
+            where=f"line {row + 2}, column 'point'",
+        )
+
+
+def _header(path: Path) -> list[str]:
+    # the first line's column names, for a message that says what the file is not
+    try:
+        with open_raw(path, "r", encoding="utf-8", newline="") as handle:
+            return next(csv.reader(handle), [])
+    except UnicodeDecodeError:
+        raise DataError(
+            path, "not UTF-8 text; not a boundary-curves table", where="line 1"
+        ) from None
+    except csv.Error as exc:
+        raise DataError(path, f"not a CSV table ({exc})", where="line 1") from None
 
 
 def curve_checks(sb, curves) -> dict:

@@ -225,3 +225,50 @@ def test_run_curves_given_another_table_is_refused_naming_the_file(
     assert _exit_status(argv) == 1
     line = _one_error_line(capsys)
     assert str(path) in line and "not a boundary-curves table" in line
+
+
+def _cut_mid_row(data: bytes) -> bytes:
+    return data[: data.rindex(b"\n", 0, len(data) - 1) + 12]  # into the last row's k_hat
+
+
+def _row_deleted(data: bytes) -> bytes:
+    lines = data.split(b"\n")
+    return b"\n".join(lines[:2] + lines[3:])  # curve 0's point 1
+
+
+def _not_utf8(data: bytes) -> bytes:
+    return data[:60] + b"\xff\xfe" + data[62:]
+
+
+def _nan_text(data: bytes) -> bytes:
+    return data.replace(b"5.123456789", b"NaN", 1)
+
+
+def _row_repeated(data: bytes) -> bytes:
+    lines = data.split(b"\n")
+    return b"\n".join([*lines[:3], lines[2], *lines[3:]])
+
+
+def _empty(data: bytes) -> bytes:
+    return b""
+
+
+@pytest.mark.parametrize(
+    "corrupt",
+    [_cut_mid_row, _row_deleted, _row_repeated, _not_utf8, _nan_text, _empty],
+    ids=lambda f: f.__name__,
+)
+def test_run_curves_given_a_corrupted_curves_file_is_refused_in_one_line_naming_it(
+    corrupt, trials, tmp_path, capsys, no_processing
+):
+    from pipeline.workflow.run import overlay_curves
+    from tests.maps.test_curves import fixed_gr_curves_file
+
+    path = fixed_gr_curves_file(tmp_path / "boundaries_GR2_curves.csv")
+    assert len(overlay_curves(path)) == 6  # whole, it is read
+    path.write_bytes(corrupt(path.read_bytes()))
+    argv = ["run", str(trials), "--out", str(tmp_path / "out"), "--curves", str(path)]
+    assert _exit_status(argv) == 1
+    line = _one_error_line(capsys)
+    assert line.startswith(f"groundrun run: error: {path}: ")
+    assert not (tmp_path / "out" / "manifest.json").exists()

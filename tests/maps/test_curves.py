@@ -116,3 +116,32 @@ def test_the_slice_figure_writes_the_curves_beside_the_points(traced, tmp_path):
         + [f"boundaries_E{E_SLICE:g}_curves.csv"]
     )
     assert len(read_curves(tmp_path / f"boundaries_E{E_SLICE:g}_curves.csv")) == len(table)
+
+
+def fixed_gr_curves_file(path, *, gr=2.0):
+    """A curves table as `groundrun boundary --gr GR` writes one: two curves of three points."""
+    rows = []
+    for index in range(6):
+        row = dict.fromkeys(TABLE_COLUMNS, 1e-9)
+        row.update(policy="aperture", slice_energy_hat=float("nan"), slice_gr=gr, kind="fold",
+                   curve=index // 3, point=index % 3, k_hat=5.0 + 0.123456789 * index,
+                   angle_deg=60.0 + 0.987654321 * index, energy_hat=9.5, gr=2.0, y_hat=0.95,
+                   turning="", status_first="bounds", status_last="bounds")  # fmt: skip
+        rows.append(row)
+    return write_curves(pd.DataFrame(rows).rename(columns={"angle_deg": "phi0_deg"}), path)
+
+
+def test_curves_of_several_slices_written_one_after_another_read_back(tmp_path):
+    first = read_curves(fixed_gr_curves_file(tmp_path / "a.csv", gr=2.0))
+    second = read_curves(fixed_gr_curves_file(tmp_path / "b.csv", gr=1.5))
+    both = write_curves(pd.concat([first, second], ignore_index=True), tmp_path / "both.csv")
+    assert sorted(read_curves(both)["slice_gr"].unique()) == [1.5, 2.0]
+
+
+def test_a_curve_missing_a_point_is_refused_naming_the_line(tmp_path):
+    path = fixed_gr_curves_file(tmp_path / "c.csv")
+    lines = path.read_text().split("\n")
+    path.write_text("\n".join(lines[:4] + lines[5:]))  # curve 1's first point (line 5)
+    with pytest.raises(DataError, match="line 5, column 'point'") as refused:
+        read_curves(path)
+    assert "point 1 of curve 1 where point 0 was expected" in str(refused.value)
