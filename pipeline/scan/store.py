@@ -17,7 +17,10 @@ point range, and is checked against them when read.
 The final result is one :class:`xarray.Dataset` over
 ``(k_hat, phi0_deg | alpha0_deg, energy_hat)`` written as NetCDF-4 with the
 h5netcdf engine, one variable at a time, so that at most one full-size
-variable is in memory at once.
+variable is in memory at once. Each data variable carries the SHA-256 of its values
+(attribute :data:`DIGEST_ATTR`, see :func:`variable_digest`), checked when the dataset is
+read back (:func:`load_scan`): HDF5 checks its own metadata but not the data, so a byte
+changed in the values would otherwise be read as a wrong number.
 """
 
 from __future__ import annotations
@@ -341,11 +344,14 @@ def assemble_dataset(
         for name in kinds:
             var_attrs = dict((variables or {}).get(name, {}))
             if name in codes:
+                names = list(labels[name])
+                var_attrs[DIGEST_ATTR] = variable_digest(np.array(names, dtype=str)[codes[name]])
                 _write_strings(
-                    tmp, name, codes.pop(name).reshape(grid.shape), list(labels[name]),
+                    tmp, name, codes.pop(name).reshape(grid.shape), names,
                     dims=grid.dims, attrs=var_attrs,
                 )  # fmt: skip
                 continue
+            var_attrs[DIGEST_ATTR] = variable_digest(numbers[name])
             ds = xr.Dataset({name: (grid.dims, numbers.pop(name).reshape(grid.shape), var_attrs)})
             ds.to_netcdf(tmp, mode="a", engine="h5netcdf")
             del ds
@@ -428,7 +434,90 @@ def dataset_attributes(manifest: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def load_scan(path: str | os.PathLike, *, lazy: bool = False) -> Any:
+#: The attribute of each data variable holding the SHA-256 of its values (:func:`variable_digest`).
+DIGEST_ATTR = "content_sha256"
+
+
+def variable_digest(values: Any) -> str:
+    """The SHA-256 of a variable's values, as stored in its :data:`DIGEST_ATTR` attribute.
+
+    Computed from the values alone, so that the same results give the same digest (a resumed
+    scan's dataset is ``identical`` to an undisturbed one's), and from a form the values have
+    both when they are written and when xarray has read them back: numbers as little-endian
+    bytes with every NaN the same NaN, booleans as bytes, text as the code points of each
+    value padded to the longest one (one byte each when all are below 256, as a status
+    label's are).
+
+    Parameters
+    ----------
+    values : array-like
+        A variable's values, of any shape (flattened in C order).
+
+    Returns
+    -------
+    str
+        Hexadecimal SHA-256.
+    """
+    values = np.ascontiguousarray(values).ravel()
+    if values.dtype.kind in "OS":
+        values = values.astype(str)  # a rarer form of text (object arrays): slower
+    if values.dtype.kind == "U":
+        canonical = _text_code_points(values)
+    elif values.dtype.kind == "f":
+        canonical = np.where(np.isnan(values), np.nan, values).astype(
+            values.dtype.newbyteorder("<"), copy=False
+        )
+    else:
+        canonical = values.astype(values.dtype.newbyteorder("<"), copy=False)
+    digest = hashlib.sha256(f"{values.dtype.kind}{values.size}:".encode())
+    digest.update(memoryview(np.ascontiguousarray(canonical)).cast("B"))
+    return digest.hexdigest()
+
+
+def _text_code_points(text: np.ndarray) -> np.ndarray:
+    # (n, width) code points, width the longest value's: the written labels and the text
+    # xarray reads back are of that width already, so that the padding check is all it costs
+    width = text.dtype.itemsize // 4
+    if text.size == 0 or width == 0:
+        return np.zeros((text.size, 0), dtype=np.uint8)
+    points = text.view(np.uint32).reshape(text.size, width)
+    if not points[:, -1].any():
+        used = np.flatnonzero(points.any(axis=0))
+        points = points[:, : used[-1] + 1 if len(used) else 0]
+    return points.astype(np.uint8) if points.size and points.max() < 256 else points
+
+
+def verify_variables(ds: Any, path: str | os.PathLike, names: Any = None) -> None:
+    """Check each variable's values against the SHA-256 written with them (:data:`DIGEST_ATTR`).
+
+    Variables written without one (datasets of earlier versions) are not checked.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        As opened by :func:`load_scan` (the digests still among the attributes).
+    path : path
+        The file, for the message.
+    names : iterable of str, optional
+        The variables to check (those present); all by default.
+
+    Raises
+    ------
+    DataError
+        Naming the file and the first variable whose values are not those written.
+    """
+    for name in ds.data_vars if names is None else [n for n in names if n in ds.data_vars]:
+        expected = ds[name].attrs.get(DIGEST_ATTR)
+        if expected is not None and variable_digest(ds[name].values) != expected:
+            raise DataError(
+                path,
+                "its values are not those groundrun wrote (their SHA-256 differs: the file "
+                "was damaged or changed since); compute the map again",
+                where=f"variable {name!r}",
+            )
+
+
+def load_scan(path: str | os.PathLike, *, lazy: bool = False, verify: Any = None) -> Any:
     """Open a scan's NetCDF file without recomputing anything.
 
     Parameters
@@ -438,17 +527,24 @@ def load_scan(path: str | os.PathLike, *, lazy: bool = False) -> Any:
     lazy : bool
         Keep the file open and read variables on access (for 100³ scans);
         otherwise everything is loaded and the file closed.
+    verify : iterable of str, optional
+        The variables whose values are checked against the SHA-256 written with them
+        (:func:`verify_variables`). Default: every variable when loaded, none when lazy
+        (each checked variable is read whole).
 
     Returns
     -------
     xarray.Dataset
         Dimensions ``(k_hat, phi0_deg | alpha0_deg, energy_hat)``, the
-        evaluator's variables, attributes as written (see :func:`scan_metadata`).
+        evaluator's variables, attributes as written (see :func:`scan_metadata`) less
+        the digests (:data:`DIGEST_ATTR`): they describe the file, and would be stale on
+        a dataset changed in memory and saved again.
 
     Raises
     ------
     DataError
-        If the file is missing, unreadable or not a groundrun scan.
+        If the file is missing, unreadable or not a groundrun scan, or a checked
+        variable's values are not those written.
     """
     import xarray as xr
 
@@ -466,10 +562,22 @@ def load_scan(path: str | os.PathLike, *, lazy: bool = False) -> Any:
             "not a groundrun scan (no groundrun_scan_format attribute)",
             where="attribute 'groundrun_scan_format'",
         )
-    if lazy:
-        return ds
-    with ds:
-        return ds.load()
+    try:
+        if not lazy:
+            ds.load()
+        if verify is not None or not lazy:
+            verify_variables(ds, path, verify)
+    except (OSError, ValueError) as exc:  # HDF5's own checks of what it reads
+        ds.close()
+        raise DataError(path, f"not a readable NetCDF file ({exc})") from None
+    except BaseException:
+        ds.close()
+        raise
+    for variable in ds.data_vars.values():
+        variable.attrs.pop(DIGEST_ATTR, None)
+    if not lazy:
+        ds.close()
+    return ds
 
 
 def scan_metadata(ds: Any) -> dict[str, Any]:

@@ -260,9 +260,11 @@ def check_overlay_map(path: str | os.PathLike) -> None:
     Raises
     ------
     DataError
-        Naming the file and the missing variable or dimension.
+        Naming the file and the missing variable or dimension, or the variable whose values
+        are not those written (:func:`pipeline.scan.store.verify_variables`).
     """
-    dataset = load_scan(path, lazy=True)
+    # the two variables the overlay reads are checked against their SHA-256 now, not after the trials
+    dataset = load_scan(path, lazy=True, verify=("gr", "psi"))
     try:
         for name in ("gr", "psi"):
             if name not in dataset.variables:

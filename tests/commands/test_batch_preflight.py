@@ -272,3 +272,33 @@ def test_run_curves_given_a_corrupted_curves_file_is_refused_in_one_line_naming_
     line = _one_error_line(capsys)
     assert line.startswith(f"groundrun run: error: {path}: ")
     assert not (tmp_path / "out" / "manifest.json").exists()
+
+
+def test_run_map_whose_values_were_damaged_is_refused_before_any_trial(
+    trials, tmp_path, capsys, no_processing
+):
+    import numpy as np
+    import xarray as xr
+
+    from pipeline.scan.store import DIGEST_ATTR, FORMAT, variable_digest
+    from tests.scan.test_store import flip_a_byte_of_a_value
+
+    dims = ("k_hat", "phi0_deg", "energy_hat")
+    values = {
+        name: np.linspace(0.5, 2.5, 8).reshape(2, 2, 2) * scale
+        for name, scale in (("gr", 1.0), ("psi", 0.3))
+    }
+    path = tmp_path / "map.nc"
+    xr.Dataset(
+        {name: (dims, v, {DIGEST_ATTR: variable_digest(v)}) for name, v in values.items()},
+        coords={"k_hat": [2.0, 3.0], "phi0_deg": [60.0, 70.0], "energy_hat": [5.0, 6.0]},
+        attrs={"groundrun_scan_format": FORMAT + "/1"},
+    ).to_netcdf(path, engine="h5netcdf")
+    from pipeline.workflow.overlay import check_overlay_map
+
+    check_overlay_map(path)  # as written, it is a map the overlay can use
+    flip_a_byte_of_a_value(path, "gr")
+    argv = ["run", str(trials), "--out", str(tmp_path / "out"), "--map", str(path)]
+    assert _exit_status(argv) == 1
+    line = _one_error_line(capsys)
+    assert str(path) in line and "variable 'gr'" in line and "SHA-256" in line
