@@ -9,6 +9,7 @@ leaves no truncated output behind.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import hashlib
 import json
@@ -159,6 +160,9 @@ def prepare_output_folder(folder: str | os.PathLike, *, option: str = "--out") -
     return path
 
 
+# flock's errors on a file system that does not support it
+_NO_LOCKS = {errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL}
+
 #: The lock file a command holds in its output folder while it writes there
 #: (:func:`hold_output_lock`); gone when the command ends, left unlocked by a killed one.
 LOCK_NAME = ".groundrun.lock"
@@ -175,7 +179,8 @@ def hold_output_lock(
     would interleave their files and each take the other's for stale. The kernel drops the
     lock when its holder ends, also when it is killed, so a killed run never locks the folder
     out; its lock file is then left behind, unlocked, and taken over by the next command.
-    The holder removes the file when it is done.
+    The holder removes the file when it is done. On a file system without ``flock`` (some
+    network shares) the command goes on unlocked.
 
     Parameters
     ----------
@@ -210,6 +215,11 @@ def hold_output_lock(
                 f"{option} {target}: another groundrun is writing there ({holder}); "
                 "wait for it to finish, or write elsewhere"
             ) from None
+        except OSError as exc:
+            if exc.errno not in _NO_LOCKS:
+                os.close(fd)
+                raise
+            break  # a file system without flock (some network shares): written unlocked
         # the file may have been removed by its previous holder between our open and flock:
         # then the lock is on a name that no longer exists, and is taken again
         try:

@@ -97,3 +97,17 @@ def test_the_output_lock_of_a_killed_holder_is_released_and_taken_over(tmp_path)
     with hold_output_lock(tmp_path / LOCK_NAME, command="groundrun run") as lock:
         assert lock.read_text() == f"PID {os.getpid()}, groundrun run\n"
     assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_on_a_file_system_without_flock_the_output_is_written_unlocked(tmp_path, monkeypatch):
+    import errno
+
+    import pipeline.fileio as fileio
+
+    def no_locks(fd, operation):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fileio.fcntl, "flock", no_locks)
+    with hold_output_lock(tmp_path / LOCK_NAME, command="groundrun run"):
+        pass  # not refused, and no internal error
+    assert not (tmp_path / LOCK_NAME).exists()
