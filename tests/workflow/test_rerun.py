@@ -294,6 +294,8 @@ def test_a_killed_run_leaves_a_manifest_saying_it_is_running_and_a_journal_of_it
     assert complete["steps.csv"] == killed_run["after_kill"]["steps.csv"]
     assert "trials.csv" not in complete
     assert any(e["path"] == "trials.csv" and "writing" in e for e in entries)
+    # its lock file is left behind, unlocked by the kernel: the next commands were not refused
+    assert ".groundrun.lock" in killed_run["after_kill"]
 
 
 def test_stats_and_report_refuse_the_folder_of_a_killed_run(killed_run):
@@ -320,8 +322,9 @@ def test_the_next_run_says_the_killed_run_did_not_finish_and_cleans_up_after_it(
     assert f"figures/trials/{second}.png" in record["removed"]
     assert not (out / "figures" / "trials" / f"{second}.png").exists()
     assert f"series/{second}.parquet" in record["removed"]
-    # no journal, no half-written temporary file
+    # no journal, no half-written temporary file, no lock file
     assert not (out / "manifest.journal").exists()
+    assert not (out / ".groundrun.lock").exists()
     assert not [p for p in out.rglob("*.tmp")]
     assert _snapshot(out).keys() - {"manifest.json"} == set(manifest["outputs"])
 
