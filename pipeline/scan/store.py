@@ -470,7 +470,7 @@ def variable_digest(values: Any) -> str:
     else:
         canonical = values.astype(values.dtype.newbyteorder("<"), copy=False)
     digest = hashlib.sha256(f"{values.dtype.kind}{values.size}:".encode())
-    digest.update(memoryview(np.ascontiguousarray(canonical)).cast("B"))
+    digest.update(np.ascontiguousarray(canonical).reshape(-1).view(np.uint8))
     return digest.hexdigest()
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from pipeline.errors import DataError
@@ -144,3 +145,15 @@ def test_text_of_any_length_empty_or_not_ascii_reads_back_matching_its_digest(tm
     changed.flat[0] = "ok" if changed.flat[0] != "ok" else ""
     assert variable_digest(changed) != variable_digest(ds["label"].values)
     assert variable_digest(changed.astype(object)) == variable_digest(changed)
+
+
+@pytest.mark.parametrize(
+    "values",
+    [np.array(["", ""]), np.array([], dtype=str), np.zeros((0, 3)), np.array([True, False])],
+    ids=["all-empty text", "no text", "no numbers", "booleans"],
+)
+def test_a_digest_is_made_of_any_variable_however_degenerate(values):
+    digest = variable_digest(values)
+    assert len(digest) == 64
+    if values.dtype.kind == "U":
+        assert variable_digest(values.astype(object)) == digest  # as xarray may read text back
