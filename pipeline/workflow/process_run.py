@@ -76,7 +76,10 @@ def process_folders(
     ------
     UsageError
         For an output folder that cannot take the results (see
-        :func:`pipeline.workflow.outputs.check_output_folder`).
+        :func:`pipeline.workflow.outputs.check_output_folder`), that another command is
+        writing into (:func:`pipeline.fileio.hold_output_lock`), or that an earlier groundrun
+        left without a manifest (:func:`pipeline.workflow.outputs.unrecorded_outputs`,
+        unless ``overwrite``).
     DataError
         For a previous manifest in ``out_dir`` that cannot be read (unless ``overwrite``).
     """

@@ -195,6 +195,18 @@ def run_batch(
         compute the overlay there while this process computes the statistics
         (:mod:`pipeline.workflow.solver_process`; the results are the same). False: this
         process does it all, after the statistics (``--no-background-solver``).
+
+    Raises
+    ------
+    UsageError
+        Before any work, for an output folder that cannot take the results
+        (:func:`pipeline.workflow.outputs.check_output_folder`), that another command is
+        writing into (:func:`pipeline.fileio.hold_output_lock`), or that an earlier groundrun
+        left without a manifest (:func:`pipeline.workflow.outputs.unrecorded_outputs`, unless
+        ``overwrite``).
+    DataError
+        Before any work, for no trial folder, an unreadable previous manifest, or a ``--map``
+        or ``--curves`` file that cannot be used.
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
