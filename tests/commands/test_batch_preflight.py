@@ -302,3 +302,19 @@ def test_run_map_whose_values_were_damaged_is_refused_before_any_trial(
     assert _exit_status(argv) == 1
     line = _one_error_line(capsys)
     assert str(path) in line and "variable 'gr'" in line and "SHA-256" in line
+
+
+@pytest.mark.parametrize("command", ["run", "process"])
+def test_a_folder_of_an_earlier_groundrun_without_a_manifest_is_refused_before_any_trial(
+    command, trials, tmp_path, capsys, no_processing
+):
+    from pipeline.workflow.outputs import FAILED_COLUMNS
+
+    out = tmp_path / "old_results"
+    (out / "series").mkdir(parents=True)
+    (out / "failed.csv").write_text(",".join(FAILED_COLUMNS) + "\n")
+    (out / "series" / "GONE_T01.parquet").write_bytes(b"PAR1")
+    assert _exit_status([command, str(trials), "--out", str(out)]) == 2
+    line = _one_error_line(capsys)
+    assert str(out) in line and "series/GONE_T01.parquet" in line and "--force" in line
+    assert sorted(p.name for p in out.iterdir()) == ["failed.csv", "series"]
