@@ -17,19 +17,23 @@ point range, and is checked against them when read.
 The final result is one :class:`xarray.Dataset` over
 ``(k_hat, phi0_deg | alpha0_deg, energy_hat)`` written as NetCDF-4 with the
 h5netcdf engine, one variable at a time, so that at most one full-size
-variable is in memory at once. Each data variable carries the SHA-256 of its values
-(attribute :data:`DIGEST_ATTR`, see :func:`variable_digest`), checked when the dataset is
-read back (:func:`load_scan`): HDF5 checks its own metadata but not the data, so a byte
-changed in the values would otherwise be read as a wrong number.
+variable is in memory at once. Each variable (data and coordinates) carries the SHA-256 of
+its values and attributes (:data:`DIGEST_ATTR`, see :func:`variable_digest`), and the
+dataset that of its global attributes (:data:`ATTRIBUTES_DIGEST_ATTR`), checked when the
+dataset is read back (:func:`load_scan`): HDF5 checks its own metadata but not the data or
+the attributes' text, so a byte changed there would otherwise be read as a wrong number.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import hashlib
 import json
 import os
+import sys
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -337,21 +341,25 @@ def assemble_dataset(
     out = Path(out)
     with atomic_path(out) as tmp:
         coord_ds = xr.Dataset(
-            coords={name: (name, values, _COORD_ATTRS[name]) for name, values in coords.items()}
+            coords={
+                name: (name, values, _with_digest(values, _COORD_ATTRS[name]))
+                for name, values in coords.items()
+            }
         )
         coord_ds.attrs.update(attrs)
+        coord_ds.attrs[ATTRIBUTES_DIGEST_ATTR] = attributes_digest(attrs)
         coord_ds.to_netcdf(tmp, mode="w", engine="h5netcdf")
         for name in kinds:
             var_attrs = dict((variables or {}).get(name, {}))
             if name in codes:
                 names = list(labels[name])
-                var_attrs[DIGEST_ATTR] = variable_digest(np.array(names, dtype=str)[codes[name]])
+                var_attrs = _with_digest(np.array(names, dtype=str)[codes[name]], var_attrs)
                 _write_strings(
                     tmp, name, codes.pop(name).reshape(grid.shape), names,
                     dims=grid.dims, attrs=var_attrs,
                 )  # fmt: skip
                 continue
-            var_attrs[DIGEST_ATTR] = variable_digest(numbers[name])
+            var_attrs = _with_digest(numbers[name], var_attrs)
             ds = xr.Dataset({name: (grid.dims, numbers.pop(name).reshape(grid.shape), var_attrs)})
             ds.to_netcdf(tmp, mode="a", engine="h5netcdf")
             del ds
@@ -434,24 +442,29 @@ def dataset_attributes(manifest: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-#: The attribute of each data variable holding the SHA-256 of its values (:func:`variable_digest`).
+#: The attribute of each variable (data and coordinates) holding the SHA-256 of its values
+#: and its other attributes (:func:`variable_digest`).
 DIGEST_ATTR = "content_sha256"
+#: The global attribute holding the SHA-256 of the other global attributes (:func:`attributes_digest`).
+ATTRIBUTES_DIGEST_ATTR = "attributes_sha256"
 
 
-def variable_digest(values: Any) -> str:
-    """The SHA-256 of a variable's values, as stored in its :data:`DIGEST_ATTR` attribute.
+def variable_digest(values: Any, attrs: Mapping[str, Any] | None = None) -> str:
+    """The SHA-256 of a variable's values and attributes, as stored in its :data:`DIGEST_ATTR`.
 
     Computed from the values alone, so that the same results give the same digest (a resumed
     scan's dataset is ``identical`` to an undisturbed one's), and from a form the values have
     both when they are written and when xarray has read them back: numbers as little-endian
     bytes with every NaN the same NaN, booleans as bytes, text as the code points of each
     value padded to the longest one (one byte each when all are below 256, as a status
-    label's are).
+    label's are). The attributes (units, long name) as :func:`attributes_digest` reads them.
 
     Parameters
     ----------
     values : array-like
         A variable's values, of any shape (flattened in C order).
+    attrs : mapping, optional
+        Its attributes (:data:`DIGEST_ATTR` itself left out).
 
     Returns
     -------
@@ -471,7 +484,34 @@ def variable_digest(values: Any) -> str:
         canonical = values.astype(values.dtype.newbyteorder("<"), copy=False)
     digest = hashlib.sha256(f"{values.dtype.kind}{values.size}:".encode())
     digest.update(np.ascontiguousarray(canonical).reshape(-1).view(np.uint8))
+    digest.update(_attributes_text(attrs or {}, DIGEST_ATTR).encode())
     return digest.hexdigest()
+
+
+def attributes_digest(attrs: Mapping[str, Any]) -> str:
+    """The SHA-256 of a dataset's global attributes, as stored in :data:`ATTRIBUTES_DIGEST_ATTR`.
+
+    Each attribute as ``key=JSON``, sorted by key; numbers and arrays as the Python values
+    they hold, since the file gives back NumPy ones.
+    """
+    return hashlib.sha256(_attributes_text(attrs, ATTRIBUTES_DIGEST_ATTR).encode()).hexdigest()
+
+
+def _attributes_text(attrs: Mapping[str, Any], leave_out: str) -> str:
+    lines = []
+    for key in sorted(attrs):
+        if key == leave_out:
+            continue
+        value = attrs[key]
+        value = value.tolist() if hasattr(value, "tolist") else value
+        if isinstance(value, list | tuple) and len(value) == 1:
+            value = value[0]  # a one-value attribute may come back as a scalar
+        lines.append(f"{key}={json.dumps(value, default=str, sort_keys=True)}\n")
+    return "".join(lines)
+
+
+def _with_digest(values: Any, attrs: Mapping[str, Any]) -> dict[str, Any]:
+    return {**attrs, DIGEST_ATTR: variable_digest(values, attrs)}
 
 
 def _text_code_points(text: np.ndarray) -> np.ndarray:
@@ -488,9 +528,12 @@ def _text_code_points(text: np.ndarray) -> np.ndarray:
 
 
 def verify_variables(ds: Any, path: str | os.PathLike, names: Any = None) -> None:
-    """Check each variable's values against the SHA-256 written with them (:data:`DIGEST_ATTR`).
+    """Check a dataset against the digests written with it.
 
-    Variables written without one (datasets of earlier versions) are not checked.
+    The global attributes (:data:`ATTRIBUTES_DIGEST_ATTR`) and the coordinates are always
+    checked (they are small), the data variables ``names`` (all by default) too: each
+    variable's values and attributes against its :data:`DIGEST_ATTR`. What was written
+    without a digest (datasets of earlier versions) is not checked.
 
     Parameters
     ----------
@@ -499,22 +542,63 @@ def verify_variables(ds: Any, path: str | os.PathLike, names: Any = None) -> Non
     path : path
         The file, for the message.
     names : iterable of str, optional
-        The variables to check (those present); all by default.
+        The data variables to check (those present); all by default.
 
     Raises
     ------
     DataError
-        Naming the file and the first variable whose values are not those written.
+        Naming the file and the attributes, or the first variable, that are not those written.
     """
-    for name in ds.data_vars if names is None else [n for n in names if n in ds.data_vars]:
-        expected = ds[name].attrs.get(DIGEST_ATTR)
-        if expected is not None and variable_digest(ds[name].values) != expected:
+    expected = ds.attrs.get(ATTRIBUTES_DIGEST_ATTR)
+    if expected is not None and attributes_digest(ds.attrs) != expected:
+        raise DataError(
+            path,
+            "its attributes are not those groundrun wrote (their SHA-256 differs: the file "
+            "was damaged or changed since); compute the map again",
+            where="attributes",
+        )
+    data = list(ds.data_vars) if names is None else [n for n in names if n in ds.data_vars]
+    for name in [*ds.coords, *data]:
+        variable = ds.variables[name]
+        expected = variable.attrs.get(DIGEST_ATTR)
+        if expected is not None and variable_digest(variable.values, variable.attrs) != expected:
             raise DataError(
                 path,
                 "its values are not those groundrun wrote (their SHA-256 differs: the file "
                 "was damaged or changed since); compute the map again",
                 where=f"variable {name!r}",
             )
+
+
+# How h5py reports a file whose HDF5 metadata is damaged: OSError or ValueError mostly, a
+# KeyError for an object whose header fails its checksum, a RuntimeError from the dimension scales.
+_UNREADABLE = (OSError, ValueError, KeyError, RuntimeError)
+
+
+@contextlib.contextmanager
+def _quiet_half_opened_files() -> Iterator[None]:
+    # An h5netcdf File whose opening failed half-way complains when it is collected
+    # ("Exception ignored in: File.close ... AttributeError"), a traceback on stderr after
+    # the one-line error. Its complaint, and only that, is dropped.
+    default = sys.unraisablehook
+
+    def hook(unraisable: Any) -> None:
+        if not (
+            isinstance(unraisable.exc_value, AttributeError)
+            and "h5netcdf" in getattr(unraisable.object, "__module__", "")
+        ):
+            default(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = default
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip("'\"")
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def load_scan(path: str | os.PathLike, *, lazy: bool = False, verify: Any = None) -> Any:
@@ -528,17 +612,17 @@ def load_scan(path: str | os.PathLike, *, lazy: bool = False, verify: Any = None
         Keep the file open and read variables on access (for 100³ scans);
         otherwise everything is loaded and the file closed.
     verify : iterable of str, optional
-        The variables whose values are checked against the SHA-256 written with them
-        (:func:`verify_variables`). Default: every variable when loaded, none when lazy
-        (each checked variable is read whole).
+        The data variables whose values are checked against the SHA-256 written with them
+        (:func:`verify_variables`; the attributes and coordinates always are). Default: every
+        variable when loaded, none when lazy (each checked variable is read whole).
 
     Returns
     -------
     xarray.Dataset
         Dimensions ``(k_hat, phi0_deg | alpha0_deg, energy_hat)``, the
         evaluator's variables, attributes as written (see :func:`scan_metadata`) less
-        the digests (:data:`DIGEST_ATTR`): they describe the file, and would be stale on
-        a dataset changed in memory and saved again.
+        the digests (:data:`DIGEST_ATTR`, :data:`ATTRIBUTES_DIGEST_ATTR`): they describe the
+        file, and would be stale on a dataset changed in memory and saved again.
 
     Raises
     ------
@@ -551,10 +635,16 @@ def load_scan(path: str | os.PathLike, *, lazy: bool = False, verify: Any = None
     path = Path(path)
     if not path.is_file():
         raise DataError(path, "scan file not found")
-    try:
-        ds = xr.open_dataset(path, engine="h5netcdf")
-    except (OSError, ValueError) as exc:
-        raise DataError(path, f"not a readable NetCDF file ({exc})") from None
+    problem = None
+    with _quiet_half_opened_files():
+        try:
+            ds = xr.open_dataset(path, engine="h5netcdf")
+        except _UNREADABLE as exc:
+            problem = _first_line(exc)
+        if problem is not None:
+            gc.collect()  # the half-opened file goes now, while its complaint is kept quiet
+    if problem is not None:
+        raise DataError(path, f"not a readable NetCDF file ({problem})")
     if not str(ds.attrs.get("groundrun_scan_format", "")).startswith(FORMAT + "/"):
         ds.close()
         raise DataError(
@@ -565,15 +655,16 @@ def load_scan(path: str | os.PathLike, *, lazy: bool = False, verify: Any = None
     try:
         if not lazy:
             ds.load()
-        if verify is not None or not lazy:
-            verify_variables(ds, path, verify)
-    except (OSError, ValueError) as exc:  # HDF5's own checks of what it reads
+        # lazy: the attributes and coordinates only, unless asked (a variable is read whole)
+        verify_variables(ds, path, verify if verify is not None or not lazy else ())
+    except _UNREADABLE as exc:  # HDF5's own checks of what it reads
         ds.close()
-        raise DataError(path, f"not a readable NetCDF file ({exc})") from None
+        raise DataError(path, f"not a readable NetCDF file ({_first_line(exc)})") from None
     except BaseException:
         ds.close()
         raise
-    for variable in ds.data_vars.values():
+    ds.attrs.pop(ATTRIBUTES_DIGEST_ATTR, None)
+    for variable in ds.variables.values():
         variable.attrs.pop(DIGEST_ATTR, None)
     if not lazy:
         ds.close()

@@ -7,7 +7,12 @@ import pytest
 
 from pipeline.errors import DataError
 from pipeline.scan import load_scan, make_grid, resolve_evaluator, run_scan
-from pipeline.scan.store import DIGEST_ATTR, chunk_path, variable_digest
+from pipeline.scan.store import (
+    ATTRIBUTES_DIGEST_ATTR,
+    DIGEST_ATTR,
+    chunk_path,
+    variable_digest,
+)
 
 
 def _scan(tmp_path):
@@ -82,9 +87,12 @@ def test_every_variable_is_written_with_the_digest_of_its_values_and_read_back_c
     with h5py.File(path, "r") as handle:
         written = {name: handle[name].attrs[DIGEST_ATTR] for name in ds.data_vars}
     assert set(written) == {"root", "iterations", "status", "flag", "policy_code"}
-    assert written == {name: variable_digest(ds[name].values) for name in ds.data_vars}
+    assert written == {
+        name: variable_digest(ds[name].values, ds[name].attrs) for name in ds.data_vars
+    }
     # the digests describe the file: the dataset in memory does not carry them
-    assert all(DIGEST_ATTR not in ds[name].attrs for name in ds.data_vars)
+    assert all(DIGEST_ATTR not in ds.variables[name].attrs for name in ds.variables)
+    assert ATTRIBUTES_DIGEST_ATTR not in ds.attrs
 
 
 @pytest.mark.parametrize("name", ["root", "iterations"])
@@ -139,7 +147,9 @@ def test_text_of_any_length_empty_or_not_ascii_reads_back_matching_its_digest(tm
     ds = load_scan(out)
     assert {"", "ψ > 1.05, φ0"} <= set(ds["label"].values.ravel())
     with h5py.File(out, "r") as handle:
-        assert handle["label"].attrs[DIGEST_ATTR] == variable_digest(ds["label"].values)
+        assert handle["label"].attrs[DIGEST_ATTR] == variable_digest(
+            ds["label"].values, ds["label"].attrs
+        )
     # a value changed to another (as a flipped byte in the file's heap would) is seen
     changed = ds["label"].values.copy()
     changed.flat[0] = "ok" if changed.flat[0] != "ok" else ""
@@ -157,3 +167,29 @@ def test_a_digest_is_made_of_any_variable_however_degenerate(values):
     assert len(digest) == 64
     if values.dtype.kind == "U":
         assert variable_digest(values.astype(object)) == digest  # as xarray may read text back
+
+
+def test_a_scan_with_any_bit_flipped_reads_the_same_or_is_one_data_error(tmp_path):
+    # seeded single-bit flips anywhere in the file: HDF5's metadata checksums, its errors
+    # and the values' digests between them leave no silently different dataset, no crash
+    import random
+
+    path = _toy_scan(tmp_path)
+    reference = load_scan(path)
+    data = path.read_bytes()
+    damaged = tmp_path / "damaged.nc"
+    rng = random.Random(20)
+    outcomes = {"same": 0, "DataError": 0}
+    for _ in range(200):
+        flipped = bytearray(data)
+        flipped[rng.randrange(len(flipped))] ^= 1 << rng.randrange(8)
+        damaged.write_bytes(bytes(flipped))
+        try:
+            read = load_scan(damaged)
+        except DataError as exc:
+            assert "\n" not in str(exc) and str(damaged) in str(exc)
+            outcomes["DataError"] += 1
+        else:
+            assert read.identical(reference)
+            outcomes["same"] += 1
+    assert outcomes["DataError"] > 0 and outcomes["same"] > 0
