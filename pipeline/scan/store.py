@@ -452,8 +452,9 @@ ATTRIBUTES_DIGEST_ATTR = "attributes_sha256"
 def variable_digest(values: Any, attrs: Mapping[str, Any] | None = None) -> str:
     """The SHA-256 of a variable's values and attributes, as stored in its :data:`DIGEST_ATTR`.
 
-    Computed from the values alone, so that the same results give the same digest (a resumed
-    scan's dataset is ``identical`` to an undisturbed one's), and from a form the values have
+    Computed from what is stored alone (no time, no chunking), so that the same results give
+    the same digest (a resumed scan's dataset is ``identical`` to an undisturbed one's), and
+    from a form the values have
     both when they are written and when xarray has read them back: numbers as little-endian
     bytes with every NaN the same NaN, booleans as bytes, text as the code points of each
     value padded to the longest one (one byte each when all are below 256, as a status
