@@ -225,3 +225,96 @@ def test_run_curves_given_another_table_is_refused_naming_the_file(
     assert _exit_status(argv) == 1
     line = _one_error_line(capsys)
     assert str(path) in line and "not a boundary-curves table" in line
+
+
+def _cut_mid_row(data: bytes) -> bytes:
+    return data[: data.rindex(b"\n", 0, len(data) - 1) + 12]  # into the last row's k_hat
+
+
+def _row_deleted(data: bytes) -> bytes:
+    lines = data.split(b"\n")
+    return b"\n".join(lines[:2] + lines[3:])  # curve 0's point 1
+
+
+def _not_utf8(data: bytes) -> bytes:
+    return data[:60] + b"\xff\xfe" + data[62:]
+
+
+def _nan_text(data: bytes) -> bytes:
+    return data.replace(b"5.123456789", b"NaN", 1)
+
+
+def _row_repeated(data: bytes) -> bytes:
+    lines = data.split(b"\n")
+    return b"\n".join([*lines[:3], lines[2], *lines[3:]])
+
+
+def _empty(data: bytes) -> bytes:
+    return b""
+
+
+@pytest.mark.parametrize(
+    "corrupt",
+    [_cut_mid_row, _row_deleted, _row_repeated, _not_utf8, _nan_text, _empty],
+    ids=lambda f: f.__name__,
+)
+def test_run_curves_given_a_corrupted_curves_file_is_refused_in_one_line_naming_it(
+    corrupt, trials, tmp_path, capsys, no_processing
+):
+    from pipeline.workflow.run import overlay_curves
+    from tests.maps.test_curves import fixed_gr_curves_file
+
+    path = fixed_gr_curves_file(tmp_path / "boundaries_GR2_curves.csv")
+    assert len(overlay_curves(path)) == 6  # whole, it is read
+    path.write_bytes(corrupt(path.read_bytes()))
+    argv = ["run", str(trials), "--out", str(tmp_path / "out"), "--curves", str(path)]
+    assert _exit_status(argv) == 1
+    line = _one_error_line(capsys)
+    assert line.startswith(f"groundrun run: error: {path}: ")
+    assert not (tmp_path / "out" / "manifest.json").exists()
+
+
+def test_run_map_whose_values_were_damaged_is_refused_before_any_trial(
+    trials, tmp_path, capsys, no_processing
+):
+    import numpy as np
+    import xarray as xr
+
+    from pipeline.scan.store import DIGEST_ATTR, FORMAT, variable_digest
+    from tests.scan.test_store import flip_a_byte_of_a_value
+
+    dims = ("k_hat", "phi0_deg", "energy_hat")
+    values = {
+        name: np.linspace(0.5, 2.5, 8).reshape(2, 2, 2) * scale
+        for name, scale in (("gr", 1.0), ("psi", 0.3))
+    }
+    path = tmp_path / "map.nc"
+    xr.Dataset(
+        {name: (dims, v, {DIGEST_ATTR: variable_digest(v)}) for name, v in values.items()},
+        coords={"k_hat": [2.0, 3.0], "phi0_deg": [60.0, 70.0], "energy_hat": [5.0, 6.0]},
+        attrs={"groundrun_scan_format": FORMAT + "/1"},
+    ).to_netcdf(path, engine="h5netcdf")
+    from pipeline.workflow.overlay import check_overlay_map
+
+    check_overlay_map(path)  # as written, it is a map the overlay can use
+    flip_a_byte_of_a_value(path, "gr")
+    argv = ["run", str(trials), "--out", str(tmp_path / "out"), "--map", str(path)]
+    assert _exit_status(argv) == 1
+    line = _one_error_line(capsys)
+    assert str(path) in line and "variable 'gr'" in line and "SHA-256" in line
+
+
+@pytest.mark.parametrize("command", ["run", "process"])
+def test_a_folder_of_an_earlier_groundrun_without_a_manifest_is_refused_before_any_trial(
+    command, trials, tmp_path, capsys, no_processing
+):
+    from pipeline.workflow.outputs import FAILED_COLUMNS
+
+    out = tmp_path / "old_results"
+    (out / "series").mkdir(parents=True)
+    (out / "failed.csv").write_text(",".join(FAILED_COLUMNS) + "\n")
+    (out / "series" / "GONE_T01.parquet").write_bytes(b"PAR1")
+    assert _exit_status([command, str(trials), "--out", str(out)]) == 2
+    line = _one_error_line(capsys)
+    assert str(out) in line and "series/GONE_T01.parquet" in line and "--force" in line
+    assert sorted(p.name for p in out.iterdir()) == ["failed.csv", "series"]
