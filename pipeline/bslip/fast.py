@@ -339,13 +339,13 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     pv = v
     for st in range(1, 13):
         # every stage's first non-zero coefficient is that of stage 0
-        q = _NZ_START[st]
-        c = _NZ_C[q]
+        first = _NZ_START[st]
+        c = _NZ_C[first]
         a0 = c * K[0, 0]
         a1 = c * K[0, 1]
         a2 = c * K[0, 2]
         a3 = c * K[0, 3]
-        for q in range(q + 1, _NZ_START[st + 1]):
+        for q in range(first + 1, _NZ_START[st + 1]):
             m = _NZ_M[q]
             c = _NZ_C[q]
             a0 += c * K[m, 0]
