@@ -840,6 +840,7 @@ def step(
     t_to = 0.0
     touched = False
     steps_left = max_steps
+    status = INTEGRATION_FAILURE
     while True:
         slot, t_new, h, used, n_rec = integrate_phase(
             t,
@@ -878,95 +879,111 @@ def step(
         t = t_new
         for j in range(4):
             out_state[j] = s[j]
+        # one exit and one log_event (inlined): every return or inlined call is code to compile
         if slot == PHASE_FAILED:
-            return INTEGRATION_FAILURE, n_ev, t, n_rec
+            status = INTEGRATION_FAILURE
+            break
         if slot == PHASE_TIME_EXHAUSTED:
             if phase == PHASE_FLIGHT or (phase == PHASE_SINGLE and not touched):
-                return NO_TOUCHDOWN, n_ev, t, n_rec
-            return NO_LTP, n_ev, t, n_rec
+                status = NO_TOUCHDOWN
+            else:
+                status = NO_LTP
+            break
         if slot == SLOT_GROUND or slot == SLOT_REVERSE:
-            return FALL, n_ev, t, n_rec
+            status = FALL
+            break
         if n_ev >= max_events:
-            return NO_LTP, n_ev, t, n_rec
+            status = NO_LTP
+            break
+        # the event that ended the phase, and its two auxiliary values
+        kind = 0
+        a0 = 0.0
+        a1 = 0.0
         if phase == PHASE_SINGLE:
             if slot == SLOT_LTP:
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LTP, t, s, cfg[1], cfg[2]
-                )
-                if mode == MODE_RESIDUAL:
-                    return NO_MIDPOINT, n_ev, t, n_rec
-                return OK, n_ev, t, n_rec
-            if slot == SLOT_TD:
+                kind = EV_LTP
+                a0 = cfg[1]
+                a1 = cfg[2]
+            elif slot == SLOT_TD:
                 if policy == 0:
                     theta = leg_angle(s[0], s[1], cfg[1], cfg[2]) - angle
                 else:
                     theta = angle
-                xf = s[0] + l0 * math.cos(theta)
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next
-                )
-                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
-                    return TENSION_AT_TOUCHDOWN, n_ev, t, n_rec
-                cfg[3] = 1.0
-                cfg[4] = xf
-                cfg[5] = h_next
-                phase = PHASE_DOUBLE
-                touched = True
-                continue
-            if slot == SLOT_REST_A:
+                kind = EV_TOUCHDOWN
+                a0 = s[0] + l0 * math.cos(theta)
+                a1 = h_next
+            elif slot == SLOT_REST_A:
                 alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
                 omega = leg_angle_rate(s, cfg[1], cfg[2])
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LIFTOFF, t, s, alpha_to, omega
-                )
-                if not allow_flight:
-                    return FLIGHT_NOT_ALLOWED, n_ev, t, n_rec
-                t_to = t
-                cfg[0] = 0.0
-                cfg[3] = 0.0
-                phase = PHASE_FLIGHT
-                continue
+                kind = EV_LIFTOFF
+                a0 = alpha_to
+                a1 = omega
         elif phase == PHASE_DOUBLE:
             if slot == SLOT_MID:
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_MIDPOINT, t, s,
-                    0.5 * (cfg[1] + cfg[4]), 0.0,
-                )  # fmt: skip
-                return OK, n_ev, t, n_rec
-            if slot == SLOT_REST_A:
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TAKEOFF, t, s, cfg[4], cfg[5]
-                )
-                if mode == MODE_RESIDUAL:
-                    return NO_MIDPOINT, n_ev, t, n_rec
+                kind = EV_MIDPOINT
+                a0 = 0.5 * (cfg[1] + cfg[4])
+            elif slot == SLOT_REST_A:
+                kind = EV_TAKEOFF
+                a0 = cfg[4]
+                a1 = cfg[5]
+            elif slot == SLOT_REST_B:
+                status = LEADING_LEG_UNLOADED
+                break
+        elif slot == SLOT_TD:
+            if policy == 0:
+                theta = alpha_to + omega * (t - t_to) - angle
+            else:
+                theta = angle
+            kind = EV_FLIGHT_TOUCHDOWN
+            a0 = s[0] + l0 * math.cos(theta)
+            a1 = h_next
+        if kind == 0:
+            status = INTEGRATION_FAILURE
+            break
+        n_ev = log_event(ev_kind, ev_t, ev_state, ev_aux, n_ev, kind, t, s, a0, a1)
+        # what follows the event
+        if kind == EV_LTP:
+            status = NO_MIDPOINT if mode == MODE_RESIDUAL else OK
+            break
+        if kind == EV_MIDPOINT:
+            status = OK
+            break
+        if kind == EV_TOUCHDOWN or kind == EV_FLIGHT_TOUCHDOWN:
+            # the new foot at (a0, h_next)
+            if (s[0] - a0) * s[2] + (s[1] - h_next) * s[3] > 0.0:
+                status = TENSION_AT_TOUCHDOWN
+                break
+            touched = True
+            if kind == EV_TOUCHDOWN:
+                cfg[3] = 1.0
+                cfg[4] = a0
+                cfg[5] = h_next
+                phase = PHASE_DOUBLE
+            else:
                 cfg[0] = 1.0
-                cfg[1] = cfg[4]
-                cfg[2] = cfg[5]
-                cfg[3] = 0.0
-                phase = PHASE_SINGLE
-                continue
-            if slot == SLOT_REST_B:
-                return LEADING_LEG_UNLOADED, n_ev, t, n_rec
-        else:
-            if slot == SLOT_TD:
-                if policy == 0:
-                    theta = alpha_to + omega * (t - t_to) - angle
-                else:
-                    theta = angle
-                xf = s[0] + l0 * math.cos(theta)
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_FLIGHT_TOUCHDOWN, t, s, xf, h_next
-                )
-                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
-                    return TENSION_AT_TOUCHDOWN, n_ev, t, n_rec
-                cfg[0] = 1.0
-                cfg[1] = xf
+                cfg[1] = a0
                 cfg[2] = h_next
                 cfg[3] = 0.0
                 phase = PHASE_SINGLE
-                touched = True
-                continue
-        return INTEGRATION_FAILURE, n_ev, t, n_rec
+        elif kind == EV_LIFTOFF:
+            if not allow_flight:
+                status = FLIGHT_NOT_ALLOWED
+                break
+            t_to = t
+            cfg[0] = 0.0
+            cfg[3] = 0.0
+            phase = PHASE_FLIGHT
+        else:
+            # take-off: the leading leg becomes the stance leg
+            if mode == MODE_RESIDUAL:
+                status = NO_MIDPOINT
+                break
+            cfg[0] = 1.0
+            cfg[1] = cfg[4]
+            cfg[2] = cfg[5]
+            cfg[3] = 0.0
+            phase = PHASE_SINGLE
+    return status, n_ev, t, n_rec
 
 
 @njit(cache=True, inline="always")
