@@ -59,7 +59,14 @@ Compile time
     except the array wrappers of the per-step loop (:func:`rhs`, :func:`_event_values`,
     :func:`_error_norm`), which stay straight-line functions of their own;
     :func:`_rk_step` calls :func:`_accel_scalar` rather than inlining it thirteen times
-    (LLVM inlines it: the same code, half the compile).
+    (LLVM inlines it: the same code, half the compile). Numba's typing and lowering cost
+    about a millisecond per statement, so the compiled code is short: :func:`_rk_step`
+    loops over the stages and the tableau's non-zero coefficients (the written-out stages
+    were a thousand statements; the arithmetic, and so every result, is the same), and
+    :func:`step` has one exit and one event-log write. Every kernel that calls another
+    also optimises and generates again the machine code of everything it calls (numba
+    links the callee's code into the caller's), so the per-step kernels' size counts
+    once for each kernel above them.
 
 Step recording (for :func:`pipeline.bslip.simulate.simulate`)
     If ``rec_t0`` has length > 0, every accepted integrator step up to the last event is

@@ -181,3 +181,34 @@ def test_dense_output_matches_a_separate_integration():
         f, (t0[i], t0[i] + 0.5 * h[i]), y0[i], method="DOP853", rtol=1e-13, atol=1e-14
     ).y[:, -1]
     np.testing.assert_allclose(mid, ref, atol=1e-10)
+
+
+def test_one_integrator_step_and_its_dense_output_equal_scipys_dop853():
+    # the stage loop over the tableau's non-zero coefficients against scipy's own DOP853
+    # (its tableau, stage sums and dense output written independently), in double support
+    from scipy.integrate import DOP853
+
+    cfg = np.array([1.0, -0.4, 0.0, 1.0, 0.9, 0.05, K])
+    state = np.array([0.1, 4.1, 1.2, -0.3])
+
+    def f(t, s):
+        d = np.empty(4)
+        fast.rhs(s, cfg, d)
+        return d
+
+    h = 0.05
+    solver = DOP853(f, 0.0, state, 1.0, rtol=1e-3, atol=1e-3, first_step=h, max_step=h)
+    solver.step()
+    assert solver.t == h  # accepted at the requested size
+    stages = np.zeros((16, 4))
+    y_new = np.empty(4)
+    fast._rk_step(state, f(0.0, state), h, cfg, stages, y_new, np.empty(4))
+    np.testing.assert_allclose(y_new, solver.y, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(stages[:13], solver.K, rtol=1e-13, atol=1e-14)
+    coefficients = np.empty((7, 4))
+    fast._dense_coefficients(state, y_new, h, cfg, stages, coefficients, np.empty(4))
+    dense = solver.dense_output()
+    for theta in (0.25, 0.5, 0.9):
+        value = np.empty(4)
+        fast.dense_eval(coefficients, state, theta, value)
+        np.testing.assert_allclose(value, dense(theta * h), rtol=1e-13, atol=1e-14)
