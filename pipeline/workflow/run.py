@@ -39,13 +39,18 @@ import pandas as pd
 
 from pipeline import __version__
 from pipeline.errors import DataError
-from pipeline.fileio import sha256_of_file, write_csv_atomic
+from pipeline.fileio import LOCK_NAME, hold_output_lock, sha256_of_file, write_csv_atomic
 from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
 from pipeline.workflow import figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
-from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
+from pipeline.workflow.outputs import (
+    ProcessResult,
+    check_output_folder,
+    unrecorded_outputs,
+    write_outputs,
+)
 from pipeline.workflow.rerun import (
     RunJournal,
     compare_and_clean,
@@ -190,6 +195,18 @@ def run_batch(
         compute the overlay there while this process computes the statistics
         (:mod:`pipeline.workflow.solver_process`; the results are the same). False: this
         process does it all, after the statistics (``--no-background-solver``).
+
+    Raises
+    ------
+    UsageError
+        Before any work, for an output folder that cannot take the results
+        (:func:`pipeline.workflow.outputs.check_output_folder`), that another command is
+        writing into (:func:`pipeline.fileio.hold_output_lock`), or that an earlier groundrun
+        left without a manifest (:func:`pipeline.workflow.outputs.unrecorded_outputs`, unless
+        ``overwrite``).
+    DataError
+        Before any work, for no trial folder, an unreadable previous manifest, or a ``--map``
+        or ``--curves`` file that cannot be used.
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -199,24 +216,29 @@ def run_batch(
     if not trial_dirs:
         raise DataError(root, "no trial folders (folders with a trial.json) found")
     check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
-    previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
-    if map_path is not None:
-        overlay.check_overlay_map(map_path)
-    curves = None if curves_path is None else overlay_curves(curves_path)
-    # from here on the folder's manifest says its run is in progress and the journal records
-    # each write (held here as long as the run), until finish_run writes the manifest
-    journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
-    solver = _start_solver(progress) if background_solver else None
-    try:
-        return _run(
-            root, out, trial_dirs, settings, stage, started=started, previous=previous,
-            solver=solver, map_path=map_path, curves_path=curves_path, curves=curves,
-            check_figures=check_figures, backend=backend, workers=workers, scheduler=scheduler,
-            progress=progress, lab=lab, uncertainty_draws=uncertainty_draws, fits=fits,
-        )  # fmt: skip
-    finally:
-        if solver is not None:
-            solver.close()
+    # one run at a time writes into a folder: a second is refused here, before any work
+    with hold_output_lock(out / LOCK_NAME, command="groundrun run", target=out_dir):
+        previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
+        if previous is None:  # a folder of an earlier groundrun without its record?
+            previous = unrecorded_outputs(out, overwrite=overwrite)
+        if map_path is not None:
+            overlay.check_overlay_map(map_path)
+        curves = None if curves_path is None else overlay_curves(curves_path)
+        # from here on the folder's manifest says its run is in progress and the journal
+        # records each write (held here as long as the run), until finish_run writes the manifest
+        journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
+        solver = _start_solver(progress) if background_solver else None
+        try:
+            return _run(
+                root, out, trial_dirs, settings, stage, started=started, previous=previous,
+                solver=solver, map_path=map_path, curves_path=curves_path, curves=curves,
+                check_figures=check_figures, backend=backend, workers=workers,
+                scheduler=scheduler, progress=progress, lab=lab,
+                uncertainty_draws=uncertainty_draws, fits=fits,
+            )  # fmt: skip
+        finally:
+            if solver is not None:
+                solver.close()
 
 
 def _start_solver(progress: bool) -> SolverProcess:
