@@ -134,10 +134,21 @@ class _Problem:
         self.base = {"k_hat": float(k_hat), "energy_hat": float(energy_hat), "angle": float(angle)}
         self.code = int(policy_code)
         self.parameter = parameter
-        self.map_options = map_options
+        # the [solver] defaults looked up once per branch, not at every one of its map evaluations
+        self.map_options = {
+            **map_options,
+            **{
+                key: solver_option(name, map_options.get(key))
+                for key, name in _MAP_OPTION_SETTINGS.items()
+            },
+        }
         self.min_psi = min_psi
         self.gr = None if gr is None else float(gr)
         self.p_step = 1e-6 * (1.0 if parameter == "angle" else max(1.0, self.base[parameter]))
+        # the last point evaluated by residual(): the branch asks again for the point its
+        # corrector has just converged on
+        self._last_key = None
+        self._last_residual = None
 
     def params(self, u):
         d = dict(self.base)
@@ -147,6 +158,14 @@ class _Problem:
         return d
 
     def residual(self, u):
+        """(status, G(u), the step's event kinds, their states); the same u twice is evaluated once."""
+        key = u.tobytes()
+        if key != self._last_key:
+            self._last_residual = self._evaluate(u)
+            self._last_key = key
+        return self._last_residual
+
+    def _evaluate(self, u):
         d = self.params(u)
         st, nxt, kinds, _, states = map_raw(
             u[0], u[1], energy_hat=d["energy_hat"], k_hat=d["k_hat"], policy_code=self.code,
@@ -157,7 +176,7 @@ class _Problem:
         g = [nxt[0] - u[0], nxt[1] - u[1]]
         if self.gr is not None:
             g.append(_speed(u[0], u[1], d["energy_hat"], d["k_hat"]) - self.gr)
-        return 0, np.array(g), [int(k) for k in kinds], states
+        return 0, np.array(g), kinds.tolist(), states
 
     def jacobian(self, u):
         """(status, DP (2, 2), the Jacobian of G (n − 1, n) with DP − I in its first block)."""
@@ -178,8 +197,8 @@ class _Problem:
             um = u.copy()
             up[col] += h
             um[col] -= h
-            sp, gp, _, _ = self.residual(up)
-            sm, gm, _, _ = self.residual(um)
+            sp, gp, _, _ = self._evaluate(up)
+            sm, gm, _, _ = self._evaluate(um)
             if sp != 0 or sm != 0:
                 return sp or sm, None, None
             A[:2, col] = (gp[:2] - gm[:2]) / (2.0 * h)
@@ -193,6 +212,18 @@ class _Problem:
             A[2, 2] = 1.0 / speed
             A[2, 3] = -psi / speed if self.parameter == "k_hat" else 0.0
         return 0, J, A
+
+
+#: The map's keyword options (:func:`pipeline.bslip.poincare.map_raw`, as
+#: :func:`pipeline.bslip.variational.exact_jacobian`) and the ``[solver]`` settings they default to.
+_MAP_OPTION_SETTINGS = {
+    "rtol": "fast_rtol",
+    "atol": "fast_atol",
+    "max_step_time": "max_step_time",
+    "max_steps": "max_integrator_steps",
+    "max_events": "max_events",
+    "max_step_size": "max_step_size",
+}
 
 
 def _speed(x_rel, y, energy, k_hat):
@@ -349,8 +380,10 @@ def continue_branch(
         angle in radians).
     max_points, tol, max_corrector : int, float, int
         Branch length cap, corrector tolerance on |G| and its iteration cap.
-    locate : bool
-        Locate the events (else only the test functions at the points).
+    locate : bool or collection of str
+        Locate the events (else only the test functions at the points), or only those of
+        these names (:data:`TEST_NAMES`; the others get the linear estimate between the two
+        branch points, with ``test_value`` NaN).
     gr : float, optional
         Continue at this fixed grounded-running speed: the energy becomes an unknown
         (``energy_hat`` is its start value, e.g. the start fixed point's), and ``parameter``
@@ -372,6 +405,7 @@ def continue_branch(
         k_hat, energy_hat, code, angle, parameter, map_options, solver_option("min_psi", min_psi),
         gr=gr,
     )  # fmt: skip
+    located = TEST_NAMES if locate is True else tuple(locate or ())
     lo, hi = bounds
     if parameter == "angle":
         lo, hi = math.radians(lo), math.radians(hi)
@@ -428,7 +462,9 @@ def continue_branch(
             a, b = prev.tests[name], p_new.tests[name]
             if not (math.isfinite(a) and math.isfinite(b)) or (a > 0) == (b > 0):
                 continue
-            event = _locate(problem, u, t, step, name, a, b, tol, max_corrector) if locate else None
+            event = None
+            if name in located:
+                event = _locate(problem, u, t, step, name, a, b, tol, max_corrector)
             if event is None:
                 f = a / (a - b)
                 value = prev.value + f * (p_new.value - prev.value)

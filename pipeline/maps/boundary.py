@@ -514,6 +514,90 @@ DOMAIN_EDGES = (
 STABILITY_EDGES = ("neimark_sacker", "period_doubling", "spiral_node")
 
 
+#: The paper's domain (k̂, φ0 in degrees, Ê) that a margin of safety looks for edges in.
+MARGIN_RANGES = {"k_hat": (2.0, 10.0), "angle": (45.0, 80.0), "energy_hat": (1.5, 15.0)}
+#: The continued parameter of each axis of :func:`margin_of_safety` (in its order) and its name there.
+_MARGIN_AXES = (("k_hat", "k_hat"), ("angle", "phi0_deg"), ("energy_hat", "gr"))
+
+
+@dataclass(frozen=True)
+class MarginBranch:
+    """One of the six continuations of a margin of safety: one parameter, one way.
+
+    Attributes
+    ----------
+    k_hat, phi0_deg, gr : float
+        The point (dimensionless stiffness, aperture angle in degrees, grounded-running speed).
+    fixed_point : tuple of float
+        Its fixed point (x̂_rel*, ŷ*, Ê*) of speed ``gr``.
+    parameter : {"k_hat", "angle", "energy_hat"}
+        The continued parameter (at fixed GR for k̂ and the angle).
+    direction : {-1, 1}
+    bounds : tuple of float
+        The parameter's range (degrees for the angle).
+    stability : bool
+        Locate the first stability change too (else only the first domain edge).
+    """
+
+    k_hat: float
+    phi0_deg: float
+    gr: float
+    fixed_point: tuple
+    parameter: str
+    direction: int
+    bounds: tuple
+    stability: bool = True
+
+
+@dataclass(frozen=True)
+class MarginEdge:
+    """Where a margin's branch meets an edge: its kind, the parameter value and ŷ* there."""
+
+    kind: str
+    value: float
+    y_hat: float
+
+
+def margin_branches(
+    k_hat, phi0_deg, gr, fixed_point, *, ranges=MARGIN_RANGES, stability=True
+) -> list[MarginBranch]:
+    """The six continuations of :func:`margin_of_safety` at one point, in its order (axis, then side)."""
+    start = tuple(float(v) for v in fixed_point)
+    point = (float(k_hat), float(phi0_deg), float(gr), start)
+    return [
+        MarginBranch(*point, parameter, direction, tuple(ranges[parameter]), bool(stability))
+        for parameter, _ in _MARGIN_AXES
+        for direction in (-1, 1)
+    ]
+
+
+def margin_branch_edges(branch: MarginBranch) -> tuple[MarginEdge | None, MarginEdge | None]:
+    """Continue one :class:`MarginBranch`: its first domain edge and first stability change.
+
+    Returns
+    -------
+    edge, stability : MarginEdge or None
+        The first event of :data:`DOMAIN_EDGES` (or ``branch_end`` where the map stops being
+        defined), and of :data:`STABILITY_EDGES` (None where the branch meets none, or
+        ``branch.stability`` is False); in the order the branch meets them.
+    """
+    x_star, y_star, e_star = branch.fixed_point
+    located = True if branch.stability else DOMAIN_EDGES
+    continued = continue_branch(
+        branch.k_hat, energy_hat=e_star, phi0_deg=branch.phi0_deg, parameter=branch.parameter,
+        start=(x_star, y_star), bounds=branch.bounds, direction=branch.direction,
+        gr=None if branch.parameter == "energy_hat" else branch.gr, locate=located,
+    )  # fmt: skip
+    edge = next((e for e in continued.events if e.kind in DOMAIN_EDGES), None)
+    if edge is None and continued.end.startswith(("map_failure", "start")) and continued.points:
+        last = continued.points[-1]
+        edge = MarginEdge("branch_end", last.value, last.y_hat)
+    stab = None
+    if branch.stability:
+        stab = next((e for e in continued.events if e.kind in STABILITY_EDGES), None)
+    return tuple(None if e is None else MarginEdge(e.kind, e.value, e.y_hat) for e in (edge, stab))
+
+
 def margin_of_safety(
     k_hat: float,
     phi0_deg: float,
@@ -522,6 +606,8 @@ def margin_of_safety(
     k_range=(2.0, 10.0),
     phi0_range=(45.0, 80.0),
     energy_range=(1.5, 15.0),
+    fixed_point=None,
+    stability: bool = True,
 ) -> dict:
     """Distance of a (k̂, φ0, GR) point to the nearest boundary of the periodic domain, per axis.
 
@@ -534,6 +620,18 @@ def margin_of_safety(
     with the other two held. A direction without an edge inside the ranges reports the distance
     to the range's end (k̂, φ0) or NaN (GR) with ``kind`` "range".
 
+    Parameters
+    ----------
+    k_hat, phi0_deg, gr : float
+        The point: dimensionless stiffness, aperture angle (degrees), grounded-running speed.
+    k_range, phi0_range, energy_range : tuple of float
+        The domain searched for edges (k̂, φ0 in degrees, Ê).
+    fixed_point : tuple of float, optional
+        The point's fixed point (x̂_rel*, ŷ*, Ê*) when already found by that search (as
+        :func:`pipeline.workflow.overlay.overlay_points` has); else it is searched here.
+    stability : bool
+        Also locate the stability changes (``stability_minus`` / ``_plus``; NaN when False).
+
     Returns
     -------
     dict
@@ -543,58 +641,61 @@ def margin_of_safety(
         side, kind and the distance as a fraction of that axis's range (k̂ 2–10, φ0 45–80°,
         GR over the energy range at this point).
     """
-    found = periodic_at_points([float(k_hat)], [float(phi0_deg)], [float(gr)])
-    if not bool(found["exists"][0]):
-        return {"status": str(found["status"][0])}
-    y_star = float(found["y_hat"][0])
-    x_star = float(found["x_rel_hat"][0])
-    e_star = float(found["orbit_energy_hat"][0])
-    out = {"status": "ok", "energy_hat": e_star, "y_hat": y_star}
-    base = {"k_hat": float(k_hat), "angle": float(phi0_deg), "energy_hat": e_star}
+    if fixed_point is None:
+        found = periodic_at_points([float(k_hat)], [float(phi0_deg)], [float(gr)])
+        if not bool(found["exists"][0]):
+            return {"status": str(found["status"][0])}
+        fixed_point = tuple(
+            float(found[name][0]) for name in ("x_rel_hat", "y_hat", "orbit_energy_hat")
+        )
     ranges = {"k_hat": k_range, "angle": phi0_range, "energy_hat": energy_range}
-    names = {"k_hat": "k_hat", "angle": "phi0_deg", "energy_hat": "gr"}
-    spans = {"k_hat": k_range[1] - k_range[0], "angle": phi0_range[1] - phi0_range[0]}
+    branches = margin_branches(k_hat, phi0_deg, gr, fixed_point, ranges=ranges, stability=stability)
+    return margin_from_edges(branches, [margin_branch_edges(b) for b in branches])
+
+
+def margin_from_edges(branches: list[MarginBranch], edges: list) -> dict:
+    """:func:`margin_of_safety`'s result from its six branches and their :func:`margin_branch_edges`."""
+    first = branches[0]
+    k_hat, gr = first.k_hat, first.gr
+    _, y_star, e_star = first.fixed_point
+    base = {"k_hat": k_hat, "angle": first.phi0_deg, "energy_hat": e_star}
+    ranges = {b.parameter: b.bounds for b in branches}
+    energy_range = ranges["energy_hat"]
+    out = {"status": "ok", "energy_hat": e_star, "y_hat": y_star}
+    names = dict(_MARGIN_AXES)
+    spans = {name: ranges[name][1] - ranges[name][0] for name in ("k_hat", "angle")}
     nearest = None
-    for parameter in ("k_hat", "angle", "energy_hat"):
-        entry = {}
-        for side, direction in (("minus", -1), ("plus", 1)):
-            branch = continue_branch(
-                base["k_hat"], energy_hat=base["energy_hat"], phi0_deg=base["angle"],
-                parameter=parameter, start=(x_star, y_star), bounds=ranges[parameter],
-                direction=direction, gr=None if parameter == "energy_hat" else float(gr),
-            )  # fmt: skip
-            edge = next((e for e in branch.events if e.kind in DOMAIN_EDGES), None)
-            if edge is None and branch.end.startswith(("map_failure", "start")) and branch.points:
-                last = branch.points[-1]
-                edge = type(
-                    "Edge", (), {"kind": "branch_end", "value": last.value, "y_hat": last.y_hat}
-                )
-            stab = next((e for e in branch.events if e.kind in STABILITY_EDGES), None)
+    entries = {}
+    for branch, (edge, stab) in zip(branches, edges):
+        parameter, direction = branch.parameter, branch.direction
+        side = "minus" if direction < 0 else "plus"
+        entry = entries.setdefault(parameter, {})
 
-            def distance(event, parameter=parameter, direction=direction):
-                if event is None:
-                    end = ranges[parameter][0 if direction < 0 else 1]
-                    value, y = end, math.nan
-                else:
-                    value, y = event.value, event.y_hat
-                if parameter != "energy_hat":
-                    return abs(value - base[parameter])
-                if not math.isfinite(y):
-                    return math.nan
-                return abs(float(ltp_speed(0.0, y, value, base["k_hat"])) - float(gr))
+        def distance(event, parameter=parameter, direction=direction):
+            if event is None:
+                end = ranges[parameter][0 if direction < 0 else 1]
+                value, y = end, math.nan
+            else:
+                value, y = event.value, event.y_hat
+            if parameter != "energy_hat":
+                return abs(value - base[parameter])
+            if not math.isfinite(y):
+                return math.nan
+            return abs(float(ltp_speed(0.0, y, value, k_hat)) - float(gr))
 
-            entry[side] = distance(edge)
-            entry[f"kind_{side}"] = edge.kind if edge is not None else "range"
-            entry[f"stability_{side}"] = distance(stab) if stab is not None else math.nan
-            span = spans.get(parameter)
-            if span is None:
-                lo = ltp_speed(0.0, y_star, energy_range[0], base["k_hat"])
-                hi = ltp_speed(0.0, y_star, energy_range[1], base["k_hat"])
-                span = abs(float(hi) - float(np.nan_to_num(lo))) or 1.0
-            frac = entry[side] / span
-            if edge is not None and math.isfinite(frac) and (nearest is None or frac < nearest[3]):
-                nearest = (names[parameter], side, edge.kind, frac)
-        out[names[parameter]] = entry
+        entry[side] = distance(edge)
+        entry[f"kind_{side}"] = edge.kind if edge is not None else "range"
+        entry[f"stability_{side}"] = distance(stab) if stab is not None else math.nan
+        span = spans.get(parameter)
+        if span is None:
+            lo = ltp_speed(0.0, y_star, energy_range[0], k_hat)
+            hi = ltp_speed(0.0, y_star, energy_range[1], k_hat)
+            span = abs(float(hi) - float(np.nan_to_num(lo))) or 1.0
+        frac = entry[side] / span
+        if edge is not None and math.isfinite(frac) and (nearest is None or frac < nearest[3]):
+            nearest = (names[parameter], side, edge.kind, frac)
+    for parameter, name in _MARGIN_AXES:
+        out[name] = entries[parameter]
     out["nearest"] = (
         dict(zip(("axis", "side", "kind", "fraction_of_range"), nearest)) if nearest else None
     )
@@ -615,28 +716,78 @@ MARGIN_COLUMNS = (
 )
 
 
-def margins_table(k_hat, phi0_deg, gr) -> pd.DataFrame:
+def margins_table(k_hat, phi0_deg, gr, *, fixed_points=None, run_branches=None) -> pd.DataFrame:
     """:func:`margin_of_safety` at each (k̂, φ0, GR) point, as the columns :data:`MARGIN_COLUMNS`.
 
     ``margin_nearest_edge`` names the nearest edge as "<axis><side> <kind>", e.g.
     "k_hat+ flight_onset" (the onset of flight at a stiffer leg); ``margin_nearest_fraction`` is
     its distance as a fraction of that axis's range. Points without a fixed point get NaN / "".
+
+    Parameters
+    ----------
+    k_hat, phi0_deg, gr : array_like, shape (n,)
+        The points (dimensionless stiffness, aperture angle in degrees, grounded-running speed).
+    fixed_points : array_like, shape (n, 3), optional
+        Each point's fixed point (x̂_rel*, ŷ*, Ê*) from the overlay's search, NaN where it
+        has none (then no margins there); by default each point is searched here.
+    run_branches : callable, optional
+        ``run_branches(branches) -> edges``: :func:`margin_branch_edges` of each
+        :class:`MarginBranch`, in order (default: one after the other here); for example
+        shared between processes. The branches are independent.
     """
+    per_point = margins_table_branches(k_hat, phi0_deg, gr, fixed_points=fixed_points)
+    branches = [b for point in per_point for b in point]
+    if run_branches is None:
+        edges = [margin_branch_edges(b) for b in branches]
+    else:
+        edges = list(run_branches(branches))
+    return margins_table_from_edges(per_point, edges)
+
+
+def margins_table_branches(k_hat, phi0_deg, gr, *, fixed_points=None) -> list[list[MarginBranch]]:
+    """The continuations :func:`margins_table` runs: six per point with a fixed point, none otherwise.
+
+    Only the domain edges are located on them (the table has no stability distances).
+    """
+    k_all, p_all, g_all = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (k_hat, phi0_deg, gr))
+    per_point = []
+    for i, (k, p, g) in enumerate(zip(k_all, p_all, g_all)):
+        given = None if fixed_points is None else np.asarray(fixed_points[i], dtype=float)
+        start = _margin_start(k, p, g, given)
+        per_point.append([] if start is None else margin_branches(k, p, g, start, stability=False))
+    return per_point
+
+
+def margins_table_from_edges(per_point: list[list[MarginBranch]], edges: list) -> pd.DataFrame:
+    """:func:`margins_table` from its :func:`margins_table_branches` and their edges (flat, in order)."""
     rows = []
-    for k, p, g in zip(np.atleast_1d(k_hat), np.atleast_1d(phi0_deg), np.atleast_1d(gr)):
+    edges = list(edges)
+    for point in per_point:
         row = dict.fromkeys(MARGIN_COLUMNS[:-1], math.nan)
         row["margin_nearest_edge"] = ""
-        if np.isfinite(k) and np.isfinite(p) and np.isfinite(g) and g > 0 and k > 1:
-            m = margin_of_safety(float(k), float(p), float(g))
-            if m["status"] == "ok":
-                for axis in ("k_hat", "phi0_deg", "gr"):
-                    for side in ("minus", "plus"):
-                        edge = m[axis][f"kind_{side}"] != "range"
-                        row[f"margin_{axis}_{side}"] = m[axis][side] if edge else math.nan
-                if m["nearest"]:
-                    n = m["nearest"]
-                    row["margin_nearest_fraction"] = n["fraction_of_range"]
-                    sign = "+" if n["side"] == "plus" else "-"
-                    row["margin_nearest_edge"] = f"{n['axis']}{sign} {n['kind']}"
+        if point:
+            m = margin_from_edges(point, edges[: len(point)])
+            edges = edges[len(point) :]
+            for axis in ("k_hat", "phi0_deg", "gr"):
+                for side in ("minus", "plus"):
+                    edge = m[axis][f"kind_{side}"] != "range"
+                    row[f"margin_{axis}_{side}"] = m[axis][side] if edge else math.nan
+            if m["nearest"]:
+                n = m["nearest"]
+                row["margin_nearest_fraction"] = n["fraction_of_range"]
+                sign = "+" if n["side"] == "plus" else "-"
+                row["margin_nearest_edge"] = f"{n['axis']}{sign} {n['kind']}"
         rows.append(row)
     return pd.DataFrame(rows, columns=list(MARGIN_COLUMNS))
+
+
+def _margin_start(k_hat, phi0_deg, gr, fixed_point):
+    """The fixed point a margin starts from: the one given, or searched (None without one)."""
+    if not (np.isfinite(k_hat) and np.isfinite(phi0_deg) and np.isfinite(gr) and gr > 0 and k_hat > 1):  # fmt: skip
+        return None
+    if fixed_point is not None:
+        return tuple(float(v) for v in fixed_point) if np.all(np.isfinite(fixed_point)) else None
+    found = periodic_at_points([float(k_hat)], [float(phi0_deg)], [float(gr)])
+    if not bool(found["exists"][0]):
+        return None
+    return tuple(float(found[name][0]) for name in ("x_rel_hat", "y_hat", "orbit_energy_hat"))

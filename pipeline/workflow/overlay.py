@@ -32,13 +32,17 @@ import pandas as pd
 
 from pipeline.errors import DataError
 from pipeline.fileio import atomic_path
-from pipeline.maps.boundary import margins_table
+from pipeline.maps.boundary import (
+    margin_branch_edges,
+    margins_table_branches,
+    margins_table_from_edges,
+)
 from pipeline.maps.plots import draw_boundary_curves
 from pipeline.maps.slice import periodic_at_gr, periodic_at_points
 from pipeline.scan import load_scan
 
 
-def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
+def overlay_points(trial_table: pd.DataFrame, *, run_branches=None) -> pd.DataFrame:
     """Solve the fixed-aperture BSLIP at each bird's (k̂, φ0, GR).
 
     The symmetric fixed points of speed GR are found by the maps' exhaustive
@@ -51,6 +55,9 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
     trial_table : DataFrame
         One row per trial with ``trial_id``, ``animal_id``, ``k_hat``, ``phi0_deg``,
         ``gr`` and ``psi`` (two-step means; see :func:`pipeline.workflow.stats.trial_level_table`).
+    run_branches : callable, optional
+        How the margins' continuations are run (:func:`pipeline.maps.boundary.margins_table`;
+        default: one after the other here).
 
     Returns
     -------
@@ -64,6 +71,28 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
         (``margin_k_hat_minus`` ... ``margin_gr_plus``), and the nearest edge
         (``margin_nearest_edge``, ``margin_nearest_fraction`` of that axis's range).
     """
+    solved = solve_birds(trial_table)
+    return with_margins(solved, margins_of(solved, run_branches=run_branches))
+
+
+@dataclass(frozen=True)
+class SolvedBirds:
+    """:func:`overlay_points` before the margins: the table and each bird's fixed point.
+
+    Attributes
+    ----------
+    points : DataFrame
+        :func:`overlay_points`' columns up to ``model_status``.
+    fixed_points : ndarray, shape (n, 3)
+        (x̂_rel*, ŷ*, Ê*) of each inside bird's periodic solution, NaN for the others.
+    """
+
+    points: pd.DataFrame
+    fixed_points: np.ndarray
+
+
+def solve_birds(trial_table: pd.DataFrame) -> SolvedBirds:
+    """The birds' fixed points (the search of :func:`overlay_points`), without the margins."""
     table = trial_table.reset_index(drop=True)
     k_hat = table["k_hat"].to_numpy(dtype=float)
     phi0 = table["phi0_deg"].to_numpy(dtype=float)
@@ -75,6 +104,7 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
     energy = np.full(n, np.nan)
     stability = np.full(n, "", dtype=object)
     status = np.full(n, "invalid_parameters", dtype=object)
+    fixed_points = np.full((n, 3), np.nan)
     if usable.any():
         found = periodic_at_points(k_hat[usable], phi0[usable], gr[usable])
         exists = np.asarray(found["exists"], dtype=bool)
@@ -83,13 +113,10 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
         energy[usable] = np.where(exists, found["orbit_energy_hat"], np.nan)
         stability[usable] = np.where(exists, found["stability"], "")
         status[usable] = np.where(exists, "ok", found["status"])
+        for column, name in enumerate(("x_rel_hat", "y_hat", "orbit_energy_hat")):
+            fixed_points[usable, column] = np.where(exists, found[name], np.nan)
     psi_measured = table["psi"].to_numpy(dtype=float) if "psi" in table else np.full(n, np.nan)
-    margins = margins_table(
-        np.where(inside, k_hat, np.nan),
-        np.where(inside, phi0, np.nan),
-        np.where(inside, gr, np.nan),
-    )
-    out = pd.DataFrame(
+    points = pd.DataFrame(
         {
             "trial_id": table["trial_id"],
             "animal_id": table["animal_id"],
@@ -105,7 +132,39 @@ def overlay_points(trial_table: pd.DataFrame) -> pd.DataFrame:
             "model_status": status,
         }
     )
-    return pd.concat([out, margins], axis=1)
+    return SolvedBirds(points, fixed_points)
+
+
+def margin_branches_of(solved: SolvedBirds) -> list[list]:
+    """The continuations of the inside birds' margins, per bird (:func:`pipeline.maps.boundary.margins_table_branches`)."""
+    points = solved.points
+    inside = points["inside"].to_numpy(dtype=bool)
+    return margins_table_branches(
+        np.where(inside, points["k_hat"], np.nan),
+        np.where(inside, points["phi0_deg"], np.nan),
+        np.where(inside, points["gr"], np.nan),
+        fixed_points=solved.fixed_points,
+    )
+
+
+def margins_of(solved: SolvedBirds, *, run_branches=None) -> pd.DataFrame:
+    """The margins of safety of the inside birds (:data:`pipeline.maps.boundary.MARGIN_COLUMNS`).
+
+    ``run_branches(branches) -> edges`` runs the continuations
+    (:func:`pipeline.maps.boundary.margin_branch_edges` of each, in order; default: here).
+    """
+    per_point = margin_branches_of(solved)
+    branches = [b for point in per_point for b in point]
+    if run_branches is None:
+        edges = [margin_branch_edges(b) for b in branches]
+    else:
+        edges = list(run_branches(branches))
+    return margins_table_from_edges(per_point, edges)
+
+
+def with_margins(solved: SolvedBirds, margins: pd.DataFrame) -> pd.DataFrame:
+    """:func:`overlay_points`' table from the solved birds and their margins."""
+    return pd.concat([solved.points, margins], axis=1)
 
 
 def with_uncertainty(
@@ -130,15 +189,22 @@ def with_uncertainty(
         ``draws_inside_share`` (the fraction of the trial's successful draws whose
         (k̂, φ0, GR) has a periodic solution, by the search of :func:`overlay_points`).
     """
-    out = points.copy()
+    return pd.concat([points, uncertainty_columns(points, trials, draws)], axis=1)
+
+
+def uncertainty_columns(
+    points: pd.DataFrame, trials: pd.DataFrame, draws: dict[str, pd.DataFrame]
+) -> pd.DataFrame:
+    """The columns :func:`with_uncertainty` adds to ``points`` (same index)."""
+    out = pd.DataFrame(index=points.index)
     by_id = trials.set_index("trial_id")
     for name, source in (("k_hat", "k_hat_mean"), ("phi0_deg", "phi0_deg"), ("gr", "gr_mean")):
         for end in ("low", "high"):
             column = f"{source}_ci_{end}"
             values = by_id[column] if column in by_id else pd.Series(dtype=float)
-            out[f"{name}_ci_{end}"] = out["trial_id"].map(values).astype(float)
+            out[f"{name}_ci_{end}"] = points["trial_id"].map(values).astype(float)
     share = np.full(len(out), np.nan)
-    for index, trial_id in enumerate(out["trial_id"]):
+    for index, trial_id in enumerate(points["trial_id"]):
         table = draws.get(trial_id)
         if table is None or "k_hat_mean" not in table:
             continue
@@ -519,6 +585,17 @@ def overlay_layers(
     points = overlay_points(trial_table)
     if uncertainty is not None and uncertainty[1]:
         points = with_uncertainty(points, *uncertainty)
+    return points, overlay_panels(points, slice_function(trial_table, map_path=map_path))
+
+
+def slice_function(
+    trial_table: pd.DataFrame, *, map_path: str | os.PathLike | None = None
+) -> Callable[[float, pd.DataFrame], MapSlice]:
+    """The overlay's ``slice_at_gr`` (:func:`overlay_panels`): the saved map's or the solver's slices.
+
+    A saved map (:func:`map_slice_from_saved`) when ``map_path`` is given, else slices
+    computed here (:func:`solver_slice` on :func:`solver_slice_axes` of the trials).
+    """
     if map_path is not None:
         dataset = load_scan(map_path)
         dataset.attrs["source_path"] = str(map_path)
@@ -532,7 +609,7 @@ def overlay_layers(
         def slice_at_gr(gr, band_points):
             return solver_slice(gr, band_points, k_hat=k_axis, phi0_deg=phi_axis)
 
-    return points, overlay_panels(points, slice_at_gr)
+    return slice_at_gr
 
 
 def _animal_markers(points: pd.DataFrame) -> dict[str, str]:
