@@ -51,3 +51,31 @@ def test_python_dash_m_pipeline_runs_the_cli():
     )
     assert result.returncode == 0
     assert result.stdout.startswith("groundrun ")
+
+
+#: Libraries that take seconds to import; no command's options need them.
+HEAVY = ("numba", "llvmlite", "pandas", "scipy", "xarray", "dask", "distributed", "matplotlib",
+         "statsmodels", "pyarrow", "cv2")  # fmt: skip
+
+# in a fresh interpreter: the parser is built (and its help printed), then the loaded modules listed
+_MODULES_AFTER_HELP = r"""
+import contextlib, io, json, sys
+from pipeline import cli
+with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+    cli.main(["--help"])
+with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+    cli.main(["map", "--help"])
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
+def test_building_the_parser_loads_no_heavy_library():
+    # `groundrun --help` (and every command's start) builds every command's options: the
+    # solver, the scan engine, pandas and the plots load only when a command runs
+    done = subprocess.run(
+        [sys.executable, "-c", _MODULES_AFTER_HELP], capture_output=True, text=True, check=True
+    )
+    loaded = set(json.loads(done.stdout.strip().splitlines()[-1]))
+    assert "pipeline.commands.map" in loaded and "pipeline.scan.cli_args" in loaded
+    assert sorted(name for name in HEAVY if name in loaded) == []
+    assert "pipeline.scan.engine" not in loaded and "pipeline.bslip" not in loaded

@@ -15,8 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pipeline.maps.command import add_map_arguments, after_scan, settings_for_map
-from pipeline.scan import EvaluatorError, resolve_evaluator, run_scan
+from pipeline.maps.cli_args import add_map_arguments
 from pipeline.scan.cli_args import (
     add_backend_arguments,
     add_grid_arguments,
@@ -57,6 +56,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Resolve the grid, backend and evaluator; run the scan; print where the dataset went."""
+    # the solver and the scan engine load when a map runs, not for `groundrun --help`
+    from pipeline.maps.command import after_scan, settings_for_map
+    from pipeline.scan import EvaluatorError, resolve_evaluator, run_scan
+
     grid = grid_from_args(args)
     backend = backend_from_args(args)
     settings, search_note = settings_for_map(args, settings, n_points=grid.n_points)

@@ -1,10 +1,10 @@
 """The map-specific options of ``groundrun map``, kept out of the scan engine's command.
 
-``pipeline/commands/map.py`` calls three functions from here:
-:func:`add_map_arguments` (the options), :func:`settings_for_map` (``--search``
-overrides ``[maps] search``) and :func:`after_scan` (the fixed-attack map, the
-summary and the plots once the dataset is written). Nothing heavy is imported
-at module level.
+``pipeline/commands/map.py`` calls two functions from here when a map runs:
+:func:`settings_for_map` (``--search`` overrides ``[maps] search``) and :func:`after_scan`
+(the fixed-attack map, the summary and the plots once the dataset is written). The
+options themselves (:func:`pipeline.maps.cli_args.add_map_arguments`) are in a module that
+imports nothing heavy, so that building ``groundrun``'s parser does not load the solver.
 """
 
 from __future__ import annotations
@@ -17,56 +17,13 @@ from typing import Any
 
 from pipeline.errors import UsageError
 from pipeline.fileio import write_json_atomic
+from pipeline.maps.cli_args import wants_maps
 from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import resolve_search
 from pipeline.maps.plots import write_plots
 from pipeline.maps.summary import format_summary, summarize
 from pipeline.scan import load_scan, make_grid, run_scan
 from pipeline.scan.evaluator import EVALUATOR_ALIASES
-
-_MAP_OPTIONS = ("search", "summary_json", "plots", "curves", "attack_out", "attack_map")
-
-
-def add_map_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--search``, ``--summary-json``, ``--plots``, ``--curves``, ``--attack-out`` and ``--attack-map``."""
-    group = parser.add_argument_group("periodic-solution map (evaluator 'periodic')")
-    group.add_argument(
-        "--search",
-        choices=("paper", "exhaustive", "both", "auto"),
-        default=None,
-        help="fixed-point search: the paper's ten starts, the exhaustive symmetric search, both, "
-        "or auto (both up to [maps] auto_both_max_points grid points, exhaustive above; "
-        "default: settings [maps] search)",
-    )
-    group.add_argument(
-        "--summary-json", metavar="FILE", default=None, help="also save the printed summary as JSON"
-    )
-    group.add_argument(
-        "--plots", metavar="DIR", default=None, help="write Fig. 4A/4C/4D as PNG and SVG into DIR"
-    )
-    group.add_argument(
-        "--curves",
-        metavar="FILE",
-        default=None,
-        help="traced boundary curves (`groundrun boundary`'s *_curves.csv) drawn on the --plots figures",
-    )
-    group.add_argument(
-        "--attack-out",
-        metavar="FILE.nc",
-        default=None,
-        help="after a fixed-aperture map, also scan the fixed-angle-of-attack map over the same "
-        "k_hat and E_hat axes with an alpha0 range covering every touch-down angle of its solutions",
-    )
-    group.add_argument(
-        "--attack-map",
-        metavar="FILE.nc",
-        default=None,
-        help="an existing fixed-angle-of-attack map for the summary (volume ratio) and Fig. 4D",
-    )
-
-
-def _wants_maps(args: argparse.Namespace) -> bool:
-    return any(getattr(args, name, None) is not None for name in _MAP_OPTIONS)
 
 
 def settings_for_map(
@@ -89,7 +46,7 @@ def settings_for_map(
     note : str or None
         One line saying which search "auto" chose and why (None when it was not "auto").
     """
-    if _wants_maps(args):
+    if wants_maps(args):
         _check_map_options(args)
     if args.search is not None:
         settings = settings.with_overrides({"maps": {"search": args.search}}, source="--search")
@@ -162,7 +119,7 @@ def after_scan(
     backend : dict
         ``run_scan`` backend keywords (``backend_from_args``).
     """
-    if not _wants_maps(args):
+    if not wants_maps(args):
         return
 
     ds = load_scan(args.out)

@@ -19,25 +19,45 @@ Examples
 (('k_hat', 'phi0_deg', 'energy_hat'), 16)
 """
 
-from pipeline.scan.engine import BACKENDS, ScanFailed, ScanReport, run_scan
-from pipeline.scan.evaluator import (
-    EVALUATOR_ALIASES,
-    EvaluatorError,
-    EvaluatorSpec,
-    check_chunk_result,
-    resolve_evaluator,
-)
-from pipeline.scan.grid import (
-    PAPER_DOMAIN,
-    POLICIES,
-    Axis,
-    Chunk,
-    Grid,
-    chunks,
-    grid_from_dict,
-    make_grid,
-)
-from pipeline.scan.store import load_scan, scan_metadata
+import importlib
+
+# Each name is imported from its module when first asked for, so that importing one of the
+# light modules (the grid, the CLI options) does not load the engine and its dependencies
+# (``groundrun --help`` builds every command's options).
+_WHERE = {
+    "BACKENDS": "engine",
+    "ScanFailed": "engine",
+    "ScanReport": "engine",
+    "run_scan": "engine",
+    "EVALUATOR_ALIASES": "evaluator",
+    "EvaluatorError": "evaluator",
+    "EvaluatorSpec": "evaluator",
+    "check_chunk_result": "evaluator",
+    "resolve_evaluator": "evaluator",
+    "PAPER_DOMAIN": "grid",
+    "POLICIES": "grid",
+    "Axis": "grid",
+    "Chunk": "grid",
+    "Grid": "grid",
+    "chunks": "grid",
+    "grid_from_dict": "grid",
+    "make_grid": "grid",
+    "load_scan": "store",
+    "scan_metadata": "store",
+}
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_WHERE])
+
 
 __all__ = [
     "BACKENDS",
