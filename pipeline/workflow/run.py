@@ -43,7 +43,7 @@ from pipeline.fileio import sha256_of_file, write_csv_atomic
 from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
-from pipeline.workflow import figures, overlay, report, stats
+from pipeline.workflow import background_overlay, figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import ProcessResult, check_output_folder, write_outputs
 from pipeline.workflow.rerun import (
@@ -288,7 +288,10 @@ def _run(
         if in_background:
             # the overlay is computed in the solver process while the statistics are here
             solver.submit(
-                overlay.overlay_layers, trial_table, map_path=map_path, uncertainty=uncertainty
+                background_overlay.overlay_task,
+                trial_table,
+                map_path=map_path,
+                uncertainty=uncertainty,
             )
         elif solver is not None:
             solver.close()  # no accepted trial: nothing to overlay
@@ -397,7 +400,10 @@ def _overlay(
     if trial_table.empty:
         return None, []
     if solver is not None:
-        points, panels = solver.result()
+        # the solver process and this one share the margins (the solver process does the rest)
+        points, panels = background_overlay.collect_overlay(
+            solver, trial_table, map_path=map_path, uncertainty=uncertainty
+        )
     else:
         if progress and not search_is_compiled():
             print("compiling the solver (first run only; about half a minute; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from pipeline.errors import DataError
-from pipeline.workflow.solver_process import SolverProcess
+from pipeline.workflow.solver_process import SolverProcess, SolverUnavailable, shared_work
 
 
 def _quick(report) -> None:
@@ -101,3 +101,94 @@ def test_one_task_at_a_time():
         solver.result()
         with pytest.raises(RuntimeError, match="no task"):
             solver.result()
+
+
+def _count_to_three_then(value):
+    yield from range(3)
+    return value
+
+
+def test_a_generator_task_hands_over_each_value_in_order_and_then_ends():
+    with SolverProcess(prepare=_quick) as solver:
+        solver.submit(_count_to_three_then, "done")
+        assert list(solver.partials()) == [0, 1, 2]
+        assert solver.result() == "done"
+        solver.submit(_pid_and_sum, [1.0])
+        assert solver.result()[1] == 1.0
+
+
+def _take_jobs(n):
+    shared = shared_work()
+    taken = [shared.take_job()]
+    yield "taking"
+    while taken[-1] < n:
+        time.sleep(0.005)
+        taken.append(shared.take_job())
+    return taken[:-1]
+
+
+def test_the_solver_process_and_its_caller_take_each_job_exactly_once():
+    n = 200
+    with SolverProcess(prepare=_quick) as solver:
+        solver.submit(_take_jobs, n)
+        replies = solver.partials()
+        assert next(replies) == "taking"  # both take jobs from here on
+        here = [solver.shared.take_job()]
+        while here[-1] < n:
+            time.sleep(0.005)
+            here.append(solver.shared.take_job())
+        assert list(replies) == []
+        there = solver.result()
+    here = here[:-1]
+    assert here and there
+    assert sorted(here + there) == list(range(n))
+
+
+def _log_preparation(log, report):
+    with open(log, "a") as fh:
+        fh.write(f"begin {os.getpid()} {'reported' if report else 'silent'}\n")
+    time.sleep(0.5)
+    with open(log, "a") as fh:
+        fh.write(f"end {os.getpid()}\n")
+
+
+def _prepare_logged(log):
+    shared_work().prepare("continuation", print, get_ready=functools.partial(_log_preparation, log))
+    return "prepared"
+
+
+def test_a_kernel_group_is_got_ready_by_one_process_at_a_time_and_said_once(tmp_path):
+    log = tmp_path / "log"
+    with SolverProcess(prepare=_quick) as solver:
+        solver.submit(_prepare_logged, str(log))
+        solver.shared.prepare(
+            "continuation", print, get_ready=functools.partial(_log_preparation, str(log))
+        )
+        assert solver.result() == "prepared"
+        assert solver.shared.is_ready("continuation")
+    lines = [line.split() for line in log.read_text().splitlines()]
+    assert [line[0] for line in lines] == ["begin", "end", "begin", "end"]
+    first, second = lines[0][1], lines[2][1]
+    assert first != second and lines[1][1] == first and lines[3][1] == second
+    # the second process loads what the first compiled, without a word
+    assert lines[0][2] == "reported" and lines[2][2] == "silent"
+
+
+def _hold_the_lock_and_die():
+    shared_work()._compiling.acquire()
+    yield "holding"
+    time.sleep(1.0)  # the reply reaches the caller
+    os._exit(3)
+
+
+def test_a_caller_does_not_wait_for_ever_on_a_lock_a_dead_solver_process_held():
+    with SolverProcess(prepare=_quick) as solver:
+        solver.submit(_hold_the_lock_and_die)
+        assert next(solver.partials()) == "holding"
+        prepared = []
+        solver.shared.prepare(
+            "continuation", keep_waiting=solver.is_alive, get_ready=prepared.append
+        )
+        assert prepared == [None]
+        with pytest.raises(SolverUnavailable, match="ended"):
+            solver.wait_until(lambda: False)

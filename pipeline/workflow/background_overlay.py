@@ -1,0 +1,181 @@
+"""The overlay computed by the solver process and the main process together.
+
+``groundrun run`` gives the overlay (:func:`pipeline.workflow.overlay.overlay_layers`) to its
+solver process (:mod:`pipeline.workflow.solver_process`) as soon as the trials are processed.
+The solver process (:func:`overlay_task`) finds the birds' fixed points, hands them over,
+computes the slices behind them, and then takes the margins' continuations
+(:func:`pipeline.maps.boundary.margin_branch_edges`) one at a time from the counter it shares
+with the main process. The main process (:func:`collect_overlay`), once its statistics and
+figures are done, compiles or loads the continuation kernels -- while the solver process may
+still be compiling the search, each process on its own core -- and takes continuations from the
+same counter until none is left. Each continuation is computed once, by either process, with the
+same code on the same inputs, so the tables are those of :func:`overlay_layers` in one process.
+
+Whatever the solver process cannot deliver (it died, or a step failed there) is computed in
+the main process, so that an error is raised there as without the solver process.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pandas as pd
+
+from pipeline.maps.boundary import margin_branch_edges, margins_table_from_edges
+from pipeline.workflow import overlay
+from pipeline.workflow.solver_process import SolverProcess, SolverUnavailable, note, shared_work
+
+
+class RecordedSlices:
+    """A ``slice_at_gr`` (:func:`pipeline.workflow.overlay.overlay_panels`) that keeps each slice it gives."""
+
+    def __init__(self, slice_at_gr: Callable):
+        self._slice_at_gr = slice_at_gr
+        self.slices: list = []
+
+    def __call__(self, gr: float, band_points: pd.DataFrame):
+        found = self._slice_at_gr(gr, band_points)
+        self.slices.append((float(gr), found))
+        return found
+
+
+def replayed_slices(slices: list) -> Callable:
+    """A ``slice_at_gr`` that gives back recorded slices in their order (same calls, same GRs)."""
+    remaining = iter(slices)
+
+    def slice_at_gr(gr, band_points):
+        recorded_gr, found = next(remaining)
+        if recorded_gr != float(gr):  # pragma: no cover - the same table asks the same questions
+            raise RuntimeError(f"slice at GR {gr} asked for, {recorded_gr} recorded")
+        return found
+
+    return slice_at_gr
+
+
+def overlay_task(trial_table: pd.DataFrame, *, map_path=None, uncertainty=None):
+    """The solver process's part of the overlay (a generator: :class:`SolverProcess` hands over each value).
+
+    Yields ``("solved", SolvedBirds)``, then ``("slices", (uncertainty columns or None,
+    recorded slices))``, then ``("edges", (index, edges))`` for each margin continuation it
+    took from the shared counter.
+    """
+    solved = overlay.solve_birds(trial_table)
+    yield "solved", solved
+    extra = None
+    points = solved.points
+    if uncertainty is not None and uncertainty[1]:
+        extra = overlay.uncertainty_columns(points, *uncertainty)
+        points = pd.concat([points, extra], axis=1)
+    recorder = RecordedSlices(overlay.slice_function(trial_table, map_path=map_path))
+    overlay.overlay_panels(points, recorder)
+    yield "slices", (extra, recorder.slices)
+    branches = [b for point in overlay.margin_branches_of(solved) for b in point]
+    shared = shared_work()
+    if not branches or shared is None:
+        return
+    index = shared.take_job()
+    if index < len(branches):
+        shared.prepare("continuation", note)
+    while index < len(branches):
+        yield "edges", (index, margin_branch_edges(branches[index]))
+        index = shared.take_job()
+
+
+def collect_overlay(
+    solver: SolverProcess,
+    trial_table: pd.DataFrame,
+    *,
+    map_path=None,
+    uncertainty=None,
+):
+    """The overlay (points, panels) of :func:`overlay_task` in ``solver``, with this process's help.
+
+    Call once this process has nothing else to do: it gets the continuation kernels ready
+    here (compiled, saying so through ``solver.on_note`` when ``solver.kernel_notes``, or
+    loaded) once the solver process has the integrator they share with the search, then
+    computes margin continuations until none is left, and assembles what both processes
+    computed.
+
+    Returns
+    -------
+    points, panels
+        As :func:`pipeline.workflow.overlay.overlay_layers`.
+    """
+    shared = solver.shared
+    on_note = solver.on_note
+    try:
+        if _may_have_margins(trial_table):
+            # the margins' kernels call the integrator, compiled first in the solver process
+            solver.wait_until(lambda: shared.is_ready("map"))
+            shared.prepare(
+                "continuation",
+                on_note if solver.kernel_notes else None,
+                keep_waiting=lambda: _still_there(solver),
+            )
+        solved = _next(solver, "solved")
+    except SolverUnavailable as why:
+        on_note(f"{why}; computing here")
+        return overlay.overlay_layers(trial_table, map_path=map_path, uncertainty=uncertainty)
+    per_point = overlay.margin_branches_of(solved)
+    branches = [b for point in per_point for b in point]
+    edges: dict[int, tuple] = {}
+    received: dict[str, object] = {}
+    available = True
+
+    def take_replies(block: bool) -> None:
+        nonlocal available
+        if not available:
+            return
+        try:
+            for kind, value in solver.partials(block=block):
+                if kind == "edges":
+                    edges[value[0]] = value[1]
+                else:
+                    received[kind] = value
+        except SolverUnavailable as why:
+            available = False
+            on_note(f"{why}; computing the rest here")
+
+    index = shared.take_job()
+    while index < len(branches):
+        edges[index] = margin_branch_edges(branches[index])
+        take_replies(block=False)
+        index = shared.take_job()
+    take_replies(block=True)  # until the solver process's task is over (or it is not there)
+    for index in range(len(branches)):
+        if index not in edges:  # taken by a solver process that did not deliver it
+            edges[index] = margin_branch_edges(branches[index])
+    margins = margins_table_from_edges(per_point, [edges[i] for i in range(len(branches))])
+    points = overlay.with_margins(solved, margins)
+    if "slices" in received:
+        extra, slices = received["slices"]
+        slice_at_gr = replayed_slices(slices)
+    else:
+        extra = None
+        if uncertainty is not None and uncertainty[1]:
+            extra = overlay.uncertainty_columns(points, *uncertainty)
+        slice_at_gr = overlay.slice_function(trial_table, map_path=map_path)
+    if extra is not None:
+        points = pd.concat([points, extra], axis=1)
+    return points, overlay.overlay_panels(points, slice_at_gr)
+
+
+def _next(solver: SolverProcess, wanted: str):
+    for kind, value in solver.partials(block=True):
+        if kind == wanted:
+            return value
+    raise SolverUnavailable(f"the solver process's task ended without {wanted!r}")
+
+
+def _still_there(solver: SolverProcess) -> bool:
+    try:
+        solver.poll()
+    except SolverUnavailable:
+        return False
+    return solver.is_alive()
+
+
+def _may_have_margins(trial_table: pd.DataFrame) -> bool:
+    # a bird without usable parameters is never inside, and has no margins
+    k, p, g = (pd.to_numeric(trial_table[c], errors="coerce") for c in ("k_hat", "phi0_deg", "gr"))
+    return bool((k.notna() & p.notna() & (g > 0) & (k > 1)).any())
