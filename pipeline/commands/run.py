@@ -75,6 +75,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _solver_process():
+    from pipeline.workflow.solver_process import SolverProcess
+
+    return SolverProcess()
+
+
 def _draws(text: str) -> int:
     try:
         value = int(text)
@@ -87,6 +93,9 @@ def _draws(text: str) -> int:
 
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Run the main job; exit 1 if any trial failed (listed on stderr and in RESULTS/failed.csv), else 0."""
+    # the solver process starts before this process loads the pipeline (a second or more), so
+    # that it begins to compile or load the kernels at once; run_batch closes it
+    solver = None if args.no_background_solver else _solver_process()
     # deferred: `groundrun --help` does not load the readers, pandas, SciPy and matplotlib
     from pipeline.workflow.run import run_batch, summary_line
 
@@ -105,7 +114,7 @@ def run(args: argparse.Namespace, settings: Settings) -> int:
         overwrite=args.force,
         on_stage=stages.begin,
         uncertainty_draws=args.uncertainty,
-        background_solver=not args.no_background_solver,
+        background_solver=solver if solver is not None else False,
         **execution,
     )
     stages.end()

@@ -144,7 +144,7 @@ def run_batch(
     lab: str | os.PathLike | None = None,
     uncertainty_draws: int = 0,
     fits: bool = False,
-    background_solver: bool = True,
+    background_solver: bool | SolverProcess = True,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -185,28 +185,35 @@ def run_batch(
         periodic domain on the overlay. 0: none.
     fits : bool
         Fit the BSLIP family to each stance (``--fits``; about 0.6 s of CPU per accepted trial).
-    background_solver : bool
+    background_solver : bool or SolverProcess
         Compile or load the overlay's solver in a process of its own from the start, and
         compute the overlay there while this process computes the statistics
-        (:mod:`pipeline.workflow.solver_process`; the results are the same). False: this
-        process does it all, after the statistics (``--no-background-solver``).
+        (:mod:`pipeline.workflow.solver_process`; the results are the same), or in the
+        given one (started earlier, as ``groundrun run`` does before it loads the
+        pipeline; closed here). False: this process does it all, after the statistics
+        (``--no-background-solver``).
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     root = Path(trials_root)
     out = Path(out_dir)
-    trial_dirs = find_trials(root)
-    if not trial_dirs:
-        raise DataError(root, "no trial folders (folders with a trial.json) found")
-    check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
-    previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
-    if map_path is not None:
-        overlay.check_overlay_map(map_path)
-    curves = None if curves_path is None else overlay_curves(curves_path)
-    # from here on the folder's manifest says its run is in progress and the journal records
-    # each write (held here as long as the run), until finish_run writes the manifest
-    journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
-    solver = _start_solver(progress) if background_solver else None
+    try:
+        trial_dirs = find_trials(root)
+        if not trial_dirs:
+            raise DataError(root, "no trial folders (folders with a trial.json) found")
+        check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
+        previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
+        if map_path is not None:
+            overlay.check_overlay_map(map_path)
+        curves = None if curves_path is None else overlay_curves(curves_path)
+        # from here on the folder's manifest says its run is in progress and the journal
+        # records each write (held here as long as the run), until finish_run writes the manifest
+        journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
+    except BaseException:
+        if isinstance(background_solver, SolverProcess):
+            background_solver.close()  # given, and not needed after all
+        raise
+    solver = _start_solver(background_solver, progress) if background_solver else None
     try:
         return _run(
             root, out, trial_dirs, settings, stage, started=started, previous=previous,
@@ -219,7 +226,7 @@ def run_batch(
             solver.close()
 
 
-def _start_solver(progress: bool) -> SolverProcess:
+def _start_solver(background_solver: bool | SolverProcess, progress: bool) -> SolverProcess:
     # the kernels compile (first run after installing) or load while the trials run
     compiling = not search_is_compiled()
     if progress and compiling:
@@ -229,6 +236,9 @@ def _start_solver(progress: bool) -> SolverProcess:
         if progress:
             print(f"  solver: {line}", file=sys.stderr, flush=True)
 
+    if isinstance(background_solver, SolverProcess):
+        background_solver.on_note, background_solver.kernel_notes = note, compiling
+        return background_solver
     return SolverProcess(on_note=note, kernel_notes=compiling)
 
 
