@@ -87,6 +87,7 @@ def collect_overlay(
     *,
     map_path=None,
     uncertainty=None,
+    draw: Callable[[pd.DataFrame, list], object] | None = None,
 ):
     """The overlay (points, panels) of :func:`overlay_task` in ``solver``, with this process's help.
 
@@ -95,6 +96,15 @@ def collect_overlay(
     loaded) once the solver process has the integrator they share with the search, then
     computes margin continuations until none is left, and assembles what both processes
     computed.
+
+    Parameters
+    ----------
+    solver : SolverProcess
+        Running :func:`overlay_task` on ``trial_table``, ``map_path`` and ``uncertainty``.
+    draw : callable, optional
+        ``draw(points, panels)``, called once: as soon as the panels are known (while the
+        solver process still computes margins; ``points`` may then lack the margin columns,
+        which the figure does not show), else with the final points and panels.
 
     Returns
     -------
@@ -115,7 +125,12 @@ def collect_overlay(
         solved = _next(solver, "solved")
     except SolverUnavailable as why:
         on_note(f"{why}; computing here")
-        return overlay.overlay_layers(trial_table, map_path=map_path, uncertainty=uncertainty)
+        points, panels = overlay.overlay_layers(
+            trial_table, map_path=map_path, uncertainty=uncertainty
+        )
+        if draw is not None:
+            draw(points, panels)
+        return points, panels
     per_point = overlay.margin_branches_of(solved)
     branches = [b for point in per_point for b in point]
     edges: dict[int, tuple] = {}
@@ -136,12 +151,26 @@ def collect_overlay(
             available = False
             on_note(f"{why}; computing the rest here")
 
-    index = shared.take_job()
-    while index < len(branches):
-        edges[index] = margin_branch_edges(branches[index])
+    drawn = draw is None
+
+    def draw_early() -> None:
+        # the figure shows no margins: drawn here while the solver process computes them
+        nonlocal drawn
+        if not drawn and "slices" in received:
+            extra, slices = received["slices"]
+            points = solved.points if extra is None else pd.concat([solved.points, extra], axis=1)
+            draw(points, overlay.overlay_panels(points, replayed_slices(slices)))
+            drawn = True
+
+    while True:
         take_replies(block=False)
+        draw_early()
         index = shared.take_job()
+        if index >= len(branches):
+            break
+        edges[index] = margin_branch_edges(branches[index])
     take_replies(block=True)  # until the solver process's task is over (or it is not there)
+    draw_early()
     for index in range(len(branches)):
         if index not in edges:  # taken by a solver process that did not deliver it
             edges[index] = margin_branch_edges(branches[index])
@@ -157,7 +186,10 @@ def collect_overlay(
         slice_at_gr = overlay.slice_function(trial_table, map_path=map_path)
     if extra is not None:
         points = pd.concat([points, extra], axis=1)
-    return points, overlay.overlay_panels(points, slice_at_gr)
+    panels = overlay.overlay_panels(points, slice_at_gr)
+    if not drawn:
+        draw(points, panels)
+    return points, panels
 
 
 def _next(solver: SolverProcess, wanted: str):

@@ -409,19 +409,19 @@ def _overlay(
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
-    if solver is not None:
-        # the solver process and this one share the margins (the solver process does the rest)
-        points, panels = background_overlay.collect_overlay(
-            solver, trial_table, map_path=map_path, uncertainty=uncertainty
-        )
-    else:
-        if progress and not search_is_compiled():
-            print("compiling the solver (first run only; about half a minute; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
-        points, panels = overlay.overlay_layers(
-            trial_table, map_path=map_path, uncertainty=uncertainty
-        )
-    files = [write_csv_atomic(out / "overlay.csv", points)]
     figure = out / "figures" / "overlay.png"
+    if solver is not None:
+        # the solver process and this one share the margins (the solver process does the
+        # rest), and this one draws the figure as soon as it can
+        points, _ = background_overlay.collect_overlay(
+            solver, trial_table, map_path=map_path, uncertainty=uncertainty,
+            draw=lambda points, panels: overlay.overlay_figure(panels, points, figure, curves=curves),
+        )  # fmt: skip
+        return points, [write_csv_atomic(out / "overlay.csv", points), figure]
+    if progress and not search_is_compiled():
+        print("compiling the solver (first run only; about half a minute; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
+    points, panels = overlay.overlay_layers(trial_table, map_path=map_path, uncertainty=uncertainty)
+    files = [write_csv_atomic(out / "overlay.csv", points)]
     overlay.overlay_figure(panels, points, figure, curves=curves)
     files.append(figure)
     return points, files

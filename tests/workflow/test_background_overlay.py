@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from pipeline.errors import DataError
+from pipeline.maps.boundary import MARGIN_COLUMNS
 from pipeline.workflow import overlay
 from pipeline.workflow.background_overlay import collect_overlay, overlay_task
 from pipeline.workflow.solver_process import SolverProcess
@@ -78,10 +79,17 @@ def test_the_overlay_shared_by_two_processes_is_the_one_computed_in_one(in_one_p
     alone, _, _ = in_one_process
     assert alone[0]["inside"].tolist() == [True, True, False]
     assert alone[0]["margin_nearest_edge"].iloc[0] == "k_hat+ flight_onset"
+    drawn = []
     with SolverProcess() as solver:
         solver.submit(overlay_task, BIRDS)
-        shared = collect_overlay(solver, BIRDS)
+        shared = collect_overlay(solver, BIRDS, draw=lambda *layers: drawn.append(layers))
     _assert_same_overlay(shared, alone)
+    # the figure is drawn once, maybe before the margins are in: it shows everything else
+    assert len(drawn) == 1
+    points, panels = drawn[0]
+    without = [c for c in alone[0].columns if c not in MARGIN_COLUMNS]
+    pd.testing.assert_frame_equal(points[without], alone[0][without], check_exact=True)
+    assert [p.background.gr for p in panels] == [p.background.gr for p in alone[1]]
 
 
 def test_the_shared_overlay_keeps_the_monte_carlo_columns_in_their_place(in_one_process):
