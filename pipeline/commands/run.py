@@ -94,8 +94,16 @@ def _draws(text: str) -> int:
 def run(args: argparse.Namespace, settings: Settings) -> int:
     """Run the main job; exit 1 if any trial failed (listed on stderr and in RESULTS/failed.csv), else 0."""
     # the solver process starts before this process loads the pipeline (a second or more), so
-    # that it begins to compile or load the kernels at once; run_batch closes it
+    # that it begins to compile or load the kernels at once
     solver = None if args.no_background_solver else _solver_process()
+    try:
+        return _run(args, settings, solver)
+    finally:
+        if solver is not None:
+            solver.close()  # also when the inputs are refused before the run uses it
+
+
+def _run(args: argparse.Namespace, settings: Settings, solver) -> int:
     # deferred: `groundrun --help` does not load the readers, pandas, SciPy and matplotlib
     from pipeline.workflow.run import run_batch, summary_line
 

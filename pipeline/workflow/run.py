@@ -190,29 +190,24 @@ def run_batch(
         compute the overlay there while this process computes the statistics
         (:mod:`pipeline.workflow.solver_process`; the results are the same), or in the
         given one (started earlier, as ``groundrun run`` does before it loads the
-        pipeline; closed here). False: this process does it all, after the statistics
-        (``--no-background-solver``).
+        pipeline; closed here once the inputs are accepted, else by its starter). False:
+        this process does it all, after the statistics (``--no-background-solver``).
     """
     stage = on_stage or (lambda description: None)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     root = Path(trials_root)
     out = Path(out_dir)
-    try:
-        trial_dirs = find_trials(root)
-        if not trial_dirs:
-            raise DataError(root, "no trial folders (folders with a trial.json) found")
-        check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
-        previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
-        if map_path is not None:
-            overlay.check_overlay_map(map_path)
-        curves = None if curves_path is None else overlay_curves(curves_path)
-        # from here on the folder's manifest says its run is in progress and the journal
-        # records each write (held here as long as the run), until finish_run writes the manifest
-        journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
-    except BaseException:
-        if isinstance(background_solver, SolverProcess):
-            background_solver.close()  # given, and not needed after all
-        raise
+    trial_dirs = find_trials(root)
+    if not trial_dirs:
+        raise DataError(root, "no trial folders (folders with a trial.json) found")
+    check_output_folder(out_dir, trial_dirs, roots=[root], overwrite=overwrite)
+    previous = read_previous_run(out, overwrite=overwrite)  # before this run replaces anything
+    if map_path is not None:
+        overlay.check_overlay_map(map_path)
+    curves = None if curves_path is None else overlay_curves(curves_path)
+    # from here on the folder's manifest says its run is in progress and the journal records
+    # each write (held here as long as the run), until finish_run writes the manifest
+    journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
     solver = _start_solver(background_solver, progress) if background_solver else None
     try:
         return _run(

@@ -57,3 +57,14 @@ def test_a_rerun_says_in_one_line_how_its_outputs_compare_with_the_previous_run(
     assert _rerun_summary(fewer) == (
         "outputs against the previous run's: 2 removed (manifest.json: previous_run)"
     )
+
+
+def test_the_solver_process_started_first_ends_when_the_inputs_are_refused(tmp_path, capsys):
+    import multiprocessing
+
+    # groundrun run starts its solver process before it looks at the trials
+    (tmp_path / "empty").mkdir()
+    status = main(["run", str(tmp_path / "empty"), "--out", str(tmp_path / "out")])
+    assert status == 1
+    assert "empty: holds no trial.json" in capsys.readouterr().err
+    assert [p.name for p in multiprocessing.active_children()] == []
