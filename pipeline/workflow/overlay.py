@@ -32,11 +32,7 @@ import pandas as pd
 
 from pipeline.errors import DataError
 from pipeline.fileio import atomic_path
-from pipeline.maps.boundary import (
-    margin_branch_edges,
-    margins_table_branches,
-    margins_table_from_edges,
-)
+from pipeline.maps.boundary import margins_table, margins_table_branches
 from pipeline.maps.plots import draw_boundary_curves
 from pipeline.maps.slice import periodic_at_gr, periodic_at_points
 from pipeline.scan import load_scan
@@ -137,29 +133,24 @@ def solve_birds(trial_table: pd.DataFrame) -> SolvedBirds:
 
 def margin_branches_of(solved: SolvedBirds) -> list[list]:
     """The continuations of the inside birds' margins, per bird (:func:`pipeline.maps.boundary.margins_table_branches`)."""
-    points = solved.points
-    inside = points["inside"].to_numpy(dtype=bool)
-    return margins_table_branches(
-        np.where(inside, points["k_hat"], np.nan),
-        np.where(inside, points["phi0_deg"], np.nan),
-        np.where(inside, points["gr"], np.nan),
-        fixed_points=solved.fixed_points,
-    )
+    return margins_table_branches(*_inside(solved), fixed_points=solved.fixed_points)
 
 
 def margins_of(solved: SolvedBirds, *, run_branches=None) -> pd.DataFrame:
-    """The margins of safety of the inside birds (:data:`pipeline.maps.boundary.MARGIN_COLUMNS`).
+    """The margins of safety of the inside birds (:func:`pipeline.maps.boundary.margins_table`).
 
     ``run_branches(branches) -> edges`` runs the continuations
     (:func:`pipeline.maps.boundary.margin_branch_edges` of each, in order; default: here).
     """
-    per_point = margin_branches_of(solved)
-    branches = [b for point in per_point for b in point]
-    if run_branches is None:
-        edges = [margin_branch_edges(b) for b in branches]
-    else:
-        edges = list(run_branches(branches))
-    return margins_table_from_edges(per_point, edges)
+    return margins_table(
+        *_inside(solved), fixed_points=solved.fixed_points, run_branches=run_branches
+    )
+
+
+def _inside(solved: SolvedBirds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # the margins are those of the inside birds: the others get none
+    inside = solved.points["inside"].to_numpy(dtype=bool)
+    return tuple(np.where(inside, solved.points[c], np.nan) for c in ("k_hat", "phi0_deg", "gr"))
 
 
 def with_margins(solved: SolvedBirds, margins: pd.DataFrame) -> pd.DataFrame:
