@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 
 import pipeline.commands._execution as execution
 from pipeline.cli import main
@@ -68,3 +69,16 @@ def test_the_solver_process_started_first_ends_when_the_inputs_are_refused(tmp_p
     assert status == 1
     assert "empty: holds no trial.json" in capsys.readouterr().err
     assert [p.name for p in multiprocessing.active_children()] == []
+
+
+def test_run_into_a_folder_another_run_is_writing_is_refused_before_any_work(tmp_path, capsys):
+    from pipeline.fileio import LOCK_NAME, hold_output_lock
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with hold_output_lock(out / LOCK_NAME, command="groundrun run"):
+        status = main(["run", str(_bad_trials(tmp_path)), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2
+    assert len(err) == 1 and str(out) in err[0] and f"PID {os.getpid()}" in err[0]
+    assert list(out.iterdir()) == []  # no manifest, no table: nothing was done
