@@ -43,7 +43,7 @@ from pipeline.fileio import LOCK_NAME, hold_output_lock, sha256_of_file, write_c
 from pipeline.maps.curves import read_curves
 from pipeline.maps.periodic import search_is_compiled
 from pipeline.trial import find_lab_file, find_trials, read_trial_json
-from pipeline.workflow import figures, overlay, report, stats
+from pipeline.workflow import background_overlay, figures, overlay, report, stats
 from pipeline.workflow.batch import process_trials
 from pipeline.workflow.outputs import (
     ProcessResult,
@@ -149,7 +149,7 @@ def run_batch(
     lab: str | os.PathLike | None = None,
     uncertainty_draws: int = 0,
     fits: bool = False,
-    background_solver: bool = True,
+    background_solver: bool | SolverProcess = True,
 ) -> RunResult:
     """Run the whole job on a folder of trial folders (see the module docstring).
 
@@ -190,11 +190,13 @@ def run_batch(
         periodic domain on the overlay. 0: none.
     fits : bool
         Fit the BSLIP family to each stance (``--fits``; about 0.6 s of CPU per accepted trial).
-    background_solver : bool
+    background_solver : bool or SolverProcess
         Compile or load the overlay's solver in a process of its own from the start, and
         compute the overlay there while this process computes the statistics
-        (:mod:`pipeline.workflow.solver_process`; the results are the same). False: this
-        process does it all, after the statistics (``--no-background-solver``).
+        (:mod:`pipeline.workflow.solver_process`; the results are the same), or in the
+        given one (started earlier, as ``groundrun run`` does before it loads the
+        pipeline; closed here once the inputs are accepted, else by its starter). False:
+        this process does it all, after the statistics (``--no-background-solver``).
 
     Raises
     ------
@@ -227,7 +229,7 @@ def run_batch(
         # from here on the folder's manifest says its run is in progress and the journal
         # records each write (held here as long as the run), until finish_run writes the manifest
         journal = RunJournal.start(out, previous, started_utc=started, command="run")  # noqa: F841
-        solver = _start_solver(progress) if background_solver else None
+        solver = _start_solver(background_solver, progress) if background_solver else None
         try:
             return _run(
                 root, out, trial_dirs, settings, stage, started=started, previous=previous,
@@ -241,7 +243,7 @@ def run_batch(
                 solver.close()
 
 
-def _start_solver(progress: bool) -> SolverProcess:
+def _start_solver(background_solver: bool | SolverProcess, progress: bool) -> SolverProcess:
     # the kernels compile (first run after installing) or load while the trials run
     compiling = not search_is_compiled()
     if progress and compiling:
@@ -251,6 +253,9 @@ def _start_solver(progress: bool) -> SolverProcess:
         if progress:
             print(f"  solver: {line}", file=sys.stderr, flush=True)
 
+    if isinstance(background_solver, SolverProcess):
+        background_solver.on_note, background_solver.kernel_notes = note, compiling
+        return background_solver
     return SolverProcess(on_note=note, kernel_notes=compiling)
 
 
@@ -310,7 +315,10 @@ def _run(
         if in_background:
             # the overlay is computed in the solver process while the statistics are here
             solver.submit(
-                overlay.overlay_layers, trial_table, map_path=map_path, uncertainty=uncertainty
+                background_overlay.overlay_task,
+                trial_table,
+                map_path=map_path,
+                uncertainty=uncertainty,
             )
         elif solver is not None:
             solver.close()  # no accepted trial: nothing to overlay
@@ -418,16 +426,19 @@ def _overlay(
 ) -> tuple[pd.DataFrame | None, list[Path]]:
     if trial_table.empty:
         return None, []
-    if solver is not None:
-        points, panels = solver.result()
-    else:
-        if progress and not search_is_compiled():
-            print("compiling the solver (first run only; about half a minute; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
-        points, panels = overlay.overlay_layers(
-            trial_table, map_path=map_path, uncertainty=uncertainty
-        )
-    files = [write_csv_atomic(out / "overlay.csv", points)]
     figure = out / "figures" / "overlay.png"
+    if solver is not None:
+        # the solver process and this one share the margins (the solver process does the
+        # rest), and this one draws the figure as soon as it can
+        points, _ = background_overlay.collect_overlay(
+            solver, trial_table, map_path=map_path, uncertainty=uncertainty,
+            draw=lambda points, panels: overlay.overlay_figure(panels, points, figure, curves=curves),
+        )  # fmt: skip
+        return points, [write_csv_atomic(out / "overlay.csv", points), figure]
+    if progress and not search_is_compiled():
+        print("compiling the solver (first run only; about half a minute; `groundrun warmup` does this ahead) ...", file=sys.stderr, flush=True)  # fmt: skip
+    points, panels = overlay.overlay_layers(trial_table, map_path=map_path, uncertainty=uncertainty)
+    files = [write_csv_atomic(out / "overlay.csv", points)]
     overlay.overlay_figure(panels, points, figure, curves=curves)
     files.append(figure)
     return points, files
