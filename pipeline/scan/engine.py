@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError, GroundrunError, UsageError
+from pipeline.scan.cluster import STALL_SECONDS, DaskExecutor, TaskLost
 from pipeline.scan.evaluator import EvaluatorSpec, evaluate_chunk_task
 from pipeline.scan.grid import Grid, chunks
 from pipeline.scan.lifeline import exit_with_parent
@@ -81,8 +82,8 @@ _STUCK_SECONDS = 10.0
 
 
 def lost_its_worker(exc: BaseException) -> bool:
-    """Whether a task's exception says the worker running it died (a Dask ``KilledWorker``)."""
-    return type(exc).__name__ == "KilledWorker"
+    """Whether a task's exception says the cluster lost it: its worker died (a Dask ``KilledWorker``), or :class:`~pipeline.scan.cluster.TaskLost`."""
+    return isinstance(exc, TaskLost) or type(exc).__name__ == "KilledWorker"
 
 
 class ScanFailed(GroundrunError):
@@ -171,8 +172,17 @@ class Backend:
     one of :data:`BACKENDS`. Use :func:`open_backend`, which closes it.
     """
 
-    def __init__(self, kind: str, *, workers: int | None, scheduler: str | None, client: Any):
+    def __init__(
+        self,
+        kind: str,
+        *,
+        workers: int | None,
+        scheduler: str | None,
+        client: Any,
+        stall_seconds: float = STALL_SECONDS,
+    ):
         self.kind = kind
+        self._stall_seconds = stall_seconds
         self._workers = workers
         self._scheduler = scheduler
         self._client = client
@@ -234,7 +244,13 @@ class Backend:
             self._own_client = True
         self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
         self._worker_seen = time.monotonic()
-        return self._client.get_executor(pure=False)
+        return DaskExecutor(self._client, stall_seconds=self._stall_seconds)
+
+    def wait(self, futures: Any, timeout: float) -> set[cf.Future]:
+        """Those of ``futures`` (submitted to :attr:`executor`) that are done, waiting at most ``timeout`` s for the first."""
+        if isinstance(self.executor, DaskExecutor):
+            return self.executor.wait(futures, timeout)
+        return cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)[0]
 
     def current_workers(self) -> int:
         """Workers now, at least 1 (a dask cluster may scale while the work runs)."""
@@ -556,11 +572,7 @@ def _run_chunks(
             broken = None
             while queue and len(pending) < window and broken is None:
                 broken = submit(queue.popleft())
-            finished = (
-                cf.wait(pending, timeout=_POLL_SECONDS, return_when=cf.FIRST_COMPLETED)[0]
-                if pending
-                else set()
-            )
+            finished = runner.wait(pending, timeout=_POLL_SECONDS) if pending else set()
             lost = []  # chunks of a broken pool: charged below, once the finished ones are counted
             for future in sorted(finished, key=lambda f: pending[f].index):
                 chunk = pending.pop(future)
@@ -633,7 +645,13 @@ def _progress_bar(
 
 
 @contextlib.contextmanager
-def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: str | None = None):
+def open_backend(
+    kind: str = "pool",
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    stall_seconds: float = STALL_SECONDS,
+):
     """One of the engine's backends, closed on exit.
 
     For work other than grid scans that wants the same backends (the batch of
@@ -648,7 +666,9 @@ def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: s
         LocalCluster that lost its workers, :meth:`Backend.seconds_without_workers`
         says how long a Dask backend has been without any.
     """
-    backend = Backend(kind, workers=workers, scheduler=scheduler, client=None)
+    backend = Backend(
+        kind, workers=workers, scheduler=scheduler, client=None, stall_seconds=stall_seconds
+    )
     try:
         yield backend
     finally:

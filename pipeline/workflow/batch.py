@@ -352,9 +352,7 @@ def run_tasks(
                 break
             pending[future] = index
             submitted_after[index] = n_finished
-        done = (
-            cf.wait(pending, timeout=1.0, return_when=cf.FIRST_COMPLETED)[0] if pending else set()
-        )
+        done = runner.wait(pending, timeout=1.0) if pending else set()
         lost = []
         for future in sorted(done, key=pending.__getitem__):
             index = pending.pop(future)
