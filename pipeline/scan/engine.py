@@ -366,6 +366,7 @@ def run_scan(
     client: Any = None,
     progress: bool = True,
     no_worker_seconds: float = NO_WORKER_SECONDS,
+    stall_seconds: float = STALL_SECONDS,
 ) -> ScanReport:
     """Evaluate ``evaluator`` on every point of ``grid``, resumably, and write the dataset.
 
@@ -403,6 +404,10 @@ def run_scan(
     no_worker_seconds : float
         A Dask backend without any worker for this long (s) is started again when
         groundrun started it (at most ``max_retries`` times); otherwise the scan stops.
+    stall_seconds : float
+        A chunk's Dask task held this long (s) by the scheduler in a state that does not
+        move on, while its outcome has not reached the scan, is computed again
+        (:class:`pipeline.scan.cluster.DaskExecutor`).
 
     Returns
     -------
@@ -455,7 +460,13 @@ def run_scan(
     n_workers = 0
     compute_began = time.perf_counter()
     if missing:
-        runner = Backend(backend, workers=workers, scheduler=scheduler, client=client)
+        runner = Backend(
+            backend,
+            workers=workers,
+            scheduler=scheduler,
+            client=client,
+            stall_seconds=stall_seconds,
+        )
         n_workers = runner.n_workers
         compute_began = time.perf_counter()
         bar = _progress_bar(

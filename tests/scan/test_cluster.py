@@ -143,6 +143,29 @@ def test_on_an_own_local_cluster_a_killed_chunk_changes_nothing_and_a_poison_chu
         )  # fmt: skip
 
 
+def test_a_chunk_that_the_scheduler_forgot_is_computed_again(tmp_path, client):
+    reference = load_scan(
+        run_scan(
+            grid(), resolve_evaluator(f"{TOY}:continuation"), out=tmp_path / "ref.nc",
+            backend="serial", progress=False, chunk_points=7,
+        ).out
+    )  # fmt: skip
+    forgotten = resolve_evaluator(
+        f"{TOY}:forgotten_once",
+        options={
+            "first_point": grid().points(63, 64)[0].tolist(),
+            "marker": str(tmp_path / "forgotten"),
+            "client_id": client.id,
+        },
+    )
+    report = run_scan(
+        grid(), forgotten, out=tmp_path / "a.nc", client=client, progress=False,
+        chunk_points=7, max_retries=1, stall_seconds=2,
+    )  # fmt: skip
+    assert (tmp_path / "forgotten").exists() and report.n_retries == 1
+    assert data_only(load_scan(report.out)).identical(data_only(reference))
+
+
 def test_a_scan_on_a_cluster_left_without_workers_stops_keeping_its_chunks(tmp_path):
     from pipeline.scan.engine import ScanFailed
 

@@ -162,3 +162,29 @@ def die_while_sending(
 
             connection.Connection._send = send_half_then_die  # the next send is the result
     return continuation(points, policy=policy, options={})
+
+
+def _forget(dask_scheduler, key, client_id):
+    dask_scheduler.client_releases_keys([key], client_id)
+
+
+def forgotten_once(
+    points: np.ndarray, *, policy: str, options: dict[str, Any]
+) -> dict[str, np.ndarray]:
+    """``continuation``; the first run of the chunk starting at ``first_point`` has the scheduler forget its task.
+
+    As if the client ``options["client_id"]`` had released it: that client's future of the
+    chunk never ends (``options["marker"]``, created exclusively, makes it happen once).
+    """
+    if np.array_equal(points[0], options["first_point"]):
+        try:
+            os.close(os.open(options["marker"], os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            pass
+        else:
+            from distributed import get_client, get_worker
+
+            get_client().run_on_scheduler(
+                _forget, key=get_worker().get_current_task(), client_id=options["client_id"]
+            )
+    return continuation(points, policy=policy, options={})

@@ -134,6 +134,35 @@ def test_a_local_cluster_whose_workers_are_killed_again_and_again_finishes_every
 
 
 @pytest.mark.cluster
+def test_a_call_whose_result_is_lost_while_fetched_and_whose_rerun_is_killed_is_run_again(tmp_path):  # fmt: skip
+    # Dask's ClientExecutor left this call's future pending for ever: the fetch raised
+    # KilledWorker inside the coroutine that should have completed it.
+    pytest.importorskip("distributed")
+    calls = [((i,), {"marker_dir": str(tmp_path)}) for i in range(2)]
+    with open_backend("dask", workers=1) as runner:
+        outcomes = _in_thread(
+            lambda: batch.run_tasks(runner, dying_calls.lost_while_fetched, calls, max_retries=2),
+            120,
+        )
+    assert outcomes == [("ok", 0), ("ok", 1)]
+    assert [(tmp_path / f"fetched-{i}-runs").read_text() for i in range(2)] == ["..."] * 2
+
+
+@pytest.mark.cluster
+def test_a_call_that_the_scheduler_forgot_is_run_again(tmp_path):
+    pytest.importorskip("distributed")
+    with open_backend("dask", workers=1, stall_seconds=2) as runner:
+        options = {"marker_dir": str(tmp_path), "client_id": runner.client.id}
+        calls = [((i,), options) for i in range(3)]
+        outcomes = _in_thread(
+            lambda: batch.run_tasks(runner, dying_calls.forgotten_once, calls, max_retries=1),
+            120,
+        )
+        assert runner.executor.n_lost == 3
+    assert outcomes == [("ok", i * i) for i in range(3)]
+
+
+@pytest.mark.cluster
 def test_a_local_cluster_left_without_workers_is_started_again(tmp_path):
     pytest.importorskip("distributed")
     calls = [((i,), {"sleep_s": 0.3}) for i in range(8)]
