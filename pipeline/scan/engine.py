@@ -3,11 +3,11 @@
 One code path serves every backend. A backend is a
 :class:`concurrent.futures.Executor`: a local process pool
 (:class:`~concurrent.futures.ProcessPoolExecutor`, the default, all cores), a
-Dask distributed cluster (``client.get_executor()``: an existing scheduler at
-``tcp://HOST:8786``, or a :class:`distributed.LocalCluster` of N worker
+Dask distributed cluster (:class:`pipeline.scan.cluster.DaskExecutor`: an existing
+scheduler at ``tcp://HOST:8786``, or a :class:`distributed.LocalCluster` of N worker
 processes), or the calling process itself (``"serial"``, for debugging and
 measurements). The engine keeps a bounded number of chunks in flight,
-collects them as they complete, writes each to the scan directory at once,
+collects them as they complete (:meth:`Backend.wait`), writes each to the scan directory at once,
 and resubmits a chunk whose task failed -- a lost worker, a broken pool --
 up to ``scan.max_retries`` times. A broken local pool fails every chunk in it,
 also those whose worker lived; so a break counts against its chunks only when
@@ -24,7 +24,9 @@ hands each worker only the task it runs (so that a death is charged to that
 task alone) and reports every death at once, for the rule above. Any Dask
 backend with no worker for :data:`NO_WORKER_SECONDS` is started again when
 groundrun started it (up to ``scan.max_retries`` times) and otherwise ends the
-scan (:class:`ScanFailed`, finished chunks kept). Since a chunk's result depends only on its
+scan (:class:`ScanFailed`, finished chunks kept). A chunk whose Dask task the scheduler
+lost or forgot (:class:`~pipeline.scan.cluster.TaskLost`) is run again like one whose
+worker died. Since a chunk's result depends only on its
 points (see :mod:`pipeline.scan.evaluator`), and the dataset is always
 assembled from the chunk files, the dataset is the same whichever backend
 computed which chunk, in whatever order, in one run or several.

@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from pipeline.errors import DataError, GroundrunError
 from pipeline.fileio import write_csv_atomic
+from pipeline.scan.cluster import TaskLost
 from pipeline.scan.engine import NO_WORKER_SECONDS, Backend, lost_its_worker, open_backend
 from pipeline.trial import find_trials, read_trial_json
 from pipeline.workflow.figures import check_figure_png
@@ -282,7 +283,8 @@ def run_tasks(
     pool, failing every call in it) when the call ran alone in a pool that finished
     nothing -- after a break in a pool that finished nothing the calls are run one
     at a time until one finishes; on Dask (``KilledWorker``: the worker running it
-    died) when nothing finished since the call was submitted. A call charged more
+    died, or :class:`~pipeline.scan.cluster.TaskLost`: the scheduler lost or forgot
+    its task) when nothing finished since the call was submitted. A call charged more
     than ``max_retries`` times is a failed outcome, as is every call left when a Dask
     backend has had no worker for ``no_worker_seconds`` and cannot be started again
     (a LocalCluster groundrun started is, up to ``max_retries`` times). Calls are
@@ -399,13 +401,16 @@ def run_tasks(
 
 
 def _died(exc: BaseException, times: int) -> str:
-    # a dead worker (broken pool, KilledWorker) or a lost backend, as one line
+    # a dead worker (broken pool, KilledWorker), a task dask lost, or a lost backend, as one line
     count = "" if times <= 1 else f" {times} times"
-    # dask's KilledWorker text names a task key and worker logs, not the trial: the type says it
+    # dask's texts name a task key and worker logs, not the trial: the type says it
     detail = type(exc).__name__ if lost_its_worker(exc) else f"{type(exc).__name__}: {exc}"
-    return (
-        f"the worker process processing it died{count} ({detail}); run the batch again"
-    ).replace("\n", " ")
+    what = (
+        "dask lost its task"
+        if isinstance(exc, TaskLost)
+        else "the worker process processing it died"
+    )
+    return f"{what}{count} ({detail}); run the batch again".replace("\n", " ")
 
 
 def _trial_id_of(trial_dir: Path) -> str:
