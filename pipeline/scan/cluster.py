@@ -103,7 +103,12 @@ class DaskExecutor(cf.Executor):
         """Give every future whose task ended its outcome, and end the stalled ones (:class:`TaskLost`)."""
         for future, task in list(self._tasks.items()):
             status = task.status
-            if status == "finished":
+            if future.cancelled():  # by the caller: so is its task
+                self._tasks.pop(future)
+                self._still_since.pop(task.key, None)
+                with contextlib.suppress(Exception):
+                    task.cancel()
+            elif status == "finished":
                 try:
                     value = task.result(timeout=_FETCH_SECONDS)
                 except TimeoutError:
