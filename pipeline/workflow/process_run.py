@@ -22,9 +22,10 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError
+from pipeline.fileio import LOCK_NAME, hold_output_lock
 from pipeline.trial import find_trials
 from pipeline.workflow.batch import process_roots
-from pipeline.workflow.outputs import ProcessResult, check_output_folder
+from pipeline.workflow.outputs import ProcessResult, check_output_folder, unrecorded_outputs
 from pipeline.workflow.rerun import (
     RunJournal,
     compare_and_clean,
@@ -75,7 +76,10 @@ def process_folders(
     ------
     UsageError
         For an output folder that cannot take the results (see
-        :func:`pipeline.workflow.outputs.check_output_folder`).
+        :func:`pipeline.workflow.outputs.check_output_folder`), that another command is
+        writing into (:func:`pipeline.fileio.hold_output_lock`), or that an earlier groundrun
+        left without a manifest (:func:`pipeline.workflow.outputs.unrecorded_outputs`,
+        unless ``overwrite``).
     DataError
         For a previous manifest in ``out_dir`` that cannot be read (unless ``overwrite``).
     """
@@ -84,12 +88,38 @@ def process_folders(
     trial_dirs = _trial_folders(roots)
     check_output_folder(out_dir, trial_dirs, roots=roots, overwrite=overwrite)
     out = Path(out_dir)
+    # one run at a time writes into a folder: a second is refused here, before any work
+    with hold_output_lock(out / LOCK_NAME, command="groundrun process", target=out_dir):
+        return _process_locked(
+            roots, trial_dirs, out, settings=settings, started=started, progress=progress,
+            backend=backend, workers=workers, scheduler=scheduler, overwrite=overwrite,
+            lab=lab, fits=fits,
+        )  # fmt: skip
+
+
+def _process_locked(
+    roots: list[str | os.PathLike],
+    trial_dirs: list[Path],
+    out: Path,
+    *,
+    settings: Mapping[str, Mapping[str, Any]],
+    started: str,
+    progress: bool,
+    backend: str,
+    workers: int | None,
+    scheduler: str | None,
+    overwrite: bool,
+    lab: str | os.PathLike | None,
+    fits: bool,
+) -> ProcessRun:
     previous = read_previous_run(out, overwrite=overwrite)
+    if previous is None:  # a folder of an earlier groundrun without its record?
+        previous = unrecorded_outputs(out, overwrite=overwrite)
     journal = RunJournal.start(out, previous, started_utc=started, command="process")
     processed = process_roots(
         roots,
         settings=settings,
-        out_dir=out_dir,
+        out_dir=out,
         progress=progress,
         backend=backend,
         workers=workers,
