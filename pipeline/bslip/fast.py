@@ -59,7 +59,14 @@ Compile time
     except the array wrappers of the per-step loop (:func:`rhs`, :func:`_event_values`,
     :func:`_error_norm`), which stay straight-line functions of their own;
     :func:`_rk_step` calls :func:`_accel_scalar` rather than inlining it thirteen times
-    (LLVM inlines it: the same code, half the compile).
+    (LLVM inlines it: the same code, half the compile). Numba's typing and lowering cost
+    about a millisecond per statement, so the compiled code is short: :func:`_rk_step`
+    loops over the stages and the tableau's non-zero coefficients (the written-out stages
+    were a thousand statements; the arithmetic, and so every result, is the same), and
+    :func:`step` has one exit and one event-log write. Every kernel that calls another
+    also optimises and generates again the machine code of everything it calls (numba
+    links the callee's code into the caller's), so the per-step kernels' size counts
+    once for each kernel above them.
 
 Step recording (for :func:`pipeline.bslip.simulate.simulate`)
     If ``rec_t0`` has length > 0, every accepted integrator step up to the last event is
@@ -85,6 +92,26 @@ _B = _tab.B
 _E3 = _tab.E3
 _E5 = _tab.E5
 _D = _tab.D
+
+
+def _nonzero_rows(a):
+    """The non-zero entries of the rows of ``a``, row by row in column order.
+
+    Returns (start, columns, values): row ``i``'s entries are ``columns[start[i]:start[i + 1]]``
+    and ``values[...]`` (numba reads these module arrays as compile-time constants)."""
+    start = [0]
+    columns = []
+    values = []
+    for row in a:
+        for m, value in enumerate(row):
+            if value != 0.0:
+                columns.append(m)
+                values.append(value)
+        start.append(len(columns))
+    return np.array(start, dtype=np.int64), np.array(columns, dtype=np.int64), np.array(values)
+
+
+_NZ_START, _NZ_M, _NZ_C = _nonzero_rows(_A)
 
 # integer status codes (same order as constants.STATUS_NAMES)
 OK = 0
@@ -296,8 +323,10 @@ def _initial_step(s, f, cfg, rtol, atol, work):
 def _rk_step(s, f, h, cfg, K, y_new, stage):
     """One DOP853 step from (s, f) of size h into y_new; K[0..12] hold the stages (K[12] = f_new).
 
-    Written out stage by stage (generated from the tableau, zero coefficients dropped) so
-    that everything stays in registers; ``stage`` is unused scratch kept for the interface."""
+    A loop over the stages and the tableau's non-zero coefficients (:data:`_NZ_M`,
+    :data:`_NZ_C`), each stage's sum in the order of the tableau's columns, so that the
+    arithmetic is that of the written-out stages; ``stage`` is unused scratch kept for
+    the interface."""
     ca = cfg[0]
     xa = cfg[1]
     ha = cfg[2]
@@ -309,372 +338,41 @@ def _rk_step(s, f, h, cfg, K, y_new, stage):
     y = s[1]
     u = s[2]
     v = s[3]
-    k0x = f[0]
-    k0y = f[1]
-    k0u = f[2]
-    k0v = f[3]
-    px = x + h * (0.05260015195876773 * k0x)
-    py = y + h * (0.05260015195876773 * k0y)
-    pu = u + h * (0.05260015195876773 * k0u)
-    pv = v + h * (0.05260015195876773 * k0v)
-    k1x = pu
-    k1y = pv
-    k1u, k1v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (0.0197250569845379 * k0x + 0.0591751709536137 * k1x)
-    py = y + h * (0.0197250569845379 * k0y + 0.0591751709536137 * k1y)
-    pu = u + h * (0.0197250569845379 * k0u + 0.0591751709536137 * k1u)
-    pv = v + h * (0.0197250569845379 * k0v + 0.0591751709536137 * k1v)
-    k2x = pu
-    k2y = pv
-    k2u, k2v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (0.02958758547680685 * k0x + 0.08876275643042054 * k2x)
-    py = y + h * (0.02958758547680685 * k0y + 0.08876275643042054 * k2y)
-    pu = u + h * (0.02958758547680685 * k0u + 0.08876275643042054 * k2u)
-    pv = v + h * (0.02958758547680685 * k0v + 0.08876275643042054 * k2v)
-    k3x = pu
-    k3y = pv
-    k3u, k3v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (0.2413651341592667 * k0x + -0.8845494793282861 * k2x + 0.924834003261792 * k3x)
-    py = y + h * (0.2413651341592667 * k0y + -0.8845494793282861 * k2y + 0.924834003261792 * k3y)
-    pu = u + h * (0.2413651341592667 * k0u + -0.8845494793282861 * k2u + 0.924834003261792 * k3u)
-    pv = v + h * (0.2413651341592667 * k0v + -0.8845494793282861 * k2v + 0.924834003261792 * k3v)
-    k4x = pu
-    k4y = pv
-    k4u, k4v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        0.037037037037037035 * k0x + 0.17082860872947386 * k3x + 0.12546768756682242 * k4x
-    )
-    py = y + h * (
-        0.037037037037037035 * k0y + 0.17082860872947386 * k3y + 0.12546768756682242 * k4y
-    )
-    pu = u + h * (
-        0.037037037037037035 * k0u + 0.17082860872947386 * k3u + 0.12546768756682242 * k4u
-    )
-    pv = v + h * (
-        0.037037037037037035 * k0v + 0.17082860872947386 * k3v + 0.12546768756682242 * k4v
-    )
-    k5x = pu
-    k5y = pv
-    k5u, k5v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        0.037109375 * k0x
-        + 0.17025221101954405 * k3x
-        + 0.06021653898045596 * k4x
-        + -0.017578125 * k5x
-    )
-    py = y + h * (
-        0.037109375 * k0y
-        + 0.17025221101954405 * k3y
-        + 0.06021653898045596 * k4y
-        + -0.017578125 * k5y
-    )
-    pu = u + h * (
-        0.037109375 * k0u
-        + 0.17025221101954405 * k3u
-        + 0.06021653898045596 * k4u
-        + -0.017578125 * k5u
-    )
-    pv = v + h * (
-        0.037109375 * k0v
-        + 0.17025221101954405 * k3v
-        + 0.06021653898045596 * k4v
-        + -0.017578125 * k5v
-    )
-    k6x = pu
-    k6y = pv
-    k6u, k6v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        0.03709200011850479 * k0x
-        + 0.17038392571223998 * k3x
-        + 0.10726203044637328 * k4x
-        + -0.015319437748624402 * k5x
-        + 0.008273789163814023 * k6x
-    )
-    py = y + h * (
-        0.03709200011850479 * k0y
-        + 0.17038392571223998 * k3y
-        + 0.10726203044637328 * k4y
-        + -0.015319437748624402 * k5y
-        + 0.008273789163814023 * k6y
-    )
-    pu = u + h * (
-        0.03709200011850479 * k0u
-        + 0.17038392571223998 * k3u
-        + 0.10726203044637328 * k4u
-        + -0.015319437748624402 * k5u
-        + 0.008273789163814023 * k6u
-    )
-    pv = v + h * (
-        0.03709200011850479 * k0v
-        + 0.17038392571223998 * k3v
-        + 0.10726203044637328 * k4v
-        + -0.015319437748624402 * k5v
-        + 0.008273789163814023 * k6v
-    )
-    k7x = pu
-    k7y = pv
-    k7u, k7v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        0.6241109587160757 * k0x
-        + -3.3608926294469414 * k3x
-        + -0.868219346841726 * k4x
-        + 27.59209969944671 * k5x
-        + 20.154067550477894 * k6x
-        + -43.48988418106996 * k7x
-    )
-    py = y + h * (
-        0.6241109587160757 * k0y
-        + -3.3608926294469414 * k3y
-        + -0.868219346841726 * k4y
-        + 27.59209969944671 * k5y
-        + 20.154067550477894 * k6y
-        + -43.48988418106996 * k7y
-    )
-    pu = u + h * (
-        0.6241109587160757 * k0u
-        + -3.3608926294469414 * k3u
-        + -0.868219346841726 * k4u
-        + 27.59209969944671 * k5u
-        + 20.154067550477894 * k6u
-        + -43.48988418106996 * k7u
-    )
-    pv = v + h * (
-        0.6241109587160757 * k0v
-        + -3.3608926294469414 * k3v
-        + -0.868219346841726 * k4v
-        + 27.59209969944671 * k5v
-        + 20.154067550477894 * k6v
-        + -43.48988418106996 * k7v
-    )
-    k8x = pu
-    k8y = pv
-    k8u, k8v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        0.47766253643826434 * k0x
-        + -2.4881146199716677 * k3x
-        + -0.590290826836843 * k4x
-        + 21.230051448181193 * k5x
-        + 15.279233632882423 * k6x
-        + -33.28821096898486 * k7x
-        + -0.020331201708508627 * k8x
-    )
-    py = y + h * (
-        0.47766253643826434 * k0y
-        + -2.4881146199716677 * k3y
-        + -0.590290826836843 * k4y
-        + 21.230051448181193 * k5y
-        + 15.279233632882423 * k6y
-        + -33.28821096898486 * k7y
-        + -0.020331201708508627 * k8y
-    )
-    pu = u + h * (
-        0.47766253643826434 * k0u
-        + -2.4881146199716677 * k3u
-        + -0.590290826836843 * k4u
-        + 21.230051448181193 * k5u
-        + 15.279233632882423 * k6u
-        + -33.28821096898486 * k7u
-        + -0.020331201708508627 * k8u
-    )
-    pv = v + h * (
-        0.47766253643826434 * k0v
-        + -2.4881146199716677 * k3v
-        + -0.590290826836843 * k4v
-        + 21.230051448181193 * k5v
-        + 15.279233632882423 * k6v
-        + -33.28821096898486 * k7v
-        + -0.020331201708508627 * k8v
-    )
-    k9x = pu
-    k9y = pv
-    k9u, k9v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        -0.9371424300859873 * k0x
-        + 5.186372428844064 * k3x
-        + 1.0914373489967295 * k4x
-        + -8.149787010746927 * k5x
-        + -18.52006565999696 * k6x
-        + 22.739487099350505 * k7x
-        + 2.4936055526796523 * k8x
-        + -3.0467644718982196 * k9x
-    )
-    py = y + h * (
-        -0.9371424300859873 * k0y
-        + 5.186372428844064 * k3y
-        + 1.0914373489967295 * k4y
-        + -8.149787010746927 * k5y
-        + -18.52006565999696 * k6y
-        + 22.739487099350505 * k7y
-        + 2.4936055526796523 * k8y
-        + -3.0467644718982196 * k9y
-    )
-    pu = u + h * (
-        -0.9371424300859873 * k0u
-        + 5.186372428844064 * k3u
-        + 1.0914373489967295 * k4u
-        + -8.149787010746927 * k5u
-        + -18.52006565999696 * k6u
-        + 22.739487099350505 * k7u
-        + 2.4936055526796523 * k8u
-        + -3.0467644718982196 * k9u
-    )
-    pv = v + h * (
-        -0.9371424300859873 * k0v
-        + 5.186372428844064 * k3v
-        + 1.0914373489967295 * k4v
-        + -8.149787010746927 * k5v
-        + -18.52006565999696 * k6v
-        + 22.739487099350505 * k7v
-        + 2.4936055526796523 * k8v
-        + -3.0467644718982196 * k9v
-    )
-    k10x = pu
-    k10y = pv
-    k10u, k10v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    px = x + h * (
-        2.273310147516538 * k0x
-        + -10.53449546673725 * k3x
-        + -2.0008720582248625 * k4x
-        + -17.9589318631188 * k5x
-        + 27.94888452941996 * k6x
-        + -2.8589982771350235 * k7x
-        + -8.87285693353063 * k8x
-        + 12.360567175794303 * k9x
-        + 0.6433927460157636 * k10x
-    )
-    py = y + h * (
-        2.273310147516538 * k0y
-        + -10.53449546673725 * k3y
-        + -2.0008720582248625 * k4y
-        + -17.9589318631188 * k5y
-        + 27.94888452941996 * k6y
-        + -2.8589982771350235 * k7y
-        + -8.87285693353063 * k8y
-        + 12.360567175794303 * k9y
-        + 0.6433927460157636 * k10y
-    )
-    pu = u + h * (
-        2.273310147516538 * k0u
-        + -10.53449546673725 * k3u
-        + -2.0008720582248625 * k4u
-        + -17.9589318631188 * k5u
-        + 27.94888452941996 * k6u
-        + -2.8589982771350235 * k7u
-        + -8.87285693353063 * k8u
-        + 12.360567175794303 * k9u
-        + 0.6433927460157636 * k10u
-    )
-    pv = v + h * (
-        2.273310147516538 * k0v
-        + -10.53449546673725 * k3v
-        + -2.0008720582248625 * k4v
-        + -17.9589318631188 * k5v
-        + 27.94888452941996 * k6v
-        + -2.8589982771350235 * k7v
-        + -8.87285693353063 * k8v
-        + 12.360567175794303 * k9v
-        + 0.6433927460157636 * k10v
-    )
-    k11x = pu
-    k11y = pv
-    k11u, k11v = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
-    nx = x + h * (
-        0.054293734116568765 * k0x
-        + 4.450312892752409 * k5x
-        + 1.8915178993145003 * k6x
-        + -5.801203960010585 * k7x
-        + 0.3111643669578199 * k8x
-        + -0.1521609496625161 * k9x
-        + 0.20136540080403034 * k10x
-        + 0.04471061572777259 * k11x
-    )
-    ny = y + h * (
-        0.054293734116568765 * k0y
-        + 4.450312892752409 * k5y
-        + 1.8915178993145003 * k6y
-        + -5.801203960010585 * k7y
-        + 0.3111643669578199 * k8y
-        + -0.1521609496625161 * k9y
-        + 0.20136540080403034 * k10y
-        + 0.04471061572777259 * k11y
-    )
-    nu = u + h * (
-        0.054293734116568765 * k0u
-        + 4.450312892752409 * k5u
-        + 1.8915178993145003 * k6u
-        + -5.801203960010585 * k7u
-        + 0.3111643669578199 * k8u
-        + -0.1521609496625161 * k9u
-        + 0.20136540080403034 * k10u
-        + 0.04471061572777259 * k11u
-    )
-    nv = v + h * (
-        0.054293734116568765 * k0v
-        + 4.450312892752409 * k5v
-        + 1.8915178993145003 * k6v
-        + -5.801203960010585 * k7v
-        + 0.3111643669578199 * k8v
-        + -0.1521609496625161 * k9v
-        + 0.20136540080403034 * k10v
-        + 0.04471061572777259 * k11v
-    )
-    k12u, k12v = _accel_scalar(nx, ny, ca, xa, ha, cb, xb, hb, l0)
-    y_new[0] = nx
-    y_new[1] = ny
-    y_new[2] = nu
-    y_new[3] = nv
-    K[0, 0] = k0x
-    K[0, 1] = k0y
-    K[0, 2] = k0u
-    K[0, 3] = k0v
-    K[1, 0] = k1x
-    K[1, 1] = k1y
-    K[1, 2] = k1u
-    K[1, 3] = k1v
-    K[2, 0] = k2x
-    K[2, 1] = k2y
-    K[2, 2] = k2u
-    K[2, 3] = k2v
-    K[3, 0] = k3x
-    K[3, 1] = k3y
-    K[3, 2] = k3u
-    K[3, 3] = k3v
-    K[4, 0] = k4x
-    K[4, 1] = k4y
-    K[4, 2] = k4u
-    K[4, 3] = k4v
-    K[5, 0] = k5x
-    K[5, 1] = k5y
-    K[5, 2] = k5u
-    K[5, 3] = k5v
-    K[6, 0] = k6x
-    K[6, 1] = k6y
-    K[6, 2] = k6u
-    K[6, 3] = k6v
-    K[7, 0] = k7x
-    K[7, 1] = k7y
-    K[7, 2] = k7u
-    K[7, 3] = k7v
-    K[8, 0] = k8x
-    K[8, 1] = k8y
-    K[8, 2] = k8u
-    K[8, 3] = k8v
-    K[9, 0] = k9x
-    K[9, 1] = k9y
-    K[9, 2] = k9u
-    K[9, 3] = k9v
-    K[10, 0] = k10x
-    K[10, 1] = k10y
-    K[10, 2] = k10u
-    K[10, 3] = k10v
-    K[11, 0] = k11x
-    K[11, 1] = k11y
-    K[11, 2] = k11u
-    K[11, 3] = k11v
-    K[12, 0] = nu
-    K[12, 1] = nv
-    K[12, 2] = k12u
-    K[12, 3] = k12v
+    for j in range(4):
+        K[0, j] = f[j]
+    px = x
+    py = y
+    pu = u
+    pv = v
+    for st in range(1, 13):
+        # every stage's first non-zero coefficient is that of stage 0
+        first = _NZ_START[st]
+        c = _NZ_C[first]
+        a0 = c * K[0, 0]
+        a1 = c * K[0, 1]
+        a2 = c * K[0, 2]
+        a3 = c * K[0, 3]
+        for q in range(first + 1, _NZ_START[st + 1]):
+            m = _NZ_M[q]
+            c = _NZ_C[q]
+            a0 += c * K[m, 0]
+            a1 += c * K[m, 1]
+            a2 += c * K[m, 2]
+            a3 += c * K[m, 3]
+        px = x + h * a0
+        py = y + h * a1
+        pu = u + h * a2
+        pv = v + h * a3
+        ax, ay = _accel_scalar(px, py, ca, xa, ha, cb, xb, hb, l0)
+        K[st, 0] = pu
+        K[st, 1] = pv
+        K[st, 2] = ax
+        K[st, 3] = ay
+    # stage 12 is the new state (the tableau's row 12 is B)
+    y_new[0] = px
+    y_new[1] = py
+    y_new[2] = pu
+    y_new[3] = pv
 
 
 @njit(cache=True)
@@ -1149,6 +847,7 @@ def step(
     t_to = 0.0
     touched = False
     steps_left = max_steps
+    status = INTEGRATION_FAILURE
     while True:
         slot, t_new, h, used, n_rec = integrate_phase(
             t,
@@ -1187,95 +886,111 @@ def step(
         t = t_new
         for j in range(4):
             out_state[j] = s[j]
+        # one exit and one log_event (inlined): every return or inlined call is code to compile
         if slot == PHASE_FAILED:
-            return INTEGRATION_FAILURE, n_ev, t, n_rec
+            status = INTEGRATION_FAILURE
+            break
         if slot == PHASE_TIME_EXHAUSTED:
             if phase == PHASE_FLIGHT or (phase == PHASE_SINGLE and not touched):
-                return NO_TOUCHDOWN, n_ev, t, n_rec
-            return NO_LTP, n_ev, t, n_rec
+                status = NO_TOUCHDOWN
+            else:
+                status = NO_LTP
+            break
         if slot == SLOT_GROUND or slot == SLOT_REVERSE:
-            return FALL, n_ev, t, n_rec
+            status = FALL
+            break
         if n_ev >= max_events:
-            return NO_LTP, n_ev, t, n_rec
+            status = NO_LTP
+            break
+        # the event that ended the phase, and its two auxiliary values
+        kind = 0
+        a0 = 0.0
+        a1 = 0.0
         if phase == PHASE_SINGLE:
             if slot == SLOT_LTP:
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LTP, t, s, cfg[1], cfg[2]
-                )
-                if mode == MODE_RESIDUAL:
-                    return NO_MIDPOINT, n_ev, t, n_rec
-                return OK, n_ev, t, n_rec
-            if slot == SLOT_TD:
+                kind = EV_LTP
+                a0 = cfg[1]
+                a1 = cfg[2]
+            elif slot == SLOT_TD:
                 if policy == 0:
                     theta = leg_angle(s[0], s[1], cfg[1], cfg[2]) - angle
                 else:
                     theta = angle
-                xf = s[0] + l0 * math.cos(theta)
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TOUCHDOWN, t, s, xf, h_next
-                )
-                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
-                    return TENSION_AT_TOUCHDOWN, n_ev, t, n_rec
-                cfg[3] = 1.0
-                cfg[4] = xf
-                cfg[5] = h_next
-                phase = PHASE_DOUBLE
-                touched = True
-                continue
-            if slot == SLOT_REST_A:
+                kind = EV_TOUCHDOWN
+                a0 = s[0] + l0 * math.cos(theta)
+                a1 = h_next
+            elif slot == SLOT_REST_A:
                 alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
                 omega = leg_angle_rate(s, cfg[1], cfg[2])
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_LIFTOFF, t, s, alpha_to, omega
-                )
-                if not allow_flight:
-                    return FLIGHT_NOT_ALLOWED, n_ev, t, n_rec
-                t_to = t
-                cfg[0] = 0.0
-                cfg[3] = 0.0
-                phase = PHASE_FLIGHT
-                continue
+                kind = EV_LIFTOFF
+                a0 = alpha_to
+                a1 = omega
         elif phase == PHASE_DOUBLE:
             if slot == SLOT_MID:
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_MIDPOINT, t, s,
-                    0.5 * (cfg[1] + cfg[4]), 0.0,
-                )  # fmt: skip
-                return OK, n_ev, t, n_rec
-            if slot == SLOT_REST_A:
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_TAKEOFF, t, s, cfg[4], cfg[5]
-                )
-                if mode == MODE_RESIDUAL:
-                    return NO_MIDPOINT, n_ev, t, n_rec
+                kind = EV_MIDPOINT
+                a0 = 0.5 * (cfg[1] + cfg[4])
+            elif slot == SLOT_REST_A:
+                kind = EV_TAKEOFF
+                a0 = cfg[4]
+                a1 = cfg[5]
+            elif slot == SLOT_REST_B:
+                status = LEADING_LEG_UNLOADED
+                break
+        elif slot == SLOT_TD:
+            if policy == 0:
+                theta = alpha_to + omega * (t - t_to) - angle
+            else:
+                theta = angle
+            kind = EV_FLIGHT_TOUCHDOWN
+            a0 = s[0] + l0 * math.cos(theta)
+            a1 = h_next
+        if kind == 0:
+            status = INTEGRATION_FAILURE
+            break
+        n_ev = log_event(ev_kind, ev_t, ev_state, ev_aux, n_ev, kind, t, s, a0, a1)
+        # what follows the event
+        if kind == EV_LTP:
+            status = NO_MIDPOINT if mode == MODE_RESIDUAL else OK
+            break
+        if kind == EV_MIDPOINT:
+            status = OK
+            break
+        if kind == EV_TOUCHDOWN or kind == EV_FLIGHT_TOUCHDOWN:
+            # the new foot at (a0, h_next)
+            if (s[0] - a0) * s[2] + (s[1] - h_next) * s[3] > 0.0:
+                status = TENSION_AT_TOUCHDOWN
+                break
+            touched = True
+            if kind == EV_TOUCHDOWN:
+                cfg[3] = 1.0
+                cfg[4] = a0
+                cfg[5] = h_next
+                phase = PHASE_DOUBLE
+            else:
                 cfg[0] = 1.0
-                cfg[1] = cfg[4]
-                cfg[2] = cfg[5]
-                cfg[3] = 0.0
-                phase = PHASE_SINGLE
-                continue
-            if slot == SLOT_REST_B:
-                return LEADING_LEG_UNLOADED, n_ev, t, n_rec
-        else:
-            if slot == SLOT_TD:
-                if policy == 0:
-                    theta = alpha_to + omega * (t - t_to) - angle
-                else:
-                    theta = angle
-                xf = s[0] + l0 * math.cos(theta)
-                n_ev = log_event(
-                    ev_kind, ev_t, ev_state, ev_aux, n_ev, EV_FLIGHT_TOUCHDOWN, t, s, xf, h_next
-                )
-                if (s[0] - xf) * s[2] + (s[1] - h_next) * s[3] > 0.0:
-                    return TENSION_AT_TOUCHDOWN, n_ev, t, n_rec
-                cfg[0] = 1.0
-                cfg[1] = xf
+                cfg[1] = a0
                 cfg[2] = h_next
                 cfg[3] = 0.0
                 phase = PHASE_SINGLE
-                touched = True
-                continue
-        return INTEGRATION_FAILURE, n_ev, t, n_rec
+        elif kind == EV_LIFTOFF:
+            if not allow_flight:
+                status = FLIGHT_NOT_ALLOWED
+                break
+            t_to = t
+            cfg[0] = 0.0
+            cfg[3] = 0.0
+            phase = PHASE_FLIGHT
+        else:
+            # take-off: the leading leg becomes the stance leg
+            if mode == MODE_RESIDUAL:
+                status = NO_MIDPOINT
+                break
+            cfg[0] = 1.0
+            cfg[1] = cfg[4]
+            cfg[2] = cfg[5]
+            cfg[3] = 0.0
+            phase = PHASE_SINGLE
+    return status, n_ev, t, n_rec
 
 
 @njit(cache=True, inline="always")

@@ -7,11 +7,13 @@
   (Fig. 2B, 2D), unwrapped (:func:`unwrapped_degrees`). Each panel is drawn by one
   function (``draw_forces``, ``draw_com``, ``draw_force_length``, ``draw_angles``) on a
   :class:`Panel` whose legend, of every labelled line, sits in a strip below it, so
-  that no legend covers data and a further layer is one more labelled call. The layout
-  is computed from fixed margins (:func:`arrange_check_figure`), not by a layout engine,
-  and a batch worker draws each of its trials on one emptied figure
-  (:func:`check_figure_png`): both make a figure about three times cheaper, with the
-  same bytes as on a new figure;
+  that no legend covers data and a further layer is one more labelled call. A figure is
+  drawn by a batch worker beside its trial (:func:`check_figure_png`), cheaply: the layout
+  is computed from fixed margins (:func:`arrange_check_figure`), not by a layout engine;
+  each worker draws its trials on one emptied figure, with the same bytes as on a new one;
+  the legends are laid out once (:mod:`pipeline.workflow.fixed_legend`), and each distinct
+  text is rasterized once per process and the PNG encoded without a filter search
+  (:mod:`pipeline.workflow.figure_canvas`);
 - per batch (:func:`grf_summary_figure`): vertical and fore–aft GRF normalized to
   stance duration, mean ± s.d. over every stance (Fig. 2A);
 - with the stance fits, their layers (:mod:`pipeline.workflow.fit_figures`): the fitted GRF
@@ -23,7 +25,6 @@ only, so they show exactly what the numbers were computed from.
 
 from __future__ import annotations
 
-import io
 import os
 import textwrap
 import threading
@@ -97,6 +98,61 @@ def unwrapped_degrees(angles_deg) -> np.ndarray:
     return values
 
 
+def column_extremes(x, y, columns: int) -> np.ndarray:
+    """The samples of a series that draw it over ``columns`` pixel columns as all of them do.
+
+    Each column's first, lowest, highest and last finite sample are kept (min/max
+    decimation, "M4"), and every NaN (a gap stays a gap), in their order. The line's
+    vertical extent in each column, so every peak, and its joins to the columns beside it
+    are those of all the samples; what changes is the antialiased shading along the line's
+    edges where it is dense (about 1 % of a panel's pixels, none of its shape).
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        Increasing (time, s), finite.
+    y : array_like, shape (n,)
+        The values, possibly with NaNs.
+    columns : int
+        The pixel columns ``x[0]`` to ``x[-1]`` spans at most.
+
+    Returns
+    -------
+    ndarray of int, shape (m,)
+        Indices into the series, increasing; every index when there are at most four
+        samples a column.
+
+    Examples
+    --------
+    >>> t = np.arange(12.0)
+    >>> column_extremes(t, [0, 5, 1, 2, -3, 1, 1, 1, 9, 0, 0, 4], 2).tolist()
+    [0, 1, 4, 5, 6, 8, 9, 11]
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if len(x) <= 4 * columns or not x[-1] > x[0]:
+        return np.arange(len(x))
+    column = np.minimum(((x - x[0]) * (columns / (x[-1] - x[0]))).astype(np.int64), columns - 1)
+    finite = np.flatnonzero(np.isfinite(y))
+    if not len(finite):
+        return np.arange(len(x))
+    in_column = column[finite]
+    first = np.flatnonzero(np.r_[True, in_column[1:] != in_column[:-1]])  # x increasing
+    last = np.r_[first[1:], len(finite)] - 1
+    by_value = np.lexsort((y[finite], in_column))  # each column's samples, lowest first
+    kept = (finite[first], finite[last], finite[by_value[first]], finite[by_value[last]])
+    return np.unique(np.concatenate([*kept, np.flatnonzero(~np.isfinite(y))]))
+
+
+def plot_series(ax, t, values, *args, **kwargs):
+    """``ax.plot(t, values, ...)`` of a time series, with only its :func:`column_extremes`.
+
+    The columns are the axes' width in pixels, which the series spans at most.
+    """
+    values = np.asarray(values, dtype=float)
+    kept = column_extremes(t, values, max(1, int(ax.bbox.width)))
+    return ax.plot(np.asarray(t)[kept], values[kept], *args, **kwargs)
+
+
 @dataclass
 class Panel:
     """One panel of a check figure: the axes drawn on, its twins, and its legend below it.
@@ -110,10 +166,16 @@ class Panel:
     ax: Any
     twins: list = field(default_factory=list)
     ncol: int = 2
+    #: twins of an earlier trial, emptied and hidden, that :meth:`twinx` gives out again
+    spare_twins: list = field(default_factory=list)
 
     def twinx(self):
         """A second y axis sharing ``ax``'s x axis, whose labelled lines join the legend."""
-        twin = self.ax.twinx()
+        if self.spare_twins:
+            twin = self.spare_twins.pop()
+            twin.set_visible(True)
+        else:
+            twin = self.ax.twinx()
         self.twins.append(twin)
         return twin
 
@@ -133,25 +195,28 @@ class Panel:
     def legend(self, top_left: tuple[float, float], width: float, *, fontsize: float = 7):
         """Draw the legend of every labelled artist of the panel, hanging from ``top_left``.
 
-        ``top_left`` and ``width`` are in figure fractions; None is returned when the panel
-        has no labelled artist.
+        ``top_left`` and ``width`` are in figure fractions; the legend is a
+        :class:`~pipeline.workflow.fixed_legend.FixedLegend` of rows ``_LEGEND_ROW_IN``
+        high, centred in ``width``. None is returned when the panel has no labelled artist.
         """
+        from pipeline.workflow.fixed_legend import FixedLegend
+
         handles, labels = self.legend_entries()
         if not handles:
             return None
         figure = self.ax.get_figure()
-        return figure.legend(
-            handles,
-            labels,
-            loc="upper center",
-            bbox_to_anchor=(top_left[0], top_left[1] - 1.0, width, 1.0),
-            bbox_transform=figure.transFigure,
-            ncol=self.ncol,
-            fontsize=fontsize,
-            frameon=False,
-            borderaxespad=0.0,
-            borderpad=0.0,
-        )
+        legend = FixedLegend(
+            figure, handles, labels, top_left=top_left, width=width,
+            row_height_in=_LEGEND_ROW_IN, ncol=self.ncol, fontsize=fontsize,
+        )  # fmt: skip
+        return figure.add_artist(legend)
+
+
+def check_figure_legends(fig) -> list:
+    """The legends of a check figure (:class:`~pipeline.workflow.fixed_legend.FixedLegend`), panel by panel."""
+    from pipeline.workflow.fixed_legend import FixedLegend
+
+    return [artist for artist in fig.artists if isinstance(artist, FixedLegend)]
 
 
 #: The panels of a trial's check figure, in reading order (row by row).
@@ -170,13 +235,13 @@ _LEFT_IN, _COLUMN_GAP_IN, _RIGHT_IN = 0.8, 0.95, 0.9  # y tick labels and labels
 _TOP_IN = 0.74  # the figure's title and the first row's panel titles
 _BELOW_AXES_IN = 0.50  # x tick labels and the x label
 _ROW_GAP_IN = 0.46  # the second row's panel titles
-_LEGEND_ROW_IN, _LEGEND_PAD_IN = 0.135, 0.06  # one row of a 7 pt legend; space above it
+_LEGEND_ROW_IN, _LEGEND_PAD_IN = 0.15, 0.06  # one row of a 7 pt legend; space above it
 _WARNING_LINE_IN, _BOTTOM_IN = 0.14, 0.12  # one line of the 8 pt warnings; the bottom margin
 # Panel titles sit just above their axes: there are no tick labels above an axes to avoid, and
 # placing a title automatically measures every tick label of its axes and twins on each save.
 _TITLE_Y = 1.0
-# zlib level 3 instead of 6: half the encoding time, 3 % larger files
-_PNG_OPTIONS = {"compress_level": 3}
+# zlib level 3 instead of 6: half the encoding time, a few per cent larger files
+_PNG_COMPRESS_LEVEL = 3
 
 
 def check_figure_layout(*, figsize=CHECK_FIGURE_SIZE_IN) -> tuple[Any, dict[str, Panel]]:
@@ -184,12 +249,14 @@ def check_figure_layout(*, figsize=CHECK_FIGURE_SIZE_IN) -> tuple[Any, dict[str,
 
     The figure has no layout engine: its rectangles are computed from fixed margins.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    # an Agg figure outside pyplot: nothing registers it, so nothing has to close it
+    from pipeline.workflow.figure_canvas import CachedTextCanvas
+
+    # an Agg figure outside pyplot: nothing registers it, so nothing has to close it; its
+    # texts recur from trial to trial, and are rasterized once per process
     fig = Figure(figsize=figsize, dpi=CHECK_FIGURE_DPI)
-    FigureCanvasAgg(fig)
+    CachedTextCanvas(fig)
     panels = {name: Panel(fig.add_axes((0.0, 0.0, 1.0, 1.0))) for name in CHECK_PANELS}
     arrange_check_figure(fig, panels)
     return fig, panels
@@ -206,26 +273,32 @@ def _reused_check_figure() -> tuple[Any, dict[str, Panel]]:
         _reused.figure = check_figure_layout()
         return _reused.figure
     fig, panels = _reused.figure
-    for legend in list(fig.legends):
+    for legend in check_figure_legends(fig):
         legend.remove()
     fig.suptitle("")
     fig.supxlabel("")  # an empty text draws nothing: as without one
     for panel in panels.values():
+        _empty_axes(panel.ax)
         for twin in panel.twins:
-            twin.remove()
-        panel.twins.clear()
-        ax = panel.ax
-        for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts]:
-            artist.remove()
-        ax.set_prop_cycle(None)  # the colours start again at the first
-        ax.relim()  # no data: the next layers' data alone set the limits
-        ax.set_xlim(0.0, 1.0, auto=True)  # a new axes' limits, autoscaled
-        ax.set_ylim(0.0, 1.0, auto=True)
-        ax.set_title("", y=_TITLE_Y)
-        ax.set_xlabel("")
-        ax.set_ylabel("")
+            _empty_axes(twin)
+            twin.set_visible(False)  # drawn again only when a layer asks for it
+        panel.spare_twins += panel.twins
+        panel.twins = []
     arrange_check_figure(fig, panels)
     return fig, panels
+
+
+def _empty_axes(ax) -> None:
+    # as a new axes: no artists, colours from the first, limits autoscaled, no labels
+    for artist in [*ax.lines, *ax.patches, *ax.collections, *ax.texts]:
+        artist.remove()
+    ax.set_prop_cycle(None)
+    ax.relim()  # no data: the next layers' data alone set the limits
+    ax.set_xlim(0.0, 1.0, auto=True)
+    ax.set_ylim(0.0, 1.0, auto=True)
+    ax.set_title("", y=_TITLE_Y)
+    ax.set_xlabel("")
+    ax.set_ylabel("")
 
 
 def arrange_check_figure(fig, panels: dict[str, Panel], *, warning_lines: int = 0) -> dict:
@@ -279,15 +352,16 @@ def draw_forces(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *, weig
     ax = panel.ax
     t = series["time_s"].to_numpy()
     for plate in _plates(series):
-        line = ax.plot(t, series[f"force_p{plate}_y_n"] / weight_n, label=f"plate {plate} vertical")[0]  # fmt: skip
-        ax.plot(
+        line = plot_series(ax, t, series[f"force_p{plate}_y_n"] / weight_n, label=f"plate {plate} vertical")[0]  # fmt: skip
+        plot_series(
+            ax,
             t,
             series[f"force_p{plate}_x_n"] / weight_n,
             "--",
             color=line.get_color(),
             label=f"plate {plate} fore–aft",
         )
-    for i, row in enumerate(steps.itertuples()):
+    for i, row in enumerate(steps[["touchdown_s", "takeoff_s"]].itertuples()):
         ax.axvline(row.touchdown_s, color="green", lw=0.8, label="touch-down" if i == 0 else None)
         ax.axvline(row.takeoff_s, color="red", lw=0.8, label="take-off" if i == 0 else None)
     ax.axhline(0, color="grey", lw=0.5)
@@ -300,13 +374,14 @@ def draw_com(panel: Panel, trial: pd.Series, series: pd.DataFrame) -> None:
     """Kinematic and fused CoM height, the integration window, and fused − kinematic fore–aft."""
     ax = panel.ax
     t = series["time_s"].to_numpy()
-    ax.plot(t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")
-    ax.plot(t, series["com_fused_y_m"] * 1e3, label="fused CoM height (GRF + kinematics)")
+    plot_series(ax, t, series["com_kinematic_y_m"] * 1e3, label="kinematic CoM height")
+    plot_series(ax, t, series["com_fused_y_m"] * 1e3, label="fused CoM height (GRF + kinematics)")
     window = series["in_com_window"].to_numpy(dtype=bool)
     if window.any():
         ax.axvspan(t[window][0], t[window][-1], color="grey", alpha=0.15, label="integration window")  # fmt: skip
     twin = panel.twinx()
-    twin.plot(
+    plot_series(
+        twin,
         t,
         (series["com_fused_x_m"] - series["com_kinematic_x_m"]) * 1e3,
         color="black",
@@ -324,7 +399,8 @@ def draw_force_length(panel: Panel, steps: pd.DataFrame, series: pd.DataFrame, *
     """Each stance's |GRF| against virtual-leg length (the paper's Fig. 2C), rest lengths marked."""
     ax = panel.ax
     t = series["time_s"].to_numpy()
-    for i, row in enumerate(steps.itertuples()):
+    columns = ["step", "plate", "touchdown_s", "takeoff_s", "k_hat", "psi", "l0_m"]
+    for i, row in enumerate(steps[columns].itertuples()):  # only the columns drawn: cheaper
         inside = (t >= row.touchdown_s) & (t <= row.takeoff_s)
         length = series[f"leg_length_p{row.plate}_m"].to_numpy()[inside] * 1e3
         force = np.hypot(
@@ -454,9 +530,9 @@ def _draw_on(figure, trial, steps, series, *, gravity_m_s2, fits, fit_curves):
 
 
 def _png_bytes(fig) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=CHECK_FIGURE_DPI, pil_kwargs=_PNG_OPTIONS)
-    return buffer.getvalue()
+    from pipeline.workflow.figure_canvas import png_bytes
+
+    return png_bytes(fig.canvas, compress_level=_PNG_COMPRESS_LEVEL)
 
 
 def warning_text(trial: pd.Series) -> str:
