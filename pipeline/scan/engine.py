@@ -3,11 +3,11 @@
 One code path serves every backend. A backend is a
 :class:`concurrent.futures.Executor`: a local process pool
 (:class:`~concurrent.futures.ProcessPoolExecutor`, the default, all cores), a
-Dask distributed cluster (``client.get_executor()``: an existing scheduler at
-``tcp://HOST:8786``, or a :class:`distributed.LocalCluster` of N worker
+Dask distributed cluster (:class:`pipeline.scan.cluster.DaskExecutor`: an existing
+scheduler at ``tcp://HOST:8786``, or a :class:`distributed.LocalCluster` of N worker
 processes), or the calling process itself (``"serial"``, for debugging and
 measurements). The engine keeps a bounded number of chunks in flight,
-collects them as they complete, writes each to the scan directory at once,
+collects them as they complete (:meth:`Backend.wait`), writes each to the scan directory at once,
 and resubmits a chunk whose task failed -- a lost worker, a broken pool --
 up to ``scan.max_retries`` times. A broken local pool fails every chunk in it,
 also those whose worker lived; so a break counts against its chunks only when
@@ -24,7 +24,9 @@ hands each worker only the task it runs (so that a death is charged to that
 task alone) and reports every death at once, for the rule above. Any Dask
 backend with no worker for :data:`NO_WORKER_SECONDS` is started again when
 groundrun started it (up to ``scan.max_retries`` times) and otherwise ends the
-scan (:class:`ScanFailed`, finished chunks kept). Since a chunk's result depends only on its
+scan (:class:`ScanFailed`, finished chunks kept). A chunk whose Dask task the scheduler
+lost or forgot (:class:`~pipeline.scan.cluster.TaskLost`) is run again like one whose
+worker died. Since a chunk's result depends only on its
 points (see :mod:`pipeline.scan.evaluator`), and the dataset is always
 assembled from the chunk files, the dataset is the same whichever backend
 computed which chunk, in whatever order, in one run or several.
@@ -42,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.errors import DataError, GroundrunError, UsageError
+from pipeline.scan.cluster import STALL_SECONDS, DaskExecutor, TaskLost
 from pipeline.scan.evaluator import EvaluatorSpec, evaluate_chunk_task
 from pipeline.scan.grid import Grid, chunks
 from pipeline.scan.lifeline import exit_with_parent
@@ -81,8 +84,8 @@ _STUCK_SECONDS = 10.0
 
 
 def lost_its_worker(exc: BaseException) -> bool:
-    """Whether a task's exception says the worker running it died (a Dask ``KilledWorker``)."""
-    return type(exc).__name__ == "KilledWorker"
+    """Whether a task's exception says the cluster lost it: its worker died (a Dask ``KilledWorker``), or :class:`~pipeline.scan.cluster.TaskLost`."""
+    return isinstance(exc, TaskLost) or type(exc).__name__ == "KilledWorker"
 
 
 class ScanFailed(GroundrunError):
@@ -171,8 +174,17 @@ class Backend:
     one of :data:`BACKENDS`. Use :func:`open_backend`, which closes it.
     """
 
-    def __init__(self, kind: str, *, workers: int | None, scheduler: str | None, client: Any):
+    def __init__(
+        self,
+        kind: str,
+        *,
+        workers: int | None,
+        scheduler: str | None,
+        client: Any,
+        stall_seconds: float = STALL_SECONDS,
+    ):
         self.kind = kind
+        self._stall_seconds = stall_seconds
         self._workers = workers
         self._scheduler = scheduler
         self._client = client
@@ -234,7 +246,13 @@ class Backend:
             self._own_client = True
         self.n_workers = max(1, len(self._client.scheduler_info()["workers"]))
         self._worker_seen = time.monotonic()
-        return self._client.get_executor(pure=False)
+        return DaskExecutor(self._client, stall_seconds=self._stall_seconds)
+
+    def wait(self, futures: Any, timeout: float) -> set[cf.Future]:
+        """Those of ``futures`` (submitted to :attr:`executor`) that are done, waiting at most ``timeout`` s for the first."""
+        if isinstance(self.executor, DaskExecutor):
+            return self.executor.wait(futures, timeout)
+        return cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED)[0]
 
     def current_workers(self) -> int:
         """Workers now, at least 1 (a dask cluster may scale while the work runs)."""
@@ -350,6 +368,7 @@ def run_scan(
     client: Any = None,
     progress: bool = True,
     no_worker_seconds: float = NO_WORKER_SECONDS,
+    stall_seconds: float = STALL_SECONDS,
 ) -> ScanReport:
     """Evaluate ``evaluator`` on every point of ``grid``, resumably, and write the dataset.
 
@@ -387,6 +406,10 @@ def run_scan(
     no_worker_seconds : float
         A Dask backend without any worker for this long (s) is started again when
         groundrun started it (at most ``max_retries`` times); otherwise the scan stops.
+    stall_seconds : float
+        A chunk's Dask task held this long (s) by the scheduler in a state that does not
+        move on, while its outcome has not reached the scan, is computed again
+        (:class:`pipeline.scan.cluster.DaskExecutor`).
 
     Returns
     -------
@@ -439,7 +462,13 @@ def run_scan(
     n_workers = 0
     compute_began = time.perf_counter()
     if missing:
-        runner = Backend(backend, workers=workers, scheduler=scheduler, client=client)
+        runner = Backend(
+            backend,
+            workers=workers,
+            scheduler=scheduler,
+            client=client,
+            stall_seconds=stall_seconds,
+        )
         n_workers = runner.n_workers
         compute_began = time.perf_counter()
         bar = _progress_bar(
@@ -556,11 +585,7 @@ def _run_chunks(
             broken = None
             while queue and len(pending) < window and broken is None:
                 broken = submit(queue.popleft())
-            finished = (
-                cf.wait(pending, timeout=_POLL_SECONDS, return_when=cf.FIRST_COMPLETED)[0]
-                if pending
-                else set()
-            )
+            finished = runner.wait(pending, timeout=_POLL_SECONDS) if pending else set()
             lost = []  # chunks of a broken pool: charged below, once the finished ones are counted
             for future in sorted(finished, key=lambda f: pending[f].index):
                 chunk = pending.pop(future)
@@ -633,7 +658,13 @@ def _progress_bar(
 
 
 @contextlib.contextmanager
-def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: str | None = None):
+def open_backend(
+    kind: str = "pool",
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    stall_seconds: float = STALL_SECONDS,
+):
     """One of the engine's backends, closed on exit.
 
     For work other than grid scans that wants the same backends (the batch of
@@ -648,7 +679,9 @@ def open_backend(kind: str = "pool", *, workers: int | None = None, scheduler: s
         LocalCluster that lost its workers, :meth:`Backend.seconds_without_workers`
         says how long a Dask backend has been without any.
     """
-    backend = Backend(kind, workers=workers, scheduler=scheduler, client=None)
+    backend = Backend(
+        kind, workers=workers, scheduler=scheduler, client=None, stall_seconds=stall_seconds
+    )
     try:
         yield backend
     finally:
