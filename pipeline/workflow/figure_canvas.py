@@ -97,7 +97,11 @@ class CachedTextRenderer(RendererAgg):
         return metrics
 
     def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-        # docstring inherited
+        """Draw a text from its cached coverage bitmap (rendered by Agg on first use).
+
+        Parameters are those of :meth:`matplotlib.backends.backend_agg.RendererAgg.draw_text`;
+        mathtext (``ismath``) is drawn by Agg itself.
+        """
         if ismath:
             return super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
         features = getattr(mtext, "get_fontfeatures", lambda: None)()
@@ -197,7 +201,12 @@ class CachedTextCanvas(FigureCanvasAgg):
     """
 
     def get_renderer(self):
-        # as FigureCanvasAgg.get_renderer, with the caching renderer
+        """The canvas's :class:`CachedTextRenderer`, made again only when size or dpi change.
+
+        Returns
+        -------
+        CachedTextRenderer
+        """
         w, h = self.get_width_height(physical=True)
         key = w, h, self.figure.dpi
         if self._lastKey != key or not isinstance(getattr(self, "renderer", None), CachedTextRenderer):  # fmt: skip

@@ -49,7 +49,8 @@ class FixedLegend(martist.Artist):
         The labels drawn.
     """
 
-    zorder = 5  # as a Legend's
+    #: Drawn above the panel's artists, as a matplotlib Legend is.
+    zorder = 5
 
     def __init__(self, figure, handles, labels, *, top_left, width, row_height_in, ncol=2, fontsize=7.0):  # fmt: skip
         super().__init__()
@@ -88,10 +89,22 @@ class FixedLegend(martist.Artist):
             left_in += column_width_in + COLUMN_SPACING * em_in
 
     def get_children(self):
+        """The legend's handles and texts, in drawing order.
+
+        Returns
+        -------
+        list of matplotlib.artist.Artist
+        """
         return [*self.legend_handles, *self.texts]
 
     @martist.allow_rasterization
     def draw(self, renderer):
+        """Draw the handles and texts where they were laid out, with no layout of its own.
+
+        Parameters
+        ----------
+        renderer : matplotlib.backend_bases.RendererBase
+        """
         if not self.get_visible():
             return
         for artist in self.get_children():
