@@ -125,6 +125,8 @@ NO_LTP = 7
 LEADING_LEG_UNLOADED = 8
 NO_MIDPOINT = 9
 INADMISSIBLE_STATE = 10
+# step's status while it runs (never returned)
+RUNNING = -1
 
 EV_TOUCHDOWN = 1
 EV_TAKEOFF = 2
@@ -162,6 +164,7 @@ N_SLOTS = 7
 # integrate_phase's return when no event happened
 PHASE_TIME_EXHAUSTED = -1
 PHASE_FAILED = -2
+PHASE_RUNNING = -3  # while integrate_phase runs (never returned)
 
 
 @njit(cache=True)
@@ -540,181 +543,196 @@ def integrate_phase(
     first = True
     steps = 0
     rec_cap = rec_t0.shape[0]
-    while True:
+    # one exit, at the loop's end: numba releases the array arguments and views at each
+    # path out of the loop (16 reference-count decrements per path), which is code to
+    # compile again in every kernel above this one
+    outcome = PHASE_RUNNING
+    while outcome == PHASE_RUNNING:
         if t >= t_end:
-            return PHASE_TIME_EXHAUSTED, t, h, steps, n_rec
-        if steps >= budget:
-            return PHASE_FAILED, t, h, steps, n_rec
-        min_step = 10.0 * 2.220446049250313e-16 * max(abs(t), 1e-300)
-        rejected = False
-        while True:
-            if h < min_step:
-                return PHASE_FAILED, t, h, steps, n_rec
-            h_try = min(h, h_max)
-            if t + h_try > t_end:
-                h_try = t_end - t
-            _rk_step(s, f, h_try, cfg, K, y_new, stage)
-            err = _error_norm(s, y_new, h_try, K, rtol, atol)
-            steps += 1
-            if not (err == err) or not math.isfinite(y_new[0] + y_new[1] + y_new[2] + y_new[3]):
-                # non-finite: shrink hard
-                h = 0.2 * h_try
+            outcome = PHASE_TIME_EXHAUSTED
+        elif steps >= budget:
+            outcome = PHASE_FAILED
+        else:
+            min_step = 10.0 * 2.220446049250313e-16 * max(abs(t), 1e-300)
+            rejected = False
+            while True:
+                if h < min_step:
+                    outcome = PHASE_FAILED
+                    break
+                h_try = min(h, h_max)
+                if t + h_try > t_end:
+                    h_try = t_end - t
+                _rk_step(s, f, h_try, cfg, K, y_new, stage)
+                err = _error_norm(s, y_new, h_try, K, rtol, atol)
+                steps += 1
+                if not (err == err) or not math.isfinite(y_new[0] + y_new[1] + y_new[2] + y_new[3]):
+                    # non-finite: shrink hard
+                    h = 0.2 * h_try
+                    rejected = True
+                    if steps >= budget:
+                        outcome = PHASE_FAILED
+                        break
+                    continue
+                if err < 1.0:
+                    if not rejected and 10.0 * h_try >= h_max and err <= (0.9 * h_try / h_max) ** 8:
+                        # the next step is capped at h_max anyway (h_try * factor >= h_max): a
+                        # branch instead of the 8th root keeps err off the next step's critical path
+                        h_used = h_try
+                        h = h_max
+                        break
+                    if err == 0.0:
+                        factor = 10.0
+                    else:
+                        # 0.9 err^(-1/8) by square roots (cheaper than pow)
+                        factor = min(10.0, 0.9 / math.sqrt(math.sqrt(math.sqrt(err))))
+                    if rejected:
+                        factor = min(1.0, factor)
+                    h_used = h_try
+                    h = h_try * factor
+                    break
+                h = h_try * max(0.2, 0.9 / math.sqrt(math.sqrt(math.sqrt(err))))
                 rejected = True
                 if steps >= budget:
-                    return PHASE_FAILED, t, h, steps, n_rec
-                continue
-            if err < 1.0:
-                if not rejected and 10.0 * h_try >= h_max and err <= (0.9 * h_try / h_max) ** 8:
-                    # the next step is capped at h_max anyway (h_try * factor >= h_max): a
-                    # branch instead of the 8th root keeps err off the next step's critical path
-                    h_used = h_try
-                    h = h_max
+                    outcome = PHASE_FAILED
                     break
-                if err == 0.0:
-                    factor = 10.0
-                else:
-                    # 0.9 err^(-1/8) by square roots (cheaper than pow)
-                    factor = min(10.0, 0.9 / math.sqrt(math.sqrt(math.sqrt(err))))
-                if rejected:
-                    factor = min(1.0, factor)
-                h_used = h_try
-                h = h_try * factor
-                break
-            h = h_try * max(0.2, 0.9 / math.sqrt(math.sqrt(math.sqrt(err))))
-            rejected = True
-            if steps >= budget:
-                return PHASE_FAILED, t, h, steps, n_rec
-        t_new = t + h_used
-        _event_values(
-            t_new, y_new, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to,
-            mode, g_new,
-        )  # fmt: skip
-        best = -1
-        best_theta = 2.0
-        have_dense = False
-        for slot in range(N_SLOTS):
-            from_zero = first and (
-                (slot == SLOT_REST_A and zero_start_a) or (slot == SLOT_REST_B and zero_start_b)
-            )
-            grazing = False
-            if (
-                slot == SLOT_LTP
-                and phase == PHASE_SINGLE
-                and g_old[slot] < 0.0
-                and g_new[slot] < 0.0
-                and K[0, 3] > 0.0
-                and K[12, 3] < 0.0
-            ):
-                # y' has a maximum inside the step: it may touch zero there (grazing LTP)
-                if not have_dense:
-                    _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
-                    have_dense = True
-                for j in range(1, 16):
-                    dense_eval(F, s, j / 16.0, probe)
-                    if probe[3] >= 0.0:
-                        grazing = True
-                        break
-            if (g_old[slot] < 0.0 or from_zero or grazing) and (g_new[slot] >= 0.0 or grazing):
-                if not have_dense:
-                    _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
-                    have_dense = True
-                a = 0.0
-                fa = g_old[slot]
-                b = 1.0
-                fb = g_new[slot]
-                if grazing:
-                    b = j / 16.0
-                    fb = probe[3]
-                if from_zero:
-                    # find where the leg is compressed inside the step, if anywhere
-                    fa = 0.0
-                    for j in range(1, 16):
-                        dense_eval(F, s, j / 16.0, probe)
-                        _event_values(
-                            t + j / 16.0 * h_used, probe, phase, cfg, policy, angle, sin_a,
-                            cos_a, h_next, alpha_to, omega, t_to, mode, g_tmp,
-                        )  # fmt: skip
-                        if g_tmp[slot] < 0.0:
-                            a = j / 16.0
-                            fa = g_tmp[slot]
-                        elif fa < 0.0:
-                            b = j / 16.0
-                            fb = g_tmp[slot]
-                            break
-                    if not fa < 0.0:
-                        # never compressed: it unloads at once
-                        if 0.0 < best_theta:
-                            best_theta = 0.0
-                            best = slot
-                        continue
-                # Illinois on the dense output
-                side = 0
-                c = 1.0
-                for _ in range(200):
-                    c = (a * fb - b * fa) / (fb - fa)
-                    dense_eval(F, s, c, probe)
-                    _event_values(
-                        t + c * h_used,
-                        probe,
-                        phase,
-                        cfg,
-                        policy,
-                        angle,
-                        sin_a,
-                        cos_a,
-                        h_next,
-                        alpha_to,
-                        omega,
-                        t_to,
-                        mode,
-                        g_tmp,
+            if outcome == PHASE_RUNNING:
+                t_new = t + h_used
+                _event_values(
+                    t_new, y_new, phase, cfg, policy, angle, sin_a, cos_a, h_next, alpha_to, omega, t_to,
+                    mode, g_new,
+                )  # fmt: skip
+                best = -1
+                best_theta = 2.0
+                have_dense = False
+                for slot in range(N_SLOTS):
+                    from_zero = first and (
+                        (slot == SLOT_REST_A and zero_start_a)
+                        or (slot == SLOT_REST_B and zero_start_b)
                     )
-                    fc = g_tmp[slot]
-                    if fc == 0.0:
-                        break
-                    if fc > 0.0:
-                        b = c
-                        fb = fc
-                        if side == -1:
-                            fa *= 0.5
-                        side = -1
-                    else:
-                        a = c
-                        fa = fc
-                        if side == 1:
-                            fb *= 0.5
-                        side = 1
-                    # bracket below 1e-13 in time, or the event function at rounding level
-                    if (b - a) * h_used <= 1e-13 or abs(fc) <= 1e-14:
-                        break
-                if c < best_theta:
-                    best_theta = c
-                    best = slot
-        if rec_cap > 0 and n_rec < rec_cap:
-            if not have_dense:
-                _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
-            rec_t0[n_rec] = t
-            rec_h[n_rec] = h_used
-            for j in range(4):
-                rec_y0[n_rec, j] = s[j]
-                for i in range(7):
-                    rec_F[n_rec, i, j] = F[i, j]
-            for j in range(7):
-                rec_cfg[n_rec, j] = cfg[j]
-            rec_cfg[n_rec, 7] = t_new if best < 0 else t + best_theta * h_used
-            n_rec += 1
-        if best >= 0:
-            dense_eval(F, s, best_theta, probe)
-            for j in range(4):
-                s[j] = probe[j]
-            return best, t + best_theta * h_used, h, steps, n_rec
-        t = t_new
-        first = False
-        for j in range(4):
-            s[j] = y_new[j]
-            f[j] = K[12, j]
-        for j in range(N_SLOTS):
-            g_old[j] = g_new[j]
+                    grazing = False
+                    if (
+                        slot == SLOT_LTP
+                        and phase == PHASE_SINGLE
+                        and g_old[slot] < 0.0
+                        and g_new[slot] < 0.0
+                        and K[0, 3] > 0.0
+                        and K[12, 3] < 0.0
+                    ):
+                        # y' has a maximum inside the step: it may touch zero there (grazing LTP)
+                        if not have_dense:
+                            _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
+                            have_dense = True
+                        for j in range(1, 16):
+                            dense_eval(F, s, j / 16.0, probe)
+                            if probe[3] >= 0.0:
+                                grazing = True
+                                break
+                    if (g_old[slot] < 0.0 or from_zero or grazing) and (
+                        g_new[slot] >= 0.0 or grazing
+                    ):
+                        if not have_dense:
+                            _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
+                            have_dense = True
+                        a = 0.0
+                        fa = g_old[slot]
+                        b = 1.0
+                        fb = g_new[slot]
+                        if grazing:
+                            b = j / 16.0
+                            fb = probe[3]
+                        if from_zero:
+                            # find where the leg is compressed inside the step, if anywhere
+                            fa = 0.0
+                            for j in range(1, 16):
+                                dense_eval(F, s, j / 16.0, probe)
+                                _event_values(
+                                    t + j / 16.0 * h_used, probe, phase, cfg, policy, angle, sin_a,
+                                    cos_a, h_next, alpha_to, omega, t_to, mode, g_tmp,
+                                )  # fmt: skip
+                                if g_tmp[slot] < 0.0:
+                                    a = j / 16.0
+                                    fa = g_tmp[slot]
+                                elif fa < 0.0:
+                                    b = j / 16.0
+                                    fb = g_tmp[slot]
+                                    break
+                            if not fa < 0.0:
+                                # never compressed: it unloads at once
+                                if 0.0 < best_theta:
+                                    best_theta = 0.0
+                                    best = slot
+                                continue
+                        # Illinois on the dense output
+                        side = 0
+                        c = 1.0
+                        for _ in range(200):
+                            c = (a * fb - b * fa) / (fb - fa)
+                            dense_eval(F, s, c, probe)
+                            _event_values(
+                                t + c * h_used,
+                                probe,
+                                phase,
+                                cfg,
+                                policy,
+                                angle,
+                                sin_a,
+                                cos_a,
+                                h_next,
+                                alpha_to,
+                                omega,
+                                t_to,
+                                mode,
+                                g_tmp,
+                            )
+                            fc = g_tmp[slot]
+                            if fc == 0.0:
+                                break
+                            if fc > 0.0:
+                                b = c
+                                fb = fc
+                                if side == -1:
+                                    fa *= 0.5
+                                side = -1
+                            else:
+                                a = c
+                                fa = fc
+                                if side == 1:
+                                    fb *= 0.5
+                                side = 1
+                            # bracket below 1e-13 in time, or the event function at rounding level
+                            if (b - a) * h_used <= 1e-13 or abs(fc) <= 1e-14:
+                                break
+                        if c < best_theta:
+                            best_theta = c
+                            best = slot
+                if rec_cap > 0 and n_rec < rec_cap:
+                    if not have_dense:
+                        _dense_coefficients(s, y_new, h_used, cfg, K, F, stage)
+                    rec_t0[n_rec] = t
+                    rec_h[n_rec] = h_used
+                    for j in range(4):
+                        rec_y0[n_rec, j] = s[j]
+                        for i in range(7):
+                            rec_F[n_rec, i, j] = F[i, j]
+                    for j in range(7):
+                        rec_cfg[n_rec, j] = cfg[j]
+                    rec_cfg[n_rec, 7] = t_new if best < 0 else t + best_theta * h_used
+                    n_rec += 1
+                if best >= 0:
+                    dense_eval(F, s, best_theta, probe)
+                    for j in range(4):
+                        s[j] = probe[j]
+                    outcome = best
+                    t = t + best_theta * h_used
+                else:
+                    t = t_new
+                    first = False
+                    for j in range(4):
+                        s[j] = y_new[j]
+                        f[j] = K[12, j]
+                    for j in range(N_SLOTS):
+                        g_old[j] = g_new[j]
+    return outcome, t, h, steps, n_rec
 
 
 @njit(cache=True, inline="always")
@@ -815,6 +833,11 @@ def step(
         out_state[j] = state[j]
     n_ev = 0
     n_rec = 0
+    # One exit: every status is set inside one loop, which ends when a status is set
+    # (no return or break). Numba releases the scratch views at each path out of the
+    # loop (18 reference-count decrements per path), so a break per status was code to
+    # compile again in every kernel above this one.
+    status = RUNNING
     # admissibility of the start
     dx = s[0] - x_foot
     dy = s[1] - h_foot
@@ -824,19 +847,20 @@ def step(
         and s[2] > 0.0
         and math.sqrt(dx * dx + dy * dy) <= l0
     ):
-        return INADMISSIBLE_STATE, 0, 0.0, 0
+        status = INADMISSIBLE_STATE
     cfg[0] = 1.0
     cfg[1] = x_foot
     cfg[2] = h_foot
     cfg[3] = 0.0
     cfg[6] = l0
     # the swing foot must be on the near side of the ground at the start
-    if policy == 0:
-        g0 = l0 * math.sin(leg_angle(s[0], s[1], x_foot, h_foot) - angle) - (s[1] - h_next)
-    else:
-        g0 = (s[1] - h_next) - l0 * math.sin(angle)
-    if g0 >= 0.0:
-        return TOUCHDOWN_IMPOSSIBLE, 0, 0.0, 0
+    if status == RUNNING:
+        if policy == 0:
+            g0 = l0 * math.sin(leg_angle(s[0], s[1], x_foot, h_foot) - angle) - (s[1] - h_next)
+        else:
+            g0 = (s[1] - h_next) - l0 * math.sin(angle)
+        if g0 >= 0.0:
+            status = TOUCHDOWN_IMPOSSIBLE
     phase = PHASE_SINGLE
     sin_a = math.sin(angle)
     cos_a = math.cos(angle)
@@ -847,149 +871,113 @@ def step(
     t_to = 0.0
     touched = False
     steps_left = max_steps
-    status = INTEGRATION_FAILURE
-    while True:
+    while status == RUNNING:
         slot, t_new, h, used, n_rec = integrate_phase(
-            t,
-            s,
-            h,
-            t_max,
-            h_max,
-            phase,
-            cfg,
-            policy,
-            angle,
-            h_next,
-            alpha_to,
-            omega,
-            t_to,
-            mode,
-            rtol,
-            atol,
-            steps_left,
-            K,
-            F,
-            work,
-            g_old,
-            g_new,
-            g_tmp,
-            rec_t0,
-            rec_h,
-            rec_y0,
-            rec_F,
-            rec_cfg,
-            n_rec,
-            sin_a,
-            cos_a,
-        )
+            t, s, h, t_max, h_max, phase, cfg, policy, angle, h_next, alpha_to, omega, t_to,
+            mode, rtol, atol, steps_left, K, F, work, g_old, g_new, g_tmp, rec_t0, rec_h,
+            rec_y0, rec_F, rec_cfg, n_rec, sin_a, cos_a,
+        )  # fmt: skip
         steps_left -= used
         t = t_new
         for j in range(4):
             out_state[j] = s[j]
-        # one exit and one log_event (inlined): every return or inlined call is code to compile
         if slot == PHASE_FAILED:
             status = INTEGRATION_FAILURE
-            break
-        if slot == PHASE_TIME_EXHAUSTED:
+        elif slot == PHASE_TIME_EXHAUSTED:
             if phase == PHASE_FLIGHT or (phase == PHASE_SINGLE and not touched):
                 status = NO_TOUCHDOWN
             else:
                 status = NO_LTP
-            break
-        if slot == SLOT_GROUND or slot == SLOT_REVERSE:
+        elif slot == SLOT_GROUND or slot == SLOT_REVERSE:
             status = FALL
-            break
-        if n_ev >= max_events:
+        elif n_ev >= max_events:
             status = NO_LTP
-            break
-        # the event that ended the phase, and its two auxiliary values
-        kind = 0
-        a0 = 0.0
-        a1 = 0.0
-        if phase == PHASE_SINGLE:
-            if slot == SLOT_LTP:
-                kind = EV_LTP
-                a0 = cfg[1]
-                a1 = cfg[2]
+        else:
+            # the event that ended the phase, and its two auxiliary values
+            kind = 0
+            a0 = 0.0
+            a1 = 0.0
+            if phase == PHASE_SINGLE:
+                if slot == SLOT_LTP:
+                    kind = EV_LTP
+                    a0 = cfg[1]
+                    a1 = cfg[2]
+                elif slot == SLOT_TD:
+                    if policy == 0:
+                        theta = leg_angle(s[0], s[1], cfg[1], cfg[2]) - angle
+                    else:
+                        theta = angle
+                    kind = EV_TOUCHDOWN
+                    a0 = s[0] + l0 * math.cos(theta)
+                    a1 = h_next
+                elif slot == SLOT_REST_A:
+                    alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
+                    omega = leg_angle_rate(s, cfg[1], cfg[2])
+                    kind = EV_LIFTOFF
+                    a0 = alpha_to
+                    a1 = omega
+            elif phase == PHASE_DOUBLE:
+                if slot == SLOT_MID:
+                    kind = EV_MIDPOINT
+                    a0 = 0.5 * (cfg[1] + cfg[4])
+                elif slot == SLOT_REST_A:
+                    kind = EV_TAKEOFF
+                    a0 = cfg[4]
+                    a1 = cfg[5]
+                elif slot == SLOT_REST_B:
+                    status = LEADING_LEG_UNLOADED
             elif slot == SLOT_TD:
                 if policy == 0:
-                    theta = leg_angle(s[0], s[1], cfg[1], cfg[2]) - angle
+                    theta = alpha_to + omega * (t - t_to) - angle
                 else:
                     theta = angle
-                kind = EV_TOUCHDOWN
+                kind = EV_FLIGHT_TOUCHDOWN
                 a0 = s[0] + l0 * math.cos(theta)
                 a1 = h_next
-            elif slot == SLOT_REST_A:
-                alpha_to = leg_angle(s[0], s[1], cfg[1], cfg[2])
-                omega = leg_angle_rate(s, cfg[1], cfg[2])
-                kind = EV_LIFTOFF
-                a0 = alpha_to
-                a1 = omega
-        elif phase == PHASE_DOUBLE:
-            if slot == SLOT_MID:
-                kind = EV_MIDPOINT
-                a0 = 0.5 * (cfg[1] + cfg[4])
-            elif slot == SLOT_REST_A:
-                kind = EV_TAKEOFF
-                a0 = cfg[4]
-                a1 = cfg[5]
-            elif slot == SLOT_REST_B:
-                status = LEADING_LEG_UNLOADED
-                break
-        elif slot == SLOT_TD:
-            if policy == 0:
-                theta = alpha_to + omega * (t - t_to) - angle
-            else:
-                theta = angle
-            kind = EV_FLIGHT_TOUCHDOWN
-            a0 = s[0] + l0 * math.cos(theta)
-            a1 = h_next
-        if kind == 0:
-            status = INTEGRATION_FAILURE
-            break
-        n_ev = log_event(ev_kind, ev_t, ev_state, ev_aux, n_ev, kind, t, s, a0, a1)
-        # what follows the event
-        if kind == EV_LTP:
-            status = NO_MIDPOINT if mode == MODE_RESIDUAL else OK
-            break
-        if kind == EV_MIDPOINT:
-            status = OK
-            break
-        if kind == EV_TOUCHDOWN or kind == EV_FLIGHT_TOUCHDOWN:
-            # the new foot at (a0, h_next)
-            if (s[0] - a0) * s[2] + (s[1] - h_next) * s[3] > 0.0:
-                status = TENSION_AT_TOUCHDOWN
-                break
-            touched = True
-            if kind == EV_TOUCHDOWN:
-                cfg[3] = 1.0
-                cfg[4] = a0
-                cfg[5] = h_next
-                phase = PHASE_DOUBLE
-            else:
-                cfg[0] = 1.0
-                cfg[1] = a0
-                cfg[2] = h_next
-                cfg[3] = 0.0
-                phase = PHASE_SINGLE
-        elif kind == EV_LIFTOFF:
-            if not allow_flight:
-                status = FLIGHT_NOT_ALLOWED
-                break
-            t_to = t
-            cfg[0] = 0.0
-            cfg[3] = 0.0
-            phase = PHASE_FLIGHT
-        else:
-            # take-off: the leading leg becomes the stance leg
-            if mode == MODE_RESIDUAL:
-                status = NO_MIDPOINT
-                break
-            cfg[0] = 1.0
-            cfg[1] = cfg[4]
-            cfg[2] = cfg[5]
-            cfg[3] = 0.0
-            phase = PHASE_SINGLE
+            if status == RUNNING and kind == 0:
+                status = INTEGRATION_FAILURE
+            if status == RUNNING:
+                n_ev = log_event(ev_kind, ev_t, ev_state, ev_aux, n_ev, kind, t, s, a0, a1)
+                # what follows the event
+                if kind == EV_LTP:
+                    status = NO_MIDPOINT if mode == MODE_RESIDUAL else OK
+                elif kind == EV_MIDPOINT:
+                    status = OK
+                elif kind == EV_TOUCHDOWN or kind == EV_FLIGHT_TOUCHDOWN:
+                    # the new foot at (a0, h_next)
+                    if (s[0] - a0) * s[2] + (s[1] - h_next) * s[3] > 0.0:
+                        status = TENSION_AT_TOUCHDOWN
+                    else:
+                        touched = True
+                        if kind == EV_TOUCHDOWN:
+                            cfg[3] = 1.0
+                            cfg[4] = a0
+                            cfg[5] = h_next
+                            phase = PHASE_DOUBLE
+                        else:
+                            cfg[0] = 1.0
+                            cfg[1] = a0
+                            cfg[2] = h_next
+                            cfg[3] = 0.0
+                            phase = PHASE_SINGLE
+                elif kind == EV_LIFTOFF:
+                    if not allow_flight:
+                        status = FLIGHT_NOT_ALLOWED
+                    else:
+                        t_to = t
+                        cfg[0] = 0.0
+                        cfg[3] = 0.0
+                        phase = PHASE_FLIGHT
+                elif mode == MODE_RESIDUAL:
+                    # take-off: the end of a residual evaluation's double support
+                    status = NO_MIDPOINT
+                else:
+                    # take-off: the leading leg becomes the stance leg
+                    cfg[0] = 1.0
+                    cfg[1] = cfg[4]
+                    cfg[2] = cfg[5]
+                    cfg[3] = 0.0
+                    phase = PHASE_SINGLE
     return status, n_ev, t, n_rec
 
 
@@ -1121,7 +1109,7 @@ def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, a
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Two-dimensional Newton–Raphson on P(s) − s from s = (x̂_rel, ŷ) (paper sec. 2.3.2).
 
