@@ -62,11 +62,16 @@ Compile time
     (LLVM inlines it: the same code, half the compile). Numba's typing and lowering cost
     about a millisecond per statement, so the compiled code is short: :func:`_rk_step`
     loops over the stages and the tableau's non-zero coefficients (the written-out stages
-    were a thousand statements; the arithmetic, and so every result, is the same), and
-    :func:`step` has one exit and one event-log write. Every kernel that calls another
-    also optimises and generates again the machine code of everything it calls (numba
-    links the callee's code into the caller's), so the per-step kernels' size counts
-    once for each kernel above them.
+    were a thousand statements; the arithmetic, and so every result, is the same).
+    :func:`step` and :func:`integrate_phase` each have one exit and no ``break`` out of
+    their main loop (a loop runs while no status is set), and :func:`step` one event-log
+    write: numba releases every array argument and scratch view on each path out of a
+    function or loop (13 to 18 reference-count decrements per path). :func:`newton_nb`,
+    whose one compiled caller on the way of a search is the paper's, is inlined there. Every kernel that
+    calls another also optimises and generates again the machine code of everything it
+    calls (numba links the callee's code into the caller's), so the per-step kernels'
+    size counts once for each kernel above them (nine kernels of ``groundrun run`` hold a
+    copy).
 
 Step recording (for :func:`pipeline.bslip.simulate.simulate`)
     If ``rec_t0`` has length > 0, every accepted integrator step up to the last event is
@@ -1109,6 +1114,8 @@ def jacobian_nb(x_rel, y, energy, policy, angle, l0, step_size, central, rtol, a
     return OK
 
 
+# inlined: its one compiled caller on the way of `groundrun run` and `map` is the paper's search
+# (paper_search_linearised), which compiles no kernel above step more by it
 @njit(cache=True, inline="always")
 def newton_nb(x_rel, y, energy, policy, angle, l0, tol, max_iter, fd_step, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
     """Two-dimensional Newton–Raphson on P(s) − s from s = (x̂_rel, ŷ) (paper sec. 2.3.2).
