@@ -300,7 +300,9 @@ def _rms_scaled(v, scale):
     return math.sqrt(total / 4.0)
 
 
-@njit(cache=True, inline="always")
+# compiled on its own rather than inlined: it runs only without a step-size cap, and numba's
+# inliner copies a function's IR block by block (its three inlined norms included)
+@njit(cache=True)
 def _initial_step(s, f, cfg, rtol, atol, work):
     scale = work[0]
     y1 = work[1]
