@@ -289,6 +289,21 @@ def propagate_nb(x_rel, y, energy, policy, angle, l0, rtol, atol, t_max, h_max, 
     st, n_ev = fast.poincare_map_nb(x_rel, y, energy, policy, angle, l0, fast.FLIGHT_ALLOWED, rtol, atol, t_max, h_max, max_steps, out, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
     if st != fast.OK:
         return st, n_ev
+    return _propagate_logged(x_rel, y, energy, policy, angle, l0, h_max, max_steps, tol, S, J, S_end, n_ev, ev_kind, ev_t, ev_state, ev_aux)  # fmt: skip
+
+
+# A kernel of its own, called with the map's event log: it calls no kernel that integrates the
+# map, so compiling it does not optimise and generate the integrator again, and the function
+# that inlines propagate_nb does not copy this body's IR (numba's inliner copies a function's
+# IR block by block, which for this body cost about as long as compiling it).
+@njit(cache=True)
+def _propagate_logged(x_rel, y, energy, policy, angle, l0, h_max, max_steps, tol, S, J, S_end, n_ev, ev_kind, ev_t, ev_state, ev_aux):  # fmt: skip
+    """The sensitivity propagation of :func:`propagate_nb` along the map's logged step.
+
+    ``n_ev`` and the event log are those that :func:`pipeline.bslip.fast.poincare_map_nb`
+    returned and wrote for the start (x̂_rel, ŷ) (status OK); the other arguments, the
+    result and what is written are as in :func:`propagate_nb`.
+    """
     n_ev = min(n_ev, ev_kind.shape[0])
     gr = fast.ltp_speed(x_rel, y, energy, l0)
     w = np.zeros(_N)
