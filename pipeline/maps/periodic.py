@@ -265,9 +265,25 @@ def options_from_settings(settings: Any) -> dict[str, Any]:
     }
 
 
-def _option_vectors(
+def option_vectors(
     options: dict[str, Any], *, energy_mode: int = 0, policy: str = "aperture"
 ) -> tuple[np.ndarray, np.ndarray]:
+    """The search kernels' option vectors ``(iopt, fopt)`` for :func:`search_points`' arguments.
+
+    Parameters
+    ----------
+    options : dict
+        As :func:`options_from_settings`; missing keys take the packaged defaults.
+    energy_mode : {0, 1}
+        0: the points' third column is Ê; 1: it is GR.
+    policy : {"aperture", "attack"}
+
+    Returns
+    -------
+    iopt, fopt : ndarray
+        int64 and float64 vectors in the order of
+        :data:`pipeline.bslip.search_common.IOPT_NAMES` and ``FOPT_NAMES``.
+    """
 
     defaults = default_options()
     maps = {**defaults["maps"], **options.get("maps", {})}
@@ -306,7 +322,7 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
     points = np.ascontiguousarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"points must have shape (n, 3); got {points.shape}")
-    iopt, fopt = _option_vectors(options or {}, energy_mode=energy_mode, policy=policy)
+    iopt, fopt = option_vectors(options or {}, energy_mode=energy_mode, policy=policy)
     n = points.shape[0]
     floats = np.empty((n, S.N_FLOAT))
     ints = np.empty((n, S.N_INT), dtype=np.int64)

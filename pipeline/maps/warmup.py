@@ -18,18 +18,25 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from pipeline.bslip.constants import POLICY_CODES
+from pipeline.bslip.paper_search import paper_search_linearised
 from pipeline.bslip.poincare import map_raw
+from pipeline.bslip.search_common import ENERGY_MODE_ENERGY, admissible_interval, linearise
+from pipeline.bslip.symmetric_search import exhaustive_roots, verify_root
 from pipeline.bslip.variational import exact_jacobian
-from pipeline.maps.periodic import search_points
+from pipeline.maps import search as S
+from pipeline.maps.periodic import option_vectors, search_points
 
 #: The kernel groups :func:`warm_up` compiles, in order, with what needs them. "map" holds
-#: the integrator that the other two call: compiled first, it is loaded from the cache (not
-#: compiled again) by whichever process compiles "search" or "continuation" after it, so
-#: that those two can compile at once in two processes (``groundrun run``'s solver process
-#: and its main process).
+#: the integrator that every other group calls: compiled first, it is loaded from the cache
+#: (not compiled again) by whichever process compiles a later group. "roots" and "paper" are
+#: the two halves of the search loop ("search"), which loads them from the cache when they
+#: are there; so that, after "map", ``groundrun run``'s solver process can compile "roots"
+#: while its main process compiles "paper" and then "continuation", each on its own core.
 KERNELS = (
     ("map", "the Poincaré map and its integrator, which every solver kernel calls (poincare_map_nb)"),
-    ("search", "fixed-point searches of the maps and the overlay (search_chunk_nb)"),
+    ("roots", "the exhaustive search for symmetric fixed points and their verification (exhaustive_roots)"),
+    ("paper", "the paper's ten-start Newton search and the linearisation DP (paper_search_linearised)"),
+    ("search", "the fixed-point search loop of the maps and the overlay, over the two above (search_chunk_nb)"),
     ("continuation", "exact DP for the continuation of the overlay's margins of safety (section_jacobian_nb)"),
 )  # fmt: skip
 
@@ -46,13 +53,50 @@ def _search() -> None:
     search_points(np.array([[5.3, math.radians(65.0), 10.0]]), policy="aperture")
 
 
+def _search_part_arguments():
+    # the argument types with which search_chunk_nb calls its parts: from Python, the same
+    # types give the same compiled specialisation, which search_chunk_nb then loads
+    iopt, fopt = option_vectors({}, policy="aperture")
+    n_events = int(iopt[S.IO_MAXEV])
+    event_log = (
+        np.zeros(n_events, dtype=np.int64),
+        np.zeros(n_events),
+        np.zeros((n_events, 4)),
+        np.zeros((n_events, 2)),
+    )
+    return 5.3, math.radians(65.0), 10.0, POLICY_CODES["aperture"], iopt, fopt, event_log
+
+
+def _roots() -> None:
+    k_hat, angle, energy, code, iopt, fopt, event_log = _search_part_arguments()
+    _, low, high = admissible_interval(k_hat, angle, energy, code, ENERGY_MODE_ENERGY)
+    roots = np.full(4, math.nan)
+    exhaustive_roots(k_hat, angle, energy, code, iopt, fopt, low, high, roots, *event_log)
+    verified = np.empty(S.N_FLOAT)
+    verify_root(_Y_STAR, k_hat, angle, energy, code, iopt, fopt, *event_log, verified)
+
+
+def _paper() -> None:
+    k_hat, angle, energy, code, iopt, fopt, event_log = _search_part_arguments()
+    solutions = np.full((8, 2), math.nan)
+    first_dp = np.empty(7)
+    paper_search_linearised(k_hat, angle, energy, code, iopt, fopt, solutions, first_dp, *event_log)
+    linearise(0.0, _Y_STAR, energy, code, angle, k_hat, iopt, fopt, *event_log)
+
+
 def _continuation() -> None:
     angle = math.radians(65.0)
     code = POLICY_CODES["aperture"]
     exact_jacobian(0.0, _Y_STAR, k_hat=5.3, energy_hat=10.0, policy_code=code, angle=angle)
 
 
-_STEPS = {"map": _map, "search": _search, "continuation": _continuation}
+_STEPS = {
+    "map": _map,
+    "roots": _roots,
+    "paper": _paper,
+    "search": _search,
+    "continuation": _continuation,
+}
 
 
 def warm_up(

@@ -6,8 +6,9 @@ The solver process (:func:`overlay_task`) finds the birds' fixed points, hands t
 computes the slices behind them, and then takes the margins' continuations
 (:func:`pipeline.maps.boundary.margin_branch_edges`) one at a time from the counter it shares
 with the main process. The main process (:func:`collect_overlay`), once its statistics and
-figures are done, compiles or loads the continuation kernels -- while the solver process may
-still be compiling the search, each process on its own core -- and takes continuations from the
+figures are done, compiles the search's "paper" half (unless the solver process has begun it)
+and the continuation kernels, or loads them -- while the solver process may still be compiling
+the search's other half, each process on its own core -- and takes continuations from the
 same counter until none is left. Each continuation is computed once, by either process, with the
 same code on the same inputs, so the tables are those of :func:`overlay_layers` in one process.
 
@@ -91,11 +92,12 @@ def collect_overlay(
 ):
     """The overlay (points, panels) of :func:`overlay_task` in ``solver``, with this process's help.
 
-    Call once this process has nothing else to do: it gets the continuation kernels ready
-    here (compiled, saying so through ``solver.on_note`` when ``solver.kernel_notes``, or
-    loaded) once the solver process has the integrator they share with the search, then
-    computes margin continuations until none is left, and assembles what both processes
-    computed.
+    Call once this process has nothing else to do: once the solver process has the
+    integrator that every other kernel calls, it compiles here the search's "paper" group
+    (unless the solver process is at it or done with it: it then loads it from the cache)
+    and gets the continuation kernels ready (compiled, saying so through ``solver.on_note``
+    when ``solver.kernel_notes``, or loaded), then computes margin continuations until none
+    is left, and assembles what both processes computed.
 
     Parameters
     ----------
@@ -113,15 +115,16 @@ def collect_overlay(
     """
     shared = solver.shared
     on_note = solver.on_note
+    kernel_notes = on_note if solver.kernel_notes else None
     try:
+        # the kernels left call the integrator, compiled first in the solver process
+        solver.wait_until(lambda: shared.is_ready("map"))
+        solver.poll()  # its notes so far are said before this process's own
+        if not shared.is_ready("paper"):
+            # half of the search, while the solver process compiles the other half
+            shared.prepare("paper", kernel_notes, wait=False)
         if _may_have_margins(trial_table):
-            # the margins' kernels call the integrator, compiled first in the solver process
-            solver.wait_until(lambda: shared.is_ready("map"))
-            shared.prepare(
-                "continuation",
-                on_note if solver.kernel_notes else None,
-                keep_waiting=lambda: _still_there(solver),
-            )
+            shared.prepare("continuation", kernel_notes, keep_waiting=lambda: _still_there(solver))
         solved = _next(solver, "solved")
     except SolverUnavailable as why:
         on_note(f"{why}; computing here")

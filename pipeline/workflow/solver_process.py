@@ -5,16 +5,16 @@ run after an installation (and after each change of the solver's source), loaded
 numba's on-disk cache after that. ``groundrun run`` spends its first seconds processing
 trials and computing statistics, none of which needs the solver. :class:`SolverProcess`
 is started as the run begins: it compiles or loads the kernels
-(:func:`pipeline.maps.warmup.warm_up`: the "map" group, then "search") while the trials are
-processed, then runs the task it is given (the overlay's computation, which may hand
+(:func:`pipeline.maps.warmup.warm_up`: the groups of :data:`SOLVER_GROUPS`, in order) while
+the trials are processed, then runs the task it is given (the overlay's computation, which may hand
 results over as it goes: a task that is a generator sends each value it yields).
 
 The process and its caller share a :class:`SharedWork`: which kernel groups are ready, a
-lock under which a kernel group is compiled (so that no group is ever compiled twice at
-once) and a counter from which both take jobs in turn, so that the caller, once its own
-work is done, can compile the margins' kernels while the solver process compiles the
-search, and then share the margins' continuations with it
-(:mod:`pipeline.workflow.background_overlay`).
+lock per kernel group under which it is compiled (so that no group is ever compiled twice
+at once) and a counter from which both take jobs in turn, so that the caller, once its own
+work is done, can compile half of the search ("paper") and the margins' kernels while the
+solver process compiles the other half ("roots"), and then share the margins'
+continuations with it (:mod:`pipeline.workflow.background_overlay`).
 
 The results are those of the same calls in the main process (same code, same inputs). A
 task that fails in the solver process, or a solver process that dies, is run again in the
@@ -38,10 +38,11 @@ from pipeline.scan.lifeline import exit_with_parent
 #: How often (seconds) a caller waiting for a result hears that the solver is still compiling.
 HEARTBEAT_SECONDS = 15.0
 #: The kernel groups the solver process gets ready before its task, in order
-#: (:data:`pipeline.maps.warmup.KERNELS`).
-SOLVER_GROUPS = ("map", "search")
+#: (:data:`pipeline.maps.warmup.KERNELS`). Its caller may get "paper" ready meanwhile
+#: (:meth:`SharedWork.prepare`); the solver process then waits for it and loads it.
+SOLVER_GROUPS = ("map", "roots", "paper", "search")
 #: Every kernel group :class:`SharedWork` knows about.
-GROUPS = ("map", "search", "continuation")
+GROUPS = ("map", "roots", "paper", "search", "continuation")
 
 #: In the solver process: the :class:`SharedWork` it was started with (None elsewhere).
 _SHARED: SharedWork | None = None
@@ -54,7 +55,7 @@ class SolverUnavailable(Exception):
 
 
 class SharedWork:
-    """What the solver process and its caller share: ready kernel groups, a compile lock, a job counter.
+    """What the solver process and its caller share: ready kernel groups, compile locks, a job counter.
 
     Made by :class:`SolverProcess` (process-shared objects are handed over when the
     process starts, never through its queues). In the solver process a task reaches it
@@ -63,7 +64,7 @@ class SharedWork:
 
     def __init__(self, context):
         self._ready = {name: context.Event() for name in GROUPS}
-        self._compiling = context.Lock()
+        self._compiling = {name: context.Lock() for name in GROUPS}
         self._next_job = context.Value("q", 0)
 
     def is_ready(self, group: str) -> bool:
@@ -81,14 +82,33 @@ class SharedWork:
         *,
         keep_waiting: Callable[[], bool] = lambda: True,
         get_ready: Callable[[Callable[[str], None] | None], Any] | None = None,
-    ) -> None:
+        wait: bool = True,
+    ) -> bool:
         """Compile ``group`` here, or load it when the other process has compiled it.
 
-        Only one process at a time holds the lock, so the second one loads what the
-        first compiled (numba's cache), saying nothing. ``keep_waiting()`` is called
-        while the lock is held elsewhere (False: go on without it, e.g. when the holder
-        has died). ``get_ready(report)`` does the work (default:
-        :func:`pipeline.maps.warmup.warm_up` of ``group``).
+        Only one process at a time holds a group's lock, so the second one loads what
+        the first compiled (numba's cache), saying nothing.
+
+        Parameters
+        ----------
+        group : str
+            One of :data:`GROUPS`.
+        report : callable, optional
+            Called with each line of progress while the group compiles here.
+        keep_waiting : callable
+            Called while the lock is held elsewhere (False: go on without it, e.g. when
+            the holder has died).
+        get_ready : callable, optional
+            ``get_ready(report)`` does the work (default:
+            :func:`pipeline.maps.warmup.warm_up` of ``group``).
+        wait : bool
+            False: when the other process holds the lock (it compiles ``group`` now),
+            return at once without it.
+
+        Returns
+        -------
+        bool
+            Whether ``group`` was got ready here (False only with ``wait=False``).
         """
         if get_ready is None:
             from pipeline.maps.warmup import warm_up
@@ -96,9 +116,12 @@ class SharedWork:
             def get_ready(report):
                 warm_up(report, groups=(group,))
 
-        held = False
+        lock = self._compiling[group]
+        held = lock.acquire(block=False)
+        if not held and not wait:
+            return False
         while not held:
-            held = self._compiling.acquire(timeout=0.5)
+            held = lock.acquire(timeout=0.5)
             if not held and not keep_waiting():
                 break
         try:
@@ -106,7 +129,8 @@ class SharedWork:
             self.mark_ready(group)
         finally:
             if held:
-                self._compiling.release()
+                lock.release()
+        return True
 
     def take_job(self) -> int:
         """The next job's index (0, 1, ...; each index is given to one process only)."""
@@ -128,11 +152,9 @@ def note(line: str) -> None:
 
 
 def _prepare_solver_groups(report: Callable[[str], None]) -> None:
-    from pipeline.maps.warmup import warm_up
-
     for group in SOLVER_GROUPS:
-        warm_up(report, groups=(group,))
-        _SHARED.mark_ready(group)
+        # under the group's lock: a group the caller compiles now is waited for, then loaded
+        _SHARED.prepare(group, report)
 
 
 def _serve(tasks, replies, parent_pid: int, prepare, shared: SharedWork) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 
 from pipeline.bslip import search_common
 from pipeline.bslip.paper_search import paper_search, paper_search_linearised
-from pipeline.maps.periodic import _option_vectors
+from pipeline.maps.periodic import option_vectors
 
 
 def _buffers(iopt):
@@ -17,7 +17,7 @@ def _buffers(iopt):
 
 
 def test_returned_dp_is_the_linearisation_at_the_first_solution_and_results_match_paper_search():
-    iopt, fopt = _option_vectors({})
+    iopt, fopt = option_vectors({})
     ev = _buffers(iopt)
     for k_hat, phi0_deg, energy in [(5.3, 65.0, 10.0), (7.0, 70.0, 12.0), (3.0, 55.0, 4.0)]:
         angle = math.radians(phi0_deg)

@@ -69,7 +69,7 @@ def test_fixed_point_and_the_maps_build_the_same_exhaustive_search_options():
         )  # fmt: skip
         iopt, fopt = fp._search_vectors(ctx)
         maps = {"search": "exhaustive", "newton_all_seeds": False}
-        iopt_m, fopt_m = periodic._option_vectors({"maps": maps}, policy=policy)
+        iopt_m, fopt_m = periodic.option_vectors({"maps": maps}, policy=policy)
         assert iopt.tolist() == iopt_m.tolist()
         assert fopt.tolist() == fopt_m.tolist()
         assert iopt[S.IO_SEARCH] == S.SEARCH_EXHAUSTIVE

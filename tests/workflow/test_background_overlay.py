@@ -13,7 +13,7 @@ from pipeline.errors import DataError
 from pipeline.maps.boundary import MARGIN_COLUMNS
 from pipeline.workflow import overlay
 from pipeline.workflow.background_overlay import collect_overlay, overlay_task
-from pipeline.workflow.solver_process import SolverProcess
+from pipeline.workflow.solver_process import SolverProcess, shared_work
 
 #: Two birds inside the periodic domain (one of them a bundled example's), one outside.
 BIRDS = pd.DataFrame(
@@ -99,6 +99,29 @@ def test_the_shared_overlay_keeps_the_monte_carlo_columns_in_their_place(in_one_
         solver.submit(overlay_task, BIRDS, uncertainty=uncertainty)
         shared = collect_overlay(solver, BIRDS, uncertainty=uncertainty)
     _assert_same_overlay(shared, alone)
+
+
+def _wait_for_the_callers_paper_half(report):
+    # a solver process that has the integrator and leaves the search's paper half to its caller
+    shared = shared_work()
+    shared.mark_ready("map")
+    deadline = time.monotonic() + 120.0
+    while not shared.is_ready("paper"):
+        if time.monotonic() > deadline:
+            raise RuntimeError("the caller did not get the paper half ready")
+        time.sleep(0.05)
+
+
+def test_the_main_process_gets_half_of_the_search_ready_for_the_solver_process(in_one_process):
+    alone, _, _ = in_one_process
+    notes = []
+    with SolverProcess(prepare=_wait_for_the_callers_paper_half, on_note=notes.append) as solver:
+        solver.submit(overlay_task, BIRDS)
+        shared = collect_overlay(solver, BIRDS)
+        assert solver.shared.is_ready("paper")
+    _assert_same_overlay(shared, alone)
+    # the solver process got its kernels ready and computed its part (nothing computed here)
+    assert not any("here" in note for note in notes)
 
 
 def _solve_then_die(trial_table):

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from pipeline.errors import DataError
-from pipeline.workflow.solver_process import SolverProcess, SolverUnavailable, shared_work
+from pipeline.workflow.solver_process import SolverProcess, SolverUnavailable, note, shared_work
 
 
 def _quick(report) -> None:
@@ -175,7 +175,7 @@ def test_a_kernel_group_is_got_ready_by_one_process_at_a_time_and_said_once(tmp_
 
 
 def _hold_the_lock_and_die():
-    shared_work()._compiling.acquire()
+    shared_work()._compiling["continuation"].acquire()
     yield "holding"
     time.sleep(1.0)  # the reply reaches the caller
     os._exit(3)
@@ -192,3 +192,32 @@ def test_a_caller_does_not_wait_for_ever_on_a_lock_a_dead_solver_process_held():
         assert prepared == [None]
         with pytest.raises(SolverUnavailable, match="ended"):
             solver.wait_until(lambda: False)
+
+
+def _hold_continuation_until(flag):
+    def get_ready(report):
+        note("holding continuation")
+        deadline = time.monotonic() + 60.0
+        while not os.path.exists(flag) and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    shared_work().prepare("continuation", get_ready=get_ready)
+    return "prepared"
+
+
+def test_a_caller_that_need_not_wait_skips_a_group_the_solver_process_is_compiling(tmp_path):
+    flag = tmp_path / "done"
+    notes = []
+    with SolverProcess(prepare=_quick, on_note=notes.append) as solver:
+        solver.submit(_hold_continuation_until, str(flag))
+        solver.wait_until(lambda: "holding continuation" in notes)
+        prepared = []
+        shared = solver.shared
+        assert shared.prepare("continuation", wait=False, get_ready=prepared.append) is False
+        assert prepared == [] and not shared.is_ready("continuation")
+        # each group has its own lock: another group is got ready meanwhile
+        assert shared.prepare("paper", get_ready=prepared.append) is True
+        assert prepared == [None] and not shared.is_ready("continuation")
+        flag.write_text("")
+        assert solver.result() == "prepared"
+        assert shared.is_ready("continuation")
