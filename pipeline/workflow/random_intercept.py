@@ -19,7 +19,7 @@ exactly).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -27,6 +27,7 @@ import numpy as np
 LAMBDA_MIN = 1e-8
 LAMBDA_MAX = 1e8
 _COARSE = np.concatenate(([0.0], np.logspace(np.log10(LAMBDA_MIN), np.log10(LAMBDA_MAX), 161)))
+_SUM_FIELDS = ("n", "sx", "sy", "sxx", "sxy", "syy")
 
 
 @dataclass(frozen=True)
@@ -42,11 +43,11 @@ class GroupSums:
 
     def take(self, index: np.ndarray) -> GroupSums:
         """The sums of the animals ``index`` (shape ``(replicates, n_animals)``), e.g. a resample."""
-        return GroupSums(*(getattr(self, f)[index] for f in ("n", "sx", "sy", "sxx", "sxy", "syy")))
+        return GroupSums(*(getattr(self, f)[index] for f in _SUM_FIELDS))
 
     def totals(self) -> tuple[np.ndarray, ...]:
         """N, Σx, Σy, Σx², Σxy, Σy² over the animals (last axis)."""
-        return tuple(getattr(self, f).sum(axis=-1) for f in ("n", "sx", "sy", "sxx", "sxy", "syy"))
+        return tuple(getattr(self, f).sum(axis=-1) for f in _SUM_FIELDS)
 
 
 def group_sums(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[GroupSums, np.ndarray]:
@@ -94,47 +95,104 @@ class RandomInterceptFits:
         return self.variance_ratio >= LAMBDA_MAX
 
 
-def _profile(sums: GroupSums, lam: np.ndarray, *, with_slope: bool, reml: bool):
-    """Profiled log-likelihood and estimates at variance ratios ``lam`` (shape ``(R, L)``)."""
+@dataclass(frozen=True)
+class _Collapsed:
+    """The λ-independent parts of the profiled likelihood, per replicate.
+
+    With ``w = 1/(1 + n·λ)`` per animal, the weighted cross-products of the GLS solution
+    split into a within-animal part that does not depend on λ and a between-animal part
+    ``Σ w·t`` over the animals, with ``t = (n, Σx, Σy, (Σx)²/n, ΣxΣy/n, (Σy)²/n)``
+    (``Σx² − c·(Σx)² = Σx² − (Σx)²/n + w·(Σx)²/n`` for ``c = λ/(1 + n·λ) = (1 − w)/n``).
+    ``w`` depends on the animal only through its count n, so the between-animal terms are
+    summed per distinct count: ``between[r, d]`` holds the sums of t over the animals of
+    ``counts[d]`` observations and ``multiplicity[r, d]`` their number.
+    """
+
+    counts: np.ndarray  # (D,) the distinct animal sizes n > 0
+    multiplicity: np.ndarray  # (R, D)
+    between: np.ndarray  # (6, R, D): t summed per distinct size
+    within: np.ndarray  # (3, R): Σx² − (Σx)²/n, Σxy − ΣxΣy/n, Σy² − (Σy)²/n summed over animals
+    n_obs: np.ndarray  # (R,)
+
+
+def _collapse(sums: GroupSums) -> _Collapsed:
+    n = sums.n
+    present = n > 0
+    counts = np.unique(n[present])
+    with np.errstate(divide="ignore"):
+        inv_n = np.where(present, 1.0 / n, 0.0)
+    sx, sy = sums.sx, sums.sy
+    sx_n, sy_n = sx * inv_n, sy * inv_n
+    # an animal's one-hot row of its size (all zero if absent)
+    of_size = (n[..., None] == counts) & present[..., None]  # (R, G, D)
+    terms = np.stack([n, sx, sy, sx * sx_n, sx * sy_n, sy * sy_n])  # (6, R, G)
+    between = np.einsum("krg,rgd->krd", terms, of_size.astype(float))
+    within = np.stack(
+        [
+            (sums.sxx - sx * sx_n).sum(-1),
+            (sums.sxy - sx * sy_n).sum(-1),
+            (sums.syy - sy * sy_n).sum(-1),
+        ]
+    )
+    return _Collapsed(counts, of_size.sum(1).astype(float), between, within, n.sum(-1))
+
+
+def _profile(
+    parts: _Collapsed, lam: np.ndarray, *, with_slope: bool, reml: bool, estimates: bool = False
+):
+    """Profiled log-likelihood at variance ratios ``lam``: shape ``(L,)`` for every replicate or ``(R, L)``.
+
+    Returns the log-likelihood, shape ``(R, L)``, and with ``estimates`` also β0, β1 and σe².
+    """
     # a resample whose predictor does not vary has no slope: NaN, filtered by the callers
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        return _profile_unchecked(sums, lam, with_slope=with_slope, reml=reml)
+        return _profile_unchecked(parts, lam, with_slope=with_slope, reml=reml, estimates=estimates)
 
 
-def _profile_unchecked(sums: GroupSums, lam: np.ndarray, *, with_slope: bool, reml: bool):
-    n = sums.n[:, None, :]
-    c = lam[..., None] / (1.0 + n * lam[..., None])  # (R, L, G)
-    present = n > 0
-    c = np.where(present, c, 0.0)
-    sx, sy = sums.sx[:, None, :], sums.sy[:, None, :]
-    a00 = (n - c * n * n).sum(-1)
-    b0 = (sy - c * n * sy).sum(-1)
-    yy = (sums.syy[:, None, :] - c * sy * sy).sum(-1)
-    n_obs = sums.n.sum(-1)[:, None]
+def _profile_unchecked(parts: _Collapsed, lam, *, with_slope, reml, estimates):
+    n_lam = lam[..., None] * parts.counts  # (L, D) or (R, L, D)
+    w = 1.0 / (1.0 + n_lam)
+    if lam.ndim == 1:  # one grid for every replicate: (R, D) @ (D, L) products
+
+        def over_animals(per_size: np.ndarray, weights: np.ndarray) -> np.ndarray:
+            return per_size @ weights.T
+
+    else:
+
+        def over_animals(per_size: np.ndarray, weights: np.ndarray) -> np.ndarray:
+            return np.einsum("rld,rd->rl", weights, per_size)
+
+    between, within = parts.between, parts.within
+    a00 = over_animals(between[0], w)
+    b0 = over_animals(between[2], w)
+    yy = within[2][:, None] + over_animals(between[5], w)
+    n_obs = parts.n_obs[:, None]
     if with_slope:
-        a01 = (sx - c * n * sx).sum(-1)
-        a11 = (sums.sxx[:, None, :] - c * sx * sx).sum(-1)
-        b1 = (sums.sxy[:, None, :] - c * sx * sy).sum(-1)
+        a01 = over_animals(between[1], w)
+        a11 = within[0][:, None] + over_animals(between[3], w)
+        b1 = within[1][:, None] + over_animals(between[4], w)
         det = a00 * a11 - a01 * a01
-        with np.errstate(divide="ignore", invalid="ignore"):
-            beta0 = (a11 * b0 - a01 * b1) / det
-            beta1 = (a00 * b1 - a01 * b0) / det
+        beta0 = (a11 * b0 - a01 * b1) / det
+        beta1 = (a00 * b1 - a01 * b0) / det
         rss = yy - (beta0 * b0 + beta1 * b1)
         logdet_xwx = np.log(np.where(det > 0, det, np.nan))
         p = 2
     else:
         beta0 = b0 / a00
-        beta1 = np.full_like(beta0, np.nan)
+        beta1 = None
         rss = yy - beta0 * b0
         logdet_xwx = np.log(a00)
         p = 1
     dof = n_obs - p if reml else n_obs
-    rss = np.maximum(rss, 1e-300)
-    sigma2 = rss / dof
-    logdet_v = np.where(present, np.log1p(n * lam[..., None]), 0.0).sum(-1)
+    sigma2 = np.maximum(rss, 1e-300) / dof
+    logdet_v = over_animals(parts.multiplicity, np.log1p(n_lam))  # Σ log(1 + n·λ)
     loglik = -0.5 * (dof * np.log(2.0 * np.pi * sigma2) + logdet_v + dof)
     if reml:
         loglik = loglik - 0.5 * logdet_xwx
+    if not estimates:
+        return loglik
+    if beta1 is None:
+        beta1 = np.full_like(beta0, np.nan)
     return loglik, beta0, beta1, sigma2
 
 
@@ -160,12 +218,37 @@ def fit_random_intercept(
         Estimates and the maximized log-likelihood (with its constants, as statsmodels
         reports ``llf``) per replicate. The variance ratio is resolved to 0.0005 decades (0.1 %).
     """
-    n_rep = sums.n.shape[0]
-    coarse = np.broadcast_to(_COARSE, (n_rep, len(_COARSE)))
-    ll, *_ = _profile(sums, coarse, with_slope=with_slope, reml=reml)
-    ll = np.where(np.isfinite(ll), ll, -np.inf)
-    best = np.argmax(ll, axis=1)
-    best_lam = _COARSE[best]
+    distinct, inverse = _distinct_replicates(sums)
+    fits = _fit_distinct(distinct, with_slope=with_slope, reml=reml)
+    return RandomInterceptFits(*(getattr(fits, f.name)[inverse] for f in fields(fits)))
+
+
+def _distinct_replicates(sums: GroupSums) -> tuple[GroupSums, np.ndarray]:
+    """The replicates with different animals, and the index of each replicate among them.
+
+    Replicates holding the same animals (in any order) have the same fit, so each is
+    fitted once: a cluster bootstrap of a few animals draws few distinct sets (35 of
+    4 animals), however many resamples it takes.
+    """
+    stacked = np.stack([getattr(sums, f) for f in _SUM_FIELDS])  # (6, R, G)
+    # the animals of each replicate in one order (by n, then Σx, Σy, ...)
+    order = np.lexsort(stacked[::-1], axis=-1)
+    canonical = np.take_along_axis(stacked, order[None], axis=-1)
+    rows = canonical.transpose(1, 0, 2).reshape(canonical.shape[1], -1)
+    # rows sorted by one number each (much faster than sorting whole rows); equal numbers of
+    # different rows, which the check finds, fall back to comparing whole rows
+    key = rows @ np.sqrt(np.arange(2.0, rows.shape[1] + 2.0))
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    if not np.array_equal(rows[first][inverse], rows):
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    return GroupSums(*canonical[:, first]), inverse.reshape(-1)
+
+
+def _fit_distinct(sums: GroupSums, *, with_slope: bool, reml: bool) -> RandomInterceptFits:
+    parts = _collapse(sums)
+    rows = np.arange(sums.n.shape[0])
+    ll = _profile(parts, _COARSE, with_slope=with_slope, reml=reml)
+    best_lam = _COARSE[np.argmax(np.where(np.isfinite(ll), ll, -np.inf), axis=1)]
     # refine around interior optima on the log scale, twice; λ = 0 and the grid's top stay
     interior = (best_lam > 0) & (best_lam < LAMBDA_MAX)
     lam = best_lam
@@ -174,18 +257,23 @@ def fit_random_intercept(
         steps = np.linspace(-half_width, half_width, 21)
         fine = np.clip(10.0 ** (centre[:, None] + steps[None, :]), LAMBDA_MIN, LAMBDA_MAX)
         fine = np.where(interior[:, None], fine, lam[:, None])
-        ll_f, b0_f, b1_f, s2_f = _profile(sums, fine, with_slope=with_slope, reml=reml)
-        ll_f = np.where(np.isfinite(ll_f), ll_f, -np.inf)
-        k = np.argmax(ll_f, axis=1)
-        rows = np.arange(n_rep)
-        lam = fine[rows, k]
-    sigma2 = s2_f[rows, k]
+        ll = _profile(parts, fine, with_slope=with_slope, reml=reml)
+        lam = fine[rows, np.argmax(np.where(np.isfinite(ll), ll, -np.inf), axis=1)]
+    at_optimum = _profile(parts, lam[:, None], with_slope=with_slope, reml=reml, estimates=True)
+    loglik, beta0, beta1, sigma2 = (a[:, 0] for a in at_optimum)
+    if with_slope:
+        # a replicate whose predictor does not vary has no slope (nor an intercept apart
+        # from it); rounding would otherwise make up a finite one
+        n, sx, _, sxx, _, _ = sums.totals()
+        no_spread = ~_varies(n, sx, sxx)
+        beta0 = np.where(no_spread, np.nan, beta0)
+        beta1 = np.where(no_spread, np.nan, beta1)
     return RandomInterceptFits(
-        intercept=b0_f[rows, k],
-        slope=b1_f[rows, k],
+        intercept=beta0,
+        slope=beta1,
         group_var=lam * sigma2,
         residual_var=sigma2,
-        loglik=ll_f[rows, k],
+        loglik=loglik,
         variance_ratio=lam,
     )
 
@@ -239,12 +327,21 @@ def pooled_slope_and_r(sums: GroupSums) -> tuple[np.ndarray, np.ndarray]:
         cxx = sxx - sx * sx / n
         cyy = syy - sy * sy / n
         cxy = sxy - sx * sy / n
-        tiny = 1e-12
-        ok_x = cxx > tiny * np.maximum(sxx, tiny)
-        ok_y = cyy > tiny * np.maximum(syy, tiny)
+        ok_x = _varies(n, sx, sxx)
+        ok_y = _varies(n, sy, syy)
         slope = np.where(ok_x & (n >= 3), cxy / cxx, np.nan)
         r = np.where(ok_x & ok_y & (n >= 3), cxy / np.sqrt(cxx * cyy), np.nan)
     return slope, np.clip(r, -1.0, 1.0)
+
+
+def _varies(n: np.ndarray, total: np.ndarray, total_sq: np.ndarray) -> np.ndarray:
+    """Whether observations with count ``n``, sum ``total`` and sum of squares ``total_sq`` spread.
+
+    Beyond rounding: the sum of squared deviations exceeds 1e-12 of the sum of squares.
+    """
+    tiny = 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (total_sq - total * total / n) > tiny * np.maximum(total_sq, tiny)
 
 
 def cluster_resample(n_animals: int, *, n_resamples: int, rng: np.random.Generator) -> np.ndarray:
