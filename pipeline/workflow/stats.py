@@ -424,15 +424,16 @@ class RegressionFit:
 
 def _statsmodels_mixed_fit(x: np.ndarray, y: np.ndarray, groups: np.ndarray, options):
     """statsmodels' REML fit on standardized data, its diagnostics, and the estimates back in units."""
-    # statsmodels (heavy) loads only when the models are fitted
-    import statsmodels.api as sm
+    # statsmodels (heavy) loads only when the models are fitted; its modules, not its api
+    from statsmodels.regression.mixed_linear_model import MixedLM
+    from statsmodels.tools.tools import add_constant
 
     mx, sx = float(np.mean(x)), float(np.std(x))
     my, sy = float(np.mean(y)), float(np.std(y))
-    design = sm.add_constant((x - mx) / sx)
+    design = add_constant((x - mx) / sx)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        model = sm.MixedLM((y - my) / sy, design, groups=groups)
+        model = MixedLM((y - my) / sy, design, groups=groups)
         fit = model.fit(reml=True, method=["lbfgs", "powell"])
         hessian = model.hessian(fit.params_object)[0]
     del caught  # statsmodels' chatter (retries, boundary hints) is summarized by the checks
@@ -509,8 +510,9 @@ def fit_regression(
         ≥ 2 observations). Each check is also a column of :func:`regression_table`. The numbers of a fit that is not ``ok`` are still
         reported, with their status.
     """
-    # statsmodels (heavy) loads only when the models are fitted
-    import statsmodels.api as sm
+    # statsmodels (heavy) loads only when the models are fitted; its modules, not its api
+    from statsmodels.regression.linear_model import OLS
+    from statsmodels.tools.tools import add_constant
 
     options = options or StatisticsOptions()
     clean = data[[response, predictor, "animal_id"]].dropna()
@@ -545,7 +547,7 @@ def fit_regression(
     if n < 3 or np.std(x) == 0:
         status = "too_few_points"
     else:
-        ols = sm.OLS(y, sm.add_constant(x)).fit()
+        ols = OLS(y, add_constant(x)).fit()
         values.update(
             slope=float(ols.params[1]),
             intercept=float(ols.params[0]),

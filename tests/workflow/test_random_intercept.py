@@ -149,3 +149,100 @@ def test_cluster_bootstrap_interval_of_r_covers_the_pooled_correlation():
         lambda s: ri.pooled_slope_and_r(s)[1], 1 / np.sqrt(2), n_animals=30, per_animal=4, rng=rng
     )
     assert 0.89 <= coverage <= 0.99
+
+
+def _direct_profile(x, y, groups, lam, *, with_slope, reml):
+    """The profiled log-likelihood at variance ratio ``lam`` from the observations themselves.
+
+    The textbook GLS on the full covariance ``σe²·(I + λ·Z·Zᵀ)`` (Z: the animals' indicator
+    columns), none of the per-animal sums of the module under test.
+    """
+    animals = np.unique(groups)
+    z = (groups[:, None] == animals[None, :]).astype(float)
+    h = np.eye(len(y)) + lam * z @ z.T
+    design = np.column_stack([np.ones_like(x), x]) if with_slope else np.ones((len(y), 1))
+    h_inv = np.linalg.inv(h)
+    xwx = design.T @ h_inv @ design
+    beta = np.linalg.solve(xwx, design.T @ h_inv @ y)
+    residual = y - design @ beta
+    dof = len(y) - design.shape[1] if reml else len(y)
+    sigma2 = residual @ h_inv @ residual / dof
+    loglik = -0.5 * (dof * np.log(2 * np.pi * sigma2) + np.linalg.slogdet(h)[1] + dof)
+    if reml:
+        loglik -= 0.5 * np.linalg.slogdet(xwx)[1]
+    return loglik, beta, sigma2
+
+
+@pytest.mark.parametrize("with_slope", [True, False])
+@pytest.mark.parametrize("reml", [True, False])
+def test_profile_matches_the_gls_of_the_full_covariance_at_every_variance_ratio(with_slope, reml):
+    rng = np.random.default_rng(11)
+    # unequal animals (1 to 6 observations), so that the per-size sums have several sizes
+    groups = np.repeat(np.arange(6), [1, 2, 2, 3, 5, 6])
+    x = rng.normal(0.0, 1.0, groups.size) + rng.normal(0.0, 1.0, 6)[groups]
+    y = 0.5 + 1.5 * x + rng.normal(0.0, 1.0, 6)[groups] + rng.normal(0.0, 0.5, groups.size)
+    sums, _ = ri.group_sums(x, y, groups)
+    parts = ri._collapse(sums.take(np.arange(6)[None, :]))
+    grid = np.array([0.0, 1e-3, 0.37, 2.0, 55.0, 1e4])
+    for lam in (grid, grid[None, :]):  # one grid for all replicates, or one per replicate
+        loglik, beta0, beta1, sigma2 = ri._profile(
+            parts, lam, with_slope=with_slope, reml=reml, estimates=True
+        )
+        for k, value in enumerate(grid):
+            ll, beta, s2 = _direct_profile(x, y, groups, value, with_slope=with_slope, reml=reml)
+            assert loglik[0, k] == pytest.approx(ll, rel=1e-10)
+            assert sigma2[0, k] == pytest.approx(s2, rel=1e-10)
+            assert beta0[0, k] == pytest.approx(beta[0], rel=1e-10)
+            if with_slope:
+                assert beta1[0, k] == pytest.approx(beta[1], rel=1e-10)
+            else:
+                assert np.isnan(beta1[0, k])
+
+
+def test_an_absent_animal_changes_no_fit():
+    rng = np.random.default_rng(12)
+    x, y, groups = _simulate(
+        rng, n_animals=5, per_animal=3, slope=1.0, animal_sd=1.0, residual_sd=1.0
+    )
+    sums, _ = ri.group_sums(x, y, groups)
+    present = ri.fit_random_intercept(sums.take(np.array([[0, 1, 2, 3]])))
+    # the fifth animal's sums zeroed: n = 0 marks it absent from the replicate
+    padded = sums.take(np.array([[0, 1, 2, 3, 4]]))
+    padded = ri.GroupSums(
+        *(np.where(np.arange(5) < 4, getattr(padded, f), 0.0) for f in ri._SUM_FIELDS)
+    )
+    absent = ri.fit_random_intercept(padded)
+    for field in ("slope", "intercept", "group_var", "residual_var", "loglik", "variance_ratio"):
+        assert getattr(absent, field)[0] == pytest.approx(getattr(present, field)[0], rel=1e-12)
+
+
+def test_each_replicate_is_fitted_as_if_alone_whatever_the_order_of_its_animals():
+    rng = np.random.default_rng(13)
+    x, y, groups = _simulate(
+        rng, n_animals=4, per_animal=3, slope=1.0, animal_sd=1.0, residual_sd=1.0
+    )
+    sums, _ = ri.group_sums(x, y, groups)
+    index = ri.cluster_resample(4, n_resamples=300, rng=rng)  # few distinct sets of 4 animals
+    batch = ri.fit_random_intercept(sums.take(index), reml=True)
+    for r in range(0, 300, 37):
+        alone = ri.fit_random_intercept(sums.take(rng.permutation(index[r])[None, :]), reml=True)
+        for field in (
+            "slope",
+            "intercept",
+            "group_var",
+            "residual_var",
+            "loglik",
+            "variance_ratio",
+        ):
+            assert getattr(batch, field)[r] == pytest.approx(getattr(alone, field)[0], rel=1e-9)
+
+
+def test_a_resample_whose_predictor_does_not_vary_has_no_slope():
+    # animal 0 has one observation: a resample of it alone has one x value, and no slope
+    x = np.array([1.3, 0.2, 0.9, 1.7, 0.4, 1.1, 2.0])
+    y = np.array([2.0, 0.7, 1.1, 2.6, 0.1, 1.9, 3.1])
+    groups = np.array([0, 1, 1, 2, 2, 3, 3])
+    sums, _ = ri.group_sums(x, y, groups)
+    fits = ri.fit_random_intercept(sums.take(np.array([[0, 0, 0, 0], [0, 1, 2, 3]])), reml=True)
+    assert np.isnan(fits.slope[0]) and np.isnan(fits.intercept[0])
+    assert np.isfinite(fits.slope[1])
