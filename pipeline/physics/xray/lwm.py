@@ -57,35 +57,39 @@ class LocalWeightedMeanMap:
         # SciPy submodules load only when this is called
         from scipy.spatial import cKDTree
 
-        balls = cKDTree(query).query_ball_point(self.control_points, self.radii)
+        # each query point's sums run over the control points in their order (the balls
+        # concatenated), whatever the order within a ball: the balls need no sorting
+        balls = cKDTree(query).query_ball_point(
+            self.control_points, self.radii, return_sorted=False
+        )
         counts = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(balls))
         result = np.full((len(query), 2), np.nan)
         if counts.sum() == 0:
             return result
         q = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls if b])
         i = np.repeat(np.arange(len(balls)), counts)
-        dx = query[q, 0] - self.control_points[i, 0]
-        dy = query[q, 1] - self.control_points[i, 1]
-        ratio = np.minimum(np.hypot(dx, dy) / self.radii[i], 1.0)
+        # one contiguous row per quantity of the control points: gathered by i one at a time
+        centre_x, centre_y, radius, *coefficients = np.ascontiguousarray(
+            np.column_stack([self.control_points, self.radii, self.coef_x, self.coef_y]).T
+        )
+        dx = query[:, 0][q] - centre_x[i]
+        dy = query[:, 1][q] - centre_y[i]
+        ratio = np.minimum(np.hypot(dx, dy) / radius[i], 1.0)
         weight = 1.0 - 3.0 * ratio**2 + 2.0 * ratio**3
         dxy, dxx, dyy = dx * dy, dx * dx, dy * dy
-        cx, cy = self.coef_x[i], self.coef_y[i]
-        fx = (
-            cx[:, 0]
-            + cx[:, 1] * dx
-            + cx[:, 2] * dy
-            + cx[:, 3] * dxy
-            + cx[:, 4] * dxx
-            + cx[:, 5] * dyy
-        )
-        fy = (
-            cy[:, 0]
-            + cy[:, 1] * dx
-            + cy[:, 2] * dy
-            + cy[:, 3] * dxy
-            + cy[:, 4] * dxx
-            + cy[:, 5] * dyy
-        )
+
+        def quadratic(c: list[np.ndarray]) -> np.ndarray:
+            return (
+                c[0][i]
+                + c[1][i] * dx
+                + c[2][i] * dy
+                + c[3][i] * dxy
+                + c[4][i] * dxx
+                + c[5][i] * dyy
+            )
+
+        fx = quadratic(coefficients[:6])
+        fy = quadratic(coefficients[6:])
         total = np.bincount(q, weights=weight, minlength=len(query))
         covered = total > 0
         result[covered, 0] = (
