@@ -92,8 +92,26 @@ def build_parser() -> argparse.ArgumentParser:
 STDOUT_CLOSED_STATUS = 141
 
 
+#: The thread-count variables OpenBLAS (NumPy's and SciPy's BLAS) reads, in its order.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def single_threaded_blas() -> None:
+    """One BLAS thread for this process and the processes it starts, unless the user chose a number.
+
+    groundrun works in parallel with processes (the trials' pool, the solver process, Dask
+    workers), and its linear algebra is on small matrices: BLAS threads of their own only
+    spin for work, against each other and against the other processes on the same cores (the
+    statistics of the bundled examples take twice as long with them on 2 cores). Set before
+    NumPy loads its BLAS (which reads the variable once); the results are the same.
+    """
+    if not any(name in os.environ for name in BLAS_THREAD_VARIABLES):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``groundrun`` console script."""
+    single_threaded_blas()  # before the commands import NumPy
     try:
         try:
             return _main(argv)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -146,3 +147,25 @@ def test_a_broken_pipe_that_is_not_stdout_is_still_an_internal_error(tmp_path, m
         status = cli.main(["settings"])
     assert status == 1
     assert "internal error: BrokenPipeError" in capsys.readouterr().err
+
+
+def test_blas_is_single_threaded_unless_the_user_chose_a_thread_count(monkeypatch):
+    for name in cli.BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    cli.single_threaded_blas()
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS")
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # OpenBLAS reads this one too
+    cli.single_threaded_blas()
+    assert "OPENBLAS_NUM_THREADS" not in os.environ
+
+
+def test_the_command_line_module_loads_no_blas_before_it_chooses_the_thread_count():
+    # OpenBLAS reads its thread count once, when NumPy loads it: after main() has set it
+    done = subprocess.run(
+        [sys.executable, "-c", "import sys, pipeline.cli; print('numpy' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert done.stdout.strip() == "False"
