@@ -281,17 +281,20 @@ def _run(
     uncertainty_draws: int,
     fits: bool,
 ) -> RunResult:
+    trial_backend = batch_backend(
+        backend, workers, len(trial_dirs), heavy=bool(fits or uncertainty_draws)
+    )
     processed = process_trials(
         trial_dirs,
         settings=settings,
-        backend=batch_backend(
-            backend, workers, len(trial_dirs), heavy=bool(fits or uncertainty_draws)
-        ),
+        backend=trial_backend,
         workers=workers,
         scheduler=scheduler,
         progress=progress,
         lab=lab,
-        check_figures=check_figures,
+        # workers draw their trials' check figures beside them; this process draws them in the
+        # figures stage, while the solver process computes the overlay, which starts sooner so
+        check_figures=check_figures and trial_backend != "serial",
         uncertainty=(
             (int(uncertainty_draws), int(settings["uncertainty"]["seed"]))
             if uncertainty_draws
