@@ -7,10 +7,15 @@ For a fixed variance ratio λ = σu²/σe² the fixed effects are a generalized 
 solution and σe² has a closed form, so the likelihood is profiled to one dimension and
 maximized over λ on a grid (λ = 0 plus a log-spaced range, refined around the best point).
 Done on arrays of shape ``(replicates, animals)`` it fits thousands of bootstrap
-replicates at once: statsmodels' ``MixedLM`` takes about 0.1 s per fit, this about as
-long for a thousand. The reported fit of a regression stays statsmodels' (with its
-convergence and Hessian diagnostics); this module serves the likelihood-ratio tests
-and the bootstraps, and is checked against ``MixedLM`` in the tests.
+replicates at once. λ enters through ``1/(1 + n·λ)`` per animal, so the sums over the
+animals at every λ of the grid are taken over the distinct animal sizes n (products of
+``(replicates, sizes)`` by ``(sizes, grid)`` arrays), and replicates holding the same animals
+are fitted once (a cluster bootstrap of 4 animals has 35 distinct resamples): the 48 fits of
+the bundled examples' statistics (2000 replicates each) take about 0.2 s, where statsmodels'
+``MixedLM`` takes about 0.05 s per fit. The reported fit of a regression stays statsmodels'
+(with its convergence and Hessian diagnostics); this module serves the likelihood-ratio tests
+and the bootstraps, and is checked against ``MixedLM`` and against the GLS of the full
+covariance matrix in the tests.
 
 λ̂ = 0 means the between-animal variance is on its lower boundary; λ̂ at the grid's top
 (``LAMBDA_MAX``) means the residual variance is (the within-animal scatter is explained
