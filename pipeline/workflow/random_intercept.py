@@ -239,7 +239,8 @@ def _distinct_replicates(sums: GroupSums) -> tuple[GroupSums, np.ndarray]:
     # the animals of each replicate in one order (by n, then Σx, Σy, ...)
     order = np.lexsort(stacked[::-1], axis=-1)
     canonical = np.take_along_axis(stacked, order[None], axis=-1)
-    rows = canonical.transpose(1, 0, 2).reshape(canonical.shape[1], -1)
+    n_fields, n_rep, n_animals = canonical.shape
+    rows = canonical.transpose(1, 0, 2).reshape(n_rep, n_fields * n_animals)
     # rows sorted by one number each (much faster than sorting whole rows); equal numbers of
     # different rows, which the check finds, fall back to comparing whole rows
     key = rows @ np.sqrt(np.arange(2.0, rows.shape[1] + 2.0))

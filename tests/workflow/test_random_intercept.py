@@ -246,3 +246,12 @@ def test_a_resample_whose_predictor_does_not_vary_has_no_slope():
     fits = ri.fit_random_intercept(sums.take(np.array([[0, 0, 0, 0], [0, 1, 2, 3]])), reml=True)
     assert np.isnan(fits.slope[0]) and np.isnan(fits.intercept[0])
     assert np.isfinite(fits.slope[1])
+
+
+def test_no_replicates_give_empty_fits():
+    x = np.arange(6.0)
+    y = 2.0 * x + np.array([0.1, -0.2, 0.3, 0.0, 0.1, -0.1])
+    sums, _ = ri.group_sums(x, y, np.array([0, 0, 1, 1, 2, 2]))
+    none = sums.take(np.zeros((0, 3), dtype=int))
+    assert ri.fit_random_intercept(none).slope.shape == (0,)
+    assert ri.likelihood_ratio(none).shape == (0,)
