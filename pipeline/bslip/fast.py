@@ -59,7 +59,11 @@ Compile time
     except the array wrappers of the per-step loop (:func:`rhs`, :func:`_event_values`,
     :func:`_error_norm`), which stay straight-line functions of their own;
     :func:`_rk_step` calls :func:`_accel_scalar` rather than inlining it thirteen times
-    (LLVM inlines it: the same code, half the compile). Numba's typing and lowering cost
+    (LLVM inlines it: the same code, half the compile). A large helper with one caller is
+    not inlined where that can be avoided (:func:`_initial_step`; the maps' per-point
+    evaluation, written out in its loop; the exact DP's propagation along the logged step):
+    numba's inliner copies the callee's IR block by block with all its variables, which
+    for such a helper costs about as long as compiling it. Numba's typing and lowering cost
     about a millisecond per statement, so the compiled code is short: :func:`_rk_step`
     loops over the stages and the tableau's non-zero coefficients (the written-out stages
     were a thousand statements; the arithmetic, and so every result, is the same).
