@@ -381,7 +381,7 @@ def search_points(points: np.ndarray, *, policy: str, options: dict[str, Any] | 
 def search_is_compiled() -> bool:
     """Whether the compiled search loop is in memory or in numba's on-disk cache.
 
-    False means the next :func:`search_points` compiles it first (about 20 s of CPU time on
+    False means the next :func:`search_points` compiles it first (about 17 s of CPU time on
     a 2-core machine, ``benchmarks/bench_compile.py``; once per installation and source
     version), so that a caller can say so before the wait. Reads numba's cache index only;
     nothing is compiled.

@@ -3,7 +3,7 @@
 The compiled solver is numba code, compiled on first use and cached on disk
 (``NUMBA_CACHE_DIR``, else ``__pycache__`` beside the package, else the user's cache
 folder when the package folder is read-only). A fresh installation has an empty cache,
-so the first command that solves the model compiles first (about 25 s of CPU time for
+so the first command that solves the model compiles first (about 21 s of CPU time for
 every group on a 2-core machine, more wall time when the machine is busy;
 ``benchmarks/bench_compile.py``). :func:`warm_up` does that once, ahead of time (``groundrun warmup``, run by the
 README's installation steps), one kernel at a time, saying which.
